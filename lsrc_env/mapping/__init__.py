@@ -1,0 +1,1 @@
+"""mapping stage of the LSRC pipeline (see docs/DESIGN.md)."""

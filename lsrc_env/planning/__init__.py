@@ -1,0 +1,1 @@
+"""planning stage of the LSRC pipeline (see docs/DESIGN.md)."""

@@ -1,0 +1,1 @@
+"""risk stage of the LSRC pipeline (see docs/DESIGN.md)."""

@@ -1,0 +1,1 @@
+"""sensing stage of the LSRC pipeline (see docs/DESIGN.md)."""

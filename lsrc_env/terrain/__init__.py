@@ -1,0 +1,1 @@
+"""terrain stage of the LSRC pipeline (see docs/DESIGN.md)."""

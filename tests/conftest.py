@@ -1,0 +1,22 @@
+"""Shared test fixtures: paths to the real robot data (copies of ../shared/data)."""
+
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    return DATA
+
+
+@pytest.fixture(scope="session")
+def traveler_traces() -> dict[str, list[Path]]:
+    """The real Traveler penetrometer traces, split by packing as the lab labels them."""
+    files = sorted((DATA / "traveler_penetration").glob("*.csv"))
+    return {
+        "loose": [f for f in files if f.name.startswith("GB_V0565")],
+        "dense": [f for f in files if f.name.startswith("GB_V0625")],
+    }
