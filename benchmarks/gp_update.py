@@ -1,0 +1,103 @@
+"""Cost of one map update: exact incremental kriging vs a scikit-learn refit.
+
+One "update" = add one measurement and refresh the full-grid mean and latent std on a
+100 × 150 grid (G = 15,000 cells, 0.1 m over 15 m × 10 m), with n measurements already in the
+model. Incremental: :class:`lsrc_env.mapping.gp.IncrementalGP` (row append to L and V).
+Reference: ``GaussianProcessRegressor(ConstantKernel(5) * RBF(0.5) + WhiteKernel(0.2),
+optimizer=None)`` refit on all n + 1 points, then ``predict(grid, return_std=True)``; its std
+includes the white noise, so the latent std compared is sqrt(std² − 0.2).
+
+Both sides run in the same process with BLAS and OpenMP pinned to one thread (threadpoolctl),
+medians over repeats. Prior mean "running" (sklearn is fitted on y − mean(y)). The last line is
+``RESULT speedup_n1000=<float> max_abs_diff=<float>`` (max over all n, mean and std).
+
+Run: ``OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/gp_update.py``
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+
+import numpy as np
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from lsrc_env.mapping.gp import IncrementalGP
+from lsrc_env.mapping.maps import MapGrid
+
+SIZES = (100, 500, 1000, 2000)
+INC_REPEATS = 15
+SK_REPEATS = {100: 5, 500: 3, 1000: 3, 2000: 1}
+LENGTH_M, SIGNAL_VAR, NOISE_VAR = 0.5, 5.0, 0.2
+
+
+def sklearn_update(xy: np.ndarray, y: np.ndarray, grid_xy: np.ndarray
+                   ) -> tuple[float, np.ndarray, np.ndarray]:
+    """Refit + predict; returns (seconds, mean (G,), latent std (G,))."""
+    kernel = (ConstantKernel(SIGNAL_VAR, "fixed") * RBF(LENGTH_M, "fixed")
+              + WhiteKernel(NOISE_VAR, "fixed"))
+    t0 = time.perf_counter()
+    prior = y.mean()
+    gpr = GaussianProcessRegressor(kernel, optimizer=None, alpha=0.0).fit(xy, y - prior)
+    mean, std = gpr.predict(grid_xy, return_std=True)
+    mean += prior
+    seconds = time.perf_counter() - t0
+    return seconds, mean, np.sqrt(np.maximum(std**2 - NOISE_VAR, 0.0))
+
+
+def incremental_update(gp: IncrementalGP, xy: np.ndarray, value: float
+                       ) -> tuple[float, np.ndarray, np.ndarray]:
+    """Add one measurement + refresh maps; returns (seconds, mean (G,), std (G,))."""
+    t0 = time.perf_counter()
+    gp.add(xy, value)
+    mean, std = gp.mean, gp.std
+    return time.perf_counter() - t0, mean, std
+
+
+def main() -> None:
+    grid = MapGrid.from_extent(0.0, 15.0, 0.0, 10.0, 0.1)
+    rng = np.random.default_rng(0)
+    n_total = max(SIZES) + INC_REPEATS
+    xy = rng.uniform([0.0, 0.0], [15.0, 10.0], size=(n_total, 2))
+    alpha = 1.2 + 0.5 * np.sin(xy[:, 0]) * np.cos(0.7 * xy[:, 1]) + rng.normal(0, 0.3, n_total)
+
+    with threadpool_limits(limits=1):
+        pools = ", ".join(f"{p['internal_api']}={p['num_threads']}" for p in threadpool_info())
+        print(f"GP update benchmark: grid {grid.shape[0]} x {grid.shape[1]} (G = {grid.size}), "
+              f"kernel {SIGNAL_VAR}*RBF({LENGTH_M}) + White({NOISE_VAR}), prior mean 'running'")
+        print(f"threads: OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, "
+              f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; "
+              f"threadpoolctl limits=1 for both sides -> {pools}")
+        print(f"{'n':>5} {'incremental ms':>15} {'sklearn ms':>11} {'speedup':>8} "
+              f"{'reps inc/sk':>11} {'max|dmean|':>11} {'max|dstd|':>10}")
+        gp = IncrementalGP(grid.xy, LENGTH_M, SIGNAL_VAR, NOISE_VAR, "running",
+                           capacity=n_total)
+        speedups: dict[int, float] = {}
+        worst = 0.0
+        for n in SIZES:
+            gp.add_batch(xy[gp.n:n], alpha[gp.n:n])  # the model now holds exactly xy[:n]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                sk = [sklearn_update(xy[: n + 1], alpha[: n + 1], grid.xy)
+                      for _ in range(SK_REPEATS[n])]
+            inc = [incremental_update(gp, xy[n], alpha[n])]
+            d_mean = float(np.abs(inc[0][1] - sk[-1][1]).max())
+            d_std = float(np.abs(inc[0][2] - sk[-1][2]).max())
+            inc += [incremental_update(gp, xy[i], alpha[i])
+                    for i in range(n + 1, n + INC_REPEATS)]
+            t_inc = float(np.median([t for t, _, _ in inc]))
+            t_sk = float(np.median([t for t, _, _ in sk]))
+            speedups[n] = t_sk / t_inc
+            worst = max(worst, d_mean, d_std)
+            print(f"{n:>5} {1e3 * t_inc:>15.2f} {1e3 * t_sk:>11.1f} {speedups[n]:>8.1f} "
+                  f"{len(inc):>5}/{len(sk):<5} {d_mean:>11.2e} {d_std:>10.2e}")
+    print("incremental: median over consecutive adds at n .. n+14 (model grows by one each);"
+          " diffs compare the first add with the sklearn refit on the same n+1 points")
+    print(f"RESULT speedup_n1000={speedups[1000]:.1f} max_abs_diff={worst:.3e}")
+
+
+if __name__ == "__main__":
+    main()

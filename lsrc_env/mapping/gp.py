@@ -1,0 +1,351 @@
+"""Exact incremental Gaussian-process regression (kriging) on a fixed grid.
+
+The paper's kernel (SPEC §4, paper Eq. 1 and Table "GPR hyperparameters") is
+
+    k(a, b) = C · exp(−‖a − b‖² / (2 l²)) + n · [a = b],
+
+with fixed hyperparameters l = 0.5 m, n = 0.2 (a *variance*, scikit-learn's
+``WhiteKernel(noise_level=0.2)``) and C = 5. The maps are refreshed after every footstep, so
+instead of refitting, :class:`IncrementalGP` keeps
+
+- the Cholesky factor ``L`` of ``K(X, X) + n I`` (n × n), and
+- ``V = L⁻¹ K(X, grid)`` (n × G),
+
+and a new measurement appends one row to each (O(n²) + O(n·G)); the grid mean and variance then
+change in O(G). The result is the exact posterior (it equals a full refit to round-off; the
+tests compare it with scikit-learn at 1e-6).
+
+Prior mean. A zero prior mean makes unexplored ground read as α ≈ 0 ("very soft"), so the prior
+mean is explicit: a float (e.g. the scenario prior) or ``"running"`` (the mean of the data seen
+so far). Both use one formula: with ``w_y = Vᵀ L⁻¹ y`` and ``w_1 = Vᵀ L⁻¹ 1`` accumulated
+incrementally, the posterior mean for any prior mean m is ``m + w_y − m · w_1``, so a running
+mean that changes with every measurement stays exact without revisiting old data.
+
+Uncertainty. :attr:`IncrementalGP.std` is the *latent* standard deviation (the uncertainty of
+the underlying field, white noise excluded). scikit-learn's ``predict(return_std=True)`` with a
+``WhiteKernel`` in the kernel includes the noise variance, so its std never falls below √n
+(≈ 0.447 for n = 0.2); latent var = sklearn var − n.
+"""
+
+from __future__ import annotations
+
+import copy as _copy
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import cholesky, solve_triangular
+from scipy.linalg.blas import dtpsv
+from scipy.spatial.distance import cdist
+
+__all__ = ["IncrementalGP", "MIN_DIAG_FRACTION"]
+
+MIN_DIAG_FRACTION = 1e-8
+"""Floor on the diagonal term, as a fraction of ``signal_var``.
+
+With ``noise_var = 0`` (noise-free interpolation) two measurements at the same position make
+``K`` singular; the diagonal is therefore ``max(noise_var, MIN_DIAG_FRACTION · signal_var)``.
+For any realistic noise (the paper's 0.2 against C = 5) the floor is inactive.
+"""
+
+_INITIAL_CAPACITY = 64
+
+
+def _packed_size(n: int) -> int:
+    """Number of entries of an n × n lower triangle."""
+    return n * (n + 1) // 2
+
+
+def _as_points(xy: np.ndarray, name: str) -> np.ndarray:
+    """Validate an array of positions of shape (..., 2) and return it as float (m, 2)."""
+    arr = np.asarray(xy, dtype=float)
+    if arr.ndim == 0 or arr.shape[-1] != 2:
+        raise ValueError(f"{name} must have shape (..., 2) holding (x, y) in metres, "
+                         f"got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or infinite positions")
+    return arr.reshape(-1, 2)
+
+
+def _finite_float(value: float, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    return float(value)
+
+
+def _positive_float(value: float, name: str, allow_zero: bool = False) -> float:
+    value = _finite_float(value, name)
+    if value < 0.0 or (value == 0.0 and not allow_zero):
+        raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value}")
+    return value
+
+
+class IncrementalGP:
+    """Exact kriging of a scalar field on a fixed set of grid points, updated per measurement.
+
+    Args:
+        grid_xy: (G, 2) grid positions in metres (e.g. ``MapGrid.xy``).
+        length_scale_m: RBF length scale l in metres (paper: 0.5).
+        signal_var: constant factor C, the prior variance of the field in value units² (paper: 5).
+        noise_var: white-noise variance n of one measurement in value units² (paper: 0.2).
+            0 is allowed (interpolation); see :data:`MIN_DIAG_FRACTION`.
+        prior_mean: a float (explicit prior, e.g. the scenario's prior mean) or ``"running"``
+            (the mean of all values added so far). With ``"running"`` and no data, the mean is
+            undefined and reported as NaN; pass a float if a map is needed before the first
+            measurement.
+        capacity: initial number of measurement slots; storage doubles when exceeded, so this
+            is only a hint that avoids re-allocation when the final count is known.
+
+    Memory is dominated by V: capacity × G float64 (1000 measurements on a 100 × 150 grid:
+    120 MB).
+    """
+
+    def __init__(
+        self,
+        grid_xy: np.ndarray,
+        length_scale_m: float = 0.5,
+        signal_var: float = 5.0,
+        noise_var: float = 0.2,
+        prior_mean: float | Literal["running"] = "running",
+        capacity: int = _INITIAL_CAPACITY,
+    ) -> None:
+        grid = np.asarray(grid_xy, dtype=float)
+        if grid.ndim != 2 or grid.shape[1] != 2 or grid.shape[0] == 0:
+            raise ValueError(f"grid_xy must have shape (G, 2) with G >= 1, got {grid.shape}")
+        if not np.all(np.isfinite(grid)):
+            raise ValueError("grid_xy contains NaN or infinite positions")
+        self._grid = np.ascontiguousarray(grid)
+        self._grid.setflags(write=False)
+        self.length_scale_m = _positive_float(length_scale_m, "length_scale_m")
+        self.signal_var = _positive_float(signal_var, "signal_var")
+        self.noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
+        self._diag = max(self.noise_var, MIN_DIAG_FRACTION * self.signal_var)
+        if isinstance(prior_mean, str):
+            if prior_mean != "running":
+                raise ValueError(f"prior_mean must be a float or 'running', got {prior_mean!r}")
+            self.prior_mean: float | Literal["running"] = "running"
+        else:
+            self.prior_mean = _finite_float(prior_mean, "prior_mean")
+        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or (
+            capacity < 1
+        ):
+            raise ValueError(f"capacity must be a positive int, got {capacity!r}")
+        self._allocate(int(capacity))
+        self.reset()
+
+    # ------------------------------------------------------------------ storage
+    def _allocate(self, capacity: int) -> None:
+        g = self._grid.shape[0]
+        self._x = np.empty((capacity, 2))
+        self._y = np.empty(capacity)
+        # L packed row by row: row i at [i(i+1)/2, (i+1)(i+2)/2). The first n rows are then a
+        # contiguous prefix, so solves never copy a strided (n, n) slice of a larger buffer.
+        self._chol = np.empty(_packed_size(capacity))
+        self._v = np.empty((capacity, g))
+        self._a_y = np.empty(capacity)  # L⁻¹ y
+        self._a_1 = np.empty(capacity)  # L⁻¹ 1
+
+    def _grow(self, needed: int) -> None:
+        capacity = self._x.shape[0]
+        if needed <= capacity:
+            return
+        n = self._n
+        old = (self._x, self._y, self._chol, self._v, self._a_y, self._a_1)
+        self._allocate(max(2 * capacity, needed))
+        self._x[:n], self._y[:n] = old[0][:n], old[1][:n]
+        self._chol[: _packed_size(n)] = old[2][: _packed_size(n)]
+        self._v[:n] = old[3][:n]
+        self._a_y[:n], self._a_1[:n] = old[4][:n], old[5][:n]
+
+    def reset(self) -> None:
+        """Forget all measurements (the buffers are kept for reuse)."""
+        g = self._grid.shape[0]
+        self._n = 0
+        self._sum_y = 0.0
+        self._w_y = np.zeros(g)
+        self._w_1 = np.zeros(g)
+        self._var = np.full(g, self.signal_var)
+
+    def copy(self) -> IncrementalGP:
+        """Independent snapshot holding only the used rows (O(n·G) copy)."""
+        new = _copy.copy(self)
+        n = self._n
+        new._x, new._y = self._x[:n].copy(), self._y[:n].copy()
+        new._chol = self._chol[: _packed_size(n)].copy()
+        new._v = self._v[:n].copy()
+        new._a_y, new._a_1 = self._a_y[:n].copy(), self._a_1[:n].copy()
+        new._w_y, new._w_1, new._var = self._w_y.copy(), self._w_1.copy(), self._var.copy()
+        return new
+
+    # ------------------------------------------------------------------ kernel
+    def _kernel(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Noise-free covariance C·exp(−‖a−b‖²/(2l²)) between (p, 2) and (q, 2) points."""
+        sq = cdist(a, b, "sqeuclidean")
+        sq *= -0.5 / self.length_scale_m**2
+        np.exp(sq, out=sq)
+        sq *= self.signal_var
+        return sq
+
+    def _solve_chol(self, rhs: np.ndarray) -> np.ndarray:
+        """L⁻¹ rhs for rhs of shape (n, m)."""
+        n = self._n
+        if n == 0:
+            return rhs
+        if rhs.shape[1] == 1:
+            # Row-packed lower L is column-packed upper Lᵀ, so L x = b is the transposed solve.
+            return dtpsv(n, self._chol, rhs[:, 0], lower=0, trans=1)[:, None]
+        dense = np.zeros((n, n))
+        dense[np.tril_indices(n)] = self._chol[: _packed_size(n)]
+        return solve_triangular(dense, rhs, lower=True, check_finite=False)
+
+    # ------------------------------------------------------------------ updates
+    def add(self, xy: np.ndarray, value: float) -> None:
+        """Add one measurement.
+
+        Args:
+            xy: (2,) position in metres.
+            value: measured value (e.g. α in N/cm³).
+
+        Raises:
+            ValueError: if ``xy`` does not have shape (2,) or anything is NaN/infinite.
+        """
+        pos = np.asarray(xy, dtype=float)
+        if pos.shape != (2,):
+            raise ValueError(f"xy must have shape (2,), got {pos.shape}")
+        self.add_batch(pos[None, :], np.atleast_1d(np.asarray(value, dtype=float)))
+
+    def add_batch(self, xy: np.ndarray, values: np.ndarray) -> None:
+        """Add m measurements at once (a block update of L and V; exact).
+
+        Cost O(n²·m + n·m·G + m²·G) for n measurements already in the model; for a single
+        measurement this is the O(n²) + O(n·G) row append.
+
+        Args:
+            xy: (m, 2) positions in metres.
+            values: (m,) measured values.
+
+        Raises:
+            ValueError: on bad shapes or NaN/infinite positions or values.
+        """
+        pos = np.asarray(xy, dtype=float)
+        if pos.ndim != 2 or pos.shape[1] != 2:
+            raise ValueError(f"xy must have shape (m, 2), got {pos.shape}")
+        vals = np.asarray(values, dtype=float)
+        if vals.shape != (pos.shape[0],):
+            raise ValueError(f"values must have shape ({pos.shape[0]},) to match xy, "
+                             f"got {vals.shape}")
+        if not np.all(np.isfinite(pos)):
+            raise ValueError("xy contains NaN or infinite positions")
+        if not np.all(np.isfinite(vals)):
+            raise ValueError("values contains NaN or infinite measurements")
+        m = pos.shape[0]
+        if m == 0:
+            return
+        n = self._n
+        self._grow(n + m)
+        # Bordered Cholesky: [[L, 0], [Cᵀ, L22]] factors [[K, k], [kᵀ, k_new + nI]].
+        cross = self._solve_chol(self._kernel(self._x[:n], pos))  # (n, m)
+        schur = self._kernel(pos, pos)
+        schur[np.diag_indices(m)] += self._diag
+        schur -= cross.T @ cross
+        l22 = cholesky(schur, lower=True, check_finite=False)
+        v_new = self._kernel(pos, self._grid)
+        if n:
+            v_new -= cross.T @ self._v[:n]
+        v_new = solve_triangular(l22, v_new, lower=True, check_finite=False,
+                                 overwrite_b=True)
+        a_y = solve_triangular(l22, vals - cross.T @ self._a_y[:n], lower=True,
+                               check_finite=False)
+        a_1 = solve_triangular(l22, 1.0 - cross.T @ self._a_1[:n], lower=True,
+                               check_finite=False)
+
+        sl = slice(n, n + m)
+        self._x[sl], self._y[sl] = pos, vals
+        rows = np.hstack([cross.T, l22])  # (m, n + m), lower-triangular part is L's new rows
+        self._chol[_packed_size(n): _packed_size(n + m)] = rows[np.tril_indices(m, n, n + m)]
+        self._v[sl] = v_new
+        self._a_y[sl], self._a_1[sl] = a_y, a_1
+        self._w_y += a_y @ v_new
+        self._w_1 += a_1 @ v_new
+        self._var -= np.einsum("ij,ij->j", v_new, v_new)
+        self._sum_y += float(vals.sum())
+        self._n = n + m
+
+    # ------------------------------------------------------------------ results
+    @property
+    def n(self) -> int:
+        """Number of measurements in the model."""
+        return self._n
+
+    @property
+    def grid_xy(self) -> np.ndarray:
+        """(G, 2) grid positions in metres (read-only)."""
+        return self._grid
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(n, 2) measurement positions in metres (copy)."""
+        return self._x[: self._n].copy()
+
+    @property
+    def values(self) -> np.ndarray:
+        """(n,) measured values (copy)."""
+        return self._y[: self._n].copy()
+
+    @property
+    def prior_mean_value(self) -> float:
+        """The prior mean in effect: the fixed value, or the running data mean (NaN if none)."""
+        if self.prior_mean == "running":
+            return self._sum_y / self._n if self._n else float("nan")
+        return self.prior_mean
+
+    @property
+    def mean(self) -> np.ndarray:
+        """(G,) posterior mean on the grid, in value units."""
+        m = self.prior_mean_value
+        return m + self._w_y - m * self._w_1
+
+    @property
+    def var(self) -> np.ndarray:
+        """(G,) latent posterior variance on the grid (noise excluded), value units²."""
+        return np.maximum(self._var, 0.0)
+
+    @property
+    def std(self) -> np.ndarray:
+        """(G,) latent posterior standard deviation (noise excluded), value units.
+
+        Equals √signal_var far from all measurements. Unlike scikit-learn's
+        ``predict(return_std=True)`` it does not include the white noise, so it falls towards 0
+        (not √noise_var) where measurements are dense.
+        """
+        return np.sqrt(self.var)
+
+    def predict(self, xq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and latent std at arbitrary points (not necessarily on the grid).
+
+        Cost O(n²·m) for m query points.
+
+        Args:
+            xq: (..., 2) query positions in metres.
+
+        Returns:
+            ``(mean, std)``, each of shape ``xq.shape[:-1]``; std is latent (noise excluded).
+
+        Raises:
+            ValueError: if ``xq`` is not (..., 2) or contains NaN/infinite positions.
+        """
+        arr = np.asarray(xq, dtype=float)
+        pts = _as_points(arr, "xq")
+        n = self._n
+        w = self._solve_chol(self._kernel(self._x[:n], pts))  # (n, m)
+        m = self.prior_mean_value
+        mean = m + w.T @ self._a_y[:n] - m * (w.T @ self._a_1[:n])
+        var = np.maximum(self.signal_var - np.einsum("ij,ij->j", w, w), 0.0)
+        shape = arr.shape[:-1]
+        return mean.reshape(shape), np.sqrt(var).reshape(shape)
+
+    def __repr__(self) -> str:
+        return (f"IncrementalGP(G={self._grid.shape[0]}, n={self._n}, "
+                f"length_scale_m={self.length_scale_m}, signal_var={self.signal_var}, "
+                f"noise_var={self.noise_var}, prior_mean={self.prior_mean!r})")

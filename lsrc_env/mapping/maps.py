@@ -1,0 +1,444 @@
+"""Map grids, the scout's strength and fitness maps, and their npz files.
+
+:class:`StrengthMapper` runs two :class:`~lsrc_env.mapping.gp.IncrementalGP` models on one
+:class:`MapGrid`: one over the footstep estimates of α (N/cm³, the paper's regolith strength
+map and its uncertainty map) and one over the R² of each footstep's linear force–depth fit (the
+paper's *model fitness map*, Fig. "terrainmap" E). Both are refreshed exactly with every
+measurement.
+
+Fitness GP defaults (values in [0, 1], dimensionless):
+
+- prior mean 1: unexplored ground is assumed to respond like homogeneous granular media (the
+  linear model fits, R² ≈ 1) until a footstep says otherwise, so only *measured* low fitness
+  draws attention; the information term of the science reward covers unexplored ground.
+- signal variance 0.05 (prior std 0.22): the real Traveler traces give R² ≈ 0.64–0.74 (loose)
+  and 0.85–0.90 (dense), and crusts/cohesion push R² further down, so deviations of a few
+  tenths from 1 are the expected range.
+- noise variance 0.0025 (std 0.05): the spread of R² between repeated penetrations of the same
+  prepared bed (±0.05 within each packing).
+- length scale: the α length scale (0.5 m), since crusts and pockets are seen by both.
+The fitness map is clipped to [0, 1].
+"""
+
+from __future__ import annotations
+
+import copy as _copy
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Literal
+
+import numpy as np
+
+from lsrc_env.mapping.gp import IncrementalGP
+
+__all__ = [
+    "MapGrid",
+    "StrengthMapper",
+    "MapData",
+    "MapFileError",
+    "atomic_write",
+    "load_map_npz",
+    "read_map_arrays",
+]
+
+FITNESS_PRIOR_MEAN = 1.0
+FITNESS_SIGNAL_VAR = 0.05
+FITNESS_NOISE_VAR = 0.0025
+
+
+class MapFileError(ValueError):
+    """A map or hypothesis file is missing a key or holds a bad array; names file and key."""
+
+
+def _axis(values: np.ndarray, name: str, uniform: bool = True) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D array of cell centres, got shape "
+                         f"{arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or infinite coordinates")
+    if arr.size > 1:
+        step = np.diff(arr)
+        if np.any(step <= 0):
+            raise ValueError(f"{name} must be strictly increasing")
+        if uniform and not np.allclose(step, step[0], rtol=1e-6, atol=0.0):
+            raise ValueError(f"{name} must be uniformly spaced")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class MapGrid:
+    """A regular grid of cell centres; maps on it are arrays indexed ``[iy, ix]``.
+
+    Attributes:
+        x_m: (nx,) cell-centre x coordinates in metres, uniformly spaced, increasing.
+        y_m: (ny,) cell-centre y coordinates in metres, uniformly spaced, increasing.
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+
+    def __post_init__(self) -> None:
+        x = _axis(self.x_m, "x_m")
+        y = _axis(self.y_m, "y_m")
+        x.setflags(write=False)
+        y.setflags(write=False)
+        object.__setattr__(self, "x_m", x)
+        object.__setattr__(self, "y_m", y)
+        xx, yy = np.meshgrid(x, y)  # (ny, nx): row-major [iy, ix] when flattened
+        xy = np.stack([xx.ravel(), yy.ravel()], axis=1)
+        xy.setflags(write=False)
+        object.__setattr__(self, "_xy", xy)
+
+    @classmethod
+    def from_extent(cls, xmin: float, xmax: float, ymin: float, ymax: float,
+                    resolution_m: float) -> MapGrid:
+        """Grid whose cells tile the extent ``[xmin, xmax] × [ymin, ymax]`` (cell edges).
+
+        The number of cells per axis is ``round(width / resolution_m)`` (at least 1) and the
+        cells tile the extent exactly, so the actual spacing can differ slightly from
+        ``resolution_m`` when the extent is not a multiple of it.
+
+        Raises:
+            ValueError: if an extent is empty/non-finite or ``resolution_m`` is not > 0.
+        """
+        bounds = np.array([xmin, xmax, ymin, ymax], dtype=float)
+        if not np.all(np.isfinite(bounds)) or xmax <= xmin or ymax <= ymin:
+            raise ValueError(f"extent must be finite with xmin < xmax and ymin < ymax, got "
+                             f"({xmin}, {xmax}, {ymin}, {ymax})")
+        if not np.isfinite(resolution_m) or resolution_m <= 0:
+            raise ValueError(f"resolution_m must be finite and > 0, got {resolution_m}")
+
+        def centres(lo: float, hi: float) -> np.ndarray:
+            count = max(1, round((hi - lo) / resolution_m))
+            return lo + (np.arange(count) + 0.5) * ((hi - lo) / count)
+
+        return cls(centres(xmin, xmax), centres(ymin, ymax))
+
+    @property
+    def xy(self) -> np.ndarray:
+        """(G, 2) cell centres in metres, G = ny·nx, row-major: ``xy[iy * nx + ix]``."""
+        return self._xy  # type: ignore[attr-defined]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(ny, nx)``."""
+        return (self.y_m.size, self.x_m.size)
+
+    @property
+    def size(self) -> int:
+        """Number of cells G."""
+        return self.y_m.size * self.x_m.size
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of the cell edges in metres (single-cell axes: ±0)."""
+        def edges(c: np.ndarray) -> tuple[float, float]:
+            half = 0.5 * (c[1] - c[0]) if c.size > 1 else 0.0
+            return float(c[0] - half), float(c[-1] + half)
+
+        return (*edges(self.x_m), *edges(self.y_m))
+
+    def index_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``(iy, ix)`` of the cell containing each point; outside points clamp.
+
+        Args:
+            xy: (..., 2) points in metres.
+
+        Returns:
+            ``(iy, ix)`` int arrays of shape ``xy.shape[:-1]``.
+        """
+        pts = np.asarray(xy, dtype=float)
+        if pts.ndim == 0 or pts.shape[-1] != 2:
+            raise ValueError(f"xy must have shape (..., 2), got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("xy contains NaN or infinite positions")
+
+        def nearest(c: np.ndarray, q: np.ndarray) -> np.ndarray:
+            if c.size == 1:
+                return np.zeros(q.shape, dtype=int)
+            idx = np.rint((q - c[0]) / (c[1] - c[0])).astype(int)
+            return np.clip(idx, 0, c.size - 1)
+
+        return nearest(self.y_m, pts[..., 1]), nearest(self.x_m, pts[..., 0])
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
+    """Write a file atomically: ``write(fh)`` fills a temp file beside ``path``, then rename.
+
+    On any error the temp file is removed and an existing file at ``path`` is left untouched.
+
+    Returns:
+        The destination path.
+    """
+    dest = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, dest)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return dest
+
+
+@dataclass(frozen=True, eq=False)
+class MapData:
+    """Contents of a map npz written by :meth:`StrengthMapper.save_npz`.
+
+    Attributes:
+        x_m: (nx,) and y_m: (ny,) cell centres in metres.
+        mean: (ny, nx) α posterior mean, N/cm³. std: (ny, nx) latent std, N/cm³.
+        fitness: (ny, nx) R² map in [0, 1], or None if no R² was measured.
+        points_xy: (n, 2) measurement positions in metres; points_alpha_ncm3: (n,);
+        points_r2: (n,), NaN where a measurement had no R².
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    fitness: np.ndarray | None
+    points_xy: np.ndarray
+    points_alpha_ncm3: np.ndarray
+    points_r2: np.ndarray
+
+
+def read_map_arrays(path: str | os.PathLike, map_keys: tuple[str, ...],
+                    optional_map_keys: tuple[str, ...] = (),
+                    extra_keys: tuple[str, ...] = (),
+                    uniform_axes: bool = True) -> dict[str, np.ndarray]:
+    """Read an npz holding axes ``x``, ``y`` and maps of shape ``(len(y), len(x))``.
+
+    Args:
+        path: npz file.
+        map_keys: required (ny, nx) float maps (may hold NaN, never ±inf).
+        optional_map_keys: (ny, nx) maps that may be absent.
+        extra_keys: other required arrays, returned unchecked.
+        uniform_axes: require uniformly spaced axes (map grids); otherwise only strictly
+            increasing (e.g. hypotheses given at irregular transect locations).
+
+    Returns:
+        dict of float arrays by key (``x``, ``y``, the maps present, the extra keys).
+
+    Raises:
+        MapFileError: naming the file and the missing or bad key.
+        FileNotFoundError: if the file does not exist.
+    """
+    try:
+        data = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError) as err:
+        raise MapFileError(f"{path}: not a readable npz file ({err})") from err
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise MapFileError(f"{path}: not an npz archive (a single .npy array?)")
+    out: dict[str, np.ndarray] = {}
+    with data:
+        for key in ("x", "y", *map_keys, *extra_keys):
+            if key not in data.files:
+                raise MapFileError(f"{path}: missing key {key!r} (has {sorted(data.files)})")
+        for key in ("x", "y", *map_keys, *optional_map_keys, *extra_keys):
+            if key not in data.files:
+                continue
+            try:
+                out[key] = np.asarray(data[key], dtype=float)
+            except (TypeError, ValueError) as err:
+                raise MapFileError(f"{path}: key {key!r} is not a numeric array ({err})") from err
+    for key in ("x", "y"):
+        try:
+            out[key] = _axis(out[key], key, uniform_axes)
+        except ValueError as err:
+            raise MapFileError(f"{path}: key {key!r}: {err}") from err
+    shape = (out["y"].size, out["x"].size)
+    for key in (*map_keys, *optional_map_keys):
+        if key not in out:
+            continue
+        if out[key].shape != shape:
+            raise MapFileError(f"{path}: key {key!r} has shape {out[key].shape}, expected "
+                               f"(len(y), len(x)) = {shape}")
+        if np.any(np.isinf(out[key])):
+            raise MapFileError(f"{path}: key {key!r} contains infinite values")
+    return out
+
+
+def load_map_npz(path: str | os.PathLike) -> MapData:
+    """Read and validate a map npz written by :meth:`StrengthMapper.save_npz`.
+
+    Raises:
+        MapFileError: naming the file and the missing or bad key.
+    """
+    arrays = read_map_arrays(path, ("mean", "std"), ("fitness",),
+                             ("points_xy", "points_alpha_ncm3", "points_r2"))
+    std = arrays["std"]
+    if not np.all(np.isfinite(std)) or np.any(std < 0):
+        raise MapFileError(f"{path}: key 'std' must be finite and >= 0")
+    pts = arrays["points_xy"]
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise MapFileError(f"{path}: key 'points_xy' has shape {pts.shape}, expected (n, 2)")
+    n = pts.shape[0]
+    for key in ("points_alpha_ncm3", "points_r2"):
+        if arrays[key].shape != (n,):
+            raise MapFileError(f"{path}: key {key!r} has shape {arrays[key].shape}, "
+                               f"expected ({n},) to match 'points_xy'")
+    fitness = arrays.get("fitness")
+    if fitness is not None and not np.all((fitness >= 0) & (fitness <= 1)):
+        raise MapFileError(f"{path}: key 'fitness' must lie in [0, 1]")
+    if n and np.any(np.isnan(arrays["mean"])):
+        raise MapFileError(f"{path}: key 'mean' contains NaN although measurements exist")
+    return MapData(arrays["x"], arrays["y"], arrays["mean"], std, fitness,
+                   pts, arrays["points_alpha_ncm3"], arrays["points_r2"])
+
+
+class StrengthMapper:
+    """The scout's online maps: α strength (mean, latent std) and R² model fitness.
+
+    Args:
+        grid: the map grid.
+        length_scale_m, signal_var, noise_var: α GP kernel (paper: 0.5 m, 5 (N/cm³)²,
+            0.2 (N/cm³)²).
+        prior_mean: α prior mean in N/cm³ (e.g. ``RegolithField.prior_mean_ncm3``) or
+            ``"running"``; with ``"running"`` the mean map is NaN until the first measurement.
+        fitness_length_scale_m: R² GP length scale; None uses ``length_scale_m``.
+        fitness_signal_var, fitness_noise_var, fitness_prior_mean: R² GP (see module doc).
+        capacity: initial measurement capacity of each GP (grows automatically).
+    """
+
+    def __init__(
+        self,
+        grid: MapGrid,
+        length_scale_m: float = 0.5,
+        signal_var: float = 5.0,
+        noise_var: float = 0.2,
+        prior_mean: float | Literal["running"] = "running",
+        fitness_length_scale_m: float | None = None,
+        fitness_signal_var: float = FITNESS_SIGNAL_VAR,
+        fitness_noise_var: float = FITNESS_NOISE_VAR,
+        fitness_prior_mean: float = FITNESS_PRIOR_MEAN,
+        capacity: int = 64,
+    ) -> None:
+        if not isinstance(grid, MapGrid):
+            raise TypeError(f"grid must be a MapGrid, got {type(grid).__name__}")
+        self.grid = grid
+        self.alpha_gp = IncrementalGP(grid.xy, length_scale_m, signal_var, noise_var,
+                                      prior_mean, capacity)
+        self.fitness_gp = IncrementalGP(
+            grid.xy,
+            length_scale_m if fitness_length_scale_m is None else fitness_length_scale_m,
+            fitness_signal_var, fitness_noise_var, fitness_prior_mean, capacity)
+        self._r2 = np.empty(capacity)  # NaN where a measurement had no R²
+        self._n = 0
+
+    def reset(self) -> None:
+        """Forget all measurements."""
+        self.alpha_gp.reset()
+        self.fitness_gp.reset()
+        self._n = 0
+
+    def copy(self) -> StrengthMapper:
+        """Independent snapshot (copies both GPs)."""
+        new = _copy.copy(self)
+        new.alpha_gp, new.fitness_gp = self.alpha_gp.copy(), self.fitness_gp.copy()
+        new._r2 = self._r2[: self._n].copy()
+        return new
+
+    def add_measurement(self, xy: np.ndarray, alpha_ncm3: float,
+                        r2: float | None = None) -> None:
+        """Add one footstep estimate.
+
+        Args:
+            xy: (2,) toe position in metres.
+            alpha_ncm3: estimated penetration resistance per unit area, N/cm³.
+            r2: R² of the footstep's linear fit, or None if unknown. Values ≤ 1 are accepted;
+                negative R² (a fit worse than a constant) counts as 0.
+
+        Raises:
+            ValueError: on bad shapes, NaN/inf, or r2 > 1.
+        """
+        pos = np.asarray(xy, dtype=float)
+        if pos.shape != (2,):
+            raise ValueError(f"xy must have shape (2,), got {pos.shape}")
+        self.add_measurements(pos[None, :], np.atleast_1d(np.asarray(alpha_ncm3, float)),
+                              None if r2 is None else np.atleast_1d(np.asarray(r2, float)))
+
+    def add_measurements(self, xy: np.ndarray, alpha_ncm3: np.ndarray,
+                         r2: np.ndarray | None = None) -> None:
+        """Add m footstep estimates at once (exact block update).
+
+        Args:
+            xy: (m, 2) positions in metres.
+            alpha_ncm3: (m,) strengths in N/cm³.
+            r2: (m,) R² values (all finite, ≤ 1; negatives count as 0), or None if unknown.
+        """
+        pos = np.asarray(xy, dtype=float)
+        alpha = np.asarray(alpha_ncm3, dtype=float)
+        if r2 is not None:
+            r2 = np.asarray(r2, dtype=float)
+            if r2.shape != alpha.shape:
+                raise ValueError(f"r2 must have the shape of alpha_ncm3 {alpha.shape}, got "
+                                 f"{r2.shape}")
+            if not np.all(np.isfinite(r2)):
+                raise ValueError("r2 contains NaN or infinite values; pass r2=None if unknown")
+            if np.any(r2 > 1.0):
+                raise ValueError(f"r2 must be <= 1, got max {r2.max()}")
+        self.alpha_gp.add_batch(pos, alpha)  # validates shapes and values
+        m = alpha.shape[0]
+        if r2 is not None:
+            self.fitness_gp.add_batch(pos, np.maximum(r2, 0.0))
+        if self._n + m > self._r2.size:
+            self._r2 = np.concatenate([self._r2[: self._n],
+                                       np.empty(max(self._r2.size, m))])
+        self._r2[self._n: self._n + m] = np.nan if r2 is None else r2
+        self._n += m
+
+    @property
+    def n_measurements(self) -> int:
+        """Number of footsteps added."""
+        return self._n
+
+    @property
+    def measurements(self) -> np.ndarray:
+        """(n, 4) raw rows ``(x_m, y_m, alpha_ncm3, r2)``; r2 is NaN where unknown."""
+        return np.column_stack([self.alpha_gp.positions, self.alpha_gp.values,
+                                self._r2[: self._n]])
+
+    def mean_map(self) -> np.ndarray:
+        """(ny, nx) α posterior mean, N/cm³."""
+        return self.alpha_gp.mean.reshape(self.grid.shape)
+
+    def std_map(self) -> np.ndarray:
+        """(ny, nx) α latent posterior std (noise excluded), N/cm³."""
+        return self.alpha_gp.std.reshape(self.grid.shape)
+
+    def fitness_map(self) -> np.ndarray:
+        """(ny, nx) R² model-fitness map, clipped to [0, 1] (prior mean where unmeasured)."""
+        return np.clip(self.fitness_gp.mean, 0.0, 1.0).reshape(self.grid.shape)
+
+    def save_npz(self, path: str | os.PathLike) -> Path:
+        """Write the maps atomically (temp file in the same directory, then rename).
+
+        Keys: ``x`` (nx,), ``y`` (ny,) metres; ``mean``, ``std`` (ny, nx) N/cm³; ``fitness``
+        (ny, nx) when any R² is known; ``points_xy`` (n, 2), ``points_alpha_ncm3`` (n,),
+        ``points_r2`` (n,) with NaN where unknown. The file is written exactly at ``path``
+        (no ``.npz`` suffix is added).
+
+        Returns:
+            The destination path.
+        """
+        rows = self.measurements
+        arrays = {"x": self.grid.x_m, "y": self.grid.y_m, "mean": self.mean_map(),
+                  "std": self.std_map(), "points_xy": rows[:, :2],
+                  "points_alpha_ncm3": rows[:, 2], "points_r2": rows[:, 3]}
+        if self.fitness_gp.n:
+            arrays["fitness"] = self.fitness_map()
+        return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+
+    def __repr__(self) -> str:
+        return (f"StrengthMapper(shape={self.grid.shape}, n={self._n}, alpha_gp={self.alpha_gp!r}, "
+                f"fitness_gp={self.fitness_gp!r})")
