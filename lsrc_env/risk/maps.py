@@ -1,0 +1,333 @@
+"""Traversal-risk maps: rover models behind one interface, and maps from a strength map.
+
+A rover model turns strength α_z [N/cm³] into slip, speed and (wheeled) axle torque. Slip
+in this interface lies in [0, 1] for both rovers: the model's slip where the rover moves, 1
+where it is immobilised (RHex: slip > 0.95, the paper's threshold; wheeled: no
+self-propelled steady state, the wheels sink to the axle). Speed is 0 exactly there, and
+that happens exactly where α_z < ``critical_alpha_ncm3``.
+
+:func:`risk_maps` evaluates slip, speed and torque at the map's mean and the probability
+of immobilisation ``p_stuck = P(α_true < α*)`` under the map's N(mean, std²).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+from scipy.special import ndtr
+
+from lsrc_env.risk.rft import WheeledParams, slip_and_torque_ratio, wheeled
+from lsrc_env.risk.rhex import RHexParams, critical_alpha_ncm3, rhex, rhex_lab, rhex_performance
+
+__all__ = [
+    "ROVER_PRESETS",
+    "RHexRover",
+    "RiskMaps",
+    "RoverModel",
+    "RoverPerformance",
+    "TorqueRoverModel",
+    "WheeledRover",
+    "get_rover",
+    "payload_sweep",
+    "risk_maps",
+]
+
+
+class RoverPerformance(NamedTuple):
+    """A rover's response to strength α (floats for scalar α, else arrays of its shape).
+
+    Attributes:
+        slip: slip in [0, 1]; 1 = immobilised.
+        speed_mps: forward speed [m/s]; 0 = immobilised.
+        torque_nm: axle torque per wheel [N m] (wheeled), None for legged rovers.
+    """
+
+    slip: np.ndarray | float
+    speed_mps: np.ndarray | float
+    torque_nm: np.ndarray | float | None
+
+
+@runtime_checkable
+class RoverModel(Protocol):
+    """What the risk maps, the planners and the environment need from a rover."""
+
+    name: str
+    payload_kg: float
+
+    @property
+    def nominal_speed_mps(self) -> float:
+        """Speed at zero slip [m/s]."""
+
+    @property
+    def critical_alpha_ncm3(self) -> float:
+        """Strength below which the rover is immobilised [N/cm³]."""
+
+    def performance(self, alpha_ncm3) -> RoverPerformance:
+        """Slip, speed and torque at strength α [N/cm³] (any shape)."""
+
+    def slip(self, alpha_ncm3):
+        """Slip in [0, 1] at strength α [N/cm³]."""
+
+    def speed_mps(self, alpha_ncm3):
+        """Forward speed [m/s] at strength α [N/cm³]."""
+
+
+@runtime_checkable
+class TorqueRoverModel(RoverModel, Protocol):
+    """A rover model that also predicts the axle torque (wheeled)."""
+
+    def torque_nm(self, alpha_ncm3):
+        """Axle torque per wheel [N m] at strength α [N/cm³]."""
+
+
+def _check_payload(payload_kg: float) -> None:
+    if not (isinstance(payload_kg, (int, float)) and np.isfinite(payload_kg)
+            and payload_kg >= 0):
+        raise ValueError(f"payload_kg must be a finite number >= 0, got {payload_kg!r}")
+
+
+def _scalar_or_array(alpha: np.ndarray, *values):
+    if alpha.ndim == 0:
+        return tuple(None if v is None else float(v) for v in values)
+    return values
+
+
+@dataclass(frozen=True)
+class RHexRover:
+    """RHex-class rover (rotary walking, :mod:`lsrc_env.risk.rhex`) with a payload.
+
+    Attributes:
+        params: robot parameters.
+        payload_kg: payload [kg].
+        name: label used in figures and files.
+    """
+
+    params: RHexParams
+    payload_kg: float = 0.0
+    name: str = "rhex"
+
+    def __post_init__(self) -> None:
+        _check_payload(self.payload_kg)
+
+    @property
+    def nominal_speed_mps(self) -> float:
+        """Full-stride speed ``2 R ω / π`` [m/s]."""
+        return self.params.max_speed_mps
+
+    @property
+    def critical_alpha_ncm3(self) -> float:
+        """Strength at which the slip reaches the paper's 0.95 [N/cm³]."""
+        return critical_alpha_ncm3(self.params, self.payload_kg)
+
+    def performance(self, alpha_ncm3) -> RoverPerformance:
+        """Slip (1 where stuck), speed (0 where stuck); no torque. See :class:`RoverModel`."""
+        alpha = np.asarray(alpha_ncm3, dtype=float)
+        p = rhex_performance(alpha, self.params, self.payload_kg)
+        slip = np.where(p.stuck, 1.0, p.slip)
+        speed = np.where(p.stuck, 0.0, p.speed_mps)
+        return RoverPerformance(*_scalar_or_array(alpha, slip, speed, None))
+
+    def slip(self, alpha_ncm3):
+        """Slip in [0, 1] at strength α [N/cm³]."""
+        return self.performance(alpha_ncm3).slip
+
+    def speed_mps(self, alpha_ncm3):
+        """Forward speed [m/s] at strength α [N/cm³]."""
+        return self.performance(alpha_ncm3).speed_mps
+
+
+@dataclass(frozen=True)
+class WheeledRover:
+    """Rigid-wheeled rover (RFT steady state, :mod:`lsrc_env.risk.rft`) with a payload.
+
+    Speed is ``nominal_speed_mps · (1 - slip)`` (slip ``s = 1 - v / (ω R)``); the torque is
+    the axle torque of one wheel.
+
+    Attributes:
+        params: rover parameters.
+        payload_kg: payload [kg].
+        name: label used in figures and files.
+    """
+
+    params: WheeledParams
+    payload_kg: float = 0.0
+    name: str = "wheeled"
+
+    def __post_init__(self) -> None:
+        _check_payload(self.payload_kg)
+
+    @property
+    def nominal_speed_mps(self) -> float:
+        """Rim speed ωR [m/s]."""
+        return self.params.nominal_speed_mps
+
+    @property
+    def critical_alpha_ncm3(self) -> float:
+        """Strength at which the wheels sink to the axle [N/cm³]."""
+        return self.params.critical_alpha_ncm3(self.payload_kg)
+
+    def performance(self, alpha_ncm3) -> RoverPerformance:
+        """Slip, speed and per-wheel axle torque from the W̃ table. See :class:`RoverModel`."""
+        alpha = np.asarray(alpha_ncm3, dtype=float)
+        if np.isnan(alpha).any():
+            raise ValueError("alpha_ncm3 contains NaN")
+        k = self.params.w_tilde_times_alpha_ncm3(self.payload_kg)
+        with np.errstate(divide="ignore"):
+            w_tilde = np.where(alpha > 0, k / alpha, np.inf)
+        slip, torque_ratio = slip_and_torque_ratio(w_tilde)
+        load_times_r = self.params.wheel_load_n(self.payload_kg) * self.params.wheel_radius_m
+        speed = self.params.nominal_speed_mps * (1.0 - slip)
+        return RoverPerformance(*_scalar_or_array(alpha, slip, speed, load_times_r * torque_ratio))
+
+    def slip(self, alpha_ncm3):
+        """Slip in [0, 1] at strength α [N/cm³]."""
+        return self.performance(alpha_ncm3).slip
+
+    def speed_mps(self, alpha_ncm3):
+        """Forward speed [m/s] at strength α [N/cm³]."""
+        return self.performance(alpha_ncm3).speed_mps
+
+    def torque_nm(self, alpha_ncm3):
+        """Axle torque per wheel [N m] at strength α [N/cm³]."""
+        return self.performance(alpha_ncm3).torque_nm
+
+
+#: Rover names accepted by :func:`get_rover`: (adapter class, default parameters).
+ROVER_PRESETS = {
+    "rhex_lab": (RHexRover, rhex_lab),
+    "rhex": (RHexRover, rhex),
+    "wheeled": (WheeledRover, wheeled),
+}
+
+
+def get_rover(name: str, payload_kg: float = 0.0, **overrides) -> RoverModel:
+    """A rover model by preset name, with a payload and optional parameter overrides.
+
+    Args:
+        name: one of ``rhex_lab``, ``rhex``, ``wheeled``.
+        payload_kg: payload [kg] (>= 0).
+        **overrides: fields of the preset's parameter dataclass (:class:`RHexParams` or
+            :class:`WheeledParams`), e.g. ``leg_width_m=0.03`` or ``wheel_radius_m=0.2``.
+
+    Returns:
+        The rover model.
+
+    Raises:
+        ValueError: unknown name or override key (the message lists the allowed ones), or
+            an invalid value.
+    """
+    if name not in ROVER_PRESETS:
+        raise ValueError(f"unknown rover {name!r}; allowed: {', '.join(ROVER_PRESETS)}")
+    cls, preset = ROVER_PRESETS[name]
+    allowed = [f.name for f in fields(preset)]
+    unknown = sorted(set(overrides) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown parameter(s) {unknown} for rover {name!r}; allowed: "
+                         f"{', '.join(allowed)}")
+    return cls(params=replace(preset, **overrides), payload_kg=payload_kg, name=name)
+
+
+@dataclass(frozen=True, eq=False)
+class RiskMaps:
+    """Traversal-risk maps of one rover configuration, all (ny, nx) like the strength map.
+
+    Attributes:
+        slip: slip in [0, 1] at the map's mean strength (1 = immobilised).
+        speed_mps: forward speed at the mean strength [m/s].
+        p_stuck: probability of immobilisation in [0, 1], ``P(α_true < α*)``.
+        obstacle: bool, ``p_stuck > threshold`` (True = do not enter).
+        torque_nm: axle torque per wheel at the mean strength [N m] (wheeled), else None.
+        critical_alpha_ncm3: the rover's α* [N/cm³].
+        threshold: the p_stuck threshold of ``obstacle``.
+        rover_name: the rover's name.
+    """
+
+    slip: np.ndarray
+    speed_mps: np.ndarray
+    p_stuck: np.ndarray
+    obstacle: np.ndarray
+    torque_nm: np.ndarray | None
+    critical_alpha_ncm3: float
+    threshold: float
+    rover_name: str
+
+
+def risk_maps(mean_ncm3, std_ncm3, rover: RoverModel, threshold: float = 0.5) -> RiskMaps:
+    """Risk maps of ``rover`` from a strength map's mean and (latent) std.
+
+    ``p_stuck = Φ((α* - mean) / std)``, the probability that the true strength is below the
+    rover's critical strength α* when it is distributed N(mean, std²) (the kriging
+    posterior); where std = 0 it is 1 if mean < α* else 0. For a cell that looks passable
+    (mean > α*), more uncertainty raises p_stuck towards 1/2; for a cell that looks
+    impassable it lowers it towards 1/2. The Gaussian's mass below 0 counts as stuck.
+
+    Args:
+        mean_ncm3: (ny, nx) (or any shape) mean strength [N/cm³].
+        std_ncm3: std [N/cm³], same shape, >= 0.
+        rover: a :class:`RoverModel` (see :func:`get_rover`).
+        threshold: p_stuck above which a cell is an obstacle, in [0, 1].
+
+    Returns:
+        :class:`RiskMaps`.
+
+    Raises:
+        ValueError: shape mismatch, negative or NaN std, NaN mean, or a threshold outside
+            [0, 1].
+    """
+    mean = np.asarray(mean_ncm3, dtype=float)
+    std = np.asarray(std_ncm3, dtype=float)
+    if mean.shape != std.shape:
+        raise ValueError(f"mean_ncm3 {mean.shape} and std_ncm3 {std.shape} must have the "
+                         "same shape")
+    if not np.all(std >= 0):
+        raise ValueError("std_ncm3 must be >= 0 everywhere (and not NaN)")
+    if not 0.0 <= threshold <= 1.0:
+        raise ValueError(f"threshold must be in [0, 1], got {threshold!r}")
+    perf = rover.performance(mean)
+    crit = float(rover.critical_alpha_ncm3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p_stuck = ndtr((crit - mean) / std)
+    zero_std = std == 0
+    if zero_std.any():
+        p_stuck = np.where(zero_std, (mean < crit).astype(float), p_stuck)
+    torque = perf.torque_nm if isinstance(rover, TorqueRoverModel) else None
+    return RiskMaps(slip=np.asarray(perf.slip), speed_mps=np.asarray(perf.speed_mps),
+                    p_stuck=p_stuck, obstacle=p_stuck > threshold,
+                    torque_nm=None if torque is None else np.asarray(torque),
+                    critical_alpha_ncm3=crit, threshold=float(threshold),
+                    rover_name=rover.name)
+
+
+def payload_sweep(alpha_map_ncm3, rover_name: str, payloads_kg, slip_threshold: float | None = None,
+                  **overrides) -> tuple[np.ndarray, np.ndarray]:
+    """Fraction of a strength map that is high-risk, for a range of payloads.
+
+    A cell is high-risk where the rover is immobilised (α < α*), or, with
+    ``slip_threshold``, where its slip exceeds that value.
+
+    Args:
+        alpha_map_ncm3: strength map [N/cm³] (taken as the truth), any shape.
+        rover_name: a :func:`get_rover` name.
+        payloads_kg: (k,) payloads [kg].
+        slip_threshold: optional slip in [0, 1) above which a cell also counts.
+        **overrides: rover parameter overrides, as in :func:`get_rover`.
+
+    Returns:
+        ``(payloads_kg (k,), risk_area_fraction (k,))``, fractions in [0, 1].
+    """
+    alpha = np.asarray(alpha_map_ncm3, dtype=float)
+    payloads = np.atleast_1d(np.asarray(payloads_kg, dtype=float))
+    if payloads.ndim != 1 or payloads.size == 0:
+        raise ValueError("payloads_kg must be a non-empty 1-D sequence of payloads [kg]")
+    if slip_threshold is not None and not 0.0 <= slip_threshold < 1.0:
+        raise ValueError(f"slip_threshold must be in [0, 1) or None, got {slip_threshold!r}")
+    fractions = np.empty(payloads.size)
+    for k, payload in enumerate(payloads):
+        perf = get_rover(rover_name, float(payload), **overrides).performance(alpha)
+        risky = np.asarray(perf.speed_mps) == 0.0
+        if slip_threshold is not None:
+            risky |= np.asarray(perf.slip) > slip_threshold
+        fractions[k] = risky.mean()
+    return payloads, fractions
