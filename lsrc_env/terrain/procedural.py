@@ -187,7 +187,7 @@ def _check_rng(rng: Any) -> np.random.Generator:
 
 
 # The RBF covariance falls to exp(-12.5) ≈ 4e-6 at 5 length scales: padding the torus by that
-# much makes the wrap-around error of the circulant embedding negligible.
+# much makes the wrap-around error of the circulant embedding negligible (< 1e-4).
 _PAD_LENGTH_SCALES = 5.0
 
 
@@ -216,7 +216,9 @@ def gaussian_random_field(shape: tuple[int, int], resolution_m: float, length_sc
         if not np.isfinite(value) or value <= 0:
             raise ValueError(f"{name} must be finite and > 0, got {value}")
     pad = int(np.ceil(_PAD_LENGTH_SCALES * length_scale_m / resolution_m)) + 1
-    my, mx = sfft.next_fast_len(ny + pad), sfft.next_fast_len(nx + pad)
+    # Every lag inside the crop must be exact, and the kernel must also have decayed by half
+    # the torus (else a grid much smaller than l leaves percent-level negative eigenvalues).
+    my, mx = (sfft.next_fast_len(max(n + pad, 2 * pad)) for n in (ny, nx))
 
     def axis_eigenvalues(m: int) -> np.ndarray:
         lag = np.minimum(np.arange(m), m - np.arange(m)) * resolution_m
@@ -244,6 +246,9 @@ def _cell_blocks(array: np.ndarray, cell_px: int) -> np.ndarray:
     return array.reshape(cy, cell_px, cx, cell_px).transpose(0, 2, 1, 3).reshape(cy, cx, -1)
 
 
+_MAX_LOG_AMPLITUDE = 20.0
+
+
 def _log_amplitude_for_cv(scores: np.ndarray, cv: float) -> float:
     """σ such that exp(σ·scores) has coefficient of variation ``cv`` over these samples."""
     if cv == 0:
@@ -253,7 +258,10 @@ def _log_amplitude_for_cv(scores: np.ndarray, cv: float) -> float:
         values = np.exp(sigma * (scores - scores.max()))
         return values.std() / values.mean() - cv
 
-    return float(brentq(excess, 0.0, 20.0, xtol=1e-10))
+    if excess(_MAX_LOG_AMPLITUDE) < 0:
+        raise ValueError(f"cell_cv = {cv} is beyond what a cell of {scores.size} grid cells "
+                         f"can hold; use a finer resolution_m")
+    return float(brentq(excess, 0.0, _MAX_LOG_AMPLITUDE, xtol=1e-10))
 
 
 def textured_cells(cell_mean_ncm3: np.ndarray, cell_cv: np.ndarray, cell_px: int,
