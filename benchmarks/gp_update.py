@@ -29,9 +29,14 @@ from lsrc_env.mapping.gp import IncrementalGP
 from lsrc_env.mapping.maps import MapGrid
 
 SIZES = (100, 500, 1000, 2000)
-INC_REPEATS = 15
-SK_REPEATS = {100: 5, 500: 3, 1000: 3, 2000: 1}
+INC_REPEATS = 30
+SK_REPEATS = {100: 5, 500: 3, 1000: 3, 2000: 2}
 LENGTH_M, SIGNAL_VAR, NOISE_VAR = 0.5, 5.0, 0.2
+
+
+def _per_block(n: int) -> int:
+    """Incremental adds timed after each sklearn repeat at size n."""
+    return -(-INC_REPEATS // SK_REPEATS[n])
 
 
 def sklearn_update(xy: np.ndarray, y: np.ndarray, grid_xy: np.ndarray
@@ -60,7 +65,7 @@ def incremental_update(gp: IncrementalGP, xy: np.ndarray, value: float
 def main() -> None:
     grid = MapGrid.from_extent(0.0, 15.0, 0.0, 10.0, 0.1)
     rng = np.random.default_rng(0)
-    n_total = max(SIZES) + INC_REPEATS
+    n_total = max(SIZES) + max(_per_block(n) * SK_REPEATS[n] for n in SIZES)
     xy = rng.uniform([0.0, 0.0], [15.0, 10.0], size=(n_total, 2))
     alpha = 1.2 + 0.5 * np.sin(xy[:, 0]) * np.cos(0.7 * xy[:, 1]) + rng.normal(0, 0.3, n_total)
 
@@ -79,23 +84,28 @@ def main() -> None:
         worst = 0.0
         for n in SIZES:
             gp.add_batch(xy[gp.n:n], alpha[gp.n:n])  # the model now holds exactly xy[:n]
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                sk = [sklearn_update(xy[: n + 1], alpha[: n + 1], grid.xy)
-                      for _ in range(SK_REPEATS[n])]
-            inc = [incremental_update(gp, xy[n], alpha[n])]
-            d_mean = float(np.abs(inc[0][1] - sk[-1][1]).max())
-            d_std = float(np.abs(inc[0][2] - sk[-1][2]).max())
-            inc += [incremental_update(gp, xy[i], alpha[i])
-                    for i in range(n + 1, n + INC_REPEATS)]
-            t_inc = float(np.median([t for t, _, _ in inc]))
-            t_sk = float(np.median([t for t, _, _ in sk]))
-            speedups[n] = t_sk / t_inc
+            t_sk, t_inc, d_mean, d_std = [], [], 0.0, 0.0
+            # Interleave the two sides so that load from other processes hits both alike.
+            for _ in range(SK_REPEATS[n]):
+                m = gp.n + 1
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    seconds, sk_mean, sk_std = sklearn_update(xy[:m], alpha[:m], grid.xy)
+                t_sk.append(seconds)
+                for j in range(_per_block(n)):
+                    seconds, mean, std = incremental_update(gp, xy[gp.n], alpha[gp.n])
+                    t_inc.append(seconds)
+                    if j == 0:  # same m points as the sklearn refit just before
+                        d_mean = max(d_mean, float(np.abs(mean - sk_mean).max()))
+                        d_std = max(d_std, float(np.abs(std - sk_std).max()))
+            speedups[n] = float(np.median(t_sk) / np.median(t_inc))
             worst = max(worst, d_mean, d_std)
-            print(f"{n:>5} {1e3 * t_inc:>15.2f} {1e3 * t_sk:>11.1f} {speedups[n]:>8.1f} "
-                  f"{len(inc):>5}/{len(sk):<5} {d_mean:>11.2e} {d_std:>10.2e}")
-    print("incremental: median over consecutive adds at n .. n+14 (model grows by one each);"
-          " diffs compare the first add with the sklearn refit on the same n+1 points")
+            print(f"{n:>5} {1e3 * np.median(t_inc):>15.2f} {1e3 * np.median(t_sk):>11.1f} "
+                  f"{speedups[n]:>8.1f} {len(t_inc):>5}/{len(t_sk):<5} {d_mean:>11.2e} "
+                  f"{d_std:>10.2e}")
+    print(f"incremental: median over {INC_REPEATS} consecutive adds from n on (the model grows "
+          "by one each), interleaved with the sklearn repeats; diffs compare an add with the "
+          "sklearn refit on the same points")
     print(f"RESULT speedup_n1000={speedups[1000]:.1f} max_abs_diff={worst:.3e}")
 
 

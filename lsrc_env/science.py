@@ -3,20 +3,21 @@
 Following the paper and the lab's prior work (Liu et al. 2023), ground is scientifically
 valuable where the measurements *disagree with a prior hypothesis*, where the linear granular
 model *fits poorly* (low R²: crusts, cohesion, ice, layering), and where the map is still
-*uncertain*. :func:`science_reward` combines three terms, each in [0, 1):
+*uncertain*. :func:`science_reward` combines three terms, each in [0, 1]:
 
 - discrepancy ``1 − exp(−z² / (2 z₀²))`` with ``z = |μ − h| / sqrt(σ² + σ_h²)``: the GP mean μ
   against the hypothesis h, in units of the combined latent uncertainty (σ the map's latent
   std, σ_h the hypothesis' own std). ``z₀`` (default 2, "two sigma") sets how large a
   departure counts: z = z₀ gives 0.39, z = 2 z₀ gives 0.86, while deviations consistent with
-  noise (z ≲ 1) stay ≲ 0.12, so the term is nearly flat where the hypothesis holds;
+  noise (z ≲ 1) stay ≲ 0.12, so the term is nearly flat where the hypothesis holds. It
+  saturates (≈ 1) beyond z ≈ 4 z₀; :func:`discrepancy_z` ranks such large departures;
 - low fitness ``1 − R̄²`` from the fitness map (R̄² clipped to [0, 1]);
 - information ``1 − exp(−σ²)`` with σ² the latent variance in (N/cm³)² (the paper's prior
   variance C = 5 gives 0.993 on unexplored ground; a well-measured cell with σ² ≈ 0.1 gives
   0.1).
 
 The reward is the weighted mean of the terms that are available (no hypothesis: no
-discrepancy term; no fitness map: no fitness term), so it lies in [0, 1) for any weights.
+discrepancy term; no fitness map: no fitness term), so it lies in [0, 1] for any weights.
 Targets (:func:`select_targets`) are greedy reward peaks at least ``min_spacing_m`` apart.
 """
 
@@ -97,7 +98,7 @@ def science_reward(
     hypothesis_std: np.ndarray | float | None = None,
     weights: ScienceWeights | None = None,
 ) -> np.ndarray:
-    """Science reward map in [0, 1) (see the module docstring for the terms).
+    """Science reward map in [0, 1] (see the module docstring for the terms).
 
     Args:
         mean: (ny, nx) GP mean of α, N/cm³ (or the hypothesis' quantity, same units).
