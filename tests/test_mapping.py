@@ -300,9 +300,23 @@ def test_fitness_map_is_clipped_and_negative_r2_counts_as_zero():
     assert mapper.measurements[0, 3] == -3.0  # the raw value is kept
     with pytest.raises(ValueError, match="r2 must be <= 1"):
         mapper.add_measurement(np.array([1.0, 0.5]), 1.0, r2=1.5)
-    with pytest.raises(ValueError, match="r2=None"):
-        mapper.add_measurement(np.array([1.0, 0.5]), 1.0, r2=float("nan"))
+    with pytest.raises(ValueError, match="infinite"):
+        mapper.add_measurement(np.array([1.0, 0.5]), 1.0, r2=float("inf"))
     assert mapper.n_measurements == 3
+
+
+def test_unknown_r2_as_nan_updates_strength_but_not_fitness():
+    """The measurement logs mark a missing R² with NaN; such rows feed only the α map."""
+    grid = MapGrid.from_extent(0, 4, 0, 1, 0.25)
+    mapper = StrengthMapper(grid, prior_mean=1.0)
+    xy = np.array([[0.5, 0.5], [2.0, 0.5], [3.5, 0.5]])
+    mapper.add_measurements(xy, np.array([0.5, 0.6, 0.7]), np.array([0.3, np.nan, 0.4]))
+    mapper.add_measurement(np.array([2.0, 0.6]), 0.6, r2=float("nan"))
+    assert mapper.n_measurements == 4 and mapper.alpha_gp.n == 4
+    assert mapper.fitness_gp.n == 2
+    np.testing.assert_array_equal(np.isnan(mapper.measurements[:, 3]), [0, 1, 0, 1])
+    iy, ix = grid.index_of(np.array([2.0, 0.5]))
+    assert mapper.fitness_map()[iy, ix] > 0.9  # 1.5 m (3 l) from any known R²: near prior 1
 
 
 def _mapper_with_data(r2=True):

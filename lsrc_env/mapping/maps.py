@@ -355,11 +355,12 @@ class StrengthMapper:
         Args:
             xy: (2,) toe position in metres.
             alpha_ncm3: estimated penetration resistance per unit area, N/cm³.
-            r2: R² of the footstep's linear fit, or None if unknown. Values ≤ 1 are accepted;
-                negative R² (a fit worse than a constant) counts as 0.
+            r2: R² of the footstep's linear fit; None or NaN if unknown (the convention of the
+                measurement logs). Values ≤ 1 are accepted; negative R² (a fit worse than a
+                constant) counts as 0 in the fitness map.
 
         Raises:
-            ValueError: on bad shapes, NaN/inf, or r2 > 1.
+            ValueError: on bad shapes, NaN/inf position or α, infinite r2, or r2 > 1.
         """
         pos = np.asarray(xy, dtype=float)
         if pos.shape != (2,):
@@ -374,7 +375,8 @@ class StrengthMapper:
         Args:
             xy: (m, 2) positions in metres.
             alpha_ncm3: (m,) strengths in N/cm³.
-            r2: (m,) R² values (all finite, ≤ 1; negatives count as 0), or None if unknown.
+            r2: (m,) R² values (≤ 1; negatives count as 0; NaN where unknown), or None if
+                unknown for all. Only footsteps with a known R² update the fitness map.
         """
         pos = np.asarray(xy, dtype=float)
         alpha = np.asarray(alpha_ncm3, dtype=float)
@@ -383,14 +385,15 @@ class StrengthMapper:
             if r2.shape != alpha.shape:
                 raise ValueError(f"r2 must have the shape of alpha_ncm3 {alpha.shape}, got "
                                  f"{r2.shape}")
-            if not np.all(np.isfinite(r2)):
-                raise ValueError("r2 contains NaN or infinite values; pass r2=None if unknown")
+            if np.any(np.isinf(r2)):
+                raise ValueError("r2 contains infinite values (use NaN or None for unknown)")
             if np.any(r2 > 1.0):
-                raise ValueError(f"r2 must be <= 1, got max {r2.max()}")
+                raise ValueError(f"r2 must be <= 1, got max {np.nanmax(r2)}")
         self.alpha_gp.add_batch(pos, alpha)  # validates shapes and values
         m = alpha.shape[0]
         if r2 is not None:
-            self.fitness_gp.add_batch(pos, np.maximum(r2, 0.0))
+            known = ~np.isnan(r2)
+            self.fitness_gp.add_batch(pos[known], np.maximum(r2[known], 0.0))
         if self._n + m > self._r2.size:
             self._r2 = np.concatenate([self._r2[: self._n],
                                        np.empty(max(self._r2.size, m))])
