@@ -115,7 +115,7 @@ class IncrementalGP:
             raise ValueError(f"grid_xy must have shape (G, 2) with G >= 1, got {grid.shape}")
         if not np.all(np.isfinite(grid)):
             raise ValueError("grid_xy contains NaN or infinite positions")
-        self._grid = np.ascontiguousarray(grid)
+        self._grid = grid.copy()  # own copy: freezing it must not freeze the caller's array
         self._grid.setflags(write=False)
         self.length_scale_m = _positive_float(length_scale_m, "length_scale_m")
         self.signal_var = _positive_float(signal_var, "signal_var")
