@@ -87,17 +87,20 @@ def test_wheel_rim_stresses_never_do_positive_work():
     assert power.max() <= 1e-12
 
 
-def test_literal_paper_angles_push_a_rolling_wheel_forward():
-    # β = -θ, γ = atan2(-sin θ, 1 - s - cos θ) taken literally: at zero slip the soil would
-    # drive the wheel forward for every sinkage, which is why the module uses Li's angles.
+def test_other_angle_readings_push_a_rolling_wheel_forward():
+    # At zero slip the soil must resist rolling (F_x < 0). The paper's angles taken
+    # literally (β = -θ, γ = atan2(-sin θ, 1 - s - cos θ), F_x = ∫α_x), and β = -θ with
+    # Li's γ (F_x = -∫α_x), both drive the wheel forward for every sinkage instead.
     theta0 = np.linspace(0.05, np.pi / 2, 30)
-    fx = []
-    for t0 in theta0:
-        def integrand(t, t0=t0):
-            gamma = np.arctan2(-np.sin(t), 1 - np.cos(t))
-            return alpha_x(-t, gamma) * (np.cos(t) - np.cos(t0))
-        fx.append(quad(integrand, 0, t0)[0])
-    assert np.min(fx) > 0
+
+    def fx(t0, stress):
+        return quad(lambda t: stress(t) * (np.cos(t) - np.cos(t0)), 0, t0)[0]
+
+    literal = [fx(t0, lambda t: alpha_x(-t, np.arctan2(-np.sin(t), 1 - np.cos(t))))
+               for t0 in theta0]
+    flipped_beta = [fx(t0, lambda t: -alpha_x(-t, np.arctan2(np.sin(t), 1 - np.cos(t))))
+                    for t0 in theta0]
+    assert np.min(literal) > 0 and np.min(flipped_beta) > 0
     assert np.all(wheel_forces(theta0, 0.0).fx < 0)  # ours: rolling resistance
 
 

@@ -18,7 +18,8 @@ and the stresses per unit depth act as ``(σ_x, σ_z) = ζ (-α_x, α_z) |z|``: 
 positive when it *opposes* the horizontal part of the motion. Only this reading makes the
 generic stresses dissipative (their power is negative over the whole fitted (β, γ) domain);
 the paper's literal ``β = -θ, γ = atan2(-sin θ, ·)`` gives soil forces that push a
-non-slipping wheel forward and has no self-propelled steady state above s ≈ 0.3.
+non-slipping wheel forward and has no physical steady state; ``β = -θ`` with Li's γ gives
+net thrust at every sinkage and slip, so no balance either.
 
 Everything is dimensionless: forces in units of ``ζ R² ℓ``, torque in ``ζ R³ ℓ``; the
 steady state depends only on ``W̃ = m g / (ζ R² ℓ)``. Maps use a table in W̃ built once
@@ -59,8 +60,9 @@ RFT_GENERIC_COEFFS = {
 }
 _C = RFT_GENERIC_COEFFS
 
-# Gauss-Legendre order of the rim integral: 128 nodes converge the forces and torque to
-# < 1e-5 relative over 0 < θ0 ≤ π/2, 0 ≤ s ≤ 1 (checked against 1024 nodes in the tests).
+# Gauss-Legendre order of the rim integral: with 128 nodes forces and torque agree with
+# adaptive quadrature to < 1e-6 of F_z over 0 < θ0 ≤ π/2, 0 ≤ s ≤ 1 (tested); 64 nodes
+# leave 2e-3 errors in the torque near the axle.
 _N_QUAD = 128
 _QUAD_X, _QUAD_W = np.polynomial.legendre.leggauss(_N_QUAD)
 _QUAD_X = 0.5 * (_QUAD_X + 1.0)  # nodes on [0, 1]
