@@ -39,19 +39,25 @@ class _Strict(BaseModel):
 
 
 class ProceduralConfig(_Strict):
-    """Parameters of the procedural field generator (used when ``scenario.name: procedural``)."""
+    """Parameters of the procedural field generator (used when ``scenario.name: procedural``).
+
+    ``kind: grf`` draws log α from the GP's RBF kernel family (median, sigma_log,
+    length_scale_m); ``patchwork`` draws Ames-like prepared cells of ``cell_size_m``. Soft
+    pockets, crust patches and relief are layered on top.
+    """
 
     width_m: Pos = 10.0
-    height_m: Pos = 15.0
-    kind: Literal["grf", "patchwork", "mixed"] = "mixed"
-    length_scale_m: Pos = 1.5
-    median_alpha_ncm3: Pos = 1.0
-    log_std: NonNeg = 0.8
-    soft_pockets: Annotated[int, Field(ge=0)] = 3
-    soft_alpha_ncm3: Pos = 0.12
-    soft_radius_m: Pos = 1.2
-    crusts: Annotated[int, Field(ge=0)] = 2
-    elevation: bool = False
+    height_m: Pos = 10.0
+    kind: Literal["grf", "patchwork"] = "grf"
+    median_alpha_ncm3: Pos = 1.5
+    sigma_log: NonNeg = 0.7
+    length_scale_m: Pos = 0.5
+    cell_size_m: Pos = 1.0
+    soft_pockets: Annotated[int, Field(ge=0, le=50)] = 3
+    soft_alpha_ncm3: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [0.05, 0.3]
+    soft_radius_m: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [0.3, 0.8]
+    crusts: Annotated[int, Field(ge=0, le=50)] = 2
+    elevation: bool = True
 
 
 class ScenarioConfig(_Strict):
