@@ -1,0 +1,270 @@
+"""Grid planner: Dijkstra on an 8-connected grid with a risk cost, then a smooth timed path.
+
+Cost per metre of a cell = 1 + w_risk · p_stuck + w_slip · slip (a missing layer adds
+nothing); an edge between neighbouring cells costs its length times the mean of the two
+cells' costs. Obstacle cells are impassable by default (or cost ``obstacle_cost_per_m``);
+a diagonal step needs both cells beside it passable, so the path never squeezes between
+cells that touch only at a corner. The start cell is always passable, so a rover standing
+on a cell newly marked as an obstacle can drive off it.
+
+The cell path is then shortened by string pulling (a shortcut replaces a stretch of the
+path only if it touches no obstacle and costs no more), its corners are rounded with the
+largest fillet (up to ``max_fillet_radius_m``) that stays clear of obstacles, and it is
+timed for a point mass with the speed and acceleration limits (and, optionally, the
+estimated speed map), stopping at each goal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import dijkstra
+
+from lsrc_env.planning.base import (
+    Path,
+    Planner,
+    PlanningMaps,
+    check_positive,
+    fillet_tangent_m,
+    register_planner,
+    time_parametrise,
+    turning_angles,
+)
+from lsrc_env.planning.obstacles import ObstacleSet
+
+__all__ = ["GridPlanner", "cost_per_m"]
+
+_NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+# Opposite-direction string-pulling passes after the first (see _taut).
+_TAUT_PASSES = 3
+# Fillet radii tried, as fractions of the largest that fits: halve until clear.
+_FILLET_FRACTIONS = 0.5 ** np.arange(8)
+
+
+def cost_per_m(maps: PlanningMaps, w_risk: float, w_slip: float) -> np.ndarray:
+    """Traversal cost per metre (ny, nx) of each cell, >= 1 (obstacles not included)."""
+    cost = np.ones(maps.shape)
+    if maps.p_stuck is not None:
+        cost += w_risk * maps.p_stuck
+    if maps.slip is not None:
+        cost += w_slip * maps.slip
+    return cost
+
+
+@register_planner("grid")
+@dataclass(frozen=True)
+class GridPlanner(Planner):
+    """Risk-weighted shortest paths on the map grid, visited goal by goal.
+
+    Args:
+        w_risk: weight of p_stuck in the cost per metre (10: a cell with p_stuck = 0.5
+            costs as much as 6 m of safe ground per metre).
+        w_slip: weight of the predicted slip in the cost per metre.
+        obstacle_cost_per_m: cost per metre of obstacle cells; None (default) makes them
+            impassable.
+        max_fillet_radius_m: largest corner fillet [m]; 0 keeps sharp corners (the rover
+            then stops at each).
+        use_speed_map: cap the speed by the maps' ``speed_mps`` layer.
+        max_speed_mps: speed limit [m/s] (paper: 1).
+        max_accel_mps2: acceleration limit [m/s²] (paper: 1).
+        dt_s: sample interval [s] (paper: 0.01).
+    """
+
+    w_risk: float = 10.0
+    w_slip: float = 0.0
+    obstacle_cost_per_m: float | None = None
+    max_fillet_radius_m: float = 1.0
+    use_speed_map: bool = False
+    max_speed_mps: float = 1.0
+    max_accel_mps2: float = 1.0
+    dt_s: float = 0.01
+
+    def __post_init__(self) -> None:
+        check_positive(max_speed_mps=self.max_speed_mps, max_accel_mps2=self.max_accel_mps2,
+                       dt_s=self.dt_s)
+        for name in ("w_risk", "w_slip", "max_fillet_radius_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.obstacle_cost_per_m is not None:
+            check_positive(obstacle_cost_per_m=self.obstacle_cost_per_m)
+
+    def _plan(self, start_xy: np.ndarray, goals_xy: np.ndarray, maps: PlanningMaps) -> Path:
+        if self.use_speed_map and maps.speed_mps is None:
+            raise ValueError("use_speed_map=True needs maps.speed_mps")
+        cost = cost_per_m(maps, self.w_risk, self.w_slip)
+        passable = ~maps.obstacle
+        if self.obstacle_cost_per_m is not None:
+            cost = np.where(maps.obstacle, self.obstacle_cost_per_m, cost)
+            passable = np.ones_like(passable)
+        start_cell = maps.cell_index(start_xy)
+        passable[start_cell] = True
+        graph = _grid_graph(cost, passable, maps.resolution_m)
+        obstacles = ObstacleSet.from_maps(maps)
+        blocking = obstacles if self.obstacle_cost_per_m is None else None
+
+        nx = maps.shape[1]
+        points = np.vstack([start_xy, goals_xy])
+        iy, ix = maps.cell_index(points)
+        cells = iy * nx + ix
+        dist, pred = dijkstra(graph, directed=True, indices=cells[:-1], return_predecessors=True)
+        vertices, goal_vertex, leg_costs = [start_xy[None, :]], [], []
+        reason = "complete"
+        for leg in range(len(goals_xy)):
+            if not np.isfinite(dist[leg, cells[leg + 1]]):
+                reason = f"goal {leg} unreachable"
+                break
+            chain = _chain(pred[leg], cells[leg], cells[leg + 1])
+            centres = np.column_stack([maps.x_m[chain % nx], maps.y_m[chain // nx]])
+            raw = np.vstack([points[leg], centres[1:-1], points[leg + 1]])
+            leg_vertices = _taut(raw, maps, cost, blocking)
+            vertices.append(leg_vertices[1:])
+            goal_vertex.append(sum(len(v) for v in vertices) - 1)
+            leg_costs.append(float(dist[leg, cells[leg + 1]]))
+        vertices = np.vstack(vertices)
+        radii = _fillet_radii(vertices, np.array(goal_vertex, dtype=int),
+                              self.max_fillet_radius_m, obstacles)
+        speed_cap = ((lambda xy: maps.sample(maps.speed_mps, xy)) if self.use_speed_map
+                     else None)
+        path = time_parametrise(vertices, radii, self.max_speed_mps, self.max_accel_mps2,
+                                self.dt_s, goals_total=len(goals_xy),
+                                goal_vertex=np.array(goal_vertex, dtype=int),
+                                speed_cap=speed_cap)
+        path.info.update(reason=reason, leg_cost=leg_costs, n_vertices=len(vertices),
+                         fillet_radius_m=radii)
+        return path
+
+
+def _grid_graph(cost: np.ndarray, passable: np.ndarray,
+                resolution_m: tuple[float, float]) -> csr_array:
+    """Directed 8-connected graph over cells (row-major), edges only into passable cells."""
+    ny, nx = cost.shape
+    dx, dy = resolution_m
+    index = np.arange(ny * nx).reshape(ny, nx)
+    rows, cols, weights = [], [], []
+    for di, dj in _NEIGHBOURS:
+        src = (slice(max(-di, 0), ny - max(di, 0)), slice(max(-dj, 0), nx - max(dj, 0)))
+        dst = (slice(max(di, 0), ny + min(di, 0)), slice(max(dj, 0), nx + min(dj, 0)))
+        ok = passable[src] & passable[dst]
+        if di and dj:
+            # No corner cutting: both cells beside the diagonal must be passable too.
+            side_a = (src[0], dst[1])
+            side_b = (dst[0], src[1])
+            ok &= passable[side_a] & passable[side_b]
+        length = math.hypot(di * dy, dj * dx)
+        rows.append(index[src][ok])
+        cols.append(index[dst][ok])
+        weights.append(length * 0.5 * (cost[src][ok] + cost[dst][ok]))
+    return csr_array((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                     shape=(ny * nx, ny * nx))
+
+
+def _chain(predecessors: np.ndarray, source: int, target: int) -> np.ndarray:
+    """Cell indices from ``source`` to ``target`` along a Dijkstra predecessor array."""
+    chain = [target]
+    while chain[-1] != source:
+        chain.append(int(predecessors[chain[-1]]))
+    return np.array(chain[::-1])
+
+
+def _segment_costs(a: np.ndarray, b: np.ndarray, maps: PlanningMaps,
+                   cost: np.ndarray) -> np.ndarray:
+    """Cost (n,) of straight segments ``a`` → ``b`` (n, 2): length times the mean cost per
+    metre of the cells under points spaced at most a quarter cell apart."""
+    length = np.linalg.norm(b - a, axis=1)
+    n = max(int(math.ceil(length.max() / (0.25 * min(maps.resolution_m)))), 1)
+    u = (np.arange(n) + 0.5) / n
+    pts = a[:, None, :] + u[None, :, None] * (b - a)[:, None, :]
+    return length * maps.sample(cost, pts).mean(axis=1)
+
+
+def _string_pull(raw: np.ndarray, maps: PlanningMaps, cost: np.ndarray,
+                 blocking: ObstacleSet | None) -> np.ndarray:
+    """Greedy shortcutting of a polyline (n, 2): from each kept vertex, jump to the last
+    vertex before the first shortcut that hits ``blocking`` or costs more than the path."""
+    n = raw.shape[0]
+    if n <= 2:
+        return raw
+    along = np.concatenate([[0.0], np.cumsum(_segment_costs(raw[:-1], raw[1:], maps, cost))])
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        best = i + 1
+        j0 = i + 2
+        while j0 < n:
+            j = np.arange(j0, min(j0 + 32, n))
+            a = np.repeat(raw[i][None, :], j.size, axis=0)
+            ok = _segment_costs(a, raw[j], maps, cost) <= (along[j] - along[i]) * (1 + 1e-9)
+            if blocking is not None:
+                ok &= ~blocking.hit_segments(a, raw[j])
+            if not ok.all():
+                first_bad = int(np.argmin(ok))
+                best = int(j[first_bad - 1]) if first_bad > 0 else best
+                break
+            best = int(j[-1])
+            j0 = best + 1
+        keep.append(best)
+        i = best
+    return raw[keep]
+
+
+def _densify(vertices: np.ndarray, spacing_m: float) -> np.ndarray:
+    """The polyline with extra vertices so that no segment is longer than ``spacing_m``."""
+    seg = np.diff(vertices, axis=0)
+    pieces = np.maximum(np.ceil(np.linalg.norm(seg, axis=1) / spacing_m).astype(int), 1)
+    u = np.concatenate([np.arange(k) / k for k in pieces])
+    start = np.repeat(np.arange(seg.shape[0]), pieces)
+    return np.vstack([vertices[start] + u[:, None] * seg[start], vertices[-1:]])
+
+
+def _taut(raw: np.ndarray, maps: PlanningMaps, cost: np.ndarray,
+          blocking: ObstacleSet | None) -> np.ndarray:
+    """Shorten a cell path by string pulling, alternating direction on the densified
+    result: a single pass bends where the cell path happened to turn, which on an
+    8-connected grid is anywhere along a run of equal-cost moves; the opposite pass then
+    pulls each bend back to the corner that causes it. Every pass keeps or lowers the cost.
+    """
+    path = _string_pull(raw, maps, cost, blocking)
+    spacing = min(maps.resolution_m)
+    for _ in range(_TAUT_PASSES):
+        path = _string_pull(_densify(path, spacing)[::-1], maps, cost, blocking)[::-1]
+    return path
+
+
+def _fillet_radii(vertices: np.ndarray, goal_vertex: np.ndarray, max_radius_m: float,
+                  obstacles: ObstacleSet) -> np.ndarray:
+    """Largest fillet radius (n,) [m] at each interior non-goal vertex, up to
+    ``max_radius_m``, whose corner triangle (tangent point, vertex, tangent point) touches
+    no obstacle; 0 where none fits (sharp corner)."""
+    n = vertices.shape[0]
+    radii = np.zeros(n)
+    if n < 3 or max_radius_m == 0:
+        return radii
+    angle = turning_angles(vertices)
+    seg_len = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    interior = np.arange(1, n - 1)
+    turning = interior[np.abs(angle[interior]) > 1e-9]
+    turning = turning[~np.isin(turning, goal_vertex)]
+    if turning.size == 0:
+        return radii
+    # Neighbouring fillets share a segment: each may use half of it.
+    room = 0.5 * np.minimum(seg_len[turning - 1], seg_len[turning])
+    r_fit = np.minimum(max_radius_m, room / np.tan(np.abs(angle[turning]) / 2))
+    unit_in = (vertices[turning] - vertices[turning - 1]) / seg_len[turning - 1, None]
+    unit_out = (vertices[turning + 1] - vertices[turning]) / seg_len[turning, None]
+    pending = np.ones(turning.size, dtype=bool)
+    for fraction in _FILLET_FRACTIONS:
+        r = r_fit * fraction
+        tangent = fillet_tangent_m(r, angle[turning])[:, None]
+        corner = np.stack([vertices[turning] - tangent * unit_in, vertices[turning],
+                           vertices[turning] + tangent * unit_out], axis=1)
+        accept = pending & ~obstacles.intersects(shapely.polygons(corner))
+        radii[turning[accept]] = r[accept]
+        pending &= ~accept
+        if not pending.any():
+            break
+    return radii
