@@ -1,1 +1,41 @@
-"""sensing stage of the LSRC pipeline (see docs/DESIGN.md)."""
+"""sensing stage of the LSRC pipeline (see docs/DESIGN.md).
+
+- :mod:`~lsrc_env.sensing.footstep`: simulated force–depth trace of one scout footstep (toe
+  compliance, gaits, crusts) and :func:`~lsrc_env.sensing.footstep.measure_footstep`.
+- :mod:`~lsrc_env.sensing.estimator`: α̂_z and R² from a trace; the Traveler trace reader.
+- :mod:`~lsrc_env.sensing.logs`: scout measurement logs.
+"""
+
+from lsrc_env.sensing.estimator import (
+    ForceDepthTrace,
+    PenetrationEstimate,
+    TraceFormatError,
+    estimate_penetration,
+    read_traveler_trace,
+)
+from lsrc_env.sensing.footstep import (
+    GAITS,
+    SPIRIT_TOE,
+    TRAVELER_TOE,
+    Gait,
+    Toe,
+    apparent_alpha_ncm3,
+    measure_footstep,
+    simulate_footstep,
+)
+
+__all__ = [
+    "GAITS",
+    "SPIRIT_TOE",
+    "TRAVELER_TOE",
+    "ForceDepthTrace",
+    "Gait",
+    "PenetrationEstimate",
+    "Toe",
+    "TraceFormatError",
+    "apparent_alpha_ncm3",
+    "estimate_penetration",
+    "measure_footstep",
+    "read_traveler_trace",
+    "simulate_footstep",
+]

@@ -1,0 +1,390 @@
+"""Penetration resistance α̂_z and model fitness R² from one force–depth trace.
+
+The granular model of SPEC §3 is linear through the contact point, f̂(z) = A·α_z·z, with z
+the depth below the point where the toe first touches the ground. One trace (approach,
+contact, press, hold, retract) is reduced to one estimate:
+
+1. **Loading phase**: from the start of the last descent (the last minimum of depth before
+   the deepest point) to the deepest point.
+2. **End of loading**: the last sample below ``end_fraction``·F_max (the scout firmware's
+   0.95·F_max), so the plateau of a force-limited press and the hold are left out. The crossing
+   is interpolated and the boundary sample weighted by its fraction inside the window; this
+   keeps the estimate a continuous function of the trace, so a stiffer ground cannot read
+   softer because a sample moved across the threshold.
+3. **Contact onset**: the change point of the hinge model f = 0 before contact,
+   f = k·(z − z₀) after it, found by least squares over all candidate samples up to the first
+   crossing of the onset threshold (contact must come before the force reaches it). The
+   threshold is min(``onset_force_n``, 0.5·F_max) when an absolute value is given (the scout
+   firmware uses 12 N) and ``onset_fraction``·F_max otherwise, which scales to a bench
+   penetrometer whose forces are only a few newtons.
+4. **Fit**: least squares through the origin on (z − z₀, f) over onset…end,
+   R² = 1 − SS_res/SS_tot (SS_tot about the window mean), α [N/cm³] = k [N/m] / 100 / A [cm²].
+
+:func:`read_traveler_trace` reads the raw traces of the lab's Traveler leg penetrometer.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import numbers
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+_MIN_POINTS = 8
+_MAX_SMOOTH = 51
+# Depth may retreat by this fraction of the penetration during loading (sensor noise, the
+# stair steps of a position encoder) before the trace counts as non-monotone.
+_MAX_RETREAT_FRACTION = 0.25
+_START_TOLERANCE = 0.01
+_ONSET_SIGMAS = 3.0
+_MAD_TO_SIGMA = 1.4826
+
+
+class TraceFormatError(ValueError):
+    """A trace file that cannot be read; the message names file, line and problem."""
+
+    def __init__(self, path: str | os.PathLike, line: int | None, problem: str):
+        where = f"{path}" if line is None else f"{path}, line {line}"
+        super().__init__(f"{where}: {problem}")
+        self.path = str(path)
+        self.line = line
+        self.problem = problem
+
+
+@dataclass(frozen=True)
+class ForceDepthTrace:
+    """One footstep as the sensors report it.
+
+    Attributes:
+        t_s: (T,) sample times [s].
+        depth_m: (T,) toe depth below the estimated ground plane [m], positive downward; for a
+            compliant toe it includes the toe's own deformation.
+        force_n: (T,) normal ground reaction force [N], positive pushing the toe up.
+    """
+
+    t_s: np.ndarray
+    depth_m: np.ndarray
+    force_n: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("t_s", "depth_m", "force_n"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.ndim != 1:
+                raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
+            object.__setattr__(self, name, arr)
+        if not self.t_s.shape == self.depth_m.shape == self.force_n.shape:
+            raise ValueError(
+                "t_s, depth_m and force_n must have the same length, got "
+                f"{self.t_s.size}, {self.depth_m.size}, {self.force_n.size}"
+            )
+
+
+@dataclass(frozen=True)
+class PenetrationEstimate:
+    """Result of one footstep's linear fit.
+
+    Attributes:
+        k_n_per_m: raw force–depth slope of the toe [N/m].
+        alpha_ncm3: penetration resistance per unit area α̂_z [N/cm³].
+        r2: coefficient of determination of the fit through the origin (can be negative).
+        i_start: index of the contact onset in the input arrays.
+        i_end: index of the last fully weighted sample of the fit window (inclusive).
+        n_points: number of samples in ``i_start..i_end``.
+        depth0_m: depth at the contact onset in the input's frame [m]; the fit uses depth
+            measured from here.
+    """
+
+    k_n_per_m: float
+    alpha_ncm3: float
+    r2: float
+    i_start: int
+    i_end: int
+    n_points: int
+    depth0_m: float
+
+
+def _moving_average(x: np.ndarray, width: int) -> np.ndarray:
+    """Centred running mean over the last axis, odd ``width``, edge values repeated."""
+    half = width // 2
+    pad = np.concatenate(
+        (np.repeat(x[..., :1], half, axis=-1), x, np.repeat(x[..., -1:], half, axis=-1)),
+        axis=-1,
+    )
+    c = np.cumsum(pad, axis=-1)
+    out = c[..., width - 1 :].copy()
+    out[..., 1:] -= c[..., : -width]
+    return out / width
+
+
+def _real(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    return float(value)
+
+
+def _signal(values: object, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"{name} must be a 1-D array of numbers") from err
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        i = int(np.argmin(np.isfinite(arr)))
+        raise ValueError(f"{name} must be finite; found {arr[i]} at index {i}")
+    return arr
+
+
+def estimate_penetration(
+    depth_m: np.ndarray,
+    force_n: np.ndarray,
+    toe_area_cm2: float,
+    *,
+    onset_force_n: float | None = None,
+    onset_fraction: float = 0.1,
+    end_fraction: float = 0.95,
+    min_points: int = _MIN_POINTS,
+) -> PenetrationEstimate:
+    """Fit f = A·α·(z − z₀) to the loading phase of one press (see the module docstring).
+
+    Args:
+        depth_m: (T,) toe depth [m], positive downward, in any fixed frame (the onset is found
+            here, so a ground-plane offset does not matter). Must increase during loading.
+        force_n: (T,) normal force [N], zero (up to noise) before contact.
+        toe_area_cm2: projected contact area A of the toe [cm²], > 0.
+        onset_force_n: absolute onset threshold [N] (the scout firmware: 12 N); the threshold
+            is then min(onset_force_n, 0.5·F_max). None: ``onset_fraction``·F_max.
+        onset_fraction: relative onset threshold, 0 < onset_fraction < end_fraction.
+        end_fraction: the window ends at the last sample below end_fraction·F_max, in (0, 1].
+        min_points: smallest number of samples the fit may use, ≥ 3.
+
+    Returns:
+        The estimate; indices refer to the input arrays.
+
+    Raises:
+        ValueError: arrays of different length, too short, non-finite, depth that does not
+            increase (or retreats) during loading, no positive force, bad thresholds.
+        TypeError: non-numeric arguments.
+    """
+    area = _real(toe_area_cm2, "toe_area_cm2")
+    if not (math.isfinite(area) and area > 0):
+        raise ValueError(f"toe_area_cm2 must be finite and > 0, got {area}")
+    if isinstance(min_points, bool) or not isinstance(min_points, numbers.Integral):
+        raise TypeError(f"min_points must be an int, got {type(min_points).__name__}")
+    if min_points < 3:
+        raise ValueError(f"min_points must be >= 3, got {min_points}")
+    end_fraction = _real(end_fraction, "end_fraction")
+    if not 0 < end_fraction <= 1:
+        raise ValueError(f"end_fraction must be in (0, 1], got {end_fraction}")
+    onset_fraction = _real(onset_fraction, "onset_fraction")
+    if not 0 < onset_fraction < end_fraction:
+        raise ValueError(
+            f"onset_fraction must be in (0, end_fraction={end_fraction}), got {onset_fraction}"
+        )
+    if onset_force_n is not None:
+        onset_force_n = _real(onset_force_n, "onset_force_n")
+        if not onset_force_n > 0:
+            raise ValueError(f"onset_force_n must be > 0 or None, got {onset_force_n}")
+    z = _signal(depth_m, "depth_m")
+    f = _signal(force_n, "force_n")
+    if z.size != f.size:
+        raise ValueError(f"depth_m and force_n must have the same length, got {z.size}, {f.size}")
+    if z.size < min_points:
+        raise ValueError(f"a trace needs at least {min_points} samples, got {z.size}")
+
+    # Smoothed copies only locate the phases; the fit uses the raw samples.
+    width = min(max(z.size // 100, 3), _MAX_SMOOTH) | 1
+    zs, fs = _moving_average(np.stack((z, f)), width)
+
+    i_top = int(np.argmax(zs))
+    descent = zs[i_top::-1]
+    rise = zs[i_top] - float(descent.min())
+    if not rise > 0:
+        raise ValueError(
+            "depth_m never increases before its deepest point; depth must be positive "
+            "downward (pass depth, not height)"
+        )
+    # The descent starts where the toe last was (within 1 % of the stroke) at its highest, so
+    # a hold at the top of the stroke is not mistaken for part of the approach.
+    i_a = i_top - int(np.argmax(descent <= descent.min() + _START_TOLERANCE * rise))
+    load_z = zs[i_a : i_top + 1]
+    retreat = float(np.max(np.maximum.accumulate(load_z) - load_z))
+    if retreat > _MAX_RETREAT_FRACTION * rise:
+        raise ValueError(
+            f"depth_m is not monotone during loading: it retreats by {retreat:.4g} m within a "
+            f"{rise:.4g} m press (allowed: {_MAX_RETREAT_FRACTION:.0%})"
+        )
+    load_f = fs[i_a : i_top + 1]
+    f_max = float(load_f.max())
+    if not f_max > 0:
+        raise ValueError("force_n never rises above zero during loading")
+
+    i_end, frac = _last_below(load_f, end_fraction * f_max)
+    if i_end < 0:
+        raise ValueError("force_n is above the end-of-loading threshold from the first sample")
+    stop = i_end + 2 if frac > 0 else i_end + 1
+    w = np.ones(stop)
+    w[i_end + 1 :] = frac
+
+    f_on = onset_fraction * f_max if onset_force_n is None else min(onset_force_n, 0.5 * f_max)
+    # A threshold inside the noise band would fire during the approach and force the onset
+    # too early; white-noise σ from the sample-to-sample differences (robust to the signal).
+    step = np.abs(np.diff(f))
+    mid = step.size // 2
+    noise_n = _MAD_TO_SIGMA * float(np.partition(step, mid)[mid]) / math.sqrt(2.0 * width)
+    f_on = min(max(f_on, _ONSET_SIGMAS * noise_n), 0.5 * f_max)
+    i_det = int(np.argmax(load_f >= f_on))
+    last_onset = min(i_det, i_end + 1 - min_points)
+    if last_onset < 0:
+        raise ValueError(f"the loading phase has only {i_end + 1} samples, need >= {min_points}")
+    j, z0 = _hinge_onset(z[i_a : i_a + stop], f[i_a : i_a + stop], w, last_onset)
+
+    w = w[j:]
+    j += i_a
+    stop += i_a
+    i_end += i_a
+    u = z[j:stop] - z0
+    fw = f[j:stop]
+    wu = w * u
+    suu = float(wu @ u)
+    if not suu > 0:
+        raise ValueError("depth_m does not change within the fit window")
+    k = float(wu @ fw) / suu
+    mean = float(w @ fw) / float(w.sum())
+    dev = fw - mean
+    res = fw - k * u
+    ss_tot = float((w * dev) @ dev)
+    ss_res = float((w * res) @ res)
+    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else 0.0
+    return PenetrationEstimate(
+        k_n_per_m=k,
+        alpha_ncm3=k / 100.0 / area,
+        r2=r2,
+        i_start=j,
+        i_end=i_end,
+        n_points=i_end - j + 1,
+        depth0_m=z0,
+    )
+
+
+def _last_below(x: np.ndarray, level: float) -> tuple[int, float]:
+    """Last index i with x[i] < level (−1 if none) and where level is crossed towards i + 1.
+
+    The fraction is 0 when i is the last sample or x does not rise to the next sample.
+    """
+    below = np.flatnonzero(x < level)
+    if below.size == 0:
+        return -1, 0.0
+    i = int(below[-1])
+    if i + 1 < x.size and x[i + 1] > x[i]:
+        return i, float((level - x[i]) / (x[i + 1] - x[i]))
+    return i, 0.0
+
+
+def _hinge_onset(z: np.ndarray, f: np.ndarray, w: np.ndarray, last: int) -> tuple[int, float]:
+    """Contact onset of the hinge model f = 0 for z < z₀, f = k·(z − z₀) for z ≥ z₀.
+
+    Minimises the weighted SSE over k and a continuous z₀ no deeper than ``z[last]`` and no
+    shallower than ``z[0]``. Partition j (samples j… in contact) allows z₀ in
+    [z[j−1], z[j]]; its best z₀ is the unconstrained line's zero crossing clipped to that
+    interval, and the SSE is continuous in z₀, so the onset moves smoothly with the data.
+    All partitions in O(n) from reverse cumulative sums.
+
+    Returns:
+        (j, z₀): the first sample in contact and the onset depth.
+    """
+
+    z_ref = float(z[0])
+    z = z - z_ref  # the sums below lose less precision near the origin
+    wf = w * f
+    # Reverse cumulative sums of w, wz, wz², wf, wfz, wf² for every partition at once.
+    terms = np.stack((w, w * z, w * z * z, wf, wf * z, wf * f))
+    s_w, s_z, s_zz, s_f, s_fz, s_ff = np.cumsum(terms[:, ::-1], axis=1)[:, ::-1][:, : last + 1]
+    before = np.concatenate(([0.0], np.cumsum(terms[5, :last])))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = (s_w * s_fz - s_z * s_f) / (s_w * s_zz - s_z * s_z)
+        crossing = (s_z * slope - s_f) / (s_w * slope)
+    hi = z[: last + 1]
+    lo = np.concatenate((hi[:1], hi[:-1]))
+    crossing = np.where(np.isfinite(crossing) & (slope > 0), crossing, hi)
+    z0 = np.clip(crossing, lo, hi)
+    num = s_fz - z0 * s_f
+    den = s_zz - 2.0 * z0 * s_z + z0 * z0 * s_w
+    gain = np.divide(num * num, den, out=np.zeros_like(den), where=den > 0)
+    j = int(np.argmin(before + s_ff - gain))
+    return j, float(z0[j]) + z_ref
+
+
+_TRAVELER_COLUMNS = ("time", "toeforce_y", "toe_position_y")
+
+
+def read_traveler_trace(path: str | os.PathLike) -> ForceDepthTrace:
+    """Read a raw Traveler leg-penetrometer trace (``tests/data/traveler_penetration``).
+
+    Format: line 1 the names of the experiment settings, line 2 their values, line 3 the column
+    header (``time, toeforce_x, toeforce_y, ..., toe_position_y, ...``), then one sample per
+    line; units s, N, m, ``toe_position_y`` negative downward. As in the lab's analysis,
+    depth z = −(toe_y − toe_y[0]) (positive downward, zero at the starting height, which is
+    the ground surface within a few mm) and force F = toeforce_y − toeforce_y[0] (the leg's
+    vertical force estimate, zeroed at rest, positive pushing the toe up).
+
+    Args:
+        path: the CSV file.
+
+    Returns:
+        The trace in SI units.
+
+    Raises:
+        TraceFormatError: missing header lines or columns, a row with the wrong number of
+            fields, a non-numeric or non-finite value, or fewer than two samples; the message
+            names the file and the 1-based line.
+        FileNotFoundError: no such file.
+    """
+    path = Path(path)
+    with path.open(newline="") as fh:
+        rows = csv.reader(fh)
+        for line in (1, 2):
+            if next(rows, None) is None:
+                raise TraceFormatError(path, line, "missing the settings lines before the header")
+        header = next(rows, None)
+        if header is None:
+            raise TraceFormatError(path, 3, "missing the column header")
+        names = [h.strip() for h in header]
+        missing = [c for c in _TRAVELER_COLUMNS if c not in names]
+        if missing:
+            raise TraceFormatError(path, 3, f"column header lacks {', '.join(missing)}")
+        cols = [names.index(c) for c in _TRAVELER_COLUMNS]
+        values: list[tuple[float, float, float]] = []
+        for line, row in enumerate(rows, start=4):
+            if not row or all(not cell.strip() for cell in row):
+                continue
+            if len(row) != len(names):
+                raise TraceFormatError(
+                    path, line, f"expected {len(names)} fields, got {len(row)}"
+                )
+            try:
+                sample = tuple(float(row[c]) for c in cols)
+            except ValueError:
+                bad = next(c for c in cols if not _is_float(row[c]))
+                raise TraceFormatError(
+                    path, line, f"{names[bad]} is not a number: {row[bad]!r}"
+                ) from None
+            if not all(math.isfinite(v) for v in sample):
+                raise TraceFormatError(path, line, f"non-finite value in {sample}")
+            values.append(sample)  # type: ignore[arg-type]
+    if len(values) < 2:
+        raise TraceFormatError(path, None, f"needs at least 2 samples, got {len(values)}")
+    t, fy, y = np.array(values).T
+    return ForceDepthTrace(t_s=t, depth_m=-(y - y[0]), force_n=fy - fy[0])
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

@@ -1,0 +1,426 @@
+"""Simulated scout footsteps: the force–depth trace of one penetration.
+
+Physics (SPEC §3). The soil resists a flat toe with f = A·α_z·z_s (z_s: soil penetration below
+the surface), optionally with a brittle surface crust (a force peak, then a drop when it breaks)
+or a second layer below a depth (a bilinear response). The probing leg is position-controlled:
+its kinematic toe depth z descends at the gait's penetration speed until it reaches the gait's
+depth limit or the force reaches its force limit, holds, then retracts. The toe is a spring in
+series with the soil, so the kinematic depth the robot measures is
+
+    z = z_s + δ_toe(f),
+
+the soil penetration plus the toe's own deformation: on stiff ground the toe deforms, the depth
+is overestimated and the strength underestimated (the paper's tamped-region bias).
+
+Toe model. Spirit's toe is a hollow rubber hemisphere. A shell like this is stiff until it
+buckles (the dome flattens and inverts) and much softer after that, so its deformation is
+bilinear in force, smoothed over ``buckling_width_n`` around the buckling load:
+
+    δ(f) = f/k₁ + (1/k₂ − 1/k₁)·s·[softplus((f − f_b)/s) − softplus(−f_b/s)].
+
+On soft ground the press reaches its depth limit before the force reaches f_b and the toe
+barely deforms, so soft regions are measured well; on stiff ground most of the stroke goes into
+the buckled toe. The calibration (``docs/notes/sensing.md``) reproduces the paper's Ames scout
+readings from the Traveler ground truth.
+
+Noise: white force noise (the force is estimated from motor currents), white depth noise
+(kinematics), and a per-step offset of the ground plane estimated from the stance toes. Pass
+``rng=None`` for the noise-free trace (calibration, monotonicity checks).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from lsrc_env.sensing.estimator import (
+    ForceDepthTrace,
+    PenetrationEstimate,
+    estimate_penetration,
+)
+
+__all__ = [
+    "GAITS",
+    "SPIRIT_TOE",
+    "TRAVELER_TOE",
+    "ForceDepthTrace",
+    "Gait",
+    "RegolithFieldLike",
+    "Toe",
+    "apparent_alpha_ncm3",
+    "measure_footstep",
+    "simulate_footstep",
+]
+
+_N_GRID = 257  # soil-depth samples of the force law (≤ 0.16 mm apart over a 4 cm stroke)
+# Granular unloading is nearly elastic and much stiffer than loading (most of the penetration
+# is plastic); only the retract's end of the trace depends on this ratio.
+_UNLOAD_STIFFNESS_RATIO = 10.0
+_RETRACT_CM = 0.5  # recorded part of the retract
+# A brittle crust loses its load over this fraction of its thickness once it breaks.
+_CRUST_DROP_FRACTION = 0.25
+
+
+@dataclass(frozen=True)
+class Toe:
+    """A toe: contact area plus its force–deformation law (see the module docstring).
+
+    Attributes:
+        name: label.
+        area_cm2: projected contact area A [cm²] used to turn slopes into α.
+        stiffness_n_per_cm: stiffness k₁ before buckling [N/cm]; ``inf`` is rigid.
+        buckling_force_n: force f_b at which the shell buckles [N]; ``inf``: never.
+        post_buckling_stiffness_n_per_cm: stiffness k₂ after buckling [N/cm], ≤ k₁.
+        buckling_width_n: force range s over which buckling sets in [N], > 0.
+    """
+
+    name: str
+    area_cm2: float
+    stiffness_n_per_cm: float = math.inf
+    buckling_force_n: float = math.inf
+    post_buckling_stiffness_n_per_cm: float = math.inf
+    buckling_width_n: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.area_cm2) and self.area_cm2 > 0):
+            raise ValueError(f"area_cm2 must be finite and > 0, got {self.area_cm2}")
+        if not self.stiffness_n_per_cm > 0:
+            raise ValueError(f"stiffness_n_per_cm must be > 0 (inf: rigid), got "
+                             f"{self.stiffness_n_per_cm}")
+        if not self.buckling_force_n > 0:
+            raise ValueError(f"buckling_force_n must be > 0 (inf: never), got "
+                             f"{self.buckling_force_n}")
+        if not 0 < self.post_buckling_stiffness_n_per_cm <= self.stiffness_n_per_cm:
+            raise ValueError(
+                "post_buckling_stiffness_n_per_cm must be in (0, stiffness_n_per_cm="
+                f"{self.stiffness_n_per_cm}], got {self.post_buckling_stiffness_n_per_cm}"
+            )
+        if not (math.isfinite(self.buckling_width_n) and self.buckling_width_n > 0):
+            raise ValueError(f"buckling_width_n must be finite and > 0, got "
+                             f"{self.buckling_width_n}")
+
+    def deformation_cm(self, force_n: np.ndarray) -> np.ndarray:
+        """Toe compression δ(f) [cm] under normal force ``force_n`` [N] (≥ 0), same shape."""
+        f = np.asarray(force_n, dtype=float)
+        delta = f / self.stiffness_n_per_cm
+        if math.isfinite(self.buckling_force_n):
+            s = self.buckling_width_n
+            extra = 1.0 / self.post_buckling_stiffness_n_per_cm - 1.0 / self.stiffness_n_per_cm
+            delta = delta + extra * s * (
+                np.logaddexp(0.0, (f - self.buckling_force_n) / s)
+                - np.logaddexp(0.0, -self.buckling_force_n / s)
+            )
+        return delta
+
+
+SPIRIT_TOE = Toe(
+    name="spirit_rubber",
+    area_cm2=8.6,
+    stiffness_n_per_cm=400.0,
+    buckling_force_n=30.0,
+    post_buckling_stiffness_n_per_cm=14.0,
+    buckling_width_n=2.0,
+)
+"""Spirit's hollow rubber toe, ≈ 8.6 cm² (SPEC §3); the law is calibrated to the Ames bias."""
+
+TRAVELER_TOE = Toe(name="traveler", area_cm2=1.266)
+"""Traveler's 12.7 mm diameter flat penetrometer toe (π·0.635² ≈ 1.266 cm², the lab's value),
+effectively rigid."""
+
+
+@dataclass(frozen=True)
+class Gait:
+    """How a scout walks and presses its probing toe.
+
+    Attributes:
+        name: registry key.
+        speed_mps: mean walking speed while sensing [m/s].
+        step_length_m: distance walked between two measured footsteps [m].
+        penetration_speed_mps: toe descent speed during the press [m/s].
+        sample_rate_hz: force and position sample rate [Hz].
+        force_noise_n: std of the white force noise [N].
+        depth_noise_m: std of the white depth noise [m].
+        ground_plane_noise_m: std of the per-step ground-plane offset [m].
+        max_force_n: the press stops when the force reaches this [N].
+        max_depth_m: the press stops at this kinematic depth [m].
+        approach_m: height above the ground at which recording starts [m].
+        hold_s: time held at the end of the press before retracting [s].
+    """
+
+    name: str
+    speed_mps: float
+    step_length_m: float
+    penetration_speed_mps: float
+    sample_rate_hz: float
+    force_noise_n: float
+    depth_noise_m: float
+    ground_plane_noise_m: float
+    max_force_n: float
+    max_depth_m: float
+    approach_m: float
+    hold_s: float
+
+    def __post_init__(self) -> None:
+        positive = ("speed_mps", "step_length_m", "penetration_speed_mps", "sample_rate_hz",
+                    "max_force_n", "max_depth_m", "approach_m")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"Gait.{name} must be finite and > 0, got {value}")
+        for name in ("force_noise_n", "depth_noise_m", "ground_plane_noise_m", "hold_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"Gait.{name} must be finite and >= 0, got {value}")
+
+
+GAITS: dict[str, Gait] = {
+    # Three legs support while the probing leg presses vertically at 8 cm/s (paper, Methods).
+    # ~2.4 s per step of 12 cm: the Ames zig-zag (4 lanes of 6 m plus 3 m of turns, 27 m)
+    # gives ~225 footsteps, the paper's "more than 200 steps".
+    "crawl_n_sense": Gait(
+        name="crawl_n_sense",
+        speed_mps=0.05,
+        step_length_m=0.12,
+        penetration_speed_mps=0.08,
+        sample_rate_hz=500.0,
+        force_noise_n=1.0,
+        depth_noise_m=0.0005,
+        ground_plane_noise_m=0.003,
+        max_force_n=80.0,
+        max_depth_m=0.04,
+        approach_m=0.015,
+        hold_s=0.05,
+    ),
+    # Sensing during a normal trot: the stance leg loads in ~0.1 s while the body moves, so
+    # fewer samples, noisier motor-current forces and a worse ground-plane estimate.
+    "trot_walk": Gait(
+        name="trot_walk",
+        speed_mps=0.4,
+        step_length_m=0.25,
+        penetration_speed_mps=0.3,
+        sample_rate_hz=500.0,
+        force_noise_n=2.5,
+        depth_noise_m=0.0015,
+        ground_plane_noise_m=0.01,
+        max_force_n=60.0,
+        max_depth_m=0.03,
+        approach_m=0.015,
+        hold_s=0.02,
+    ),
+}
+
+
+def _gait(gait: str | Gait) -> Gait:
+    if isinstance(gait, Gait):
+        return gait
+    if isinstance(gait, str) and gait in GAITS:
+        return GAITS[gait]
+    raise ValueError(f"gait must be a Gait or one of {sorted(GAITS)}, got {gait!r}")
+
+
+def _finite_nonneg(value: float, name: str) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be finite and >= 0, got {value}")
+    return value
+
+
+def _soil_force_n(
+    depth_cm: np.ndarray,
+    alpha_ncm3: float,
+    area_cm2: float,
+    crust_strength_ncm2: float,
+    crust_thickness_cm: float,
+    layer_alpha_ncm3: float | None,
+    layer_depth_cm: float,
+) -> np.ndarray:
+    """Soil reaction [N] on a flat toe of ``area_cm2`` at soil penetration ``depth_cm``."""
+    if layer_alpha_ncm3 is None:
+        force = alpha_ncm3 * area_cm2 * depth_cm
+    else:
+        upper = np.minimum(depth_cm, layer_depth_cm)
+        force = area_cm2 * (alpha_ncm3 * upper + layer_alpha_ncm3 * (depth_cm - upper))
+    if crust_strength_ncm2 > 0:
+        peak = crust_strength_ncm2 * area_cm2
+        h = crust_thickness_cm
+        # Elastic up to its breaking stress as the toe pushes through the crust's thickness,
+        # then a brittle drop.
+        crust = np.where(
+            depth_cm <= h,
+            peak * depth_cm / h,
+            peak * np.clip(1.0 - (depth_cm - h) / (_CRUST_DROP_FRACTION * h), 0.0, None),
+        )
+        force = force + crust
+    return force
+
+
+def simulate_footstep(
+    alpha_ncm3: float,
+    rng: np.random.Generator | None,
+    gait: str | Gait = "crawl_n_sense",
+    toe: Toe = SPIRIT_TOE,
+    crust_strength_ncm2: float = 0.0,
+    crust_thickness_cm: float = 0.0,
+    *,
+    layer_alpha_ncm3: float | None = None,
+    layer_depth_cm: float = 0.0,
+) -> ForceDepthTrace:
+    """Force–depth trace of one press: approach, contact, press, hold, retract.
+
+    Args:
+        alpha_ncm3: true penetration resistance per unit area of the (upper) soil [N/cm³], > 0.
+        rng: source of the sensor noise; None gives the noise-free trace.
+        gait: a :class:`Gait` or a key of :data:`GAITS`.
+        toe: the toe (area and compliance).
+        crust_strength_ncm2: breaking stress of a brittle surface crust [N/cm²]; 0: none.
+        crust_thickness_cm: crust thickness [cm], > 0 when there is a crust.
+        layer_alpha_ncm3: α below ``layer_depth_cm`` [N/cm³] for a bilinear (layered)
+            response; None: homogeneous.
+        layer_depth_cm: depth of the layer interface [cm].
+
+    Returns:
+        The trace as measured: depth (kinematic, including the toe's deformation, relative to
+        the estimated ground plane) and force, with noise unless ``rng`` is None.
+
+    Raises:
+        ValueError: non-positive or non-finite strength, a crust without thickness, an unknown
+            gait, bad layer parameters.
+    """
+    alpha = float(alpha_ncm3)
+    if not (math.isfinite(alpha) and alpha > 0):
+        raise ValueError(f"alpha_ncm3 must be finite and > 0, got {alpha_ncm3}")
+    g = _gait(gait)
+    if not isinstance(toe, Toe):
+        raise TypeError(f"toe must be a Toe, got {type(toe).__name__}")
+    sigma_c = _finite_nonneg(crust_strength_ncm2, "crust_strength_ncm2")
+    h_c = _finite_nonneg(crust_thickness_cm, "crust_thickness_cm")
+    if sigma_c > 0 and h_c == 0:
+        raise ValueError("crust_thickness_cm must be > 0 when crust_strength_ncm2 > 0")
+    if layer_alpha_ncm3 is not None:
+        layer_alpha_ncm3 = float(layer_alpha_ncm3)
+        if not (math.isfinite(layer_alpha_ncm3) and layer_alpha_ncm3 > 0):
+            raise ValueError(f"layer_alpha_ncm3 must be finite and > 0, got {layer_alpha_ncm3}")
+    layer_depth_cm = _finite_nonneg(layer_depth_cm, "layer_depth_cm")
+
+    # Force and kinematic depth as functions of the soil penetration, on a grid that ends
+    # where either limit must have stopped the press (the soil alone, without the crust, then
+    # carries the force limit), so stiff ground is resolved as finely as soft ground.
+    max_depth_cm = 100.0 * g.max_depth_m
+    weakest = alpha if layer_alpha_ncm3 is None else min(alpha, layer_alpha_ncm3)
+    soil_max_cm = min(max_depth_cm, 1.001 * g.max_force_n / (weakest * toe.area_cm2))
+    soil_cm = np.linspace(0.0, soil_max_cm, _N_GRID)
+    force = _soil_force_n(soil_cm, alpha, toe.area_cm2, sigma_c, h_c, layer_alpha_ncm3,
+                          layer_depth_cm)
+    kin_cm = soil_cm + toe.deformation_cm(force)
+    # The leg only moves down: where the toe springs back faster than the soil yields (a crust
+    # breaking under a loaded toe) the state snaps to the next point the leg reaches.
+    reached = np.maximum.accumulate(kin_cm)
+    new = np.concatenate(([True], kin_cm[1:] > reached[:-1]))
+    kin_cm, force = kin_cm[new], force[new]
+
+    stop_cm = max_depth_cm
+    over = force >= g.max_force_n
+    if over.any():
+        i = int(np.argmax(over))
+        t = (g.max_force_n - force[i - 1]) / (force[i] - force[i - 1])
+        stop_cm = min(stop_cm, kin_cm[i - 1] + t * (kin_cm[i] - kin_cm[i - 1]))
+
+    # Time grid: contact (kinematic depth 0) falls exactly on a sample, so the noise-free
+    # trace's onset does not jitter with α.
+    step_cm = 100.0 * g.penetration_speed_mps / g.sample_rate_hz
+    n_approach = math.ceil(100.0 * g.approach_m / step_cm)
+    n_press = math.ceil(stop_cm / step_cm)
+    press = np.minimum(np.arange(-n_approach, n_press + 1) * step_cm, stop_cm)
+    press_f = np.interp(press, kin_cm, force, left=0.0)
+    f_end = float(press_f[-1])
+    rebound_cm = float(toe.deformation_cm(f_end)) + f_end / (
+        _UNLOAD_STIFFNESS_RATIO * alpha * toe.area_cm2
+    )
+    n_hold = round(g.hold_s * g.sample_rate_hz)
+    # A fixed retract length keeps the record length, hence the estimator's smoothing width
+    # and the noise-free reading, continuous in α.
+    retract = stop_cm - step_cm * np.arange(1, math.ceil(_RETRACT_CM / step_cm) + 1)
+    depth_cm = np.concatenate((press, np.full(n_hold, stop_cm), retract))
+    force_n = np.concatenate((
+        press_f,
+        np.full(n_hold, f_end),
+        f_end * np.clip(1.0 - (stop_cm - retract) / max(rebound_cm, 1e-9), 0.0, None),
+    ))
+    depth_m = depth_cm / 100.0
+    if rng is not None:
+        n = depth_m.size
+        noise = rng.standard_normal(2 * n + 1)
+        force_n = force_n + g.force_noise_n * noise[:n]
+        depth_m = depth_m + g.depth_noise_m * noise[n:-1] + g.ground_plane_noise_m * noise[-1]
+    t_s = np.arange(depth_m.size) / g.sample_rate_hz
+    return ForceDepthTrace(t_s=t_s, depth_m=depth_m, force_n=force_n)
+
+
+def apparent_alpha_ncm3(
+    alpha_ncm3: np.ndarray | float,
+    gait: str | Gait = "crawl_n_sense",
+    toe: Toe = SPIRIT_TOE,
+) -> np.ndarray:
+    """The noise-free reading α̂ of the estimator on a simulated press, for each true α.
+
+    This is the sensor's calibration curve (the systematic bias of the toe and the gait).
+
+    Args:
+        alpha_ncm3: (...) true strengths [N/cm³], > 0.
+        gait: a :class:`Gait` or a key of :data:`GAITS`.
+        toe: the toe.
+
+    Returns:
+        (...) apparent strengths [N/cm³].
+    """
+    alpha = np.asarray(alpha_ncm3, dtype=float)
+    out = np.empty_like(alpha)
+    for idx, a in np.ndenumerate(alpha):
+        trace = simulate_footstep(float(a), None, gait=gait, toe=toe)
+        out[idx] = estimate_penetration(trace.depth_m, trace.force_n, toe.area_cm2).alpha_ncm3
+    return out
+
+
+class RegolithFieldLike(Protocol):
+    """What :func:`measure_footstep` needs of a ``terrain.fields.RegolithField``."""
+
+    def alpha_at(self, xy: np.ndarray) -> np.ndarray: ...
+
+    def crust_at(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def measure_footstep(
+    field: RegolithFieldLike,
+    xy: np.ndarray,
+    rng: np.random.Generator | None,
+    gait: str | Gait = "crawl_n_sense",
+    toe: Toe = SPIRIT_TOE,
+) -> PenetrationEstimate:
+    """Simulate one footstep at ``xy`` on ``field`` and estimate α̂ and R² from it.
+
+    Args:
+        field: the true regolith field (``alpha_at``, ``crust_at``).
+        xy: (2,) toe position ``(x, y)`` [m].
+        rng: sensor-noise generator; None: noise-free.
+        gait: a :class:`Gait` or a key of :data:`GAITS`.
+        toe: the toe.
+
+    Returns:
+        The estimate of this footstep.
+    """
+    point = np.asarray(xy, dtype=float)
+    if point.shape != (2,):
+        raise ValueError(f"xy must have shape (2,), got {point.shape}")
+    strength, thickness = field.crust_at(point)
+    trace = simulate_footstep(
+        float(field.alpha_at(point)),
+        rng,
+        gait=gait,
+        toe=toe,
+        crust_strength_ncm2=float(strength),
+        crust_thickness_cm=float(thickness),
+    )
+    return estimate_penetration(trace.depth_m, trace.force_n, toe.area_cm2)
