@@ -4,8 +4,8 @@ Cost per metre of a cell = 1 + w_risk · p_stuck + w_slip · slip (a missing lay
 nothing); an edge between neighbouring cells costs its length times the mean of the two
 cells' costs. Obstacle cells are impassable by default (or cost ``obstacle_cost_per_m``);
 a diagonal step needs both cells beside it passable, so the path never squeezes between
-cells that touch only at a corner. The start cell is always passable, so a rover standing
-on a cell newly marked as an obstacle can drive off it.
+cells that touch only at a corner. A rover that starts inside an obstacle region (a cell
+newly marked as obstacle under it) takes the shortest way out of it.
 
 The cell path is then shortened by string pulling (a shortcut replaces a stretch of the
 path only if it touches no obstacle and costs no more), its corners are rounded with the
@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from scipy import ndimage
 from scipy.sparse import csr_array
 from scipy.sparse.csgraph import dijkstra
 
@@ -39,6 +40,8 @@ from lsrc_env.planning.obstacles import ObstacleSet
 __all__ = ["GridPlanner", "cost_per_m"]
 
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+# Cost per metre inside the obstacle region a rover starts in (see GridPlanner._plan).
+_ESCAPE_COST_PER_M = 1e3
 # Opposite-direction string-pulling passes after the first (see _taut).
 _TAUT_PASSES = 3
 # Fillet radii tried, as fractions of the largest that fits: halve until clear.
@@ -102,7 +105,13 @@ class GridPlanner(Planner):
             cost = np.where(maps.obstacle, self.obstacle_cost_per_m, cost)
             passable = np.ones_like(passable)
         start_cell = maps.cell_index(start_xy)
-        passable[start_cell] = True
+        if not passable[start_cell]:
+            # A rover on a cell newly marked as obstacle may drive off it: its obstacle
+            # region becomes passable at a cost that makes the way out the shortest one.
+            labels, _ = ndimage.label(~passable, structure=np.ones((3, 3), dtype=bool))
+            region = labels == labels[start_cell]
+            passable |= region
+            cost = np.where(region, _ESCAPE_COST_PER_M, cost)
         graph = _grid_graph(cost, passable, maps.resolution_m)
         obstacles = ObstacleSet.from_maps(maps)
         blocking = obstacles if self.obstacle_cost_per_m is None else None
@@ -127,7 +136,7 @@ class GridPlanner(Planner):
             leg_costs.append(float(dist[leg, cells[leg + 1]]))
         vertices = np.vstack(vertices)
         radii = _fillet_radii(vertices, np.array(goal_vertex, dtype=int),
-                              self.max_fillet_radius_m, obstacles)
+                              self.max_fillet_radius_m, obstacles, maps, cost)
         speed_cap = ((lambda xy: maps.sample(maps.speed_mps, xy)) if self.use_speed_map
                      else None)
         path = time_parametrise(vertices, radii, self.max_speed_mps, self.max_accel_mps2,
@@ -174,12 +183,8 @@ def _chain(predecessors: np.ndarray, source: int, target: int) -> np.ndarray:
 def _segment_costs(a: np.ndarray, b: np.ndarray, maps: PlanningMaps,
                    cost: np.ndarray) -> np.ndarray:
     """Cost (n,) of straight segments ``a`` → ``b`` (n, 2): length times the mean cost per
-    metre of the cells under points spaced at most a quarter cell apart."""
-    length = np.linalg.norm(b - a, axis=1)
-    n = max(int(math.ceil(length.max() / (0.25 * min(maps.resolution_m)))), 1)
-    u = (np.arange(n) + 0.5) / n
-    pts = a[:, None, :] + u[None, :, None] * (b - a)[:, None, :]
-    return length * maps.sample(cost, pts).mean(axis=1)
+    metre of the cells under points at most a quarter cell apart."""
+    return np.linalg.norm(b - a, axis=1) * maps.sample(cost, _points_on(a, b, maps)).mean(axis=1)
 
 
 def _string_pull(raw: np.ndarray, maps: PlanningMaps, cost: np.ndarray,
@@ -236,10 +241,11 @@ def _taut(raw: np.ndarray, maps: PlanningMaps, cost: np.ndarray,
 
 
 def _fillet_radii(vertices: np.ndarray, goal_vertex: np.ndarray, max_radius_m: float,
-                  obstacles: ObstacleSet) -> np.ndarray:
+                  obstacles: ObstacleSet, maps: PlanningMaps, cost: np.ndarray) -> np.ndarray:
     """Largest fillet radius (n,) [m] at each interior non-goal vertex, up to
     ``max_radius_m``, whose corner triangle (tangent point, vertex, tangent point) touches
-    no obstacle; 0 where none fits (sharp corner)."""
+    no obstacle and no cell dearer than the dearest on the two legs it cuts; 0 where none
+    fits (a sharp corner, where the rover stops)."""
     n = vertices.shape[0]
     radii = np.zeros(n)
     if n < 3 or max_radius_m == 0:
@@ -262,9 +268,37 @@ def _fillet_radii(vertices: np.ndarray, goal_vertex: np.ndarray, max_radius_m: f
         tangent = fillet_tangent_m(r, angle[turning])[:, None]
         corner = np.stack([vertices[turning] - tangent * unit_in, vertices[turning],
                            vertices[turning] + tangent * unit_out], axis=1)
-        accept = pending & ~obstacles.intersects(shapely.polygons(corner))
+        legs = np.concatenate([_points_on(corner[:, 0], corner[:, 1], maps),
+                               _points_on(corner[:, 1], corner[:, 2], maps)], axis=1)
+        inner = _points_in_triangles(corner, maps)
+        cheap = (maps.sample(cost, inner).max(axis=1)
+                 <= maps.sample(cost, legs).max(axis=1) * (1 + 1e-9))
+        accept = pending & cheap & ~obstacles.intersects(shapely.polygons(corner))
         radii[turning[accept]] = r[accept]
         pending &= ~accept
         if not pending.any():
             break
     return radii
+
+
+def _sample_count(length_m: np.ndarray, maps: PlanningMaps) -> int:
+    """Samples per unit parameter so that points are at most a quarter cell apart."""
+    return max(int(math.ceil(np.max(length_m) / (0.25 * min(maps.resolution_m)))), 1)
+
+
+def _points_on(a: np.ndarray, b: np.ndarray, maps: PlanningMaps) -> np.ndarray:
+    """Points (n, s, 2) along segments ``a`` → ``b`` (n, 2), at most a quarter cell apart."""
+    count = _sample_count(np.linalg.norm(b - a, axis=1), maps)
+    u = np.linspace(0.0, 1.0, count + 1)
+    return a[:, None, :] + u[None, :, None] * (b - a)[:, None, :]
+
+
+def _points_in_triangles(corners: np.ndarray, maps: PlanningMaps) -> np.ndarray:
+    """Points (n, s, 2) covering triangles (n, 3, 2), at most a quarter cell apart."""
+    count = _sample_count(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2), maps)
+    i, j = np.meshgrid(np.arange(count + 1), np.arange(count + 1))
+    keep = i + j <= count
+    w1, w2 = i[keep] / count, j[keep] / count
+    base, e1, e2 = corners[:, 1], corners[:, 0] - corners[:, 1], corners[:, 2] - corners[:, 1]
+    return (base[:, None, :] + w1[None, :, None] * e1[:, None, :]
+            + w2[None, :, None] * e2[:, None, :])
