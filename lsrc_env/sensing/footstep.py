@@ -60,6 +60,7 @@ _N_GRID = 257  # soil-depth samples of the force law (≤ 0.16 mm apart over a 4
 # is plastic); only the retract's end of the trace depends on this ratio.
 _UNLOAD_STIFFNESS_RATIO = 10.0
 _RETRACT_CM = 0.5  # recorded part of the retract
+_CRUST_REFERENCE_DIAMETER_CM = 1.27  # Traveler's toe, with which crust strengths are measured
 # A brittle crust loses its load over this fraction of its thickness once it breaks.
 _CRUST_DROP_FRACTION = 0.25
 
@@ -202,7 +203,7 @@ GAITS: dict[str, Gait] = {
         step_length_m=0.25,
         penetration_speed_mps=0.3,
         sample_rate_hz=500.0,
-        force_noise_n=2.5,
+        force_noise_n=2.0,
         depth_noise_m=0.0015,
         ground_plane_noise_m=0.01,
         max_force_n=60.0,
@@ -244,7 +245,10 @@ def _soil_force_n(
         upper = np.minimum(depth_cm, layer_depth_cm)
         force = area_cm2 * (alpha_ncm3 * upper + layer_alpha_ncm3 * (depth_cm - upper))
     if crust_strength_ncm2 > 0:
-        peak = crust_strength_ncm2 * area_cm2
+        # The strengths are Traveler yield forces per its toe area; a crust fails in punching
+        # shear along the toe's rim, so the breaking force scales with the toe's diameter.
+        diameter_cm = 2.0 * math.sqrt(area_cm2 / math.pi)
+        peak = crust_strength_ncm2 * math.pi / 4.0 * _CRUST_REFERENCE_DIAMETER_CM * diameter_cm
         h = crust_thickness_cm
         # Elastic up to its breaking stress as the toe pushes through the crust's thickness,
         # then a brittle drop.

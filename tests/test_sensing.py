@@ -1,0 +1,443 @@
+"""Sensing: footstep simulator and penetration estimator against the paper and real traces."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lsrc_env.sensing import (
+    GAITS,
+    SPIRIT_TOE,
+    TRAVELER_TOE,
+    ForceDepthTrace,
+    Gait,
+    Toe,
+    TraceFormatError,
+    apparent_alpha_ncm3,
+    estimate_penetration,
+    measure_footstep,
+    read_traveler_trace,
+    simulate_footstep,
+)
+
+# Paper (Results, Ames): Traveler truth per preparation and the scout's Crawl N' Sense readings.
+AMES_TRUTH_NCM3 = {"tamped": 5.07, "raked": 1.34, "sifted": 0.51}
+AMES_SCOUT_NCM3 = {"tamped": (1.80, 0.24), "raked": (1.21, 0.23), "sifted": (0.60, 0.25)}
+# SPEC §8 preparation classes by cell mean [N/cm³].
+AMES_CLASSES = {"tamped": (4.0, math.inf), "raked": (1.0, 4.0), "sifted": (0.0, 1.0)}
+
+
+def _estimate(trace: ForceDepthTrace, toe: Toe = SPIRIT_TOE):
+    return estimate_penetration(trace.depth_m, trace.force_n, toe.area_cm2)
+
+
+def _readings(alpha: float, n: int, seed: int, gait: str = "crawl_n_sense",
+              toe: Toe = SPIRIT_TOE, **crust: float) -> list:
+    rng = np.random.default_rng(seed)
+    return [_estimate(simulate_footstep(alpha, rng, gait=gait, toe=toe, **crust), toe)
+            for _ in range(n)]
+
+
+def _lab_fit(trace: ForceDepthTrace) -> tuple[float, float]:
+    """The lab's analysis: fixed window 2.56 s < t < 9 s, line with intercept."""
+    m = (trace.t_s > 2.56) & (trace.t_s < 9.0)
+    z, f = trace.depth_m[m], trace.force_n[m]
+    coef = np.polyfit(z, f, 1)
+    res = f - np.polyval(coef, z)
+    return float(coef[0]), float(1.0 - res @ res / np.sum((f - f.mean()) ** 2))
+
+
+@pytest.fixture(scope="module")
+def real(traveler_traces):
+    """(packing, file name, trace, our estimate, lab slope, lab R²) for the six traces."""
+    rows = []
+    for packing, files in traveler_traces.items():
+        for path in files:
+            trace = read_traveler_trace(path)
+            slope, r2 = _lab_fit(trace)
+            rows.append((packing, path.name, trace, _estimate(trace, TRAVELER_TOE), slope, r2))
+    assert {r[0] for r in rows} == {"loose", "dense"} and len(rows) == 6
+    return rows
+
+
+# --------------------------------------------------------------------------- real traces
+def test_reader_signs_and_units(real):
+    for _, name, trace, *_ in real:
+        assert 6000 < trace.t_s.size < 7500, name
+        assert np.all(np.diff(trace.t_s) > 0), name
+        # The stroke lifts ~2.8 cm, then goes ~9-10 cm below the start (positive downward).
+        assert -0.035 < trace.depth_m.min() < -0.02, name
+        assert 0.085 < trace.depth_m.max() < 0.105, name
+        # Force pushes the toe up while it is deep.
+        deep = trace.depth_m > 0.8 * trace.depth_m.max()
+        assert np.median(trace.force_n[deep]) > 2.0, name
+
+
+def test_lab_analysis_replicated(real):
+    """Our replication of the lab's fixed-window fit gives the README's numbers."""
+    for packing, name, _, _, slope, r2 in real:
+        lo, hi, r2_lo, r2_hi = (38.5, 41.5, 0.63, 0.75) if packing == "loose" else (
+            139.0, 160.0, 0.84, 0.91)
+        assert lo < slope < hi, name
+        assert r2_lo < r2 < r2_hi, name
+
+
+def test_real_traces_separate_loose_from_dense(real):
+    loose = [e.alpha_ncm3 for p, _, _, e, *_ in real if p == "loose"]
+    dense = [e.alpha_ncm3 for p, _, _, e, *_ in real if p == "dense"]
+    assert min(dense) > 2.5 * max(loose)
+    # α = k / A with Traveler's 1.266 cm² toe.
+    for _, _, _, est, *_ in real:
+        assert est.alpha_ncm3 == pytest.approx(est.k_n_per_m / 100.0 / 1.266)
+
+
+def test_real_trace_slopes_near_the_lab(real):
+    for packing in ("loose", "dense"):
+        ours = [e.k_n_per_m for p, _, _, e, *_ in real if p == packing]
+        lab = [s for p, *_, s, _ in real if p == packing]
+        assert np.median(ours) == pytest.approx(np.median(lab), rel=0.10)
+        for k, k_lab in zip(ours, lab):
+            assert k == pytest.approx(k_lab, rel=0.20)
+
+
+def test_real_trace_fit_quality_vs_lab_window(real):
+    """Dense: at least the lab's R² on every file. Loose traces are noise-limited (±2 N on a
+    5 N rise); the lab's free intercept absorbs the motor-start transient, so there we only
+    ask to stay within 0.07."""
+    for packing, name, _, est, _, r2_lab in real:
+        if packing == "dense":
+            assert est.r2 >= r2_lab, name
+        else:
+            assert est.r2 >= r2_lab - 0.07, name
+
+
+def test_real_trace_window_is_the_loading_phase(real):
+    for _, name, trace, est, *_ in real:
+        z = trace.depth_m
+        i_deep = int(np.argmax(z))
+        retract = i_deep + int(np.argmax(z[i_deep:] < z.max() - 0.001))
+        assert est.i_start < est.i_end < retract, name
+        # Starts after the hold at the top of the stroke, inside the descent.
+        top = z[:i_deep]
+        assert est.i_start > np.flatnonzero(top == top.min())[-1], name
+        assert z[est.i_start - 1] <= est.depth0_m <= z[est.i_start], name
+        # Ends near the bottom: the plateau above 0.95 F_max is short.
+        assert z[est.i_end] > 0.9 * z.max(), name
+
+
+# --------------------------------------------------------------------------- reader errors
+HEADER = ("time,toeforce_x,toeforce_y,toeforce_x_loadcell,toeforce_yloadcell,toe_position_x,"
+          "toe_position_y,toe_velocity_x,toe_velocity_y,position,position1,torque,torque1,"
+          "theta command,length command,state flag,current")
+
+
+def _row(t: float) -> str:
+    return ",".join([f"{t}", "0.1", "-2.0"] + ["0.0"] * 3 + ["-0.17"] + ["0.0"] * 10)
+
+
+@pytest.mark.parametrize("bad, problem", [
+    (_row(0.02).replace("-2.0", "oops"), "toeforce_y is not a number"),
+    (_row(0.02) + ",1.0", "expected 17 fields, got 18"),
+    (_row(0.02).replace("-0.17", "nan"), "non-finite"),
+])
+def test_malformed_trace_names_file_and_line(tmp_path, bad, problem):
+    path = tmp_path / "trace.csv"
+    lines = ["scenario,down_length_slider", "leg,4.0", HEADER, _row(0.0), _row(0.01), bad,
+             _row(0.03)]
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(TraceFormatError) as err:
+        read_traveler_trace(path)
+    assert str(path) in str(err.value) and "line 6" in str(err.value)
+    assert problem in str(err.value)
+    assert err.value.line == 6
+
+
+def test_trace_without_needed_column_is_rejected(tmp_path):
+    path = tmp_path / "trace.csv"
+    path.write_text("a\nb\n" + HEADER.replace("toe_position_y", "toe_pos_y") + "\n"
+                    + _row(0.0) + "\n")
+    with pytest.raises(TraceFormatError, match=r"line 3: column header lacks toe_position_y"):
+        read_traveler_trace(path)
+
+
+# --------------------------------------------------------------------------- estimator
+def _hinge_trace(k_n_per_m: float, contact_m: float, offset_m: float, n: int) -> tuple:
+    """Noise-free press: approach, f = k·(z − contact) after contact, hold, retract."""
+    press = np.linspace(-0.01, 0.04, n)
+    z = np.concatenate((press, np.full(20, 0.04), np.linspace(0.04, 0.035, 10)))
+    f = k_n_per_m * np.clip(np.minimum(z, 0.04) - contact_m, 0.0, None)
+    f[-10:] *= np.linspace(1.0, 0.0, 10)
+    return z + offset_m, f
+
+
+@settings(max_examples=60, deadline=None)
+@given(k=st.floats(50.0, 20000.0), contact=st.floats(-0.004, 0.006),
+       offset=st.floats(-0.05, 0.05), n=st.integers(60, 600))
+def test_estimator_recovers_hinge_exactly(k, contact, offset, n):
+    z, f = _hinge_trace(k, contact, offset, n)
+    est = estimate_penetration(z, f, 2.0)
+    assert est.k_n_per_m == pytest.approx(k, rel=1e-6)
+    assert est.alpha_ncm3 == pytest.approx(k / 100.0 / 2.0, rel=1e-6)
+    assert est.depth0_m == pytest.approx(contact + offset, abs=1e-7)
+    assert est.r2 == pytest.approx(1.0, abs=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(offset=st.floats(-0.03, 0.03), alpha=st.floats(0.1, 10.0))
+def test_ground_plane_offset_does_not_change_the_estimate(offset, alpha):
+    trace = simulate_footstep(alpha, None)
+    a = _estimate(trace)
+    b = estimate_penetration(trace.depth_m + offset, trace.force_n, SPIRIT_TOE.area_cm2)
+    assert b.alpha_ncm3 == pytest.approx(a.alpha_ncm3, rel=1e-6)
+    assert b.r2 == pytest.approx(a.r2, abs=1e-6)
+
+
+def test_absolute_onset_threshold_of_the_firmware():
+    trace = simulate_footstep(1.0, np.random.default_rng(0))
+    est = estimate_penetration(trace.depth_m, trace.force_n, 8.6, onset_force_n=12.0)
+    assert est.alpha_ncm3 == pytest.approx(_estimate(trace).alpha_ncm3, rel=0.05)
+
+
+@pytest.mark.parametrize("depth, force, match", [
+    (np.linspace(0, 0.04, 5), np.linspace(0, 10, 5), "at least 8 samples"),
+    (np.linspace(0, 0.04, 50), np.linspace(0, 10, 49), "same length"),
+    (np.r_[np.linspace(0, 0.04, 49), np.nan], np.linspace(0, 10, 50), "depth_m must be finite"),
+    (np.linspace(0, 0.04, 50), np.r_[np.linspace(0, 10, 49), np.inf], "force_n must be finite"),
+    (np.linspace(0.04, 0, 50), np.linspace(0, 10, 50), "pass depth, not height"),
+    (np.r_[np.linspace(0, 0.03, 25), np.linspace(0.015, 0.04, 25)], np.linspace(0, 10, 50),
+     "not monotone"),
+    (np.linspace(0, 0.04, 50), -np.linspace(0, 10, 50), "never rises above zero"),
+    (np.ones((2, 50)), np.ones((2, 50)), "depth_m must be 1-D"),
+])
+def test_estimator_rejects_bad_traces(depth, force, match):
+    with pytest.raises(ValueError, match=match):
+        estimate_penetration(depth, force, 1.266)
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    (dict(toe_area_cm2=0.0), ValueError, "toe_area_cm2"),
+    (dict(toe_area_cm2="8.6"), TypeError, "toe_area_cm2"),
+    (dict(end_fraction=1.5), ValueError, "end_fraction"),
+    (dict(onset_fraction=0.99), ValueError, "onset_fraction"),
+    (dict(onset_force_n=-1.0), ValueError, "onset_force_n"),
+    (dict(min_points=2), ValueError, "min_points"),
+])
+def test_estimator_rejects_bad_arguments(kwargs, exc, match):
+    z, f = _hinge_trace(500.0, 0.0, 0.0, 100)
+    args = {"toe_area_cm2": 1.266} | kwargs
+    with pytest.raises(exc, match=match):
+        estimate_penetration(z, f, **args)
+
+
+# --------------------------------------------------------------------------- simulator
+@pytest.mark.parametrize("alpha", [0.3, 1.34, 5.07])
+def test_rigid_toe_recovers_alpha_within_the_noise(alpha):
+    """Unbiased on a rigid toe, with the scatter white force noise gives a slope fitted
+    together with its onset (a line with two parameters), σ_k = σ_F / √Σ(u − ū)²."""
+    gait = GAITS["crawl_n_sense"]
+    values = np.array([e.alpha_ncm3 for e in _readings(alpha, 150, seed=1, toe=TRAVELER_TOE)])
+    clean = simulate_footstep(alpha, None, toe=TRAVELER_TOE)
+    fit = _estimate(clean, TRAVELER_TOE)
+    u = clean.depth_m[fit.i_start : fit.i_end + 1] - fit.depth0_m
+    sigma = gait.force_noise_n / math.sqrt(np.sum((u - u.mean()) ** 2)) / 100.0 / 1.266
+    assert fit.alpha_ncm3 == pytest.approx(alpha, rel=1e-6)
+    assert abs(values.mean() - alpha) < 3 * values.std() / math.sqrt(values.size) + 0.03 * alpha
+    assert 0.5 * sigma < values.std() < 2.5 * sigma
+
+
+@pytest.mark.parametrize("prep", ["tamped", "raked", "sifted"])
+def test_ames_scout_bias_reproduced(prep):
+    """Crawl N' Sense on the Traveler truth reads what the scout read at Ames."""
+    values = [e.alpha_ncm3 for e in _readings(AMES_TRUTH_NCM3[prep], 200, seed=2)]
+    mean, spread = AMES_SCOUT_NCM3[prep]
+    assert abs(np.mean(values) - mean) <= spread
+
+
+def test_ames_cells_read_as_the_scout_did():
+    """Averaged over the Ames cells of each class (SPEC §8 table) the readings agree too."""
+    from lsrc_env.terrain.scenarios import AMES_LHS1_TABLE_NCM3
+
+    cells = AMES_LHS1_TABLE_NCM3.ravel()
+    for prep, (lo, hi) in AMES_CLASSES.items():
+        truth = cells[(cells >= lo) & (cells < hi)]
+        mean, spread = AMES_SCOUT_NCM3[prep]
+        assert abs(apparent_alpha_ncm3(truth).mean() - mean) <= spread, prep
+
+
+def test_soft_ground_is_measured_well():
+    alpha = np.linspace(0.05, 0.8, 16)
+    np.testing.assert_allclose(apparent_alpha_ncm3(alpha), alpha, rtol=0.03)
+
+
+@pytest.mark.parametrize("gait", sorted(GAITS))
+def test_apparent_strength_is_monotone_on_a_dense_grid(gait):
+    alpha = np.geomspace(0.02, 200.0, 400)
+    app = apparent_alpha_ncm3(alpha, gait=gait)
+    assert np.all(np.diff(app) >= 0)
+    assert np.all(app <= alpha * (1 + 1e-6))  # compliance only ever softens the reading
+
+
+@settings(max_examples=80, deadline=None)
+@given(a=st.floats(0.01, 300.0), factor=st.floats(1.0, 50.0),
+       gait=st.sampled_from(sorted(GAITS)))
+def test_stiffer_ground_never_reads_softer(a, factor, gait):
+    low, high = apparent_alpha_ncm3(np.array([a, a * factor]), gait=gait)
+    assert high >= low
+
+
+def test_trace_depth_includes_the_toe_deformation():
+    alpha = 5.07
+    trace = simulate_footstep(alpha, None)
+    depth_cm = 100.0 * trace.depth_m
+    loading = (depth_cm > 0) & (np.arange(depth_cm.size) <= int(np.argmax(depth_cm)))
+    soil_cm = trace.force_n[loading] / (alpha * SPIRIT_TOE.area_cm2)
+    np.testing.assert_allclose(depth_cm[loading] - soil_cm,
+                               SPIRIT_TOE.deformation_cm(trace.force_n[loading]), atol=2e-3)
+    assert depth_cm.max() == pytest.approx(100.0 * GAITS["crawl_n_sense"].max_depth_m)
+    # The toe is stiff before it buckles and soft after.
+    d = SPIRIT_TOE.deformation_cm(np.array([10.0, 20.0, 40.0, 50.0]))
+    assert (d[1] - d[0]) * 5 < d[3] - d[2]
+
+
+def test_press_stops_at_the_force_limit():
+    gait = GAITS["crawl_n_sense"]
+    trace = simulate_footstep(50.0, None, toe=TRAVELER_TOE)
+    assert trace.force_n.max() == pytest.approx(gait.max_force_n)
+    assert trace.depth_m.max() < gait.max_depth_m
+
+
+def test_trot_walk_is_faster_and_noisier():
+    crawl, trot = GAITS["crawl_n_sense"], GAITS["trot_walk"]
+    assert trot.speed_mps > 4 * crawl.speed_mps
+    for alpha in (0.3, 1.34):
+        c = _readings(alpha, 120, seed=3, gait="crawl_n_sense")
+        t = _readings(alpha, 120, seed=3, gait="trot_walk")
+        err_c = np.abs([e.alpha_ncm3 - apparent_alpha_ncm3(alpha) for e in c])
+        err_t = np.abs([e.alpha_ncm3 - apparent_alpha_ncm3(alpha, gait="trot_walk") for e in t])
+        assert np.mean(err_t) > 2 * np.mean(err_c)
+        assert np.mean([e.n_points for e in t]) < 0.5 * np.mean([e.n_points for e in c])
+        assert np.mean([e.r2 for e in t]) < np.mean([e.r2 for e in c])
+
+
+def test_ames_zig_zag_gives_more_than_200_steps():
+    # 4 lanes along the 6 m side, 1 m apart, plus 3 m of turns (SPEC §8: > 200 steps).
+    assert 200 < 27.0 / GAITS["crawl_n_sense"].step_length_m < 300
+
+
+@pytest.mark.parametrize("alpha", [0.1, 0.3, 1.0])
+def test_breaking_crust_lowers_r2(alpha):
+    crust = {"crust_strength_ncm2": 8.0, "crust_thickness_cm": 0.5}
+    plain = np.mean([e.r2 for e in _readings(alpha, 40, seed=4)])
+    crusted = np.mean([e.r2 for e in _readings(alpha, 40, seed=4, **crust)])
+    assert crusted < plain - 0.25
+    # The noise-free trace has the brittle signature: a peak, then a drop, then the soil.
+    f = simulate_footstep(alpha, None, **crust).force_n
+    i_peak = int(np.argmax(f[: int(np.argmax(f > 0)) + 60]))
+    assert f[i_peak + 1 : i_peak + 20].min() < 0.6 * f[i_peak]
+
+
+def test_unbreakable_crust_reads_like_stiff_ground():
+    """A crust stronger than the press can push does not break: no drop, high R²."""
+    trace = simulate_footstep(0.3, None, crust_strength_ncm2=60.0, crust_thickness_cm=0.88)
+    f = trace.force_n[: int(np.argmax(trace.depth_m)) + 1]
+    assert np.all(np.diff(f) >= -1e-9)
+    est = _estimate(trace)
+    assert est.r2 > 0.85 and est.alpha_ncm3 > 1.5
+
+
+def test_layered_ground_gives_a_bilinear_response():
+    area = TRAVELER_TOE.area_cm2
+    trace = simulate_footstep(0.3, None, toe=TRAVELER_TOE, layer_alpha_ncm3=3.0,
+                              layer_depth_cm=2.0)
+    z_cm, f = 100.0 * trace.depth_m, trace.force_n
+    upper = (z_cm > 0.2) & (z_cm < 1.8)
+    lower = (z_cm > 2.2) & (z_cm < 3.0) & (np.arange(z_cm.size) < int(np.argmax(z_cm)))
+    assert np.polyfit(z_cm[upper], f[upper], 1)[0] == pytest.approx(0.3 * area, rel=1e-3)
+    assert np.polyfit(z_cm[lower], f[lower], 1)[0] == pytest.approx(3.0 * area, rel=1e-3)
+    # A soft layer carrying < 10 % of the peak force looks like approach: the onset moves
+    # down towards the interface and the stiff layer is what gets measured.
+    weak_over_stiff = _estimate(trace, TRAVELER_TOE)
+    assert 0.005 < weak_over_stiff.depth0_m < 0.02
+    assert 0.3 < weak_over_stiff.alpha_ncm3 < 3.0
+    # A stiff layer over soft ground bends the response the other way: R² falls.
+    stiff_over_weak = _estimate(simulate_footstep(3.0, None, toe=TRAVELER_TOE,
+                                                  layer_alpha_ncm3=0.3, layer_depth_cm=1.0),
+                                TRAVELER_TOE)
+    assert stiff_over_weak.r2 < 0.9
+    assert 0.3 < stiff_over_weak.alpha_ncm3 < 3.0
+
+
+def test_simulation_is_deterministic_under_a_seed():
+    a = simulate_footstep(1.0, np.random.default_rng(7), gait="trot_walk")
+    b = simulate_footstep(1.0, np.random.default_rng(7), gait="trot_walk")
+    np.testing.assert_array_equal(a.force_n, b.force_n)
+    np.testing.assert_array_equal(a.depth_m, b.depth_m)
+    clean = simulate_footstep(1.0, None, gait="trot_walk")
+    assert not np.array_equal(a.force_n, clean.force_n)
+    assert np.all(np.diff(clean.t_s) > 0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(alpha_ncm3=0.0), "alpha_ncm3"),
+    (dict(alpha_ncm3=float("nan")), "alpha_ncm3"),
+    (dict(gait="gallop"), "crawl_n_sense"),
+    (dict(crust_strength_ncm2=5.0), "crust_thickness_cm"),
+    (dict(crust_strength_ncm2=-1.0, crust_thickness_cm=1.0), "crust_strength_ncm2"),
+    (dict(layer_alpha_ncm3=0.0), "layer_alpha_ncm3"),
+])
+def test_simulator_rejects_bad_arguments(kwargs, match):
+    args = {"alpha_ncm3": 1.0, "rng": None} | kwargs
+    with pytest.raises(ValueError, match=match):
+        simulate_footstep(**args)
+
+
+def test_toe_and_gait_validate():
+    with pytest.raises(ValueError, match="area_cm2"):
+        Toe("bad", area_cm2=-1.0)
+    with pytest.raises(ValueError, match="post_buckling_stiffness_n_per_cm"):
+        Toe("bad", 8.6, stiffness_n_per_cm=10.0, buckling_force_n=5.0,
+            post_buckling_stiffness_n_per_cm=20.0)
+    with pytest.raises(ValueError, match="Gait.penetration_speed_mps"):
+        dataclasses.replace(GAITS["crawl_n_sense"], penetration_speed_mps=0.0)
+    assert isinstance(GAITS["crawl_n_sense"], Gait)
+    assert GAITS["crawl_n_sense"].penetration_speed_mps == pytest.approx(0.08)  # paper
+    assert SPIRIT_TOE.area_cm2 == pytest.approx(8.6)
+    assert TRAVELER_TOE.area_cm2 == pytest.approx(math.pi * 0.635**2, rel=1e-3)
+    assert TRAVELER_TOE.deformation_cm(np.array([100.0]))[0] == 0.0
+
+
+# --------------------------------------------------------------------------- field coupling
+@dataclasses.dataclass
+class _Field:
+    """Duck-typed RegolithField: soft ground with a firm strip at 1 < x < 2 and a crust
+    beyond x = 2."""
+
+    calls: list = dataclasses.field(default_factory=list)
+
+    def alpha_at(self, xy):
+        x = np.asarray(xy)[..., 0]
+        self.calls.append(np.shape(xy))
+        return np.where((x > 1.0) & (x < 2.0), 1.34, 0.3)
+
+    def crust_at(self, xy):
+        crusted = np.asarray(xy)[..., 0] > 2.0
+        return np.where(crusted, 8.0, 0.0), np.where(crusted, 0.5, 0.0)
+
+
+def test_measure_footstep_samples_the_field():
+    field = _Field()
+    soft = measure_footstep(field, np.array([0.5, 0.5]), np.random.default_rng(5))
+    firm = measure_footstep(field, np.array([1.5, 0.5]), np.random.default_rng(5))
+    crust = measure_footstep(field, np.array([2.5, 0.5]), np.random.default_rng(5))
+    assert field.calls == [(2,)] * 3
+    assert soft.alpha_ncm3 == pytest.approx(0.3, rel=0.1)
+    assert firm.alpha_ncm3 == pytest.approx(AMES_SCOUT_NCM3["raked"][0], abs=0.23)
+    assert crust.r2 < soft.r2 - 0.25
+    assert soft == _estimate(simulate_footstep(0.3, np.random.default_rng(5)))
+    with pytest.raises(ValueError, match="xy"):
+        measure_footstep(field, np.zeros(3), None)
