@@ -70,7 +70,7 @@ def _as_layer(values: Any, name: str, shape: tuple[int, int], lo: float,
     return layer
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PlanningMaps:
     """What a planner may look at: layers of the estimated map on one grid.
 
@@ -156,7 +156,7 @@ class PlanningMaps:
         return layer[self.cell_index(xy)]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Path:
     """A time-stamped rover path.
 
@@ -345,7 +345,6 @@ def get_planner(name: str, **kwargs: Any) -> Planner:
     return _REGISTRY[name](**kwargs)
 
 
-
 # Speed caps from a speed map are floored so a zero-speed cell cannot make time infinite.
 _MIN_SPEED_FRACTION = 0.01
 # Tangential/normal split of the acceleration budget on arcs: 0.8² + 0.6² = 1.
@@ -356,7 +355,7 @@ _ACCEL_MARGIN = 0.98
 _EPS = 1e-9
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Curve:
     """A polyline with circular fillets, as primitives (lines and arcs) in arc length.
 
@@ -497,6 +496,10 @@ def time_parametrise(vertices_xy: np.ndarray, fillet_radius_m: np.ndarray, max_s
         raise ValueError("fillet_radius_m must be finite and >= 0")
     check_positive(max_speed_mps=max_speed_mps, max_accel_mps2=max_accel_mps2, dt_s=dt_s)
     goal_vertex = np.arange(1, n) if goal_vertex is None else np.asarray(goal_vertex, int)
+    if goal_vertex.ndim != 1 or np.any(np.diff(goal_vertex) <= 0) or (
+            goal_vertex.size and (goal_vertex[0] < 1 or goal_vertex[-1] >= n)):
+        raise ValueError(f"goal_vertex must be increasing indices in [1, {n - 1}], got "
+                         f"{goal_vertex}")
     # Merge repeated vertices; goals keep pointing at the merged vertex.
     distinct = np.concatenate([[True], np.any(np.diff(vertices, axis=0) != 0, axis=1)])
     new_index = np.cumsum(distinct) - 1

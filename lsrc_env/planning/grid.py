@@ -75,6 +75,10 @@ class GridPlanner(Planner):
         max_speed_mps: speed limit [m/s] (paper: 1).
         max_accel_mps2: acceleration limit [m/s²] (paper: 1).
         dt_s: sample interval [s] (paper: 0.01).
+
+    The path's ``info`` holds ``reason`` ("complete" or "goal i unreachable", the path then
+    ending at goal i - 1), ``leg_cost`` (the Dijkstra cost of each planned leg, in metres of
+    safe ground), ``n_vertices`` and ``fillet_radius_m`` of the smoothed polyline.
     """
 
     w_risk: float = 10.0
@@ -199,9 +203,11 @@ def _string_pull(raw: np.ndarray, maps: PlanningMaps, cost: np.ndarray,
     i = 0
     while i < n - 1:
         best = i + 1
-        j0 = i + 2
+        j0, batch = i + 2, 16
         while j0 < n:
-            j = np.arange(j0, min(j0 + 32, n))
+            # Shortcuts are tested in growing batches: usually many succeed before one fails.
+            j = np.arange(j0, min(j0 + batch, n))
+            batch *= 2
             a = np.repeat(raw[i][None, :], j.size, axis=0)
             ok = _segment_costs(a, raw[j], maps, cost) <= (along[j] - along[i]) * (1 + 1e-9)
             if blocking is not None:

@@ -1,10 +1,10 @@
-"""Obstacle polygons from a binary risk map, and the closest-boundary query of the potential field.
+"""Obstacle polygons from a binary risk map, and the potential field's closest-boundary query.
 
 Each 8-connected group of occupied cells becomes one obstacle: the exact union of its cell
 squares (a shapely Polygon, or a MultiPolygon where cells touch only at corners). For the
-planner's inner loop the boundaries are also kept as padded numpy arrays of segments, so
-one query for all obstacles is a handful of vectorised array operations (no shapely call
-per time step); the tests check the query against shapely.
+planner's inner loop the boundaries are also kept as numpy arrays of edges, so one query
+for all obstacles is a handful of vectorised array operations (no shapely call per time
+step); the tests check the query against shapely.
 """
 
 from __future__ import annotations
@@ -53,23 +53,14 @@ def grid_polygons(obstacle: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> lis
     return list(shapely.simplify(polygons, 0.0))
 
 
-def _rings(geometry) -> list[np.ndarray]:
-    """Closed rings (r, 2) of a polygonal geometry, exteriors counter-clockwise and holes
-    clockwise, so the right-hand normal of every edge points out of the obstacle."""
-    rings = []
-    for part in shapely.get_parts(shapely.orient_polygons(geometry)):
-        rings.append(shapely.get_coordinates(part.exterior))
-        rings.extend(shapely.get_coordinates(hole) for hole in part.interiors)
-    return rings
-
-
 class ObstacleSet:
     """Obstacle polygons with a fast closest-boundary query.
 
-    The boundary edges of obstacle i are rows ``[i, :]`` of padded (m, W) arrays. Inside or
-    outside follows from the closest boundary point and the outward normal there (the edge
-    normal, or at a vertex the normalised sum of the two edge normals), which is exact for
-    simple polygons in 2-D and needs no extra pass over the edges.
+    All boundary edges sit in flat arrays, obstacle i owning slots [i W, (i + 1) W) (padded
+    to the longest boundary W), so one query is a few array operations over all of them.
+    Inside or outside follows from the closest boundary point and the outward normal there
+    (the edge normal, or at a vertex the normalised sum of its two edge normals), which is
+    exact for polygons in 2-D and needs no second pass over the edges.
 
     Args:
         polygons: shapely Polygons or MultiPolygons, one per obstacle.

@@ -60,6 +60,9 @@ class PotentialFieldPlanner(Planner):
         stall_progress_m: progress toward the current goal that resets the stall clock [m].
         time_limit_s: the path ends (not stalled, ``info["reason"] == "time_limit"``) after
             this much simulated time [s].
+
+    The path's ``info`` holds ``reason`` ("complete", "stall" or "time_limit"),
+    ``n_obstacles`` and ``stall_goal`` (index of the goal it stalled on, or None).
     """
 
     k_rep: float = 0.1
