@@ -11,12 +11,13 @@ contact, press, hold, retract) is reduced to one estimate:
    is interpolated and the boundary sample weighted by its fraction inside the window; this
    keeps the estimate a continuous function of the trace, so a stiffer ground cannot read
    softer because a sample moved across the threshold.
-3. **Contact onset**: the change point of the hinge model f = 0 before contact,
-   f = k·(z − z₀) after it, found by least squares over all candidate samples up to the first
-   crossing of the onset threshold (contact must come before the force reaches it). The
-   threshold is min(``onset_force_n``, 0.5·F_max) when an absolute value is given (the scout
-   firmware uses 12 N) and ``onset_fraction``·F_max otherwise, which scales to a bench
-   penetrometer whose forces are only a few newtons.
+3. **Contact onset**: the change point z₀ of the hinge model f = 0 before contact,
+   f = k·(z − z₀) after it, by least squares over the loading phase, with z₀ continuous and
+   no deeper than the first crossing of the onset threshold (contact must come before the
+   force reaches it). The threshold is min(``onset_force_n``, 0.5·F_max) when an absolute
+   value is given (the scout firmware uses 12 N), otherwise ``onset_fraction``·F_max, which
+   scales to a bench penetrometer whose forces are only a few newtons; it is raised to three
+   times the (smoothed) white-noise level so that noise in the approach cannot trigger it.
 4. **Fit**: least squares through the origin on (z − z₀, f) over onset…end,
    R² = 1 − SS_res/SS_tot (SS_tot about the window mean), α [N/cm³] = k [N/m] / 100 / A [cm²].
 
@@ -35,13 +36,16 @@ from pathlib import Path
 import numpy as np
 
 _MIN_POINTS = 8
+# The phases are located on a running mean of ~1 % of the record (3 to 51 samples): enough to
+# ride over the Traveler's stick-slip sawtooth, short next to a press.
 _MAX_SMOOTH = 51
 # Depth may retreat by this fraction of the penetration during loading (sensor noise, the
 # stair steps of a position encoder) before the trace counts as non-monotone.
 _MAX_RETREAT_FRACTION = 0.25
+# The descent starts where the toe was last within this fraction of the stroke of its top.
 _START_TOLERANCE = 0.01
 _ONSET_SIGMAS = 3.0
-_MAD_TO_SIGMA = 1.4826
+_MAD_TO_SIGMA = 1.4826  # σ of a Gaussian per unit median absolute deviation
 
 
 class TraceFormatError(ValueError):
@@ -208,8 +212,7 @@ def estimate_penetration(
             "depth_m never increases before its deepest point; depth must be positive "
             "downward (pass depth, not height)"
         )
-    # The descent starts where the toe last was (within 1 % of the stroke) at its highest, so
-    # a hold at the top of the stroke is not mistaken for part of the approach.
+    # A hold at the top of the stroke is not part of the approach.
     i_a = i_top - int(np.argmax(descent <= descent.min() + _START_TOLERANCE * rise))
     load_z = zs[i_a : i_top + 1]
     retreat = float(np.max(np.maximum.accumulate(load_z) - load_z))
@@ -358,7 +361,7 @@ def read_traveler_trace(path: str | os.PathLike) -> ForceDepthTrace:
         if missing:
             raise TraceFormatError(path, 3, f"column header lacks {', '.join(missing)}")
         cols = [names.index(c) for c in _TRAVELER_COLUMNS]
-        values: list[tuple[float, float, float]] = []
+        values: list[tuple[float, ...]] = []
         for line, row in enumerate(rows, start=4):
             if not row or all(not cell.strip() for cell in row):
                 continue
@@ -375,7 +378,7 @@ def read_traveler_trace(path: str | os.PathLike) -> ForceDepthTrace:
                 ) from None
             if not all(math.isfinite(v) for v in sample):
                 raise TraceFormatError(path, line, f"non-finite value in {sample}")
-            values.append(sample)  # type: ignore[arg-type]
+            values.append(sample)
     if len(values) < 2:
         raise TraceFormatError(path, None, f"needs at least 2 samples, got {len(values)}")
     t, fy, y = np.array(values).T

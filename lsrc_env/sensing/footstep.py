@@ -12,16 +12,18 @@ series with the soil, so the kinematic depth the robot measures is
 the soil penetration plus the toe's own deformation: on stiff ground the toe deforms, the depth
 is overestimated and the strength underestimated (the paper's tamped-region bias).
 
-Toe model. Spirit's toe is a hollow rubber hemisphere. A shell like this is stiff until it
-buckles (the dome flattens and inverts) and much softer after that, so its deformation is
+Toe model. Spirit's toe is a rubber hemisphere, modelled as an elastomer shell: stiff until
+it buckles (the dome flattens and inverts) and much softer after that, so its deformation is
 bilinear in force, smoothed over ``buckling_width_n`` around the buckling load:
 
     δ(f) = f/k₁ + (1/k₂ − 1/k₁)·s·[softplus((f − f_b)/s) − softplus(−f_b/s)].
 
-On soft ground the press reaches its depth limit before the force reaches f_b and the toe
-barely deforms, so soft regions are measured well; on stiff ground most of the stroke goes into
-the buckled toe. The calibration (``docs/notes/sensing.md``) reproduces the paper's Ames scout
-readings from the Traveler ground truth.
+On soft ground the depth-limited press ends before the force reaches f_b and the toe barely
+deforms, so soft regions are measured well; on stiff ground most of the stroke goes into the
+buckled toe and the reading saturates near 2 N/cm³. A force-only law needs this softening:
+a linear spring that explains the tamped reading reads raked ground too soft. The parameters
+are calibrated (``docs/notes/sensing.md``) to the paper's Ames scout readings; the implied
+deformation (~2 cm at 60 N) lumps every series compliance the leg kinematics does not see.
 
 Noise: white force noise (the force is estimated from motor currents), white depth noise
 (kinematics), and a per-step offset of the ground plane estimated from the stance toes. Pass
@@ -125,7 +127,7 @@ SPIRIT_TOE = Toe(
     post_buckling_stiffness_n_per_cm=14.0,
     buckling_width_n=2.0,
 )
-"""Spirit's hollow rubber toe, ≈ 8.6 cm² (SPEC §3); the law is calibrated to the Ames bias."""
+"""Spirit's rubber toe, ≈ 8.6 cm² (SPEC §3); its law is calibrated to the Ames scout bias."""
 
 TRAVELER_TOE = Toe(name="traveler", area_cm2=1.266)
 """Traveler's 12.7 mm diameter flat penetrometer toe (π·0.635² ≈ 1.266 cm², the lab's value),
