@@ -122,14 +122,15 @@ class PotentialFieldPlanner(Planner):
         vx = vy = 0.0
         xy[0] = px, py
         goal_times: list[float] = []
-        n_goals = goals_xy.shape[0]
+        goals = np.asarray(goals_xy, dtype=float).tolist()  # Python floats in the loop
+        n_goals = len(goals)
         goal = 0
         ref_dist = math.inf  # distance to the goal when progress was last made
         ref_step = 0
         reason = "time_limit"
         i = 0
         while True:
-            gx, gy = goals_xy[goal]
+            gx, gy = goals[goal]
             dist = math.hypot(gx - px, gy - py)
             if dist <= self.goal_tolerance_m:
                 goal_times.append(i * dt)
