@@ -269,6 +269,17 @@ def test_ames_cells_read_as_the_scout_did():
         assert abs(apparent_alpha_ncm3(truth).mean() - mean) <= spread, prep
 
 
+def test_linear_toe_spring_cannot_explain_the_ames_bias():
+    """Why the toe buckles: the series spring that explains tamped reads raked too soft."""
+    linear = Toe("linear", 8.6, stiffness_n_per_cm=24.0)
+    tamped, raked = apparent_alpha_ncm3([AMES_TRUTH_NCM3["tamped"], AMES_TRUTH_NCM3["raked"]],
+                                        toe=linear)
+    assert abs(tamped - AMES_SCOUT_NCM3["tamped"][0]) <= AMES_SCOUT_NCM3["tamped"][1]
+    assert raked < AMES_SCOUT_NCM3["raked"][0] - AMES_SCOUT_NCM3["raked"][1]
+    # It is the series law 1/α̂ = 1/α + A/k_t.
+    assert raked == pytest.approx(1.0 / (1.0 / 1.34 + 8.6 / 24.0), rel=0.02)
+
+
 def test_soft_ground_is_measured_well():
     alpha = np.linspace(0.05, 0.8, 16)
     np.testing.assert_allclose(apparent_alpha_ncm3(alpha), alpha, rtol=0.03)

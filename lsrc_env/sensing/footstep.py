@@ -76,7 +76,8 @@ class Toe:
         area_cm2: projected contact area A [cm²] used to turn slopes into α.
         stiffness_n_per_cm: stiffness k₁ before buckling [N/cm]; ``inf`` is rigid.
         buckling_force_n: force f_b at which the shell buckles [N]; ``inf``: never.
-        post_buckling_stiffness_n_per_cm: stiffness k₂ after buckling [N/cm], ≤ k₁.
+        post_buckling_stiffness_n_per_cm: stiffness k₂ after buckling [N/cm], ≤ k₁ (unused
+            when the toe never buckles).
         buckling_width_n: force range s over which buckling sets in [N], > 0.
     """
 
@@ -96,7 +97,9 @@ class Toe:
         if not self.buckling_force_n > 0:
             raise ValueError(f"buckling_force_n must be > 0 (inf: never), got "
                              f"{self.buckling_force_n}")
-        if not 0 < self.post_buckling_stiffness_n_per_cm <= self.stiffness_n_per_cm:
+        if math.isfinite(self.buckling_force_n) and not (
+            0 < self.post_buckling_stiffness_n_per_cm <= self.stiffness_n_per_cm
+        ):
             raise ValueError(
                 "post_buckling_stiffness_n_per_cm must be in (0, stiffness_n_per_cm="
                 f"{self.stiffness_n_per_cm}], got {self.post_buckling_stiffness_n_per_cm}"
