@@ -298,7 +298,7 @@ def test_apparent_strength_is_monotone_on_a_dense_grid(gait):
        gait=st.sampled_from(sorted(GAITS)))
 def test_stiffer_ground_never_reads_softer(a, factor, gait):
     low, high = apparent_alpha_ncm3(np.array([a, a * factor]), gait=gait)
-    assert high >= low
+    assert high >= low * (1.0 - 1e-12)  # up to floating-point round-off
 
 
 def test_trace_depth_includes_the_toe_deformation():
