@@ -1,0 +1,1 @@
+"""The scout-rover world (core state and step) behind the PettingZoo and Gymnasium views."""

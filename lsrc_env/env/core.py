@@ -1,0 +1,574 @@
+"""The scout-rover world: one regolith field, scouts that measure it, rovers that cross it.
+
+:class:`ScoutRoverCore` owns the episode state and the order of one step; the physics and
+estimators it calls live in the pipeline packages (``terrain`` -> ``sensing`` -> ``mapping``
+-> ``risk`` -> ``science``); it adds no physics of its own. The PettingZoo and Gymnasium
+views (``lsrc_env.scout_rover_v0``, ``lsrc_env.gym_views``) wrap it.
+
+One step of length ``dt_s``:
+
+1. actions are validated (shape (2,), finite) and clipped to the unit disc;
+2. each scout walks ``action * gait speed`` and measures at every footstep it passes (a
+   simulated force-depth trace at the TRUE field, the estimator, then the exact incremental
+   GP update of the strength and fitness maps);
+3. if the maps changed, each rover's risk maps are recomputed from the ESTIMATED mean and
+   std (closed loop: the scout keeps mapping while rovers move);
+4. each rover moves with its command reduced by the slip its locomotion model gives at the
+   TRUE strength under it; sustained near-zero progress at a firm command is
+   immobilisation;
+5. rewards, terminations and observations.
+
+Randomness: one ``numpy.random.SeedSequence`` per ``reset(seed=...)``, spawned into child
+generators for the field, the sensor noise and the spawns/goals, so episodes are
+reproducible to the bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lsrc_env.config import EnvConfig, config_from_dict, load_config, merge_overrides
+from lsrc_env.env.state import RoverState, ScoutState
+from lsrc_env.mapping.maps import MapGrid, StrengthMapper
+from lsrc_env.risk.maps import get_rover, risk_maps
+from lsrc_env.science import ScienceWeights, science_reward
+from lsrc_env.sensing.footstep import GAITS, SPIRIT_TOE, measure_footstep
+from lsrc_env.terrain.fields import RegolithField
+
+N_MAP_CHANNELS = 4  # strength mean, latent std, fitness, risk (own rover or worst rover)
+_LOG_ALPHA_RANGE = (-2.0, 2.0)  # log10 N/cm³ range mapped onto [-1, 1] in observations
+
+
+@dataclass(frozen=True)
+class EstimatedMaps:
+    """What a robot team can know at a moment: the scout-built maps and a rover's risk.
+
+    Handed to baseline agents and planners; it never contains the true field.
+
+    Attributes:
+        x_m: (nx,) and y_m: (ny,) map cell centres.
+        mean_ncm3, std_ncm3, fitness: (ny, nx) kriging maps (std is the latent std).
+        slip, speed_mps, p_stuck: (ny, nx) the rover's predicted slip, speed and P(stuck),
+            or None for a scout.
+        obstacle: (ny, nx) bool, p_stuck above the configured threshold (None for a scout).
+        n_measurements: footsteps behind the maps.
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    mean_ncm3: np.ndarray
+    std_ncm3: np.ndarray
+    fitness: np.ndarray
+    slip: np.ndarray | None
+    speed_mps: np.ndarray | None
+    p_stuck: np.ndarray | None
+    obstacle: np.ndarray | None
+    n_measurements: int
+
+
+def resolve_config(config: EnvConfig | dict | str | None, overrides: dict | None) -> EnvConfig:
+    """An :class:`EnvConfig` from a config object, a dict, a YAML path or None (defaults)."""
+    if config is None:
+        cfg = config_from_dict({})
+    elif isinstance(config, EnvConfig):
+        cfg = config
+    elif isinstance(config, dict):
+        cfg = config_from_dict(config)
+    elif isinstance(config, (str, bytes)) or hasattr(config, "__fspath__"):
+        cfg = load_config(config)
+    else:
+        raise TypeError(f"config must be an EnvConfig, dict, YAML path or None, got "
+                        f"{type(config).__name__}")
+    return merge_overrides(cfg, overrides) if overrides else cfg
+
+
+def make_field(cfg: EnvConfig, rng: np.random.Generator) -> RegolithField:
+    """The true field of the configured scenario (fine texture from ``rng``)."""
+    from lsrc_env.terrain.scenarios import make_scenario
+
+    sc = cfg.scenario
+    if sc.name == "procedural":
+        return procedural_generator(sc.procedural, sc.resolution_m or 0.1)(rng)
+    return make_scenario(sc.name, rng=rng, resolution_m=sc.resolution_m)
+
+
+def procedural_generator(pc, resolution_m: float):
+    """The :mod:`lsrc_env.terrain.procedural` generator a ``ProceduralConfig`` describes."""
+    from lsrc_env.terrain import procedural as P
+
+    grid = P.GridSpec(pc.width_m, pc.height_m, resolution_m)
+    if pc.kind == "grf":
+        base = P.GaussianRandomField(grid, median_ncm3=pc.median_alpha_ncm3,
+                                     sigma_log=pc.sigma_log, length_scale_m=pc.length_scale_m,
+                                     name="procedural")
+    else:
+        base = P.CellPatchwork(grid, cell_size_m=pc.cell_size_m, name="procedural")
+    layers = [P.SoftPockets(count=pc.soft_pockets, radius_m=tuple(pc.soft_radius_m),
+                            alpha_ncm3=tuple(pc.soft_alpha_ncm3)),
+              P.Crusts(count=pc.crusts)]
+    if pc.elevation:
+        layers.append(P.Elevation())
+    return P.Layered(base, tuple(layers))
+
+
+def _clip_unit_disc(a: np.ndarray) -> np.ndarray:
+    n = float(np.hypot(a[0], a[1]))
+    return a / n if n > 1.0 else a
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points p (G, 2) to the segment a-b."""
+    ab = b - a
+    denom = float(ab @ ab)
+    t = np.zeros(len(p)) if denom == 0 else np.clip((p - a) @ ab / denom, 0.0, 1.0)
+    return np.hypot(*(p - (a + t[:, None] * ab)).T)
+
+
+class ScoutRoverCore:
+    """Episode state and step logic shared by the PettingZoo and Gymnasium views.
+
+    Args:
+        config: an :class:`~lsrc_env.config.EnvConfig`, a dict, a YAML path, or None.
+        overrides: nested dict applied on top of ``config`` (re-validated).
+    """
+
+    def __init__(self, config: EnvConfig | dict | str | None = None,
+                 overrides: dict | None = None) -> None:
+        self.cfg = resolve_config(config, overrides)
+        self.scout_names = [f"scout_{i}" for i in range(len(self.cfg.scouts))]
+        self.rover_names = [f"rover_{i}" for i in range(len(self.cfg.rovers))]
+        self.agent_names = self.scout_names + self.rover_names
+        self.gaits = [GAITS[s.gait] for s in self.cfg.scouts]
+        self.rover_models = [get_rover(r.type, payload_kg=r.payload_kg) for r in self.cfg.rovers]
+        self.window = self.cfg.observation.window_cells
+        self.field: RegolithField | None = None
+        self._master = np.random.default_rng()
+        self.t_s = 0.0
+        self.cycle = 0
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode; the same ``seed`` gives the same episode for the same actions."""
+        if seed is not None:
+            self._master = np.random.default_rng(seed)
+        ss = np.random.SeedSequence(self._master.integers(2**63))
+        field_ss, sensor_ss, spawn_ss = ss.spawn(3)
+        self.rng_sensor = np.random.default_rng(sensor_ss)
+        rng_spawn = np.random.default_rng(spawn_ss)
+        cfg = self.cfg
+        self.field = make_field(cfg, np.random.default_rng(field_ss))
+        xmin, xmax, ymin, ymax = self.field.extent
+        self.grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, cfg.map.resolution_m)
+        prior = cfg.map.prior_mean
+        prior_mean = self.field.prior_mean_ncm3 if prior == "scenario" else prior
+        self.mapper = StrengthMapper(
+            self.grid, length_scale_m=cfg.map.length_scale_m, signal_var=cfg.map.signal_var,
+            noise_var=cfg.map.noise_var, prior_mean=prior_mean,
+        )
+        self.t_s = 0.0
+        self.cycle = 0
+        self.footstep_times_s: list[float] = []
+        self.scouts = [
+            ScoutState(pos_m=self._spawn(s.start_xy, "scout_start_xy", i, rng_spawn),
+                       budget_m=s.budget_m, step_length_m=self.gaits[i].step_length_m)
+            for i, s in enumerate(cfg.scouts)
+        ]
+        starts = [self._spawn(r.start_xy, "start_xy", i, rng_spawn)
+                  for i, r in enumerate(cfg.rovers)]
+        goals = self._goals(starts, rng_spawn)
+        self.rovers = [RoverState(pos_m=p, goals_xy=goals.copy()) for p in starts]
+        for s in self.scouts:
+            s.trail_xy.append(s.pos_m.copy())
+        for r in self.rovers:
+            r.trail.append((0.0, *r.pos_m, 0.0, 0.0))
+        self._route_weight = self._route_weights()
+        self._maps_dirty = True
+        self._refresh_maps()
+        self._prev_goal_dist = [self._goal_distance(r) for r in self.rovers]
+
+    def _spawn(self, xy, meta_key: str, i: int, rng: np.random.Generator) -> np.ndarray:
+        """Configured start, else the scenario's intended start, else a random interior point."""
+        xmin, xmax, ymin, ymax = self.field.extent
+        if xy is not None:
+            p = np.asarray(xy, dtype=float)
+            if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
+                raise ValueError(f"start_xy {list(p)} lies outside the field extent "
+                                 f"{self.field.extent}")
+            return p
+        meta = self.field.meta.get(meta_key)
+        if meta is not None:
+            return np.asarray(meta, dtype=float).reshape(-1, 2)[i % len(np.atleast_2d(meta))]
+        if meta_key == "scout_start_xy":
+            return np.array([xmin + 0.5, ymin + 0.5])
+        margin = 0.1 * min(xmax - xmin, ymax - ymin)
+        return np.array([rng.uniform(xmin + margin, xmax - margin),
+                         rng.uniform(ymin + margin, ymin + 0.3 * (ymax - ymin))])
+
+    def _goals(self, starts: list[np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        """Science goals: configured, else a designed scenario's crust patches (a scenario with
+        an intended ``start_xy``), else random firm cells.
+
+        Random goals are drawn where the true strength is at least twice every rover's
+        critical strength: the task generator makes sure a goal is worth reaching; the
+        agents only ever learn the goal positions.
+        """
+        sci = self.cfg.science
+        if sci.targets_xy is not None:
+            return np.asarray(sci.targets_xy, dtype=float).reshape(-1, 2)
+        meta = self.field.meta.get("crust_centres_xy")
+        if meta is not None and len(meta) >= 1 and "start_xy" in self.field.meta:
+            return np.asarray(meta, dtype=float).reshape(-1, 2)[: sci.n_targets]
+        f = self.field
+        firm = max([m.critical_alpha_ncm3 for m in self.rover_models], default=0.0) * 2.0
+        yy, xx = np.meshgrid(f.y_m, f.x_m, indexing="ij")
+        ok = f.alpha_ncm3 >= firm
+        cand = np.column_stack([xx[ok], yy[ok]])
+        if len(cand) == 0:
+            cand = np.column_stack([xx.ravel(), yy.ravel()])
+        goals: list[np.ndarray] = []
+        for _ in range(sci.n_targets):
+            away = np.ones(len(cand), dtype=bool)
+            for g in goals + starts:
+                away &= np.hypot(*(cand - g).T) >= sci.min_spacing_m
+            pool = cand[away] if away.any() else cand
+            goals.append(pool[rng.integers(len(pool))])
+        return np.asarray(goals, dtype=float)
+
+    def _route_weights(self) -> np.ndarray:
+        """Per-cell weight (G,) = 1 + w_route * closeness to the rovers' start->goal routes."""
+        w = np.ones(self.grid.size)
+        if not self.rovers:
+            return w
+        xy = self.grid.xy
+        d = np.full(self.grid.size, np.inf)
+        for r in self.rovers:
+            pts = np.vstack([r.pos_m[None, :], r.goals_xy])
+            for a, b in zip(pts[:-1], pts[1:]):
+                d = np.minimum(d, _segment_distance(xy, a, b))
+        return w + self.cfg.rewards.scout.w_route * np.exp(-0.5 * (d / 1.0) ** 2)
+
+    def set_goals(self, rover: str, goals_xy) -> None:
+        """Assign a rover new science goals (visited in order), e.g. from the science map."""
+        if rover not in self.rover_names:
+            raise KeyError(f"unknown rover {rover!r}; rovers are {self.rover_names}")
+        goals = np.asarray(goals_xy, dtype=float)
+        if goals.ndim != 2 or goals.shape[1] != 2 or len(goals) == 0 or not np.isfinite(
+                goals).all():
+            raise ValueError(f"goals_xy must be a finite (k >= 1, 2) array, got shape "
+                             f"{goals.shape}")
+        i = self.rover_names.index(rover)
+        r = self.rovers[i]
+        r.goals_xy = goals.copy()
+        r.goal_idx = 0
+        r.goal_times_s.clear()
+        self._route_weight = self._route_weights()
+        self._prev_goal_dist[i] = self._goal_distance(r)
+
+    # ------------------------------------------------------------------ maps
+    def _refresh_maps(self) -> None:
+        """Recompute map-derived layers after new measurements (closed loop)."""
+        if not self._maps_dirty:
+            return
+        # A "running" prior has no mean before the first footstep: read 1 N/cm³ until then.
+        mean = np.nan_to_num(self.mapper.mean_map(), nan=1.0)
+        std = self.mapper.std_map()
+        fit = self.mapper.fitness_map()
+        thr = self.cfg.risk.threshold
+        self.risk = [risk_maps(mean, std, m, threshold=thr) for m in self.rover_models]
+        self._var = (std**2).ravel()
+        p = self.window // 2
+        lo, hi = _LOG_ALPHA_RANGE
+        mean_n = np.clip((np.log10(np.clip(mean, 10.0**lo, 10.0**hi)) - lo) / (hi - lo)
+                         * 2.0 - 1.0, -1.0, 1.0)
+        std_n = np.clip(std / math.sqrt(self.cfg.map.signal_var), 0.0, 1.0)
+        worst = (np.max([r.p_stuck for r in self.risk], axis=0) if self.risk
+                 else np.zeros_like(mean))
+        base = np.stack([mean_n, std_n, np.clip(fit, 0.0, 1.0), worst]).astype(np.float32)
+        # Outside the field: unknown strength (prior), full uncertainty, impassable.
+        pad_vals = (0.0, 1.0, 1.0, 1.0)
+        self._padded = np.stack([np.pad(base[c], p, constant_values=pad_vals[c])
+                                 for c in range(N_MAP_CHANNELS)])
+        self._padded_rover = [np.pad(r.p_stuck.astype(np.float32), p, constant_values=1.0)
+                              for r in self.risk]
+        self._maps_dirty = False
+
+    def estimated_maps(self, agent: str) -> EstimatedMaps:
+        """The estimated maps an agent may use (never the truth)."""
+        g = self.grid
+        common = dict(x_m=g.x_m.copy(), y_m=g.y_m.copy(), mean_ncm3=self.mapper.mean_map(),
+                      std_ncm3=self.mapper.std_map(), fitness=self.mapper.fitness_map(),
+                      n_measurements=self.mapper.n_measurements)
+        if agent in self.rover_names:
+            r = self.risk[self.rover_names.index(agent)]
+            return EstimatedMaps(slip=r.slip.copy(), speed_mps=r.speed_mps.copy(),
+                                 p_stuck=r.p_stuck.copy(), obstacle=r.obstacle.copy(), **common)
+        if agent in self.scout_names:
+            return EstimatedMaps(slip=None, speed_mps=None, p_stuck=None, obstacle=None,
+                                 **common)
+        raise KeyError(f"unknown agent {agent!r}; agents are {self.agent_names}")
+
+    def science_map(self) -> np.ndarray:
+        """Science reward (ny, nx) from the current maps; the hypothesis is the GP's prior mean
+        (the scenario prior, or the running mean of the measurements)."""
+        s = self.cfg.science
+        w = ScienceWeights(discrepancy=s.w_discrepancy, fitness=s.w_fitness,
+                           information=s.w_information)
+        return science_reward(self.mapper.mean_map(), self.mapper.std_map(),
+                              fitness=self.mapper.fitness_map(),
+                              hypothesis=np.full(self.grid.shape, self._prior_value()),
+                              weights=w)
+
+    def _prior_value(self) -> float:
+        v = self.mapper.alpha_gp.prior_mean_value
+        return 1.0 if not np.isfinite(v) else float(v)
+
+    # ------------------------------------------------------------------ step
+    def alive(self, agent: str) -> bool:
+        if agent in self.scout_names:
+            return not self.scouts[self.scout_names.index(agent)].done
+        return not self.rovers[self.rover_names.index(agent)].done
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict]:
+        """Advance the world by ``dt_s``.
+
+        Args:
+            actions: ``{agent: (2,) array in [-1, 1]}`` for every live agent (normalised
+                velocity commands; the norm is clipped to 1).
+
+        Returns:
+            ``(rewards, terminations, infos)`` dicts over the agents alive before the step.
+
+        Raises:
+            ValueError: an action of the wrong shape, a NaN/inf action, an unknown agent, or
+                a live agent without an action.
+        """
+        live = [a for a in self.agent_names if self.alive(a)]
+        acts = self._validate_actions(actions, live)
+        dt = self.cfg.limits.dt_s
+        rew_cfg = self.cfg.rewards
+        rewards = {a: 0.0 for a in live}
+
+        var_before = float(self._route_weight @ self._var)
+        new_xy, new_alpha, new_r2 = [], [], []
+        for i, name in enumerate(self.scout_names):
+            if name not in acts:
+                continue
+            self._move_scout(i, acts[name], dt, new_xy, new_alpha, new_r2)
+            rewards[name] -= rew_cfg.scout.w_effort * float(acts[name] @ acts[name])
+        if new_xy:
+            self.footstep_times_s.extend([self.t_s + dt] * len(new_xy))
+            self.mapper.add_measurements(np.asarray(new_xy), np.asarray(new_alpha),
+                                         np.asarray(new_r2))
+            self._maps_dirty = True
+            self._refresh_maps()
+        gain = var_before - float(self._route_weight @ self._var)
+        norm = self.cfg.map.signal_var * float(self._route_weight.sum())
+        for name in self.scout_names:
+            if name in acts:
+                rewards[name] += rew_cfg.scout.w_info * 100.0 * gain / norm
+
+        self.t_s += dt
+        self.cycle += 1
+        for i, name in enumerate(self.rover_names):
+            if name in acts:
+                rewards[name] += self._move_rover(i, acts[name], dt)
+
+        terminations = {a: not self.alive(a) for a in live}
+        infos = {a: self.agent_info(a) for a in live}
+        return rewards, terminations, infos
+
+    def _validate_actions(self, actions: dict[str, Any], live: list[str]) -> dict[str, np.ndarray]:
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict {{agent: action}}, got "
+                            f"{type(actions).__name__}")
+        unknown = [a for a in actions if a not in self.agent_names]
+        if unknown:
+            raise ValueError(f"actions for unknown agent(s) {unknown}; agents are "
+                             f"{self.agent_names}")
+        missing = [a for a in live if a not in actions]
+        if missing:
+            raise ValueError(f"no action for live agent(s) {missing}")
+        out = {}
+        for a in live:
+            act = np.asarray(actions[a], dtype=float)
+            if act.shape != (2,):
+                raise ValueError(f"action for {a} must have shape (2,) (normalised vx, vy), "
+                                 f"got shape {act.shape}")
+            if not np.all(np.isfinite(act)):
+                raise ValueError(f"action for {a} must be finite, got {act.tolist()}")
+            out[a] = _clip_unit_disc(np.clip(act, -1.0, 1.0))
+        return out
+
+    def _clamp(self, p: np.ndarray) -> tuple[np.ndarray, bool]:
+        xmin, xmax, ymin, ymax = self.field.extent
+        eps = 1e-6
+        q = np.array([min(max(p[0], xmin + eps), xmax - eps),
+                      min(max(p[1], ymin + eps), ymax - eps)])
+        return q, bool(q[0] != p[0] or q[1] != p[1])
+
+    def _move_scout(self, i: int, act: np.ndarray, dt: float, new_xy: list, new_alpha: list,
+                    new_r2: list) -> None:
+        s = self.scouts[i]
+        gait = self.gaits[i]
+        target, clamped = self._clamp(s.pos_m + act * gait.speed_mps * dt)
+        seg = target - s.pos_m
+        dist = float(np.hypot(*seg))
+        dist = min(dist, s.budget_m - s.walked_m)
+        if dist > 0:
+            u = seg / float(np.hypot(*seg))
+            walked = 0.0
+            # A footstep (and one measurement) every step length along the walked segment.
+            while s.to_next_step_m <= dist - walked:
+                walked += s.to_next_step_m
+                foot = s.pos_m + u * walked
+                est = measure_footstep(self.field, foot, self.rng_sensor, gait=gait,
+                                       toe=SPIRIT_TOE)
+                new_xy.append(foot)
+                new_alpha.append(est.alpha_ncm3)
+                new_r2.append(est.r2)
+                s.footsteps += 1
+                s.to_next_step_m = s.step_length_m
+            s.to_next_step_m -= dist - walked
+            new_pos = s.pos_m + u * dist
+        else:
+            new_pos = s.pos_m.copy()
+        s.vel_mps = (new_pos - s.pos_m) / dt
+        s.pos_m = new_pos
+        s.walked_m += dist
+        s.trail_xy.append(new_pos.copy())
+        if s.walked_m >= s.budget_m - 1e-9:
+            s.done = True
+
+    def _goal_distance(self, r: RoverState) -> float:
+        if r.goal_idx >= len(r.goals_xy):
+            return 0.0
+        return float(np.hypot(*(r.goals_xy[r.goal_idx] - r.pos_m)))
+
+    def _move_rover(self, i: int, act: np.ndarray, dt: float) -> float:
+        r = self.rovers[i]
+        model = self.rover_models[i]
+        w = self.cfg.rewards.rover
+        lim = self.cfg.limits
+        alpha_true = float(self.field.alpha_at(r.pos_m))
+        frac = float(model.speed_mps(alpha_true)) / model.nominal_speed_mps
+        slip = float(model.slip(alpha_true))
+        cmd = act * model.nominal_speed_mps
+        new_pos, _ = self._clamp(r.pos_m + cmd * frac * dt)
+        r.vel_mps = (new_pos - r.pos_m) / dt
+        r.path_length_m += float(np.hypot(*(new_pos - r.pos_m)))
+        r.pos_m = new_pos
+        speed = float(np.hypot(*r.vel_mps))
+        if float(np.hypot(*act)) > 0.05:
+            r.max_slip = max(r.max_slip, slip)
+        r.trail.append((self.t_s, *r.pos_m, speed, slip))
+        r.history.append((self.t_s, r.pos_m[0], r.pos_m[1], float(np.hypot(*act))))
+        while r.history and r.history[0][0] < self.t_s - lim.stuck_window_s - 1e-9:
+            r.history.popleft()
+        reward = 0.0
+        d_now = self._goal_distance(r)
+        reward += w.w_progress * (self._prev_goal_dist[i] - d_now)
+        iy, ix = self.grid.index_of(r.pos_m)
+        reward -= w.w_risk * float(self.risk[i].p_stuck[iy, ix]) * dt
+        tol = self.cfg.science.goal_tolerance_m
+        if r.goal_idx < len(r.goals_xy) and d_now <= tol:
+            r.goal_idx += 1
+            r.goal_times_s.append(self.t_s)
+            reward += w.w_science
+            r.history.clear()
+            d_now = self._goal_distance(r)
+        self._prev_goal_dist[i] = d_now
+        if not r.done and self._immobilised(r):
+            r.stuck = True
+            reward -= w.w_stuck
+        return reward
+
+    def _immobilised(self, r: RoverState) -> bool:
+        """Sustained near-zero progress over the window while commanded firmly."""
+        lim = self.cfg.limits
+        h = r.history
+        if not h or h[-1][0] - h[0][0] < lim.stuck_window_s - 1e-9:
+            return False
+        mean_cmd = sum(row[3] for row in h) / len(h)
+        moved = math.hypot(h[-1][1] - h[0][1], h[-1][2] - h[0][2])
+        return mean_cmd >= 0.5 and moved < lim.stuck_min_progress_m
+
+    # ------------------------------------------------------------------ observations
+    def obs_size(self, agent: str) -> int:
+        extra = 5 if agent in self.scout_names else 7
+        return extra + N_MAP_CHANNELS * self.window**2
+
+    def observe(self, agent: str) -> np.ndarray:
+        """Observation vector (float32, every entry in [-1, 1]); layout in scout_rover_v0."""
+        xmin, xmax, ymin, ymax = self.field.extent
+        cx, sx = 0.5 * (xmin + xmax), 0.5 * (xmax - xmin)
+        cy, sy = 0.5 * (ymin + ymax), 0.5 * (ymax - ymin)
+        k = self.window
+        if agent in self.scout_names:
+            i = self.scout_names.index(agent)
+            s = self.scouts[i]
+            vmax = self.gaits[i].speed_mps
+            head = [(s.pos_m[0] - cx) / sx, (s.pos_m[1] - cy) / sy, s.vel_mps[0] / vmax,
+                    s.vel_mps[1] / vmax, 1.0 - s.walked_m / s.budget_m]
+            pos = s.pos_m
+            risk_layer = None
+        else:
+            i = self.rover_names.index(agent)
+            r = self.rovers[i]
+            vmax = self.rover_models[i].nominal_speed_mps
+            diag = math.hypot(xmax - xmin, ymax - ymin)
+            if r.goal_idx < len(r.goals_xy):
+                g = (r.goals_xy[r.goal_idx] - r.pos_m) / diag
+            else:
+                g = np.zeros(2)
+            head = [(r.pos_m[0] - cx) / sx, (r.pos_m[1] - cy) / sy, r.vel_mps[0] / vmax,
+                    r.vel_mps[1] / vmax, g[0], g[1],
+                    1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
+            pos = r.pos_m
+            risk_layer = self._padded_rover[i]
+        iy, ix = self.grid.index_of(pos)
+        ix, iy = int(ix), int(iy)
+        win = self._padded[:, iy:iy + k, ix:ix + k]
+        if risk_layer is not None:
+            win = np.concatenate([win[:3], risk_layer[None, iy:iy + k, ix:ix + k]])
+        out = np.empty(self.obs_size(agent), dtype=np.float32)
+        out[:len(head)] = np.clip(head, -1.0, 1.0)
+        out[len(head):] = win.ravel()
+        return out
+
+    def state(self) -> np.ndarray:
+        """Global view for centralised critics: every agent's pose, velocity, alive flag and
+        the full map stack (mean, std, fitness, worst-rover risk) at map resolution."""
+        xmin, xmax, ymin, ymax = self.field.extent
+        cx, sx = 0.5 * (xmin + xmax), 0.5 * (xmax - xmin)
+        cy, sy = 0.5 * (ymin + ymax), 0.5 * (ymax - ymin)
+        rows = []
+        for i, s in enumerate(self.scouts):
+            v = self.gaits[i].speed_mps
+            rows += [(s.pos_m[0] - cx) / sx, (s.pos_m[1] - cy) / sy, s.vel_mps[0] / v,
+                     s.vel_mps[1] / v, float(not s.done)]
+        for i, r in enumerate(self.rovers):
+            v = self.rover_models[i].nominal_speed_mps
+            rows += [(r.pos_m[0] - cx) / sx, (r.pos_m[1] - cy) / sy, r.vel_mps[0] / v,
+                     r.vel_mps[1] / v, float(not r.done)]
+        p = self.window // 2
+        maps = self._padded[:, p:p + self.grid.shape[0], p:p + self.grid.shape[1]]
+        return np.concatenate([np.clip(np.asarray(rows, dtype=np.float32), -1, 1),
+                               maps.ravel()]).astype(np.float32)
+
+    def state_size(self) -> int:
+        return 5 * len(self.agent_names) + N_MAP_CHANNELS * self.grid.size
+
+    def agent_info(self, agent: str) -> dict:
+        if agent in self.scout_names:
+            s = self.scouts[self.scout_names.index(agent)]
+            return {"walked_m": s.walked_m, "footsteps": s.footsteps,
+                    "budget_left_m": s.budget_m - s.walked_m}
+        i = self.rover_names.index(agent)
+        r = self.rovers[i]
+        return {"goals_reached": r.goals_reached, "goals_total": len(r.goals_xy),
+                "stuck": r.stuck, "slip": r.trail[-1][4], "speed_mps": r.trail[-1][3],
+                "path_length_m": r.path_length_m, "max_slip": r.max_slip}

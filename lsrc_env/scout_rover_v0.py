@@ -1,0 +1,181 @@
+"""Scout-rover cooperation on a regolith field (PettingZoo, version 0).
+
+| Property | Value |
+|---|---|
+| Import | ``from lsrc_env import scout_rover_v0`` |
+| API | Parallel (``parallel_env``) and AEC (``env``, ``raw_env``) |
+| Agents | ``scout_0 … scout_{S-1}``, ``rover_0 … rover_{R-1}`` (S, R: config) |
+| Action space (every agent) | ``Box(-1, 1, (2,), float32)``: normalised (vx, vy) |
+| Scout observation | ``Box(-1, 1, (5 + 4·k²,), float32)`` |
+| Rover observation | ``Box(-1, 1, (7 + 4·k²,), float32)`` |
+| State | ``Box(-1, 1, (5·(S+R) + 4·G,), float32)``, G = map cells |
+| Render modes | ``rgb_array`` (uint8 H×W×3), ``human`` |
+
+**Description.** A legged scout walks ahead of rovers and measures regolith strength α_z with
+every footstep (simulated force-depth trace at the true field, least-squares α̂_z and R²).
+Measurements update, exactly and incrementally, Gaussian-process kriging maps of strength
+(mean, latent std) and model fitness (R²). Each rover's locomotion model (RHex rotary
+walking, wheeled RFT) turns the *estimated* maps into slip, speed and P(stuck) maps. Rovers
+move as the *true* ground lets them: a rover's velocity is its command reduced by its
+model's slip at the true strength under it, so a bad plan really strands a rover.
+
+**Observation layout.** Scout: ``[x, y, vx, vy, budget_left]`` then four k×k egocentric map
+windows (k = ``observation.window_cells``, map cells of ``map.resolution_m``), channel-major:
+strength mean (log10 α over [-2, 2] mapped to [-1, 1]), latent std / √C, fitness R², and the
+worst rover's P(stuck). Rover: ``[x, y, vx, vy, goal_dx, goal_dy, goals_left]`` then the same
+windows with its own P(stuck) as the fourth channel. Positions are normalised by the field
+half-extent, velocities by the agent's top speed, goal vectors by the field diagonal. Outside
+the field the windows read prior strength, full uncertainty, fitness 1 and P(stuck) 1.
+
+**Rewards** (weights in ``rewards``). Scout: ``w_info`` × percent of route-weighted map
+variance removed this step (cells near the rovers' start→goal routes count 1 + ``w_route``
+times more) minus ``w_effort``·|a|². Rover: ``w_progress`` × metres gained toward its goal,
+``w_science`` per goal reached, minus ``w_risk`` × estimated P(stuck) under it per second,
+minus ``w_stuck`` once when immobilised.
+
+**Termination.** A scout terminates when its walking budget is spent; a rover when it is
+immobilised (moved less than ``limits.stuck_min_progress_m`` over ``limits.stuck_window_s``
+while commanded at ≥ half speed) or has reached all its goals. Every agent is truncated at
+``max_cycles``.
+
+**Arguments** of ``env``, ``parallel_env`` and ``raw_env``:
+
+- ``config``: an :class:`~lsrc_env.config.EnvConfig`, a dict, or a YAML path
+  (``configs/*.yaml``); None uses the defaults (White Sands, 1 scout, 1 wheeled rover).
+- ``max_cycles``: episode length in steps (overrides ``limits.max_cycles``).
+- ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
+- ``overrides``: nested dict merged into the config, e.g.
+  ``{"scenario": {"name": "ames_lhs1"}, "rovers": [{"type": "rhex", "payload_kg": 40}]}``.
+
+Deterministic under ``reset(seed=...)`` over whole episodes; picklable (``EzPickle``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from lsrc_env.env.core import ScoutRoverCore
+
+__all__ = ["ScoutRoverParallelEnv", "env", "parallel_env", "raw_env"]
+
+
+class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
+    """The parallel PettingZoo environment (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array", "human"], "name": "scout_rover_v0",
+                "is_parallelizable": True, "render_fps": 4}
+
+    def __init__(self, config: Any = None, max_cycles: int | None = None,
+                 render_mode: str | None = None, overrides: dict | None = None) -> None:
+        EzPickle.__init__(self, config=config, max_cycles=max_cycles, render_mode=render_mode,
+                          overrides=overrides)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        ov = dict(overrides or {})
+        if max_cycles is not None:
+            ov = {**ov, "limits": {**ov.get("limits", {}), "max_cycles": int(max_cycles)}}
+        self.core = ScoutRoverCore(config, ov or None)
+        self.render_mode = render_mode
+        self.max_cycles = self.core.cfg.limits.max_cycles
+        self.possible_agents = list(self.core.agent_names)
+        self.agents: list[str] = []
+        # Spaces are fixed at construction (the map grid depends only on the scenario extent).
+        self.core.reset(seed=0)
+        act = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self._action_spaces = {a: act for a in self.possible_agents}
+        self._observation_spaces = {
+            a: spaces.Box(-1.0, 1.0, (self.core.obs_size(a),), dtype=np.float32)
+            for a in self.possible_agents
+        }
+        self.state_space = spaces.Box(-1.0, 1.0, (self.core.state_size(),), dtype=np.float32)
+        self._fig = None
+
+    def __deepcopy__(self, memo: dict) -> ScoutRoverParallelEnv:
+        """An independent copy of the current episode state (pickling instead rebuilds the
+        env from its constructor arguments, as EzPickle does)."""
+        import copy
+
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        for k, v in self.__dict__.items():
+            setattr(new, k, None if k == "_fig" else copy.deepcopy(v, memo))
+        return new
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._action_spaces[agent]
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        self.core.reset(seed=seed)
+        self.agents = list(self.possible_agents)
+        obs = {a: self.core.observe(a) for a in self.agents}
+        infos = {a: self.core.agent_info(a) for a in self.agents}
+        return obs, infos
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        rewards, terms, infos = self.core.step(actions)
+        trunc = self.core.cycle >= self.max_cycles
+        truncs = {a: trunc and not terms[a] for a in self.agents}
+        obs = {a: self.core.observe(a) for a in self.agents}
+        self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terms, truncs, infos
+
+    def state(self) -> np.ndarray:
+        return self.core.state()
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from lsrc_env.env.viewer import render_frame
+
+        frame = render_frame(self.core)
+        if self.render_mode == "rgb_array":
+            return frame
+        import matplotlib.pyplot as plt
+
+        if self._fig is None:
+            self._fig = plt.figure("scout_rover_v0")
+            self._img = self._fig.add_axes((0, 0, 1, 1)).imshow(frame)
+            self._fig.axes[0].set_axis_off()
+        else:
+            self._img.set_data(frame)
+        self._fig.canvas.draw_idle()
+        plt.pause(0.001)
+        return None
+
+    def close(self) -> None:
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None
+
+    def estimated_maps(self, agent: str):
+        """What ``agent`` may know: the scout-built maps (and its own risk if a rover)."""
+        return self.core.estimated_maps(agent)
+
+
+def parallel_env(**kwargs) -> ScoutRoverParallelEnv:
+    """The parallel environment; arguments as in the module docstring."""
+    return ScoutRoverParallelEnv(**kwargs)
+
+
+def raw_env(**kwargs):
+    """The AEC environment (agents act in turn; steps once all live agents have acted)."""
+    return parallel_to_aec(ScoutRoverParallelEnv(**kwargs))
+
+
+env = raw_env
