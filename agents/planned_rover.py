@@ -66,6 +66,11 @@ class PlannedRover:
         self.plans.append(self.path)
         self._progress = 0
 
+    @property
+    def finished(self) -> bool:
+        """The rover has tracked its (current) plan to the end."""
+        return self.path is not None and self._progress >= len(self.path.xy) - 1
+
     def notify_goal_reached(self, goals_reached: int) -> None:
         """Tell the follower how many goals the rover has reached (from its info)."""
         self._goal_done = goals_reached

@@ -33,5 +33,5 @@ limits:
   stuck_window_s: 10.0
   stuck_min_progress_m: 0.05
 mission:
-  lane_spacing_m: 1.0
+  lane_spacing_m: 0.5
   planners: [naive, potential_field]

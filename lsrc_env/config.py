@@ -96,9 +96,11 @@ class RoverConfig(_Strict):
 
 
 class RiskConfig(_Strict):
-    """Traversal risk: a cell is an obstacle where P(stuck) exceeds ``threshold``."""
+    """Traversal risk: a cell is an obstacle where P(stuck) exceeds ``threshold`` or where the
+    (LiDAR-known) slope exceeds ``max_slope_deg``."""
 
     threshold: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.5
+    max_slope_deg: Annotated[float, Field(gt=0.0, le=90.0)] = 15.0
 
 
 class ScienceConfig(_Strict):
@@ -110,6 +112,7 @@ class ScienceConfig(_Strict):
     w_fitness: NonNeg = 1.0
     w_information: NonNeg = 0.2
     goal_tolerance_m: Pos = 0.5
+    clearance_m: NonNeg = 1.0
     targets_xy: list[XY] | None = None
 
 

@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 from tqdm.auto import tqdm
 
 from agents.boustrophedon import BoustrophedonScout
@@ -75,8 +76,11 @@ def choose_targets(env: ScoutRoverParallelEnv, rover: str) -> np.ndarray:
         return np.asarray(cfg.science.targets_xy, dtype=float)
     maps = core.estimated_maps(rover)
     reward = core.science_map()
-    # Only ground the rover may enter and the scout has actually measured.
-    mask = ~maps.obstacle & (maps.std_ncm3 < 0.5 * math.sqrt(cfg.map.signal_var))
+    # Only ground the scout has measured, at a clearance from every obstacle (low fitness at
+    # a hazard's rim is the hazard's noisy soft-sand fits, not a science target).
+    dx = float(maps.x_m[1] - maps.x_m[0])
+    clear = ndimage.distance_transform_edt(~maps.obstacle) * dx >= cfg.science.clearance_m
+    mask = clear & (maps.std_ncm3 < 0.5 * math.sqrt(cfg.map.signal_var))
     targets = select_targets(reward, maps.x_m, maps.y_m, cfg.science.n_targets,
                              cfg.science.min_spacing_m, mask=mask)
     return order_nearest_first(start, targets)
@@ -138,6 +142,8 @@ def rover_run(env: ScoutRoverParallelEnv, rover: str, planner: str, goals: np.nd
         obs, _, _, _, infos = env.step(acts)
         agent.notify_goal_reached(core.rovers[i].goals_reached)
         bar.update(1)
+        if agent.finished and rover in env.agents:
+            break  # the plan ended short of the goals (a planner stall): the rover waits
     bar.close()
     r = core.rovers[i]
     trail = np.asarray(r.trail)

@@ -25,6 +25,7 @@ reproducible to the bit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -186,6 +187,8 @@ class ScoutRoverCore:
         for r in self.rovers:
             r.trail.append((0.0, *r.pos_m, 0.0, 0.0))
         self._route_weight = self._route_weights()
+        self.slope_deg = self.field.slope_at(self.grid.xy).reshape(self.grid.shape)
+        self._steep = self.slope_deg > cfg.risk.max_slope_deg
         self._maps_dirty = True
         self._refresh_maps()
         self._prev_goal_dist = [self._goal_distance(r) for r in self.rovers]
@@ -278,7 +281,11 @@ class ScoutRoverCore:
         std = self.mapper.std_map()
         fit = self.mapper.fitness_map()
         thr = self.cfg.risk.threshold
-        self.risk = [risk_maps(mean, std, m, threshold=thr) for m in self.rover_models]
+        # Obstacles: P(stuck) above the threshold, or slopes too steep to drive (LiDAR, known
+        # before scouting; the paper's rover corridors are where slope < 15°).
+        self.risk = [dataclasses.replace(r, obstacle=r.obstacle | self._steep)
+                     for r in (risk_maps(mean, std, m, threshold=thr)
+                               for m in self.rover_models)]
         self._var = (std**2).ravel()
         p = self.window // 2
         lo, hi = _LOG_ALPHA_RANGE
@@ -487,14 +494,18 @@ class ScoutRoverCore:
         return reward
 
     def _immobilised(self, r: RoverState) -> bool:
-        """Sustained near-zero progress over the window while commanded firmly."""
+        """Sustained near-zero motion over the window while commanded firmly.
+
+        Motion is the distance driven (summed over steps), not the net displacement: a rover
+        that turns back and forth on firm ground is badly steered, not immobilised.
+        """
         lim = self.cfg.limits
         h = r.history
         if not h or h[-1][0] - h[0][0] < lim.stuck_window_s - 1e-9:
             return False
         mean_cmd = sum(row[3] for row in h) / len(h)
-        moved = math.hypot(h[-1][1] - h[0][1], h[-1][2] - h[0][2])
-        return mean_cmd >= 0.5 and moved < lim.stuck_min_progress_m
+        driven = sum(math.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(h, list(h)[1:]))
+        return mean_cmd >= 0.5 and driven < lim.stuck_min_progress_m
 
     # ------------------------------------------------------------------ observations
     def obs_size(self, agent: str) -> int:

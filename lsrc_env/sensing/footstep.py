@@ -201,7 +201,9 @@ GAITS: dict[str, Gait] = {
         hold_s=0.05,
     ),
     # Sensing during a normal trot: the stance leg loads in ~0.1 s while the body moves, so
-    # fewer samples, noisier motor-current forces and a worse ground-plane estimate.
+    # fewer samples, noisier motor-current forces and a worse ground-plane estimate. In a
+    # trot two legs carry the 12 kg body and the stance peak reaches about its weight
+    # (~120 N); the leg's travel into the ground is about 5 cm.
     "trot_walk": Gait(
         name="trot_walk",
         speed_mps=0.4,
@@ -211,8 +213,8 @@ GAITS: dict[str, Gait] = {
         force_noise_n=2.0,
         depth_noise_m=0.0015,
         ground_plane_noise_m=0.01,
-        max_force_n=60.0,
-        max_depth_m=0.03,
+        max_force_n=120.0,
+        max_depth_m=0.05,
         approach_m=0.015,
         hold_s=0.02,
     ),

@@ -102,8 +102,13 @@ WHITE_SANDS_SIZE_M = (10.0, 15.0)
 #: Intended rover start [m].
 WHITE_SANDS_START_XY = (2.0, 1.2)
 #: Centres of the two interdune crust patches [m], the science targets in visiting order.
-WHITE_SANDS_CRUST_CENTRES_XY = ((1.8, 6.3), (8.2, 6.3))
+WHITE_SANDS_CRUST_CENTRES_XY = ((1.8, 6.3), (8.2, 3.4))
 WHITE_SANDS_CRUST_RADIUS_M = 0.7
+#: Granular strength under a crust [N/cm³]: the moist, uncemented sand the crust caps, taken
+#: as the lab's dense packing (Traveler GB_V0625 traces: 1.05-1.40 N/cm³). A crust on rigid
+#: ground would carry no load and leave no mark in the force trace; on this substrate it
+#: breaks under the scout's toe and the force drops (the non-linear response of the paper).
+WHITE_SANDS_SUBCRUST_ALPHA_NCM3 = 1.2
 WHITE_SANDS_CRUST_EDGE_M = 0.2
 # Loose-sand tongue (avalanche apron of the slip face running out onto the interdune): a
 # capsule around this axis, loose core radius, and the width over which it grades to firm.
@@ -198,9 +203,15 @@ def _white_sands(rng: np.random.Generator, resolution_m: float) -> RegolithField
         x, y, centres, np.full(len(centres), WHITE_SANDS_CRUST_RADIUS_M),
         np.full(len(centres), WHITE_SANDS_CRUST_THICKNESS_CM), WHITE_SANDS_CRUST_STRENGTH_NCM2,
         WHITE_SANDS_CRUST_EDGE_M, crust_texture)
+    # Under a crust the granular strength blends to the sub-crust sand with the crust's
+    # thickness (full inside the patch, tapering over its rim).
+    capped = thickness / WHITE_SANDS_CRUST_THICKNESS_CM
+    log_alpha = np.log(layout.median_alpha_ncm3) + layout.sigma_log * texture
+    log_alpha = (1.0 - capped) * log_alpha + capped * (
+        np.log(WHITE_SANDS_SUBCRUST_ALPHA_NCM3) + LOOSE_SAND_ALPHA_NCM3.sigma_log * texture)
     return RegolithField(
         name="white_sands", x_m=grid.x_m, y_m=grid.y_m,
-        alpha_ncm3=layout.median_alpha_ncm3 * np.exp(layout.sigma_log * texture),
+        alpha_ncm3=np.exp(log_alpha),
         crust_strength_ncm2=strength, crust_thickness_cm=thickness,
         elevation_m=layout.elevation_m,
         # The site's Traveler campaign: what a random interdune spot reads before scouting.
