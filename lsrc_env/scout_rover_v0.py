@@ -25,18 +25,25 @@ strength mean (log10 α over [-2, 2] mapped to [-1, 1]), latent std / √C, fitn
 worst rover's P(stuck). Rover: ``[x, y, vx, vy, goal_dx, goal_dy, goals_left]`` then the same
 windows with its own P(stuck) as the fourth channel. Positions are normalised by the field
 half-extent, velocities by the agent's top speed, goal vectors by the field diagonal. Outside
-the field the windows read prior strength, full uncertainty, fitness 1 and P(stuck) 1.
+the field the windows read the prior strength, full uncertainty, fitness 1 and P(stuck) 1.
+Every entry comes from the scout-built maps; none from the true field.
+
+**Actions.** ``(vx, vy)`` in [-1, 1]², the norm clipped to 1, times the agent's top speed
+(scout: its gait's speed; rover: its model's zero-slip speed). A live agent without an
+action, an action of another shape, or a NaN/inf action raises ``ValueError``.
 
 **Rewards** (weights in ``rewards``). Scout: ``w_info`` × percent of route-weighted map
 variance removed this step (cells near the rovers' start→goal routes count 1 + ``w_route``
-times more) minus ``w_effort``·|a|². Rover: ``w_progress`` × metres gained toward its goal,
-``w_science`` per goal reached, minus ``w_risk`` × estimated P(stuck) under it per second,
-minus ``w_stuck`` once when immobilised.
+times more; a team reward, every scout receives it) minus ``w_effort``·|a|², minus
+``w_out_of_bounds`` when its command points out of the field. Rover: ``w_progress`` × metres
+gained toward its goal, ``w_science`` per goal reached, minus ``w_risk`` × estimated
+P(stuck) under it per second, minus ``w_stuck`` once when immobilised.
 
 **Termination.** A scout terminates when its walking budget is spent; a rover when it is
-immobilised (moved less than ``limits.stuck_min_progress_m`` over ``limits.stuck_window_s``
-while commanded at ≥ half speed) or has reached all its goals. Every agent is truncated at
-``max_cycles``.
+immobilised (drove less than ``limits.stuck_min_progress_m`` in total over the last
+``limits.stuck_window_s`` while commanded at ≥ half speed on average, counting only the part
+of the command the field edge allows) or has reached all its goals. Every agent is truncated
+at ``max_cycles``.
 
 **Arguments** of ``env``, ``parallel_env`` and ``raw_env``:
 
@@ -46,6 +53,8 @@ while commanded at ≥ half speed) or has reached all its goals. Every agent is 
 - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 - ``overrides``: nested dict merged into the config, e.g.
   ``{"scenario": {"name": "ames_lhs1"}, "rovers": [{"type": "rhex", "payload_kg": 40}]}``.
+- ``field_generator``: a callable ``rng -> RegolithField`` drawing each episode's true field
+  (Jumanji style); None uses the configured scenario. Must be picklable for pickling.
 
 Deterministic under ``reset(seed=...)`` over whole episodes; picklable (``EzPickle``).
 """
@@ -72,24 +81,25 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
                 "is_parallelizable": True, "render_fps": 4}
 
     def __init__(self, config: Any = None, max_cycles: int | None = None,
-                 render_mode: str | None = None, overrides: dict | None = None) -> None:
+                 render_mode: str | None = None, overrides: dict | None = None,
+                 field_generator: Any = None) -> None:
         EzPickle.__init__(self, config=config, max_cycles=max_cycles, render_mode=render_mode,
-                          overrides=overrides)
+                          overrides=overrides, field_generator=field_generator)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
         ov = dict(overrides or {})
         if max_cycles is not None:
             ov = {**ov, "limits": {**ov.get("limits", {}), "max_cycles": int(max_cycles)}}
-        self.core = ScoutRoverCore(config, ov or None)
+        self.core = ScoutRoverCore(config, ov or None, field_generator=field_generator)
         self.render_mode = render_mode
         self.max_cycles = self.core.cfg.limits.max_cycles
         self.possible_agents = list(self.core.agent_names)
         self.agents: list[str] = []
-        # Spaces are fixed at construction (the map grid depends only on the scenario extent).
-        self.core.reset(seed=0)
-        act = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
-        self._action_spaces = {a: act for a in self.possible_agents}
+        # Spaces are fixed at construction (the map grid depends only on the field extent).
+        # One action space object per agent: seeding one must not shift another's samples.
+        self._action_spaces = {a: spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+                               for a in self.possible_agents}
         self._observation_spaces = {
             a: spaces.Box(-1.0, 1.0, (self.core.obs_size(a),), dtype=np.float32)
             for a in self.possible_agents
@@ -109,9 +119,11 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
         return new
 
     def observation_space(self, agent: str) -> spaces.Box:
+        """The (fixed) observation space of ``agent``; the same object on every call."""
         return self._observation_spaces[agent]
 
     def action_space(self, agent: str) -> spaces.Box:
+        """The (fixed) action space of ``agent``: Box(-1, 1, (2,), float32)."""
         return self._action_spaces[agent]
 
     def reset(self, seed: int | None = None, options: dict | None = None):

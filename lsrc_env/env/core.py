@@ -14,20 +14,23 @@ One step of length ``dt_s``:
 3. if the maps changed, each rover's risk maps are recomputed from the ESTIMATED mean and
    std (closed loop: the scout keeps mapping while rovers move);
 4. each rover moves with its command reduced by the slip its locomotion model gives at the
-   TRUE strength under it; sustained near-zero progress at a firm command is
-   immobilisation;
+   TRUE strength under it; sustained near-zero motion at a firm command is immobilisation;
 5. rewards, terminations and observations.
 
 Randomness: one ``numpy.random.SeedSequence`` per ``reset(seed=...)``, spawned into child
 generators for the field, the sensor noise and the spawns/goals, so episodes are
-reproducible to the bit.
+reproducible to the bit. The field comes from a generator (``rng -> RegolithField``): the
+configured scenario by default, or any callable passed as ``field_generator`` (Jumanji
+style), e.g. a hand-built field for a test.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -42,6 +45,10 @@ from lsrc_env.terrain.fields import RegolithField
 
 N_MAP_CHANNELS = 4  # strength mean, latent std, fitness, risk (own rover or worst rover)
 _LOG_ALPHA_RANGE = (-2.0, 2.0)  # log10 N/cm³ range mapped onto [-1, 1] in observations
+_ROUTE_WIDTH_M = 1.0  # Gaussian half-width of the band around a rover route (scout reward)
+_EDGE_M = 1e-6  # agents stay this far inside the field edge
+
+FieldGenerator = Callable[[np.random.Generator], RegolithField]
 
 
 @dataclass(frozen=True)
@@ -116,6 +123,16 @@ def procedural_generator(pc, resolution_m: float):
     return P.Layered(base, tuple(layers))
 
 
+@dataclass
+class _Footsteps:
+    """Footstep measurements gathered during one step (or one survey), not yet mapped."""
+
+    xy: list = field(default_factory=list)
+    alpha_ncm3: list = field(default_factory=list)
+    r2: list = field(default_factory=list)
+    walked_m: list = field(default_factory=list)  # scout odometer at each footstep
+
+
 def _clip_unit_disc(a: np.ndarray) -> np.ndarray:
     n = float(np.hypot(a[0], a[1]))
     return a / n if n > 1.0 else a
@@ -132,38 +149,61 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 class ScoutRoverCore:
     """Episode state and step logic shared by the PettingZoo and Gymnasium views.
 
+    The core is built in the seed-0 episode, so that spaces, ``observe``, ``state`` and
+    rendering work before the first ``reset``; the first ``reset()`` without a seed still
+    draws fresh OS entropy.
+
     Args:
         config: an :class:`~lsrc_env.config.EnvConfig`, a dict, a YAML path, or None.
         overrides: nested dict applied on top of ``config`` (re-validated).
+        field_generator: callable ``rng -> RegolithField`` drawing the true field of each
+            episode; None uses the configured scenario.
+        simulate_rovers: False keeps the configured rovers *virtual*: their starts, goals
+            and risk maps exist (routes weight the scout reward, the worst-rover risk is a
+            scout channel) but they are not agents and never move.
     """
 
     def __init__(self, config: EnvConfig | dict | str | None = None,
-                 overrides: dict | None = None) -> None:
+                 overrides: dict | None = None, field_generator: FieldGenerator | None = None,
+                 simulate_rovers: bool = True) -> None:
+        if field_generator is not None and not callable(field_generator):
+            raise TypeError(f"field_generator must be a callable rng -> RegolithField or "
+                            f"None, got {type(field_generator).__name__}")
         self.cfg = resolve_config(config, overrides)
+        self.field_generator = field_generator
+        self.simulate_rovers = bool(simulate_rovers)
         self.scout_names = [f"scout_{i}" for i in range(len(self.cfg.scouts))]
-        self.rover_names = [f"rover_{i}" for i in range(len(self.cfg.rovers))]
+        self.rover_names = ([f"rover_{i}" for i in range(len(self.cfg.rovers))]
+                            if self.simulate_rovers else [])
         self.agent_names = self.scout_names + self.rover_names
+        if not self.agent_names:
+            raise ValueError("simulate_rovers=False needs at least one scout in the config")
         self.gaits = [GAITS[s.gait] for s in self.cfg.scouts]
         self.rover_models = [get_rover(r.type, payload_kg=r.payload_kg) for r in self.cfg.rovers]
         self.window = self.cfg.observation.window_cells
-        self.field: RegolithField | None = None
-        self._master = np.random.default_rng()
-        self.t_s = 0.0
-        self.cycle = 0
+        self._master: np.random.Generator | None = None
+        self.reset(seed=0)
+        self._master = None
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None) -> None:
         """Start an episode; the same ``seed`` gives the same episode for the same actions."""
-        if seed is not None:
+        if seed is not None or self._master is None:
             self._master = np.random.default_rng(seed)
         ss = np.random.SeedSequence(self._master.integers(2**63))
         field_ss, sensor_ss, spawn_ss = ss.spawn(3)
         self.rng_sensor = np.random.default_rng(sensor_ss)
         rng_spawn = np.random.default_rng(spawn_ss)
         cfg = self.cfg
-        self.field = make_field(cfg, np.random.default_rng(field_ss))
+        rng_field = np.random.default_rng(field_ss)
+        self.field = (make_field(cfg, rng_field) if self.field_generator is None
+                      else self.field_generator(rng_field))
+        if not isinstance(self.field, RegolithField):
+            raise TypeError(f"field_generator must return a RegolithField, got "
+                            f"{type(self.field).__name__}")
         xmin, xmax, ymin, ymax = self.field.extent
         self.grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, cfg.map.resolution_m)
+        self._alloc_layers()
         prior = cfg.map.prior_mean
         prior_mean = self.field.prior_mean_ncm3 if prior == "scenario" else prior
         self.mapper = StrengthMapper(
@@ -181,7 +221,11 @@ class ScoutRoverCore:
         starts = [self._spawn(r.start_xy, "start_xy", i, rng_spawn)
                   for i, r in enumerate(cfg.rovers)]
         goals = self._goals(starts, rng_spawn)
-        self.rovers = [RoverState(pos_m=p, goals_xy=goals.copy()) for p in starts]
+        self.routes_xy = [np.vstack([p, goals]) for p in starts]
+        history_steps = max(1, round(cfg.limits.stuck_window_s / cfg.limits.dt_s))
+        self.rovers = ([RoverState(pos_m=p, goals_xy=goals.copy(),
+                                   history=deque(maxlen=history_steps)) for p in starts]
+                       if self.simulate_rovers else [])
         for s in self.scouts:
             s.trail_xy.append(s.pos_m.copy())
         for r in self.rovers:
@@ -206,7 +250,10 @@ class ScoutRoverCore:
         if meta is not None:
             return np.asarray(meta, dtype=float).reshape(-1, 2)[i % len(np.atleast_2d(meta))]
         if meta_key == "scout_start_xy":
-            return np.array([xmin + 0.5, ymin + 0.5])
+            # Scouts line up along the southern edge, the first in the south-west corner.
+            frac = i / max(len(self.cfg.scouts) - 1, 1)
+            return self._clamp(np.array([xmin + 0.5 + frac * (xmax - xmin - 1.0),
+                                         ymin + 0.5]))[0]
         margin = 0.1 * min(xmax - xmin, ymax - ymin)
         return np.array([rng.uniform(xmin + margin, xmax - margin),
                          rng.uniform(ymin + margin, ymin + 0.3 * (ymax - ymin))])
@@ -242,17 +289,17 @@ class ScoutRoverCore:
         return np.asarray(goals, dtype=float)
 
     def _route_weights(self) -> np.ndarray:
-        """Per-cell weight (G,) = 1 + w_route * closeness to the rovers' start->goal routes."""
+        """Per-cell weight (G,) = 1 + w_route * closeness to the rovers' start->goal routes
+        (``routes_xy``: simulated or virtual rovers)."""
         w = np.ones(self.grid.size)
-        if not self.rovers:
+        if not self.routes_xy:
             return w
         xy = self.grid.xy
         d = np.full(self.grid.size, np.inf)
-        for r in self.rovers:
-            pts = np.vstack([r.pos_m[None, :], r.goals_xy])
-            for a, b in zip(pts[:-1], pts[1:]):
+        for route in self.routes_xy:
+            for a, b in zip(route[:-1], route[1:]):
                 d = np.minimum(d, _segment_distance(xy, a, b))
-        return w + self.cfg.rewards.scout.w_route * np.exp(-0.5 * (d / 1.0) ** 2)
+        return w + self.cfg.rewards.scout.w_route * np.exp(-0.5 * (d / _ROUTE_WIDTH_M) ** 2)
 
     def set_goals(self, rover: str, goals_xy) -> None:
         """Assign a rover new science goals (visited in order), e.g. from the science map."""
@@ -268,10 +315,39 @@ class ScoutRoverCore:
         r.goals_xy = goals.copy()
         r.goal_idx = 0
         r.goal_times_s.clear()
+        self.routes_xy[i] = np.vstack([r.pos_m, goals])
         self._route_weight = self._route_weights()
         self._prev_goal_dist[i] = self._goal_distance(r)
 
     # ------------------------------------------------------------------ maps
+    def _alloc_layers(self) -> None:
+        """Observation layers padded by half a window, so a window is one slice.
+
+        Outside the field the layers read the prior strength, full uncertainty, fitness 1
+        and P(stuck) 1 (impassable); only the interior is rewritten when the maps change.
+        """
+        p = self.window // 2
+        ny, nx = self.grid.shape
+        self._interior = (slice(p, p + ny), slice(p, p + nx))
+        self._padded = np.ones((N_MAP_CHANNELS, ny + 2 * p, nx + 2 * p), dtype=np.float32)
+        self._padded_rover = np.ones((len(self.rover_models), ny + 2 * p, nx + 2 * p),
+                                     dtype=np.float32)
+        # Cell lookup of a point: the map grid is uniform (MapGrid.from_extent).
+        self._cell_origin = (float(self.grid.x_m[0]), float(self.grid.y_m[0]))
+        self._cell_size = (float(self.grid.x_m[1] - self.grid.x_m[0]) if nx > 1 else 1.0,
+                           float(self.grid.y_m[1] - self.grid.y_m[0]) if ny > 1 else 1.0)
+
+    def _cell_of(self, xy: np.ndarray) -> tuple[int, int]:
+        """``(iy, ix)`` of the map cell holding the point ``xy`` (2,) (clamped to the grid)."""
+        ny, nx = self.grid.shape
+        ix = round((float(xy[0]) - self._cell_origin[0]) / self._cell_size[0])
+        iy = round((float(xy[1]) - self._cell_origin[1]) / self._cell_size[1])
+        return min(max(iy, 0), ny - 1), min(max(ix, 0), nx - 1)
+
+    def _normalised_log_alpha(self, alpha_ncm3):
+        lo, hi = _LOG_ALPHA_RANGE
+        return (np.log10(np.clip(alpha_ncm3, 10.0**lo, 10.0**hi)) - lo) * (2.0 / (hi - lo)) - 1.0
+
     def _refresh_maps(self) -> None:
         """Recompute map-derived layers after new measurements (closed loop)."""
         if not self._maps_dirty:
@@ -286,21 +362,17 @@ class ScoutRoverCore:
         self.risk = [dataclasses.replace(r, obstacle=r.obstacle | self._steep)
                      for r in (risk_maps(mean, std, m, threshold=thr)
                                for m in self.rover_models)]
-        self._var = (std**2).ravel()
-        p = self.window // 2
-        lo, hi = _LOG_ALPHA_RANGE
-        mean_n = np.clip((np.log10(np.clip(mean, 10.0**lo, 10.0**hi)) - lo) / (hi - lo)
-                         * 2.0 - 1.0, -1.0, 1.0)
-        std_n = np.clip(std / math.sqrt(self.cfg.map.signal_var), 0.0, 1.0)
-        worst = (np.max([r.p_stuck for r in self.risk], axis=0) if self.risk
-                 else np.zeros_like(mean))
-        base = np.stack([mean_n, std_n, np.clip(fit, 0.0, 1.0), worst]).astype(np.float32)
-        # Outside the field: unknown strength (prior), full uncertainty, impassable.
-        pad_vals = (0.0, 1.0, 1.0, 1.0)
-        self._padded = np.stack([np.pad(base[c], p, constant_values=pad_vals[c])
-                                 for c in range(N_MAP_CHANNELS)])
-        self._padded_rover = [np.pad(r.p_stuck.astype(np.float32), p, constant_values=1.0)
-                              for r in self.risk]
+        self._var = self.mapper.alpha_gp.var
+        # The prior (the border value) moves with a running prior mean, so refill it.
+        self._padded[0] = self._normalised_log_alpha(self._prior_value())
+        inner = self._padded[(slice(None), *self._interior)]
+        inner[0] = self._normalised_log_alpha(mean)
+        np.minimum(std * (1.0 / math.sqrt(self.cfg.map.signal_var)), 1.0, out=inner[1],
+                   casting="same_kind")
+        inner[2] = fit
+        inner[3] = np.max([r.p_stuck for r in self.risk], axis=0) if self.risk else 0.0
+        for k, r in enumerate(self.risk):
+            self._padded_rover[(k, *self._interior)] = r.p_stuck
         self._maps_dirty = False
 
     def estimated_maps(self, agent: str) -> EstimatedMaps:
@@ -335,6 +407,7 @@ class ScoutRoverCore:
 
     # ------------------------------------------------------------------ step
     def alive(self, agent: str) -> bool:
+        """Whether ``agent`` still acts (scout: budget left; rover: not stuck, goals left)."""
         if agent in self.scout_names:
             return not self.scouts[self.scout_names.index(agent)].done
         return not self.rovers[self.rover_names.index(agent)].done
@@ -349,34 +422,35 @@ class ScoutRoverCore:
         Returns:
             ``(rewards, terminations, infos)`` dicts over the agents alive before the step.
 
+        Actions for agents that have already finished are ignored (the AEC convention
+        passes None for them).
+
         Raises:
+            TypeError: ``actions`` is not a dict, or an action is not numeric.
             ValueError: an action of the wrong shape, a NaN/inf action, an unknown agent, or
                 a live agent without an action.
         """
         live = [a for a in self.agent_names if self.alive(a)]
         acts = self._validate_actions(actions, live)
         dt = self.cfg.limits.dt_s
-        rew_cfg = self.cfg.rewards
+        w_scout = self.cfg.rewards.scout
         rewards = {a: 0.0 for a in live}
 
         var_before = float(self._route_weight @ self._var)
-        new_xy, new_alpha, new_r2 = [], [], []
+        steps = _Footsteps()
         for i, name in enumerate(self.scout_names):
             if name not in acts:
                 continue
-            self._move_scout(i, acts[name], dt, new_xy, new_alpha, new_r2)
-            rewards[name] -= rew_cfg.scout.w_effort * float(acts[name] @ acts[name])
-        if new_xy:
-            self.footstep_times_s.extend([self.t_s + dt] * len(new_xy))
-            self.mapper.add_measurements(np.asarray(new_xy), np.asarray(new_alpha),
-                                         np.asarray(new_r2))
-            self._maps_dirty = True
-            self._refresh_maps()
+            a = acts[name]
+            off_field = self._move_scout(i, a, dt, steps)
+            rewards[name] -= w_scout.w_effort * float(a @ a) + w_scout.w_out_of_bounds * off_field
+        self._add_footsteps(steps, [self.t_s + dt] * len(steps.xy))
+        # A team reward: every scout is paid for all the uncertainty removed this step.
         gain = var_before - float(self._route_weight @ self._var)
         norm = self.cfg.map.signal_var * float(self._route_weight.sum())
         for name in self.scout_names:
             if name in acts:
-                rewards[name] += rew_cfg.scout.w_info * 100.0 * gain / norm
+                rewards[name] += w_scout.w_info * 100.0 * gain / norm
 
         self.t_s += dt
         self.cycle += 1
@@ -401,7 +475,11 @@ class ScoutRoverCore:
             raise ValueError(f"no action for live agent(s) {missing}")
         out = {}
         for a in live:
-            act = np.asarray(actions[a], dtype=float)
+            try:
+                act = np.asarray(actions[a], dtype=float)
+            except (TypeError, ValueError):
+                raise TypeError(f"action for {a} must be a numeric (2,) array (normalised vx, "
+                                f"vy), got {actions[a]!r}") from None
             if act.shape != (2,):
                 raise ValueError(f"action for {a} must have shape (2,) (normalised vx, vy), "
                                  f"got shape {act.shape}")
@@ -411,44 +489,100 @@ class ScoutRoverCore:
         return out
 
     def _clamp(self, p: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The point ``p`` (2,) moved inside the field, and whether it had to be moved."""
         xmin, xmax, ymin, ymax = self.field.extent
-        eps = 1e-6
-        q = np.array([min(max(p[0], xmin + eps), xmax - eps),
-                      min(max(p[1], ymin + eps), ymax - eps)])
+        q = np.array([min(max(p[0], xmin + _EDGE_M), xmax - _EDGE_M),
+                      min(max(p[1], ymin + _EDGE_M), ymax - _EDGE_M)])
         return q, bool(q[0] != p[0] or q[1] != p[1])
 
-    def _move_scout(self, i: int, act: np.ndarray, dt: float, new_xy: list, new_alpha: list,
-                    new_r2: list) -> None:
+    def _walk(self, i: int, target: np.ndarray, steps: _Footsteps) -> None:
+        """Walk scout ``i`` straight toward ``target`` (inside the field) until it is reached
+        or the budget is spent, measuring the TRUE field at every footstep on the way."""
         s = self.scouts[i]
-        gait = self.gaits[i]
-        target, clamped = self._clamp(s.pos_m + act * gait.speed_mps * dt)
         seg = target - s.pos_m
-        dist = float(np.hypot(*seg))
-        dist = min(dist, s.budget_m - s.walked_m)
-        if dist > 0:
-            u = seg / float(np.hypot(*seg))
-            walked = 0.0
-            # A footstep (and one measurement) every step length along the walked segment.
-            while s.to_next_step_m <= dist - walked:
-                walked += s.to_next_step_m
-                foot = s.pos_m + u * walked
-                est = measure_footstep(self.field, foot, self.rng_sensor, gait=gait,
-                                       toe=SPIRIT_TOE)
-                new_xy.append(foot)
-                new_alpha.append(est.alpha_ncm3)
-                new_r2.append(est.r2)
-                s.footsteps += 1
-                s.to_next_step_m = s.step_length_m
-            s.to_next_step_m -= dist - walked
-            new_pos = s.pos_m + u * dist
-        else:
-            new_pos = s.pos_m.copy()
-        s.vel_mps = (new_pos - s.pos_m) / dt
-        s.pos_m = new_pos
+        length = math.hypot(seg[0], seg[1])
+        dist = min(length, s.budget_m - s.walked_m)
+        if dist <= 0:
+            return
+        u = seg / length
+        walked = 0.0
+        # A footstep (and one measurement) every step length along the walked segment.
+        while s.to_next_step_m <= dist - walked:
+            walked += s.to_next_step_m
+            foot = s.pos_m + u * walked
+            est = measure_footstep(self.field, foot, self.rng_sensor, gait=self.gaits[i],
+                                   toe=SPIRIT_TOE)
+            steps.xy.append(foot)
+            steps.alpha_ncm3.append(est.alpha_ncm3)
+            steps.r2.append(est.r2)
+            steps.walked_m.append(s.walked_m + walked)
+            s.footsteps += 1
+            s.to_next_step_m = s.step_length_m
+        s.to_next_step_m -= dist - walked
+        s.pos_m = s.pos_m + u * dist
         s.walked_m += dist
-        s.trail_xy.append(new_pos.copy())
         if s.walked_m >= s.budget_m - 1e-9:
             s.done = True
+
+    def _move_scout(self, i: int, act: np.ndarray, dt: float, steps: _Footsteps) -> bool:
+        """One step of scout ``i`` at ``act`` × gait speed; True if the command left the field."""
+        s = self.scouts[i]
+        start = s.pos_m
+        target, off_field = self._clamp(start + act * self.gaits[i].speed_mps * dt)
+        self._walk(i, target, steps)
+        s.vel_mps = (s.pos_m - start) / dt
+        s.trail_xy.append(s.pos_m.copy())
+        return off_field
+
+    def _add_footsteps(self, steps: _Footsteps, times_s: list[float]) -> None:
+        """Map the gathered footsteps (one exact block update) and refresh the risk layers."""
+        if not steps.xy:
+            return
+        self.footstep_times_s.extend(times_s)
+        self.mapper.add_measurements(np.asarray(steps.xy), np.asarray(steps.alpha_ncm3),
+                                     np.asarray(steps.r2))
+        self._maps_dirty = True
+        self._refresh_maps()
+
+    def survey(self, scout: str, waypoints_xy) -> int:
+        """Walk ``scout`` along a polyline at its gait speed while every rover waits.
+
+        The scout measures at every footstep as in :meth:`step` and stops early when its
+        budget is spent; the maps are updated once at the end (the same exact posterior as
+        step by step, without the per-step overhead). The clock advances by the walking
+        time; ``cycle`` (env steps) does not. No rewards are paid.
+
+        Args:
+            scout: a scout name.
+            waypoints_xy: (k, 2) points in metres, visited in order (clamped to the field).
+
+        Returns:
+            The number of footsteps measured.
+
+        Raises:
+            KeyError: unknown scout. ValueError: waypoints not a finite (k, 2) array.
+        """
+        if scout not in self.scout_names:
+            raise KeyError(f"unknown scout {scout!r}; scouts are {self.scout_names}")
+        pts = np.asarray(waypoints_xy, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or not np.isfinite(pts).all():
+            raise ValueError(f"waypoints_xy must be a finite (k, 2) array, got shape "
+                             f"{pts.shape}")
+        i = self.scout_names.index(scout)
+        s = self.scouts[i]
+        speed = self.gaits[i].speed_mps
+        walked_before = s.walked_m
+        steps = _Footsteps()
+        for p in pts:
+            if s.done:
+                break
+            self._walk(i, self._clamp(p)[0], steps)
+            s.trail_xy.append(s.pos_m.copy())
+        s.vel_mps = np.zeros(2)
+        self._add_footsteps(steps, [self.t_s + (w - walked_before) / speed
+                                    for w in steps.walked_m])
+        self.t_s += (s.walked_m - walked_before) / speed
+        return len(steps.xy)
 
     def _goal_distance(self, r: RoverState) -> float:
         if r.goal_idx >= len(r.goals_xy):
@@ -456,38 +590,39 @@ class ScoutRoverCore:
         return float(np.hypot(*(r.goals_xy[r.goal_idx] - r.pos_m)))
 
     def _move_rover(self, i: int, act: np.ndarray, dt: float) -> float:
+        """One step of rover ``i``; returns its reward."""
         r = self.rovers[i]
         model = self.rover_models[i]
         w = self.cfg.rewards.rover
-        lim = self.cfg.limits
-        alpha_true = float(self.field.alpha_at(r.pos_m))
-        frac = float(model.speed_mps(alpha_true)) / model.nominal_speed_mps
-        slip = float(model.slip(alpha_true))
-        cmd = act * model.nominal_speed_mps
-        new_pos, _ = self._clamp(r.pos_m + cmd * frac * dt)
-        r.vel_mps = (new_pos - r.pos_m) / dt
-        r.path_length_m += float(np.hypot(*(new_pos - r.pos_m)))
-        r.pos_m = new_pos
-        speed = float(np.hypot(*r.vel_mps))
-        if float(np.hypot(*act)) > 0.05:
-            r.max_slip = max(r.max_slip, slip)
-        r.trail.append((self.t_s, *r.pos_m, speed, slip))
-        r.history.append((self.t_s, r.pos_m[0], r.pos_m[1], float(np.hypot(*act))))
-        while r.history and r.history[0][0] < self.t_s - lim.stuck_window_s - 1e-9:
-            r.history.popleft()
-        reward = 0.0
-        d_now = self._goal_distance(r)
-        reward += w.w_progress * (self._prev_goal_dist[i] - d_now)
-        iy, ix = self.grid.index_of(r.pos_m)
+        v_max = model.nominal_speed_mps
+        perf = model.performance(float(self.field.alpha_at(r.pos_m)))
+        # Where the command takes the rover on firm ground (the field edge stops it), then
+        # the slip at the TRUE strength under it shortens that.
+        free, _ = self._clamp(r.pos_m + act * v_max * dt)
+        free_step = free - r.pos_m
+        start = r.pos_m
+        r.pos_m = start + free_step * (perf.speed_mps / v_max)
+        r.vel_mps = (r.pos_m - start) / dt
+        step_m = math.hypot(*(r.pos_m - start))
+        r.path_length_m += step_m
+        if math.hypot(act[0], act[1]) > 0.05:
+            r.max_slip = max(r.max_slip, perf.slip)
+        r.trail.append((self.t_s, *r.pos_m, step_m / dt, perf.slip))
+        # What the ground let the rover do against what its command (minus the edge) asked.
+        r.history.append((step_m, math.hypot(*free_step) / (v_max * dt)))
+
+        reward = w.w_progress * (self._prev_goal_dist[i] - self._goal_distance(r))
+        iy, ix = self._cell_of(r.pos_m)
         reward -= w.w_risk * float(self.risk[i].p_stuck[iy, ix]) * dt
         tol = self.cfg.science.goal_tolerance_m
-        if r.goal_idx < len(r.goals_xy) and d_now <= tol:
+        # A goal counts when the step's segment passes within tolerance (no overshooting).
+        while (r.goal_idx < len(r.goals_xy) and _segment_distance(
+                r.goals_xy[r.goal_idx][None, :], start, r.pos_m)[0] <= tol):
             r.goal_idx += 1
             r.goal_times_s.append(self.t_s)
             reward += w.w_science
             r.history.clear()
-            d_now = self._goal_distance(r)
-        self._prev_goal_dist[i] = d_now
+        self._prev_goal_dist[i] = self._goal_distance(r)
         if not r.done and self._immobilised(r):
             r.stuck = True
             reward -= w.w_stuck
@@ -497,23 +632,29 @@ class ScoutRoverCore:
         """Sustained near-zero motion over the window while commanded firmly.
 
         Motion is the distance driven (summed over steps), not the net displacement: a rover
-        that turns back and forth on firm ground is badly steered, not immobilised.
+        that turns back and forth on firm ground is badly steered, not immobilised. The
+        command counts as far as the field edge lets it: pushing against the edge is not
+        immobilisation either.
         """
-        lim = self.cfg.limits
         h = r.history
-        if not h or h[-1][0] - h[0][0] < lim.stuck_window_s - 1e-9:
+        if len(h) < h.maxlen:
             return False
-        mean_cmd = sum(row[3] for row in h) / len(h)
-        driven = sum(math.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(h, list(h)[1:]))
-        return mean_cmd >= 0.5 and driven < lim.stuck_min_progress_m
+        driven = sum(row[0] for row in h)
+        commanded = sum(row[1] for row in h) / len(h)
+        return commanded >= 0.5 and driven < self.cfg.limits.stuck_min_progress_m
 
     # ------------------------------------------------------------------ observations
     def obs_size(self, agent: str) -> int:
+        """Length of ``agent``'s observation vector (layout in ``scout_rover_v0``)."""
+        if agent not in self.agent_names:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.agent_names}")
         extra = 5 if agent in self.scout_names else 7
         return extra + N_MAP_CHANNELS * self.window**2
 
     def observe(self, agent: str) -> np.ndarray:
         """Observation vector (float32, every entry in [-1, 1]); layout in scout_rover_v0."""
+        if agent not in self.agent_names:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.agent_names}")
         xmin, xmax, ymin, ymax = self.field.extent
         cx, sx = 0.5 * (xmin + xmax), 0.5 * (xmax - xmin)
         cy, sy = 0.5 * (ymin + ymax), 0.5 * (ymax - ymin)
@@ -540,14 +681,14 @@ class ScoutRoverCore:
                     1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
             pos = r.pos_m
             risk_layer = self._padded_rover[i]
-        iy, ix = self.grid.index_of(pos)
-        ix, iy = int(ix), int(iy)
-        win = self._padded[:, iy:iy + k, ix:ix + k]
+        iy, ix = self._cell_of(pos)
+        out = np.empty(len(head) + N_MAP_CHANNELS * k * k, dtype=np.float32)
+        np.clip(head, -1.0, 1.0, out=out[:len(head)], casting="same_kind")
+        # Window k×k centred on the agent's cell: the layers are padded by k // 2.
+        win = out[len(head):].reshape(N_MAP_CHANNELS, k, k)
+        win[:] = self._padded[:, iy:iy + k, ix:ix + k]
         if risk_layer is not None:
-            win = np.concatenate([win[:3], risk_layer[None, iy:iy + k, ix:ix + k]])
-        out = np.empty(self.obs_size(agent), dtype=np.float32)
-        out[:len(head)] = np.clip(head, -1.0, 1.0)
-        out[len(head):] = win.ravel()
+            win[3] = risk_layer[iy:iy + k, ix:ix + k]
         return out
 
     def state(self) -> np.ndarray:
@@ -565,8 +706,7 @@ class ScoutRoverCore:
             v = self.rover_models[i].nominal_speed_mps
             rows += [(r.pos_m[0] - cx) / sx, (r.pos_m[1] - cy) / sy, r.vel_mps[0] / v,
                      r.vel_mps[1] / v, float(not r.done)]
-        p = self.window // 2
-        maps = self._padded[:, p:p + self.grid.shape[0], p:p + self.grid.shape[1]]
+        maps = self._padded[(slice(None), *self._interior)]
         return np.concatenate([np.clip(np.asarray(rows, dtype=np.float32), -1, 1),
                                maps.ravel()]).astype(np.float32)
 
@@ -574,6 +714,8 @@ class ScoutRoverCore:
         return 5 * len(self.agent_names) + N_MAP_CHANNELS * self.grid.size
 
     def agent_info(self, agent: str) -> dict:
+        """Diagnostics of ``agent`` (scout: distance, footsteps, budget; rover: goals, stuck,
+        true slip and speed of the last step, path length, max slip)."""
         if agent in self.scout_names:
             s = self.scouts[self.scout_names.index(agent)]
             return {"walked_m": s.walked_m, "footsteps": s.footsteps,

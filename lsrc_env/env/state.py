@@ -17,10 +17,11 @@ class ScoutState:
         vel_mps: (2,) velocity of the last step.
         walked_m: distance walked so far.
         budget_m: distance the scout may walk in the episode.
+        step_length_m: distance between footsteps (the gait's step length).
         to_next_step_m: distance left to the next footstep (a measurement is taken there).
         footsteps: number of footsteps measured.
         done: budget spent (terminated).
-        trail_xy: positions after each env step (for plots).
+        trail_xy: positions after each env step and each survey waypoint (for plots).
     """
 
     pos_m: np.ndarray
@@ -44,9 +45,14 @@ class RoverState:
         goals_xy: (k, 2) goals in visiting order.
         goal_idx: index of the current goal (== k when all are reached).
         stuck: immobilised (terminated).
-        history: recent (time_s, x, y, |command|) for the immobilisation detector.
-        trail: per-step rows (time_s, x, y, speed_mps, slip) for plots and scores.
-        max_slip: largest true slip experienced.
+        history: the last ``stuck_window_s / dt_s`` steps as rows (distance driven in m,
+            commanded fraction of top speed as far as the field edge allows), for the
+            immobilisation detector (a ``deque`` with ``maxlen``).
+        trail: per-step rows (time_s, x, y, speed_mps, slip) for plots and scores; slip is
+            the model's slip at the TRUE strength.
+        max_slip: largest true slip experienced while commanded to move.
+        path_length_m: distance driven so far.
+        goal_times_s: time at which each goal was reached.
     """
 
     pos_m: np.ndarray
@@ -54,7 +60,7 @@ class RoverState:
     vel_mps: np.ndarray = field(default_factory=lambda: np.zeros(2))
     goal_idx: int = 0
     stuck: bool = False
-    history: deque = field(default_factory=deque)
+    history: deque = field(default_factory=lambda: deque(maxlen=20))
     trail: list = field(default_factory=list)
     max_slip: float = 0.0
     path_length_m: float = 0.0
