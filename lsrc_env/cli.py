@@ -181,7 +181,11 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- map
 def _map_extent(extent: list[float] | None, bbox: tuple[float, float, float, float],
                 resolution_m: float) -> tuple[float, float, float, float]:
-    """``--extent`` checked, or the data's bounding box (a flat axis gets one cell)."""
+    """``--extent`` checked, or the data's bounding box.
+
+    An axis along which the data spread less than one cell gets three cells centred on
+    the data, so a single footstep or a straight transect still makes a 2-D map.
+    """
     if extent is not None:
         xmin, xmax, ymin, ymax = extent
         if not (all(math.isfinite(v) for v in extent) and xmin < xmax and ymin < ymax):
@@ -192,7 +196,7 @@ def _map_extent(extent: list[float] | None, bbox: tuple[float, float, float, flo
     for lo, hi in (bbox[:2], bbox[2:]):
         if hi - lo < resolution_m:
             mid = 0.5 * (lo + hi)
-            lo, hi = mid - 0.5 * resolution_m, mid + 0.5 * resolution_m
+            lo, hi = mid - 1.5 * resolution_m, mid + 1.5 * resolution_m
         out += [lo, hi]
     return out[0], out[1], out[2], out[3]
 
@@ -205,11 +209,13 @@ def cmd_map(args: argparse.Namespace) -> int:
 
     log = read_measurement_log(args.log, toe_area_cm2=args.toe_area_cm2)
     xmin, xmax, ymin, ymax = _map_extent(args.extent, log.bounding_box(), args.resolution)
+    # Checked before the grid exists: building a too-large grid is already the problem.
+    nx, ny = (max(1, round(width / args.resolution)) for width in (xmax - xmin, ymax - ymin))
+    if nx * ny * len(log) > MAX_GP_ENTRIES:
+        raise CLIError(f"{nx} x {ny} cells for {len(log)} measurements is too large (cells x "
+                       f"measurements > {MAX_GP_ENTRIES:.0e}); use a coarser --resolution or "
+                       "a smaller --extent")
     grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, args.resolution)
-    if grid.size * len(log) > MAX_GP_ENTRIES:
-        raise CLIError(f"{grid.shape[1]} x {grid.shape[0]} cells for {len(log)} measurements "
-                       f"is too large (cells x measurements > {MAX_GP_ENTRIES:.0e}); use a "
-                       "coarser --resolution or a smaller --extent")
     prior = float(np.mean(log.alpha_ncm3)) if args.prior_mean is None else args.prior_mean
     mapper = StrengthMapper(grid, prior_mean=prior)
     mapper.add_measurements(log.xy_m, log.alpha_ncm3, log.r2)
