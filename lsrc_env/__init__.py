@@ -6,7 +6,17 @@ the maps into traversal-risk maps for RHex-class and wheeled rovers; planners ta
 to science targets; rovers move as the *true* field lets them.
 
 Pipeline (one subpackage per stage): ``terrain`` -> ``sensing`` -> ``mapping`` -> ``risk``
--> ``science`` -> ``planning`` -> environment (``scout_rover_v0``).
+-> ``science`` -> ``planning`` -> environment (``scout_rover_v0``, ``gym_views``).
+
+Importing the package registers the Gymnasium views ``lsrc/ScoutCoverage-v0`` and
+``lsrc/RoverNav-v0`` (lazily: the environment modules load on ``gymnasium.make``).
 """
 
+import gymnasium
+
 __version__ = "0.1.0"
+
+for _id, _cls in (("lsrc/ScoutCoverage-v0", "ScoutCoverageEnv"),
+                  ("lsrc/RoverNav-v0", "RoverNavEnv")):
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point=f"lsrc_env.gym_views:{_cls}")

@@ -169,6 +169,22 @@ class MissionConfig(_Strict):
     planners: list[Literal["naive", "potential_field", "grid"]] = ["naive", "potential_field"]
     rover_index: Annotated[int, Field(ge=0)] = 0
 
+    @field_validator("scout_region")
+    @classmethod
+    def _ordered(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None and not (v[0] < v[1] and v[2] < v[3]):
+            raise ValueError("must be [xmin, xmax, ymin, ymax] with xmin < xmax and ymin < ymax")
+        return v
+
+    def region_within(self, extent: tuple[float, float, float, float],
+                      margin_m: float = 0.25) -> tuple[float, float, float, float]:
+        """The rectangle to scout: ``scout_region``, else ``extent`` (xmin, xmax, ymin, ymax,
+        metres) inset by ``margin_m`` so the footsteps stay off the field edge."""
+        if self.scout_region is not None:
+            return tuple(self.scout_region)
+        xmin, xmax, ymin, ymax = extent
+        return (xmin + margin_m, xmax - margin_m, ymin + margin_m, ymax - margin_m)
+
 
 class EnvConfig(_Strict):
     """Everything an episode needs: field, agents, mapping, risk, science, rewards, limits."""
@@ -192,16 +208,44 @@ class EnvConfig(_Strict):
 
 
 def _format_errors(err: ValidationError, source: str) -> str:
-    lines = [f"invalid configuration {source}:"]
+    """One line per bad key: its dotted name, then why and what is allowed.
+
+    pydantic reports a value that fails every member of a union once per member, with the
+    member's tag in the location (``map.prior_mean.float``); those are merged into one line
+    under the key's own name.
+    """
+    problems: dict[str, list[str]] = {}
     for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        loc = _key_path(e["loc"], keep_last=e["type"] == "extra_forbidden")
+        name = ".".join(str(p) for p in loc) or "(top level)"
         if e["type"] == "extra_forbidden":
-            parent = _model_at(EnvConfig, e["loc"][:-1])
+            parent = _model_at(EnvConfig, loc[:-1])
             allowed = ", ".join(parent.model_fields) if parent else "?"
-            lines.append(f"  {loc}: unknown key; allowed keys here: {allowed}")
+            problems.setdefault(name, []).append(f"unknown key; allowed keys here: {allowed}")
         else:
-            lines.append(f"  {loc}: {e['msg']} (got {e.get('input')!r})")
+            got = repr(e.get("input"))
+            got = got if len(got) <= 60 else got[:57] + "..."
+            msg = e["msg"].removeprefix("Value error, ")
+            problems.setdefault(name, []).append(f"{msg} (got {got})")
+    lines = [f"invalid configuration {source}:"]
+    lines += [f"  {name}: {' | '.join(msgs)}" for name, msgs in problems.items()]
     return "\n".join(lines)
+
+
+def _key_path(loc: tuple, keep_last: bool) -> tuple:
+    """``loc`` without pydantic's union-member tags: only config keys and list indices.
+
+    ``keep_last`` keeps a final unknown key (an ``extra_forbidden`` error names it).
+    """
+    out: list = []
+    for j, part in enumerate(loc):
+        if isinstance(part, int) or (keep_last and j == len(loc) - 1):
+            out.append(part)
+            continue
+        model = _model_at(EnvConfig, tuple(out))
+        if model is not None and part in model.model_fields:
+            out.append(part)
+    return tuple(out)
 
 
 def _model_at(model: type[BaseModel], loc: tuple) -> type[BaseModel] | None:

@@ -54,8 +54,8 @@ def render_frame(core, width_px: int = 960, height_px: int = 600) -> np.ndarray:
             tr = np.asarray(r.trail)
             ax.plot(tr[:, 1], tr[:, 2], "-", color="orange", lw=1.0)
             ax.plot(*r.pos_m, "s", color="red" if r.stuck else "orange", ms=4)
-            ax.plot(r.goals_xy[:, 0], r.goals_xy[:, 1], "*", color="gold", ms=7, mec="k",
-                    mew=0.4)
+        for route in core.routes_xy:  # goals of simulated and virtual rovers alike
+            ax.plot(route[1:, 0], route[1:, 1], "*", color="gold", ms=7, mec="k", mew=0.4)
         ax.set_xlim(ext[0], ext[1])
         ax.set_ylim(ext[2], ext[3])
         ax.set_aspect("equal")

@@ -1,0 +1,49 @@
+# A procedural field (SPEC §8): a 10 m x 10 m Gaussian random field of log strength from the
+# GP's own kernel family (so map error measures the estimator, not kernel mismatch), with
+# soft pockets, crust patches and relief. Every seed draws a new field. A trot-walking scout
+# and a wheeled rover with a 60 kg payload (critical strength 0.20 N/cm^3: the soft pockets,
+# 0.05-0.3 N/cm^3, trap it).
+scenario:
+  name: procedural
+  resolution_m: 0.1
+  procedural:
+    width_m: 10.0
+    height_m: 10.0
+    kind: grf
+    median_alpha_ncm3: 1.5
+    sigma_log: 0.7
+    length_scale_m: 0.5
+    soft_pockets: 3
+    soft_alpha_ncm3: [0.05, 0.3]
+    soft_radius_m: [0.3, 0.8]
+    crusts: 2
+    elevation: true
+map:
+  resolution_m: 0.25
+  length_scale_m: 0.5
+  signal_var: 5.0
+  noise_var: 0.2
+  # The prior on the scout's own scale (its readings compress strong ground).
+  prior_mean: running
+scouts:
+  - gait: trot_walk
+    budget_m: 150.0
+rovers:
+  - type: wheeled
+    payload_kg: 60.0
+risk:
+  threshold: 0.5
+science:
+  # Random goals on firm ground (at least twice the rover's critical strength).
+  n_targets: 2
+  min_spacing_m: 3.0
+  goal_tolerance_m: 0.5
+limits:
+  dt_s: 0.5
+  # The 1 m zig-zag is ~105 m (~525 steps); then ~15 m of driving at 0.5 m/s.
+  max_cycles: 1500
+  stuck_window_s: 10.0
+  stuck_min_progress_m: 0.05
+mission:
+  lane_spacing_m: 1.0
+  planners: [naive, potential_field, grid]

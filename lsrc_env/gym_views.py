@@ -1,0 +1,147 @@
+"""Single-agent Gymnasium views of the scout-rover world (registered by ``import lsrc_env``).
+
+| Id | Agent | Observation (float32) |
+|---|---|---|
+| ``lsrc/ScoutCoverage-v0`` | one scout, virtual rovers | ``Box(-1, 1, (5 + 4·k²,))`` |
+| ``lsrc/RoverNav-v0`` | one rover on a scouted map | ``Box(-1, 1, (7 + 4·k²,))`` |
+
+Actions of both: ``Box(-1, 1, (2,), float32)``, normalised (vx, vy).
+
+Both wrap :class:`~lsrc_env.env.core.ScoutRoverCore`; the observation layouts, action
+scaling, rewards and physics are those of ``scout_rover_v0`` (see its module docstring).
+
+**ScoutCoverage-v0** (learning to scout). One scout (the config's first) walks the field; the
+configured rovers are *virtual*: their starts and goals define the routes that weight the
+reward, and their risk maps fill the scout's fourth observation channel, but they do not move.
+Reward: informative coverage, ``w_info`` × percent of the route-weighted map variance removed
+this step, minus ``w_effort``·|a|² and ``w_out_of_bounds`` for commands out of the field.
+Terminates when the walking budget is spent; truncated at ``max_episode_steps``. Small and
+picklable, for vectorised training (``SubprocVecEnv``).
+
+**RoverNav-v0** (learning to drive). At reset a scripted boustrophedon scout (lanes
+``mission.lane_spacing_m`` apart over ``mission.scout_region``, or the field inset by 0.25 m)
+maps the field in one exact batch update (:meth:`ScoutRoverCore.survey`, no per-step
+overhead), within its budget; then one rover (the config's first) drives to its goals on the
+scouted maps, moving as the TRUE ground lets it. Reward: the rover reward of
+``scout_rover_v0`` (progress, science per goal, risk, immobilisation). Terminates when the
+rover is immobilised or has reached every goal; truncated at ``max_episode_steps``.
+
+**Arguments** (also through ``gymnasium.make(id, ...)``): ``config`` (EnvConfig, dict, YAML
+path or None), ``overrides`` (nested dict), ``max_episode_steps`` (overrides
+``limits.max_cycles``; ``gymnasium.make`` consumes this keyword itself and adds a
+``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``). Deterministic under
+``reset(seed=...)``: the episode seed is drawn from the view's ``np_random``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from agents.boustrophedon import boustrophedon_waypoints
+from lsrc_env.config import EnvConfig, RoverConfig, ScoutConfig, merge_overrides
+from lsrc_env.env.core import ScoutRoverCore, resolve_config
+
+__all__ = ["RoverNavEnv", "ScoutCoverageEnv"]
+
+
+def _single_agent_config(config: Any, overrides: dict | None, max_episode_steps: int | None,
+                         rover: bool) -> EnvConfig:
+    """The config with only its first scout (and, for ``rover``, only its first rover)."""
+    cfg = resolve_config(config, overrides)
+    scout = cfg.scouts[0] if cfg.scouts else ScoutConfig()
+    keep: dict[str, Any] = {"scouts": [scout.model_dump()]}
+    if rover:
+        keep["rovers"] = [(cfg.rovers[0] if cfg.rovers else RoverConfig()).model_dump()]
+    if max_episode_steps is not None:
+        keep["limits"] = {"max_cycles": max_episode_steps}
+    return merge_overrides(cfg, keep)
+
+
+class _CoreView(gym.Env, EzPickle):
+    """A single-agent view of a :class:`ScoutRoverCore` (shared reset/step plumbing)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    _agent: str
+
+    def __init__(self, core: ScoutRoverCore, agent: str, render_mode: str | None) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        self.core = core
+        self._agent = agent
+        self.render_mode = render_mode
+        self.max_episode_steps = core.cfg.limits.max_cycles
+        self.observation_space = spaces.Box(-1.0, 1.0, (core.obs_size(agent),),
+                                            dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+    def _reset_core(self, seed: int | None) -> None:
+        super().reset(seed=seed)
+        self.core.reset(seed=int(self.np_random.integers(2**63)))
+
+    def _actions(self, action: Any) -> dict[str, Any]:
+        return {self._agent: action}
+
+    def step(self, action):
+        if not self.core.alive(self._agent):
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        rewards, terms, infos = self.core.step(self._actions(action))
+        terminated = bool(terms[self._agent])
+        truncated = not terminated and self.core.cycle >= self.max_episode_steps
+        return (self.core.observe(self._agent), float(rewards[self._agent]), terminated,
+                truncated, infos[self._agent])
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from lsrc_env.env.viewer import render_frame
+
+        return render_frame(self.core)
+
+
+class ScoutCoverageEnv(_CoreView):
+    """``lsrc/ScoutCoverage-v0``: one scout, informative-coverage reward (module docstring)."""
+
+    def __init__(self, config: Any = None, overrides: dict | None = None,
+                 max_episode_steps: int | None = None, render_mode: str | None = None) -> None:
+        EzPickle.__init__(self, config=config, overrides=overrides,
+                          max_episode_steps=max_episode_steps, render_mode=render_mode)
+        cfg = _single_agent_config(config, overrides, max_episode_steps, rover=False)
+        core = ScoutRoverCore(cfg, simulate_rovers=False)
+        super().__init__(core, core.scout_names[0], render_mode)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._reset_core(seed)
+        return self.core.observe(self._agent), self.core.agent_info(self._agent)
+
+
+class RoverNavEnv(_CoreView):
+    """``lsrc/RoverNav-v0``: one rover on a map scouted at reset (module docstring)."""
+
+    def __init__(self, config: Any = None, overrides: dict | None = None,
+                 max_episode_steps: int | None = None, render_mode: str | None = None) -> None:
+        EzPickle.__init__(self, config=config, overrides=overrides,
+                          max_episode_steps=max_episode_steps, render_mode=render_mode)
+        cfg = _single_agent_config(config, overrides, max_episode_steps, rover=True)
+        core = ScoutRoverCore(cfg)
+        self._scout = core.scout_names[0]
+        super().__init__(core, core.rover_names[0], render_mode)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._reset_core(seed)
+        mission = self.core.cfg.mission
+        region = mission.region_within(self.core.field.extent)
+        self.core.survey(self._scout, boustrophedon_waypoints(region, mission.lane_spacing_m))
+        return self.core.observe(self._agent), self.core.agent_info(self._agent)
+
+    def _actions(self, action: Any) -> dict[str, Any]:
+        # The scout has finished its survey and stands still while the rover drives.
+        acts = {self._agent: action}
+        if self.core.alive(self._scout):
+            acts[self._scout] = np.zeros(2)
+        return acts
