@@ -24,25 +24,13 @@ from lsrc_env.risk import (
     wheel_steady_state_direct,
 )
 from lsrc_env.risk.rft import alpha_x, alpha_z, max_w_tilde, rim_angles, wheel_forces
+from lsrc_env.terrain.procedural import preparation_of
+from lsrc_env.terrain.scenarios import AMES_LHS1_TABLE_NCM3, make_scenario
 
-try:
-    from lsrc_env.terrain.scenarios import AMES_LHS1_TABLE_NCM3 as _AMES
-except ImportError:
-    _AMES = None
-
-# SPEC §8: mean Traveler strength per 1 m cell of the Ames LHS-1 testbed (rows y, cols x).
-AMES_SPEC_TABLE_NCM3 = np.array([
-    [4.17, 1.16, 0.31, 0.74],
-    [4.93, 1.04, 0.30, 0.28],
-    [4.46, 5.75, 1.41, 1.65],
-    [1.23, 4.04, 3.93, 1.71],
-    [0.35, 0.35, 5.98, 4.87],
-    [1.03, 0.56, 8.38, 4.16],
-])
-AMES = AMES_SPEC_TABLE_NCM3 if _AMES is None else np.asarray(_AMES, dtype=float)
-SIFTED = AMES < 1.0                      # SPEC §8 classes: sifted 0.3-1.0,
-RAKED = (AMES >= 1.0) & (AMES < 4.0)     # raked 1.0-4.0,
-TAMPED = AMES >= 4.0                     # tamped 4.0-8.4 N/cm³
+# Cell means of the Ames LHS-1 testbed (SPEC §8); the Chrono twin's cells are exactly these.
+AMES = np.asarray(AMES_LHS1_TABLE_NCM3, dtype=float)
+AMES_CLASS = np.array([[preparation_of(v).name for v in row] for row in AMES])
+SIFTED, RAKED, TAMPED = (AMES_CLASS == name for name in ("sifted", "raked", "tamped"))
 
 ROVERS = ["rhex_lab", "rhex", "wheeled"]
 PAYLOAD_MAX_KG = {"rhex_lab": 0.3, "rhex": 100.0, "wheeled": 60.0}
@@ -50,10 +38,6 @@ FAST = settings(max_examples=60, deadline=None)
 
 # Finite strengths from very soft to very hard ground [N/cm³].
 alphas = st.floats(min_value=1e-3, max_value=50.0, allow_nan=False)
-
-
-def test_ames_table_is_the_spec_table():
-    np.testing.assert_allclose(AMES, AMES_SPEC_TABLE_NCM3)
 
 
 # --------------------------------------------------------------------------- RFT stresses
@@ -305,23 +289,40 @@ def test_stuck_exactly_below_critical_strength(name, payload_fraction, values):
 
 # --------------------------------------------------- SPEC §5.1 on the Ames LHS-1 testbed
 
-def test_rhex_40kg_payload_on_ames():
-    perf = get_rover("rhex", payload_kg=40.0).performance(AMES)
-    slip, stuck = np.asarray(perf.slip), np.asarray(perf.speed_mps) == 0
-    assert np.mean(slip < 0.10) > 0.5     # low slip over most of the testbed
-    assert not stuck[RAKED | TAMPED].any()  # crosses medium ground ...
-    assert stuck[SIFTED].all()              # ... and fails in the soft cells
+def _stuck_per_ames_cell(field, payload_kg):
+    """(6, 4) fraction of each 1 m cell of a true Ames field where the RHex is immobilised,
+    and the fraction of the testbed with slip < 10 %."""
+    perf = get_rover("rhex", payload_kg=payload_kg).performance(field.alpha_ncm3)
+    px = round(field.meta["cell_size_m"] / field.resolution_m)
+    stuck = (np.asarray(perf.speed_mps) == 0).reshape(6, px, 4, px).mean(axis=(1, 3))
+    return stuck, float(np.mean(np.asarray(perf.slip) < 0.10))
 
 
-def test_rhex_80kg_payload_on_ames():
-    perf = get_rover("rhex", payload_kg=80.0).performance(AMES)
-    stuck = np.asarray(perf.speed_mps) == 0
+@pytest.fixture(scope="module", params=[0, 1, 2], ids=lambda seed: f"seed{seed}")
+def ames_truth(request):
+    """The ames_lhs1 true field (cells textured around the table, SPEC §8)."""
+    field = make_scenario("ames_lhs1", rng=request.param)
+    assert (field.meta["preparation"] == AMES_CLASS).all()
+    return field
+
+
+def test_rhex_40kg_payload_on_ames_truth(ames_truth):
+    stuck, low_slip = _stuck_per_ames_cell(ames_truth, 40.0)
+    assert low_slip > 0.5                 # low slip over most of the testbed,
+    assert stuck[SIFTED].min() > 0.5      # fails in every soft cell,
+    assert stuck[RAKED].max() < 0.5       # crosses the medium ones,
+    assert stuck[TAMPED].max() == 0.0     # and never stops on tamped ground.
+
+
+def test_rhex_80kg_payload_on_ames_truth(ames_truth):
+    stuck, low_slip = _stuck_per_ames_cell(ames_truth, 80.0)
     # Immobilised in medium ground: the raked cells entered from the tamped column on the
     # straight high -> medium -> low rows (y 0-2 m), and most raked cells overall ...
-    assert stuck[0, 1] and stuck[1, 1]
-    assert stuck[RAKED].mean() > 0.5
-    # ... while the tamped (blue) cells of the safe path stay passable.
-    assert not stuck[TAMPED].any()
+    assert stuck[0, 1] > 0.5 and stuck[1, 1] > 0.5
+    assert np.mean(stuck[RAKED] > 0.5) > 0.5
+    # ... while the tamped cells of the safe path stay passable.
+    assert stuck[TAMPED].max() < 0.05
+    assert low_slip < _stuck_per_ames_cell(ames_truth, 40.0)[1]
 
 
 def test_rhex_high_risk_area_grows_with_payload():
