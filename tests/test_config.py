@@ -1,0 +1,180 @@
+"""Configs: every YAML in configs/ loads and runs an episode; a bad key or value is named with
+its dotted path and what is allowed."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lsrc_env import scout_rover_v0
+from lsrc_env.config import (
+    ConfigError,
+    EnvConfig,
+    MissionConfig,
+    config_from_dict,
+    load_config,
+    merge_overrides,
+)
+from lsrc_env.risk.maps import get_rover
+
+CONFIGS = sorted((Path(__file__).parents[1] / "configs").glob("*.yaml"))
+TOP_KEYS = ("scenario", "map", "scouts", "rovers", "risk", "science", "rewards", "limits",
+            "observation", "mission")
+
+
+def test_the_four_scenario_configs_exist():
+    assert {p.stem for p in CONFIGS} >= {"white_sands", "ames_lhs1", "ames_chrono", "procedural"}
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_every_config_loads_and_runs_an_episode(path):
+    cfg = load_config(path)
+    assert isinstance(cfg, EnvConfig)
+    env = scout_rover_v0.parallel_env(config=path, max_cycles=25)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    assert env.core.field.name.startswith(cfg.scenario.name.split("_")[0])
+    steps = 0
+    while env.agents:
+        obs, rewards, _, _, _ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        steps += 1
+        assert all(env.observation_space(a).contains(o) for a, o in obs.items())
+        assert all(math.isfinite(r) for r in rewards.values())
+    assert steps <= 25 and env.core.mapper.n_measurements > 0
+
+
+def test_ames_lhs1_config_is_the_paper_setup():
+    cfg = load_config(next(p for p in CONFIGS if p.stem == "ames_lhs1"))
+    assert cfg.scenario.name == "ames_lhs1"
+    assert [s.gait for s in cfg.scouts] == ["crawl_n_sense"]
+    assert [(r.type, r.payload_kg) for r in cfg.rovers] == [("rhex", 40.0)]
+
+
+def test_ames_chrono_config_is_the_paper_setup():
+    """The 3x twin with the 80 kg RHex; the straight line to its first target crosses a cell
+    (raked, 1.04 N/cm³) below that rover's critical strength, the target itself is firm."""
+    cfg = load_config(next(p for p in CONFIGS if p.stem == "ames_chrono"))
+    assert cfg.scenario.name == "ames_chrono"
+    assert [(r.type, r.payload_kg) for r in cfg.rovers] == [("rhex", 80.0)]
+    from lsrc_env.terrain.scenarios import make_scenario
+
+    field = make_scenario("ames_chrono")
+    crit = get_rover("rhex", 80.0).critical_alpha_ncm3
+    start, first = np.array(cfg.rovers[0].start_xy), np.array(cfg.science.targets_xy[0])
+    line = start + np.linspace(0, 1, 200)[:, None] * (first - start)
+    alpha = field.alpha_at(line)
+    assert alpha.min() < crit < alpha[0] and alpha[-1] > crit
+    assert all(field.alpha_at(np.array(t)) > 2 * crit for t in cfg.science.targets_xy)
+
+
+def test_procedural_config_is_the_paper_setup():
+    cfg = load_config(next(p for p in CONFIGS if p.stem == "procedural"))
+    assert cfg.scenario.name == "procedural"
+    assert [s.gait for s in cfg.scouts] == ["trot_walk"]
+    assert [r.type for r in cfg.rovers] == ["wheeled"]
+    # Its soft pockets are below the rover's critical strength: they are real hazards.
+    crit = get_rover("wheeled", cfg.rovers[0].payload_kg).critical_alpha_ncm3
+    assert cfg.scenario.procedural.soft_alpha_ncm3[0] < crit
+
+
+def _message(data) -> str:
+    with pytest.raises(ConfigError) as info:
+        config_from_dict(data)
+    return str(info.value)
+
+
+def test_unknown_top_level_key_names_it_and_the_allowed_keys():
+    msg = _message({"scenari": {"name": "white_sands"}})
+    assert "scenari: unknown key; allowed keys here: " + ", ".join(TOP_KEYS) in msg
+
+
+def test_unknown_nested_key_names_its_dotted_path():
+    msg = _message({"rewards": {"rover": {"w_sciense": 3.0}}})
+    assert "rewards.rover.w_sciense: unknown key" in msg
+    assert "w_progress, w_science, w_risk, w_stuck" in msg
+
+
+def test_unknown_key_in_a_list_item_names_the_index():
+    msg = _message({"rovers": [{"type": "rhex"}, {"type": "wheeled", "payload": 40}]})
+    assert "rovers.1.payload: unknown key; allowed keys here: type, payload_kg, start_xy" in msg
+
+
+@pytest.mark.parametrize("data, name, allowed", [
+    ({"rovers": [{"type": "tank"}]}, "rovers.0.type", "'rhex_lab', 'rhex' or 'wheeled'"),
+    ({"scouts": [{"gait": "gallop"}]}, "scouts.0.gait", "'crawl_n_sense' or 'trot_walk'"),
+    ({"scenario": {"name": "mars"}}, "scenario.name", "'ames_lhs1', 'ames_chrono'"),
+    ({"limits": {"dt_s": -0.5}}, "limits.dt_s", "greater than 0"),
+    ({"risk": {"threshold": 1.5}}, "risk.threshold", "less than 1"),
+    ({"observation": {"window_cells": 10}}, "observation.window_cells", "must be odd"),
+    ({"scenario": {"procedural": {"kind": "perlin"}}}, "scenario.procedural.kind",
+     "'grf' or 'patchwork'"),
+    ({"map": {"prior_mean": "mean"}}, "map.prior_mean", "'scenario' or 'running'"),
+    ({"scouts": [{"start_xy": [1.0]}]}, "scouts.0.start_xy", "at least 2 items"),
+    ({"mission": {"scout_region": [4, 1, 0, 6]}}, "mission.scout_region", "xmin < xmax"),
+    ({"scouts": [], "rovers": []}, "(top level)", "at least one scout or one rover"),
+])
+def test_bad_values_name_the_key_and_what_is_allowed(data, name, allowed):
+    msg = _message(data)
+    line = next(ln for ln in msg.splitlines() if ln.strip().startswith(name + ":"))
+    assert allowed in line
+
+
+def test_a_union_value_error_is_one_line_under_the_keys_own_name():
+    msg = _message({"map": {"prior_mean": "mean"}})
+    lines = msg.splitlines()[1:]
+    assert len(lines) == 1 and lines[0].strip().startswith("map.prior_mean: ")
+    assert "valid number" in lines[0]
+
+
+def test_all_problems_are_reported_at_once():
+    msg = _message({"map": {"resolution": 0.1}, "limits": {"dt_s": 0}, "rovers": [{"t": 1}]})
+    for name in ("map.resolution", "limits.dt_s", "rovers.0.t"):
+        assert f"  {name}: " in msg
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.from_regex(r"[a-z][a-z0-9_]{0,15}", fullmatch=True).filter(
+    lambda k: k not in TOP_KEYS))
+def test_any_unknown_top_level_key_is_rejected_by_name(key):
+    assert f"{key}: unknown key" in _message({key: 1})
+
+
+def test_yaml_errors_name_the_file(tmp_path):
+    bad_key = tmp_path / "bad_key.yaml"
+    bad_key.write_text("scenario:\n  name: white_sands\n  resolutoin_m: 0.1\n")
+    with pytest.raises(ConfigError, match=r"bad_key.yaml:\n  scenario.resolutoin_m: unknown"):
+        load_config(bad_key)
+    listing = tmp_path / "list.yaml"
+    listing.write_text("- scenario\n- map\n")
+    with pytest.raises(ConfigError, match="list.yaml: the top level must be a mapping"):
+        load_config(listing)
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("scenario: [white_sands\n")
+    with pytest.raises(ConfigError, match="broken.yaml: not valid YAML"):
+        load_config(broken)
+    with pytest.raises(FileNotFoundError):
+        load_config(tmp_path / "missing.yaml")
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert load_config(empty) == EnvConfig()
+
+
+def test_overrides_merge_nested_keys_and_revalidate():
+    base = config_from_dict({"limits": {"dt_s": 0.25, "max_cycles": 100}})
+    cfg = merge_overrides(base, {"limits": {"max_cycles": 7}, "rovers": [{"type": "rhex"}]})
+    assert (cfg.limits.dt_s, cfg.limits.max_cycles) == (0.25, 7)
+    assert [r.type for r in cfg.rovers] == ["rhex"]
+    assert base.limits.max_cycles == 100  # configs are frozen values
+    with pytest.raises(ConfigError, match="<overrides>:\n  limits.max_cycles: .*greater than"):
+        merge_overrides(base, {"limits": {"max_cycles": 0}})
+
+
+def test_mission_region_is_the_configured_one_or_the_inset_extent():
+    assert MissionConfig().region_within((0.0, 4.0, 0.0, 6.0)) == (0.25, 3.75, 0.25, 5.75)
+    cfg = MissionConfig(scout_region=[1.0, 2.0, 3.0, 4.0])
+    assert cfg.region_within((0.0, 4.0, 0.0, 6.0)) == (1.0, 2.0, 3.0, 4.0)
