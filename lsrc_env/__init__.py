@@ -20,3 +20,17 @@ for _id, _cls in (("lsrc/ScoutCoverage-v0", "ScoutCoverageEnv"),
                   ("lsrc/RoverNav-v0", "RoverNavEnv")):
     if _id not in gymnasium.registry:
         gymnasium.register(id=_id, entry_point=f"lsrc_env.gym_views:{_cls}")
+
+
+def limit_blas_threads(n: int = 1) -> None:
+    """Pin BLAS/OpenMP thread pools of this process to ``n`` threads.
+
+    The environment's linear algebra is many small products (one kriging update per
+    footstep); on a few cores a multi-threaded BLAS spends more time synchronising than
+    computing (3.5x slower missions measured on 2 cores). The ``lsrc`` command line,
+    ``train.py`` and the test suite call this; library users may too, or set
+    ``OMP_NUM_THREADS=1`` before starting Python.
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=n)

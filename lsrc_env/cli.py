@@ -108,11 +108,11 @@ def _staged(*destinations: Path) -> Iterator[tuple[Path, ...]]:
             os.close(fd)
             staged.append(Path(tmp))
         yield tuple(staged)
-        # mkstemp makes owner-only files; outputs get the usual umask permissions.
-        umask = os.umask(0)
-        os.umask(umask)
+        from lsrc_env.mapping.maps import default_file_mode
+
+        mode = default_file_mode()  # mkstemp makes owner-only files
         for tmp, dest in zip(staged, destinations):
-            os.chmod(tmp, 0o666 & ~umask)
+            os.chmod(tmp, mode)
             os.replace(tmp, dest)
     finally:
         for tmp in staged:
@@ -465,6 +465,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as done:  # argparse has printed the usage error or the help
         return done.code if isinstance(done.code, int) else 2
+    from lsrc_env import limit_blas_threads
+
+    limit_blas_threads(1)  # many small products: threaded BLAS only adds synchronisation
     try:
         return int(args.func(args) or 0)
     except FileNotFoundError as err:

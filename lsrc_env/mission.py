@@ -185,7 +185,7 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
         figures: write the PNG figures.
 
     Returns:
-        ``{"results": [RunResult...], "targets_xy": (k, 2), "env": scouted env snapshot,
+        ``{"results": [RunResult...], "targets_xy": (k, 2), "seed", "env": scouted snapshot,
         "runs": {planner: env after the run}, "agents": {planner: PlannedRover}}``.
     """
     t_start = time.perf_counter()
@@ -210,7 +210,7 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
         results.append(res)
         runs[planner] = run_env
         agents[planner] = agent
-    out = {"results": results, "targets_xy": targets, "env": snapshot, "runs": runs,
+    out = {"results": results, "targets_xy": targets, "seed": seed, "env": snapshot, "runs": runs,
            "agents": agents, "wall_time_s": time.perf_counter() - t_start}
     if out_dir is not None:
         write_outputs(out, Path(out_dir), figures=figures)
@@ -249,6 +249,7 @@ def _cmd_mission(args) -> int:
                       figures=not args.no_figures)
     print(format_table(out["results"]))
     print(f"targets (m): {np.round(out['targets_xy'], 2).tolist()}")
-    print(f"wrote {args.out}/results.json, measurements.csv and figures "
+    figs = "" if args.no_figures else ", maps.png, risk.png, paths.png, speed.png"
+    print(f"wrote {args.out}/: results.json, measurements.csv{figs} "
           f"({out['wall_time_s']:.1f} s)")
     return 0

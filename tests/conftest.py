@@ -4,6 +4,11 @@ from pathlib import Path
 
 import pytest
 
+from lsrc_env import limit_blas_threads
+
+# Many small linear-algebra calls: threaded BLAS only adds synchronisation on 2 cores.
+limit_blas_threads(1)
+
 DATA = Path(__file__).parent / "data"
 
 

@@ -166,6 +166,13 @@ class MapGrid:
         return nearest(self.y_m, pts[..., 1]), nearest(self.x_m, pts[..., 0])
 
 
+def default_file_mode() -> int:
+    """The mode ``open()`` would give a new file under the current umask (mkstemp's is 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
     """Write a file atomically: ``write(fh)`` fills a temp file beside ``path``, then rename.
 
@@ -177,6 +184,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
     dest = Path(path)
     fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, default_file_mode())
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()

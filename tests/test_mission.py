@@ -1,0 +1,79 @@
+"""The main job: the paper's White Sands field result, end to end (SPEC §7, §8)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lsrc_env.mission import order_nearest_first, run_mission
+from lsrc_env.sensing.footstep import SPIRIT_TOE
+from lsrc_env.sensing.logs import read_measurement_log
+
+CONFIG = "configs/white_sands.yaml"
+
+
+@pytest.fixture(scope="module", params=[0, 1])
+def mission(request, tmp_path_factory):
+    out_dir = tmp_path_factory.mktemp(f"mission{request.param}")
+    out = run_mission(CONFIG, seed=request.param, out_dir=out_dir, progress=False)
+    return out, out_dir
+
+
+def test_naive_rover_stalls_before_the_second_goal_safe_rover_reaches_all(mission):
+    out, _ = mission
+    by = {r.planner: r for r in out["results"]}
+    naive, safe = by["naive"], by["potential_field"]
+    # Paper: "the rover successfully followed a straight path to the first goal but was unable
+    # to reach the second goal" ...
+    assert naive.goals_total == 2
+    assert naive.goals_reached == 1 and naive.stuck
+    # ... "for the safe path the rover was able to successfully navigate the terrain".
+    assert safe.goals_reached == safe.goals_total == 2 and not safe.stuck
+    # The detour is longer, and the safe rover never came close to immobilisation.
+    assert safe.path_length_m > naive.path_length_m
+    assert naive.max_slip == pytest.approx(1.0) and safe.max_slip < 0.9
+
+
+def test_targets_are_the_crust_patches_the_scout_flagged(mission):
+    out, _ = mission
+    crusts = out["env"].core.field.meta["crust_centres_xy"]
+    targets = out["targets_xy"]
+    # Each science target lies on a crust patch (radius 0.7 m): low model fitness found by the
+    # scout's R², chosen on the maps only.
+    for t in targets:
+        assert np.min(np.hypot(*(crusts - t).T)) < 0.8
+
+
+def test_results_json_and_measurement_log(mission):
+    out, out_dir = mission
+    rows = json.loads((out_dir / "results.json").read_text())
+    keys = {"planner", "rover", "goals_reached", "goals_total", "stuck", "time_s",
+            "path_length_m", "max_slip"}
+    assert [r["planner"] for r in rows] == ["naive", "potential_field"]
+    assert all(keys <= set(r) for r in rows)
+    for name in ("maps.png", "risk.png", "paths.png", "speed.png"):
+        assert (out_dir / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The log is in the scout export format and reads back to the scout's own measurements.
+    log = read_measurement_log(out_dir / "measurements.csv", toe_area_cm2=SPIRIT_TOE.area_cm2)
+    m = out["env"].core.mapper.measurements
+    assert len(log) == len(m) > 500
+    np.testing.assert_allclose(log.alpha_ncm3, m[:, 2], rtol=1e-12)
+    np.testing.assert_allclose(log.r2, m[:, 3], rtol=1e-12)
+
+
+def test_mission_is_deterministic_under_its_seed(mission):
+    out, _ = mission
+    again = run_mission(CONFIG, seed=out["seed"], out_dir=None, progress=False)
+    # Everything but the wall-clock planning time repeats exactly.
+    def strip(results):
+        return [r.__dict__ | {"planning_time_s": 0.0} for r in results]
+
+    assert strip(again["results"]) == strip(out["results"])
+    np.testing.assert_array_equal(again["env"].core.mapper.mean_map(),
+                                  out["env"].core.mapper.mean_map())
+
+
+def test_order_nearest_first():
+    targets = np.array([[5.0, 0.0], [1.0, 0.0], [3.0, 0.0]])
+    np.testing.assert_array_equal(order_nearest_first(np.zeros(2), targets),
+                                  [[1.0, 0.0], [3.0, 0.0], [5.0, 0.0]])
