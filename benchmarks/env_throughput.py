@@ -47,14 +47,41 @@ def _time_steps(env, steps: int, seed: int) -> float:
     return time.perf_counter() - t0
 
 
+class _GymAsParallel:
+    """A single-agent Gymnasium env behind the two parallel-API calls the timer uses."""
+
+    def __init__(self, env) -> None:
+        self.env, self.agents, self.possible_agents = env, [], ["agent"]
+
+    def action_space(self, agent: str):
+        return self.env.action_space
+
+    def reset(self, seed: int | None = None):
+        self.agents = ["agent"]
+        return self.env.reset(seed=seed)
+
+    def step(self, actions: dict):
+        out = self.env.step(actions["agent"])
+        if out[2] or out[3]:
+            self.agents = []
+        return out
+
+
 def _make(name: str):
     if name == "mpe2 simple_spread_v3 N=3":
         from mpe2 import simple_spread_v3
 
         return simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=100)
+    if name == GYM_SCOUT:
+        from lsrc_env.gym_views import ScoutCoverageEnv
+
+        return _GymAsParallel(ScoutCoverageEnv(max_episode_steps=1000))
     from lsrc_env import scout_rover_v0
 
     return scout_rover_v0.parallel_env(overrides=SCOUT_ROVER[name], max_cycles=1000)
+
+
+GYM_SCOUT = "gymnasium lsrc/ScoutCoverage-v0"
 
 
 def _worker(names: list[str], steps: int, repeats: int) -> dict[str, list[float]]:
@@ -75,7 +102,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--src", default=None, help="another checkout to time as 'before'")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
-    names = ["mpe2 simple_spread_v3 N=3", *SCOUT_ROVER]
+    names = ["mpe2 simple_spread_v3 N=3", *SCOUT_ROVER, GYM_SCOUT]
     if args.worker:
         print(json.dumps(_worker(list(SCOUT_ROVER), args.steps, args.repeats)))
         return

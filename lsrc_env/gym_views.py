@@ -29,8 +29,10 @@ rover is immobilised or has reached every goal; truncated at ``max_episode_steps
 **Arguments** (also through ``gymnasium.make(id, ...)``): ``config`` (EnvConfig, dict, YAML
 path or None), ``overrides`` (nested dict), ``max_episode_steps`` (overrides
 ``limits.max_cycles``; ``gymnasium.make`` consumes this keyword itself and adds a
-``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``). Deterministic under
-``reset(seed=...)``: the episode seed is drawn from the view's ``np_random``.
+``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``), ``field_generator`` (a callable
+``rng -> RegolithField``, e.g. a procedural curriculum; None: the configured scenario).
+Deterministic under ``reset(seed=...)``: the episode seed is drawn from the view's
+``np_random``.
 """
 
 from __future__ import annotations
@@ -108,11 +110,13 @@ class ScoutCoverageEnv(_CoreView):
     """``lsrc/ScoutCoverage-v0``: one scout, informative-coverage reward (module docstring)."""
 
     def __init__(self, config: Any = None, overrides: dict | None = None,
-                 max_episode_steps: int | None = None, render_mode: str | None = None) -> None:
+                 max_episode_steps: int | None = None, render_mode: str | None = None,
+                 field_generator: Any = None) -> None:
         EzPickle.__init__(self, config=config, overrides=overrides,
-                          max_episode_steps=max_episode_steps, render_mode=render_mode)
+                          max_episode_steps=max_episode_steps, render_mode=render_mode,
+                          field_generator=field_generator)
         cfg = _single_agent_config(config, overrides, max_episode_steps, rover=False)
-        core = ScoutRoverCore(cfg, simulate_rovers=False)
+        core = ScoutRoverCore(cfg, field_generator=field_generator, simulate_rovers=False)
         super().__init__(core, core.scout_names[0], render_mode)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -124,11 +128,13 @@ class RoverNavEnv(_CoreView):
     """``lsrc/RoverNav-v0``: one rover on a map scouted at reset (module docstring)."""
 
     def __init__(self, config: Any = None, overrides: dict | None = None,
-                 max_episode_steps: int | None = None, render_mode: str | None = None) -> None:
+                 max_episode_steps: int | None = None, render_mode: str | None = None,
+                 field_generator: Any = None) -> None:
         EzPickle.__init__(self, config=config, overrides=overrides,
-                          max_episode_steps=max_episode_steps, render_mode=render_mode)
+                          max_episode_steps=max_episode_steps, render_mode=render_mode,
+                          field_generator=field_generator)
         cfg = _single_agent_config(config, overrides, max_episode_steps, rover=True)
-        core = ScoutRoverCore(cfg)
+        core = ScoutRoverCore(cfg, field_generator=field_generator)
         self._scout = core.scout_names[0]
         super().__init__(core, core.rover_names[0], render_mode)
 
