@@ -19,7 +19,8 @@ def boustrophedon_waypoints(region: tuple[float, float, float, float], lane_spac
         along: lanes run along ``"y"`` (stepping in x) or ``"x"``.
 
     Returns:
-        (2·L, 2) waypoints: start and end of each of the L lanes, alternating direction.
+        (2·L, 2) waypoints: start and end of each of the L lanes, alternating direction;
+        the lanes span the region evenly, at most ``lane_spacing_m`` apart.
     """
     xmin, xmax, ymin, ymax = region
     if not (xmax > xmin and ymax > ymin):
@@ -30,7 +31,8 @@ def boustrophedon_waypoints(region: tuple[float, float, float, float], lane_spac
     if along not in ("x", "y"):
         raise ValueError(f"along must be 'x' or 'y', got {along!r}")
     lo, hi = (xmin, xmax) if along == "y" else (ymin, ymax)
-    n = max(1, int(math.floor((hi - lo) / lane_spacing_m + 1e-9)) + 1)
+    # Enough lanes that neighbours are at most lane_spacing_m apart (the sensor footprint).
+    n = max(1, int(math.ceil((hi - lo) / lane_spacing_m - 1e-9)) + 1)
     offsets = np.linspace(lo, hi, n) if n > 1 else np.array([0.5 * (lo + hi)])
     pts = []
     for i, c in enumerate(offsets):

@@ -71,9 +71,6 @@ def test_boustrophedon_covers_every_point_of_its_region(x0, y0, w, h, spacing, a
     assert gap < 2 * spacing
 
 
-@pytest.mark.xfail(strict=True, reason="agents/boustrophedon.py floors the lane count, so "
-                   "lanes can be up to twice the requested spacing apart (3.5 m at 1 m: "
-                   "4 lanes, 1.17 m apart); ceil would keep them within it")
 def test_boustrophedon_lanes_are_at_most_the_requested_spacing_apart():
     wp = boustrophedon_waypoints((0.0, 3.5, 0.0, 6.0), 1.0)
     assert np.diff(np.unique(wp[:, 0])).max() <= 1.0 + 1e-9
