@@ -138,6 +138,15 @@ def _clip_unit_disc(a: np.ndarray) -> np.ndarray:
     return a / n if n > 1.0 else a
 
 
+def _point_segment_distance(p, a, b) -> float:
+    """Distance from one point p (2,) to the segment a-b, in Python floats (per-step use)."""
+    abx, aby = b[0] - a[0], b[1] - a[1]
+    denom = abx * abx + aby * aby
+    t = 0.0 if denom == 0 else min(max(((p[0] - a[0]) * abx + (p[1] - a[1]) * aby) / denom,
+                                       0.0), 1.0)
+    return math.hypot(p[0] - a[0] - t * abx, p[1] - a[1] - t * aby)
+
+
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance from points p (G, 2) to the segment a-b."""
     ab = b - a
@@ -354,7 +363,8 @@ class ScoutRoverCore:
             return
         # A "running" prior has no mean before the first footstep: read 1 N/cm³ until then.
         mean = np.nan_to_num(self.mapper.mean_map(), nan=1.0)
-        std = self.mapper.std_map()
+        self._var = self.mapper.alpha_gp.var
+        std = np.sqrt(self._var).reshape(self.grid.shape)
         fit = self.mapper.fitness_map()
         thr = self.cfg.risk.threshold
         # Obstacles: P(stuck) above the threshold, or slopes too steep to drive (LiDAR, known
@@ -362,7 +372,6 @@ class ScoutRoverCore:
         self.risk = [dataclasses.replace(r, obstacle=r.obstacle | self._steep)
                      for r in (risk_maps(mean, std, m, threshold=thr)
                                for m in self.rover_models)]
-        self._var = self.mapper.alpha_gp.var
         # The prior (the border value) moves with a running prior mean, so refill it.
         self._padded[0] = self._normalised_log_alpha(self._prior_value())
         inner = self._padded[(slice(None), *self._interior)]
@@ -370,9 +379,10 @@ class ScoutRoverCore:
         np.minimum(std * (1.0 / math.sqrt(self.cfg.map.signal_var)), 1.0, out=inner[1],
                    casting="same_kind")
         inner[2] = fit
-        inner[3] = np.max([r.p_stuck for r in self.risk], axis=0) if self.risk else 0.0
         for k, r in enumerate(self.risk):
             self._padded_rover[(k, *self._interior)] = r.p_stuck
+        # The worst rover's P(stuck) (float32 like the layers; 0 without rovers).
+        inner[3] = self._padded_rover[(slice(None), *self._interior)].max(axis=0, initial=0.0)
         self._maps_dirty = False
 
     def estimated_maps(self, agent: str) -> EstimatedMaps:
@@ -616,8 +626,8 @@ class ScoutRoverCore:
         reward -= w.w_risk * float(self.risk[i].p_stuck[iy, ix]) * dt
         tol = self.cfg.science.goal_tolerance_m
         # A goal counts when the step's segment passes within tolerance (no overshooting).
-        while (r.goal_idx < len(r.goals_xy) and _segment_distance(
-                r.goals_xy[r.goal_idx][None, :], start, r.pos_m)[0] <= tol):
+        while (r.goal_idx < len(r.goals_xy)
+               and _point_segment_distance(r.goals_xy[r.goal_idx], start, r.pos_m) <= tol):
             r.goal_idx += 1
             r.goal_times_s.append(self.t_s)
             reward += w.w_science
