@@ -65,10 +65,10 @@ def test_boustrophedon_covers_every_point_of_its_region(x0, y0, w, h, spacing, a
     offsets = np.unique(wp[:, 0] if along == "y" else wp[:, 1])
     gap = float(np.diff(offsets).max()) if len(offsets) > 1 else 0.0
     across = w if along == "y" else h
-    # No point is farther than half the lane gap from the walk, and the gap stays below
-    # twice the requested spacing (see the next test for the requested one itself).
-    assert _lane_distance(pts, wp).max() <= max(gap, across if gap == 0 else 0) / 2 + 1e-9
-    assert gap < 2 * spacing
+    # Lanes are never farther apart than requested, so no point of the region is farther
+    # than half a spacing from the walk.
+    assert gap <= spacing + 1e-9
+    assert _lane_distance(pts, wp).max() <= min(spacing, across) / 2 + 1e-9
 
 
 def test_boustrophedon_lanes_are_at_most_the_requested_spacing_apart():
