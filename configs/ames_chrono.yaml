@@ -13,10 +13,11 @@ map:
   # The scout's toe compliance reads tamped ground far below Traveler's scale: running prior.
   prior_mean: running
 scouts:
-  # The twin is a simulation; the trot-walk gait scouts the 216 m^2 in ~10 minutes.
+  # The twin is a simulation; the trot-walk gait scouts the 216 m^2 in ~10 minutes (13 lanes,
+  # 239 m, ~950 footsteps).
   - gait: trot_walk
     start_xy: [0.25, 0.25]
-    budget_m: 250.0
+    budget_m: 300.0
 rovers:
   - type: rhex
     payload_kg: 80.0
@@ -33,7 +34,7 @@ science:
   goal_tolerance_m: 0.5
 limits:
   dt_s: 0.5
-  # ~1100 scouting steps, then ~20 m of driving at 0.35 m/s.
+  # ~1200 scouting steps, then ~21 m of driving at 0.35 m/s (~120 steps).
   max_cycles: 2500
   stuck_window_s: 10.0
   stuck_min_progress_m: 0.05

@@ -1,7 +1,7 @@
 # NASA Ames SSERVI LHS-1 testbed (paper, Analogue Mission 1; SPEC §8): 4 m x 6 m of tamped,
 # raked and sifted 1 m cells. The Spirit scout senses with the Crawl N' Sense gait (0.05 m/s,
-# a footstep every 0.12 m): the 1 m zig-zag over the field is ~25.5 m, ~210 footsteps (the
-# paper's "more than 200"). The rover is the full-scale RHex with a 40 kg sensor payload
+# a footstep every 0.12 m): the zig-zag of 5 lanes (at most 1 m apart) over the field is
+# 31 m, ~260 footsteps (the paper's "more than 200") in ~620 s. The rover is the full-scale RHex with a 40 kg sensor payload
 # (critical strength 0.90 N/cm^3: it crosses raked ground and fails in the sifted cells).
 scenario:
   name: ames_lhs1
@@ -34,7 +34,7 @@ science:
   goal_tolerance_m: 0.3
 limits:
   dt_s: 0.5
-  # Scouting takes ~1020 steps at crawl speed; the rover needs ~60 s for 6 m.
+  # Scouting takes ~1240 steps at crawl speed; the rover then has ~180 s for its goals.
   max_cycles: 1600
   stuck_window_s: 10.0
   stuck_min_progress_m: 0.05

@@ -40,7 +40,7 @@ science:
   goal_tolerance_m: 0.5
 limits:
   dt_s: 0.5
-  # The 1 m zig-zag is ~105 m (~525 steps); then ~15 m of driving at 0.5 m/s.
+  # The 1 m zig-zag is ~115 m (~580 steps); then ~10 m of driving at 0.5 m/s.
   max_cycles: 1500
   stuck_window_s: 10.0
   stuck_min_progress_m: 0.05
