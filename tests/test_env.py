@@ -106,13 +106,14 @@ def test_complete_episodes_are_deterministic_under_a_seed():
     ra, rb = rollout(a, seed=11, action_seed=5), rollout(b, seed=11, action_seed=5)
     assert len(ra) == 71
     assert_same(ra, rb)
-    for core_a, core_b in ((a.core, b.core),):
-        np.testing.assert_array_equal(core_a.field.alpha_ncm3, core_b.field.alpha_ncm3)
-        np.testing.assert_array_equal(core_a.mapper.measurements, core_b.mapper.measurements)
-        np.testing.assert_array_equal(core_a.mapper.mean_map(), core_b.mapper.mean_map())
-        np.testing.assert_array_equal(core_a.mapper.std_map(), core_b.mapper.std_map())
-        np.testing.assert_array_equal(core_a.mapper.fitness_map(), core_b.mapper.fitness_map())
-        np.testing.assert_array_equal(core_a.state(), core_b.state())
+    ca, cb = a.core, b.core
+    np.testing.assert_array_equal(ca.field.alpha_ncm3, cb.field.alpha_ncm3)
+    np.testing.assert_array_equal(ca.mapper.measurements, cb.mapper.measurements)
+    assert len(ca.mapper.measurements) > 20
+    np.testing.assert_array_equal(ca.mapper.mean_map(), cb.mapper.mean_map())
+    np.testing.assert_array_equal(ca.mapper.std_map(), cb.mapper.std_map())
+    np.testing.assert_array_equal(ca.mapper.fitness_map(), cb.mapper.fitness_map())
+    np.testing.assert_array_equal(ca.state(), cb.state())
     # The next, unseeded episode continues the seeded generator: identical again.
     assert_same(rollout(a, seed=None, action_seed=6), rollout(b, seed=None, action_seed=6))
 

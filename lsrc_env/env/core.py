@@ -196,7 +196,11 @@ class ScoutRoverCore:
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None) -> None:
-        """Start an episode; the same ``seed`` gives the same episode for the same actions."""
+        """Start an episode; the same ``seed`` gives the same episode for the same actions.
+
+        ``seed=None`` continues the generator of the last seeded reset (fresh OS entropy on
+        the first), so a seeded sequence of episodes repeats as a whole.
+        """
         if seed is not None or self._master is None:
             self._master = np.random.default_rng(seed)
         ss = np.random.SeedSequence(self._master.integers(2**63))
