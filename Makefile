@@ -25,11 +25,11 @@ run: $(STAMP)
 	$(BIN)/lsrc mission --config configs/white_sands.yaml --out out/mission
 
 test: $(STAMP)
-	$(BIN)/ruff check lsrc_env agents tests benchmarks train.py
+	$(BIN)/ruff check .
 	$(BIN)/pytest -n 2 -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check lsrc_env agents tests benchmarks train.py
+	$(BIN)/ruff check .
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/gp_update.py
