@@ -86,14 +86,6 @@ def choose_targets(env: ScoutRoverParallelEnv, rover: str) -> np.ndarray:
     return order_nearest_first(start, targets)
 
 
-def _scout_region(cfg: EnvConfig, extent) -> tuple[float, float, float, float]:
-    if cfg.mission.scout_region is not None:
-        return tuple(cfg.mission.scout_region)
-    xmin, xmax, ymin, ymax = extent
-    m = 0.25
-    return (xmin + m, xmax - m, ymin + m, ymax - m)
-
-
 def _zero_actions(env) -> dict:
     return {a: np.zeros(2, dtype=np.float32) for a in env.agents}
 
@@ -104,7 +96,8 @@ def scout_phase(env: ScoutRoverParallelEnv, progress: bool = True) -> Boustrophe
     cfg = core.cfg
     scout_name = core.scout_names[0]
     gait = core.gaits[0]
-    agent = BoustrophedonScout(_scout_region(cfg, core.field.extent), cfg.mission.lane_spacing_m,
+    agent = BoustrophedonScout(cfg.mission.region_within(core.field.extent),
+                               cfg.mission.lane_spacing_m,
                                max_step_m=gait.speed_mps * cfg.limits.dt_s)
     total = int(math.ceil(agent.length_m / (gait.speed_mps * cfg.limits.dt_s))) + 50
     obs = {a: core.observe(a) for a in env.agents}
