@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lsrc_env.errors import FileFormatError
+
 _MIN_POINTS = 8
 # The phases are located on a running mean of ~1 % of the record (3 to 51 samples): enough to
 # ride over the Traveler's stick-slip sawtooth, short next to a press.
@@ -48,15 +50,8 @@ _ONSET_SIGMAS = 3.0
 _MAD_TO_SIGMA = 1.4826  # σ of a Gaussian per unit median absolute deviation
 
 
-class TraceFormatError(ValueError):
+class TraceFormatError(FileFormatError):
     """A trace file that cannot be read; the message names file, line and problem."""
-
-    def __init__(self, path: str | os.PathLike, line: int | None, problem: str):
-        where = f"{path}" if line is None else f"{path}, line {line}"
-        super().__init__(f"{where}: {problem}")
-        self.path = str(path)
-        self.line = line
-        self.problem = problem
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lsrc_env.errors import FileFormatError
 from lsrc_env.mapping.maps import atomic_write
 from lsrc_env.sensing.footstep import SPIRIT_TOE
 
@@ -62,15 +63,8 @@ _R2_UNITS = {"1"}
 _UNITS_ALLOWED = "'N/m' (raw slope), 'N/cm^3' (strength), '1' (R²)"
 
 
-class LogFormatError(ValueError):
+class LogFormatError(FileFormatError):
     """A measurement log that cannot be read; the message names file, line and problem."""
-
-    def __init__(self, path: str | os.PathLike, line: int | None, problem: str):
-        where = f"{path}" if line is None else f"{path}, line {line}"
-        super().__init__(f"{where}: {problem}")
-        self.path = str(path)
-        self.line = line
-        self.problem = problem
 
 
 @dataclass(frozen=True, eq=False)
