@@ -152,6 +152,43 @@ def rover_run(env: ScoutRoverParallelEnv, rover: str, planner: str, goals: np.nd
     ), agent
 
 
+class NoTargetError(RuntimeError):
+    """No science target could be chosen on ground the rover may enter."""
+
+
+def scouted_episode(config: EnvConfig | str | dict | None, seed: int, progress: bool = True
+                    ) -> tuple[ScoutRoverParallelEnv, str, np.ndarray, float]:
+    """Steps 1-2 of the mission: reset, scout, choose the targets and give them to the rover.
+
+    Args:
+        config: an EnvConfig, a YAML path or a dict.
+        seed: episode seed (field texture, sensor noise).
+        progress: show the scouting progress bar.
+
+    Returns:
+        ``(env, rover, targets_xy (k, 2) [m], time_limit_s)``: the scouted env (copy it
+        before each rover run), the mission rover's agent name, its goals in visiting order
+        and the simulated time left in the episode [s].
+
+    Raises:
+        ValueError: the config has no scout or no rover.
+        NoTargetError: no science target on ground the rover may enter.
+    """
+    env = ScoutRoverParallelEnv(config=config)
+    core = env.core
+    cfg = core.cfg
+    if not core.scout_names or not core.rover_names:
+        raise ValueError("a mission needs at least one scout and one rover in the config")
+    env.reset(seed=seed)
+    scout_phase(env, progress=progress)
+    rover = core.rover_names[cfg.mission.rover_index]
+    targets = choose_targets(env, rover)
+    if len(targets) == 0:
+        raise NoTargetError("no science target could be chosen on ground the rover may enter")
+    core.set_goals(rover, targets)
+    return env, rover, targets, (cfg.limits.max_cycles - core.cycle) * cfg.limits.dt_s
+
+
 def format_table(results: list[RunResult]) -> str:
     """The results as an aligned text table."""
     head = ["planner", "rover", "goals", "stuck", "time_s", "path_m", "max_slip",
@@ -182,22 +219,9 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
         "runs": {planner: env after the run}, "agents": {planner: PlannedRover}}``.
     """
     t_start = time.perf_counter()
-    env = ScoutRoverParallelEnv(config=config)
-    core = env.core
-    cfg = core.cfg
-    if not core.scout_names or not core.rover_names:
-        raise ValueError("a mission needs at least one scout and one rover in the config")
-    env.reset(seed=seed)
-    scout_phase(env, progress=progress)
-    rover = core.rover_names[cfg.mission.rover_index]
-    targets = choose_targets(env, rover)
-    if len(targets) == 0:
-        raise RuntimeError("no science target could be chosen on ground the rover may enter")
-    core.set_goals(rover, targets)
-    snapshot = copy.deepcopy(env)
-    time_limit = (cfg.limits.max_cycles - core.cycle) * cfg.limits.dt_s
+    snapshot, rover, targets, time_limit = scouted_episode(config, seed, progress=progress)
     results, runs, agents = [], {}, {}
-    for planner in cfg.mission.planners:
+    for planner in snapshot.core.cfg.mission.planners:
         run_env = copy.deepcopy(snapshot)
         res, agent = rover_run(run_env, rover, planner, targets, time_limit, progress=progress)
         results.append(res)
