@@ -15,6 +15,14 @@ and a new measurement appends one row to each (O(n²) + O(n·G)); the grid mean 
 change in O(G). The result is the exact posterior (it equals a full refit to round-off; the
 tests compare it with scikit-learn at 1e-6).
 
+Cost of one measurement (the environment adds one per footstep). V is stored row-major
+(capacity × G), so its first n rows are one contiguous block and the new row's product
+``Vᵀ c`` is a single BLAS dgemv over memory read in order; that pass over n·G doubles is the
+only O(n·G) work and sets the pace (it is memory-bound). Everything else is O(G) in
+preallocated buffers, without the shape checks and LAPACK wrappers of the block update; the
+single-row path gives the block update's result bit for bit. The std is not stored: the
+square root of G cells is taken only when :attr:`IncrementalGP.std` is read.
+
 Prior mean. A zero prior mean makes unexplored ground read as α ≈ 0 ("very soft"), so the prior
 mean is explicit: a float (e.g. the scenario prior) or ``"running"`` (the mean of the data seen
 so far). Both use one formula: with ``w_y = Vᵀ L⁻¹ y`` and ``w_1 = Vᵀ L⁻¹ 1`` accumulated
@@ -30,6 +38,7 @@ the underlying field, white noise excluded). scikit-learn's ``predict(return_std
 from __future__ import annotations
 
 import copy as _copy
+import math
 from typing import Literal
 
 import numpy as np
@@ -117,10 +126,15 @@ class IncrementalGP:
             raise ValueError("grid_xy contains NaN or infinite positions")
         self._grid = grid.copy()  # own copy: freezing it must not freeze the caller's array
         self._grid.setflags(write=False)
+        # Contiguous coordinate columns and scratch rows for the single-measurement update.
+        self._grid_x = np.ascontiguousarray(grid[:, 0])
+        self._grid_y = np.ascontiguousarray(grid[:, 1])
+        self._scratch = np.empty((2, grid.shape[0]))
         self.length_scale_m = _positive_float(length_scale_m, "length_scale_m")
         self.signal_var = _positive_float(signal_var, "signal_var")
         self.noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
         self._diag = max(self.noise_var, MIN_DIAG_FRACTION * self.signal_var)
+        self._exp_scale = -0.5 / self.length_scale_m**2  # kernel exponent per m²
         if isinstance(prior_mean, str):
             if prior_mean != "running":
                 raise ValueError(f"prior_mean must be a float or 'running', got {prior_mean!r}")
@@ -182,10 +196,27 @@ class IncrementalGP:
     def _kernel(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Noise-free covariance C·exp(−‖a−b‖²/(2l²)) between (p, 2) and (q, 2) points."""
         sq = cdist(a, b, "sqeuclidean")
-        sq *= -0.5 / self.length_scale_m**2
+        sq *= self._exp_scale
         np.exp(sq, out=sq)
         sq *= self.signal_var
         return sq
+
+    def _kernel_to(self, px: np.ndarray, py: np.ndarray, x: float, y: float,
+                   out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
+        """:meth:`_kernel` from the points (px, py) to one point (x, y), into ``out``.
+
+        The same operations in the same order as ``cdist`` and :meth:`_kernel`, so the
+        values are identical; ``tmp`` is scratch of the same shape.
+        """
+        np.subtract(px, x, out=out)
+        np.multiply(out, out, out=out)
+        np.subtract(py, y, out=tmp)
+        np.multiply(tmp, tmp, out=tmp)
+        out += tmp
+        out *= self._exp_scale
+        np.exp(out, out=out)
+        out *= self.signal_var
+        return out
 
     def _solve_chol(self, rhs: np.ndarray) -> np.ndarray:
         """L⁻¹ rhs for rhs of shape (n, m)."""
@@ -213,7 +244,55 @@ class IncrementalGP:
         pos = np.asarray(xy, dtype=float)
         if pos.shape != (2,):
             raise ValueError(f"xy must have shape (2,), got {pos.shape}")
-        self.add_batch(pos[None, :], np.atleast_1d(np.asarray(value, dtype=float)))
+        x, y = float(pos[0]), float(pos[1])
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError("xy contains NaN or infinite positions")
+        val = np.asarray(value, dtype=float)
+        if val.shape not in ((), (1,)):
+            raise ValueError(f"value must be one number, got shape {val.shape}")
+        val = float(val.reshape(()))
+        if not math.isfinite(val):
+            raise ValueError("values contains NaN or infinite measurements")
+        self._add_one(x, y, val)
+
+    def _add_one(self, x: float, y: float, value: float) -> None:
+        """One validated measurement: the block update of :meth:`add_batch` for m = 1.
+
+        Same arithmetic in the same order as the block update (the 1 × 1 Cholesky factor is
+        a square root, a triangular solve by it multiplies a row by its reciprocal and
+        divides a scalar), in preallocated memory.
+        """
+        n = self._n
+        self._grow(n + 1)
+        row, tmp = self._scratch
+        if n:
+            data = self._x[:n]
+            k_data = self._kernel_to(data[:, 0], data[:, 1], x, y, np.empty(n), np.empty(n))
+            cross = dtpsv(n, self._chol, k_data, lower=0, trans=1)
+            l22 = math.sqrt(self.signal_var + self._diag - float(cross @ cross))
+        else:
+            l22 = math.sqrt(self.signal_var + self._diag)
+        v = self._v[n]
+        self._kernel_to(self._grid_x, self._grid_y, x, y, row, tmp)
+        if n:
+            np.matmul(cross, self._v[:n], out=v)  # the one O(n·G) pass (dgemv)
+            np.subtract(row, v, out=v)
+            a_y = (value - float(cross @ self._a_y[:n])) / l22
+            a_1 = (1.0 - float(cross @ self._a_1[:n])) / l22
+            self._chol[_packed_size(n): _packed_size(n) + n] = cross
+        else:
+            v[:] = row
+            a_y, a_1 = value / l22, 1.0 / l22
+        v *= 1.0 / l22
+        self._chol[_packed_size(n + 1) - 1] = l22
+        self._x[n] = (x, y)
+        self._y[n] = value
+        self._a_y[n], self._a_1[n] = a_y, a_1
+        self._w_y += np.multiply(v, a_y, out=tmp)
+        self._w_1 += np.multiply(v, a_1, out=tmp)
+        self._var -= np.multiply(v, v, out=tmp)
+        self._sum_y += value
+        self._n = n + 1
 
     def add_batch(self, xy: np.ndarray, values: np.ndarray) -> None:
         """Add m measurements at once (a block update of L and V; exact).
@@ -242,6 +321,9 @@ class IncrementalGP:
         m = pos.shape[0]
         if m == 0:
             return
+        if m == 1:
+            self._add_one(float(pos[0, 0]), float(pos[0, 1]), float(vals[0]))
+            return
         n = self._n
         self._grow(n + m)
         # Bordered Cholesky: [[L, 0], [Cᵀ, L22]] factors [[K, k], [kᵀ, k_new + nI]].
@@ -263,7 +345,8 @@ class IncrementalGP:
         sl = slice(n, n + m)
         self._x[sl], self._y[sl] = pos, vals
         rows = np.hstack([cross.T, l22])  # (m, n + m), lower-triangular part is L's new rows
-        self._chol[_packed_size(n): _packed_size(n + m)] = rows[np.tril_indices(m, n, n + m)]
+        for i in range(m):
+            self._chol[_packed_size(n + i): _packed_size(n + i + 1)] = rows[i, : n + i + 1]
         self._v[sl] = v_new
         self._a_y[sl], self._a_1[sl] = a_y, a_1
         self._w_y += a_y @ v_new

@@ -23,6 +23,7 @@ The fitness map is clipped to [0, 1].
 from __future__ import annotations
 
 import copy as _copy
+import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -373,8 +374,18 @@ class StrengthMapper:
         pos = np.asarray(xy, dtype=float)
         if pos.shape != (2,):
             raise ValueError(f"xy must have shape (2,), got {pos.shape}")
-        self.add_measurements(pos[None, :], np.atleast_1d(np.asarray(alpha_ncm3, float)),
-                              None if r2 is None else np.atleast_1d(np.asarray(r2, float)))
+        # Scalar checks and the GPs' single-row update: this runs once per footstep in the
+        # environment, where the array validation of add_measurements would cost more than
+        # the arithmetic it guards.
+        fit = math.nan if r2 is None else float(np.asarray(r2, dtype=float).reshape(()))
+        if math.isinf(fit):
+            raise ValueError("r2 contains infinite values (use NaN or None for unknown)")
+        if fit > 1.0:
+            raise ValueError(f"r2 must be <= 1, got max {fit}")
+        self.alpha_gp.add(pos, alpha_ncm3)  # validates the position and the value
+        if not math.isnan(fit):
+            self.fitness_gp.add(pos, max(fit, 0.0))
+        self._store_r2(np.array([fit]))
 
     def add_measurements(self, xy: np.ndarray, alpha_ncm3: np.ndarray,
                          r2: np.ndarray | None = None) -> None:
@@ -402,10 +413,15 @@ class StrengthMapper:
         if r2 is not None:
             known = ~np.isnan(r2)
             self.fitness_gp.add_batch(pos[known], np.maximum(r2[known], 0.0))
+        self._store_r2(np.full(m, np.nan) if r2 is None else r2)
+
+    def _store_r2(self, r2: np.ndarray) -> None:
+        """Append the raw R² of the footsteps just added (NaN where unknown)."""
+        m = r2.shape[0]
         if self._n + m > self._r2.size:
             self._r2 = np.concatenate([self._r2[: self._n],
                                        np.empty(max(self._r2.size, m))])
-        self._r2[self._n: self._n + m] = np.nan if r2 is None else r2
+        self._r2[self._n: self._n + m] = r2
         self._n += m
 
     @property
