@@ -447,9 +447,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output SCI.npz (+ SCI.png beside it)")
     c.set_defaults(func=cmd_science)
 
-    from lsrc_env import mission
+    from lsrc_env import bench, mission
 
     mission.register(sub)
+    bench.register(sub)
 
     return p
 

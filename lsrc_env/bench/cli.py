@@ -1,0 +1,109 @@
+"""``lsrc bench planners``: the planner benchmark from the command line.
+
+    lsrc bench planners [--config C.yaml] [--scenarios S,...] [--seeds N] [--rovers R,...]
+                        [--planners P,...] [--import MOD] [--backend local|ray]
+                        [--workers K] [--ray-address A] [--retry-errors] [--no-plots] --out DIR
+
+Writes ``DIR/runs.csv`` (one row per run, resumable), ``summary.csv``, ``summary.md`` and
+``summary.png``, and prints the summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from lsrc_env.bench.backends import BACKENDS
+from lsrc_env.config import PLANNER_NAMES
+
+__all__ = ["register"]
+
+
+def _names(text: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list, got {text!r}")
+    return items
+
+
+def _positive_int(name: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {text!r}")
+        return value
+
+    return parse
+
+
+def register(sub) -> None:
+    """Add ``lsrc bench`` (and its ``planners`` benchmark) to the CLI."""
+    bench = sub.add_parser("bench", help="benchmarks (lsrc bench planners --help)")
+    kinds = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
+    p = kinds.add_parser(
+        "planners", help="every planner x rover x scenario x seed, planned on the scout's map "
+                         "and driven on the true field",
+        description="Every planner x rover x scenario x seed: the scout maps each scenario "
+                    "x seed x rover once, every planner plans on that map, and the rover is "
+                    "driven on the true field. Interrupted sweeps resume from DIR/runs.csv.")
+    p.add_argument("--config", default="configs/white_sands.yaml",
+                   help="base config (YAML), default configs/white_sands.yaml")
+    p.add_argument("--scenarios", type=_names, default=None,
+                   help="comma-separated config files (.yaml) and/or scenario names (a name "
+                        "swaps only the field of --config); default: --config alone")
+    p.add_argument("--seeds", type=_positive_int("--seeds"), default=5,
+                   help="seeds 0..N-1 per scenario x rover (default 5)")
+    p.add_argument("--rovers", type=_names, default=None,
+                   help="comma-separated TYPE[:PAYLOAD_KG], e.g. wheeled:60,rhex:40 (no "
+                        "payload: 0 kg); default: each config's mission rover")
+    p.add_argument("--planners", type=_names, default=list(PLANNER_NAMES),
+                   help=f"comma-separated registered planners (default {','.join(PLANNER_NAMES)})")
+    p.add_argument("--import", dest="imports", action="append", default=[], metavar="MOD",
+                   help="module name or .py file registering planners (repeatable)")
+    p.add_argument("--backend", choices=BACKENDS, default="local",
+                   help="local process pool (default) or ray")
+    p.add_argument("--workers", type=_positive_int("--workers"), default=None,
+                   help="local processes or local-Ray CPUs (default: this machine's cores; "
+                        "1 runs in this process)")
+    p.add_argument("--ray-address", default=None,
+                   help="Ray cluster to join (e.g. auto or ray://HOST:10001); default: start "
+                        "a local Ray instance")
+    p.add_argument("--retry-errors", action="store_true",
+                   help="run again the runs whose row in runs.csv holds an error")
+    p.add_argument("--no-plots", action="store_true", help="skip summary.png")
+    p.add_argument("--out", required=True, help="output folder (resumed if it has runs.csv)")
+    p.set_defaults(func=_cmd_planners)
+
+
+def _cmd_planners(args) -> int:
+    from lsrc_env.bench.report import write_report
+    from lsrc_env.bench.sweep import SweepSpec, run_sweep
+
+    if args.ray_address is not None and args.backend != "ray":
+        raise ValueError("--ray-address needs --backend ray")
+    t0 = time.perf_counter()
+    spec = SweepSpec.from_args(args.config, args.scenarios, args.seeds, args.planners,
+                               args.rovers, args.imports)
+    try:
+        result = run_sweep(spec, args.out, backend=args.backend, workers=args.workers,
+                           ray_address=args.ray_address, retry_errors=args.retry_errors)
+    except KeyboardInterrupt:
+        print(f"lsrc bench: interrupted; the finished runs are in {args.out}/runs.csv, the "
+              "same command resumes", file=sys.stderr)
+        return 130
+    print(write_report(result.rows, args.out, plots=not args.no_plots))
+    if result.dropped_torn_line:
+        print("lsrc bench: dropped a torn last line of runs.csv (an interrupted write); "
+              "that run was done again", file=sys.stderr)
+    if result.n_errors:
+        print(f"lsrc bench: {result.n_errors} runs failed (see the error column of runs.csv)",
+              file=sys.stderr)
+    plots = "" if args.no_plots else ", summary.png"
+    print(f"wrote {args.out}/: runs.csv ({len(result.rows)} runs: {result.n_run} run now, "
+          f"{result.n_resumed} resumed), summary.csv, summary.md{plots} "
+          f"({time.perf_counter() - t0:.1f} s)")
+    return 0

@@ -1,0 +1,233 @@
+"""A sweep's summary: per scenario × rover × planner, rates and means with 95 % CIs.
+
+Rates (success, immobilised, stalled) carry **Wilson score** intervals, which stay inside
+[0, 1] and are sensible at 0/n and n/n, where the normal approximation collapses to a point.
+Means carry **Student-t** intervals (mean ± t₀.₉₇₅,ₙ₋₁ · s/√n; undefined for n < 2). A run
+that raised counts as a failure in the rates and is left out of the means; the time to the
+goals is averaged over the successful runs only (its ``n`` says how many).
+
+:func:`write_report` writes ``summary.csv`` (tidy: one row per group × metric),
+``summary.md`` (the table :func:`format_summary` prints) and ``summary.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from lsrc_env.mapping.maps import atomic_write
+from lsrc_env.sensing.logs import atomic_write_text
+
+__all__ = [
+    "MEAN_METRICS",
+    "RATE_METRICS",
+    "SUMMARY_COLUMNS",
+    "format_summary",
+    "plot_summary",
+    "summarise",
+    "t_interval",
+    "wilson_interval",
+    "write_report",
+]
+
+#: Rates: fraction of runs where the row says so.
+RATE_METRICS: dict[str, Any] = {
+    "success": lambda r: bool(r["success"]),
+    "immobilised": lambda r: bool(r["immobilised"]),
+    "stalled": lambda r: r["stalls"] > 0,
+}
+#: Means over the runs where the column is defined (not NaN).
+MEAN_METRICS = ("goals_reached", "path_length_m", "time_s", "time_to_goals_s", "p_stuck_max",
+                "p_stuck_cum_s", "slip_max", "slip_cum_s", "science_reward", "planning_time_s")
+SUMMARY_COLUMNS = ("scenario", "rover", "planner", "metric", "method", "n", "estimate",
+                   "ci_lo", "ci_hi")
+GROUP = ("scenario", "rover", "planner")
+
+
+def _check_confidence(confidence: float) -> float:
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    return 0.5 + 0.5 * confidence
+
+
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial rate.
+
+    Args:
+        successes: k, 0 <= k <= n.
+        n: trials, >= 0.
+        confidence: coverage, in (0, 1).
+
+    Returns:
+        ``(lo, hi)`` within [0, 1]; ``(nan, nan)`` for n = 0.
+
+    Raises:
+        ValueError: k or n out of range.
+    """
+    if not (isinstance(n, int | np.integer) and isinstance(successes, int | np.integer)
+            and 0 <= successes <= n):
+        raise ValueError(f"need integers 0 <= successes <= n, got successes={successes!r}, "
+                         f"n={n!r}")
+    z = stats.norm.ppf(_check_confidence(confidence))
+    if n == 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def t_interval(values: Iterable[float], confidence: float = 0.95
+               ) -> tuple[float, float, float, int]:
+    """Student-t interval of a mean over the finite values (NaNs are skipped).
+
+    Returns:
+        ``(mean, lo, hi, n)``; mean NaN for n = 0, lo = hi = NaN for n < 2.
+    """
+    q = _check_confidence(confidence)
+    x = np.asarray(list(values), dtype=float)
+    x = x[np.isfinite(x)]
+    n = int(x.size)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    mean = float(x.mean())
+    if n < 2:
+        return mean, math.nan, math.nan, n
+    half = float(stats.t.ppf(q, n - 1) * x.std(ddof=1) / math.sqrt(n))
+    return mean, mean - half, mean + half, n
+
+
+def summarise(rows: Sequence[dict[str, Any]], confidence: float = 0.95) -> list[dict[str, Any]]:
+    """Tidy summary: one dict per scenario × rover × planner × metric (``SUMMARY_COLUMNS``),
+    groups in order of first appearance in ``rows``."""
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(tuple(row[g] for g in GROUP), []).append(row)
+    out = []
+    for key, runs in groups.items():
+        head = dict(zip(GROUP, key))
+        for metric, flag in RATE_METRICS.items():
+            k = sum(flag(r) for r in runs)
+            lo, hi = wilson_interval(k, len(runs), confidence)
+            out.append(head | {"metric": metric, "method": "wilson", "n": len(runs),
+                               "estimate": k / len(runs), "ci_lo": lo, "ci_hi": hi})
+        for metric in MEAN_METRICS:
+            mean, lo, hi, n = t_interval((r[metric] for r in runs), confidence)
+            out.append(head | {"metric": metric, "method": "t", "n": n, "estimate": mean,
+                               "ci_lo": lo, "ci_hi": hi})
+    return out
+
+
+def _by_group(summary: Sequence[dict[str, Any]]) -> dict[tuple, dict[str, dict[str, Any]]]:
+    groups: dict[tuple, dict[str, dict[str, Any]]] = {}
+    for s in summary:
+        groups.setdefault(tuple(s[g] for g in GROUP), {})[s["metric"]] = s
+    return groups
+
+
+def _mean_text(s: dict[str, Any], scale: float = 1.0, digits: int = 2) -> str:
+    if math.isnan(s["estimate"]):
+        return "–"
+    text = f"{scale * s['estimate']:.{digits}f}"
+    if not math.isnan(s["ci_lo"]):
+        text += f" ± {scale * (s['ci_hi'] - s['ci_lo']) / 2:.{digits}f}"
+    return text
+
+
+def _count_text(s: dict[str, Any]) -> str:
+    return f"{round(s['estimate'] * s['n'])}/{s['n']}"
+
+
+#: The printed table: (header, cell text from a group's metrics).
+_TABLE = (
+    ("runs", lambda m: str(m["success"]["n"])),
+    ("success [95 % CI]", lambda m: f"{m['success']['estimate']:.2f} "
+                                    f"[{m['success']['ci_lo']:.2f}, {m['success']['ci_hi']:.2f}]"),
+    ("goals", lambda m: _mean_text(m["goals_reached"])),
+    ("path m", lambda m: _mean_text(m["path_length_m"])),
+    ("time to goals s", lambda m: _mean_text(m["time_to_goals_s"], digits=1)),
+    ("max P(stuck)", lambda m: _mean_text(m["p_stuck_max"])),
+    ("∫P(stuck)dt s", lambda m: _mean_text(m["p_stuck_cum_s"])),
+    ("max slip", lambda m: _mean_text(m["slip_max"])),
+    ("science", lambda m: _mean_text(m["science_reward"])),
+    ("plan ms", lambda m: _mean_text(m["planning_time_s"], scale=1e3, digits=0)),
+    ("stalled", lambda m: _count_text(m["stalled"])),
+    ("immobilised", lambda m: _count_text(m["immobilised"])),
+)
+
+
+def format_summary(summary: Sequence[dict[str, Any]]) -> str:
+    """A Markdown table: one line per scenario × rover × planner (mean ± CI half-width)."""
+    head = [*GROUP, *(h for h, _ in _TABLE)]
+    body = [[*key, *(cell(metrics) for _, cell in _TABLE)]
+            for key, metrics in _by_group(summary).items()]
+    widths = [max(len(h), *(len(r[c]) for r in body)) for c, h in enumerate(head)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths)) + " |"
+
+    return "\n".join([line(head), line(["-" * w for w in widths]), *map(line, body)])
+
+
+#: Panels of summary.png: (metric, axis label).
+_PANELS = (("success", "success rate"), ("path_length_m", "path length [m]"),
+           ("time_to_goals_s", "time to goals [s] (successful runs)"),
+           ("p_stuck_cum_s", "∫ P(stuck) dt [s]"))
+
+
+def plot_summary(summary: Sequence[dict[str, Any]], path: str | Path) -> Path:
+    """``summary.png``: per panel metric, a bar per planner in each scenario × rover group,
+    with its 95 % CI."""
+    from matplotlib.figure import Figure
+
+    groups = _by_group(summary)
+    cells = list(dict.fromkeys(k[:2] for k in groups))
+    planners = list(dict.fromkeys(k[2] for k in groups))
+    width = 0.8 / len(planners)
+    fig = Figure(figsize=(max(8.0, 2.2 * len(cells) + 4), 7.0), layout="constrained")
+    axes = fig.subplots(2, 2).ravel()
+    x = np.arange(len(cells))
+    for ax, (metric, label) in zip(axes, _PANELS):
+        for j, planner in enumerate(planners):
+            est, lo, hi = (np.array([groups.get((*c, planner), {}).get(metric, {}).get(f, np.nan)
+                                     for c in cells], dtype=float)
+                           for f in ("estimate", "ci_lo", "ci_hi"))
+            pos = x + (j - (len(planners) - 1) / 2) * width
+            ax.bar(pos, est, width, label=planner)
+            ok = np.isfinite(lo) & np.isfinite(hi)  # no interval for n < 2
+            ax.errorbar(pos[ok], est[ok], yerr=[est[ok] - lo[ok], hi[ok] - est[ok]],
+                        fmt="none", ecolor="black", capsize=3)
+        ax.set_xticks(x, [f"{s}\n{r}" for s, r in cells], fontsize=8)
+        ax.set_ylabel(label)
+        if metric == "success":
+            ax.set_ylim(0, 1.05)
+    axes[0].legend(fontsize=8)
+    n = max(s["n"] for s in summary if s["metric"] == "success")
+    fig.suptitle(f"planner benchmark (up to {n} seeds per bar; error bars: 95 % CI)")
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
+
+
+def write_report(rows: Sequence[dict[str, Any]], out_dir: str | Path, plots: bool = True
+                 ) -> str:
+    """Write ``summary.csv``, ``summary.md`` and (``plots``) ``summary.png`` into
+    ``out_dir``; returns the table."""
+    out_dir = Path(out_dir)
+    summary = summarise(rows)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, SUMMARY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: (repr(v) if isinstance(v, float) else v) for k, v in s.items()}
+                     for s in summary)
+    atomic_write_text(out_dir / "summary.csv", buf.getvalue())
+    table = format_summary(summary)
+    atomic_write_text(out_dir / "summary.md", table + "\n")
+    if plots:
+        plot_summary(summary, out_dir / "summary.png")
+    return table

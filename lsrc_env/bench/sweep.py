@@ -1,0 +1,462 @@
+"""The planner benchmark sweep: every planner × rover × scenario × seed.
+
+A *cell* is one scenario × rover × seed: the scout phase runs once (``mission.scouted_episode``:
+the boustrophedon scout maps the field, science targets are chosen from the maps), then each
+planner plans on the scout's estimated maps and its rover is driven on the TRUE field from a
+copy of the scouted state (``mission.rover_run``). A cell is one task for the backends, so
+every planner of a cell shares its scout phase; a *run* is one planner in one cell and one
+row of ``runs.csv`` (:mod:`lsrc_env.bench.metrics`).
+
+Rows depend only on the cell's config, seed and planner, never on the backend or the order
+the tasks finish in (the wall-clock ``planning_time_s`` aside). The sweep appends each row
+as it arrives (:mod:`lsrc_env.bench.store`), skips runs already in ``runs.csv`` when it is
+started again, and ends by rewriting the file sorted by key.
+
+Planners come from the registry (:mod:`lsrc_env.planning`). A planner of your own is
+registered in a module of yours; name it in :attr:`SweepSpec.plugins` (``--import``): it is
+imported here and in every worker before any planning.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import importlib
+import json
+import os
+import sys
+import types
+from collections.abc import Sequence
+from contextlib import closing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from lsrc_env.bench.backends import run_tasks
+from lsrc_env.bench.metrics import failed_metrics, run_metrics
+from lsrc_env.bench.store import RunStore
+from lsrc_env.config import (
+    PLANNER_NAMES,
+    ROVER_TYPES,
+    SCENARIO_NAMES,
+    EnvConfig,
+    config_from_dict,
+    load_config,
+    merge_overrides,
+)
+
+__all__ = [
+    "Cell",
+    "Plugin",
+    "RoverSpec",
+    "Scenario",
+    "SweepResult",
+    "SweepSpec",
+    "run_cell",
+    "run_sweep",
+]
+
+
+@dataclass(frozen=True)
+class Plugin:
+    """A module that registers planners, imported in the driver and in every worker.
+
+    Attributes:
+        name: module name (``my_planners``, ``mypkg.planners``).
+        path: the ``.py`` file it came from, or None for an importable module.
+        source: the file's text (shipped to the workers, so a Ray cluster needs no shared
+            file system), or None for an importable module.
+    """
+
+    name: str
+    path: str | None = None
+    source: str | None = None
+
+    @classmethod
+    def resolve(cls, spec: str) -> Plugin:
+        """A plugin from ``--import``'s argument: a ``.py`` file path or a module name.
+
+        Raises:
+            ValueError: an empty spec, or a ``.py`` file that does not exist.
+        """
+        if not isinstance(spec, str) or not spec.strip():
+            raise ValueError(f"a planner module must be a module name or a .py file, got "
+                             f"{spec!r}")
+        if spec.endswith(".py"):
+            path = Path(spec).resolve()
+            if not path.is_file():
+                raise ValueError(f"planner module file {spec!r} does not exist")
+            return cls(path.stem, str(path), path.read_text(encoding="utf-8"))
+        return cls(spec.strip())
+
+    def load(self) -> None:
+        """Import the module here (once per process).
+
+        Raises:
+            ValueError: the module cannot be imported, or another module of that name is
+                already loaded.
+        """
+        if self.source is None:
+            try:
+                importlib.import_module(self.name)
+            except ImportError as err:
+                raise ValueError(f"cannot import planner module {self.name!r}: {err} (a "
+                                 "module name must be importable; or pass a .py file)") from None
+            return
+        loaded = sys.modules.get(self.name)
+        if loaded is not None:
+            if getattr(loaded, "__file__", None) != self.path:
+                raise ValueError(f"planner module {self.path!r}: a module named {self.name!r} "
+                                 f"is already imported from {getattr(loaded, '__file__', '?')}")
+            return
+        module = types.ModuleType(self.name)
+        module.__file__ = self.path
+        sys.modules[self.name] = module  # before exec: dataclasses look their module up
+        try:
+            exec(compile(self.source, self.path, "exec"), module.__dict__)
+        except BaseException:
+            del sys.modules[self.name]
+            raise
+
+
+@dataclass(frozen=True)
+class RoverSpec:
+    """The rover of a cell: a locomotion model type and its payload.
+
+    Attributes:
+        type: one of ``lsrc_env.config.ROVER_TYPES``.
+        payload_kg: payload [kg], >= 0.
+    """
+
+    type: str
+    payload_kg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.type not in ROVER_TYPES:
+            raise ValueError(f"rover type must be one of {ROVER_TYPES}, got {self.type!r}")
+        if not (isinstance(self.payload_kg, int | float) and 0 <= self.payload_kg < np.inf):
+            raise ValueError(f"payload_kg must be a finite number >= 0, got {self.payload_kg!r}")
+
+    @property
+    def label(self) -> str:
+        """``TYPE:PAYLOAD_KG``, e.g. ``wheeled:60``."""
+        return f"{self.type}:{self.payload_kg:g}"
+
+    @classmethod
+    def parse(cls, text: str) -> RoverSpec:
+        """``TYPE`` (no payload) or ``TYPE:PAYLOAD_KG``, e.g. ``rhex:40``.
+
+        Raises:
+            ValueError: unknown type or a payload that is not a number >= 0.
+        """
+        kind, _, payload = text.strip().partition(":")
+        try:
+            payload_kg = float(payload) if payload else 0.0
+        except ValueError:
+            raise ValueError(f"rover {text!r}: the payload after ':' must be a number of kg") \
+                from None
+        return cls(kind, payload_kg)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A labelled episode config (field, scout, rovers, science, limits).
+
+    Attributes:
+        label: the name the rows carry.
+        config: the validated config.
+    """
+
+    label: str
+    config: EnvConfig
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.config, EnvConfig):
+            raise TypeError(f"config must be an EnvConfig, got {type(self.config).__name__}")
+        if not self.label or any(c in self.label for c in "\r\n"):
+            raise ValueError(f"label must be a non-empty single-line string, got "
+                             f"{self.label!r}")
+        if not self.config.scouts or not self.config.rovers:
+            raise ValueError(f"scenario {self.label!r}: the benchmark needs a scout and a "
+                             "rover in the config")
+        if self.config.mission.rover_index >= len(self.config.rovers):
+            raise ValueError(f"scenario {self.label!r}: mission.rover_index "
+                             f"{self.config.mission.rover_index} names no rover (the config "
+                             f"has {len(self.config.rovers)})")
+
+    @classmethod
+    def resolve(cls, spec: str, base: Scenario) -> Scenario:
+        """``spec`` is a YAML config path (label: its stem) or a scenario name, which swaps
+        only the field of ``base`` (its agents, budgets and limits stay).
+
+        Raises:
+            ValueError: neither a ``.yaml``/``.yml`` path nor a scenario name.
+        """
+        if spec.endswith((".yaml", ".yml")):
+            return cls(Path(spec).stem, load_config(spec))
+        if spec in SCENARIO_NAMES:
+            return cls(spec, merge_overrides(base.config, {"scenario": {"name": spec}}))
+        raise ValueError(f"scenario {spec!r} must be a config file (.yaml) or one of "
+                         f"{SCENARIO_NAMES}")
+
+    def mission_rover(self) -> RoverSpec:
+        """The rover the config's mission drives."""
+        r = self.config.rovers[self.config.mission.rover_index]
+        return RoverSpec(r.type, r.payload_kg)
+
+    def with_rover(self, rover: RoverSpec) -> EnvConfig:
+        """The config with ``rover`` as the mission rover (its start and the others stay)."""
+        rovers = self.config.model_dump()["rovers"]
+        i = self.config.mission.rover_index
+        rovers[i] |= {"type": rover.type, "payload_kg": rover.payload_kg}
+        return merge_overrides(self.config, {"rovers": rovers})
+
+
+def config_sha(config: EnvConfig) -> str:
+    """First 12 hex digits of the SHA-256 of the config (sorted JSON)."""
+    text = json.dumps(config.model_dump(mode="json"), sort_keys=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One task: a scouted episode and the planners to run on it.
+
+    Attributes:
+        scenario, rover: labels. seed: episode seed.
+        config: the episode's config (the rover already set as the mission rover).
+        planners: planner names, run in this order on copies of the scouted state.
+        plugins: modules to import first.
+    """
+
+    scenario: str
+    rover: str
+    seed: int
+    config: EnvConfig
+    planners: tuple[str, ...]
+    plugins: tuple[Plugin, ...] = ()
+
+    @property
+    def config_sha(self) -> str:
+        return config_sha(self.config)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to run: every planner × rover × scenario × seed.
+
+    Attributes:
+        scenarios: the scenarios (distinct labels).
+        seeds: episode seeds.
+        planners: registered planner names (after importing ``plugins``).
+        rovers: rovers to put in every scenario, or None for each scenario's own mission
+            rover.
+        plugins: modules that register planners.
+    """
+
+    scenarios: tuple[Scenario, ...]
+    seeds: tuple[int, ...]
+    planners: tuple[str, ...] = PLANNER_NAMES
+    rovers: tuple[RoverSpec, ...] | None = None
+    plugins: tuple[Plugin, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("scenarios", "seeds", "planners"):
+            values = getattr(self, name)
+            if len(values) == 0:
+                raise ValueError(f"{name} must not be empty")
+            labels = [v.label for v in values] if name == "scenarios" else list(values)
+            if len(set(labels)) != len(labels):
+                raise ValueError(f"{name} must be distinct, got {labels}")
+        if any(not isinstance(s, int | np.integer) or s < 0 for s in self.seeds):
+            raise ValueError(f"seeds must be integers >= 0, got {list(self.seeds)}")
+        if self.rovers is not None and (not self.rovers or len({r.label for r in self.rovers})
+                                        != len(self.rovers)):
+            raise ValueError("rovers must be None or a non-empty tuple of distinct rovers")
+        for plugin in self.plugins:
+            plugin.load()
+        from lsrc_env.planning import available_planners
+
+        unknown = [p for p in self.planners if p not in available_planners()]
+        if unknown:
+            raise ValueError(f"unknown planners {unknown}; registered: {available_planners()} "
+                             "(a planner of your own: register it in a module and --import it)")
+
+    @classmethod
+    def from_args(cls, config: str | os.PathLike | EnvConfig | dict | None = None,
+                  scenarios: Sequence[str] | None = None, seeds: int = 5,
+                  planners: Sequence[str] = PLANNER_NAMES,
+                  rovers: Sequence[str] | None = None,
+                  imports: Sequence[str] = ()) -> SweepSpec:
+        """A spec from the command line's strings.
+
+        Args:
+            config: base config (YAML path, EnvConfig or dict; None: the defaults).
+            scenarios: config files and/or scenario names (see :meth:`Scenario.resolve`);
+                None: the base config alone.
+            seeds: seeds 0 .. seeds - 1.
+            planners: planner names.
+            rovers: ``TYPE[:PAYLOAD_KG]`` strings; None: each scenario's mission rover.
+            imports: planner modules (module names or ``.py`` files).
+        """
+        if isinstance(config, EnvConfig):
+            base = Scenario(config.scenario.name, config)
+        elif isinstance(config, dict):
+            cfg = config_from_dict(config)
+            base = Scenario(cfg.scenario.name, cfg)
+        else:
+            path = Path(config) if config is not None else None
+            base = (Scenario(path.stem, load_config(path)) if path is not None
+                    else Scenario(EnvConfig().scenario.name, EnvConfig()))
+        if not isinstance(seeds, int) or seeds < 1:
+            raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+        return cls(
+            scenarios=(tuple(Scenario.resolve(s, base) for s in scenarios) if scenarios
+                       else (base,)),
+            seeds=tuple(range(seeds)),
+            planners=tuple(planners),
+            rovers=tuple(RoverSpec.parse(r) for r in rovers) if rovers else None,
+            plugins=tuple(Plugin.resolve(m) for m in imports),
+        )
+
+    def cells(self) -> list[Cell]:
+        """Every cell with all the planners, scenario-major."""
+        out = []
+        for scenario in self.scenarios:
+            for rover in self.rovers or (scenario.mission_rover(),):
+                config = scenario.with_rover(rover)
+                out += [Cell(scenario.label, rover.label, int(seed), config, self.planners,
+                             self.plugins) for seed in self.seeds]
+        return out
+
+
+def run_cell(cell: Cell) -> list[dict[str, Any]]:
+    """Scout once, then run every planner of the cell; one row per planner, in order.
+
+    Pins BLAS to one thread in this process (the rows must not depend on threading). A
+    failure of a planner's run (or a cell without a science target) becomes that row's
+    ``error``; the other planners still run.
+    """
+    from agents.planned_rover import planning_maps
+    from lsrc_env import limit_blas_threads
+    from lsrc_env.mission import NoTargetError, rover_run, scouted_episode
+
+    limit_blas_threads(1)
+    for plugin in cell.plugins:
+        plugin.load()
+    key = {"scenario": cell.scenario, "rover": cell.rover, "seed": cell.seed,
+           "config_sha": cell.config_sha}
+    try:
+        env, rover, targets, time_limit_s = scouted_episode(cell.config, cell.seed,
+                                                            progress=False)
+    except NoTargetError as err:
+        return [key | {"planner": p} | failed_metrics(err) for p in cell.planners]
+    core = env.core
+    maps = planning_maps(core.estimated_maps(rover))
+    science = maps.sample(core.science_map(), targets)
+    footsteps = core.mapper.n_measurements
+    t0_s = core.t_s
+    rows = []
+    for planner in cell.planners:
+        run_env = copy.deepcopy(env)
+        try:
+            result, agent = rover_run(run_env, rover, planner, targets, time_limit_s,
+                                      progress=False)
+        except Exception as err:  # a planner that fails is a benchmark result, not a crash
+            rows.append(key | {"planner": planner}
+                        | failed_metrics(err, len(targets), footsteps, float(science.sum())))
+            continue
+        state = run_env.core.rovers[run_env.core.rover_names.index(rover)]
+        trail = np.asarray(state.trail, dtype=float)
+        trail = trail[trail[:, 0] > t0_s]
+        metrics = run_metrics(
+            goals_reached=result.goals_reached, goals_total=result.goals_total,
+            immobilised=result.stuck, stalls=sum(p.stalled for p in agent.plans),
+            path_length_m=result.path_length_m, time_s=result.time_s,
+            slip_max=result.max_slip, mean_speed_mps=result.mean_speed_mps,
+            planning_time_s=sum(p.planning_time_s for p in agent.plans), trail=trail,
+            dt_s=core.cfg.limits.dt_s, p_stuck_at=maps.sample(maps.p_stuck, trail[:, 1:3]),
+            science_at_targets=science, footsteps=footsteps)
+        rows.append(key | {"planner": planner} | metrics | {"error": ""})
+    return rows
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What :func:`run_sweep` did.
+
+    Attributes:
+        rows: the spec's rows, in spec order (scenario, rover, seed, planner).
+        csv_path: ``runs.csv`` (which may also hold rows of earlier, other sweeps).
+        n_run: runs done now. n_resumed: runs found done in ``runs.csv``.
+        dropped_torn_line: a torn last line (an interrupted write) was dropped.
+    """
+
+    rows: list[dict[str, Any]]
+    csv_path: Path
+    n_run: int
+    n_resumed: int
+    dropped_torn_line: bool
+
+    @property
+    def n_errors(self) -> int:
+        return sum(bool(r["error"]) for r in self.rows)
+
+
+def _spec_keys(spec: SweepSpec) -> list[tuple]:
+    return [(c.scenario, c.rover, p, c.seed) for c in spec.cells() for p in spec.planners]
+
+
+def run_sweep(spec: SweepSpec, out_dir: str | os.PathLike, *, backend: str = "local",
+              workers: int | None = None, ray_address: str | None = None,
+              progress: bool = True, retry_errors: bool = False) -> SweepResult:
+    """Run every run of ``spec`` not yet in ``out_dir/runs.csv``; see the module docstring.
+
+    Args:
+        spec: the sweep.
+        out_dir: output folder (created); ``runs.csv`` in it is appended to and resumed.
+        backend, workers, ray_address: where the cells run (:func:`backends.run_tasks`).
+        progress: show a progress bar (runs done / runs to do).
+        retry_errors: run again the runs whose row holds an error.
+
+    Returns:
+        A :class:`SweepResult`.
+
+    Raises:
+        ValueError: ``runs.csv`` holds runs of a scenario × rover under another config
+            (the config changed: use another folder), has other columns, or is in use.
+    """
+    with RunStore(Path(out_dir) / "runs.csv") as store:
+        cells = spec.cells()
+        sha = {(c.scenario, c.rover): c.config_sha for c in cells}
+        for row in store.rows.values():
+            want = sha.get((row["scenario"], row["rover"]))
+            if want is not None and row["config_sha"] != want:
+                raise ValueError(
+                    f"{store.path} holds runs of scenario {row['scenario']!r} with rover "
+                    f"{row['rover']!r} under another config (sha {row['config_sha']}, now "
+                    f"{want}); use another output folder")
+        done = {k for k, r in store.rows.items() if not (retry_errors and r["error"])}
+        todo = []
+        for cell in cells:
+            planners = tuple(p for p in cell.planners
+                             if (cell.scenario, cell.rover, p, cell.seed) not in done)
+            if planners:
+                todo.append(Cell(cell.scenario, cell.rover, cell.seed, cell.config, planners,
+                                 cell.plugins))
+        n_todo = sum(len(c.planners) for c in todo)
+        with tqdm(total=n_todo, desc="bench planners", unit="run", disable=not progress) as bar:
+            if todo:
+                with closing(run_tasks(run_cell, todo, backend, workers, ray_address)) as results:
+                    for rows in results:
+                        for row in rows:
+                            store.append(row)
+                        bar.update(len(rows))
+        rows = store.rows
+        store.finish()
+    keys = _spec_keys(spec)
+    return SweepResult(rows=[rows[k] for k in keys], csv_path=store.path, n_run=n_todo,
+                       n_resumed=len(keys) - n_todo, dropped_torn_line=store.dropped_torn_line)
