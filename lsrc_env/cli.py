@@ -448,8 +448,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_science)
 
     from lsrc_env import bench, mission
+    from lsrc_env.training import evaluate
 
     mission.register(sub)
+    evaluate.register(sub)
     bench.register(sub)
 
     return p

@@ -1,0 +1,211 @@
+"""PettingZoo parallel env -> stable-baselines3 ``VecEnv`` for one learning role.
+
+:class:`ScoutRoleVecEnv` runs ``n`` copies of ``scout_rover_v0`` (in this process). In each
+copy one agent, the learner (``scout_0``), is driven by the SB3 policy; every other agent is
+scripted inside the adapter: rovers wait while the scout maps, then plan on the LIVE
+estimated maps and re-plan as the scout refines them (:class:`WaitingRover` around
+:class:`~agents.planned_rover.PlannedRover`); extra scouts walk a boustrophedon. The
+learner's reward is its own plus ``w_team`` times the rovers' rewards of the step, so the
+scout is paid when the rovers it maps for make progress and avoid getting stuck.
+
+Agent death: a rover that terminates early (immobilised, or all goals reached) leaves
+``env.agents`` and is no longer asked for actions; the copy runs on with the scout. When the
+learner terminates (budget spent) or is truncated, that copy's ``done`` is True, its info
+holds ``terminal_observation`` and ``TimeLimit.truncated``, and the copy is reset at once
+(SB3's auto-reset convention); the returned observation is the new episode's first.
+
+Episode seeds come from one :mod:`~lsrc_env.training.seeds` split (stream ``i`` for copy
+``i``); ``VecEnv.seed(s)`` re-keys the streams to run seed ``s + i``, never a raw seed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from agents.boustrophedon import BoustrophedonScout
+from agents.planned_rover import PlannedRover
+from lsrc_env.training.seeds import Split, episode_seed
+
+__all__ = ["ScoutRoleVecEnv", "WaitingRover", "default_scripted_agent"]
+
+
+class WaitingRover:
+    """Stands still for ``wait_steps`` calls, then follows ``inner`` (a planned rover).
+
+    Args:
+        inner: an agent with ``act(obs, maps)`` (and optionally ``notify_goal_reached``).
+        wait_steps: calls answered with a zero command first.
+    """
+
+    def __init__(self, inner: PlannedRover, wait_steps: int) -> None:
+        if wait_steps < 0:
+            raise ValueError(f"wait_steps must be >= 0, got {wait_steps}")
+        self.inner = inner
+        self.wait_steps = int(wait_steps)
+        self.calls = 0
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        self.calls += 1
+        if self.calls <= self.wait_steps:
+            return np.zeros(2)
+        return self.inner.act(obs, maps)
+
+    def notify_goal_reached(self, goals_reached: int) -> None:
+        self.inner.notify_goal_reached(goals_reached)
+
+
+def default_scripted_agent(env, name: str, rover_planner: str = "grid",
+                           rover_wait_steps: int = 100, replan_every: int = 40):
+    """The scripted agent for a non-learning ``name`` of a freshly reset ``env``: a waiting
+    planned rover for rovers, a boustrophedon for extra scouts."""
+    core = env.core
+    dt = core.cfg.limits.dt_s
+    if name in core.rover_names:
+        i = core.rover_names.index(name)
+        speed = core.rover_models[i].nominal_speed_mps
+        rover = PlannedRover(rover_planner, core.rovers[i].goals_xy, speed,
+                             max_step_m=speed * dt, replan_every=replan_every)
+        return WaitingRover(rover, rover_wait_steps)
+    i = core.scout_names.index(name)
+    return BoustrophedonScout(core.cfg.mission.region_within(core.field.extent),
+                              core.cfg.mission.lane_spacing_m,
+                              max_step_m=core.gaits[i].speed_mps * dt)
+
+
+class ScoutRoleVecEnv(VecEnv):
+    """``n`` parallel scout-rover envs seen by SB3 as a VecEnv of the learner (module doc).
+
+    Args:
+        env_fns: callables building :class:`~lsrc_env.scout_rover_v0.ScoutRoverParallelEnv`
+            copies (one per VecEnv slot).
+        rover_planner, rover_wait_steps, replan_every: the scripted rovers (see
+            :func:`default_scripted_agent`).
+        w_team: weight of the rovers' summed step reward in the learner's reward (>= 0).
+        split: seed split of the episodes; run_seed: its run key.
+        learner: the agent the policy drives (a scout of the config).
+        scripted_agent: optional ``(env, name) -> agent`` replacing the default scripted
+            agents (e.g. in tests).
+
+    Attributes:
+        last_seeds: (n,) the episode seed of each copy's current episode.
+    """
+
+    def __init__(self, env_fns: Sequence[Callable[[], Any]], rover_planner: str = "grid",
+                 rover_wait_steps: int = 100, replan_every: int = 40, w_team: float = 0.0,
+                 split: Split | int = Split.TRAIN, run_seed: int = 0, learner: str = "scout_0",
+                 scripted_agent: Callable[[Any, str], Any] | None = None) -> None:
+        if not env_fns:
+            raise ValueError("env_fns must hold at least one env constructor")
+        if not w_team >= 0:
+            raise ValueError(f"w_team must be >= 0, got {w_team}")
+        self.envs = [fn() for fn in env_fns]
+        env0 = self.envs[0]
+        if learner not in env0.possible_agents or not learner.startswith("scout"):
+            raise ValueError(f"learner must be one of the scouts "
+                             f"{[a for a in env0.possible_agents if a.startswith('scout')]}, "
+                             f"got {learner!r}")
+        self.learner = learner
+        self.w_team = float(w_team)
+        self.split = Split(split)
+        self._scripted_factory = scripted_agent or (
+            lambda env, name: default_scripted_agent(env, name, rover_planner,
+                                                     rover_wait_steps, replan_every))
+        n = len(self.envs)
+        self._run_seeds = [int(run_seed)] * n
+        self._episodes = [0] * n
+        self.last_seeds: list[int | None] = [None] * n
+        self._agent_obs: list[dict] = [{} for _ in range(n)]
+        self._scripted: list[dict] = [{} for _ in range(n)]
+        self._actions: np.ndarray | None = None
+        super().__init__(n, env0.observation_space(learner), env0.action_space(learner))
+
+    # ------------------------------------------------------------------ episodes
+    def _reset_copy(self, i: int) -> tuple[np.ndarray, dict]:
+        env = self.envs[i]
+        seed = episode_seed(self.split, self._run_seeds[i], i, self._episodes[i])
+        self._episodes[i] += 1
+        self.last_seeds[i] = seed
+        obs, infos = env.reset(seed=seed)
+        self._agent_obs[i] = obs
+        self._scripted[i] = {a: self._scripted_factory(env, a) for a in env.possible_agents
+                             if a != self.learner}
+        return obs[self.learner], infos[self.learner]
+
+    def reset(self) -> np.ndarray:
+        out = np.empty((self.num_envs, *self.observation_space.shape), dtype=np.float32)
+        for i in range(self.num_envs):
+            if self._seeds[i] is not None:
+                self._run_seeds[i], self._episodes[i] = int(self._seeds[i]), 0
+            out[i], self.reset_infos[i] = self._reset_copy(i)
+        self._reset_seeds()
+        self._reset_options()
+        return out
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs, *self.action_space.shape):
+            raise ValueError(f"actions must have shape {(self.num_envs, *self.action_space.shape)}"
+                             f", got {actions.shape}")
+        self._actions = actions
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        obs_out = np.empty((self.num_envs, *self.observation_space.shape), dtype=np.float32)
+        rewards = np.zeros(self.num_envs, dtype=np.float32)
+        dones = np.zeros(self.num_envs, dtype=bool)
+        infos: list[dict] = []
+        for i, env in enumerate(self.envs):
+            acts = {self.learner: self._actions[i]}
+            for name, agent in self._scripted[i].items():
+                if name in env.agents:  # finished agents are not asked any more
+                    acts[name] = agent.act(self._agent_obs[i][name], env.estimated_maps(name))
+            obs, rew, term, trunc, inf = env.step(acts)
+            self._agent_obs[i] = obs
+            rover_reward = sum(r for a, r in rew.items() if a in env.core.rover_names)
+            for name, agent in self._scripted[i].items():
+                if name in inf and hasattr(agent, "notify_goal_reached"):
+                    agent.notify_goal_reached(inf[name]["goals_reached"])
+            rewards[i] = rew[self.learner] + self.w_team * rover_reward
+            info = dict(inf[self.learner], rover_reward=rover_reward,
+                        rovers_alive=sum(a in env.agents for a in env.core.rover_names))
+            dones[i] = bool(term[self.learner] or trunc[self.learner])
+            if dones[i]:
+                info["terminal_observation"] = obs[self.learner]
+                info["TimeLimit.truncated"] = bool(trunc[self.learner]
+                                                   and not term[self.learner])
+                obs_out[i], self.reset_infos[i] = self._reset_copy(i)
+            else:
+                obs_out[i] = obs[self.learner]
+            infos.append(info)
+        self._actions = None
+        return obs_out, rewards, dones, infos
+
+    # ------------------------------------------------------------------ VecEnv plumbing
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    def _targets(self, indices) -> list:
+        return [self.envs[i] for i in self._get_indices(indices)]
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(env, attr_name) for env in self._targets(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        for env in self._targets(indices):
+            setattr(env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        return [getattr(env, method_name)(*method_args, **method_kwargs)
+                for env in self._targets(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._targets(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [env.render() for env in self.envs]

@@ -1,0 +1,207 @@
+"""Training configuration (``configs/train_scout.yaml``), validated like the env configs.
+
+Every model forbids unknown keys: a misspelt key fails at load time with its dotted path
+and the keys allowed there. ``smoke`` holds overrides applied by ``train.py --smoke``; they
+are validated when the file is loaded, not only when used.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from lsrc_env.config import ConfigError, EnvConfig, ScoutRewardConfig, merge_overrides
+from lsrc_env.env.core import resolve_config
+
+__all__ = ["TrainConfig", "env_config", "load_train_config", "train_config_from_dict"]
+
+PosInt = Annotated[int, Field(ge=1)]
+Pos = Annotated[float, Field(gt=0.0)]
+Prob = Annotated[float, Field(gt=0.0, le=1.0)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class CooperativeConfig(_Strict):
+    """Scripted rovers inside the PettingZoo env (``env.mode: cooperative``).
+
+    The rovers wait ``rover_wait_steps`` while the scout maps, then plan on the live maps
+    with ``rover_planner`` and re-plan every ``replan_every`` steps. The scout's reward is
+    its own plus ``w_team`` times the rovers' rewards of the step.
+    """
+
+    rover_planner: Literal["naive", "potential_field", "grid"] = "grid"
+    rover_wait_steps: Annotated[int, Field(ge=0)] = 100
+    replan_every: Annotated[int, Field(ge=0)] = 40
+    w_team: Annotated[float, Field(ge=0.0)] = 0.1
+
+
+class EnvSection(_Strict):
+    """Which environment the scout learns in, and its task."""
+
+    mode: Literal["coverage", "cooperative"] = "coverage"
+    config: str = "configs/procedural.yaml"
+    overrides: dict[str, Any] = {}
+    budget_m: Pos = 40.0
+    max_episode_steps: PosInt = 400
+    rewards: ScoutRewardConfig = ScoutRewardConfig()
+    cooperative: CooperativeConfig = CooperativeConfig()
+
+
+class PolicySection(_Strict):
+    """The MLP of the actor and critic (one net_arch for both)."""
+
+    net_arch: Annotated[list[PosInt], Field(min_length=1, max_length=6)] = [128, 128]
+    activation: Literal["tanh", "relu"] = "tanh"
+
+
+class PPOSection(_Strict):
+    learning_rate: Pos = 3e-4
+    n_steps: PosInt = 1024
+    batch_size: PosInt = 256
+    n_epochs: PosInt = 10
+    gamma: Prob = 0.99
+    gae_lambda: Prob = 0.95
+    clip_range: Pos = 0.2
+    ent_coef: Annotated[float, Field(ge=0.0)] = 0.0
+
+
+class SACSection(_Strict):
+    learning_rate: Pos = 3e-4
+    buffer_size: PosInt = 200_000
+    learning_starts: Annotated[int, Field(ge=0)] = 2_000
+    batch_size: PosInt = 256
+    tau: Prob = 0.005
+    gamma: Prob = 0.99
+    train_freq: PosInt = 1
+    gradient_steps: PosInt = 1
+
+
+class EvalSection(_Strict):
+    """Validation during training: ``episodes`` fixed validation-split seeds."""
+
+    every_steps: PosInt = 20_000
+    episodes: PosInt = 5
+
+
+class CheckpointSection(_Strict):
+    every_steps: PosInt = 50_000
+    save_replay_buffer: bool = True
+
+
+class TrainConfig(_Strict):
+    """Everything ``train.py`` needs."""
+
+    algo: Literal["ppo", "sac"] = "ppo"
+    seed: Annotated[int, Field(ge=0)] = 0
+    total_timesteps: PosInt = 500_000
+    n_envs: Annotated[int, Field(ge=1, le=64)] = 2
+    env: EnvSection = EnvSection()
+    policy: PolicySection = PolicySection()
+    ppo: PPOSection = PPOSection()
+    sac: SACSection = SACSection()
+    eval: EvalSection = EvalSection()
+    checkpoint: CheckpointSection = CheckpointSection()
+    out_dir: str = "out/train_scout"
+    smoke: dict[str, Any] = {}
+
+    @model_validator(mode="after")
+    def _ppo_batch(self) -> TrainConfig:
+        if self.algo == "ppo" and self.ppo.batch_size > self.ppo.n_steps * self.n_envs:
+            raise ValueError(f"ppo.batch_size ({self.ppo.batch_size}) must be at most "
+                             f"ppo.n_steps * n_envs ({self.ppo.n_steps * self.n_envs})")
+        return self
+
+    def with_smoke(self) -> TrainConfig:
+        """This config with the ``smoke`` overrides applied (and ``smoke`` emptied)."""
+        return _merged(self, self.smoke, keep_smoke=False)
+
+
+def _format(err: ValidationError, source: str) -> str:
+    lines = [f"invalid training configuration {source}:"]
+    for e in err.errors():
+        name = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        if e["type"] == "extra_forbidden":
+            lines.append(f"  {name}: unknown key; allowed keys here: "
+                         f"{', '.join(_allowed(e['loc'][:-1]))}")
+        else:
+            lines.append(f"  {name}: {e['msg'].removeprefix('Value error, ')} "
+                         f"(got {e.get('input')!r})")
+    return "\n".join(lines)
+
+
+def _allowed(loc: tuple) -> list[str]:
+    model: Any = TrainConfig
+    for part in loc:
+        model = model.model_fields[part].annotation
+    return list(model.model_fields)
+
+
+def _merged(cfg: TrainConfig, overrides: dict[str, Any], keep_smoke: bool = True) -> TrainConfig:
+    def deep(base: dict, upd: dict) -> dict:
+        out = dict(base)
+        for k, v in upd.items():
+            out[k] = deep(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+        return out
+
+    data = deep(cfg.model_dump(), overrides)
+    if not keep_smoke:
+        data["smoke"] = {}
+    return train_config_from_dict(data, source="<smoke overrides>")
+
+
+def train_config_from_dict(data: dict[str, Any] | None, source: str = "<dict>") -> TrainConfig:
+    """Validate a dict into a :class:`TrainConfig` (the ``smoke`` overrides too).
+
+    Raises:
+        ConfigError: naming every unknown key (with the allowed ones) and every bad value.
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"invalid training configuration {source}: the top level must be "
+                          "a mapping")
+    try:
+        cfg = TrainConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format(err, source)) from None
+    if cfg.smoke:
+        try:
+            cfg.with_smoke()
+        except ConfigError as err:
+            raise ConfigError(str(err).replace("<smoke overrides>", f"{source} (smoke)")) from None
+    return cfg
+
+
+def load_train_config(path: str | os.PathLike) -> TrainConfig:
+    """Load and validate a training YAML file.
+
+    Raises:
+        FileNotFoundError: no such file. ConfigError: bad YAML, unknown key or bad value.
+    """
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as err:
+        raise ConfigError(f"invalid training configuration {path}: not valid YAML: {err}") from None
+    return train_config_from_dict(data, source=str(path))
+
+
+def env_config(cfg: TrainConfig) -> EnvConfig:
+    """The environment config the scout trains in: ``env.config`` with ``env.overrides``,
+    the scout reward weights, the first scout's budget ``env.budget_m`` and
+    ``limits.max_cycles = env.max_episode_steps``."""
+    base = resolve_config(cfg.env.config, cfg.env.overrides or None)
+    scouts = [s.model_dump() for s in base.scouts] or [{}]
+    scouts[0]["budget_m"] = cfg.env.budget_m
+    return merge_overrides(base, {
+        "scouts": scouts,
+        "rewards": {"scout": cfg.env.rewards.model_dump()},
+        "limits": {"max_cycles": cfg.env.max_episode_steps},
+    })

@@ -1,0 +1,83 @@
+"""Environment factories for training (picklable, so ``SubprocVecEnv`` can start them)."""
+
+from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from lsrc_env.config import EnvConfig
+from lsrc_env.training.config import TrainConfig, env_config
+from lsrc_env.training.seeds import Split, SplitSeeds
+
+__all__ = ["limit_threads", "make_coverage_env", "make_train_vec_env", "rollout_return"]
+
+
+def limit_threads() -> None:
+    """One BLAS and one torch thread in this process (many small products: on 2 cores
+    extra threads only synchronise)."""
+    import torch
+
+    from lsrc_env import limit_blas_threads
+
+    limit_blas_threads(1)
+    torch.set_num_threads(1)
+
+
+def make_coverage_env(env_cfg: EnvConfig, split: Split, run_seed: int, stream: int):
+    """``lsrc/ScoutCoverage-v0`` on ``env_cfg`` drawing its episodes from ``split``.
+
+    Episodes are truncated at ``env_cfg.limits.max_cycles`` steps by the view itself.
+    """
+    from lsrc_env.gym_views import ScoutCoverageEnv
+
+    limit_threads()
+    return SplitSeeds(ScoutCoverageEnv(config=env_cfg), split, run_seed=run_seed, stream=stream)
+
+
+def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None):
+    """The training VecEnv of ``cfg`` (train-split seeds), wrapped in a ``VecMonitor``.
+
+    ``env.mode: coverage`` runs ``n_envs`` ScoutCoverage-v0 copies, in subprocesses when
+    ``n_envs > 1`` (``DummyVecEnv`` for one); ``cooperative`` runs ``n_envs`` PettingZoo
+    envs with scripted rovers in this process (:class:`~lsrc_env.training.adapter.ScoutRoleVecEnv`).
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    ecfg = env_config(cfg)
+    if cfg.env.mode == "coverage":
+        fns = [partial(make_coverage_env, ecfg, Split.TRAIN, cfg.seed, i)
+               for i in range(cfg.n_envs)]
+        venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1
+                else DummyVecEnv(fns))
+    else:
+        from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
+        from lsrc_env.training.adapter import ScoutRoleVecEnv
+
+        co = cfg.env.cooperative
+        venv = ScoutRoleVecEnv([partial(ScoutRoverParallelEnv, config=ecfg)] * cfg.n_envs,
+                               rover_planner=co.rover_planner,
+                               rover_wait_steps=co.rover_wait_steps,
+                               replan_every=co.replan_every, w_team=co.w_team,
+                               split=Split.TRAIN, run_seed=cfg.seed)
+    return VecMonitor(venv, filename=None if monitor_path is None else str(monitor_path))
+
+
+def rollout_return(env, policy, seed: int) -> tuple[float, float]:
+    """One episode of a ScoutCoverage-v0 ``env`` under a :class:`ScoutPolicy`.
+
+    Returns:
+        ``(return, walked_m)``: the summed scout reward and the distance walked.
+    """
+    core = env.unwrapped.core
+    obs, _ = env.reset(seed=seed)
+    scout = core.scout_names[0]
+    policy.reset(core.cfg, core.estimated_maps(scout), seed)
+    total, done, info = 0.0, False, {}
+    while not done:
+        obs, reward, term, trunc, info = env.step(
+            np.asarray(policy.act(obs, core.estimated_maps(scout)), dtype=np.float32))
+        total += float(reward)
+        done = term or trunc
+    return total, float(info.get("walked_m", 0.0))

@@ -1,0 +1,361 @@
+"""Scout evaluation on held-out fields: map quality, hazard detection and rover success.
+
+``lsrc evaluate --policy MODEL.zip|boustrophedon|random [...] --episodes N [--config C]
+[--budgets 10 20 30 40] [--out DIR]``
+
+Each episode runs ``scout_rover_v0`` on the field of one test-split seed
+(:mod:`lsrc_env.training.seeds`; never drawn in training), with the same field, starts and
+goals as ``ScoutCoverage-v0`` would have for that seed. The scout walks under the policy
+while the rovers wait; each time its walked distance reaches a budget the maps are scored:
+
+- ``rmse_ncm3``: RMSE of the estimated mean against the true strength at the map cells;
+  ``mean_std_ncm3``: the mean latent std of the map;
+- hazard detection: estimated obstacles (P(stuck) of the rover's model on the scout's map
+  above ``risk.threshold``) against the true obstacles (the TRUE strength through the same
+  rover model: α < α*), as ``recall``/``precision`` over the whole field and
+  ``route_recall``/``route_precision`` within ``corridor_m`` of the rover's start->goal
+  route (the rover-relevant area); ``route_recall_at_p`` is the largest route recall of
+  any P(stuck) threshold whose route precision is at least ``min_precision`` (recall at the
+  same precision for every policy). Slopes are left out of both sides (known beforehand);
+- ``rover_success``: from a copy of the env at that moment, the rover plans on the scout's
+  map (``planner``, default the paper's potential field) and drives on the true field
+  (:func:`lsrc_env.mission.rover_run`); success is every goal reached without being stuck.
+
+The truth is read only for scoring. Writes ``evaluation.csv`` (one row per policy, episode
+and budget; atomic) and ``comparison.png``, and prints mean ± 95 % CI per policy and budget.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+from tqdm.auto import tqdm
+
+from lsrc_env.config import EnvConfig, merge_overrides
+from lsrc_env.env.core import resolve_config
+from lsrc_env.mission import rover_run
+from lsrc_env.risk.maps import risk_maps
+from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
+from lsrc_env.sensing.logs import atomic_write_text
+from lsrc_env.training.policies import ScoutPolicy, load_policy
+from lsrc_env.training.seeds import Split, core_seed, episode_seeds
+
+__all__ = ["EvalSettings", "evaluate", "evaluate_episode", "format_summary",
+           "recall_at_precision", "register", "summarise"]
+
+#: Columns of ``evaluation.csv``.
+FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
+          "footsteps", "rmse_ncm3", "mean_std_ncm3", "hazard_cells", "recall", "precision",
+          "route_hazard_cells", "route_recall", "route_precision", "route_recall_at_p",
+          "rover_success", "rover_stuck", "rover_goals", "rover_time_s")
+
+#: Metrics in the printed table and the figure, with their labels.
+SUMMARY_METRICS = {
+    "rmse_ncm3": "map RMSE (N/cm³)",
+    "mean_std_ncm3": "mean latent std (N/cm³)",
+    "route_recall": "hazard recall, route corridor",
+    "route_precision": "hazard precision, route corridor",
+    "route_recall_at_p": "route recall at precision ≥ p",
+    "rover_success": "rover success rate",
+}
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """How episodes are scored.
+
+    Attributes:
+        budgets_m: walked distances (m, increasing) at which the maps are scored; the
+            scout's budget is set to the largest.
+        planner: the rover's planner for the success test.
+        rover_time_s: time the rover is given to reach its goals.
+        corridor_m: half-width of the route corridor (m).
+        min_precision: precision target of ``route_recall_at_p``.
+        max_scout_steps_factor: a policy gets this many times the full-speed step count
+            of the largest budget before the remaining budgets are scored as reached.
+    """
+
+    budgets_m: tuple[float, ...] = (10.0, 20.0, 30.0, 40.0)
+    planner: str = "potential_field"
+    rover_time_s: float = 120.0
+    corridor_m: float = 1.0
+    min_precision: float = 0.9
+    max_scout_steps_factor: float = 3.0
+
+    def __post_init__(self) -> None:
+        b = np.asarray(self.budgets_m, dtype=float)
+        if b.ndim != 1 or len(b) == 0 or not np.all(np.isfinite(b)) or np.any(b <= 0) or \
+                np.any(np.diff(b) <= 0):
+            raise ValueError(f"budgets_m must be positive, finite and increasing, got "
+                             f"{self.budgets_m}")
+        for name in ("rover_time_s", "corridor_m", "max_scout_steps_factor"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0 < self.min_precision <= 1:
+            raise ValueError(f"min_precision must be in (0, 1], got {self.min_precision}")
+
+
+def recall_at_precision(scores: np.ndarray, truth: np.ndarray, min_precision: float) -> float:
+    """Largest recall over thresholds ``scores >= t`` whose precision is >= ``min_precision``.
+
+    Args:
+        scores: (n,) detection scores (here P(stuck)); ties share a threshold.
+        truth: (n,) bool, the true positives.
+        min_precision: in (0, 1].
+
+    Returns:
+        The recall in [0, 1]; 0 if no threshold is precise enough; NaN without positives.
+    """
+    scores = np.asarray(scores, dtype=float).ravel()
+    truth = np.asarray(truth, dtype=bool).ravel()
+    if scores.shape != truth.shape:
+        raise ValueError(f"scores {scores.shape} and truth {truth.shape} must match")
+    positives = int(truth.sum())
+    if positives == 0:
+        return math.nan
+    order = np.argsort(-scores, kind="stable")
+    s, t = scores[order], truth[order]
+    tp = np.cumsum(t)
+    fp = np.cumsum(~t)
+    last = np.r_[s[1:] != s[:-1], True]  # the last index of each tie group is a threshold
+    precision = tp[last] / (tp[last] + fp[last])
+    ok = precision >= min_precision
+    return float(tp[last][ok].max() / positives) if ok.any() else 0.0
+
+
+def _ratio(num: int, den: int) -> float:
+    return num / den if den else math.nan
+
+
+def _polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance (m) from points (G, 2) to the polyline through vertices (k, 2)."""
+    if len(vertices) == 1:
+        return np.hypot(*(points - vertices[0]).T)
+    a, b = vertices[:-1], vertices[1:]  # (s, 2) segments
+    ab = b - a
+    denom = np.maximum((ab * ab).sum(axis=1), 1e-12)
+    t = np.clip(((points[:, None, :] - a) * ab).sum(axis=2) / denom, 0.0, 1.0)  # (G, s)
+    nearest = a + t[..., None] * ab
+    return np.hypot(*(points[:, None, :] - nearest).transpose(2, 0, 1)).min(axis=1)
+
+
+def episode_config(env_cfg: EnvConfig, settings: EvalSettings) -> EnvConfig:
+    """``env_cfg`` with the scout's budget at the largest budget and room for the rover run."""
+    from lsrc_env.sensing.footstep import GAITS
+
+    step_m = GAITS[env_cfg.scouts[0].gait].speed_mps * env_cfg.limits.dt_s
+    scout_steps = math.ceil(settings.max_scout_steps_factor * settings.budgets_m[-1] / step_m)
+    rover_steps = math.ceil(settings.rover_time_s / env_cfg.limits.dt_s)
+    scouts = [s.model_dump() for s in env_cfg.scouts]
+    scouts[0]["budget_m"] = float(settings.budgets_m[-1])
+    return merge_overrides(env_cfg, {"scouts": scouts, "limits": {
+        "max_cycles": scout_steps + rover_steps + 10}})
+
+
+def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
+                     settings: EvalSettings = EvalSettings()) -> list[dict]:
+    """Score one episode of ``policy`` on the field of episode seed ``seed``.
+
+    Args:
+        env_cfg: the environment (one scout and at least one rover; see
+            :func:`episode_config` for what is changed).
+        policy: the scout policy.
+        seed: an episode seed (a ``ScoutCoverage-v0`` reset seed).
+        settings: budgets and scoring settings.
+
+    Returns:
+        One dict per budget with the :data:`FIELDS` (``policy``, ``split``, ``episode``
+        left for the caller).
+    """
+    cfg = episode_config(env_cfg, settings)
+    if not cfg.scouts or not cfg.rovers:
+        raise ValueError("evaluation needs a config with at least one scout and one rover")
+    env = ScoutRoverParallelEnv(config=cfg)
+    obs, _ = env.reset(seed=core_seed(seed))
+    core = env.core
+    scout = core.scout_names[0]
+    ri = cfg.mission.rover_index
+    rover = core.rover_names[ri]
+    model = core.rover_models[ri]
+    thr = cfg.risk.threshold
+    # Scoring only: the true strength at the map cells and its obstacles for this rover.
+    truth = core.field.alpha_at(core.grid.xy).reshape(core.grid.shape)
+    true_obstacle = risk_maps(truth, np.zeros_like(truth), model, threshold=thr).obstacle
+    corridor = (_polyline_distance(core.grid.xy, core.routes_xy[ri])
+                <= settings.corridor_m).reshape(core.grid.shape)
+    route_truth = true_obstacle[corridor]
+    goals = core.rovers[ri].goals_xy.copy()
+
+    def score(budget: float) -> dict:
+        maps = core.estimated_maps(rover)
+        detected = maps.p_stuck > thr  # the strength part of the obstacle map (no slopes)
+        hit = detected & true_obstacle
+        route_det = detected[corridor]
+        run, _ = rover_run(copy.deepcopy(env), rover, settings.planner, goals,
+                           settings.rover_time_s, progress=False)
+        s = core.scouts[0]
+        return {
+            "seed": seed, "budget_m": budget, "walked_m": s.walked_m,
+            "reached": bool(s.walked_m >= budget - 1e-6), "footsteps": s.footsteps,
+            "rmse_ncm3": float(np.sqrt(np.mean((maps.mean_ncm3 - truth) ** 2))),
+            "mean_std_ncm3": float(maps.std_ncm3.mean()),
+            "hazard_cells": int(true_obstacle.sum()),
+            "recall": _ratio(int(hit.sum()), int(true_obstacle.sum())),
+            "precision": _ratio(int(hit.sum()), int(detected.sum())),
+            "route_hazard_cells": int(route_truth.sum()),
+            "route_recall": _ratio(int((route_det & route_truth).sum()), int(route_truth.sum())),
+            "route_precision": _ratio(int((route_det & route_truth).sum()),
+                                      int(route_det.sum())),
+            "route_recall_at_p": recall_at_precision(maps.p_stuck[corridor], route_truth,
+                                                     settings.min_precision),
+            "rover_success": float(run.goals_reached == run.goals_total and not run.stuck),
+            "rover_stuck": float(run.stuck), "rover_goals": run.goals_reached,
+            "rover_time_s": run.time_s,
+        }
+
+    policy.reset(core.cfg, core.estimated_maps(scout), seed)
+    step_m = core.gaits[0].speed_mps * cfg.limits.dt_s
+    max_steps = math.ceil(settings.max_scout_steps_factor * settings.budgets_m[-1] / step_m)
+    pending = list(settings.budgets_m)
+    rows: list[dict] = []
+    for _ in range(max_steps + 1):
+        while pending and core.scouts[0].walked_m >= pending[0] - 1e-6:
+            rows.append(score(pending.pop(0)))
+        if not pending or scout not in env.agents:
+            break
+        acts = {a: np.zeros(2) for a in env.agents}
+        acts[scout] = np.asarray(policy.act(obs[scout], core.estimated_maps(scout)), dtype=float)
+        obs, *_ = env.step(acts)
+    rows += [score(b) for b in pending]  # budgets the policy never walked (reached=False)
+    return rows
+
+
+def evaluate(policies: list[ScoutPolicy], env_cfg: EnvConfig, seeds: list[int],
+             settings: EvalSettings = EvalSettings(), split: str = "test",
+             progress: bool = True) -> list[dict]:
+    """Every policy on every seed (the same fields for all); rows of :data:`FIELDS`."""
+    rows = []
+    bar = tqdm(total=len(policies) * len(seeds), desc="evaluating", unit="episode",
+               disable=not progress)
+    for policy in policies:
+        for k, seed in enumerate(seeds):
+            for row in evaluate_episode(env_cfg, policy, seed, settings):
+                rows.append({"policy": policy.name, "split": split, "episode": k, **row})
+            bar.update(1)
+    bar.close()
+    return rows
+
+
+def mean_ci(values, confidence: float = 0.95) -> tuple[float, float, int]:
+    """Mean, half-width of the t confidence interval, and n of the finite values."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    n = len(v)
+    if n == 0:
+        return math.nan, math.nan, 0
+    if n == 1:
+        return float(v[0]), math.nan, 1
+    half = stats.t.ppf(0.5 + confidence / 2, n - 1) * v.std(ddof=1) / math.sqrt(n)
+    return float(v.mean()), float(half), n
+
+
+def summarise(rows: list[dict], metrics=tuple(SUMMARY_METRICS)) -> dict:
+    """``{policy: {metric: (budgets (B,), mean (B,), half-width (B,))}}`` (95 % CI)."""
+    out: dict = {}
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == policy]
+        budgets = sorted({r["budget_m"] for r in mine})
+        out[policy] = {}
+        for m in (*metrics, "walked_m"):
+            stats_b = [mean_ci([r[m] for r in mine if r["budget_m"] == b]) for b in budgets]
+            out[policy][m] = (np.array(budgets), np.array([s[0] for s in stats_b]),
+                              np.array([s[1] for s in stats_b]))
+    return out
+
+
+def format_summary(rows: list[dict], metrics=tuple(SUMMARY_METRICS)) -> str:
+    """A text table: one line per policy and budget, each metric as mean ± 95 % CI [n]."""
+    head = ["policy", "budget_m", "walked_m", *metrics]
+    lines = []
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == policy]
+        for b in sorted({r["budget_m"] for r in mine}):
+            at = [r for r in mine if r["budget_m"] == b]
+            cells = [policy, f"{b:g}", f"{np.mean([r['walked_m'] for r in at]):.1f}"]
+            for m in metrics:
+                mean, half, n = mean_ci([r[m] for r in at])
+                cells.append("n/a" if n == 0 else
+                             f"{mean:.3f} ± {half:.3f}" + ("" if n == len(at) else f" [{n}]"))
+            lines.append(cells)
+    widths = [max(len(h), *(len(c[j]) for c in lines)) for j, h in enumerate(head)]
+    fmt = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
+    return "\n".join([fmt(head), fmt(["-" * w for w in widths]), *map(fmt, lines)])
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    """``rows`` as CSV with the :data:`FIELDS` header (atomic)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def register(sub) -> None:
+    """Add ``lsrc evaluate`` to the CLI."""
+    p = sub.add_parser("evaluate", help="scout policies on held-out fields: map error, "
+                                        "hazard recall/precision, rover success")
+    p.add_argument("--policy", nargs="+", required=True,
+                   help="MODEL.zip (trained by train.py), boustrophedon or random; several "
+                        "are compared on the same fields")
+    p.add_argument("--episodes", type=int, required=True, help="episodes (fields) per policy")
+    p.add_argument("--config", default="configs/procedural.yaml",
+                   help="environment config (default configs/procedural.yaml)")
+    p.add_argument("--budgets", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0],
+                   help="walked distances (m) at which the maps are scored (default 10 20 30 "
+                        "40); the scout's budget is the largest")
+    p.add_argument("--split", choices=["test", "validation"], default="test",
+                   help="seed split (default test: never seen in training)")
+    p.add_argument("--planner", choices=["naive", "potential_field", "grid"],
+                   default="potential_field", help="the rover's planner (default potential_field)")
+    p.add_argument("--rover-time-s", type=float, default=120.0,
+                   help="time the rover has to reach its goals (default 120)")
+    p.add_argument("--min-precision", type=float, default=0.9,
+                   help="precision target of route_recall_at_p (default 0.9)")
+    p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_evaluate)
+
+
+def _cmd_evaluate(args) -> int:
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    settings = EvalSettings(budgets_m=tuple(args.budgets), planner=args.planner,
+                            rover_time_s=args.rover_time_s, min_precision=args.min_precision)
+    env_cfg = resolve_config(args.config, None)
+    policies = [load_policy(spec) for spec in args.policy]
+    split = Split.TEST if args.split == "test" else Split.VALIDATION
+    seeds = episode_seeds(split, args.episodes)
+    rows = evaluate(policies, env_cfg, seeds, settings, split=args.split,
+                    progress=not args.no_progress)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, out / "evaluation.csv")
+    from lsrc_env.training.plots import plot_comparison
+
+    tmp = out / f".comparison.{os.getpid()}.tmp.png"
+    plot_comparison(summarise(rows), tmp, SUMMARY_METRICS)
+    os.replace(tmp, out / "comparison.png")
+    print(format_summary(rows))
+    print(f"{args.episodes} {args.split} fields from {args.config}; 95 % t intervals over "
+          f"episodes ([n]: episodes where the metric is defined); wrote "
+          f"{out}/evaluation.csv, comparison.png")
+    return 0

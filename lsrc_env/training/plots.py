@@ -1,0 +1,95 @@
+"""Figures of training and evaluation (matplotlib, Agg; no global pyplot state)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = ["plot_comparison", "plot_learning_curve", "read_monitor"]
+
+
+def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Training episodes of every ``monitor_<start>.monitor.csv`` in ``run_dir``.
+
+    Returns:
+        ``(steps, returns)``: (E,) cumulative environment steps at each episode end (a
+        resumed run's file continues from its start step) and (E,) episode returns.
+    """
+    steps, rets = [], []
+    files = sorted(Path(run_dir).glob("monitor_*.monitor.csv"),
+                   key=lambda p: int(p.name.split("_")[1].split(".")[0]))
+    for f in files:
+        start = int(f.name.split("_")[1].split(".")[0])
+        with f.open() as fh:
+            next(fh)  # the JSON header line
+            rows = list(csv.DictReader(fh))
+        if rows:
+            lengths = np.array([float(r["l"]) for r in rows])
+            steps.append(start + np.cumsum(lengths))
+            rets.append(np.array([float(r["r"]) for r in rows]))
+    if not steps:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(steps), np.concatenate(rets)
+
+
+def plot_learning_curve(run_dir: str | Path, path: str | Path, window: int = 100) -> None:
+    """Training returns (rolling mean of ``window`` episodes), validation returns (± std)
+    and the boustrophedon / random baselines on the validation seeds, against env steps."""
+    run_dir = Path(run_dir)
+    fig = Figure(figsize=(7.0, 4.0), dpi=120)
+    ax = fig.add_subplot()
+    steps, rets = read_monitor(run_dir)
+    if len(rets):
+        k = min(window, len(rets))
+        smooth = np.convolve(rets, np.ones(k) / k, mode="valid")
+        ax.plot(steps[k - 1:], smooth, color="0.6", lw=1,
+                label=f"training episodes (mean of {k})")
+    eval_csv = run_dir / "eval.csv"
+    if eval_csv.exists():
+        with eval_csv.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        t = np.array([float(r["timesteps"]) for r in rows])
+        m = np.array([float(r["mean_return"]) for r in rows])
+        s = np.array([float(r["std_return"]) for r in rows])
+        ax.plot(t, m, "o-", color="C0", ms=3, label="learned, validation seeds")
+        ax.fill_between(t, m - s, m + s, color="C0", alpha=0.2, lw=0)
+    base = run_dir / "eval_baselines.json"
+    if base.exists():
+        for (name, b), c in zip(json.loads(base.read_text()).items(), ("C1", "C3")):
+            ax.axhline(b["mean_return"], color=c, ls="--", lw=1.2, label=f"{name}, validation")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("episode return (route-weighted variance removed, %)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str]) -> None:
+    """One panel per metric: mean ± 95 % CI against distance walked, one line per policy.
+
+    Args:
+        summary: ``{policy: {metric: (budgets (B,), mean (B,), half_width (B,))}}``.
+        path: output PNG.
+        metrics: ``{metric: axis label}``, in panel order.
+    """
+    n = len(metrics)
+    cols = min(n, 3)
+    rows = int(np.ceil(n / cols))
+    fig = Figure(figsize=(4.0 * cols, 3.2 * rows), dpi=110)
+    for k, (metric, label) in enumerate(metrics.items()):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        for j, (policy, by_metric) in enumerate(summary.items()):
+            b, m, h = by_metric[metric]
+            ax.errorbar(b, m, yerr=h, marker="o", ms=3, capsize=3, color=f"C{j}",
+                        label=policy)
+        ax.set_xlabel("distance walked (m)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    fig.axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)

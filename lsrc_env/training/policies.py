@@ -1,0 +1,116 @@
+"""Scout policies behind one interface, for training baselines and ``lsrc evaluate``.
+
+A :class:`ScoutPolicy` is reset at the start of every episode with what the team knows
+before scouting (the env config, the scout's estimated maps, the episode seed) and then maps
+``(obs, maps)`` to a normalised velocity command, like the baselines in ``agents/``. No
+policy is ever handed the true field.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from agents.base import extent_of
+from agents.boustrophedon import BoustrophedonScout
+from agents.random_agent import RandomAgent
+from lsrc_env.config import EnvConfig
+from lsrc_env.sensing.footstep import GAITS
+
+__all__ = ["BoustrophedonPolicy", "ModelPolicy", "RandomPolicy", "ScoutPolicy", "load_model",
+           "load_policy"]
+
+
+class ScoutPolicy(Protocol):
+    """A scout controller: ``reset`` once per episode, then ``act`` every step."""
+
+    name: str
+
+    def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None: ...
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray: ...
+
+
+class BoustrophedonPolicy:
+    """The paper's zig-zag over ``mission.region_within`` at ``mission.lane_spacing_m``."""
+
+    name = "boustrophedon"
+
+    def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
+        step_m = GAITS[env_cfg.scouts[0].gait].speed_mps * env_cfg.limits.dt_s
+        self._agent = BoustrophedonScout(env_cfg.mission.region_within(extent_of(maps)),
+                                         env_cfg.mission.lane_spacing_m, max_step_m=step_m)
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        return self._agent.act(obs, maps)
+
+
+class RandomPolicy:
+    """Uniform random commands, seeded by the episode seed."""
+
+    name = "random"
+
+    def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
+        self._agent = RandomAgent(seed)
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        return self._agent.act(obs, maps)
+
+
+class ModelPolicy:
+    """A trained stable-baselines3 model acting deterministically on the observation.
+
+    Args:
+        model: a loaded SB3 model (``predict(obs, deterministic=True)``).
+        name: label in tables and plots.
+    """
+
+    def __init__(self, model, name: str = "learned") -> None:
+        self.model = model
+        self.name = name
+
+    def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
+        return None
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=float)
+
+
+def load_model(path: str | Path):
+    """Load a PPO or SAC model saved by ``train.py`` (the algorithm is read from the file).
+
+    Raises:
+        FileNotFoundError: no such file. ValueError: the file holds another algorithm.
+    """
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.save_util import load_from_zip_file
+    from stable_baselines3.sac.policies import SACPolicy
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(2, "no such model file", str(path))
+    data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
+    policy_class = (data or {}).get("policy_class")
+    if not isinstance(policy_class, type):
+        raise ValueError(f"{path} is not a stable-baselines3 model file (no policy class)")
+    cls = SAC if issubclass(policy_class, SACPolicy) else PPO
+    return cls.load(path, device="cpu")
+
+
+def load_policy(spec: str) -> ScoutPolicy:
+    """``"boustrophedon"``, ``"random"`` or the path of a trained ``MODEL.zip``.
+
+    Raises:
+        ValueError: anything else (names what is allowed).
+    """
+    if spec == "boustrophedon":
+        return BoustrophedonPolicy()
+    if spec == "random":
+        return RandomPolicy()
+    if spec.endswith(".zip"):
+        return ModelPolicy(load_model(spec), name=Path(spec).stem)
+    raise ValueError(f"policy must be 'boustrophedon', 'random' or a MODEL.zip path, got "
+                     f"{spec!r}")

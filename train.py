@@ -1,0 +1,168 @@
+"""Train a scout coverage policy with stable-baselines3 (PPO or SAC).
+
+    python train.py [--config configs/train_scout.yaml] [--smoke] [--resume CHECKPOINT.zip]
+                    [--total-steps N] [--out DIR] [--no-progress]
+
+The config (``configs/train_scout.yaml``, validated: an unknown key is an error naming it)
+picks the algorithm, seeds, total steps, network, reward weights (passed into the env
+config), vectorised envs and the evaluation and checkpoint schedule. ``env.mode: coverage``
+trains on ``lsrc/ScoutCoverage-v0`` in ``n_envs`` subprocesses; ``cooperative`` trains the
+scout inside the PettingZoo env with scripted rovers (``lsrc_env.training.adapter``).
+Training fields come from the train split of :mod:`lsrc_env.training.seeds`, validation
+from the validation split; ``lsrc evaluate`` uses the test split.
+
+Outputs in ``out_dir``: ``config.yaml`` (resolved), ``tb/`` (TensorBoard),
+``checkpoints/<algo>_<N>_steps.zip`` (and the SAC replay buffer), ``monitor_<start>.monitor.csv``
+(training episodes), ``eval.csv`` + ``eval_baselines.json`` (validation),
+``final_model.zip`` (written atomically) and ``learning_curve.png``.
+
+``--resume PATH`` loads a checkpoint (and its replay buffer for SAC, if saved) and trains
+on to ``total_timesteps``, continuing the step count (``reset_num_timesteps=False``).
+``--smoke`` applies the config's ``smoke`` overrides (a few thousand steps, for tests).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from lsrc_env.config import ConfigError
+from lsrc_env.training.config import (
+    TrainConfig,
+    env_config,
+    load_train_config,
+    train_config_from_dict,
+)
+from lsrc_env.training.envs import limit_threads
+from lsrc_env.training.seeds import Split, episode_seeds
+
+
+def replay_buffer_path(model_path: Path) -> Path:
+    """Where the replay buffer of a saved model lives (SB3's checkpoint naming for
+    ``<algo>_<N>_steps.zip``, ``<stem>_replay_buffer.pkl`` otherwise)."""
+    stem = model_path.stem
+    if stem.endswith("_steps"):
+        algo, rest = stem.split("_", 1)
+        return model_path.with_name(f"{algo}_replay_buffer_{rest}.pkl")
+    return model_path.with_name(f"{stem}_replay_buffer.pkl")
+
+
+def build_model(cfg: TrainConfig, venv, tb_dir: Path):
+    """A fresh PPO or SAC model for ``cfg`` on ``venv``."""
+    import torch
+    from stable_baselines3 import PPO, SAC
+
+    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[cfg.policy.activation]
+    kwargs = dict(policy="MlpPolicy", env=venv, seed=cfg.seed, device="cpu", verbose=0,
+                  tensorboard_log=str(tb_dir),
+                  policy_kwargs={"net_arch": list(cfg.policy.net_arch), "activation_fn": act})
+    if cfg.algo == "ppo":
+        return PPO(**kwargs, **cfg.ppo.model_dump())
+    return SAC(**kwargs, **cfg.sac.model_dump())
+
+
+def load_for_resume(cfg: TrainConfig, path: Path, venv):
+    """A checkpoint of ``cfg.algo`` attached to ``venv``, with its SAC replay buffer."""
+    from stable_baselines3 import PPO, SAC
+
+    if not path.is_file():
+        raise FileNotFoundError(2, "no such checkpoint", str(path))
+    model = (PPO if cfg.algo == "ppo" else SAC).load(path, env=venv, device="cpu")
+    buf = replay_buffer_path(path)
+    if cfg.algo == "sac" and buf.is_file():
+        model.load_replay_buffer(buf)
+    # New training fields after the resume point, still from the train split.
+    venv.seed(cfg.seed + model.num_timesteps)
+    return model
+
+
+def save_atomic(model, path: Path, replay_buffer: bool) -> None:
+    """Save ``model`` (and a SAC replay buffer) under a temporary name, then rename."""
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.zip")
+    model.save(tmp)
+    os.replace(tmp, path)
+    if replay_buffer and hasattr(model, "replay_buffer"):
+        buf = replay_buffer_path(path)
+        tmp_buf = buf.with_name(f".{buf.stem}.{os.getpid()}.tmp.pkl")
+        model.save_replay_buffer(tmp_buf)
+        os.replace(tmp_buf, buf)
+
+
+def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -> Path:
+    """Train (or resume) according to ``cfg``; returns the final model's path."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+
+    from lsrc_env.gym_views import ScoutCoverageEnv
+    from lsrc_env.training.callbacks import SeededEval, TqdmProgress
+    from lsrc_env.training.envs import make_train_vec_env
+    from lsrc_env.training.plots import plot_learning_curve
+
+    t0 = time.perf_counter()
+    out = Path(cfg.out_dir)
+    (out / "checkpoints").mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(), sort_keys=False))
+    start = 0
+    if resume is not None:
+        from stable_baselines3.common.save_util import load_from_zip_file
+
+        start = int(load_from_zip_file(resume, load_data=True)[0]["num_timesteps"])
+    venv = make_train_vec_env(cfg, monitor_path=out / f"monitor_{start}")
+    try:
+        model = (load_for_resume(cfg, resume, venv) if resume is not None
+                 else build_model(cfg, venv, out / "tb"))
+        remaining = cfg.total_timesteps - model.num_timesteps
+        callbacks = CallbackList([
+            TqdmProgress(cfg.total_timesteps, disable=not progress),
+            CheckpointCallback(save_freq=max(cfg.checkpoint.every_steps // cfg.n_envs, 1),
+                               save_path=str(out / "checkpoints"), name_prefix=cfg.algo,
+                               save_replay_buffer=cfg.checkpoint.save_replay_buffer),
+            SeededEval(ScoutCoverageEnv(config=env_config(cfg)),
+                       episode_seeds(Split.VALIDATION, cfg.eval.episodes, cfg.seed),
+                       cfg.eval.every_steps, out / "eval.csv", out / "eval_baselines.json"),
+        ])
+        if remaining > 0:
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=resume is None,
+                        tb_log_name=cfg.algo, progress_bar=False)
+        final = out / "final_model.zip"
+        save_atomic(model, final, replay_buffer=cfg.checkpoint.save_replay_buffer)
+    finally:
+        venv.close()
+    plot_learning_curve(out, out / "learning_curve.png")
+    print(f"{cfg.algo}: {model.num_timesteps} steps ({cfg.n_envs} envs, seed {cfg.seed}) in "
+          f"{time.perf_counter() - t0:.0f} s -> {final}")
+    return final
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
+    p.add_argument("--config", default="configs/train_scout.yaml", help="training YAML")
+    p.add_argument("--smoke", action="store_true", help="apply the config's smoke overrides")
+    p.add_argument("--resume", type=Path, default=None, help="checkpoint .zip to continue")
+    p.add_argument("--total-steps", type=int, default=None,
+                   help="override total_timesteps (the target step count, resumed or not)")
+    p.add_argument("--out", default=None, help="override out_dir")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    limit_threads()
+    try:
+        cfg = load_train_config(args.config)
+        if args.smoke:
+            cfg = cfg.with_smoke()
+        upd = {k: v for k, v in (("total_timesteps", args.total_steps), ("out_dir", args.out))
+               if v is not None}
+        if upd:
+            cfg = train_config_from_dict({**cfg.model_dump(), **upd}, source="command line")
+        train(cfg, resume=args.resume, progress=not args.no_progress)
+    except (ConfigError, FileNotFoundError) as err:
+        print(f"train.py: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
