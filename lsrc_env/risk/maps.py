@@ -12,13 +12,19 @@ of immobilisation ``p_stuck = P(α_true < α*)`` under the map's N(mean, std²).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.special import ndtr
 
-from lsrc_env.risk.rft import WheeledParams, slip_and_torque_ratio, wheeled
+from lsrc_env.risk.rft import (
+    WheeledParams,
+    slip_and_torque_ratio,
+    slip_and_torque_ratio_at,
+    wheeled,
+)
 from lsrc_env.risk.rhex import RHexParams, critical_alpha_ncm3, rhex, rhex_lab, rhex_performance
 
 __all__ = [
@@ -32,6 +38,7 @@ __all__ = [
     "get_rover",
     "payload_sweep",
     "risk_maps",
+    "stuck_probability",
 ]
 
 
@@ -88,6 +95,12 @@ def _check_payload(payload_kg: float) -> None:
         raise ValueError(f"payload_kg must be a finite number >= 0, got {payload_kg!r}")
 
 
+def _is_scalar(alpha_ncm3) -> bool:
+    """A Python or numpy float/int (not a 0-d array): the rover models' fast scalar path,
+    in ``math`` instead of numpy (a rover evaluates its model once per step)."""
+    return isinstance(alpha_ncm3, (float, int, np.integer)) and not isinstance(alpha_ncm3, bool)
+
+
 def _scalar_or_array(alpha: np.ndarray, *values):
     if alpha.ndim == 0:
         return tuple(None if v is None else float(v) for v in values)
@@ -123,6 +136,10 @@ class RHexRover:
 
     def performance(self, alpha_ncm3) -> RoverPerformance:
         """Slip (1 where stuck), speed (0 where stuck); no torque. See :class:`RoverModel`."""
+        if _is_scalar(alpha_ncm3):
+            p = rhex_performance(float(alpha_ncm3), self.params, self.payload_kg)
+            return RoverPerformance(1.0 if p.stuck else p.slip, 0.0 if p.stuck else p.speed_mps,
+                                    None)
         alpha = np.asarray(alpha_ncm3, dtype=float)
         p = rhex_performance(alpha, self.params, self.payload_kg)
         slip = np.where(p.stuck, 1.0, p.slip)
@@ -170,14 +187,21 @@ class WheeledRover:
 
     def performance(self, alpha_ncm3) -> RoverPerformance:
         """Slip, speed and per-wheel axle torque from the W̃ table. See :class:`RoverModel`."""
+        k = self.params.w_tilde_times_alpha_ncm3(self.payload_kg)
+        load_times_r = self.params.wheel_load_n(self.payload_kg) * self.params.wheel_radius_m
+        if _is_scalar(alpha_ncm3):
+            alpha = float(alpha_ncm3)
+            if math.isnan(alpha):
+                raise ValueError("alpha_ncm3 contains NaN")
+            slip, torque_ratio = slip_and_torque_ratio_at(k / alpha if alpha > 0 else math.inf)
+            return RoverPerformance(slip, self.params.nominal_speed_mps * (1.0 - slip),
+                                    load_times_r * torque_ratio)
         alpha = np.asarray(alpha_ncm3, dtype=float)
         if np.isnan(alpha).any():
             raise ValueError("alpha_ncm3 contains NaN")
-        k = self.params.w_tilde_times_alpha_ncm3(self.payload_kg)
         with np.errstate(divide="ignore"):
             w_tilde = np.where(alpha > 0, k / alpha, np.inf)
         slip, torque_ratio = slip_and_torque_ratio(w_tilde)
-        load_times_r = self.params.wheel_load_n(self.payload_kg) * self.params.wheel_radius_m
         speed = self.params.nominal_speed_mps * (1.0 - slip)
         return RoverPerformance(*_scalar_or_array(alpha, slip, speed, load_times_r * torque_ratio))
 
@@ -287,17 +311,36 @@ def risk_maps(mean_ncm3, std_ncm3, rover: RoverModel, threshold: float = 0.5) ->
         raise ValueError(f"threshold must be in [0, 1], got {threshold!r}")
     perf = rover.performance(mean)
     crit = float(rover.critical_alpha_ncm3)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        p_stuck = ndtr((crit - mean) / std)
-    zero_std = std == 0
-    if zero_std.any():
-        p_stuck = np.where(zero_std, (mean < crit).astype(float), p_stuck)
-    torque = perf.torque_nm if isinstance(rover, TorqueRoverModel) else None
+    p_stuck = stuck_probability(mean, std, crit)
+    # What TorqueRoverModel adds, without the runtime Protocol check (~40 µs per call).
+    torque = perf.torque_nm if callable(getattr(rover, "torque_nm", None)) else None
     return RiskMaps(slip=np.asarray(perf.slip), speed_mps=np.asarray(perf.speed_mps),
                     p_stuck=p_stuck, obstacle=p_stuck > threshold,
                     torque_nm=None if torque is None else np.asarray(torque),
                     critical_alpha_ncm3=crit, threshold=float(threshold),
                     rover_name=rover.name)
+
+
+def stuck_probability(mean_ncm3: np.ndarray, std_ncm3: np.ndarray,
+                      critical_alpha_ncm3: float) -> np.ndarray:
+    """``P(α_true < α*)`` under N(mean, std²), elementwise: the ``p_stuck`` of
+    :func:`risk_maps` alone (the environment refreshes only this map every step).
+
+    Args:
+        mean_ncm3: mean strength [N/cm³], any shape, no NaN.
+        std_ncm3: std [N/cm³], same shape, >= 0 (not checked here).
+        critical_alpha_ncm3: the rover's α* [N/cm³].
+
+    Returns:
+        Probabilities in [0, 1], the shape of ``mean_ncm3``; where std = 0, 1 if mean < α*
+        else 0.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p_stuck = ndtr((critical_alpha_ncm3 - mean_ncm3) / std_ncm3)
+    zero_std = std_ncm3 == 0
+    if zero_std.any():
+        p_stuck = np.where(zero_std, (mean_ncm3 < critical_alpha_ncm3).astype(float), p_stuck)
+    return p_stuck
 
 
 def payload_sweep(alpha_map_ncm3, rover_name: str, payloads_kg, slip_threshold: float | None = None,

@@ -29,6 +29,7 @@ steady state depends only on ``W̃ = m g / (ζ R² ℓ)``. Maps use a table in W
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -47,6 +48,7 @@ __all__ = [
     "max_w_tilde",
     "rim_angles",
     "slip_and_torque_ratio",
+    "slip_and_torque_ratio_at",
     "wheel_forces",
     "wheel_steady_state",
     "wheel_steady_state_direct",
@@ -301,6 +303,19 @@ def slip_and_torque_ratio(w_tilde) -> tuple[np.ndarray, np.ndarray]:
     return _slip_and_ratio_at(*_table_position(w_tilde))
 
 
+def slip_and_torque_ratio_at(w_tilde: float) -> tuple[float, float]:
+    """:func:`slip_and_torque_ratio` of one W̃ in Python floats (the same values; a rover
+    evaluates this at the true strength under it every step)."""
+    if not w_tilde >= 0.0:  # also rejects NaN
+        raise ValueError("w_tilde must be >= 0 (m g / (zeta R^2 l)); use inf for zeta <= 0")
+    tab = _wheel_table()
+    pos = min(float(np.cbrt(w_tilde)) * tab.inv_dc, float(_TABLE_SIZE - 1))  # numpy's cbrt
+    i = int(pos)
+    frac = pos - i
+    slip = 1.0 if w_tilde > tab.w_max else float(tab.slip[i] + frac * tab.dslip[i])
+    return slip, float(tab.torque_ratio[i] + frac * tab.dtorque_ratio[i])
+
+
 def wheel_steady_state(w_tilde) -> WheelSteadyState:
     """Steady state for the dimensionless weight ``W̃ = m g / (ζ R² ℓ)`` from the cached table.
 
@@ -400,7 +415,7 @@ class WheeledParams:
 
     def wheel_load_n(self, payload_kg: float = 0.0) -> float:
         """Load per wheel, ``(chassis + payload) g / n_wheels`` [N]."""
-        if not (np.isfinite(payload_kg) and payload_kg >= 0):
+        if not (math.isfinite(payload_kg) and payload_kg >= 0):
             raise ValueError(f"payload_kg must be a finite number >= 0, got {payload_kg!r}")
         return (self.chassis_mass_kg + payload_kg) * G_MPS2 / self.n_wheels
 

@@ -19,6 +19,7 @@ presets below and ``docs/notes/risk.md``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -87,7 +88,7 @@ class RHexParams:
 
     def stance_load_n(self, payload_kg: float = 0.0) -> float:
         """Vertical load the stance legs must support, ``m (g + R ω / Δt)`` [N]."""
-        if not (np.isfinite(payload_kg) and payload_kg >= 0):
+        if not (math.isfinite(payload_kg) and payload_kg >= 0):
             raise ValueError(f"payload_kg must be a finite number >= 0, got {payload_kg!r}")
         dynamic = self.leg_radius_m * self.omega_rad_s / self.response_time_s
         return (self.mass_kg + payload_kg) * (G_MPS2 + dynamic)
@@ -130,12 +131,14 @@ def rhex_performance(alpha_ncm3, params: RHexParams, payload_kg: float = 0.0) ->
     Raises:
         ValueError: if α contains NaN or the payload is negative.
     """
-    alpha = np.asarray(alpha_ncm3, dtype=float)
-    if np.isnan(alpha).any():
-        raise ValueError("alpha_ncm3 contains NaN")
     r_cm = 100.0 * params.leg_radius_m
     h_cm = 100.0 * params.hip_height_m
     load_n = params.stance_load_n(payload_kg)
+    if isinstance(alpha_ncm3, (float, int)) and not isinstance(alpha_ncm3, bool):
+        return _rhex_performance_at(float(alpha_ncm3), params, r_cm, h_cm, load_n)
+    alpha = np.asarray(alpha_ncm3, dtype=float)
+    if np.isnan(alpha).any():
+        raise ValueError("alpha_ncm3 contains NaN")
     with np.errstate(divide="ignore"):
         depth_cm = np.where(alpha > 0, load_n / (params.stance_area_cm2 * alpha), np.inf)
     # Full stride on stiff ground: see the module docstring.
@@ -148,6 +151,20 @@ def rhex_performance(alpha_ncm3, params: RHexParams, payload_kg: float = 0.0) ->
     if alpha.ndim == 0:
         return RHexPerformance(float(depth_cm), float(speed), float(slip), bool(stuck))
     return RHexPerformance(depth_cm, speed, slip, stuck)
+
+
+def _rhex_performance_at(alpha: float, params: RHexParams, r_cm: float, h_cm: float,
+                        load_n: float) -> RHexPerformance:
+    """:func:`rhex_performance` of one strength in Python floats (the same values; a rover
+    evaluates this at the true strength under it every step)."""
+    if math.isnan(alpha):
+        raise ValueError("alpha_ncm3 contains NaN")
+    depth_cm = load_n / (params.stance_area_cm2 * alpha) if alpha > 0 else math.inf
+    u = (max(depth_cm, r_cm - h_cm) + h_cm - r_cm) / r_cm
+    v_max = params.max_speed_mps
+    speed = v_max * math.sqrt(max(1.0 - u * u, 0.0))
+    slip = (v_max - speed) / speed if speed > 0 else math.inf
+    return RHexPerformance(depth_cm, speed, slip, slip > RHEX_MAX_SLIP)
 
 
 def critical_alpha_ncm3(params: RHexParams, payload_kg: float = 0.0,

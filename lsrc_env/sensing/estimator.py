@@ -38,6 +38,8 @@ import numpy as np
 from lsrc_env.errors import FileFormatError
 
 _MIN_POINTS = 8
+_ONSET_FRACTION = 0.1  # default relative onset threshold (of F_max)
+_END_FRACTION = 0.95  # default end of loading (of F_max): the scout firmware's
 # The phases are located on a running mean of ~1 % of the record (3 to 51 samples): enough to
 # ride over the Traveler's stick-slip sawtooth, short next to a press.
 _MAX_SMOOTH = 51
@@ -106,17 +108,21 @@ class PenetrationEstimate:
     depth0_m: float
 
 
-def _moving_average(x: np.ndarray, width: int) -> np.ndarray:
-    """Centred running mean over the last axis, odd ``width``, edge values repeated."""
+def _moving_average(z: np.ndarray, f: np.ndarray, width: int) -> np.ndarray:
+    """Centred running means of two equal-length signals, (2, T), odd ``width``, edge values
+    repeated (both rows in one padded buffer: one cumulative sum)."""
     half = width // 2
-    pad = np.concatenate(
-        (np.repeat(x[..., :1], half, axis=-1), x, np.repeat(x[..., -1:], half, axis=-1)),
-        axis=-1,
-    )
-    c = np.cumsum(pad, axis=-1)
-    out = c[..., width - 1 :].copy()
-    out[..., 1:] -= c[..., : -width]
-    return out / width
+    n = z.size
+    pad = np.empty((2, n + 2 * half))
+    pad[0, half: half + n] = z
+    pad[1, half: half + n] = f
+    pad[0, :half], pad[1, :half] = z[0], f[0]
+    pad[0, half + n:], pad[1, half + n:] = z[-1], f[-1]
+    c = pad.cumsum(axis=-1)
+    out = c[:, width - 1:].copy()
+    out[:, 1:] -= c[:, : -width]
+    out /= width
+    return out
 
 
 def _real(value: object, name: str) -> float:
@@ -144,8 +150,8 @@ def estimate_penetration(
     toe_area_cm2: float,
     *,
     onset_force_n: float | None = None,
-    onset_fraction: float = 0.1,
-    end_fraction: float = 0.95,
+    onset_fraction: float = _ONSET_FRACTION,
+    end_fraction: float = _END_FRACTION,
     min_points: int = _MIN_POINTS,
 ) -> PenetrationEstimate:
     """Fit f = A·α·(z − z₀) to the loading phase of one press (see the module docstring).
@@ -194,23 +200,34 @@ def estimate_penetration(
         raise ValueError(f"depth_m and force_n must have the same length, got {z.size}, {f.size}")
     if z.size < min_points:
         raise ValueError(f"a trace needs at least {min_points} samples, got {z.size}")
+    return _fit_press(z, f, area, onset_force_n, onset_fraction, end_fraction, min_points)
 
+
+def _fit_press(z: np.ndarray, f: np.ndarray, area: float, onset_force_n: float | None = None,
+               onset_fraction: float = _ONSET_FRACTION, end_fraction: float = _END_FRACTION,
+               min_points: int = _MIN_POINTS) -> PenetrationEstimate:
+    """:func:`estimate_penetration` on validated arguments: finite float (T,) arrays of equal
+    length ≥ ``min_points`` and checked thresholds (the footstep simulator calls this
+    directly). Raises the same ValueErrors about the trace's shape of loading."""
     # Smoothed copies only locate the phases; the fit uses the raw samples.
     width = min(max(z.size // 100, 3), _MAX_SMOOTH) | 1
-    zs, fs = _moving_average(np.stack((z, f)), width)
+    zs, fs = _moving_average(z, f, width)
 
-    i_top = int(np.argmax(zs))
+    # ndarray methods rather than np.* wrappers: these arrays are short (~100 samples),
+    # where the wrappers' Python overhead costs more than the arithmetic.
+    i_top = int(zs.argmax())
     descent = zs[i_top::-1]
-    rise = zs[i_top] - float(descent.min())
+    lowest = float(descent.min())
+    rise = float(zs[i_top]) - lowest
     if not rise > 0:
         raise ValueError(
             "depth_m never increases before its deepest point; depth must be positive "
             "downward (pass depth, not height)"
         )
     # A hold at the top of the stroke is not part of the approach.
-    i_a = i_top - int(np.argmax(descent <= descent.min() + _START_TOLERANCE * rise))
+    i_a = i_top - int((descent <= lowest + _START_TOLERANCE * rise).argmax())
     load_z = zs[i_a : i_top + 1]
-    retreat = float(np.max(np.maximum.accumulate(load_z) - load_z))
+    retreat = float((np.maximum.accumulate(load_z) - load_z).max())
     if retreat > _MAX_RETREAT_FRACTION * rise:
         raise ValueError(
             f"depth_m is not monotone during loading: it retreats by {retreat:.4g} m within a "
@@ -231,11 +248,13 @@ def estimate_penetration(
     f_on = onset_fraction * f_max if onset_force_n is None else min(onset_force_n, 0.5 * f_max)
     # A threshold inside the noise band would fire during the approach and force the onset
     # too early; white-noise σ from the sample-to-sample differences (robust to the signal).
-    step = np.abs(np.diff(f))
+    step = np.subtract(f[1:], f[:-1])  # np.diff(f)
+    np.abs(step, out=step)
     mid = step.size // 2
-    noise_n = _MAD_TO_SIGMA * float(np.partition(step, mid)[mid]) / math.sqrt(2.0 * width)
+    step.partition(mid)  # in place (step is a fresh array): step[mid] is the median
+    noise_n = _MAD_TO_SIGMA * float(step[mid]) / math.sqrt(2.0 * width)
     f_on = min(max(f_on, _ONSET_SIGMAS * noise_n), 0.5 * f_max)
-    i_det = int(np.argmax(load_f >= f_on))
+    i_det = int((load_f >= f_on).argmax())
     last_onset = min(i_det, i_end + 1 - min_points)
     if last_onset < 0:
         raise ValueError(f"the loading phase has only {i_end + 1} samples, need >= {min_points}")
@@ -274,7 +293,7 @@ def _last_below(x: np.ndarray, level: float) -> tuple[int, float]:
 
     The fraction is 0 when i is the last sample or x does not rise to the next sample.
     """
-    below = np.flatnonzero(x < level)
+    below = (x < level).nonzero()[0]
     if below.size == 0:
         return -1, 0.0
     i = int(below[-1])
@@ -298,22 +317,31 @@ def _hinge_onset(z: np.ndarray, f: np.ndarray, w: np.ndarray, last: int) -> tupl
 
     z_ref = float(z[0])
     z = z - z_ref  # the sums below lose less precision near the origin
-    wf = w * f
     # Reverse cumulative sums of w, wz, wz², wf, wfz, wf² for every partition at once.
-    terms = np.stack((w, w * z, w * z * z, wf, wf * z, wf * f))
-    s_w, s_z, s_zz, s_f, s_fz, s_ff = np.cumsum(terms[:, ::-1], axis=1)[:, ::-1][:, : last + 1]
-    before = np.concatenate(([0.0], np.cumsum(terms[5, :last])))
+    terms = np.empty((6, z.size))
+    terms[0] = w
+    np.multiply(w, z, out=terms[1])
+    np.multiply(terms[1], z, out=terms[2])
+    np.multiply(w, f, out=terms[3])
+    np.multiply(terms[3], z, out=terms[4])
+    np.multiply(terms[3], f, out=terms[5])
+    s_w, s_z, s_zz, s_f, s_fz, s_ff = terms[:, ::-1].cumsum(axis=1)[:, ::-1][:, : last + 1]
+    before = np.empty(last + 1)  # SSE of the samples before the partition (f = 0 there)
+    before[0] = 0.0
+    terms[5, :last].cumsum(out=before[1:])
     with np.errstate(divide="ignore", invalid="ignore"):
         slope = (s_w * s_fz - s_z * s_f) / (s_w * s_zz - s_z * s_z)
         crossing = (s_z * slope - s_f) / (s_w * slope)
     hi = z[: last + 1]
-    lo = np.concatenate((hi[:1], hi[:-1]))
-    crossing = np.where(np.isfinite(crossing) & (slope > 0), crossing, hi)
-    z0 = np.clip(crossing, lo, hi)
+    lo = np.empty_like(hi)
+    lo[0] = hi[0]
+    lo[1:] = hi[:-1]
+    z0 = np.where(np.isfinite(crossing) & (slope > 0), crossing, hi)
+    np.minimum(np.maximum(z0, lo, out=z0), hi, out=z0)  # np.clip(z0, lo, hi), without overhead
     num = s_fz - z0 * s_f
     den = s_zz - 2.0 * z0 * s_z + z0 * z0 * s_w
-    gain = np.divide(num * num, den, out=np.zeros_like(den), where=den > 0)
-    j = int(np.argmin(before + s_ff - gain))
+    gain = np.divide(num * num, den, out=np.zeros(den.shape), where=den > 0)
+    j = int((before + s_ff - gain).argmin())
     return j, float(z0[j]) + z_ref
 
 

@@ -41,6 +41,7 @@ import numpy as np
 from lsrc_env.sensing.estimator import (
     ForceDepthTrace,
     PenetrationEstimate,
+    _fit_press,
     estimate_penetration,
 )
 
@@ -54,10 +55,12 @@ __all__ = [
     "Toe",
     "apparent_alpha_ncm3",
     "measure_footstep",
+    "measure_footsteps",
     "simulate_footstep",
 ]
 
 _N_GRID = 257  # soil-depth samples of the force law (≤ 0.16 mm apart over a 4 cm stroke)
+_GRID_STEPS = np.arange(_N_GRID, dtype=float)
 # Granular unloading is nearly elastic and much stiffer than loading (most of the penetration
 # is plastic); only the retract's end of the trace depends on this ratio.
 _UNLOAD_STIFFNESS_RATIO = 10.0
@@ -117,9 +120,27 @@ class Toe:
             extra = 1.0 / self.post_buckling_stiffness_n_per_cm - 1.0 / self.stiffness_n_per_cm
             delta = delta + extra * s * (
                 np.logaddexp(0.0, (f - self.buckling_force_n) / s)
-                - np.logaddexp(0.0, -self.buckling_force_n / s)
+                - _softplus(-self.buckling_force_n / s)
             )
         return delta
+
+    def _deformation_at(self, force_n: float) -> float:
+        """:meth:`deformation_cm` of one force, in Python floats (the same value)."""
+        delta = force_n / self.stiffness_n_per_cm
+        if math.isfinite(self.buckling_force_n):
+            s = self.buckling_width_n
+            extra = 1.0 / self.post_buckling_stiffness_n_per_cm - 1.0 / self.stiffness_n_per_cm
+            delta = delta + extra * s * (_softplus((force_n - self.buckling_force_n) / s)
+                                         - _softplus(-self.buckling_force_n / s))
+        return delta
+
+
+def _softplus(x: float) -> float:
+    """log(1 + eˣ) as ``np.logaddexp(0.0, x)`` evaluates it (the same float)."""
+    t = -x
+    if t > 0:
+        return math.log1p(math.exp(-t))
+    return x + math.log1p(math.exp(t))
 
 
 SPIRIT_TOE = Toe(
@@ -236,6 +257,19 @@ def _finite_nonneg(value: float, name: str) -> float:
     return value
 
 
+def _ground(alpha_ncm3: float, crust_strength_ncm2: float, crust_thickness_cm: float
+            ) -> tuple[float, float, float]:
+    """Validated ``(alpha, crust strength, crust thickness)`` of the ground under a toe."""
+    alpha = float(alpha_ncm3)
+    if not (math.isfinite(alpha) and alpha > 0):
+        raise ValueError(f"alpha_ncm3 must be finite and > 0, got {alpha_ncm3}")
+    sigma_c = _finite_nonneg(crust_strength_ncm2, "crust_strength_ncm2")
+    h_c = _finite_nonneg(crust_thickness_cm, "crust_thickness_cm")
+    if sigma_c > 0 and h_c == 0:
+        raise ValueError("crust_thickness_cm must be > 0 when crust_strength_ncm2 > 0")
+    return alpha, sigma_c, h_c
+
+
 def _soil_force_n(
     depth_cm: np.ndarray,
     alpha_ncm3: float,
@@ -300,42 +334,53 @@ def simulate_footstep(
         ValueError: non-positive or non-finite strength, a crust without thickness, an unknown
             gait, bad layer parameters.
     """
-    alpha = float(alpha_ncm3)
-    if not (math.isfinite(alpha) and alpha > 0):
-        raise ValueError(f"alpha_ncm3 must be finite and > 0, got {alpha_ncm3}")
     g = _gait(gait)
     if not isinstance(toe, Toe):
         raise TypeError(f"toe must be a Toe, got {type(toe).__name__}")
-    sigma_c = _finite_nonneg(crust_strength_ncm2, "crust_strength_ncm2")
-    h_c = _finite_nonneg(crust_thickness_cm, "crust_thickness_cm")
-    if sigma_c > 0 and h_c == 0:
-        raise ValueError("crust_thickness_cm must be > 0 when crust_strength_ncm2 > 0")
+    alpha, sigma_c, h_c = _ground(alpha_ncm3, crust_strength_ncm2, crust_thickness_cm)
     if layer_alpha_ncm3 is not None:
         layer_alpha_ncm3 = float(layer_alpha_ncm3)
         if not (math.isfinite(layer_alpha_ncm3) and layer_alpha_ncm3 > 0):
             raise ValueError(f"layer_alpha_ncm3 must be finite and > 0, got {layer_alpha_ncm3}")
     layer_depth_cm = _finite_nonneg(layer_depth_cm, "layer_depth_cm")
+    depth_m, force_n = _press(alpha, rng, g, toe, sigma_c, h_c, layer_alpha_ncm3,
+                              layer_depth_cm)
+    t_s = np.arange(depth_m.size) / g.sample_rate_hz
+    return ForceDepthTrace(t_s=t_s, depth_m=depth_m, force_n=force_n)
 
+
+def _press(alpha: float, rng: np.random.Generator | None, g: Gait, toe: Toe, sigma_c: float,
+           h_c: float, layer_alpha_ncm3: float | None, layer_depth_cm: float
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """``(depth_m, force_n)`` (T,) of :func:`simulate_footstep` from validated arguments.
+
+    Runs once per footstep inside ``env.step``: buffers are filled in place rather than
+    concatenated, and scalars stay Python floats; the values are those of the plain numpy
+    expressions in the comments.
+    """
     # Force and kinematic depth as functions of the soil penetration, on a grid that ends
     # where either limit must have stopped the press (the soil alone, without the crust, then
     # carries the force limit), so stiff ground is resolved as finely as soft ground.
     max_depth_cm = 100.0 * g.max_depth_m
     weakest = alpha if layer_alpha_ncm3 is None else min(alpha, layer_alpha_ncm3)
     soil_max_cm = min(max_depth_cm, 1.001 * g.max_force_n / (weakest * toe.area_cm2))
-    soil_cm = np.linspace(0.0, soil_max_cm, _N_GRID)
+    # np.linspace(0.0, soil_max_cm, _N_GRID), as linspace computes it.
+    soil_cm = _GRID_STEPS * (soil_max_cm / (_N_GRID - 1))
+    soil_cm[-1] = soil_max_cm
     force = _soil_force_n(soil_cm, alpha, toe.area_cm2, sigma_c, h_c, layer_alpha_ncm3,
                           layer_depth_cm)
     kin_cm = soil_cm + toe.deformation_cm(force)
-    # The leg only moves down: where the toe springs back faster than the soil yields (a crust
-    # breaking under a loaded toe) the state snaps to the next point the leg reaches.
-    reached = np.maximum.accumulate(kin_cm)
-    new = np.concatenate(([True], kin_cm[1:] > reached[:-1]))
-    kin_cm, force = kin_cm[new], force[new]
+    if sigma_c > 0:
+        # The leg only moves down: where the toe springs back faster than the soil yields (a
+        # crust breaking under a loaded toe) the state snaps to the next point the leg
+        # reaches. Without a crust the force, hence the depth, only increases.
+        reached = np.maximum.accumulate(kin_cm)
+        new = np.concatenate(([True], kin_cm[1:] > reached[:-1]))
+        kin_cm, force = kin_cm[new], force[new]
 
     stop_cm = max_depth_cm
-    over = force >= g.max_force_n
-    if over.any():
-        i = int(np.argmax(over))
+    i = int((force >= g.max_force_n).argmax())
+    if force[i] >= g.max_force_n:
         t = (g.max_force_n - force[i - 1]) / (force[i] - force[i - 1])
         stop_cm = min(stop_cm, kin_cm[i - 1] + t * (kin_cm[i] - kin_cm[i - 1]))
 
@@ -344,30 +389,41 @@ def simulate_footstep(
     step_cm = 100.0 * g.penetration_speed_mps / g.sample_rate_hz
     n_approach = math.ceil(100.0 * g.approach_m / step_cm)
     n_press = math.ceil(stop_cm / step_cm)
-    press = np.minimum(np.arange(-n_approach, n_press + 1) * step_cm, stop_cm)
-    press_f = np.interp(press, kin_cm, force, left=0.0)
-    f_end = float(press_f[-1])
-    rebound_cm = float(toe.deformation_cm(f_end)) + f_end / (
-        _UNLOAD_STIFFNESS_RATIO * alpha * toe.area_cm2
-    )
     n_hold = round(g.hold_s * g.sample_rate_hz)
     # A fixed retract length keeps the record length, hence the estimator's smoothing width
     # and the noise-free reading, continuous in α.
-    retract = stop_cm - step_cm * np.arange(1, math.ceil(_RETRACT_CM / step_cm) + 1)
-    depth_cm = np.concatenate((press, np.full(n_hold, stop_cm), retract))
-    force_n = np.concatenate((
-        press_f,
-        np.full(n_hold, f_end),
-        f_end * np.clip(1.0 - (stop_cm - retract) / max(rebound_cm, 1e-9), 0.0, None),
-    ))
-    depth_m = depth_cm / 100.0
+    n_retract = math.ceil(_RETRACT_CM / step_cm)
+    n_p = n_approach + n_press + 1
+    hold = slice(n_p, n_p + n_hold)
+    back = slice(n_p + n_hold, n_p + n_hold + n_retract)
+    depth_cm = np.empty(n_p + n_hold + n_retract)
+    force_n = np.empty_like(depth_cm)
+    press = np.minimum(np.arange(-n_approach, n_press + 1) * step_cm, stop_cm,
+                       out=depth_cm[:n_p])
+    force_n[:n_p] = np.interp(press, kin_cm, force, left=0.0)
+    f_end = float(force_n[n_p - 1])
+    rebound_cm = toe._deformation_at(f_end) + f_end / (
+        _UNLOAD_STIFFNESS_RATIO * alpha * toe.area_cm2
+    )
+    depth_cm[hold] = stop_cm
+    retract = np.subtract(stop_cm, step_cm * np.arange(1, n_retract + 1), out=depth_cm[back])
+    force_n[hold] = f_end
+    # f_end · clip(1 − (stop − retract) / rebound, 0, None)
+    unload = np.subtract(stop_cm, retract, out=force_n[back])
+    unload /= max(rebound_cm, 1e-9)
+    np.subtract(1.0, unload, out=unload)
+    np.maximum(unload, 0.0, out=unload)
+    unload *= f_end
+    depth_m = np.divide(depth_cm, 100.0, out=depth_cm)
     if rng is not None:
         n = depth_m.size
         noise = rng.standard_normal(2 * n + 1)
-        force_n = force_n + g.force_noise_n * noise[:n]
-        depth_m = depth_m + g.depth_noise_m * noise[n:-1] + g.ground_plane_noise_m * noise[-1]
-    t_s = np.arange(depth_m.size) / g.sample_rate_hz
-    return ForceDepthTrace(t_s=t_s, depth_m=depth_m, force_n=force_n)
+        noise[:n] *= g.force_noise_n
+        force_n += noise[:n]
+        noise[n:-1] *= g.depth_noise_m
+        depth_m += noise[n:-1]
+        depth_m += g.ground_plane_noise_m * noise[-1]
+    return depth_m, force_n
 
 
 def apparent_alpha_ncm3(
@@ -425,13 +481,55 @@ def measure_footstep(
     point = np.asarray(xy, dtype=float)
     if point.shape != (2,):
         raise ValueError(f"xy must have shape (2,), got {point.shape}")
+    g = _gait(gait)
+    if not isinstance(toe, Toe):
+        raise TypeError(f"toe must be a Toe, got {type(toe).__name__}")
     strength, thickness = field.crust_at(point)
-    trace = simulate_footstep(
-        float(field.alpha_at(point)),
-        rng,
-        gait=gait,
-        toe=toe,
-        crust_strength_ncm2=float(strength),
-        crust_thickness_cm=float(thickness),
-    )
-    return estimate_penetration(trace.depth_m, trace.force_n, toe.area_cm2)
+    return _measure_at(float(field.alpha_at(point)), float(strength), float(thickness), rng, g,
+                       toe)
+
+
+def measure_footsteps(
+    field: RegolithFieldLike,
+    xy: np.ndarray,
+    rng: np.random.Generator | None,
+    gait: str | Gait = "crawl_n_sense",
+    toe: Toe = SPIRIT_TOE,
+) -> list[PenetrationEstimate]:
+    """:func:`measure_footstep` at k points in order, with one field lookup for all of them.
+
+    The sensor noise is drawn from ``rng`` footstep by footstep, so the estimates equal k
+    calls of :func:`measure_footstep` in the same order. The environment calls this once per
+    scout and step: the simulated press and the fit skip the argument checks of
+    :func:`simulate_footstep` and :func:`estimate_penetration` (the trace is finite by
+    construction) and give the same values.
+
+    Args:
+        field: the true regolith field (``alpha_at``, ``crust_at``).
+        xy: (k, 2) toe positions ``(x, y)`` [m].
+        rng: sensor-noise generator; None: noise-free.
+        gait: a :class:`Gait` or a key of :data:`GAITS`.
+        toe: the toe.
+
+    Returns:
+        The k estimates, in the order of ``xy``.
+    """
+    points = np.asarray(xy, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f"xy must have shape (k, 2), got {points.shape}")
+    g = _gait(gait)
+    if not isinstance(toe, Toe):
+        raise TypeError(f"toe must be a Toe, got {type(toe).__name__}")
+    if points.shape[0] == 0:
+        return []
+    strength, thickness = field.crust_at(points)
+    return [_measure_at(a, s, h, rng, g, toe) for a, s, h in
+            zip(field.alpha_at(points).tolist(), strength.tolist(), thickness.tolist())]
+
+
+def _measure_at(alpha_ncm3: float, crust_strength_ncm2: float, crust_thickness_cm: float,
+                rng: np.random.Generator | None, g: Gait, toe: Toe) -> PenetrationEstimate:
+    """Simulate and fit one footstep on ground read from the field (checked here)."""
+    alpha, sigma_c, h_c = _ground(alpha_ncm3, crust_strength_ncm2, crust_thickness_cm)
+    depth_m, force_n = _press(alpha, rng, g, toe, sigma_c, h_c, None, 0.0)
+    return _fit_press(depth_m, force_n, toe.area_cm2)
