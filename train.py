@@ -70,8 +70,6 @@ def load_for_resume(cfg: TrainConfig, path: Path, venv):
     """A checkpoint of ``cfg.algo`` attached to ``venv``, with its SAC replay buffer."""
     from stable_baselines3 import PPO, SAC
 
-    if not path.is_file():
-        raise FileNotFoundError(2, "no such checkpoint", str(path))
     model = (PPO if cfg.algo == "ppo" else SAC).load(path, env=venv, device="cpu")
     buf = replay_buffer_path(path)
     if cfg.algo == "sac" and buf.is_file():
@@ -103,6 +101,8 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
     from lsrc_env.training.plots import plot_learning_curve
 
     t0 = time.perf_counter()
+    if resume is not None and not resume.is_file():
+        raise FileNotFoundError(2, "no such checkpoint", str(resume))
     out = Path(cfg.out_dir)
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(), sort_keys=False))

@@ -50,8 +50,8 @@ checkpoint:
   every_steps: 50000
   save_replay_buffer: true
 out_dir: out/train_scout
-smoke:                    # train.py --smoke: ~3000 steps, short episodes
-  total_timesteps: 3072
+smoke:                    # train.py --smoke: ~2000 steps, short episodes
+  total_timesteps: 2048
   out_dir: out/train_scout_smoke
   env:
     budget_m: 10.0
