@@ -74,7 +74,11 @@ def split_of(seed: int) -> Split:
     seed = _check_index("seed", seed)
     if seed >> 63:
         raise ValueError(f"seed must be < 2**63, got {seed}")
-    return Split(seed >> _LOW_BITS)
+    tag = seed >> _LOW_BITS
+    if tag not in set(Split):
+        raise ValueError(f"seed {seed} has split tag {tag}; allowed tags: 0 (train), "
+                         "1 (validation), 2 (test)")
+    return Split(tag)
 
 
 def core_seed(seed: int) -> int:
