@@ -1,7 +1,7 @@
 """Train a scout coverage policy with stable-baselines3 (PPO or SAC).
 
     python train.py [--config configs/train_scout.yaml] [--smoke] [--resume CHECKPOINT.zip]
-                    [--total-steps N] [--out DIR] [--no-progress]
+                    [--total-steps N] [--out DIR] [--set KEY=VALUE ...] [--no-progress]
 
 The config (``configs/train_scout.yaml``, validated: an unknown key is an error naming it)
 picks the algorithm, seeds, total steps, network, reward weights (passed into the env
@@ -36,7 +36,7 @@ from lsrc_env.training.config import (
     TrainConfig,
     env_config,
     load_train_config,
-    train_config_from_dict,
+    merge_train_overrides,
 )
 from lsrc_env.training.envs import limit_threads
 from lsrc_env.training.seeds import Split, episode_seeds
@@ -138,6 +138,21 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
     return final
 
 
+def _deep_set(overrides: dict, item: str) -> dict:
+    """``overrides`` with ``"a.b.c=VALUE"`` set (VALUE parsed as YAML)."""
+    key, sep, text = item.partition("=")
+    if not sep or not key:
+        raise ConfigError(f"--set takes KEY=VALUE with a dotted KEY, got {item!r}")
+    *parents, last = key.split(".")
+    node = overrides
+    for part in parents:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"--set {item!r}: {part!r} is set to a value already")
+    node[last] = yaml.safe_load(text)
+    return overrides
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
     p.add_argument("--config", default="configs/train_scout.yaml", help="training YAML")
@@ -146,6 +161,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--total-steps", type=int, default=None,
                    help="override total_timesteps (the target step count, resumed or not)")
     p.add_argument("--out", default=None, help="override out_dir")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any config key by its dotted path (value in YAML), e.g. "
+                        "--set env.mode=cooperative --set ppo.learning_rate=1e-4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     limit_threads()
@@ -155,8 +173,10 @@ def main(argv: list[str] | None = None) -> int:
             cfg = cfg.with_smoke()
         upd = {k: v for k, v in (("total_timesteps", args.total_steps), ("out_dir", args.out))
                if v is not None}
+        for item in args.set:
+            upd = _deep_set(upd, item)
         if upd:
-            cfg = train_config_from_dict({**cfg.model_dump(), **upd}, source="command line")
+            cfg = merge_train_overrides(cfg, upd, source="command line")
         train(cfg, resume=args.resume, progress=not args.no_progress)
     except (ConfigError, FileNotFoundError) as err:
         print(f"train.py: error: {err}", file=sys.stderr)

@@ -164,6 +164,10 @@ def test_command_line_errors_exit_2(tmp_path, capsys):
     assert "no such checkpoint" in capsys.readouterr().err
     assert train.main(["--smoke", "--total-steps", "0"]) == 2
     assert "total_timesteps" in capsys.readouterr().err
+    assert train.main(["--smoke", "--set", "env.budgett=3"]) == 2
+    assert "env.budgett: unknown key" in capsys.readouterr().err
+    assert train.main(["--smoke", "--set", "n_envs"]) == 2
+    assert "--set takes KEY=VALUE" in capsys.readouterr().err
 
 
 def test_sac_in_one_process_saves_and_reloads_its_replay_buffer(tmp_path):

@@ -17,7 +17,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from lsrc_env.config import ConfigError, EnvConfig, ScoutRewardConfig, merge_overrides
 from lsrc_env.env.core import resolve_config
 
-__all__ = ["TrainConfig", "env_config", "load_train_config", "train_config_from_dict"]
+__all__ = ["TrainConfig", "env_config", "load_train_config", "merge_train_overrides",
+           "train_config_from_dict"]
 
 PosInt = Annotated[int, Field(ge=1)]
 Pos = Annotated[float, Field(gt=0.0)]
@@ -120,7 +121,7 @@ class TrainConfig(_Strict):
 
     def with_smoke(self) -> TrainConfig:
         """This config with the ``smoke`` overrides applied (and ``smoke`` emptied)."""
-        return _merged(self, self.smoke, keep_smoke=False)
+        return merge_train_overrides(self, self.smoke, keep_smoke=False)
 
 
 def _format(err: ValidationError, source: str) -> str:
@@ -143,7 +144,10 @@ def _allowed(loc: tuple) -> list[str]:
     return list(model.model_fields)
 
 
-def _merged(cfg: TrainConfig, overrides: dict[str, Any], keep_smoke: bool = True) -> TrainConfig:
+def merge_train_overrides(cfg: TrainConfig, overrides: dict[str, Any],
+                          keep_smoke: bool = True, source: str = "<smoke overrides>"
+                          ) -> TrainConfig:
+    """A copy of ``cfg`` with nested ``overrides`` merged in and re-validated."""
     def deep(base: dict, upd: dict) -> dict:
         out = dict(base)
         for k, v in upd.items():
@@ -153,7 +157,7 @@ def _merged(cfg: TrainConfig, overrides: dict[str, Any], keep_smoke: bool = True
     data = deep(cfg.model_dump(), overrides)
     if not keep_smoke:
         data["smoke"] = {}
-    return train_config_from_dict(data, source="<smoke overrides>")
+    return train_config_from_dict(data, source=source)
 
 
 def train_config_from_dict(data: dict[str, Any] | None, source: str = "<dict>") -> TrainConfig:
