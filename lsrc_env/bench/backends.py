@@ -77,10 +77,16 @@ def _local(fn, tasks, workers) -> Iterator[Any]:
         for task in tasks:
             yield fn(task)
         return
-    ctx = multiprocessing.get_context("spawn")
-    # The pool's __exit__ terminates the workers, also when the generator is closed early.
-    with ctx.Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
+    pool = multiprocessing.get_context("spawn").Pool(min(workers, len(tasks)),
+                                                     initializer=_ignore_sigint)
+    try:
         yield from pool.imap_unordered(fn, tasks, chunksize=1)
+        pool.close()  # let the workers exit by themselves: they release what they hold
+    except BaseException:  # also GeneratorExit: the caller stopped early
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
 
 
 def _ray(fn, tasks, workers, address) -> Iterator[Any]:

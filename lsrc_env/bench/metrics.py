@@ -53,6 +53,9 @@ COLUMNS: tuple[Column, ...] = (
     Column("seed", "int", "episode seed (field texture, sensor noise, spawns)"),
     Column("config_sha", "str", "first 12 hex digits of the SHA-256 of the run's config"),
     Column("success", "bool", "every goal reached, not immobilised, no error"),
+    Column("outcome", "str", "how the run ended: success, immobilised, plan_ended (the plan "
+                             "stopped short of the goals: a stall or an unreachable goal), "
+                             "time_limit (the episode ran out) or error"),
     Column("goals_reached", "int", "science targets reached, in order"),
     Column("goals_total", "int", "science targets chosen from the scout's maps"),
     Column("immobilised", "bool", "the environment's immobilisation detector fired"),
@@ -88,8 +91,8 @@ def row_key(row: dict[str, Any]) -> tuple[str, str, str, int]:
 
 
 def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stalls: int,
-                path_length_m: float, time_s: float, slip_max: float, mean_speed_mps: float,
-                planning_time_s: float, trail: np.ndarray, dt_s: float,
+                plan_ended: bool, path_length_m: float, time_s: float, slip_max: float,
+                mean_speed_mps: float, planning_time_s: float, trail: np.ndarray, dt_s: float,
                 p_stuck_at: np.ndarray, science_at_targets: np.ndarray,
                 footsteps: int) -> dict[str, Any]:
     """The metric columns of one finished run.
@@ -98,6 +101,7 @@ def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stal
         goals_reached, goals_total, immobilised, path_length_m, time_s, slip_max,
             mean_speed_mps, planning_time_s: the run's result (``mission.RunResult``).
         stalls: number of the run's plans that reported a stall.
+        plan_ended: the rover followed its plan to the end.
         trail: (T, 5) the run's steps as the environment recorded them: time [s], x [m],
             y [m], speed [m/s], TRUE slip at the step's start.
         dt_s: environment time step [s].
@@ -122,9 +126,12 @@ def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stal
     if not 0 <= goals_reached <= goals_total:
         raise ValueError(f"goals_reached must be in [0, {goals_total}], got {goals_reached}")
     success = goals_reached == goals_total and not immobilised
+    outcome = ("success" if success else "immobilised" if immobilised
+               else "plan_ended" if plan_ended else "time_limit")
     steps = len(trail)
     return {
         "success": success,
+        "outcome": outcome,
         "goals_reached": int(goals_reached),
         "goals_total": int(goals_total),
         "immobilised": bool(immobilised),
@@ -149,9 +156,10 @@ def failed_metrics(error: BaseException, goals_total: int = 0, footsteps: int = 
     """Metric columns of a run that raised: no success, undefined (NaN) measurements."""
     message = " ".join(f"{type(error).__name__}: {error}".split())  # one CSV line
     row: dict[str, Any] = {c.name: math.nan for c in COLUMNS if c.kind == "float"}
-    return row | {"success": False, "goals_reached": 0, "goals_total": int(goals_total),
-                  "immobilised": False, "stalls": 0, "footsteps": int(footsteps),
-                  "science_available": float(science_available), "error": message}
+    return row | {"success": False, "outcome": "error", "goals_reached": 0,
+                  "goals_total": int(goals_total), "immobilised": False, "stalls": 0,
+                  "footsteps": int(footsteps), "science_available": float(science_available),
+                  "error": message}
 
 
 def format_row(row: dict[str, Any]) -> list[str]:

@@ -1,7 +1,8 @@
 """A sweep's summary: per scenario × rover × planner, rates and means with 95 % CIs.
 
-Rates (success, immobilised, stalled) carry **Wilson score** intervals, which stay inside
-[0, 1] and are sensible at 0/n and n/n, where the normal approximation collapses to a point.
+Rates (success, immobilised, stalled, out of time) carry **Wilson score** intervals, which
+stay inside [0, 1] and are sensible at 0/n and n/n, where the normal approximation collapses
+to a point.
 Means carry **Student-t** intervals (mean ± t₀.₉₇₅,ₙ₋₁ · s/√n; undefined for n < 2). A run
 that raised counts as a failure in the rates and is left out of the means; the time to the
 goals is averaged over the successful runs only (its ``n`` says how many).
@@ -42,6 +43,7 @@ RATE_METRICS: dict[str, Any] = {
     "success": lambda r: bool(r["success"]),
     "immobilised": lambda r: bool(r["immobilised"]),
     "stalled": lambda r: r["stalls"] > 0,
+    "time_limit": lambda r: r["outcome"] == "time_limit",
 }
 #: Means over the runs where the column is defined (not NaN).
 MEAN_METRICS = ("goals_reached", "path_length_m", "time_s", "time_to_goals_s", "p_stuck_max",
@@ -81,7 +83,10 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     p = successes / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # At 0/n and n/n the outer end is exactly 0 or 1 (rounding would put it beside p).
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return float(lo), float(hi)
 
 
 def t_interval(values: Iterable[float], confidence: float = 0.95
@@ -160,6 +165,7 @@ _TABLE = (
     ("plan ms", lambda m: _mean_text(m["planning_time_s"], scale=1e3, digits=0)),
     ("stalled", lambda m: _count_text(m["stalled"])),
     ("immobilised", lambda m: _count_text(m["immobilised"])),
+    ("timed out", lambda m: _count_text(m["time_limit"])),
 )
 
 

@@ -375,6 +375,7 @@ def run_cell(cell: Cell) -> list[dict[str, Any]]:
         metrics = run_metrics(
             goals_reached=result.goals_reached, goals_total=result.goals_total,
             immobilised=result.stuck, stalls=sum(p.stalled for p in agent.plans),
+            plan_ended=agent.finished,
             path_length_m=result.path_length_m, time_s=result.time_s,
             slip_max=result.max_slip, mean_speed_mps=result.mean_speed_mps,
             planning_time_s=sum(p.planning_time_s for p in agent.plans), trail=trail,
