@@ -21,6 +21,8 @@ from lsrc_env.training.evaluate import (
     EvalSettings,
     evaluate,
     evaluate_episode,
+    interval,
+    pooled,
     recall_at_precision,
 )
 from lsrc_env.training.policies import BoustrophedonPolicy, RandomPolicy, load_policy
@@ -132,6 +134,18 @@ def test_recall_at_precision_matches_brute_force(pairs, p_min):
     assert got == pytest.approx(best)
 
 
+def test_intervals_wilson_for_success_t_for_the_rest():
+    mean, lo, hi, n = interval([1.0] * 10, "rover_success")
+    assert (mean, n) == (1.0, 10)
+    assert lo == pytest.approx(0.7225, abs=1e-4) and hi == pytest.approx(1.0)  # Wilson, 10/10
+    mean, lo, hi, n = interval([1.0, 2.0, 3.0, np.nan], "rmse_ncm3")
+    assert (mean, n) == (2.0, 3)
+    assert hi - mean == pytest.approx(4.303 / math.sqrt(3), abs=1e-3)  # t(0.975, 2) = 4.303
+    _, lo, hi, n = interval([0.0, 1.0], "route_recall")
+    assert (lo, hi, n) == (0.0, 1.0, 2)  # a ratio's t interval is clipped to [0, 1]
+    assert math.isnan(interval([], "rmse_ncm3")[0])
+
+
 def test_a_perfect_detector_scores_one():
     truth = np.random.default_rng(0).random(100) < 0.2
     assert recall_at_precision(truth.astype(float), truth, 1.0) == 1.0
@@ -169,6 +183,12 @@ def test_scores_are_consistent(boustrophedon_rows):
                       "route_recall_at_p"):
                 assert math.isnan(r[k]) or 0.0 <= r[k] <= 1.0
             assert r["rover_success"] == float(r["rover_goals"] == 1 and not r["rover_stuck"])
+            assert r["route_hits"] <= min(r["route_hazard_cells"], r["route_detected_cells"])
+            if r["route_hazard_cells"]:
+                assert r["route_recall"] == r["route_hits"] / r["route_hazard_cells"]
+    recall, precision = pooled(rows)
+    hazards = sum(r["route_hazard_cells"] for r in rows)
+    assert math.isnan(recall) if hazards == 0 else 0.0 <= recall <= 1.0
 
 
 class Pocket:

@@ -48,13 +48,14 @@ from lsrc_env.sensing.logs import atomic_write_text
 from lsrc_env.training.policies import ScoutPolicy, load_policy
 from lsrc_env.training.seeds import Split, core_seed, episode_seeds
 
-__all__ = ["EvalSettings", "evaluate", "evaluate_episode", "format_summary",
-           "recall_at_precision", "register", "summarise"]
+__all__ = ["EvalSettings", "evaluate", "evaluate_episode", "format_summary", "interval",
+           "pooled", "recall_at_precision", "register", "summarise"]
 
 #: Columns of ``evaluation.csv``.
 FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
           "footsteps", "rmse_ncm3", "mean_std_ncm3", "hazard_cells", "recall", "precision",
-          "route_hazard_cells", "route_recall", "route_precision", "route_recall_at_p",
+          "route_hazard_cells", "route_detected_cells", "route_hits", "route_recall",
+          "route_precision", "route_recall_at_p",
           "rover_success", "rover_stuck", "rover_goals", "rover_time_s")
 
 #: Metrics in the printed table and the figure, with their labels.
@@ -62,7 +63,6 @@ SUMMARY_METRICS = {
     "rmse_ncm3": "map RMSE (N/cm³)",
     "mean_std_ncm3": "mean latent std (N/cm³)",
     "route_recall": "hazard recall, route corridor",
-    "route_precision": "hazard precision, route corridor",
     "route_recall_at_p": "route recall at precision ≥ p",
     "rover_success": "rover success rate",
 }
@@ -211,6 +211,8 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
             "recall": _ratio(int(hit.sum()), int(true_obstacle.sum())),
             "precision": _ratio(int(hit.sum()), int(detected.sum())),
             "route_hazard_cells": int(route_truth.sum()),
+            "route_detected_cells": int(route_det.sum()),
+            "route_hits": int((route_det & route_truth).sum()),
             "route_recall": _ratio(int((route_det & route_truth).sum()), int(route_truth.sum())),
             "route_precision": _ratio(int((route_det & route_truth).sum()),
                                       int(route_det.sum())),
@@ -254,36 +256,68 @@ def evaluate(policies: list[ScoutPolicy], env_cfg: EnvConfig, seeds: list[int],
     return rows
 
 
-def mean_ci(values, confidence: float = 0.95) -> tuple[float, float, int]:
-    """Mean, half-width of the t confidence interval, and n of the finite values."""
+#: Metrics bounded to [0, 1] (their t intervals are clipped) and binary ones (Wilson).
+_BOUNDED = {"recall", "precision", "route_recall", "route_precision", "route_recall_at_p"}
+_BINARY = {"rover_success", "rover_stuck"}
+
+
+def interval(values, metric: str, confidence: float = 0.95) -> tuple[float, float, float, int]:
+    """Mean and confidence interval of one metric over episodes (NaNs left out).
+
+    Binary metrics (rover success) get the Wilson score interval; the others Student's t
+    over episodes, clipped to [0, 1] for ratios.
+
+    Returns:
+        ``(mean, low, high, n)``; NaNs when n = 0 (and for the t bounds when n = 1).
+    """
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
     n = len(v)
     if n == 0:
-        return math.nan, math.nan, 0
+        return math.nan, math.nan, math.nan, 0
+    mean = float(v.mean())
+    z = stats.norm.ppf(0.5 + confidence / 2)
+    if metric in _BINARY:
+        centre = (mean + z * z / (2 * n)) / (1 + z * z / n)
+        half = z * math.sqrt(mean * (1 - mean) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+        return mean, centre - half, centre + half, n
     if n == 1:
-        return float(v[0]), math.nan, 1
-    half = stats.t.ppf(0.5 + confidence / 2, n - 1) * v.std(ddof=1) / math.sqrt(n)
-    return float(v.mean()), float(half), n
+        return mean, math.nan, math.nan, 1
+    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * v.std(ddof=1) / math.sqrt(n))
+    lo, hi = mean - half, mean + half
+    if metric in _BOUNDED:
+        lo, hi = max(lo, 0.0), min(hi, 1.0)
+    return mean, lo, hi, n
+
+
+def pooled(rows: list[dict]) -> tuple[float, float]:
+    """Route recall and precision over all cells of ``rows`` (hits / hazards, hits /
+    detections): stable where single episodes hold few hazards."""
+    hits = sum(r["route_hits"] for r in rows)
+    return (_ratio(hits, sum(r["route_hazard_cells"] for r in rows)),
+            _ratio(hits, sum(r["route_detected_cells"] for r in rows)))
 
 
 def summarise(rows: list[dict], metrics=tuple(SUMMARY_METRICS)) -> dict:
-    """``{policy: {metric: (budgets (B,), mean (B,), half-width (B,))}}`` (95 % CI)."""
+    """``{policy: {metric: (budgets (B,), mean (B,), low (B,), high (B,))}}`` (95 %)."""
     out: dict = {}
     for policy in dict.fromkeys(r["policy"] for r in rows):
         mine = [r for r in rows if r["policy"] == policy]
         budgets = sorted({r["budget_m"] for r in mine})
         out[policy] = {}
         for m in (*metrics, "walked_m"):
-            stats_b = [mean_ci([r[m] for r in mine if r["budget_m"] == b]) for b in budgets]
-            out[policy][m] = (np.array(budgets), np.array([s[0] for s in stats_b]),
-                              np.array([s[1] for s in stats_b]))
+            cis = np.array([interval([r[m] for r in mine if r["budget_m"] == b], m)[:3]
+                            for b in budgets]).reshape(len(budgets), 3)
+            out[policy][m] = (np.array(budgets), *cis.T)
     return out
 
 
 def format_summary(rows: list[dict], metrics=tuple(SUMMARY_METRICS)) -> str:
-    """A text table: one line per policy and budget, each metric as mean ± 95 % CI [n]."""
-    head = ["policy", "budget_m", "walked_m", *metrics]
+    """A text table: one line per policy and budget; each metric as mean [95 % CI] over
+    episodes ((n): episodes where it is defined, if not all), then the pooled route recall
+    and precision."""
+    head = ["policy", "budget_m", "walked_m", *metrics, "pooled_route_recall",
+            "pooled_route_precision"]
     lines = []
     for policy in dict.fromkeys(r["policy"] for r in rows):
         mine = [r for r in rows if r["policy"] == policy]
@@ -291,9 +325,10 @@ def format_summary(rows: list[dict], metrics=tuple(SUMMARY_METRICS)) -> str:
             at = [r for r in mine if r["budget_m"] == b]
             cells = [policy, f"{b:g}", f"{np.mean([r['walked_m'] for r in at]):.1f}"]
             for m in metrics:
-                mean, half, n = mean_ci([r[m] for r in at])
-                cells.append("n/a" if n == 0 else
-                             f"{mean:.3f} ± {half:.3f}" + ("" if n == len(at) else f" [{n}]"))
+                mean, lo, hi, n = interval([r[m] for r in at], m)
+                text = "n/a" if n == 0 else f"{mean:.3f} [{lo:.2f}, {hi:.2f}]"
+                cells.append(text + ("" if n in (0, len(at)) else f" ({n})"))
+            cells += [f"{v:.3f}" for v in pooled(at)]
             lines.append(cells)
     widths = [max(len(h), *(len(c[j]) for c in lines)) for j, h in enumerate(head)]
     fmt = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
@@ -355,7 +390,7 @@ def _cmd_evaluate(args) -> int:
     plot_comparison(summarise(rows), tmp, SUMMARY_METRICS)
     os.replace(tmp, out / "comparison.png")
     print(format_summary(rows))
-    print(f"{args.episodes} {args.split} fields from {args.config}; 95 % t intervals over "
-          f"episodes ([n]: episodes where the metric is defined); wrote "
-          f"{out}/evaluation.csv, comparison.png")
+    print(f"{args.episodes} {args.split} fields from {args.config}; 95 % intervals over "
+          f"episodes (Wilson for rover success, t otherwise; (n): episodes where the metric "
+          f"is defined); wrote {out}/evaluation.csv, comparison.png")
     return 0

@@ -70,10 +70,11 @@ def plot_learning_curve(run_dir: str | Path, path: str | Path, window: int = 100
 
 
 def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str]) -> None:
-    """One panel per metric: mean ± 95 % CI against distance walked, one line per policy.
+    """One panel per metric: mean and 95 % interval against distance walked, one line per
+    policy.
 
     Args:
-        summary: ``{policy: {metric: (budgets (B,), mean (B,), half_width (B,))}}``.
+        summary: ``{policy: {metric: (budgets (B,), mean (B,), low (B,), high (B,))}}``.
         path: output PNG.
         metrics: ``{metric: axis label}``, in panel order.
     """
@@ -84,9 +85,10 @@ def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str]) ->
     for k, (metric, label) in enumerate(metrics.items()):
         ax = fig.add_subplot(rows, cols, k + 1)
         for j, (policy, by_metric) in enumerate(summary.items()):
-            b, m, h = by_metric[metric]
-            ax.errorbar(b, m, yerr=h, marker="o", ms=3, capsize=3, color=f"C{j}",
-                        label=policy)
+            b, m, lo, hi = by_metric[metric]
+            err = np.nan_to_num(np.vstack([m - lo, hi - m]), nan=0.0)
+            ax.errorbar(b + 0.4 * (j - 1), m, yerr=err, marker="o", ms=3, capsize=3,
+                        color=f"C{j}", label=policy)
         ax.set_xlabel("distance walked (m)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
