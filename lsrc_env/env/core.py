@@ -11,11 +11,20 @@ One step of length ``dt_s``:
 2. each scout walks ``action * gait speed`` and measures at every footstep it passes (a
    simulated force-depth trace at the TRUE field, the estimator, then the exact incremental
    GP update of the strength and fitness maps);
-3. if the maps changed, each rover's risk maps are recomputed from the ESTIMATED mean and
-   std (closed loop: the scout keeps mapping while rovers move);
+3. if the maps changed, each rover's P(stuck) map is recomputed from the ESTIMATED mean and
+   std (closed loop: the scout keeps mapping while rovers move), and so are the observation
+   layers; a rover's full risk maps (slip, speed, obstacles, torque) are computed from the
+   same maps when first read (:attr:`ScoutRoverCore.risk`);
 4. each rover moves with its command reduced by the slip its locomotion model gives at the
    TRUE strength under it; sustained near-zero motion at a firm command is immobilisation;
 5. rewards, terminations and observations.
+
+Speed: one step costs about as much as MPE2's ``simple_spread_v3`` (benchmarks/
+env_throughput.py, ``docs/notes/performance.md``). Per step the core does the exact GP row
+update per footstep, one field lookup per scout (its footsteps) and one for all rovers,
+scalar rover models in Python floats, the P(stuck) maps only, and window slices of
+preallocated padded layers; everything else is computed when read. The arithmetic is that of
+the straightforward version, value for value (a regression test pins episodes to the bit).
 
 Randomness: one ``numpy.random.SeedSequence`` per ``reset(seed=...)``, spawned into child
 generators for the field, the sensor noise and the spawns/goals, so episodes are
@@ -38,9 +47,9 @@ import numpy as np
 from lsrc_env.config import EnvConfig, config_from_dict, load_config, merge_overrides
 from lsrc_env.env.state import RoverState, ScoutState
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
-from lsrc_env.risk.maps import get_rover, risk_maps
+from lsrc_env.risk.maps import RiskMaps, get_rover, risk_maps, stuck_probability
 from lsrc_env.science import ScienceWeights, science_reward
-from lsrc_env.sensing.footstep import GAITS, SPIRIT_TOE, measure_footstep
+from lsrc_env.sensing.footstep import GAITS, SPIRIT_TOE, measure_footsteps
 from lsrc_env.terrain.fields import RegolithField
 
 N_MAP_CHANNELS = 4  # strength mean, latent std, fitness, risk (own rover or worst rover)
@@ -133,9 +142,15 @@ class _Footsteps:
     walked_m: list = field(default_factory=list)  # scout odometer at each footstep
 
 
-def _clip_unit_disc(a: np.ndarray) -> np.ndarray:
-    n = float(np.hypot(a[0], a[1]))
-    return a / n if n > 1.0 else a
+def _unit_disc(x: float, y: float) -> tuple[float, float]:
+    """(x, y) clipped to [-1, 1]² and then to the unit disc, in Python floats.
+
+    ``np.hypot`` rather than ``math.hypot``: they round differently in the last bit, and the
+    norm decides the commanded velocity.
+    """
+    x, y = min(max(x, -1.0), 1.0), min(max(y, -1.0), 1.0)
+    n = float(np.hypot(x, y))
+    return (x / n, y / n) if n > 1.0 else (x, y)
 
 
 def _point_segment_distance(p, a, b) -> float:
@@ -189,6 +204,11 @@ class ScoutRoverCore:
             raise ValueError("simulate_rovers=False needs at least one scout in the config")
         self.gaits = [GAITS[s.gait] for s in self.cfg.scouts]
         self.rover_models = [get_rover(r.type, payload_kg=r.payload_kg) for r in self.cfg.rovers]
+        self._critical_alpha = [m.critical_alpha_ncm3 for m in self.rover_models]
+        self._v_max = [m.nominal_speed_mps for m in self.rover_models]
+        # agent -> (is_scout, index): list.index() on every observe/info call adds up.
+        self._index = {**{a: (True, i) for i, a in enumerate(self.scout_names)},
+                       **{a: (False, i) for i, a in enumerate(self.rover_names)}}
         self.window = self.cfg.observation.window_cells
         self._master: np.random.Generator | None = None
         self.reset(seed=0)
@@ -214,7 +234,10 @@ class ScoutRoverCore:
         if not isinstance(self.field, RegolithField):
             raise TypeError(f"field_generator must return a RegolithField, got "
                             f"{type(self.field).__name__}")
-        xmin, xmax, ymin, ymax = self.field.extent
+        xmin, xmax, ymin, ymax = self._extent = self.field.extent
+        # Observation normalisation: field centre, half-extent, diagonal.
+        self._norm = (0.5 * (xmin + xmax), 0.5 * (xmax - xmin), 0.5 * (ymin + ymax),
+                      0.5 * (ymax - ymin), math.hypot(xmax - xmin, ymax - ymin))
         self.grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, cfg.map.resolution_m)
         self._alloc_layers()
         prior = cfg.map.prior_mean
@@ -243,7 +266,7 @@ class ScoutRoverCore:
             s.trail_xy.append(s.pos_m.copy())
         for r in self.rovers:
             r.trail.append((0.0, *r.pos_m, 0.0, 0.0))
-        self._route_weight = self._route_weights()
+        self._set_route_weights()
         self.slope_deg = self.field.slope_at(self.grid.xy).reshape(self.grid.shape)
         self._steep = self.slope_deg > cfg.risk.max_slope_deg
         self._maps_dirty = True
@@ -301,6 +324,11 @@ class ScoutRoverCore:
             goals.append(pool[rng.integers(len(pool))])
         return np.asarray(goals, dtype=float)
 
+    def _set_route_weights(self) -> None:
+        """The scout reward's cell weights and their normaliser (after the routes change)."""
+        self._route_weight = self._route_weights()
+        self._route_norm = self.cfg.map.signal_var * float(self._route_weight.sum())
+
     def _route_weights(self) -> np.ndarray:
         """Per-cell weight (G,) = 1 + w_route * closeness to the rovers' start->goal routes
         (``routes_xy``: simulated or virtual rovers)."""
@@ -329,7 +357,7 @@ class ScoutRoverCore:
         r.goal_idx = 0
         r.goal_times_s.clear()
         self.routes_xy[i] = np.vstack([r.pos_m, goals])
-        self._route_weight = self._route_weights()
+        self._set_route_weights()
         self._prev_goal_dist[i] = self._goal_distance(r)
 
     # ------------------------------------------------------------------ maps
@@ -345,12 +373,13 @@ class ScoutRoverCore:
         self._padded = np.ones((N_MAP_CHANNELS, ny + 2 * p, nx + 2 * p), dtype=np.float32)
         self._padded_rover = np.ones((len(self.rover_models), ny + 2 * p, nx + 2 * p),
                                      dtype=np.float32)
+        self._border_prior: float | None = None  # the prior the border of channel 0 holds
         # Cell lookup of a point: the map grid is uniform (MapGrid.from_extent).
         self._cell_origin = (float(self.grid.x_m[0]), float(self.grid.y_m[0]))
         self._cell_size = (float(self.grid.x_m[1] - self.grid.x_m[0]) if nx > 1 else 1.0,
                            float(self.grid.y_m[1] - self.grid.y_m[0]) if ny > 1 else 1.0)
 
-    def _cell_of(self, xy: np.ndarray) -> tuple[int, int]:
+    def _cell_of(self, xy) -> tuple[int, int]:
         """``(iy, ix)`` of the map cell holding the point ``xy`` (2,) (clamped to the grid)."""
         ny, nx = self.grid.shape
         ix = round((float(xy[0]) - self._cell_origin[0]) / self._cell_size[0])
@@ -362,32 +391,55 @@ class ScoutRoverCore:
         return (np.log10(np.clip(alpha_ncm3, 10.0**lo, 10.0**hi)) - lo) * (2.0 / (hi - lo)) - 1.0
 
     def _refresh_maps(self) -> None:
-        """Recompute map-derived layers after new measurements (closed loop)."""
+        """Recompute map-derived layers after new measurements (closed loop).
+
+        Per refresh only what every step reads: the observation layers and each rover's
+        P(stuck) (its reward and its window). The full :attr:`risk` maps wait until read.
+        """
         if not self._maps_dirty:
             return
-        # A "running" prior has no mean before the first footstep: read 1 N/cm³ until then.
-        mean = np.nan_to_num(self.mapper.mean_map(), nan=1.0)
-        self._var = self.mapper.alpha_gp.var
+        gp = self.mapper.alpha_gp
+        if math.isnan(gp.prior_mean_value):
+            # A "running" prior has no mean before the first footstep: read 1 N/cm³ until then.
+            mean = np.ones(self.grid.shape)
+        else:
+            mean = self.mapper.mean_map()
+        self._var = gp.var
         std = np.sqrt(self._var).reshape(self.grid.shape)
-        fit = self.mapper.fitness_map()
-        thr = self.cfg.risk.threshold
-        # Obstacles: P(stuck) above the threshold, or slopes too steep to drive (LiDAR, known
-        # before scouting; the paper's rover corridors are where slope < 15°).
-        self.risk = [dataclasses.replace(r, obstacle=r.obstacle | self._steep)
-                     for r in (risk_maps(mean, std, m, threshold=thr)
-                               for m in self.rover_models)]
-        # The prior (the border value) moves with a running prior mean, so refill it.
-        self._padded[0] = self._normalised_log_alpha(self._prior_value())
+        self._mean_ncm3, self._std_ncm3 = mean, std
+        self._p_stuck = [stuck_probability(mean, std, crit) for crit in self._critical_alpha]
+        self._risk: list[RiskMaps] | None = None
+        prior = self._prior_value()
+        if prior != self._border_prior:
+            # The border reads the prior, which moves with a running prior mean.
+            self._padded[0] = self._normalised_log_alpha(prior)
+            self._border_prior = prior
         inner = self._padded[(slice(None), *self._interior)]
         inner[0] = self._normalised_log_alpha(mean)
         np.minimum(std * (1.0 / math.sqrt(self.cfg.map.signal_var)), 1.0, out=inner[1],
                    casting="same_kind")
-        inner[2] = fit
-        for k, r in enumerate(self.risk):
-            self._padded_rover[(k, *self._interior)] = r.p_stuck
+        inner[2] = self.mapper.fitness_map()
+        for k, p_stuck in enumerate(self._p_stuck):
+            self._padded_rover[(k, *self._interior)] = p_stuck
         # The worst rover's P(stuck) (float32 like the layers; 0 without rovers).
         inner[3] = self._padded_rover[(slice(None), *self._interior)].max(axis=0, initial=0.0)
         self._maps_dirty = False
+
+    @property
+    def risk(self) -> list[RiskMaps]:
+        """Each configured rover's risk maps from the current estimated maps.
+
+        Computed on the first read after the maps change (the step itself needs only
+        P(stuck)). Obstacles: P(stuck) above ``risk.threshold``, or slopes above
+        ``risk.max_slope_deg`` (LiDAR, known before scouting; the paper's rover corridors are
+        where slope < 15°).
+        """
+        if self._risk is None:
+            thr = self.cfg.risk.threshold
+            self._risk = [dataclasses.replace(r, obstacle=r.obstacle | self._steep)
+                          for r in (risk_maps(self._mean_ncm3, self._std_ncm3, m, threshold=thr)
+                                    for m in self.rover_models)]
+        return self._risk
 
     def estimated_maps(self, agent: str) -> EstimatedMaps:
         """The estimated maps an agent may use (never the truth)."""
@@ -422,9 +474,8 @@ class ScoutRoverCore:
     # ------------------------------------------------------------------ step
     def alive(self, agent: str) -> bool:
         """Whether ``agent`` still acts (scout: budget left; rover: not stuck, goals left)."""
-        if agent in self.scout_names:
-            return not self.scouts[self.scout_names.index(agent)].done
-        return not self.rovers[self.rover_names.index(agent)].done
+        is_scout, i = self._index[agent]
+        return not (self.scouts[i].done if is_scout else self.rovers[i].done)
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict]:
         """Advance the world by ``dt_s``.
@@ -459,18 +510,22 @@ class ScoutRoverCore:
             off_field = self._move_scout(i, a, dt, steps)
             rewards[name] -= w_scout.w_effort * float(a @ a) + w_scout.w_out_of_bounds * off_field
         self._add_footsteps(steps, [self.t_s + dt] * len(steps.xy))
-        # A team reward: every scout is paid for all the uncertainty removed this step.
-        gain = var_before - float(self._route_weight @ self._var)
-        norm = self.cfg.map.signal_var * float(self._route_weight.sum())
+        # A team reward: every scout is paid for all the uncertainty removed this step
+        # (exactly 0 without footsteps: the maps did not change).
+        gain = var_before - float(self._route_weight @ self._var) if steps.xy else 0.0
         for name in self.scout_names:
             if name in acts:
-                rewards[name] += w_scout.w_info * 100.0 * gain / norm
+                rewards[name] += w_scout.w_info * 100.0 * gain / self._route_norm
 
         self.t_s += dt
         self.cycle += 1
-        for i, name in enumerate(self.rover_names):
-            if name in acts:
-                rewards[name] += self._move_rover(i, acts[name], dt)
+        movers = [i for i, name in enumerate(self.rover_names) if name in acts]
+        if movers:
+            # The TRUE strength under every moving rover, in one field lookup.
+            alpha = self.field.alpha_at(np.array([self.rovers[i].pos_m for i in movers]))
+            for i, alpha_ncm3 in zip(movers, alpha.tolist()):
+                name = self.rover_names[i]
+                rewards[name] += self._move_rover(i, acts[name], dt, alpha_ncm3)
 
         terminations = {a: not self.alive(a) for a in live}
         infos = {a: self.agent_info(a) for a in live}
@@ -497,64 +552,85 @@ class ScoutRoverCore:
             if act.shape != (2,):
                 raise ValueError(f"action for {a} must have shape (2,) (normalised vx, vy), "
                                  f"got shape {act.shape}")
-            if not np.all(np.isfinite(act)):
-                raise ValueError(f"action for {a} must be finite, got {act.tolist()}")
-            out[a] = _clip_unit_disc(np.clip(act, -1.0, 1.0))
+            x, y = act.tolist()
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ValueError(f"action for {a} must be finite, got {[x, y]}")
+            out[a] = np.array(_unit_disc(x, y))
         return out
 
-    def _clamp(self, p: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _clamp(self, p) -> tuple[np.ndarray, bool]:
         """The point ``p`` (2,) moved inside the field, and whether it had to be moved."""
-        xmin, xmax, ymin, ymax = self.field.extent
-        q = np.array([min(max(p[0], xmin + _EDGE_M), xmax - _EDGE_M),
-                      min(max(p[1], ymin + _EDGE_M), ymax - _EDGE_M)])
-        return q, bool(q[0] != p[0] or q[1] != p[1])
+        x, y, moved = self._clamp_xy(float(p[0]), float(p[1]))
+        return np.array([x, y]), moved
 
-    def _walk(self, i: int, target: np.ndarray, steps: _Footsteps) -> None:
-        """Walk scout ``i`` straight toward ``target`` (inside the field) until it is reached
-        or the budget is spent, measuring the TRUE field at every footstep on the way."""
+    def _clamp_xy(self, x: float, y: float) -> tuple[float, float, bool]:
+        """:meth:`_clamp` in Python floats: ``(x, y, moved)``."""
+        xmin, xmax, ymin, ymax = self._extent
+        qx = min(max(x, xmin + _EDGE_M), xmax - _EDGE_M)
+        qy = min(max(y, ymin + _EDGE_M), ymax - _EDGE_M)
+        return qx, qy, qx != x or qy != y
+
+    def _walk(self, i: int, tx: float, ty: float, steps: _Footsteps) -> None:
+        """Walk scout ``i`` straight toward ``(tx, ty)`` (inside the field) until it is reached
+        or the budget is spent, noting a footstep every step length on the way (measured by
+        :meth:`_measure`)."""
         s = self.scouts[i]
-        seg = target - s.pos_m
-        length = math.hypot(seg[0], seg[1])
+        px, py = s.pos_m.tolist()
+        sx, sy = tx - px, ty - py
+        length = math.hypot(sx, sy)
         dist = min(length, s.budget_m - s.walked_m)
         if dist <= 0:
             return
-        u = seg / length
+        ux, uy = sx / length, sy / length
         walked = 0.0
-        # A footstep (and one measurement) every step length along the walked segment.
         while s.to_next_step_m <= dist - walked:
             walked += s.to_next_step_m
-            foot = s.pos_m + u * walked
-            est = measure_footstep(self.field, foot, self.rng_sensor, gait=self.gaits[i],
-                                   toe=SPIRIT_TOE)
-            steps.xy.append(foot)
-            steps.alpha_ncm3.append(est.alpha_ncm3)
-            steps.r2.append(est.r2)
+            steps.xy.append((px + ux * walked, py + uy * walked))
             steps.walked_m.append(s.walked_m + walked)
             s.footsteps += 1
             s.to_next_step_m = s.step_length_m
         s.to_next_step_m -= dist - walked
-        s.pos_m = s.pos_m + u * dist
+        s.pos_m = np.array([px + ux * dist, py + uy * dist])
         s.walked_m += dist
         if s.walked_m >= s.budget_m - 1e-9:
             s.done = True
+
+    def _measure(self, i: int, steps: _Footsteps) -> None:
+        """Measure the TRUE field at scout ``i``'s footsteps noted since the last call (one
+        simulated trace and fit each, the sensor noise drawn in footstep order)."""
+        new = steps.xy[len(steps.alpha_ncm3):]
+        if not new:
+            return
+        for est in measure_footsteps(self.field, np.array(new), self.rng_sensor,
+                                     gait=self.gaits[i], toe=SPIRIT_TOE):
+            steps.alpha_ncm3.append(est.alpha_ncm3)
+            steps.r2.append(est.r2)
 
     def _move_scout(self, i: int, act: np.ndarray, dt: float, steps: _Footsteps) -> bool:
         """One step of scout ``i`` at ``act`` × gait speed; True if the command left the field."""
         s = self.scouts[i]
         start = s.pos_m
-        target, off_field = self._clamp(start + act * self.gaits[i].speed_mps * dt)
-        self._walk(i, target, steps)
+        ax, ay = act.tolist()
+        v = self.gaits[i].speed_mps
+        px, py = start.tolist()
+        tx, ty, off_field = self._clamp_xy(px + ax * v * dt, py + ay * v * dt)
+        self._walk(i, tx, ty, steps)
+        self._measure(i, steps)
         s.vel_mps = (s.pos_m - start) / dt
         s.trail_xy.append(s.pos_m.copy())
         return off_field
 
     def _add_footsteps(self, steps: _Footsteps, times_s: list[float]) -> None:
-        """Map the gathered footsteps (one exact block update) and refresh the risk layers."""
+        """Map the gathered footsteps (one exact update) and refresh the map layers."""
         if not steps.xy:
             return
         self.footstep_times_s.extend(times_s)
-        self.mapper.add_measurements(np.asarray(steps.xy), np.asarray(steps.alpha_ncm3),
-                                     np.asarray(steps.r2))
+        if len(steps.xy) == 1:
+            self.mapper.add_measurement(np.array(steps.xy[0]), steps.alpha_ncm3[0],
+                                        steps.r2[0])
+        else:
+            self.mapper.add_measurements(np.array(steps.xy), np.array(steps.alpha_ncm3),
+                                         np.array(steps.r2))
         self._maps_dirty = True
         self._refresh_maps()
 
@@ -587,11 +663,12 @@ class ScoutRoverCore:
         speed = self.gaits[i].speed_mps
         walked_before = s.walked_m
         steps = _Footsteps()
-        for p in pts:
+        for p in pts.tolist():
             if s.done:
                 break
-            self._walk(i, self._clamp(p)[0], steps)
+            self._walk(i, *self._clamp_xy(*p)[:2], steps)
             s.trail_xy.append(s.pos_m.copy())
+        self._measure(i, steps)
         s.vel_mps = np.zeros(2)
         self._add_footsteps(steps, [self.t_s + (w - walked_before) / speed
                                     for w in steps.walked_m])
@@ -601,34 +678,41 @@ class ScoutRoverCore:
     def _goal_distance(self, r: RoverState) -> float:
         if r.goal_idx >= len(r.goals_xy):
             return 0.0
-        return float(np.hypot(*(r.goals_xy[r.goal_idx] - r.pos_m)))
+        gx, gy = r.goals_xy[r.goal_idx].tolist()
+        px, py = r.pos_m.tolist()
+        return float(np.hypot(gx - px, gy - py))  # np.hypot's rounding, see _unit_disc
 
-    def _move_rover(self, i: int, act: np.ndarray, dt: float) -> float:
-        """One step of rover ``i``; returns its reward."""
+    def _move_rover(self, i: int, act: np.ndarray, dt: float, alpha_ncm3: float) -> float:
+        """One step of rover ``i`` on TRUE strength ``alpha_ncm3``; returns its reward."""
         r = self.rovers[i]
-        model = self.rover_models[i]
         w = self.cfg.rewards.rover
-        v_max = model.nominal_speed_mps
-        perf = model.performance(float(self.field.alpha_at(r.pos_m)))
+        v_max = self._v_max[i]
+        perf = self.rover_models[i].performance(alpha_ncm3)
         # Where the command takes the rover on firm ground (the field edge stops it), then
         # the slip at the TRUE strength under it shortens that.
-        free, _ = self._clamp(r.pos_m + act * v_max * dt)
-        free_step = free - r.pos_m
+        ax, ay = act.tolist()
+        px, py = r.pos_m.tolist()
+        fx, fy, _ = self._clamp_xy(px + ax * v_max * dt, py + ay * v_max * dt)
+        dx, dy = fx - px, fy - py
+        ratio = perf.speed_mps / v_max
         start = r.pos_m
-        r.pos_m = start + free_step * (perf.speed_mps / v_max)
-        r.vel_mps = (r.pos_m - start) / dt
-        step_m = math.hypot(*(r.pos_m - start))
+        qx, qy = px + dx * ratio, py + dy * ratio
+        r.pos_m = np.array([qx, qy])
+        r.vel_mps = np.array([(qx - px) / dt, (qy - py) / dt])
+        step_m = math.hypot(qx - px, qy - py)
         r.path_length_m += step_m
-        if math.hypot(act[0], act[1]) > 0.05:
+        if math.hypot(ax, ay) > 0.05:
             r.max_slip = max(r.max_slip, perf.slip)
-        r.trail.append((self.t_s, *r.pos_m, step_m / dt, perf.slip))
+        r.trail.append((self.t_s, qx, qy, step_m / dt, perf.slip))
         # What the ground let the rover do against what its command (minus the edge) asked.
-        r.history.append((step_m, math.hypot(*free_step) / (v_max * dt)))
+        r.history.append((step_m, math.hypot(dx, dy) / (v_max * dt)))
 
-        reward = w.w_progress * (self._prev_goal_dist[i] - self._goal_distance(r))
-        iy, ix = self._cell_of(r.pos_m)
-        reward -= w.w_risk * float(self.risk[i].p_stuck[iy, ix]) * dt
+        dist = self._goal_distance(r)
+        reward = w.w_progress * (self._prev_goal_dist[i] - dist)
+        iy, ix = self._cell_of((qx, qy))
+        reward -= w.w_risk * float(self._p_stuck[i][iy, ix]) * dt
         tol = self.cfg.science.goal_tolerance_m
+        goals = r.goal_idx
         # A goal counts when the step's segment passes within tolerance (no overshooting).
         while (r.goal_idx < len(r.goals_xy)
                and _point_segment_distance(r.goals_xy[r.goal_idx], start, r.pos_m) <= tol):
@@ -636,7 +720,7 @@ class ScoutRoverCore:
             r.goal_times_s.append(self.t_s)
             reward += w.w_science
             r.history.clear()
-        self._prev_goal_dist[i] = self._goal_distance(r)
+        self._prev_goal_dist[i] = dist if r.goal_idx == goals else self._goal_distance(r)
         if not r.done and self._immobilised(r):
             r.stuck = True
             reward -= w.w_stuck
@@ -667,37 +751,36 @@ class ScoutRoverCore:
 
     def observe(self, agent: str) -> np.ndarray:
         """Observation vector (float32, every entry in [-1, 1]); layout in scout_rover_v0."""
-        if agent not in self.agent_names:
+        if agent not in self._index:
             raise KeyError(f"unknown agent {agent!r}; agents are {self.agent_names}")
-        xmin, xmax, ymin, ymax = self.field.extent
-        cx, sx = 0.5 * (xmin + xmax), 0.5 * (xmax - xmin)
-        cy, sy = 0.5 * (ymin + ymax), 0.5 * (ymax - ymin)
+        cx, sx, cy, sy, diag = self._norm
         k = self.window
-        if agent in self.scout_names:
-            i = self.scout_names.index(agent)
+        is_scout, i = self._index[agent]
+        if is_scout:
             s = self.scouts[i]
             vmax = self.gaits[i].speed_mps
-            head = [(s.pos_m[0] - cx) / sx, (s.pos_m[1] - cy) / sy, s.vel_mps[0] / vmax,
-                    s.vel_mps[1] / vmax, 1.0 - s.walked_m / s.budget_m]
-            pos = s.pos_m
+            px, py = s.pos_m.tolist()
+            vx, vy = s.vel_mps.tolist()
+            head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax,
+                    1.0 - s.walked_m / s.budget_m]
             risk_layer = None
         else:
-            i = self.rover_names.index(agent)
             r = self.rovers[i]
-            vmax = self.rover_models[i].nominal_speed_mps
-            diag = math.hypot(xmax - xmin, ymax - ymin)
+            vmax = self._v_max[i]
+            px, py = r.pos_m.tolist()
+            vx, vy = r.vel_mps.tolist()
+            gx = gy = 0.0
             if r.goal_idx < len(r.goals_xy):
-                g = (r.goals_xy[r.goal_idx] - r.pos_m) / diag
-            else:
-                g = np.zeros(2)
-            head = [(r.pos_m[0] - cx) / sx, (r.pos_m[1] - cy) / sy, r.vel_mps[0] / vmax,
-                    r.vel_mps[1] / vmax, g[0], g[1],
+                gx, gy = r.goals_xy[r.goal_idx].tolist()
+                gx, gy = (gx - px) / diag, (gy - py) / diag
+            head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax, gx, gy,
                     1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
-            pos = r.pos_m
             risk_layer = self._padded_rover[i]
-        iy, ix = self._cell_of(pos)
+        iy, ix = self._cell_of((px, py))
         out = np.empty(len(head) + N_MAP_CHANNELS * k * k, dtype=np.float32)
-        np.clip(head, -1.0, 1.0, out=out[:len(head)], casting="same_kind")
+        # Clipping in float64 and then rounding to float32 is rounding and then clipping (±1
+        # are float32 numbers), so the list is clipped in Python.
+        out[:len(head)] = [min(max(h, -1.0), 1.0) for h in head]
         # Window k×k centred on the agent's cell: the layers are padded by k // 2.
         win = out[len(head):].reshape(N_MAP_CHANNELS, k, k)
         win[:] = self._padded[:, iy:iy + k, ix:ix + k]
@@ -730,11 +813,11 @@ class ScoutRoverCore:
     def agent_info(self, agent: str) -> dict:
         """Diagnostics of ``agent`` (scout: distance, footsteps, budget; rover: goals, stuck,
         true slip and speed of the last step, path length, max slip)."""
-        if agent in self.scout_names:
-            s = self.scouts[self.scout_names.index(agent)]
+        is_scout, i = self._index[agent]
+        if is_scout:
+            s = self.scouts[i]
             return {"walked_m": s.walked_m, "footsteps": s.footsteps,
                     "budget_left_m": s.budget_m - s.walked_m}
-        i = self.rover_names.index(agent)
         r = self.rovers[i]
         return {"goals_reached": r.goals_reached, "goals_total": len(r.goals_xy),
                 "stuck": r.stuck, "slip": r.trail[-1][4], "speed_mps": r.trail[-1][3],

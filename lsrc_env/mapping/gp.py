@@ -90,6 +90,16 @@ def _positive_float(value: float, name: str, allow_zero: bool = False) -> float:
     return value
 
 
+def _tensor_axes(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(x (nx,), y (ny,))`` if the (G, 2) points are the row-major tensor grid of two axes
+    (``grid[iy * nx + ix] == (x[ix], y[iy])``, as ``MapGrid.xy``), else None."""
+    xs, ys = np.unique(grid[:, 0]), np.unique(grid[:, 1])
+    if xs.size * ys.size != grid.shape[0]:
+        return None
+    tensor = np.column_stack([np.tile(xs, ys.size), np.repeat(ys, xs.size)])
+    return (xs, ys) if np.array_equal(tensor, grid) else None
+
+
 class IncrementalGP:
     """Exact kriging of a scalar field on a fixed set of grid points, updated per measurement.
 
@@ -106,8 +116,9 @@ class IncrementalGP:
         capacity: initial number of measurement slots; storage doubles when exceeded, so this
             is only a hint that avoids re-allocation when the final count is known.
 
-    Memory is dominated by V: capacity × G float64 (1000 measurements on a 100 × 150 grid:
-    120 MB).
+    Memory: on a tensor grid (``MapGrid.xy``) the kernel's 1-D factors, capacity × (nx + ny)
+    float64 (1000 measurements on a 100 × 150 grid: 2 MB); on any other point set the kernel
+    rows, capacity × G (120 MB for the same count and G).
     """
 
     def __init__(
@@ -126,10 +137,7 @@ class IncrementalGP:
             raise ValueError("grid_xy contains NaN or infinite positions")
         self._grid = grid.copy()  # own copy: freezing it must not freeze the caller's array
         self._grid.setflags(write=False)
-        # Contiguous coordinate columns and scratch rows for the single-measurement update.
-        self._grid_x = np.ascontiguousarray(grid[:, 0])
-        self._grid_y = np.ascontiguousarray(grid[:, 1])
-        self._scratch = np.empty((2, grid.shape[0]))
+        self._axes = _tensor_axes(self._grid)
         self.length_scale_m = _positive_float(length_scale_m, "length_scale_m")
         self.signal_var = _positive_float(signal_var, "signal_var")
         self.noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
@@ -145,32 +153,41 @@ class IncrementalGP:
             capacity < 1
         ):
             raise ValueError(f"capacity must be a positive int, got {capacity!r}")
+        self._scratch = np.empty((3, grid.shape[0]))  # work rows of the single update
         self._allocate(int(capacity))
         self.reset()
 
     # ------------------------------------------------------------------ storage
+    def _tables(self) -> tuple[str, ...]:
+        """Names of the per-measurement arrays (one row or entry per measurement)."""
+        grid = ("_ex", "_ey") if self._axes is not None else ("_kxg",)
+        return ("_x", "_y", "_a_y", "_a_1", *grid)
+
     def _allocate(self, capacity: int) -> None:
-        g = self._grid.shape[0]
         self._x = np.empty((capacity, 2))
         self._y = np.empty(capacity)
         # L packed row by row: row i at [i(i+1)/2, (i+1)(i+2)/2). The first n rows are then a
         # contiguous prefix, so solves never copy a strided (n, n) slice of a larger buffer.
         self._chol = np.empty(_packed_size(capacity))
-        self._v = np.empty((capacity, g))
         self._a_y = np.empty(capacity)  # L⁻¹ y
         self._a_1 = np.empty(capacity)  # L⁻¹ 1
+        if self._axes is not None:
+            # K(x_i, grid)[iy, ix] = C · ey[i, iy] · ex[i, ix]
+            self._ex = np.empty((capacity, self._axes[0].size))
+            self._ey = np.empty((capacity, self._axes[1].size))
+        else:
+            self._kxg = np.empty((capacity, self._grid.shape[0]))  # K(x_i, grid)
 
     def _grow(self, needed: int) -> None:
         capacity = self._x.shape[0]
         if needed <= capacity:
             return
         n = self._n
-        old = (self._x, self._y, self._chol, self._v, self._a_y, self._a_1)
+        old = {name: getattr(self, name) for name in (*self._tables(), "_chol")}
         self._allocate(max(2 * capacity, needed))
-        self._x[:n], self._y[:n] = old[0][:n], old[1][:n]
-        self._chol[: _packed_size(n)] = old[2][: _packed_size(n)]
-        self._v[:n] = old[3][:n]
-        self._a_y[:n], self._a_1[:n] = old[4][:n], old[5][:n]
+        for name in self._tables():
+            getattr(self, name)[:n] = old[name][:n]
+        self._chol[: _packed_size(n)] = old["_chol"][: _packed_size(n)]
 
     def reset(self) -> None:
         """Forget all measurements (the buffers are kept for reuse)."""
@@ -182,14 +199,14 @@ class IncrementalGP:
         self._var = np.full(g, self.signal_var)
 
     def copy(self) -> IncrementalGP:
-        """Independent snapshot holding only the used rows (O(n·G) copy)."""
+        """Independent snapshot holding only the used rows."""
         new = _copy.copy(self)
         n = self._n
-        new._x, new._y = self._x[:n].copy(), self._y[:n].copy()
+        for name in self._tables():
+            setattr(new, name, getattr(self, name)[:n].copy())
         new._chol = self._chol[: _packed_size(n)].copy()
-        new._v = self._v[:n].copy()
-        new._a_y, new._a_1 = self._a_y[:n].copy(), self._a_1[:n].copy()
         new._w_y, new._w_1, new._var = self._w_y.copy(), self._w_1.copy(), self._var.copy()
+        new._scratch = np.empty_like(self._scratch)
         return new
 
     # ------------------------------------------------------------------ kernel
@@ -201,34 +218,42 @@ class IncrementalGP:
         sq *= self.signal_var
         return sq
 
-    def _kernel_to(self, px: np.ndarray, py: np.ndarray, x: float, y: float,
-                   out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
-        """:meth:`_kernel` from the points (px, py) to one point (x, y), into ``out``.
+    def _kernel_to_data(self, x: float, y: float) -> np.ndarray:
+        """(n,) :meth:`_kernel` from the measurements to one point (x, y)."""
+        data = self._x[: self._n]
+        sq = data[:, 0] - x
+        sq *= sq
+        dy = data[:, 1] - y
+        dy *= dy
+        sq += dy
+        sq *= self._exp_scale
+        np.exp(sq, out=sq)
+        sq *= self.signal_var
+        return sq
 
-        The same operations in the same order as ``cdist`` and :meth:`_kernel`, so the
-        values are identical; ``tmp`` is scratch of the same shape.
-        """
-        np.subtract(px, x, out=out)
-        np.multiply(out, out, out=out)
-        np.subtract(py, y, out=tmp)
-        np.multiply(tmp, tmp, out=tmp)
-        out += tmp
-        out *= self._exp_scale
-        np.exp(out, out=out)
-        out *= self.signal_var
-        return out
+    def _factors(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The 1-D kernel factors ``(ex (m, nx), ey (m, ny))`` of points ``pos`` (m, 2) on a
+        tensor grid: ``K(p_j, grid)[iy, ix] = C · ey[j, iy] · ex[j, ix]``."""
+        xs, ys = self._axes
+        ex = xs[None, :] - pos[:, :1]
+        ex *= ex
+        ex *= self._exp_scale
+        ey = ys[None, :] - pos[:, 1:]
+        ey *= ey
+        ey *= self._exp_scale
+        return np.exp(ex, out=ex), np.exp(ey, out=ey)
 
-    def _solve_chol(self, rhs: np.ndarray) -> np.ndarray:
-        """L⁻¹ rhs for rhs of shape (n, m)."""
+    def _solve_chol(self, rhs: np.ndarray, trans: bool = False) -> np.ndarray:
+        """L⁻¹ rhs (``trans``: L⁻ᵀ rhs) for rhs of shape (n, m)."""
         n = self._n
         if n == 0:
             return rhs
         if rhs.shape[1] == 1:
             # Row-packed lower L is column-packed upper Lᵀ, so L x = b is the transposed solve.
-            return dtpsv(n, self._chol, rhs[:, 0], lower=0, trans=1)[:, None]
+            return dtpsv(n, self._chol, rhs[:, 0], lower=0, trans=int(not trans))[:, None]
         dense = np.zeros((n, n))
         dense[np.tril_indices(n)] = self._chol[: _packed_size(n)]
-        return solve_triangular(dense, rhs, lower=True, check_finite=False)
+        return solve_triangular(dense, rhs, lower=True, trans=int(trans), check_finite=False)
 
     # ------------------------------------------------------------------ updates
     def add(self, xy: np.ndarray, value: float) -> None:
@@ -256,34 +281,38 @@ class IncrementalGP:
         self._add_one(x, y, val)
 
     def _add_one(self, x: float, y: float, value: float) -> None:
-        """One validated measurement: the block update of :meth:`add_batch` for m = 1.
-
-        Same arithmetic in the same order as the block update (the 1 × 1 Cholesky factor is
-        a square root, a triangular solve by it multiplies a row by its reciprocal and
-        divides a scalar), in preallocated memory.
-        """
+        """One validated measurement: :meth:`add_batch` for m = 1 in preallocated rows, with
+        scalar solves (dtpsv) instead of the block update's LAPACK calls."""
         n = self._n
         self._grow(n + 1)
-        row, tmp = self._scratch
-        if n:
-            data = self._x[:n]
-            k_data = self._kernel_to(data[:, 0], data[:, 1], x, y, np.empty(n), np.empty(n))
-            cross = dtpsv(n, self._chol, k_data, lower=0, trans=1)
-            l22 = math.sqrt(self.signal_var + self._diag - float(cross @ cross))
+        # cov(new point, grid | data) is built in `cov` (on a tensor grid in units of C).
+        cov, work, tmp = self._scratch
+        if self._axes is not None:
+            (ex,), (ey,) = self._factors(np.array([[x, y]]))
+            np.multiply.outer(ey, ex, out=cov.reshape(ey.size, ex.size))
+            self._ex[n], self._ey[n] = ex, ey
         else:
-            l22 = math.sqrt(self.signal_var + self._diag)
-        v = self._v[n]
-        self._kernel_to(self._grid_x, self._grid_y, x, y, row, tmp)
+            cov[:] = self._kernel(np.array([[x, y]]), self._grid)[0]
+            self._kxg[n] = cov
         if n:
-            np.matmul(cross, self._v[:n], out=v)  # the one O(n·G) pass (dgemv)
-            np.subtract(row, v, out=v)
+            cross = dtpsv(n, self._chol, self._kernel_to_data(x, y), lower=0, trans=1)
+            beta = dtpsv(n, self._chol, cross, lower=0, trans=0)  # K⁻¹ K(data, new point)
+            l22 = math.sqrt(self.signal_var + self._diag - float(cross @ cross))
+            if self._axes is not None:
+                # K(grid, data) β from the factors: one small GEMM instead of n·G memory.
+                np.matmul(self._ey[:n].T, beta[:, None] * self._ex[:n],
+                          out=work.reshape(self._ey.shape[1], self._ex.shape[1]))
+            else:
+                np.matmul(beta, self._kxg[:n], out=work)
+            cov -= work
             a_y = (value - float(cross @ self._a_y[:n])) / l22
             a_1 = (1.0 - float(cross @ self._a_1[:n])) / l22
             self._chol[_packed_size(n): _packed_size(n) + n] = cross
         else:
-            v[:] = row
+            l22 = math.sqrt(self.signal_var + self._diag)
             a_y, a_1 = value / l22, 1.0 / l22
-        v *= 1.0 / l22
+        v = cov  # the new row of L⁻¹ K(data, grid)
+        v *= (self.signal_var if self._axes is not None else 1.0) / l22
         self._chol[_packed_size(n + 1) - 1] = l22
         self._x[n] = (x, y)
         self._y[n] = value
@@ -295,7 +324,7 @@ class IncrementalGP:
         self._n = n + 1
 
     def add_batch(self, xy: np.ndarray, values: np.ndarray) -> None:
-        """Add m measurements at once (a block update of L and V; exact).
+        """Add m measurements at once (a block update of L; exact).
 
         Cost O(n²·m + n·m·G + m²·G) for n measurements already in the model; for a single
         measurement this is the O(n²) + O(n·G) row append.
@@ -332,11 +361,20 @@ class IncrementalGP:
         schur[np.diag_indices(m)] += self._diag
         schur -= cross.T @ cross
         l22 = cholesky(schur, lower=True, check_finite=False)
-        v_new = self._kernel(pos, self._grid)
-        if n:
-            v_new -= cross.T @ self._v[:n]
-        v_new = solve_triangular(l22, v_new, lower=True, check_finite=False,
-                                 overwrite_b=True)
+        # cov(new points, grid | data) = K(new, grid) − K(new, data) K⁻¹ K(data, grid).
+        beta = self._solve_chol(cross, trans=True)  # (n, m)
+        if self._axes is not None:
+            ex, ey = self._factors(pos)
+            cov = ey[:, :, None] * ex[:, None, :]  # (m, ny, nx)
+            if n:
+                t = (beta[:, :, None] * self._ex[:n, None, :]).reshape(n, -1)
+                cov -= (self._ey[:n].T @ t).reshape(ey.shape[1], m, -1).transpose(1, 0, 2)
+            cov = cov.reshape(m, -1)
+            cov *= self.signal_var
+        else:
+            kxg = self._kernel(pos, self._grid)
+            cov = kxg - beta.T @ self._kxg[:n] if n else kxg.copy()
+        v_new = solve_triangular(l22, cov, lower=True, check_finite=False, overwrite_b=True)
         a_y = solve_triangular(l22, vals - cross.T @ self._a_y[:n], lower=True,
                                check_finite=False)
         a_1 = solve_triangular(l22, 1.0 - cross.T @ self._a_1[:n], lower=True,
@@ -344,10 +382,13 @@ class IncrementalGP:
 
         sl = slice(n, n + m)
         self._x[sl], self._y[sl] = pos, vals
+        if self._axes is not None:
+            self._ex[sl], self._ey[sl] = ex, ey
+        else:
+            self._kxg[sl] = kxg
         rows = np.hstack([cross.T, l22])  # (m, n + m), lower-triangular part is L's new rows
         for i in range(m):
             self._chol[_packed_size(n + i): _packed_size(n + i + 1)] = rows[i, : n + i + 1]
-        self._v[sl] = v_new
         self._a_y[sl], self._a_1[sl] = a_y, a_1
         self._w_y += a_y @ v_new
         self._w_1 += a_1 @ v_new
