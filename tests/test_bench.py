@@ -247,6 +247,23 @@ def test_one_sweep_per_folder_at_a_time(tmp_path):
             RunStore(tmp_path / "runs.csv")
 
 
+def test_scenarios_are_config_files_or_field_swaps(tiny):
+    path = str(tiny["config_path"])
+    # Config files alone never read the base config (here: a file that does not exist).
+    only_files = SweepSpec.from_args("no/such/base.yaml", scenarios=[path], seeds=2)
+    assert [s.label for s in only_files.scenarios] == ["tiny"]
+    assert only_files.scenarios[0].config == tiny["config"] and only_files.seeds == (0, 1)
+    # A scenario name swaps the field of the base and keeps its agents and limits.
+    swapped = SweepSpec.from_args(path, scenarios=["white_sands"], seeds=1).scenarios[0]
+    assert swapped.label == "white_sands" and swapped.config.scenario.name == "white_sands"
+    assert swapped.config.scouts == tiny["config"].scouts
+    assert swapped.config.limits == tiny["config"].limits
+    # Without --rovers each scenario's mission rover, labelled TYPE:PAYLOAD_KG.
+    assert [c.rover for c in only_files.cells()] == ["wheeled:60", "wheeled:60"]
+    with pytest.raises(ValueError, match="scenarios must be distinct"):
+        SweepSpec.from_args(path, scenarios=[path, path])
+
+
 # ------------------------------------------------------------------ a planner of one's own
 def test_custom_planner_plugs_in_from_the_command_line(tiny, tmp_path, capsys):
     argv = ["bench", "planners", "--config", str(tiny["config_path"]), "--seeds", "2",

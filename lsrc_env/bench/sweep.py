@@ -188,16 +188,16 @@ class Scenario:
                              f"has {len(self.config.rovers)})")
 
     @classmethod
-    def resolve(cls, spec: str, base: Scenario) -> Scenario:
+    def resolve(cls, spec: str, base: Scenario | None) -> Scenario:
         """``spec`` is a YAML config path (label: its stem) or a scenario name, which swaps
-        only the field of ``base`` (its agents, budgets and limits stay).
+        only the field of ``base`` (its agents, budgets and limits stay; needs a base).
 
         Raises:
             ValueError: neither a ``.yaml``/``.yml`` path nor a scenario name.
         """
         if spec.endswith((".yaml", ".yml")):
             return cls(Path(spec).stem, load_config(spec))
-        if spec in SCENARIO_NAMES:
+        if spec in SCENARIO_NAMES and base is not None:
             return cls(spec, merge_overrides(base.config, {"scenario": {"name": spec}}))
         raise ValueError(f"scenario {spec!r} must be a config file (.yaml) or one of "
                          f"{SCENARIO_NAMES}")
@@ -213,6 +213,15 @@ class Scenario:
         i = self.config.mission.rover_index
         rovers[i] |= {"type": rover.type, "payload_kg": rover.payload_kg}
         return merge_overrides(self.config, {"rovers": rovers})
+
+
+def _base_scenario(config: str | os.PathLike | EnvConfig | dict | None) -> Scenario:
+    """The base config as a scenario, labelled by its file's stem or its scenario name."""
+    if isinstance(config, str | os.PathLike):
+        return Scenario(Path(config).stem, load_config(config))
+    cfg = (config if isinstance(config, EnvConfig)
+           else config_from_dict(config, source="config"))
+    return Scenario(cfg.scenario.name, cfg)
 
 
 def config_sha(config: EnvConfig) -> str:
@@ -302,17 +311,11 @@ class SweepSpec:
             rovers: ``TYPE[:PAYLOAD_KG]`` strings; None: each scenario's mission rover.
             imports: planner modules (module names or ``.py`` files).
         """
-        if isinstance(config, EnvConfig):
-            base = Scenario(config.scenario.name, config)
-        elif isinstance(config, dict):
-            cfg = config_from_dict(config)
-            base = Scenario(cfg.scenario.name, cfg)
-        else:
-            path = Path(config) if config is not None else None
-            base = (Scenario(path.stem, load_config(path)) if path is not None
-                    else Scenario(EnvConfig().scenario.name, EnvConfig()))
         if not isinstance(seeds, int) or seeds < 1:
             raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+        # The base is only read when used: config files in ``scenarios`` do not need it.
+        uses_base = not scenarios or not all(s.endswith((".yaml", ".yml")) for s in scenarios)
+        base = _base_scenario(config) if uses_base else None
         return cls(
             scenarios=(tuple(Scenario.resolve(s, base) for s in scenarios) if scenarios
                        else (base,)),
