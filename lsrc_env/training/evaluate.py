@@ -48,7 +48,8 @@ from lsrc_env.sensing.logs import atomic_write_text
 from lsrc_env.training.policies import ScoutPolicy, load_policy
 from lsrc_env.training.seeds import Split, core_seed, episode_seeds
 
-__all__ = ["EvalSettings", "evaluate", "evaluate_episode", "format_summary", "interval",
+__all__ = ["EpisodeTrace", "EvalSettings", "evaluate", "evaluate_episode", "format_summary",
+           "interval",
            "pooled", "recall_at_precision", "register", "summarise"]
 
 #: Columns of ``evaluation.csv``.
@@ -160,8 +161,29 @@ def episode_config(env_cfg: EnvConfig, settings: EvalSettings) -> EnvConfig:
         "max_cycles": scout_steps + rover_steps + 10}})
 
 
+@dataclass(frozen=True)
+class EpisodeTrace:
+    """What one evaluated episode looked like, for figures (the truth for display only).
+
+    Attributes:
+        policy: policy name. extent: (xmin, xmax, ymin, ymax) m.
+        log10_alpha: (ny, nx) log10 of the true strength [N/cm³] at the field cells.
+        trail_xy: (T, 2) the scout's positions. route_xy: (k+1, 2) rover start and goals.
+        true_obstacle, detected: (my, mx) bool at the map cells, at the largest budget.
+    """
+
+    policy: str
+    extent: tuple[float, float, float, float]
+    log10_alpha: np.ndarray
+    trail_xy: np.ndarray
+    route_xy: np.ndarray
+    true_obstacle: np.ndarray
+    detected: np.ndarray
+
+
 def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
-                     settings: EvalSettings = EvalSettings()) -> list[dict]:
+                     settings: EvalSettings = EvalSettings(),
+                     traces: list[EpisodeTrace] | None = None) -> list[dict]:
     """Score one episode of ``policy`` on the field of episode seed ``seed``.
 
     Args:
@@ -170,6 +192,7 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
         policy: the scout policy.
         seed: an episode seed (a ``ScoutCoverage-v0`` reset seed).
         settings: budgets and scoring settings.
+        traces: if given, an :class:`EpisodeTrace` of the episode is appended.
 
     Returns:
         One dict per budget with the :data:`FIELDS` (``policy``, ``split``, ``episode``
@@ -237,19 +260,29 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
         acts[scout] = np.asarray(policy.act(obs[scout], core.estimated_maps(scout)), dtype=float)
         obs, *_ = env.step(acts)
     rows += [score(b) for b in pending]  # budgets the policy never walked (reached=False)
+    if traces is not None:
+        traces.append(EpisodeTrace(
+            policy=policy.name, extent=core.field.extent,
+            log10_alpha=np.log10(core.field.alpha_ncm3),
+            trail_xy=np.asarray(core.scouts[0].trail_xy), route_xy=core.routes_xy[ri].copy(),
+            true_obstacle=true_obstacle, detected=core.estimated_maps(rover).p_stuck > thr))
     return rows
 
 
 def evaluate(policies: list[ScoutPolicy], env_cfg: EnvConfig, seeds: list[int],
              settings: EvalSettings = EvalSettings(), split: str = "test",
-             progress: bool = True) -> list[dict]:
-    """Every policy on every seed (the same fields for all); rows of :data:`FIELDS`."""
+             progress: bool = True, traces: list[EpisodeTrace] | None = None) -> list[dict]:
+    """Every policy on every seed (the same fields for all); rows of :data:`FIELDS`.
+
+    ``traces``, if given, receives the :class:`EpisodeTrace` of each policy's first episode.
+    """
     rows = []
     bar = tqdm(total=len(policies) * len(seeds), desc="evaluating", unit="episode",
                disable=not progress)
     for policy in policies:
         for k, seed in enumerate(seeds):
-            for row in evaluate_episode(env_cfg, policy, seed, settings):
+            for row in evaluate_episode(env_cfg, policy, seed, settings,
+                                        traces=traces if k == 0 else None):
                 rows.append({"policy": policy.name, "split": split, "episode": k, **row})
             bar.update(1)
     bar.close()
@@ -265,7 +298,7 @@ def interval(values, metric: str, confidence: float = 0.95) -> tuple[float, floa
     """Mean and confidence interval of one metric over episodes (NaNs left out).
 
     Binary metrics (rover success) get the Wilson score interval; the others Student's t
-    over episodes, clipped to [0, 1] for ratios.
+    over episodes, clipped at 0 (every metric is non-negative) and at 1 for ratios.
 
     Returns:
         ``(mean, low, high, n)``; NaNs when n = 0 (and for the t bounds when n = 1).
@@ -284,10 +317,9 @@ def interval(values, metric: str, confidence: float = 0.95) -> tuple[float, floa
     if n == 1:
         return mean, math.nan, math.nan, 1
     half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * v.std(ddof=1) / math.sqrt(n))
-    lo, hi = mean - half, mean + half
-    if metric in _BOUNDED:
-        lo, hi = max(lo, 0.0), min(hi, 1.0)
-    return mean, lo, hi, n
+    # Every metric here is >= 0; ratios are also <= 1.
+    lo, hi = max(mean - half, 0.0), mean + half
+    return mean, lo, (min(hi, 1.0) if metric in _BOUNDED else hi), n
 
 
 def pooled(rows: list[dict]) -> tuple[float, float]:
@@ -379,15 +411,16 @@ def _cmd_evaluate(args) -> int:
     policies = [load_policy(spec) for spec in args.policy]
     split = Split.TEST if args.split == "test" else Split.VALIDATION
     seeds = episode_seeds(split, args.episodes)
+    traces: list[EpisodeTrace] = []
     rows = evaluate(policies, env_cfg, seeds, settings, split=args.split,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, traces=traces)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "evaluation.csv")
     from lsrc_env.training.plots import plot_comparison
 
     tmp = out / f".comparison.{os.getpid()}.tmp.png"
-    plot_comparison(summarise(rows), tmp, SUMMARY_METRICS)
+    plot_comparison(summarise(rows), tmp, SUMMARY_METRICS, traces=traces)
     os.replace(tmp, out / "comparison.png")
     print(format_summary(rows))
     print(f"{args.episodes} {args.split} fields from {args.config}; 95 % intervals over "

@@ -62,14 +62,17 @@ def plot_learning_curve(run_dir: str | Path, path: str | Path, window: int = 100
         for (name, b), c in zip(json.loads(base.read_text()).items(), ("C1", "C3")):
             ax.axhline(b["mean_return"], color=c, ls="--", lw=1.2, label=f"{name}, validation")
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("episode return (route-weighted variance removed, %)")
+    ax.set_ylabel("episode return")
+    ax.set_title("scout reward: % of route-weighted map variance removed − effort",
+                 fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
 
 
-def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str]) -> None:
+def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str],
+                    traces: list | None = None) -> None:
     """One panel per metric: mean and 95 % interval against distance walked, one line per
     policy.
 
@@ -77,13 +80,31 @@ def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str]) ->
         summary: ``{policy: {metric: (budgets (B,), mean (B,), low (B,), high (B,))}}``.
         path: output PNG.
         metrics: ``{metric: axis label}``, in panel order.
+        traces: optional :class:`~lsrc_env.training.evaluate.EpisodeTrace` per policy (one
+            field): a last row shows each scout's walk over the true strength, the rover
+            route, and the true obstacles it detected (red) or missed (white).
     """
     n = len(metrics)
     cols = min(n, 3)
     rows = int(np.ceil(n / cols))
-    fig = Figure(figsize=(4.0 * cols, 3.2 * rows), dpi=110)
+    extra = int(np.ceil(len(traces) / cols)) if traces else 0
+    fig = Figure(figsize=(4.0 * cols, 3.2 * rows + 3.6 * extra), dpi=110)
+    grid = fig.add_gridspec(rows + extra, cols)
+    for k, tr in enumerate(traces or []):
+        ax = fig.add_subplot(grid[rows + k // cols, k % cols])
+        ax.imshow(tr.log10_alpha, origin="lower", extent=tr.extent, cmap="viridis",
+                  vmin=-1.5, vmax=1.0)
+        overlay = np.zeros((*tr.true_obstacle.shape, 4))
+        overlay[tr.true_obstacle & tr.detected] = (1.0, 0.1, 0.1, 0.8)
+        overlay[tr.true_obstacle & ~tr.detected] = (1.0, 1.0, 1.0, 0.6)
+        ax.imshow(overlay, origin="lower", extent=tr.extent, interpolation="nearest")
+        ax.plot(*tr.trail_xy.T, color="k", lw=1.0)
+        ax.plot(*tr.route_xy.T, "--", color="C1", lw=1.5)
+        ax.set_title(f"{tr.policy}: walk (black), rover route (orange)", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
     for k, (metric, label) in enumerate(metrics.items()):
-        ax = fig.add_subplot(rows, cols, k + 1)
+        ax = fig.add_subplot(grid[k // cols, k % cols])
         for j, (policy, by_metric) in enumerate(summary.items()):
             b, m, lo, hi = by_metric[metric]
             err = np.nan_to_num(np.vstack([m - lo, hi - m]), nan=0.0)
