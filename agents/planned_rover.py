@@ -90,15 +90,16 @@ class PlannedRover:
         self._progress = j
         seg = np.hypot(*np.diff(xy[j:], axis=0).T)
         ahead = np.searchsorted(np.cumsum(seg), self.lookahead_m)
-        target = xy[min(j + ahead + 1, len(xy) - 1)]
-        d = target - pos
+        ti = min(j + ahead + 1, len(xy) - 1)
+        d = xy[ti] - pos
         dist = math.hypot(*d)
         if dist < 1e-9:
             return np.zeros(2)
+        # The plan's speed at the look-ahead point: a plan starts at rest, and a rover that
+        # is held back (soft ground) must keep asking for the speed the plan wants next.
         t = self.path.t_s
-        k = min(j + 1, len(xy) - 1)
-        dt = max(t[k] - t[j], 1e-9)
-        plan_speed = math.hypot(*(xy[k] - xy[j])) / dt if k > j else 0.0
+        plan_speed = (math.hypot(*(xy[ti] - xy[ti - 1])) / max(t[ti] - t[ti - 1], 1e-9)
+                      if ti > 0 else 0.0)
         frac = min(1.0, max(plan_speed, 0.2 * self.nominal_speed_mps) / self.nominal_speed_mps)
         end = math.dist(pos, xy[-1])
         if self.max_step_m:

@@ -272,3 +272,31 @@ def test_position_decoding_matches_the_env():
         pos = position_from_obs(obs[a], env.estimated_maps(a))
         true_pos = (env.core.scouts[0] if a == "scout_0" else env.core.rovers[0]).pos_m
         assert math.dist(pos, true_pos) < 1e-5
+
+
+@pytest.mark.parametrize("planner", ["naive", "potential_field"])
+def test_a_planned_rover_starting_on_soft_ground_is_immobilised(planner):
+    """A plan starts at rest; the follower must still ask for the speed the plan wants next,
+    so a rover held at slip 1 by the TRUE ground is declared immobilised (it once sat there
+    at 20 % command until the time limit)."""
+    from test_env import UniformField
+
+    from agents import PlannedRover
+    from lsrc_env.risk.maps import get_rover
+
+    crit = get_rover("wheeled", 60.0).critical_alpha_ncm3
+    ov = {"scouts": [], "rovers": [{"type": "wheeled", "payload_kg": 60.0,
+                                    "start_xy": [2.0, 5.0]}],
+          "science": {"targets_xy": [[15.0, 5.0]]}, "map": {"prior_mean": 5.0}}
+    env = scout_rover_v0.parallel_env(overrides=ov, field_generator=UniformField(0.5 * crit))
+    obs, _ = env.reset(seed=0)
+    model = env.core.rover_models[0]
+    rover = PlannedRover(planner, [[15.0, 5.0]], model.nominal_speed_mps,
+                         max_step_m=model.nominal_speed_mps * env.core.cfg.limits.dt_s)
+    window = int(env.core.cfg.limits.stuck_window_s / env.core.cfg.limits.dt_s)
+    for _ in range(window + 5):
+        if "rover_0" not in env.agents:
+            break
+        obs, _, terms, _, infos = env.step(
+            {"rover_0": rover.act(obs["rover_0"], env.estimated_maps("rover_0"))})
+    assert terms["rover_0"] and infos["rover_0"]["stuck"]

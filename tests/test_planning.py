@@ -179,10 +179,26 @@ def test_potential_field_reports_a_stall_in_a_u_trap():
 
 
 def test_potential_field_orbiting_is_a_stall_not_a_time_limit():
-    """Undamped, the point mass can circle a goal it approaches sideways at speed."""
-    pf = PotentialFieldPlanner(goal_tolerance_m=0.01, saturate_attraction=False)
+    """Undamped, the point mass can circle a goal it approaches sideways at speed (in free
+    space: the map edges do not repel here)."""
+    pf = PotentialFieldPlanner(goal_tolerance_m=0.01, saturate_attraction=False,
+                               keep_in_map=False)
     path = pf.plan([1.0, 2.0], [[5.0, 2.0], [5.0, 2.6]], make_maps(np.zeros(GX.shape, bool)))
     assert path.goals_reached == 1 and path.stalled and path.info["reason"] == "stall"
+
+
+def test_potential_field_keeps_the_path_inside_the_map():
+    """An obstacle just inside the edge deflects the paper's law off the map; with the map
+    edges repelling (the default) the rover goes round on the map side and still arrives."""
+    maps = make_maps(disc(5.0, 1.3, 0.6))
+    start, goal = [1.0, 0.7], [[9.0, 0.7]]
+    loose = PotentialFieldPlanner(keep_in_map=False).plan(start, goal, maps)
+    assert loose.xy[:, 1].min() < 0.0  # leaves the map (y < 0)
+    kept = PotentialFieldPlanner().plan(start, goal, maps)
+    xmin, xmax, ymin, ymax = maps.extent
+    assert kept.success and not entered(maps, kept)
+    assert np.all((kept.xy[:, 0] >= xmin) & (kept.xy[:, 0] <= xmax))
+    assert np.all((kept.xy[:, 1] >= ymin) & (kept.xy[:, 1] <= ymax))
 
 
 def test_potential_field_pushes_out_a_rover_starting_inside_an_obstacle():

@@ -60,6 +60,9 @@ class PotentialFieldPlanner(Planner):
         stall_progress_m: progress toward the current goal that resets the stall clock [m].
         time_limit_s: the path ends (not stalled, ``info["reason"] == "time_limit"``) after
             this much simulated time [s].
+        keep_in_map: the map's edges repel like obstacle boundaries (same law and margin):
+            beyond the scouted map nothing is known, so it is treated as impassable (the
+            environment's observations read P(stuck) = 1 there). False lets the path leave.
 
     The path's ``info`` holds ``reason`` ("complete", "stall" or "time_limit"),
     ``n_obstacles`` and ``stall_goal`` (index of the goal it stalled on, or None).
@@ -78,6 +81,7 @@ class PotentialFieldPlanner(Planner):
     stall_window_s: float = 10.0
     stall_progress_m: float = 0.1
     time_limit_s: float = 600.0
+    keep_in_map: bool = True
 
     def __post_init__(self) -> None:
         check_positive(k_rep=self.k_rep, k_att=self.k_att, max_speed_mps=self.max_speed_mps,
@@ -100,7 +104,8 @@ class PotentialFieldPlanner(Planner):
         return self.margin_m
 
     def _plan(self, start_xy: np.ndarray, goals_xy: np.ndarray, maps: PlanningMaps) -> Path:
-        return self.simulate(start_xy, goals_xy, ObstacleSet.from_maps(maps, self.min_distance_m))
+        return self.simulate(start_xy, goals_xy, ObstacleSet.from_maps(maps, self.min_distance_m),
+                             bounds=maps.extent if self.keep_in_map else None)
 
     def repulsion(self, xy: np.ndarray, obstacles: ObstacleSet) -> np.ndarray:
         """Total repulsive force (..., 2) [m/s² per unit mass] at points (..., 2) [m]."""
@@ -110,10 +115,23 @@ class PotentialFieldPlanner(Planner):
             gain = np.where(distance <= self.influence_m, gain, 0.0)
         return np.sum(gain[..., None] * normal, axis=-2)
 
-    def simulate(self, start_xy: np.ndarray, goals_xy: np.ndarray,
-                 obstacles: ObstacleSet) -> Path:
+    def edge_repulsion(self, px: float, py: float,
+                       bounds: tuple[float, float, float, float]) -> tuple[float, float]:
+        """Force [m/s² per unit mass] from the four edges of ``bounds`` (xmin, xmax, ymin,
+        ymax) at (px, py): k_rep / D² inward, D measured from the margin as for obstacles."""
+        xmin, xmax, ymin, ymax = bounds
+        margin, floor = self.effective_margin_m, self.min_distance_m
+
+        def push(d: float) -> float:
+            return self.k_rep / max(d - margin, floor) ** 2
+
+        return push(px - xmin) - push(xmax - px), push(py - ymin) - push(ymax - py)
+
+    def simulate(self, start_xy: np.ndarray, goals_xy: np.ndarray, obstacles: ObstacleSet,
+                 bounds: tuple[float, float, float, float] | None = None) -> Path:
         """Run the point mass from rest at ``start_xy`` (2,) through ``goals_xy`` (k, 2) [m]
-        among ``obstacles``; see the class docstring. Inputs are assumed validated."""
+        among ``obstacles`` (and, if given, inside ``bounds`` = (xmin, xmax, ymin, ymax),
+        whose edges repel); see the class docstring. Inputs are assumed validated."""
         dt, a_max, v_max = self.dt_s, self.max_accel_mps2, self.max_speed_mps
         n_max = int(math.ceil(self.time_limit_s / dt)) + 1
         window = int(round(self.stall_window_s / dt))
@@ -148,6 +166,9 @@ class PotentialFieldPlanner(Planner):
             if i + 1 == n_max:
                 break
             fx, fy = self.repulsion(np.array([px, py]), obstacles)
+            if bounds is not None:
+                ex, ey = self.edge_repulsion(px, py, bounds)
+                fx, fy = fx + ex, fy + ey
             ax, ay = self.k_att * (gx - px), self.k_att * (gy - py)
             if self.saturate_attraction and self.k_att * dist > a_max:
                 ax, ay = ax * a_max / (self.k_att * dist), ay * a_max / (self.k_att * dist)
