@@ -49,8 +49,7 @@ from lsrc_env.training.policies import ScoutPolicy, load_policy
 from lsrc_env.training.seeds import Split, core_seed, episode_seeds
 
 __all__ = ["EpisodeTrace", "EvalSettings", "evaluate", "evaluate_episode", "format_summary",
-           "interval",
-           "pooled", "recall_at_precision", "register", "summarise"]
+           "interval", "pooled", "recall_at_precision", "register", "summarise"]
 
 #: Columns of ``evaluation.csv``.
 FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
