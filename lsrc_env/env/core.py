@@ -36,6 +36,7 @@ style), e.g. a hand-built field for a test.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections import deque
 from collections.abc import Callable
@@ -49,7 +50,7 @@ from lsrc_env.env.state import RoverState, ScoutState
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
 from lsrc_env.risk.maps import RiskMaps, get_rover, risk_maps, stuck_probability
 from lsrc_env.science import ScienceWeights, science_reward
-from lsrc_env.sensing.footstep import GAITS, SPIRIT_TOE, measure_footsteps
+from lsrc_env.sensing.footstep import GAITS, SPIRIT_TOE, measure_ground
 from lsrc_env.terrain.fields import RegolithField
 
 N_MAP_CHANNELS = 4  # strength mean, latent std, fitness, risk (own rover or worst rover)
@@ -137,6 +138,7 @@ class _Footsteps:
     """Footstep measurements gathered during one step (or one survey), not yet mapped."""
 
     xy: list = field(default_factory=list)
+    scout: list = field(default_factory=list)  # index of the scout that made each footstep
     alpha_ncm3: list = field(default_factory=list)
     r2: list = field(default_factory=list)
     walked_m: list = field(default_factory=list)  # scout odometer at each footstep
@@ -204,7 +206,7 @@ class ScoutRoverCore:
             raise ValueError("simulate_rovers=False needs at least one scout in the config")
         self.gaits = [GAITS[s.gait] for s in self.cfg.scouts]
         self.rover_models = [get_rover(r.type, payload_kg=r.payload_kg) for r in self.cfg.rovers]
-        self._critical_alpha = [m.critical_alpha_ncm3 for m in self.rover_models]
+        self._critical_alpha = np.array([m.critical_alpha_ncm3 for m in self.rover_models])
         self._v_max = [m.nominal_speed_mps for m in self.rover_models]
         # agent -> (is_scout, index): list.index() on every observe/info call adds up.
         self._index = {**{a: (True, i) for i, a in enumerate(self.scout_names)},
@@ -387,8 +389,15 @@ class ScoutRoverCore:
         return min(max(iy, 0), ny - 1), min(max(ix, 0), nx - 1)
 
     def _normalised_log_alpha(self, alpha_ncm3):
+        """log10 α over ``_LOG_ALPHA_RANGE`` onto [-1, 1] (ufuncs in place: runs per refresh)."""
         lo, hi = _LOG_ALPHA_RANGE
-        return (np.log10(np.clip(alpha_ncm3, 10.0**lo, 10.0**hi)) - lo) * (2.0 / (hi - lo)) - 1.0
+        out = np.maximum(alpha_ncm3, 10.0**lo, out=np.empty(np.shape(alpha_ncm3)))
+        np.minimum(out, 10.0**hi, out=out)
+        np.log10(out, out=out)
+        out -= lo
+        out *= 2.0 / (hi - lo)
+        out -= 1.0
+        return out
 
     def _refresh_maps(self) -> None:
         """Recompute map-derived layers after new measurements (closed loop).
@@ -407,7 +416,8 @@ class ScoutRoverCore:
         self._var = gp.var
         std = np.sqrt(self._var).reshape(self.grid.shape)
         self._mean_ncm3, self._std_ncm3 = mean, std
-        self._p_stuck = [stuck_probability(mean, std, crit) for crit in self._critical_alpha]
+        # (R, ny, nx): every rover's P(stuck) in one pass.
+        self._p_stuck = stuck_probability(mean, std, self._critical_alpha[:, None, None])
         self._risk: list[RiskMaps] | None = None
         prior = self._prior_value()
         if prior != self._border_prior:
@@ -419,10 +429,9 @@ class ScoutRoverCore:
         np.minimum(std * (1.0 / math.sqrt(self.cfg.map.signal_var)), 1.0, out=inner[1],
                    casting="same_kind")
         inner[2] = self.mapper.fitness_map()
-        for k, p_stuck in enumerate(self._p_stuck):
-            self._padded_rover[(k, *self._interior)] = p_stuck
-        # The worst rover's P(stuck) (float32 like the layers; 0 without rovers).
-        inner[3] = self._padded_rover[(slice(None), *self._interior)].max(axis=0, initial=0.0)
+        self._padded_rover[(slice(None), *self._interior)] = self._p_stuck
+        # The worst rover's P(stuck) (0 without rovers); rounding to float32 commutes with max.
+        inner[3] = self._p_stuck.max(axis=0, initial=0.0)
         self._maps_dirty = False
 
     @property
@@ -501,7 +510,6 @@ class ScoutRoverCore:
         w_scout = self.cfg.rewards.scout
         rewards = {a: 0.0 for a in live}
 
-        var_before = float(self._route_weight @ self._var)
         steps = _Footsteps()
         for i, name in enumerate(self.scout_names):
             if name not in acts:
@@ -509,23 +517,25 @@ class ScoutRoverCore:
             a = acts[name]
             off_field = self._move_scout(i, a, dt, steps)
             rewards[name] -= w_scout.w_effort * float(a @ a) + w_scout.w_out_of_bounds * off_field
-        self._add_footsteps(steps, [self.t_s + dt] * len(steps.xy))
+        movers = [i for i, name in enumerate(self.rover_names) if name in acts]
+        # One lookup of the TRUE field for this step's footsteps and the moving rovers.
+        alpha_rovers = self._measure(steps, [self.rovers[i].pos_m for i in movers])
         # A team reward: every scout is paid for all the uncertainty removed this step
         # (exactly 0 without footsteps: the maps did not change).
-        gain = var_before - float(self._route_weight @ self._var) if steps.xy else 0.0
+        gain = 0.0
+        if steps.xy:
+            var_before = float(self._route_weight @ self._var)
+            self._add_footsteps(steps, [self.t_s + dt] * len(steps.xy))
+            gain = var_before - float(self._route_weight @ self._var)
         for name in self.scout_names:
             if name in acts:
                 rewards[name] += w_scout.w_info * 100.0 * gain / self._route_norm
 
         self.t_s += dt
         self.cycle += 1
-        movers = [i for i, name in enumerate(self.rover_names) if name in acts]
-        if movers:
-            # The TRUE strength under every moving rover, in one field lookup.
-            alpha = self.field.alpha_at(np.array([self.rovers[i].pos_m for i in movers]))
-            for i, alpha_ncm3 in zip(movers, alpha.tolist()):
-                name = self.rover_names[i]
-                rewards[name] += self._move_rover(i, acts[name], dt, alpha_ncm3)
+        for i, alpha_ncm3 in zip(movers, alpha_rovers.tolist()):
+            name = self.rover_names[i]
+            rewards[name] += self._move_rover(i, acts[name], dt, alpha_ncm3)
 
         terminations = {a: not self.alive(a) for a in live}
         infos = {a: self.agent_info(a) for a in live}
@@ -535,7 +545,7 @@ class ScoutRoverCore:
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict {{agent: action}}, got "
                             f"{type(actions).__name__}")
-        unknown = [a for a in actions if a not in self.agent_names]
+        unknown = [a for a in actions if a not in self._index]
         if unknown:
             raise ValueError(f"actions for unknown agent(s) {unknown}; agents are "
                              f"{self.agent_names}")
@@ -572,8 +582,7 @@ class ScoutRoverCore:
 
     def _walk(self, i: int, tx: float, ty: float, steps: _Footsteps) -> None:
         """Walk scout ``i`` straight toward ``(tx, ty)`` (inside the field) until it is reached
-        or the budget is spent, noting a footstep every step length on the way (measured by
-        :meth:`_measure`)."""
+        or the budget is spent, noting a footstep every step length on the way."""
         s = self.scouts[i]
         px, py = s.pos_m.tolist()
         sx, sy = tx - px, ty - py
@@ -586,6 +595,7 @@ class ScoutRoverCore:
         while s.to_next_step_m <= dist - walked:
             walked += s.to_next_step_m
             steps.xy.append((px + ux * walked, py + uy * walked))
+            steps.scout.append(i)
             steps.walked_m.append(s.walked_m + walked)
             s.footsteps += 1
             s.to_next_step_m = s.step_length_m
@@ -595,19 +605,29 @@ class ScoutRoverCore:
         if s.walked_m >= s.budget_m - 1e-9:
             s.done = True
 
-    def _measure(self, i: int, steps: _Footsteps) -> None:
-        """Measure the TRUE field at scout ``i``'s footsteps noted since the last call (one
-        simulated trace and fit each, the sensor noise drawn in footstep order)."""
-        new = steps.xy[len(steps.alpha_ncm3):]
-        if not new:
-            return
-        for est in measure_footsteps(self.field, np.array(new), self.rng_sensor,
-                                     gait=self.gaits[i], toe=SPIRIT_TOE):
-            steps.alpha_ncm3.append(est.alpha_ncm3)
-            steps.r2.append(est.r2)
+    def _measure(self, steps: _Footsteps, points_xy: list | None = None) -> np.ndarray:
+        """Measure the TRUE field at the noted footsteps (one simulated trace and fit each,
+        the sensor noise drawn in footstep order); the same field lookup reads the true
+        strength at ``points_xy`` (k points (2,), the moving rovers), which is returned (k,)."""
+        feet = np.array(steps.xy).reshape(-1, 2)
+        pts = np.concatenate([feet, np.reshape(points_xy, (-1, 2))]) if points_xy else feet
+        alpha = self.field.alpha_at(pts) if len(pts) else np.empty(0)
+        if len(feet):
+            strength, thickness = self.field.crust_at(feet)
+            start = 0
+            for i, run in itertools.groupby(steps.scout):
+                stop = start + len(list(run))
+                for est in measure_ground(alpha[start:stop], strength[start:stop],
+                                          thickness[start:stop], self.rng_sensor,
+                                          gait=self.gaits[i], toe=SPIRIT_TOE):
+                    steps.alpha_ncm3.append(est.alpha_ncm3)
+                    steps.r2.append(est.r2)
+                start = stop
+        return alpha[len(feet):]
 
     def _move_scout(self, i: int, act: np.ndarray, dt: float, steps: _Footsteps) -> bool:
-        """One step of scout ``i`` at ``act`` × gait speed; True if the command left the field."""
+        """One step of scout ``i`` at ``act`` × gait speed (its footsteps noted in ``steps``,
+        measured by :meth:`_measure`); True if the command left the field."""
         s = self.scouts[i]
         start = s.pos_m
         ax, ay = act.tolist()
@@ -615,7 +635,6 @@ class ScoutRoverCore:
         px, py = start.tolist()
         tx, ty, off_field = self._clamp_xy(px + ax * v * dt, py + ay * v * dt)
         self._walk(i, tx, ty, steps)
-        self._measure(i, steps)
         s.vel_mps = (s.pos_m - start) / dt
         s.trail_xy.append(s.pos_m.copy())
         return off_field
@@ -668,7 +687,7 @@ class ScoutRoverCore:
                 break
             self._walk(i, *self._clamp_xy(*p)[:2], steps)
             s.trail_xy.append(s.pos_m.copy())
-        self._measure(i, steps)
+        self._measure(steps)
         s.vel_mps = np.zeros(2)
         self._add_footsteps(steps, [self.t_s + (w - walked_before) / speed
                                     for w in steps.walked_m])
@@ -695,7 +714,6 @@ class ScoutRoverCore:
         fx, fy, _ = self._clamp_xy(px + ax * v_max * dt, py + ay * v_max * dt)
         dx, dy = fx - px, fy - py
         ratio = perf.speed_mps / v_max
-        start = r.pos_m
         qx, qy = px + dx * ratio, py + dy * ratio
         r.pos_m = np.array([qx, qy])
         r.vel_mps = np.array([(qx - px) / dt, (qy - py) / dt])
@@ -714,8 +732,8 @@ class ScoutRoverCore:
         tol = self.cfg.science.goal_tolerance_m
         goals = r.goal_idx
         # A goal counts when the step's segment passes within tolerance (no overshooting).
-        while (r.goal_idx < len(r.goals_xy)
-               and _point_segment_distance(r.goals_xy[r.goal_idx], start, r.pos_m) <= tol):
+        while (r.goal_idx < len(r.goals_xy) and _point_segment_distance(
+                r.goals_xy[r.goal_idx].tolist(), (px, py), (qx, qy)) <= tol):
             r.goal_idx += 1
             r.goal_times_s.append(self.t_s)
             reward += w.w_science

@@ -46,7 +46,7 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dtpsv
 from scipy.spatial.distance import cdist
 
-__all__ = ["IncrementalGP", "MIN_DIAG_FRACTION"]
+__all__ = ["IncrementalGP", "MIN_DIAG_FRACTION", "add_point"]
 
 MIN_DIAG_FRACTION = 1e-8
 """Floor on the diagonal term, as a fraction of ``signal_var``.
@@ -153,15 +153,15 @@ class IncrementalGP:
             capacity < 1
         ):
             raise ValueError(f"capacity must be a positive int, got {capacity!r}")
-        self._scratch = np.empty((3, grid.shape[0]))  # work rows of the single update
+        if self._axes is not None:
+            self._axes_xy = np.concatenate(self._axes)  # [x (nx) | y (ny)]
         self._allocate(int(capacity))
         self.reset()
 
     # ------------------------------------------------------------------ storage
     def _tables(self) -> tuple[str, ...]:
         """Names of the per-measurement arrays (one row or entry per measurement)."""
-        grid = ("_ex", "_ey") if self._axes is not None else ("_kxg",)
-        return ("_x", "_y", "_a_y", "_a_1", *grid)
+        return ("_x", "_y", "_a_y", "_a_1", "_unit_kxg")
 
     def _allocate(self, capacity: int) -> None:
         self._x = np.empty((capacity, 2))
@@ -171,12 +171,10 @@ class IncrementalGP:
         self._chol = np.empty(_packed_size(capacity))
         self._a_y = np.empty(capacity)  # L⁻¹ y
         self._a_1 = np.empty(capacity)  # L⁻¹ 1
-        if self._axes is not None:
-            # K(x_i, grid)[iy, ix] = C · ey[i, iy] · ex[i, ix]
-            self._ex = np.empty((capacity, self._axes[0].size))
-            self._ey = np.empty((capacity, self._axes[1].size))
-        else:
-            self._kxg = np.empty((capacity, self._grid.shape[0]))  # K(x_i, grid)
+        # K(x_i, grid) / C: on a tensor grid its factors [ex | ey] (K[iy, ix] = C·ey[iy]·ex[ix]),
+        # else the row itself.
+        width = sum(a.size for a in self._axes) if self._axes is not None else self._grid.shape[0]
+        self._unit_kxg = np.empty((capacity, width))
 
     def _grow(self, needed: int) -> None:
         capacity = self._x.shape[0]
@@ -194,8 +192,8 @@ class IncrementalGP:
         g = self._grid.shape[0]
         self._n = 0
         self._sum_y = 0.0
-        self._w_y = np.zeros(g)
-        self._w_1 = np.zeros(g)
+        # Mean weights: [w_y, w_1] for a running prior, [w_y − m·w_1] for a fixed prior m.
+        self._w = np.zeros((2 if self.prior_mean == "running" else 1, g))
         self._var = np.full(g, self.signal_var)
 
     def copy(self) -> IncrementalGP:
@@ -205,8 +203,7 @@ class IncrementalGP:
         for name in self._tables():
             setattr(new, name, getattr(self, name)[:n].copy())
         new._chol = self._chol[: _packed_size(n)].copy()
-        new._w_y, new._w_1, new._var = self._w_y.copy(), self._w_1.copy(), self._var.copy()
-        new._scratch = np.empty_like(self._scratch)
+        new._w, new._var = self._w.copy(), self._var.copy()
         return new
 
     # ------------------------------------------------------------------ kernel
@@ -218,30 +215,44 @@ class IncrementalGP:
         sq *= self.signal_var
         return sq
 
-    def _kernel_to_data(self, x: float, y: float) -> np.ndarray:
-        """(n,) :meth:`_kernel` from the measurements to one point (x, y)."""
-        data = self._x[: self._n]
-        sq = data[:, 0] - x
-        sq *= sq
-        dy = data[:, 1] - y
-        dy *= dy
-        sq += dy
-        sq *= self._exp_scale
-        np.exp(sq, out=sq)
-        sq *= self.signal_var
-        return sq
+    def _unit_rows(self, pos: np.ndarray) -> np.ndarray:
+        """(m, width) rows of ``_unit_kxg`` for the points ``pos`` (m, 2): K(p, grid) / C, as
+        its 1-D factors [ex | ey] on a tensor grid."""
+        if self._axes is None:
+            return self._kernel(pos, self._grid) / self.signal_var
+        nx = self._axes[0].size
+        rows = self._axes_xy[None, :] - np.repeat(pos, (nx, self._axes[1].size), axis=1)
+        rows *= rows
+        rows *= self._exp_scale
+        return np.exp(rows, out=rows)
 
-    def _factors(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The 1-D kernel factors ``(ex (m, nx), ey (m, ny))`` of points ``pos`` (m, 2) on a
-        tensor grid: ``K(p_j, grid)[iy, ix] = C · ey[j, iy] · ex[j, ix]``."""
-        xs, ys = self._axes
-        ex = xs[None, :] - pos[:, :1]
-        ex *= ex
-        ex *= self._exp_scale
-        ey = ys[None, :] - pos[:, 1:]
-        ey *= ey
-        ey *= self._exp_scale
-        return np.exp(ex, out=ex), np.exp(ey, out=ey)
+    def _unit_cov(self, unit_rows: np.ndarray, beta: np.ndarray) -> np.ndarray:
+        """(m, G) ``(K(P, grid) − βᵀ K(X, grid)) / C``: the prior covariance of new points P
+        with the grid minus the part the data X explain, for unit rows (m, width) of P and
+        β = K⁻¹ K(X, P) (n, m). One unit row may serve all m columns of β (one point, m GPs
+        sharing the data positions).
+
+        On a tensor grid βᵀ K(X, grid) is Σᵢ βᵢ eyᵢ ⊗ exᵢ: one GEMM Eyᵀ (β ⊙ Ex) of
+        ny × n × (m·nx) from the factor tables, so no n × G array is stored or read.
+        """
+        n, m = beta.shape
+        if self._axes is None:
+            prior = unit_rows
+            explained = beta.T @ self._unit_kxg[:n] if n else None
+        else:
+            nx, ny = self._axes[0].size, self._axes[1].size
+            prior = unit_rows[:, nx:, None] * unit_rows[:, None, :nx]  # (·, ny, nx)
+            explained = None
+            if n:
+                table = self._unit_kxg[:n]
+                weighted = (beta[:, :, None] * table[:, None, :nx]).reshape(n, m * nx)
+                explained = (table[:, nx:].T @ weighted).reshape(ny, m, nx).transpose(1, 0, 2)
+        cov = np.empty((m, *prior.shape[1:]))
+        if explained is None:
+            cov[:] = prior
+        else:
+            np.subtract(prior, explained, out=cov)
+        return cov.reshape(m, -1)
 
     def _solve_chol(self, rhs: np.ndarray, trans: bool = False) -> np.ndarray:
         """L⁻¹ rhs (``trans``: L⁻ᵀ rhs) for rhs of shape (n, m)."""
@@ -281,47 +292,8 @@ class IncrementalGP:
         self._add_one(x, y, val)
 
     def _add_one(self, x: float, y: float, value: float) -> None:
-        """One validated measurement: :meth:`add_batch` for m = 1 in preallocated rows, with
-        scalar solves (dtpsv) instead of the block update's LAPACK calls."""
-        n = self._n
-        self._grow(n + 1)
-        # cov(new point, grid | data) is built in `cov` (on a tensor grid in units of C).
-        cov, work, tmp = self._scratch
-        if self._axes is not None:
-            (ex,), (ey,) = self._factors(np.array([[x, y]]))
-            np.multiply.outer(ey, ex, out=cov.reshape(ey.size, ex.size))
-            self._ex[n], self._ey[n] = ex, ey
-        else:
-            cov[:] = self._kernel(np.array([[x, y]]), self._grid)[0]
-            self._kxg[n] = cov
-        if n:
-            cross = dtpsv(n, self._chol, self._kernel_to_data(x, y), lower=0, trans=1)
-            beta = dtpsv(n, self._chol, cross, lower=0, trans=0)  # K⁻¹ K(data, new point)
-            l22 = math.sqrt(self.signal_var + self._diag - float(cross @ cross))
-            if self._axes is not None:
-                # K(grid, data) β from the factors: one small GEMM instead of n·G memory.
-                np.matmul(self._ey[:n].T, beta[:, None] * self._ex[:n],
-                          out=work.reshape(self._ey.shape[1], self._ex.shape[1]))
-            else:
-                np.matmul(beta, self._kxg[:n], out=work)
-            cov -= work
-            a_y = (value - float(cross @ self._a_y[:n])) / l22
-            a_1 = (1.0 - float(cross @ self._a_1[:n])) / l22
-            self._chol[_packed_size(n): _packed_size(n) + n] = cross
-        else:
-            l22 = math.sqrt(self.signal_var + self._diag)
-            a_y, a_1 = value / l22, 1.0 / l22
-        v = cov  # the new row of L⁻¹ K(data, grid)
-        v *= (self.signal_var if self._axes is not None else 1.0) / l22
-        self._chol[_packed_size(n + 1) - 1] = l22
-        self._x[n] = (x, y)
-        self._y[n] = value
-        self._a_y[n], self._a_1[n] = a_y, a_1
-        self._w_y += np.multiply(v, a_y, out=tmp)
-        self._w_1 += np.multiply(v, a_1, out=tmp)
-        self._var -= np.multiply(v, v, out=tmp)
-        self._sum_y += value
-        self._n = n + 1
+        """One validated measurement (:func:`add_point` for this GP alone)."""
+        add_point((self,), x, y, (value,))
 
     def add_batch(self, xy: np.ndarray, values: np.ndarray) -> None:
         """Add m measurements at once (a block update of L; exact).
@@ -363,17 +335,9 @@ class IncrementalGP:
         l22 = cholesky(schur, lower=True, check_finite=False)
         # cov(new points, grid | data) = K(new, grid) − K(new, data) K⁻¹ K(data, grid).
         beta = self._solve_chol(cross, trans=True)  # (n, m)
-        if self._axes is not None:
-            ex, ey = self._factors(pos)
-            cov = ey[:, :, None] * ex[:, None, :]  # (m, ny, nx)
-            if n:
-                t = (beta[:, :, None] * self._ex[:n, None, :]).reshape(n, -1)
-                cov -= (self._ey[:n].T @ t).reshape(ey.shape[1], m, -1).transpose(1, 0, 2)
-            cov = cov.reshape(m, -1)
-            cov *= self.signal_var
-        else:
-            kxg = self._kernel(pos, self._grid)
-            cov = kxg - beta.T @ self._kxg[:n] if n else kxg.copy()
+        unit = self._unit_rows(pos)
+        cov = self._unit_cov(unit, beta)
+        cov *= self.signal_var
         v_new = solve_triangular(l22, cov, lower=True, check_finite=False, overwrite_b=True)
         a_y = solve_triangular(l22, vals - cross.T @ self._a_y[:n], lower=True,
                                check_finite=False)
@@ -382,19 +346,23 @@ class IncrementalGP:
 
         sl = slice(n, n + m)
         self._x[sl], self._y[sl] = pos, vals
-        if self._axes is not None:
-            self._ex[sl], self._ey[sl] = ex, ey
-        else:
-            self._kxg[sl] = kxg
+        self._unit_kxg[sl] = unit
         rows = np.hstack([cross.T, l22])  # (m, n + m), lower-triangular part is L's new rows
         for i in range(m):
             self._chol[_packed_size(n + i): _packed_size(n + i + 1)] = rows[i, : n + i + 1]
         self._a_y[sl], self._a_1[sl] = a_y, a_1
-        self._w_y += a_y @ v_new
-        self._w_1 += a_1 @ v_new
+        self._w += self._mean_coefficients(a_y, a_1) @ v_new
         self._var -= np.einsum("ij,ij->j", v_new, v_new)
         self._sum_y += float(vals.sum())
         self._n = n + m
+
+    def _mean_coefficients(self, a_y, a_1) -> np.ndarray:
+        """What each row of ``_w`` gains per new row of V, from the new entries of L⁻¹y and
+        L⁻¹1 (floats, or (m,) arrays for m new rows): (2,) or (2, m) for a running prior,
+        (1,) or (1, m) for a fixed one."""
+        if self.prior_mean == "running":
+            return np.array([a_y, a_1])
+        return np.array([a_y - self.prior_mean * a_1])
 
     # ------------------------------------------------------------------ results
     @property
@@ -428,7 +396,9 @@ class IncrementalGP:
     def mean(self) -> np.ndarray:
         """(G,) posterior mean on the grid, in value units."""
         m = self.prior_mean_value
-        return m + self._w_y - m * self._w_1
+        if self.prior_mean == "running":
+            return m + self._w[0] - m * self._w[1]
+        return m + self._w[0]
 
     @property
     def var(self) -> np.ndarray:
@@ -473,3 +443,59 @@ class IncrementalGP:
         return (f"IncrementalGP(G={self._grid.shape[0]}, n={self._n}, "
                 f"length_scale_m={self.length_scale_m}, signal_var={self.signal_var}, "
                 f"noise_var={self.noise_var}, prior_mean={self.prior_mean!r})")
+
+
+def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
+              values: tuple[float, ...]) -> None:
+    """Add one measurement at ``(x, y)`` to one or more GPs, ``values[k]`` to ``gps[k]``.
+
+    The GPs must share the grid, the length scale and every measurement position so far
+    (e.g. :class:`~lsrc_env.mapping.maps.StrengthMapper`'s strength and fitness maps, fed
+    the same footsteps); each keeps its own C, noise and prior. The kernel factors, the
+    distances to the data and one GEMM then serve all of them, which is what a footstep
+    costs in the environment. Arguments are not checked (callers validate).
+
+    The block update of :meth:`IncrementalGP.add_batch` for m = 1, with the triangular
+    solves as BLAS dtpsv on the packed factor.
+    """
+    first = gps[0]
+    n = first._n
+    for gp in gps:
+        gp._grow(n + 1)
+    unit = first._unit_rows(np.array([[x, y]]))
+    if n:
+        data = first._x[:n]
+        unit_data = (data[:, 0] - x) ** 2
+        unit_data += (data[:, 1] - y) ** 2
+        unit_data *= first._exp_scale
+        np.exp(unit_data, out=unit_data)  # K(data, new point) / C
+        beta = np.empty((n, len(gps)))
+        crosses, l22s = [], []
+        for k, gp in enumerate(gps):
+            cross = dtpsv(n, gp._chol, unit_data * gp.signal_var, lower=0, trans=1)
+            beta[:, k] = dtpsv(n, gp._chol, cross, lower=0, trans=0)  # K⁻¹ K(data, point)
+            crosses.append(cross)
+            l22s.append(math.sqrt(gp.signal_var + gp._diag - float(cross @ cross)))
+    else:
+        beta = np.empty((0, len(gps)))
+        l22s = [math.sqrt(gp.signal_var + gp._diag) for gp in gps]
+    cov = first._unit_cov(unit, beta)  # (k, G) in units of each GP's C
+    cov *= np.array([gp.signal_var / l22 for gp, l22 in zip(gps, l22s)])[:, None]
+    for k, (gp, value, l22, v) in enumerate(zip(gps, values, l22s, cov)):  # v: new row of V
+        if n:
+            cross = crosses[k]
+            a_y = (value - float(cross @ gp._a_y[:n])) / l22
+            a_1 = (1.0 - float(cross @ gp._a_1[:n])) / l22
+            gp._chol[_packed_size(n): _packed_size(n) + n] = cross
+        else:
+            a_y, a_1 = value / l22, 1.0 / l22
+        gp._chol[_packed_size(n + 1) - 1] = l22
+        gp._x[n] = (x, y)
+        gp._y[n] = value
+        gp._a_y[n], gp._a_1[n] = a_y, a_1
+        gp._unit_kxg[n] = unit[0]
+        gp._w += gp._mean_coefficients(a_y, a_1)[:, None] * v
+        v *= v
+        gp._var -= v
+        gp._sum_y += value
+        gp._n = n + 1

@@ -33,7 +33,7 @@ from typing import IO, Literal
 
 import numpy as np
 
-from lsrc_env.mapping.gp import IncrementalGP
+from lsrc_env.mapping.gp import IncrementalGP, add_point
 
 __all__ = [
     "MapGrid",
@@ -382,9 +382,20 @@ class StrengthMapper:
             raise ValueError("r2 contains infinite values (use NaN or None for unknown)")
         if fit > 1.0:
             raise ValueError(f"r2 must be <= 1, got max {fit}")
-        self.alpha_gp.add(pos, alpha_ncm3)  # validates the position and the value
-        if not math.isnan(fit):
-            self.fitness_gp.add(pos, max(fit, 0.0))
+        if (math.isnan(fit) or self.fitness_gp.n != self.alpha_gp.n
+                or self.fitness_gp.length_scale_m != self.alpha_gp.length_scale_m):
+            self.alpha_gp.add(pos, alpha_ncm3)  # validates the position and the value
+            if not math.isnan(fit):
+                self.fitness_gp.add(pos, max(fit, 0.0))
+        else:
+            # Both maps have seen every footstep: one shared update (kernel factors, one GEMM).
+            x, y = float(pos[0]), float(pos[1])
+            alpha = float(np.asarray(alpha_ncm3, dtype=float).reshape(()))
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ValueError("xy contains NaN or infinite positions")
+            if not math.isfinite(alpha):
+                raise ValueError("values contains NaN or infinite measurements")
+            add_point((self.alpha_gp, self.fitness_gp), x, y, (alpha, max(fit, 0.0)))
         self._store_r2(np.array([fit]))
 
     def add_measurements(self, xy: np.ndarray, alpha_ncm3: np.ndarray,
@@ -445,7 +456,8 @@ class StrengthMapper:
 
     def fitness_map(self) -> np.ndarray:
         """(ny, nx) R² model-fitness map, clipped to [0, 1] (prior mean where unmeasured)."""
-        return np.clip(self.fitness_gp.mean, 0.0, 1.0).reshape(self.grid.shape)
+        fit = self.fitness_gp.mean
+        return np.minimum(np.maximum(fit, 0.0, out=fit), 1.0, out=fit).reshape(self.grid.shape)
 
     def save_npz(self, path: str | os.PathLike) -> Path:
         """Write the maps atomically (temp file in the same directory, then rename).

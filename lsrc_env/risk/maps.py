@@ -322,17 +322,18 @@ def risk_maps(mean_ncm3, std_ncm3, rover: RoverModel, threshold: float = 0.5) ->
 
 
 def stuck_probability(mean_ncm3: np.ndarray, std_ncm3: np.ndarray,
-                      critical_alpha_ncm3: float) -> np.ndarray:
+                      critical_alpha_ncm3: float | np.ndarray) -> np.ndarray:
     """``P(α_true < α*)`` under N(mean, std²), elementwise: the ``p_stuck`` of
     :func:`risk_maps` alone (the environment refreshes only this map every step).
 
     Args:
         mean_ncm3: mean strength [N/cm³], any shape, no NaN.
         std_ncm3: std [N/cm³], same shape, >= 0 (not checked here).
-        critical_alpha_ncm3: the rover's α* [N/cm³].
+        critical_alpha_ncm3: the rover's α* [N/cm³]; an array broadcasting against the maps
+            (e.g. (R, 1, 1)) evaluates R rovers at once.
 
     Returns:
-        Probabilities in [0, 1], the shape of ``mean_ncm3``; where std = 0, 1 if mean < α*
+        Probabilities in [0, 1], of the broadcast shape; where std = 0, 1 if mean < α*
         else 0.
     """
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -56,6 +56,7 @@ __all__ = [
     "apparent_alpha_ncm3",
     "measure_footstep",
     "measure_footsteps",
+    "measure_ground",
     "simulate_footstep",
 ]
 
@@ -523,8 +524,32 @@ def measure_footsteps(
     if points.shape[0] == 0:
         return []
     strength, thickness = field.crust_at(points)
+    return measure_ground(field.alpha_at(points), strength, thickness, rng, g, toe)
+
+
+def measure_ground(
+    alpha_ncm3: np.ndarray,
+    crust_strength_ncm2: np.ndarray,
+    crust_thickness_cm: np.ndarray,
+    rng: np.random.Generator | None,
+    gait: str | Gait = "crawl_n_sense",
+    toe: Toe = SPIRIT_TOE,
+) -> list[PenetrationEstimate]:
+    """:func:`measure_footsteps` on ground already read from the field: one footstep per
+    entry of the (k,) arrays, in order (for callers that look the field up once for several
+    purposes, as the environment does for its footsteps and rovers).
+
+    Raises:
+        ValueError: non-positive or non-finite α, a negative crust, a crust without
+            thickness, an unknown gait.
+    """
+    g = _gait(gait)
+    if not isinstance(toe, Toe):
+        raise TypeError(f"toe must be a Toe, got {type(toe).__name__}")
     return [_measure_at(a, s, h, rng, g, toe) for a, s, h in
-            zip(field.alpha_at(points).tolist(), strength.tolist(), thickness.tolist())]
+            zip(np.asarray(alpha_ncm3, dtype=float).tolist(),
+                np.asarray(crust_strength_ncm2, dtype=float).tolist(),
+                np.asarray(crust_thickness_cm, dtype=float).tolist())]
 
 
 def _measure_at(alpha_ncm3: float, crust_strength_ncm2: float, crust_thickness_cm: float,
