@@ -2,6 +2,7 @@
 
 import csv
 import math
+import re
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from lsrc_env.training.evaluate import (
     EvalSettings,
     evaluate,
     evaluate_episode,
+    format_paired,
     interval,
     pooled,
     recall_at_precision,
@@ -189,6 +191,15 @@ def test_scores_are_consistent(boustrophedon_rows):
     recall, precision = pooled(rows)
     hazards = sum(r["route_hazard_cells"] for r in rows)
     assert math.isnan(recall) if hazards == 0 else 0.0 <= recall <= 1.0
+
+
+def test_paired_difference_of_a_policy_with_itself_is_zero(boustrophedon_rows):
+    _, rows = boustrophedon_rows
+    twin = [{**r, "policy": "twin"} for r in rows]
+    text = format_paired(rows + twin)
+    assert "twin" in text and "+0.000 [+0.00, +0.00] (2)" in text
+    assert set(re.findall(r"[+-]\d\.\d+", text)) <= {"+0.000", "+0.00", "-0.00"}
+    assert format_paired(twin) == ""  # no baseline evaluated
 
 
 class Pocket:

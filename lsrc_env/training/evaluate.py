@@ -49,7 +49,8 @@ from lsrc_env.training.policies import ScoutPolicy, load_policy
 from lsrc_env.training.seeds import Split, core_seed, episode_seeds
 
 __all__ = ["EpisodeTrace", "EvalSettings", "evaluate", "evaluate_episode", "format_summary",
-           "interval", "pooled", "recall_at_precision", "register", "summarise"]
+           "format_paired", "interval", "pooled", "recall_at_precision", "register",
+           "summarise"]
 
 #: Columns of ``evaluation.csv``.
 FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
@@ -366,6 +367,41 @@ def format_summary(rows: list[dict], metrics=tuple(SUMMARY_METRICS)) -> str:
     return "\n".join([fmt(head), fmt(["-" * w for w in widths]), *map(fmt, lines)])
 
 
+#: Metrics compared episode by episode against the baseline (same fields).
+PAIRED_METRICS = ("route_recall", "route_recall_at_p", "rover_success")
+
+
+def format_paired(rows: list[dict], baseline: str = "boustrophedon",
+                  metrics=PAIRED_METRICS) -> str:
+    """Paired differences (policy − ``baseline``) on the same fields: mean [95 % t CI]
+    per policy and budget; empty if the baseline was not evaluated."""
+    base = {(r["seed"], r["budget_m"]): r for r in rows if r["policy"] == baseline}
+    others = [p for p in dict.fromkeys(r["policy"] for r in rows) if p != baseline]
+    if not base or not others:
+        return ""
+    head = ["policy", "budget_m", *(f"Δ{m}" for m in metrics)]
+    lines = []
+    for policy in others:
+        mine = [r for r in rows if r["policy"] == policy and (r["seed"], r["budget_m"]) in base]
+        for b in sorted({r["budget_m"] for r in mine}):
+            at = [r for r in mine if r["budget_m"] == b]
+            cells = [policy, f"{b:g}"]
+            for m in metrics:
+                d = np.array([r[m] - base[(r["seed"], b)][m] for r in at], dtype=float)
+                d = d[np.isfinite(d)]
+                if len(d) < 2:
+                    cells.append("n/a")
+                    continue
+                half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / math.sqrt(len(d))
+                cells.append(f"{d.mean():+.3f} [{d.mean() - half:+.2f}, {d.mean() + half:+.2f}]"
+                             f" ({len(d)})")
+            lines.append(cells)
+    widths = [max(len(h), *(len(c[j]) for c in lines)) for j, h in enumerate(head)]
+    fmt = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
+    return "\n".join([f"paired differences against {baseline} (same fields):",
+                      fmt(head), fmt(["-" * w for w in widths]), *map(fmt, lines)])
+
+
 def write_csv(rows: list[dict], path: Path) -> None:
     """``rows`` as CSV with the :data:`FIELDS` header (atomic)."""
     buf = io.StringIO()
@@ -422,6 +458,9 @@ def _cmd_evaluate(args) -> int:
     plot_comparison(summarise(rows), tmp, SUMMARY_METRICS, traces=traces)
     os.replace(tmp, out / "comparison.png")
     print(format_summary(rows))
+    paired = format_paired(rows)
+    if paired:
+        print(paired)
     print(f"{args.episodes} {args.split} fields from {args.config}; 95 % intervals over "
           f"episodes (Wilson for rover success, t otherwise; (n): episodes where the metric "
           f"is defined); wrote {out}/evaluation.csv, comparison.png")

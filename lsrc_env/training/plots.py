@@ -113,6 +113,6 @@ def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str],
         ax.set_xlabel("distance walked (m)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    fig.axes[0].legend(fontsize=8)
+    fig.axes[len(traces or [])].legend(fontsize=8)  # the first metric panel
     fig.tight_layout()
     fig.savefig(path)
