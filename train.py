@@ -66,11 +66,13 @@ def build_model(cfg: TrainConfig, venv, tb_dir: Path):
     return SAC(**kwargs, **cfg.sac.model_dump())
 
 
-def load_for_resume(cfg: TrainConfig, path: Path, venv):
-    """A checkpoint of ``cfg.algo`` attached to ``venv``, with its SAC replay buffer."""
+def load_for_resume(cfg: TrainConfig, path: Path, venv, tb_dir: Path | None = None):
+    """A checkpoint of ``cfg.algo`` attached to ``venv``, with its SAC replay buffer;
+    TensorBoard logs go to ``tb_dir`` (the checkpoint's own log folder if None)."""
     from stable_baselines3 import PPO, SAC
 
-    model = (PPO if cfg.algo == "ppo" else SAC).load(path, env=venv, device="cpu")
+    extra = {} if tb_dir is None else {"tensorboard_log": str(tb_dir)}
+    model = (PPO if cfg.algo == "ppo" else SAC).load(path, env=venv, device="cpu", **extra)
     buf = replay_buffer_path(path)
     if cfg.algo == "sac" and buf.is_file():
         model.load_replay_buffer(buf)
@@ -113,7 +115,7 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
         start = int(load_from_zip_file(resume, load_data=True)[0]["num_timesteps"])
     venv = make_train_vec_env(cfg, monitor_path=out / f"monitor_{start}")
     try:
-        model = (load_for_resume(cfg, resume, venv) if resume is not None
+        model = (load_for_resume(cfg, resume, venv, out / "tb") if resume is not None
                  else build_model(cfg, venv, out / "tb"))
         remaining = cfg.total_timesteps - model.num_timesteps
         callbacks = CallbackList([

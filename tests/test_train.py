@@ -136,21 +136,28 @@ def one_env_smoke(out: Path, **changes):
 
 def test_resume_continues_the_step_count(tmp_path):
     train = import_train()
-    cfg = one_env_smoke(tmp_path, total_timesteps=512,
+    first = tmp_path / "first"
+    cfg = one_env_smoke(first, total_timesteps=512,
                         checkpoint={"every_steps": 256, "save_replay_buffer": False})
     train.train(cfg, progress=False)
     (tmp_path / "resume.yaml").write_text(yaml.safe_dump(cfg.model_dump()))
-    ckpt = tmp_path / "checkpoints" / "ppo_256_steps.zip"
+    ckpt = first / "checkpoints" / "ppo_256_steps.zip"
+    # Resume into the same folder (eval.csv continues)...
     assert train.main(["--config", str(tmp_path / "resume.yaml"), "--resume", str(ckpt),
                        "--total-steps", "1024", "--no-progress"]) == 0
-    assert load_model(tmp_path / "final_model.zip").num_timesteps == 1024
-    with (tmp_path / "eval.csv").open() as fh:
+    assert load_model(first / "final_model.zip").num_timesteps == 1024
+    # ...and into another one, whose TensorBoard logs stay in that folder.
+    other = tmp_path / "other"
+    assert train.main(["--config", str(tmp_path / "resume.yaml"), "--resume", str(ckpt),
+                       "--total-steps", "512", "--out", str(other), "--no-progress"]) == 0
+    assert list(other.glob("tb/*/events.out.tfevents.*"))
+    with (first / "eval.csv").open() as fh:
         steps = [int(r["timesteps"]) for r in csv.DictReader(fh)]
     # The first run's rows (start, end), then the resumed run's from 256 (not 0) to 1024.
     assert steps == [0, 512, 256, 1024]
-    assert (tmp_path / "monitor_256.monitor.csv").exists()
+    assert (first / "monitor_256.monitor.csv").exists()
     # Only the resumed run passes 768 steps: its checkpoints carry the continued count.
-    assert (tmp_path / "checkpoints" / "ppo_768_steps.zip").exists()
+    assert (first / "checkpoints" / "ppo_768_steps.zip").exists()
 
 
 def test_command_line_errors_exit_2(tmp_path, capsys):
