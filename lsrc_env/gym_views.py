@@ -90,13 +90,27 @@ class _CoreView(gym.Env, EzPickle):
         return {self._agent: action}
 
     def step(self, action):
+        reward, terminated, truncated, info = self._advance(action)
+        return self.core.observe(self._agent), reward, terminated, truncated, info
+
+    def _advance(self, action) -> tuple[float, bool, bool, dict]:
+        """:meth:`step` without the observation: ``(reward, terminated, truncated, info)``."""
+        plan = self._begin(action)
+        return self._end(plan, self.core.read_ground(plan.points_xy, len(plan.steps.xy)))
+
+    def _begin(self, action):
+        """:meth:`ScoutRoverCore.begin_step` of this agent's action (the vector env reads the
+        ground of every field at once between this and :meth:`_end`)."""
         if not self.core.alive(self._agent):
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        rewards, terms, infos = self.core.step(self._actions(action))
+        return self.core.begin_step(self._actions(action))
+
+    def _end(self, plan, ground) -> tuple[float, bool, bool, dict]:
+        """:meth:`ScoutRoverCore.end_step`: ``(reward, terminated, truncated, info)``."""
+        rewards, terms, infos = self.core.end_step(plan, ground)
         terminated = bool(terms[self._agent])
         truncated = not terminated and self.core.cycle >= self.max_episode_steps
-        return (self.core.observe(self._agent), float(rewards[self._agent]), terminated,
-                truncated, infos[self._agent])
+        return float(rewards[self._agent]), terminated, truncated, infos[self._agent]
 
     def render(self):
         if self.render_mode is None:

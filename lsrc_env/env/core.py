@@ -144,6 +144,25 @@ class _Footsteps:
     walked_m: list = field(default_factory=list)  # scout odometer at each footstep
 
 
+@dataclass
+class StepPlan:
+    """A step between :meth:`ScoutRoverCore.begin_step` and :meth:`ScoutRoverCore.end_step`.
+
+    Attributes:
+        live: agents alive before the step. acts: their validated actions (2,).
+        rewards: rewards so far (the scouts' effort terms). steps: the footsteps walked.
+        movers: indices of the rovers that move. points_xy: (F + R, 2) the F footsteps, then
+            the R moving rovers: where the TRUE ground must be read.
+    """
+
+    live: list
+    acts: dict
+    rewards: dict
+    steps: _Footsteps
+    movers: list
+    points_xy: np.ndarray
+
+
 def _unit_disc(x: float, y: float) -> tuple[float, float]:
     """(x, y) clipped to [-1, 1]² and then to the unit disc, in Python floats.
 
@@ -504,12 +523,18 @@ class ScoutRoverCore:
             ValueError: an action of the wrong shape, a NaN/inf action, an unknown agent, or
                 a live agent without an action.
         """
+        plan = self.begin_step(actions)
+        return self.end_step(plan, self.read_ground(plan.points_xy, len(plan.steps.xy)))
+
+    def begin_step(self, actions: dict[str, Any]) -> StepPlan:
+        """First half of :meth:`step`: validate, walk the scouts (their footsteps noted, not
+        measured). :meth:`read_ground` at ``plan.points_xy`` and :meth:`end_step` finish it;
+        a batch of episodes (``lsrc_env.vector``) reads the ground of all of them at once."""
         live = [a for a in self.agent_names if self.alive(a)]
         acts = self._validate_actions(actions, live)
         dt = self.cfg.limits.dt_s
         w_scout = self.cfg.rewards.scout
         rewards = {a: 0.0 for a in live}
-
         steps = _Footsteps()
         for i, name in enumerate(self.scout_names):
             if name not in acts:
@@ -518,8 +543,31 @@ class ScoutRoverCore:
             off_field = self._move_scout(i, a, dt, steps)
             rewards[name] -= w_scout.w_effort * float(a @ a) + w_scout.w_out_of_bounds * off_field
         movers = [i for i, name in enumerate(self.rover_names) if name in acts]
-        # One lookup of the TRUE field for this step's footsteps and the moving rovers.
-        alpha_rovers = self._measure(steps, [self.rovers[i].pos_m for i in movers])
+        # The footsteps, then the moving rovers: one lookup of the TRUE field for all.
+        points = np.concatenate([np.array(steps.xy).reshape(-1, 2),
+                                 np.array([self.rovers[i].pos_m for i in movers]).reshape(-1, 2)])
+        return StepPlan(live, acts, rewards, steps, movers, points)
+
+    def read_ground(self, points_xy: np.ndarray, n_footsteps: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The TRUE field at ``points_xy`` (k, 2): ``(alpha (k,), crust strength, crust
+        thickness)``, the crust only at the first ``n_footsteps`` points (footsteps)."""
+        alpha = self.field.alpha_at(points_xy) if len(points_xy) else np.empty(0)
+        if not n_footsteps:
+            return alpha, np.empty(0), np.empty(0)
+        strength, thickness = self.field.crust_at(points_xy[:n_footsteps])
+        return alpha, strength, thickness
+
+    def end_step(self, plan: StepPlan, ground: tuple[np.ndarray, np.ndarray, np.ndarray]
+                 ) -> tuple[dict, dict, dict]:
+        """Second half of :meth:`step` on the ground :meth:`read_ground` returned for
+        ``plan.points_xy``: measure, map, move the rovers, rewards; returns what
+        :meth:`step` returns."""
+        live, acts, rewards = plan.live, plan.acts, plan.rewards
+        steps, movers = plan.steps, plan.movers
+        dt = self.cfg.limits.dt_s
+        w_scout = self.cfg.rewards.scout
+        alpha_rovers = self._measure(steps, *ground)
         # A team reward: every scout is paid for all the uncertainty removed this step
         # (exactly 0 without footsteps: the maps did not change).
         gain = 0.0
@@ -605,15 +653,13 @@ class ScoutRoverCore:
         if s.walked_m >= s.budget_m - 1e-9:
             s.done = True
 
-    def _measure(self, steps: _Footsteps, points_xy: list | None = None) -> np.ndarray:
-        """Measure the TRUE field at the noted footsteps (one simulated trace and fit each,
-        the sensor noise drawn in footstep order); the same field lookup reads the true
-        strength at ``points_xy`` (k points (2,), the moving rovers), which is returned (k,)."""
-        feet = np.array(steps.xy).reshape(-1, 2)
-        pts = np.concatenate([feet, np.reshape(points_xy, (-1, 2))]) if points_xy else feet
-        alpha = self.field.alpha_at(pts) if len(pts) else np.empty(0)
-        if len(feet):
-            strength, thickness = self.field.crust_at(feet)
+    def _measure(self, steps: _Footsteps, alpha: np.ndarray, strength: np.ndarray,
+                 thickness: np.ndarray) -> np.ndarray:
+        """Measure the TRUE ground (:meth:`read_ground`) at the noted footsteps: one simulated
+        trace and fit each, the sensor noise drawn in footstep order. ``alpha`` may go on
+        past the footsteps (the rovers' points); that rest is returned."""
+        feet = len(steps.xy)
+        if feet:
             start = 0
             for i, run in itertools.groupby(steps.scout):
                 stop = start + len(list(run))
@@ -623,7 +669,7 @@ class ScoutRoverCore:
                     steps.alpha_ncm3.append(est.alpha_ncm3)
                     steps.r2.append(est.r2)
                 start = stop
-        return alpha[len(feet):]
+        return alpha[feet:]
 
     def _move_scout(self, i: int, act: np.ndarray, dt: float, steps: _Footsteps) -> bool:
         """One step of scout ``i`` at ``act`` × gait speed (its footsteps noted in ``steps``,
@@ -687,7 +733,8 @@ class ScoutRoverCore:
                 break
             self._walk(i, *self._clamp_xy(*p)[:2], steps)
             s.trail_xy.append(s.pos_m.copy())
-        self._measure(steps)
+        self._measure(steps, *self.read_ground(np.array(steps.xy).reshape(-1, 2),
+                                               len(steps.xy)))
         s.vel_mps = np.zeros(2)
         self._add_footsteps(steps, [self.t_s + (w - walked_before) / speed
                                     for w in steps.walked_m])
@@ -767,8 +814,12 @@ class ScoutRoverCore:
         extra = 5 if agent in self.scout_names else 7
         return extra + N_MAP_CHANNELS * self.window**2
 
-    def observe(self, agent: str) -> np.ndarray:
-        """Observation vector (float32, every entry in [-1, 1]); layout in scout_rover_v0."""
+    def observe(self, agent: str, out: np.ndarray | None = None) -> np.ndarray:
+        """Observation vector (float32, every entry in [-1, 1]); layout in scout_rover_v0.
+
+        ``out``: a float32 array of :meth:`obs_size` to fill (e.g. a row of a batch buffer)
+        instead of a new one; it is returned.
+        """
         if agent not in self._index:
             raise KeyError(f"unknown agent {agent!r}; agents are {self.agent_names}")
         cx, sx, cy, sy, diag = self._norm
@@ -795,7 +846,12 @@ class ScoutRoverCore:
                     1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
             risk_layer = self._padded_rover[i]
         iy, ix = self._cell_of((px, py))
-        out = np.empty(len(head) + N_MAP_CHANNELS * k * k, dtype=np.float32)
+        size = len(head) + N_MAP_CHANNELS * k * k
+        if out is None:
+            out = np.empty(size, dtype=np.float32)
+        elif out.shape != (size,) or out.dtype != np.float32:
+            raise ValueError(f"out must be a float32 array of shape ({size},), got "
+                             f"{out.dtype} {out.shape}")
         # Clipping in float64 and then rounding to float32 is rounding and then clipping (±1
         # are float32 numbers), so the list is clipped in Python.
         out[:len(head)] = [min(max(h, -1.0), 1.0) for h in head]
