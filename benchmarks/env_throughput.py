@@ -1,17 +1,31 @@
-"""Steps per second of ``scout_rover_v0`` against MPE2's ``simple_spread_v3``, in one run.
+"""Steps per second of ``scout_rover_v0`` against MPE2's ``simple_spread_v3``, in one run,
+and of the vectorised scout view (``lsrc_env.vector``) against Gymnasium's SyncVectorEnv.
 
-Each configuration runs seeded random actions for ``--steps`` environment steps (resetting
-when an episode ends) and the table reports the median over ``--repeats`` rounds; rounds
-interleave the configurations, so load from other processes hits all of them alike. The
-ratio column is steps/s relative to ``simple_spread_v3`` (N=3, continuous actions).
+Parallel envs: ``scout_rover_v0.parallel_env()`` with the default config (White Sands,
+1 trot scout, mapping and risk updates on) and 2 rovers (two default wheeled rovers: the
+rover count made explicit), against ``mpe2.simple_spread_v3.parallel_env(N=3,
+continuous_actions=True)`` (its defaults otherwise). Each round resets with a seed and runs
+``--steps`` steps (resetting when an episode ends) with uniform random actions drawn before
+the timed loop; rounds interleave the environments so load from other processes hits all of
+them alike, and the table reports medians over ``--repeats`` rounds of wall-clock and of
+process CPU time (the second is what a shared machine distorts least). The ratio column is
+relative to ``simple_spread_v3``.
 
-``--src DIR`` additionally times the scout-rover env of another checkout (e.g. the previous
-commit unpacked with ``git archive HEAD~1 | tar -x -C DIR``) in a subprocess, so an
-optimisation is measured before/after in the same run.
+Vector env: ``ScoutCoverageVectorEnv(n)`` against ``gym.make_vec("lsrc/ScoutCoverage-v0",
+num_envs=n, vectorization_mode="sync")`` at n = 1, 16, 64 (``--sizes``), in env-steps per
+second (n per vector step), ``--vector-steps`` steps per round.
+
+``--src DIR`` additionally times the parallel envs of another checkout (e.g. the previous
+commit unpacked with ``git archive HEAD~1 | tar -x -C DIR``) in a subprocess per round,
+interleaved with the rounds here, so an optimisation is measured before/after in one run.
+
+Threads: BLAS and OpenMP pools pinned to 1 thread with ``lsrc_env.limit_blas_threads``
+(many small products; threads only synchronise on 2 cores). The last line is
+``RESULT ratio_vs_mpe2=<float> lsrc_steps_per_s=<float>`` (wall clock, 1 scout + 2 rovers).
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/env_throughput.py [--steps 400] [--repeats 5]
+    OMP_NUM_THREADS=1 python benchmarks/env_throughput.py [--steps 400] [--repeats 7]
 """
 
 from __future__ import annotations
@@ -26,29 +40,17 @@ import time
 
 import numpy as np
 
-SCOUT_ROVER = {
-    "scout_rover 1 scout + 1 rover": None,
-    "scout_rover 1 scout + 2 rovers": {"rovers": [{"type": "wheeled", "payload_kg": 60.0},
-                                                  {"type": "rhex", "payload_kg": 40.0}]},
+MPE = "mpe2 simple_spread_v3 N=3, continuous"
+LSRC = "scout_rover_v0 1 scout + 2 rovers"
+PARALLEL = {
+    LSRC: {"rovers": [{"type": "wheeled"}, {"type": "wheeled"}]},
+    "scout_rover_v0 1 scout + 1 rover (default)": None,
 }
-
-
-def _time_steps(env, steps: int, seed: int) -> float:
-    """Wall time of ``steps`` parallel steps with seeded uniform random actions."""
-    rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
-    spaces = {a: env.action_space(a) for a in env.possible_agents}
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        if not env.agents:
-            env.reset()
-        env.step({a: rng.uniform(spaces[a].low, spaces[a].high).astype(np.float32)
-                  for a in env.agents})
-    return time.perf_counter() - t0
+GYM_SCOUT = "gymnasium lsrc/ScoutCoverage-v0"
 
 
 class _GymAsParallel:
-    """A single-agent Gymnasium env behind the two parallel-API calls the timer uses."""
+    """A single-agent Gymnasium env behind the parallel-API calls the timer uses."""
 
     def __init__(self, env) -> None:
         self.env, self.agents, self.possible_agents = env, [], ["agent"]
@@ -68,60 +70,139 @@ class _GymAsParallel:
 
 
 def _make(name: str):
-    if name == "mpe2 simple_spread_v3 N=3":
+    if name == MPE:
         from mpe2 import simple_spread_v3
 
-        return simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=100)
+        return simple_spread_v3.parallel_env(N=3, continuous_actions=True)
     if name == GYM_SCOUT:
         from lsrc_env.gym_views import ScoutCoverageEnv
 
-        return _GymAsParallel(ScoutCoverageEnv(max_episode_steps=1000))
+        return _GymAsParallel(ScoutCoverageEnv())
     from lsrc_env import scout_rover_v0
 
-    return scout_rover_v0.parallel_env(overrides=SCOUT_ROVER[name], max_cycles=1000)
+    return scout_rover_v0.parallel_env(overrides=PARALLEL[name])
 
 
-GYM_SCOUT = "gymnasium lsrc/ScoutCoverage-v0"
+def _actions(env, steps: int, seed: int) -> list[dict]:
+    """Uniform random actions of every possible agent for ``steps`` steps (float32)."""
+    rng = np.random.default_rng(seed)
+    spaces = {a: env.action_space(a) for a in env.possible_agents}
+    return [{a: rng.uniform(s.low, s.high).astype(np.float32) for a, s in spaces.items()}
+            for _ in range(steps)]
 
 
-def _worker(names: list[str], steps: int, repeats: int) -> dict[str, list[float]]:
+def _round(env, actions: list[dict], seed: int) -> tuple[float, float]:
+    """(wall s, CPU s) of ``len(actions)`` parallel steps from ``reset(seed)``."""
+    env.reset(seed=seed)
+    w0, c0 = time.perf_counter(), time.process_time()
+    for act in actions:
+        if not env.agents:
+            env.reset()
+        env.step({a: act[a] for a in env.agents})
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
+def _worker(names: list[str], steps: int, seed: int) -> dict[str, tuple[float, float]]:
+    """One round of each env (built, warmed up, then timed): ``{name: (wall, cpu)}``."""
     envs = {n: _make(n) for n in names}
-    for env in envs.values():  # warm-up: imports, cached tables, first allocations
-        _time_steps(env, 20, seed=99)
-    out: dict[str, list[float]] = {n: [] for n in names}
-    for r in range(repeats):
-        for n, env in envs.items():
-            out[n].append(steps / _time_steps(env, steps, seed=r))
+    out = {}
+    for n, env in envs.items():
+        _round(env, _actions(env, 20, 99), 99)  # warm-up: imports, cached tables
+        out[n] = _round(env, _actions(env, steps, seed), seed)
     return out
+
+
+def _parallel_table(args) -> dict[str, tuple[list[float], list[float]]]:
+    names = [MPE, *PARALLEL, GYM_SCOUT]
+    envs = {n: _make(n) for n in names}
+    for env in envs.values():
+        _round(env, _actions(env, 20, 99), 99)
+    actions = {n: [_actions(env, args.steps, r) for r in range(args.repeats)]
+               for n, env in envs.items()}
+    times: dict[str, tuple[list[float], list[float]]] = {}
+    for r in range(args.repeats):
+        rows = {n: _round(env, actions[n][r], r) for n, env in envs.items()}
+        if args.src:
+            res = subprocess.run(
+                [sys.executable, os.path.abspath(__file__), "--worker", "--steps",
+                 str(args.steps), "--seed", str(r)],
+                env={**os.environ, "PYTHONPATH": args.src}, cwd=args.src,
+                capture_output=True, text=True, check=True)
+            rows.update({f"{k} (before)": v for k, v in json.loads(res.stdout).items()})
+        for n, (wall, cpu) in rows.items():
+            times.setdefault(n, ([], []))
+            times[n][0].append(args.steps / wall)
+            times[n][1].append(args.steps / cpu)
+    return times
+
+
+def _vector_table(args) -> list[tuple[int, float, float, float, float]]:
+    import gymnasium as gym
+
+    import lsrc_env  # noqa: F401  (registers lsrc/ScoutCoverage-v0)
+    from lsrc_env.vector import ScoutCoverageVectorEnv
+
+    rows = []
+    for n in args.sizes:
+        envs = {"vector": ScoutCoverageVectorEnv(n),
+                "sync": gym.make_vec("lsrc/ScoutCoverage-v0", num_envs=n,
+                                     vectorization_mode="sync")}
+        rng = np.random.default_rng(n)
+        acts = [rng.uniform(-1, 1, (args.vector_steps, n, 2)).astype(np.float32)
+                for _ in range(args.vector_repeats)]
+        rates: dict[str, tuple[list[float], list[float]]] = {k: ([], []) for k in envs}
+        for r in range(args.vector_repeats):
+            for k, env in envs.items():
+                env.reset(seed=r)
+                w0, c0 = time.perf_counter(), time.process_time()
+                for a in acts[r]:
+                    env.step(a)
+                wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+                rates[k][0].append(n * args.vector_steps / wall)
+                rates[k][1].append(n * args.vector_steps / cpu)
+        med = {k: (statistics.median(v[0]), statistics.median(v[1])) for k, v in rates.items()}
+        rows.append((n, *med["vector"], *med["sync"]))
+        for env in envs.values():
+            env.close()
+    return rows
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=400, help="steps per round (default 400)")
-    p.add_argument("--repeats", type=int, default=5, help="rounds (default 5)")
+    p.add_argument("--repeats", type=int, default=7, help="rounds (default 7)")
+    p.add_argument("--sizes", type=lambda s: [int(v) for v in s.split(",")],
+                   default=[1, 16, 64], help="vector env sizes (default 1,16,64)")
+    p.add_argument("--vector-steps", type=int, default=60,
+                   help="vector steps per round (default 60)")
+    p.add_argument("--vector-repeats", type=int, default=3, help="vector rounds (default 3)")
     p.add_argument("--src", default=None, help="another checkout to time as 'before'")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
-    names = ["mpe2 simple_spread_v3 N=3", *SCOUT_ROVER, GYM_SCOUT]
+    from lsrc_env import limit_blas_threads
+
+    limit_blas_threads(1)
     if args.worker:
-        print(json.dumps(_worker(list(SCOUT_ROVER), args.steps, args.repeats)))
+        print(json.dumps(_worker(list(PARALLEL), args.steps, args.seed)))
         return
-    before: dict[str, list[float]] = {}
-    if args.src:
-        env = {**os.environ, "PYTHONPATH": args.src}
-        res = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker",
-                              "--steps", str(args.steps), "--repeats", str(args.repeats)],
-                             env=env, cwd=args.src, capture_output=True, text=True, check=True)
-        before = {f"{k} (before)": v for k, v in json.loads(res.stdout).items()}
-    now = _worker(names, args.steps, args.repeats)
-    rows = {**now, **before}
-    base = statistics.median(now[names[0]])
-    print(f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, "
-          f"{args.steps} steps x {args.repeats} rounds, medians")
-    print(f"{'environment':<42} {'steps/s':>9} {'ratio':>7}")
-    for n, v in rows.items():
-        med = statistics.median(v)
-        print(f"{n:<42} {med:>9.0f} {med / base:>7.3f}")
+    times = _parallel_table(args)
+    base = [statistics.median(v) for v in times[MPE]]
+    print(f"threads: BLAS/OpenMP pinned to 1 (lsrc_env.limit_blas_threads), OMP_NUM_THREADS="
+          f"{os.environ.get('OMP_NUM_THREADS', 'unset')}; {args.steps} steps x {args.repeats} "
+          f"rounds, medians; actions drawn before the timed loop")
+    print(f"{'environment':<52} {'steps/s':>8} {'ratio':>6} {'CPU steps/s':>12} {'ratio':>6}")
+    for n, (wall, cpu) in times.items():
+        w, c = statistics.median(wall), statistics.median(cpu)
+        print(f"{n:<52} {w:>8.0f} {w / base[0]:>6.3f} {c:>12.0f} {c / base[1]:>6.3f}")
+    print(f"\nvector scout view: env-steps/s, {args.vector_steps} steps x {args.vector_repeats} "
+          f"rounds, medians (wall | CPU)")
+    print(f"{'num_envs':>8} {'ScoutCoverageVectorEnv':>24} {'SyncVectorEnv':>16} {'speed-up':>9}")
+    for n, vw, vc, sw, sc in _vector_table(args):
+        print(f"{n:>8} {vw:>11.0f} | {vc:>10.0f} {sw:>7.0f} | {sc:>6.0f} {vw / sw:>5.2f} | "
+              f"{vc / sc:.2f}")
+    lsrc = statistics.median(times[LSRC][0])
+    print(f"RESULT ratio_vs_mpe2={lsrc / base[0]:.3f} lsrc_steps_per_s={lsrc:.0f}")
 
 
 if __name__ == "__main__":
