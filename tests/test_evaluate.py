@@ -250,6 +250,19 @@ def test_policies_are_never_handed_the_truth():
             assert isinstance(a, (np.ndarray, EstimatedMaps, int, type(CFG)))
 
 
+def test_wider_lanes_spread_the_same_distance_over_more_of_the_field():
+    seed = episode_seeds(Split.TEST, 1)[0]
+    s = EvalSettings(budgets_m=(16.0,), rover_time_s=2.0)
+    traces = []
+    evaluate_episode(CFG, load_policy("boustrophedon"), seed, s, traces=traces)
+    evaluate_episode(CFG, load_policy("boustrophedon:2.5"), seed, s, traces=traces)
+    narrow, wide = (np.ptp(t.trail_xy[:, 0]) for t in traces)
+    # 5.5 m lanes: 16 m reach the third lane of both; 1 m asks for 7 lanes (0.92 m apart),
+    # 2.5 m for 4 lanes (1.83 m apart).
+    assert narrow == pytest.approx(2 * 5.5 / 6, abs=0.01)
+    assert wide == pytest.approx(2 * 5.5 / 3, abs=0.01)
+
+
 def test_random_policy_is_seeded_by_the_episode():
     seed = episode_seeds(Split.TEST, 1)[0]
     s = EvalSettings(budgets_m=(2.0,), rover_time_s=2.0)
@@ -263,8 +276,13 @@ def test_settings_and_policy_errors():
         EvalSettings(budgets_m=(10.0, 5.0))
     with pytest.raises(ValueError, match="min_precision"):
         EvalSettings(min_precision=0.0)
-    with pytest.raises(ValueError, match="policy must be 'boustrophedon', 'random' or a MODEL"):
+    with pytest.raises(ValueError, match="policy must be 'boustrophedon', 'boustrophedon:"):
         load_policy("lawnmower")
+    with pytest.raises(ValueError, match="needs a number of metres"):
+        load_policy("boustrophedon:wide")
+    with pytest.raises(ValueError, match="lane_spacing_m must be > 0"):
+        load_policy("boustrophedon:0")
+    assert load_policy("boustrophedon:2.5").name == "boustrophedon_2.5m"
     with pytest.raises(FileNotFoundError):
         load_policy("missing.zip")
 

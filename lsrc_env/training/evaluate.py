@@ -416,8 +416,9 @@ def register(sub) -> None:
     p = sub.add_parser("evaluate", help="scout policies on held-out fields: map error, "
                                         "hazard recall/precision, rover success")
     p.add_argument("--policy", nargs="+", required=True,
-                   help="MODEL.zip (trained by train.py), boustrophedon or random; several "
-                        "are compared on the same fields")
+                   help="MODEL.zip (trained by train.py), boustrophedon (the config's lanes), "
+                        "boustrophedon:SPACING_M or random; several are compared on the same "
+                        "fields")
     p.add_argument("--episodes", type=int, required=True, help="episodes (fields) per policy")
     p.add_argument("--config", default="configs/procedural.yaml",
                    help="environment config (default configs/procedural.yaml)")

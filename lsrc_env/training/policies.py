@@ -34,14 +34,25 @@ class ScoutPolicy(Protocol):
 
 
 class BoustrophedonPolicy:
-    """The paper's zig-zag over ``mission.region_within`` at ``mission.lane_spacing_m``."""
+    """The paper's zig-zag over ``mission.region_within``.
 
-    name = "boustrophedon"
+    Args:
+        lane_spacing_m: lane spacing (m); None uses the config's ``mission.lane_spacing_m``
+            (the paper's walk). A wider spacing spreads a short budget over the field.
+    """
+
+    def __init__(self, lane_spacing_m: float | None = None) -> None:
+        if lane_spacing_m is not None and not lane_spacing_m > 0:
+            raise ValueError(f"lane_spacing_m must be > 0, got {lane_spacing_m}")
+        self.lane_spacing_m = lane_spacing_m
+        self.name = ("boustrophedon" if lane_spacing_m is None
+                     else f"boustrophedon_{lane_spacing_m:g}m")
 
     def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
         step_m = GAITS[env_cfg.scouts[0].gait].speed_mps * env_cfg.limits.dt_s
+        spacing = self.lane_spacing_m or env_cfg.mission.lane_spacing_m
         self._agent = BoustrophedonScout(env_cfg.mission.region_within(extent_of(maps)),
-                                         env_cfg.mission.lane_spacing_m, max_step_m=step_m)
+                                         spacing, max_step_m=step_m)
 
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         return self._agent.act(obs, maps)
@@ -101,16 +112,24 @@ def load_model(path: str | Path):
 
 
 def load_policy(spec: str) -> ScoutPolicy:
-    """``"boustrophedon"``, ``"random"`` or the path of a trained ``MODEL.zip``.
+    """``"boustrophedon"`` (the config's lanes), ``"boustrophedon:SPACING_M"``,
+    ``"random"`` or the path of a trained ``MODEL.zip``.
 
     Raises:
         ValueError: anything else (names what is allowed).
     """
     if spec == "boustrophedon":
         return BoustrophedonPolicy()
+    if spec.startswith("boustrophedon:"):
+        try:
+            spacing = float(spec.split(":", 1)[1])
+        except ValueError:
+            raise ValueError(f"boustrophedon:SPACING_M needs a number of metres, got "
+                             f"{spec!r}") from None
+        return BoustrophedonPolicy(spacing)
     if spec == "random":
         return RandomPolicy()
     if spec.endswith(".zip"):
         return ModelPolicy(load_model(spec), name=Path(spec).stem)
-    raise ValueError(f"policy must be 'boustrophedon', 'random' or a MODEL.zip path, got "
-                     f"{spec!r}")
+    raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random' or "
+                     f"a MODEL.zip path, got {spec!r}")
