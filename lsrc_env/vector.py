@@ -10,10 +10,9 @@ with ``s + i`` as :class:`gymnasium.vector.SyncVectorEnv` does, so the batch equ
 What is batched and what is not:
 
 - the TRUE ground under every footstep of every field is read in one bilinear lookup of a
-  stack of all fields (strength, crust strength and thickness), with the arithmetic of
-  ``RegolithField.alpha_at`` / ``crust_at`` (the same floats; fields on another grid than
-  the first are read one by one). Per field this lookup was 3 interpolation calls per
-  footstep, ~30 % of a footstep's cost outside the physics;
+  stack of all fields (:class:`~lsrc_env.env.ground.GroundStack`: strength, crust strength
+  and thickness, the floats of ``RegolithField.alpha_at`` / ``crust_at``; fields on another
+  grid than the first are read one by one);
 - actions are checked (shape ``(num_envs, 2)``, finite) once for the batch, and the
   observations are written straight into one ``(num_envs, obs)`` float32 buffer; infos are
   built as arrays (no per-env dict merging), and autoreset bookkeeping is array masks;
@@ -48,6 +47,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from lsrc_env.env.ground import GroundStack
 from lsrc_env.gym_views import ScoutCoverageEnv
 
 __all__ = ["ScoutCoverageVectorEnv"]
@@ -55,71 +55,25 @@ __all__ = ["ScoutCoverageVectorEnv"]
 _INFO_KEYS = ("walked_m", "footsteps", "budget_left_m")  # ScoutRoverCore.agent_info of a scout
 
 
-class _GroundStack:
-    """The true fields of all sub-envs as one (N, 3, ny, nx) stack of strength, crust
-    strength and crust thickness, read for the points of every field in one call.
-
-    :meth:`read` repeats the arithmetic of ``RegolithField._interpolate`` operation for
-    operation (bilinear between cell centres, fractional indices clipped to the grid), so it
-    returns the floats ``alpha_at`` and ``crust_at`` return. A field whose grid differs
-    from the first loaded one is read through its own methods.
-    """
-
-    def __init__(self, num_envs: int) -> None:
-        self._layers: np.ndarray | None = None
-        self._grid: tuple[np.ndarray, np.ndarray] | None = None
-        self._stacked = np.zeros(num_envs, dtype=bool)
-
-    def load(self, i: int, field) -> None:
-        """Put sub-env ``i``'s (new) field into the stack."""
-        x_m, y_m = field.x_m, field.y_m
-        if self._grid is None:
-            self._grid = (x_m.copy(), y_m.copy())
-            self._layers = np.zeros((self._stacked.size, 3, y_m.size, x_m.size))
-        if not (np.array_equal(x_m, self._grid[0]) and np.array_equal(y_m, self._grid[1])
-                and x_m.size > 1 and y_m.size > 1):
-            self._stacked[i] = False
-            return
-        self._layers[i, 0] = field.alpha_ncm3
-        if field.crust_strength_ncm2 is None:
-            self._layers[i, 1:] = 0.0
-        else:
-            self._layers[i, 1] = field.crust_strength_ncm2
-            self._layers[i, 2] = field.crust_thickness_cm
-        self._stacked[i] = True
-
-    def read(self, envs: list, plans: dict) -> dict[int, tuple]:
-        """``{i: (alpha, crust strength, crust thickness)}`` at ``plans[i].points_xy`` (the
-        crust at the footsteps only), as ``ScoutRoverCore.read_ground`` returns it."""
-        out: dict[int, tuple] = {}
-        stacked = [i for i in plans if self._stacked[i] and len(plans[i].points_xy)]
-        for i in plans:
-            if i not in stacked:
-                out[i] = envs[i].core.read_ground(plans[i].points_xy, len(plans[i].steps.xy))
-        if not stacked:
-            return out
-        points = np.concatenate([plans[i].points_xy for i in stacked])
-        which = np.repeat(stacked, [len(plans[i].points_xy) for i in stacked])
-        x_m, y_m = self._grid
-        nx, ny = x_m.size, y_m.size
-        step = float((x_m[-1] - x_m[0]) / (x_m.size - 1))  # RegolithField.resolution_m
-        fx = np.clip((points[..., 0] - x_m[0]) / step, 0.0, nx - 1)
-        fy = np.clip((points[..., 1] - y_m[0]) / step, 0.0, ny - 1)
-        ix = np.minimum(fx.astype(np.intp), nx - 2)
-        iy = np.minimum(fy.astype(np.intp), ny - 2)
-        tx = (fx - ix)[:, None]
-        ty = (fy - iy)[:, None]
-        g = self._layers
-        bottom = g[which, :, iy, ix] * (1.0 - tx) + g[which, :, iy, ix + 1] * tx
-        top = g[which, :, iy + 1, ix] * (1.0 - tx) + g[which, :, iy + 1, ix + 1] * tx
-        values = bottom * (1.0 - ty) + top * ty  # (k, 3)
-        start = 0
-        for i in stacked:
-            stop = start + len(plans[i].points_xy)
-            feet = start + len(plans[i].steps.xy)
-            out[i] = (values[start:stop, 0], values[start:feet, 1], values[start:feet, 2])
-            start = stop
+def _read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tuple]:
+    """``{i: ScoutRoverCore.read_ground(...)}`` for every plan, the fields in ``stack`` in
+    one :meth:`GroundStack.read` (the others through their own core)."""
+    out: dict[int, tuple] = {}
+    stacked = [i for i, plan in plans.items() if stack.stacked(i) and len(plan.points_xy)]
+    for i, plan in plans.items():
+        if i not in stacked:
+            out[i] = envs[i].core.read_ground(plan.points_xy, len(plan.steps.xy))
+    if not stacked:
         return out
+    counts = [len(plans[i].points_xy) for i in stacked]
+    values = stack.read(np.concatenate([plans[i].points_xy for i in stacked]),
+                        np.repeat(stacked, counts))
+    start = 0
+    for i, count in zip(stacked, counts):
+        feet = start + len(plans[i].steps.xy)
+        out[i] = (values[start:start + count, 0], values[start:feet, 1], values[start:feet, 2])
+        start += count
+    return out
 
 
 class ScoutCoverageVectorEnv(VectorEnv):
@@ -168,7 +122,7 @@ class ScoutCoverageVectorEnv(VectorEnv):
         self._truncations = np.zeros(self.num_envs, dtype=bool)
         self._finished = np.zeros(self.num_envs, dtype=bool)  # ended on the last step
         self._reset_done = False
-        self._ground = _GroundStack(self.num_envs)
+        self._ground = GroundStack(self.num_envs)
         for i, env in enumerate(self.envs):
             self._ground.load(i, env.core.field)
 
@@ -270,7 +224,7 @@ class ScoutCoverageVectorEnv(VectorEnv):
                 self._terminations[i] = self._truncations[i] = False
             else:
                 plans[i] = env._begin(acts[i])
-        grounds = self._ground.read(self.envs, plans)
+        grounds = _read_grounds(self._ground, self.envs, plans)
         finals: dict[str, Any] = {}
         for i, plan in plans.items():
             env = self.envs[i]

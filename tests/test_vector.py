@@ -13,9 +13,10 @@ from gymnasium.vector.utils import batch_space
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from lsrc_env.env.ground import GroundStack
 from lsrc_env.gym_views import ScoutCoverageEnv
 from lsrc_env.terrain.fields import RegolithField
-from lsrc_env.vector import ScoutCoverageVectorEnv, _GroundStack
+from lsrc_env.vector import ScoutCoverageVectorEnv, _read_grounds
 
 # A short budget (1 m: spent after 5-10 random trot steps) and a short time limit, so that
 # both kinds of episode end, and autoresets, happen early.
@@ -205,13 +206,15 @@ def test_bad_actions_and_arguments_raise_clear_errors():
                 max_size=12), st.integers(0, 2**32 - 1))
 def test_stacked_ground_lookup_returns_the_fields_own_values(points, seed):
     rng = np.random.default_rng(seed)
-    fields = [PatchyField()(rng) for _ in range(3)]
-    stack = _GroundStack(3)
+    fields = [PatchyField()(rng) for _ in range(2)]
+    f0 = fields[0]
+    fields.append(RegolithField("plain", f0.x_m, f0.y_m, f0.alpha_ncm3[::-1].copy()))  # no crust
+    stack = GroundStack(3)
     for i, f in enumerate(fields):
         stack.load(i, f)
 
     @dataclass
-    class Plan:  # what _GroundStack.read needs of a StepPlan
+    class Plan:  # what _read_grounds needs of a StepPlan
         points_xy: np.ndarray
         steps: object
 
@@ -235,10 +238,29 @@ def test_stacked_ground_lookup_returns_the_fields_own_values(points, seed):
             s, h = self.field.crust_at(xy[:n])
             return self.field.alpha_at(xy), s, h
 
-    out = stack.read([Env(Core(f)) for f in fields], plans)
+    out = _read_grounds(stack, [Env(Core(f)) for f in fields], plans)
     for i, f in enumerate(fields):
         alpha, strength, thickness = out[i]
         np.testing.assert_array_equal(alpha, f.alpha_at(plans[i].points_xy))
         s, h = f.crust_at(plans[i].points_xy[:feet])
         np.testing.assert_array_equal(strength, s)
         np.testing.assert_array_equal(thickness, h)
+
+
+@pytest.mark.parametrize("scenario", ["white_sands", "ames_lhs1", "ames_chrono", "procedural"])
+def test_ground_stack_reads_every_scenario_as_its_field_does(scenario):
+    from lsrc_env.config import config_from_dict
+    from lsrc_env.env.core import make_field
+
+    field = make_field(config_from_dict({"scenario": {"name": scenario}}),
+                       np.random.default_rng(1))
+    stack = GroundStack(1)
+    stack.load(0, field)
+    xmin, xmax, ymin, ymax = field.extent
+    pts = np.random.default_rng(2).uniform([xmin - 1, ymin - 1], [xmax + 1, ymax + 1],
+                                           (500, 2))
+    values = stack.read(pts, 0)
+    strength, thickness = field.crust_at(pts)
+    np.testing.assert_array_equal(values[:, 0], field.alpha_at(pts))
+    np.testing.assert_array_equal(values[:, 1], strength)
+    np.testing.assert_array_equal(values[:, 2], thickness)

@@ -19,12 +19,11 @@ One step of length ``dt_s``:
    TRUE strength under it; sustained near-zero motion at a firm command is immobilisation;
 5. rewards, terminations and observations.
 
-Speed: one step costs about as much as MPE2's ``simple_spread_v3`` (benchmarks/
-env_throughput.py, ``docs/notes/performance.md``). Per step the core does the exact GP row
-update per footstep, one field lookup per scout (its footsteps) and one for all rovers,
-scalar rover models in Python floats, the P(stuck) maps only, and window slices of
-preallocated padded layers; everything else is computed when read. The arithmetic is that of
-the straightforward version, value for value (a regression test pins episodes to the bit).
+Speed (``docs/notes/performance.md``, ``benchmarks/env_throughput.py``): per step the core
+does the exact GP update of each footstep (both maps at once), one read of the true ground
+for all footsteps and rovers (:class:`~lsrc_env.env.ground.GroundStack`), the rover models
+in Python floats, the P(stuck) maps only, and window slices of preallocated padded layers;
+everything else is computed when read.
 
 Randomness: one ``numpy.random.SeedSequence`` per ``reset(seed=...)``, spawned into child
 generators for the field, the sensor noise and the spawns/goals, so episodes are
@@ -46,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from lsrc_env.config import EnvConfig, config_from_dict, load_config, merge_overrides
+from lsrc_env.env.ground import GroundStack
 from lsrc_env.env.state import RoverState, ScoutState
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
 from lsrc_env.risk.maps import RiskMaps, get_rover, risk_maps, stuck_probability
@@ -231,6 +231,7 @@ class ScoutRoverCore:
         self._index = {**{a: (True, i) for i, a in enumerate(self.scout_names)},
                        **{a: (False, i) for i, a in enumerate(self.rover_names)}}
         self.window = self.cfg.observation.window_cells
+        self._ground = GroundStack(1)  # the episode's field, read in one call per step
         self._master: np.random.Generator | None = None
         self.reset(seed=0)
         self._master = None
@@ -255,6 +256,7 @@ class ScoutRoverCore:
         if not isinstance(self.field, RegolithField):
             raise TypeError(f"field_generator must return a RegolithField, got "
                             f"{type(self.field).__name__}")
+        self._ground.load(0, self.field)
         xmin, xmax, ymin, ymax = self._extent = self.field.extent
         # Observation normalisation: field centre, half-extent, diagonal.
         self._norm = (0.5 * (xmin + xmax), 0.5 * (xmax - xmin), 0.5 * (ymin + ymax),
@@ -552,7 +554,12 @@ class ScoutRoverCore:
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The TRUE field at ``points_xy`` (k, 2): ``(alpha (k,), crust strength, crust
         thickness)``, the crust only at the first ``n_footsteps`` points (footsteps)."""
-        alpha = self.field.alpha_at(points_xy) if len(points_xy) else np.empty(0)
+        if not len(points_xy):
+            return np.empty(0), np.empty(0), np.empty(0)
+        if self._ground.stacked(0):
+            values = self._ground.read(points_xy, 0)  # the floats of alpha_at / crust_at
+            return values[:, 0], values[:n_footsteps, 1], values[:n_footsteps, 2]
+        alpha = self.field.alpha_at(points_xy)
         if not n_footsteps:
             return alpha, np.empty(0), np.empty(0)
         strength, thickness = self.field.crust_at(points_xy[:n_footsteps])

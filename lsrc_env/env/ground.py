@@ -1,0 +1,76 @@
+"""The TRUE ground under footsteps and rovers: one bilinear read of a stack of fields.
+
+A step reads the true field at its footsteps (strength, crust strength, crust thickness)
+and under its rovers (strength). Through ``RegolithField.alpha_at`` and ``crust_at`` that is
+three interpolation calls, each with its own argument checks and index arithmetic; the
+:class:`GroundStack` keeps the three layers of one or more fields as one array and reads
+them all at once. It repeats the arithmetic of ``RegolithField._interpolate`` operation for
+operation (bilinear between cell centres, fractional indices clipped to the grid), so the
+values are the floats ``alpha_at`` / ``crust_at`` return (``tests/test_vector.py`` checks
+this on random fields and points, inside and outside the extent).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lsrc_env.terrain.fields import RegolithField
+
+__all__ = ["GroundStack"]
+
+
+class GroundStack:
+    """Strength, crust strength and crust thickness of ``num_fields`` fields on one grid.
+
+    Slot ``i`` holds a field after :meth:`load`; a field on another grid than the first
+    loaded one (or with a single cell along an axis) is not stacked (:meth:`stacked` is
+    False) and must be read through its own methods.
+
+    Args:
+        num_fields: number of slots.
+    """
+
+    def __init__(self, num_fields: int) -> None:
+        self._layers: np.ndarray | None = None  # (num_fields, 3, ny, nx)
+        self._grid: tuple[np.ndarray, np.ndarray] | None = None
+        self._stacked = np.zeros(num_fields, dtype=bool)
+
+    def load(self, i: int, field: RegolithField) -> None:
+        """Put ``field`` into slot ``i`` (a new episode's field)."""
+        x_m, y_m = field.x_m, field.y_m
+        if self._grid is None:
+            self._grid = (x_m.copy(), y_m.copy())
+            self._layers = np.zeros((self._stacked.size, 3, y_m.size, x_m.size))
+        if not (np.array_equal(x_m, self._grid[0]) and np.array_equal(y_m, self._grid[1])
+                and x_m.size > 1 and y_m.size > 1):
+            self._stacked[i] = False
+            return
+        self._layers[i, 0] = field.alpha_ncm3
+        if field.crust_strength_ncm2 is None:
+            self._layers[i, 1:] = 0.0
+        else:
+            self._layers[i, 1] = field.crust_strength_ncm2
+            self._layers[i, 2] = field.crust_thickness_cm
+        self._stacked[i] = True
+
+    def stacked(self, i: int) -> bool:
+        """Whether slot ``i`` can be read here."""
+        return bool(self._stacked[i])
+
+    def read(self, points_xy: np.ndarray, slots: np.ndarray | int) -> np.ndarray:
+        """(k, 3) ``[alpha_ncm3, crust_strength_ncm2, crust_thickness_cm]`` at ``points_xy``
+        (k, 2), point j on the field of slot ``slots[j]`` (or all on one slot); points
+        outside the extent read the nearest edge, as ``RegolithField.alpha_at``."""
+        x_m, y_m = self._grid
+        nx, ny = x_m.size, y_m.size
+        step = float((x_m[-1] - x_m[0]) / (x_m.size - 1))  # RegolithField.resolution_m
+        fx = np.clip((points_xy[..., 0] - x_m[0]) / step, 0.0, nx - 1)
+        fy = np.clip((points_xy[..., 1] - y_m[0]) / step, 0.0, ny - 1)
+        ix = np.minimum(fx.astype(np.intp), nx - 2)
+        iy = np.minimum(fy.astype(np.intp), ny - 2)
+        tx = (fx - ix)[:, None]
+        ty = (fy - iy)[:, None]
+        g = self._layers
+        bottom = g[slots, :, iy, ix] * (1.0 - tx) + g[slots, :, iy, ix + 1] * tx
+        top = g[slots, :, iy + 1, ix] * (1.0 - tx) + g[slots, :, iy + 1, ix + 1] * tx
+        return bottom * (1.0 - ty) + top * ty
