@@ -31,7 +31,9 @@ class GroundStack:
     """
 
     def __init__(self, num_fields: int) -> None:
-        self._layers: np.ndarray | None = None  # (num_fields, 3, ny, nx)
+        # (num_fields · ny · nx, 3): one row of the three layers per cell, so a corner of
+        # every point is one row gather.
+        self._cells: np.ndarray | None = None
         self._grid: tuple[np.ndarray, np.ndarray] | None = None
         self._stacked = np.zeros(num_fields, dtype=bool)
 
@@ -40,17 +42,19 @@ class GroundStack:
         x_m, y_m = field.x_m, field.y_m
         if self._grid is None:
             self._grid = (x_m.copy(), y_m.copy())
-            self._layers = np.zeros((self._stacked.size, 3, y_m.size, x_m.size))
+            self._cells = np.zeros((self._stacked.size * y_m.size * x_m.size, 3))
         if not (np.array_equal(x_m, self._grid[0]) and np.array_equal(y_m, self._grid[1])
                 and x_m.size > 1 and y_m.size > 1):
             self._stacked[i] = False
             return
-        self._layers[i, 0] = field.alpha_ncm3
+        g = x_m.size * y_m.size
+        cells = self._cells[i * g: (i + 1) * g]
+        cells[:, 0] = field.alpha_ncm3.ravel()
         if field.crust_strength_ncm2 is None:
-            self._layers[i, 1:] = 0.0
+            cells[:, 1:] = 0.0
         else:
-            self._layers[i, 1] = field.crust_strength_ncm2
-            self._layers[i, 2] = field.crust_thickness_cm
+            cells[:, 1] = field.crust_strength_ncm2.ravel()
+            cells[:, 2] = field.crust_thickness_cm.ravel()
         self._stacked[i] = True
 
     def stacked(self, i: int) -> bool:
@@ -64,13 +68,15 @@ class GroundStack:
         x_m, y_m = self._grid
         nx, ny = x_m.size, y_m.size
         step = float((x_m[-1] - x_m[0]) / (x_m.size - 1))  # RegolithField.resolution_m
-        fx = np.clip((points_xy[..., 0] - x_m[0]) / step, 0.0, nx - 1)
-        fy = np.clip((points_xy[..., 1] - y_m[0]) / step, 0.0, ny - 1)
+        # np.clip(·, 0, n - 1) as min(max(·)): the same floats without np.clip's overhead.
+        fx = np.minimum(np.maximum((points_xy[..., 0] - x_m[0]) / step, 0.0), nx - 1)
+        fy = np.minimum(np.maximum((points_xy[..., 1] - y_m[0]) / step, 0.0), ny - 1)
         ix = np.minimum(fx.astype(np.intp), nx - 2)
         iy = np.minimum(fy.astype(np.intp), ny - 2)
         tx = (fx - ix)[:, None]
         ty = (fy - iy)[:, None]
-        g = self._layers
-        bottom = g[slots, :, iy, ix] * (1.0 - tx) + g[slots, :, iy, ix + 1] * tx
-        top = g[slots, :, iy + 1, ix] * (1.0 - tx) + g[slots, :, iy + 1, ix + 1] * tx
+        cells = self._cells
+        row = (np.asarray(slots) * ny + iy) * nx + ix  # the corner (iy, ix) of each point
+        bottom = cells[row] * (1.0 - tx) + cells[row + 1] * tx
+        top = cells[row + nx] * (1.0 - tx) + cells[row + nx + 1] * tx
         return bottom * (1.0 - ty) + top * ty
