@@ -36,28 +36,38 @@ def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(steps), np.concatenate(rets)
 
 
-def plot_learning_curve(run_dir: str | Path, path: str | Path, window: int = 100) -> None:
+def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> None:
     """Training returns (rolling mean of ``window`` episodes), validation returns (± std)
-    and the boustrophedon / random baselines on the validation seeds, against env steps."""
-    run_dir = Path(run_dir)
+    and the boustrophedon / random baselines on the validation seeds, against env steps.
+
+    Args:
+        run_dirs: a ``train.py`` output folder, or several (e.g. a run and its resumed
+            continuation in another folder), drawn in order, labelled by folder name.
+        path: output PNG.
+        window: episodes in the rolling mean of the training returns.
+    """
+    dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
     fig = Figure(figsize=(7.0, 4.0), dpi=120)
     ax = fig.add_subplot()
-    steps, rets = read_monitor(run_dir)
-    if len(rets):
-        k = min(window, len(rets))
-        smooth = np.convolve(rets, np.ones(k) / k, mode="valid")
-        ax.plot(steps[k - 1:], smooth, color="0.6", lw=1,
-                label=f"training episodes (mean of {k})")
-    eval_csv = run_dir / "eval.csv"
-    if eval_csv.exists():
-        with eval_csv.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-        t = np.array([float(r["timesteps"]) for r in rows])
-        m = np.array([float(r["mean_return"]) for r in rows])
-        s = np.array([float(r["std_return"]) for r in rows])
-        ax.plot(t, m, "o-", color="C0", ms=3, label="learned, validation seeds")
-        ax.fill_between(t, m - s, m + s, color="C0", alpha=0.2, lw=0)
-    base = run_dir / "eval_baselines.json"
+    for j, run_dir in enumerate(dirs):
+        tag = f" ({run_dir.name})" if len(dirs) > 1 else ""
+        steps, rets = read_monitor(run_dir)
+        if len(rets):
+            k = min(window, len(rets))
+            smooth = np.convolve(rets, np.ones(k) / k, mode="valid")
+            ax.plot(steps[k - 1:], smooth, color=f"{0.45 + 0.2 * j:.2f}", lw=1,
+                    label=f"training episodes, mean of {k}{tag}")
+        eval_csv = run_dir / "eval.csv"
+        if eval_csv.exists():
+            with eval_csv.open(newline="") as fh:
+                rows = list(csv.DictReader(fh))
+            t = np.array([float(r["timesteps"]) for r in rows])
+            m = np.array([float(r["mean_return"]) for r in rows])
+            sd = np.array([float(r["std_return"]) for r in rows])
+            c = ("C0", "C2", "C4")[j % 3]
+            ax.plot(t, m, "o-", color=c, ms=3, label=f"learned, validation seeds{tag}")
+            ax.fill_between(t, m - sd, m + sd, color=c, alpha=0.2, lw=0)
+    base = dirs[0] / "eval_baselines.json"
     if base.exists():
         for (name, b), c in zip(json.loads(base.read_text()).items(), ("C1", "C3")):
             ax.axhline(b["mean_return"], color=c, ls="--", lw=1.2, label=f"{name}, validation")
@@ -66,7 +76,7 @@ def plot_learning_curve(run_dir: str | Path, path: str | Path, window: int = 100
     ax.set_title("scout reward: % of route-weighted map variance removed − effort",
                  fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
 
