@@ -16,7 +16,8 @@ reward, and their risk maps fill the scout's fourth observation channel, but the
 Reward: informative coverage, ``w_info`` × percent of the route-weighted map variance removed
 this step, minus ``w_effort``·|a|² and ``w_out_of_bounds`` for commands out of the field.
 Terminates when the walking budget is spent; truncated at ``max_episode_steps``. Small and
-picklable, for vectorised training (``SubprocVecEnv``).
+picklable, for vectorised training (``SubprocVecEnv``); many fields in one process:
+:class:`lsrc_env.vector.ScoutCoverageVectorEnv`.
 
 **RoverNav-v0** (learning to drive). At reset a scripted boustrophedon scout (lanes
 ``mission.lane_spacing_m`` apart over ``mission.scout_region``, or the field inset by 0.25 m)
