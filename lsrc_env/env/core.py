@@ -225,7 +225,9 @@ class ScoutRoverCore:
             raise ValueError("simulate_rovers=False needs at least one scout in the config")
         self.gaits = [GAITS[s.gait] for s in self.cfg.scouts]
         self.rover_models = [get_rover(r.type, payload_kg=r.payload_kg) for r in self.cfg.rovers]
-        self._critical_alpha = np.array([m.critical_alpha_ncm3 for m in self.rover_models])
+        # Rovers of one type and payload share α*, hence P(stuck): computed once per value.
+        self._critical_alpha, self._rover_alpha_index = np.unique(
+            [m.critical_alpha_ncm3 for m in self.rover_models], return_inverse=True)
         self._v_max = [m.nominal_speed_mps for m in self.rover_models]
         # agent -> (is_scout, index): list.index() on every observe/info call adds up.
         self._index = {**{a: (True, i) for i, a in enumerate(self.scout_names)},
@@ -438,7 +440,8 @@ class ScoutRoverCore:
         std = np.sqrt(self._var).reshape(self.grid.shape)
         self._mean_ncm3, self._std_ncm3 = mean, std
         # (R, ny, nx): every rover's P(stuck) in one pass.
-        self._p_stuck = stuck_probability(mean, std, self._critical_alpha[:, None, None])
+        self._p_stuck = stuck_probability(mean, std, self._critical_alpha[:, None, None]
+                                          )[self._rover_alpha_index]
         self._risk: list[RiskMaps] | None = None
         prior = self._prior_value()
         if prior != self._border_prior:
