@@ -6,28 +6,30 @@ The paper's kernel (SPEC §4, paper Eq. 1 and Table "GPR hyperparameters") is
 
 with fixed hyperparameters l = 0.5 m, n = 0.2 (a *variance*, scikit-learn's
 ``WhiteKernel(noise_level=0.2)``) and C = 5. The maps are refreshed after every footstep, so
-instead of refitting, :class:`IncrementalGP` keeps
+instead of refitting, :class:`IncrementalGP` keeps the Cholesky factor ``L`` of
+``K(X, X) + n I`` (n × n, packed) and the grid's mean weights and latent variance; a new
+measurement x appends a row ``[cᵀ, l₂₂]`` to L (``c = L⁻¹ K(X, x)``) and changes the grid maps
+by the new row ``v = (K(x, grid) − K(x, X) K⁻¹ K(X, grid)) / l₂₂`` of ``L⁻¹ K(X, grid)``:
+``var −= v²``, ``mean += a·v``. The result is the exact posterior (it equals a full refit to
+round-off; the tests compare it with scikit-learn at 1e-6).
 
-- the Cholesky factor ``L`` of ``K(X, X) + n I`` (n × n), and
-- ``V = L⁻¹ K(X, grid)`` (n × G),
-
-and a new measurement appends one row to each (O(n²) + O(n·G)); the grid mean and variance then
-change in O(G). The result is the exact posterior (it equals a full refit to round-off; the
-tests compare it with scikit-learn at 1e-6).
-
-Cost of one measurement (the environment adds one per footstep). V is stored row-major
-(capacity × G), so its first n rows are one contiguous block and the new row's product
-``Vᵀ c`` is a single BLAS dgemv over memory read in order; that pass over n·G doubles is the
-only O(n·G) work and sets the pace (it is memory-bound). Everything else is O(G) in
-preallocated buffers, without the shape checks and LAPACK wrappers of the block update; the
-single-row path gives the block update's result bit for bit. The std is not stored: the
-square root of G cells is taken only when :attr:`IncrementalGP.std` is read.
+Cost of one measurement (the environment adds one per footstep). ``L⁻¹ K(X, grid)`` (n × G)
+is not stored: its new row needs ``K(grid, X) β`` with ``β = K⁻¹ K(X, x)`` (two triangular
+solves, O(n²)). On a tensor grid (``MapGrid.xy``) the kernel factorises,
+``K(x_i, grid)[iy, ix] = C · ey_i[iy] · ex_i[ix]``, so that product is one small GEMM
+``Eyᵀ (β ⊙ Ex)`` (ny × n × nx) from tables of n × (nx + ny) factors, compute-bound, instead of
+a memory-bound pass over n·G stored doubles; on any other point set the kernel rows are
+stored (n × G). :func:`add_point` updates several GPs that share the measurement positions
+(the strength and fitness maps of one footstep) with one set of factors and one GEMM. The std
+is not stored: the square root of G cells is taken only when :attr:`IncrementalGP.std` is
+read.
 
 Prior mean. A zero prior mean makes unexplored ground read as α ≈ 0 ("very soft"), so the prior
 mean is explicit: a float (e.g. the scenario prior) or ``"running"`` (the mean of the data seen
-so far). Both use one formula: with ``w_y = Vᵀ L⁻¹ y`` and ``w_1 = Vᵀ L⁻¹ 1`` accumulated
+so far). With ``w_y = Vᵀ L⁻¹ y`` and ``w_1 = Vᵀ L⁻¹ 1`` (V = L⁻¹ K(X, grid)) accumulated
 incrementally, the posterior mean for any prior mean m is ``m + w_y − m · w_1``, so a running
-mean that changes with every measurement stays exact without revisiting old data.
+mean that changes with every measurement stays exact without revisiting old data; a fixed
+prior accumulates ``w_y − m · w_1`` alone.
 
 Uncertainty. :attr:`IncrementalGP.std` is the *latent* standard deviation (the uncertainty of
 the underlying field, white noise excluded). scikit-learn's ``predict(return_std=True)`` with a
