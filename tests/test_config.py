@@ -22,7 +22,9 @@ from lsrc_env.config import (
 )
 from lsrc_env.risk.maps import get_rover
 
-CONFIGS = sorted((Path(__file__).parents[1] / "configs").glob("*.yaml"))
+# Environment configs; train_*.yaml are training configs (tests/test_train.py loads them).
+CONFIGS = sorted(p for p in (Path(__file__).parents[1] / "configs").glob("*.yaml")
+                 if not p.name.startswith("train_"))
 TOP_KEYS = ("scenario", "map", "scouts", "rovers", "risk", "science", "rewards", "limits",
             "observation", "mission")
 
