@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 from tqdm.auto import tqdm
 
 from lsrc_env.config import EnvConfig, merge_overrides
@@ -45,6 +44,7 @@ from lsrc_env.mission import rover_run
 from lsrc_env.risk.maps import risk_maps
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
 from lsrc_env.sensing.logs import atomic_write_text
+from lsrc_env.stats import t_interval, wilson_interval
 from lsrc_env.training.policies import ScoutPolicy, load_policy
 from lsrc_env.training.seeds import Split, core_seed, episode_seeds
 
@@ -309,17 +309,14 @@ def interval(values, metric: str, confidence: float = 0.95) -> tuple[float, floa
     if n == 0:
         return math.nan, math.nan, math.nan, 0
     mean = float(v.mean())
-    z = stats.norm.ppf(0.5 + confidence / 2)
     if metric in _BINARY:
-        centre = (mean + z * z / (2 * n)) / (1 + z * z / n)
-        half = z * math.sqrt(mean * (1 - mean) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-        return mean, centre - half, centre + half, n
-    if n == 1:
-        return mean, math.nan, math.nan, 1
-    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * v.std(ddof=1) / math.sqrt(n))
+        lo, hi = wilson_interval(int(round(v.sum())), n, confidence)
+        return mean, lo, hi, n
+    mean, lo, hi, n = t_interval(v, confidence)
+    if n < 2:
+        return mean, lo, hi, n
     # Every metric here is >= 0; ratios are also <= 1.
-    lo, hi = max(mean - half, 0.0), mean + half
-    return mean, lo, (min(hi, 1.0) if metric in _BOUNDED else hi), n
+    return mean, max(lo, 0.0), (min(hi, 1.0) if metric in _BOUNDED else hi), n
 
 
 def pooled(rows: list[dict]) -> tuple[float, float]:
@@ -387,14 +384,11 @@ def format_paired(rows: list[dict], baseline: str = "boustrophedon",
             at = [r for r in mine if r["budget_m"] == b]
             cells = [policy, f"{b:g}"]
             for m in metrics:
-                d = np.array([r[m] - base[(r["seed"], b)][m] for r in at], dtype=float)
-                d = d[np.isfinite(d)]
-                if len(d) < 2:
+                mean, lo, hi, n = t_interval(r[m] - base[(r["seed"], b)][m] for r in at)
+                if n < 2:
                     cells.append("n/a")
                     continue
-                half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / math.sqrt(len(d))
-                cells.append(f"{d.mean():+.3f} [{d.mean() - half:+.2f}, {d.mean() + half:+.2f}]"
-                             f" ({len(d)})")
+                cells.append(f"{mean:+.3f} [{lo:+.2f}, {hi:+.2f}] ({n})")
             lines.append(cells)
     widths = [max(len(h), *(len(c[j]) for c in lines)) for j, h in enumerate(head)]
     fmt = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
