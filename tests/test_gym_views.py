@@ -186,3 +186,23 @@ def test_rover_nav_reaches_its_goals_on_firm_ground():
             break
     assert terminated and not info["stuck"] and info["goals_reached"] == 2
     assert total > 2 * env.core.cfg.rewards.rover.w_science
+
+
+def test_make_vec_builds_the_batch_scout_env():
+    """gym.make_vec(..., vectorization_mode="vector_entry_point") is lsrc_env.vector's batch
+    env, and it steps like the class built directly."""
+    from lsrc_env.vector import ScoutCoverageVectorEnv
+
+    made = gym.make_vec("lsrc/ScoutCoverage-v0", num_envs=2,
+                        vectorization_mode="vector_entry_point")
+    direct = ScoutCoverageVectorEnv(2)
+    assert isinstance(made, ScoutCoverageVectorEnv)
+    actions = np.random.default_rng(0).uniform(-1, 1, (5, 2, 2)).astype(np.float32)
+    a, _ = made.reset(seed=3)
+    b, _ = direct.reset(seed=3)
+    np.testing.assert_array_equal(a, b)
+    for act in actions:
+        a, ra, *_ = made.step(act)
+        b, rb, *_ = direct.step(act)
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(ra, rb)
