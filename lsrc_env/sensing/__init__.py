@@ -21,6 +21,8 @@ from lsrc_env.sensing.footstep import (
     Toe,
     apparent_alpha_ncm3,
     measure_footstep,
+    measure_footsteps,
+    measure_ground,
     simulate_footstep,
 )
 
@@ -36,6 +38,8 @@ __all__ = [
     "apparent_alpha_ncm3",
     "estimate_penetration",
     "measure_footstep",
+    "measure_footsteps",
+    "measure_ground",
     "read_traveler_trace",
     "simulate_footstep",
 ]
