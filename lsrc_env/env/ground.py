@@ -18,6 +18,10 @@ from lsrc_env.terrain.fields import RegolithField
 
 __all__ = ["GroundStack"]
 
+# Up to this many points a read runs in Python floats: a step reads 1–4 points, where the
+# ~25 numpy calls of the array path cost more than the arithmetic (same floats either way).
+_SCALAR_POINTS = 8
+
 
 class GroundStack:
     """Strength, crust strength and crust thickness of ``num_fields`` fields on one grid.
@@ -35,6 +39,7 @@ class GroundStack:
         # every point is one row gather.
         self._cells: np.ndarray | None = None
         self._grid: tuple[np.ndarray, np.ndarray] | None = None
+        self._axes: tuple[float, float, float, int, int] | None = None  # see _read_one
         self._stacked = np.zeros(num_fields, dtype=bool)
 
     def load(self, i: int, field: RegolithField) -> None:
@@ -43,6 +48,10 @@ class GroundStack:
         if self._grid is None:
             self._grid = (x_m.copy(), y_m.copy())
             self._cells = np.zeros((self._stacked.size * y_m.size * x_m.size, 3))
+            if x_m.size > 1 and y_m.size > 1:
+                # The scalar path's constants, as the array path computes them.
+                self._axes = (float(x_m[0]), float(y_m[0]),
+                              float((x_m[-1] - x_m[0]) / (x_m.size - 1)), x_m.size, y_m.size)
         if not (np.array_equal(x_m, self._grid[0]) and np.array_equal(y_m, self._grid[1])
                 and x_m.size > 1 and y_m.size > 1):
             self._stacked[i] = False
@@ -65,6 +74,10 @@ class GroundStack:
         """(k, 3) ``[alpha_ncm3, crust_strength_ncm2, crust_thickness_cm]`` at ``points_xy``
         (k, 2), point j on the field of slot ``slots[j]`` (or all on one slot); points
         outside the extent read the nearest edge, as ``RegolithField.alpha_at``."""
+        if len(points_xy) <= _SCALAR_POINTS and np.ndim(slots) == 0:
+            slot = int(slots)
+            return np.array([self._read_one(x, y, slot) for x, y in points_xy.tolist()]
+                            ).reshape(-1, 3)
         x_m, y_m = self._grid
         nx, ny = x_m.size, y_m.size
         step = float((x_m[-1] - x_m[0]) / (x_m.size - 1))  # RegolithField.resolution_m
@@ -80,3 +93,16 @@ class GroundStack:
         bottom = cells[row] * (1.0 - tx) + cells[row + 1] * tx
         top = cells[row + nx] * (1.0 - tx) + cells[row + nx + 1] * tx
         return bottom * (1.0 - ty) + top * ty
+
+    def _read_one(self, x: float, y: float, slot: int) -> list[float]:
+        """:meth:`read` of one point in Python floats, operation for operation."""
+        x0, y0, step, nx, ny = self._axes
+        fx = min(max((x - x0) / step, 0.0), float(nx - 1))
+        fy = min(max((y - y0) / step, 0.0), float(ny - 1))
+        ix, iy = min(int(fx), nx - 2), min(int(fy), ny - 2)
+        tx, ty = fx - ix, fy - iy
+        row = (slot * ny + iy) * nx + ix
+        (b0, b1), (t0, t1) = (self._cells[row:row + 2].tolist(),
+                              self._cells[row + nx:row + nx + 2].tolist())
+        return [(p * (1.0 - tx) + q * tx) * (1.0 - ty) + (u * (1.0 - tx) + v * tx) * ty
+                for p, q, u, v in zip(b0, b1, t0, t1)]
