@@ -439,3 +439,40 @@ def test_survey_walks_the_polyline_within_budget_and_advances_the_clock():
     with pytest.raises(KeyError, match="unknown scout"):
         core.survey("rover_0", [[1.0, 2.0]])
 
+
+
+def _window(layer: np.ndarray, iy: int, ix: int, k: int, outside: float) -> np.ndarray:
+    """The k×k window of ``layer`` centred on (iy, ix), ``outside`` beyond the map."""
+    p = k // 2
+    padded = np.pad(layer, p, constant_values=outside)
+    return padded[iy:iy + k, ix:ix + k]
+
+
+@pytest.mark.parametrize("overrides", [TEAM, {"rovers": [{"type": "wheeled"}] * 2}])
+def test_risk_channel_of_every_observation_is_the_rovers_p_stuck_map(overrides):
+    # The windows' P(stuck) is computed lazily per window; the risk maps in full (risk_maps).
+    env = scout_rover_v0.parallel_env(overrides=overrides, max_cycles=200)
+    core = env.core
+    env.reset(seed=5)
+    k = core.window
+    rng = np.random.default_rng(0)
+    checked = 0
+    for step in range(60):
+        obs = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})[0]
+        if step % 7:
+            continue
+        p_stuck = {r: env.estimated_maps(r).p_stuck for r in core.rover_names}
+        worst = np.max(list(p_stuck.values()), axis=0)
+        for a, o in obs.items():
+            is_scout, i = core._index[a]
+            pos = (core.scouts if is_scout else core.rovers)[i].pos_m
+            iy, ix = core.grid.index_of(pos)
+            expected = _window(worst if is_scout else p_stuck[a], int(iy), int(ix), k, 1.0)
+            got = o[-k * k:].reshape(k, k)
+            np.testing.assert_array_equal(got, expected.astype(np.float32))
+            checked += 1
+        # The state's risk channel is the worst rover's map, as a float32 copy.
+        ny, nx = core.grid.shape
+        np.testing.assert_array_equal(env.state()[-ny * nx:].reshape(ny, nx),
+                                      worst.astype(np.float32))
+    assert checked >= 20

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.special import ndtr
 
 from lsrc_env.config import EnvConfig, config_from_dict, load_config, merge_overrides
 from lsrc_env.env.ground import GroundStack
@@ -226,8 +227,9 @@ class ScoutRoverCore:
         self.gaits = [GAITS[s.gait] for s in self.cfg.scouts]
         self.rover_models = [get_rover(r.type, payload_kg=r.payload_kg) for r in self.cfg.rovers]
         # Rovers of one type and payload share α*, hence P(stuck): computed once per value.
-        self._critical_alpha, self._rover_alpha_index = np.unique(
+        self._critical_alpha, alpha_index = np.unique(
             [m.critical_alpha_ncm3 for m in self.rover_models], return_inverse=True)
+        self._rover_alpha_index = alpha_index.tolist()  # ints: keys of the window cache
         self._v_max = [m.nominal_speed_mps for m in self.rover_models]
         # agent -> (is_scout, index): list.index() on every observe/info call adds up.
         self._index = {**{a: (True, i) for i, a in enumerate(self.scout_names)},
@@ -391,18 +393,35 @@ class ScoutRoverCore:
 
         Outside the field the layers read the prior strength, full uncertainty, fitness 1
         and P(stuck) 1 (impassable); only the interior is rewritten when the maps change.
+        The risk channel (3) is filled only when :meth:`state` reads it; observations take
+        their P(stuck) windows from the padded float64 mean and std (:meth:`_risk_window`),
+        whose border (mean −inf, std 1) gives P(stuck) 1.
         """
         p = self.window // 2
         ny, nx = self.grid.shape
         self._interior = (slice(p, p + ny), slice(p, p + nx))
         self._padded = np.ones((N_MAP_CHANNELS, ny + 2 * p, nx + 2 * p), dtype=np.float32)
-        self._padded_rover = np.ones((len(self.rover_models), ny + 2 * p, nx + 2 * p),
-                                     dtype=np.float32)
+        self._padded[(3, *self._interior)] = 0.0  # no rovers: nothing to get stuck on
+        self._padded_mean = np.full((ny + 2 * p, nx + 2 * p), -np.inf)
+        self._padded_std = np.ones((ny + 2 * p, nx + 2 * p))
+        self._risk_windows: dict[tuple[int, int, int], np.ndarray] = {}
+        self._state_risk_stale = True
         self._border_prior: float | None = None  # the prior the border of channel 0 holds
         # Cell lookup of a point: the map grid is uniform (MapGrid.from_extent).
         self._cell_origin = (float(self.grid.x_m[0]), float(self.grid.y_m[0]))
         self._cell_size = (float(self.grid.x_m[1] - self.grid.x_m[0]) if nx > 1 else 1.0,
                            float(self.grid.y_m[1] - self.grid.y_m[0]) if ny > 1 else 1.0)
+
+    @property
+    def _mean_ncm3(self) -> np.ndarray:
+        """(ny, nx) view of the mean map behind the layers (a view, not an attribute: a deep
+        copy of the core must keep it inside its own padded array)."""
+        return self._padded_mean[self._interior]
+
+    @property
+    def _std_ncm3(self) -> np.ndarray:
+        """(ny, nx) view of the latent std map behind the layers."""
+        return self._padded_std[self._interior]
 
     def _cell_of(self, xy) -> tuple[int, int]:
         """``(iy, ix)`` of the map cell holding the point ``xy`` (2,) (clamped to the grid)."""
@@ -425,24 +444,26 @@ class ScoutRoverCore:
     def _refresh_maps(self) -> None:
         """Recompute map-derived layers after new measurements (closed loop).
 
-        Per refresh only what every step reads: the observation layers and each rover's
-        P(stuck) (its reward and its window). The full :attr:`risk` maps wait until read.
+        Per refresh the mean, std and fitness layers and nothing of P(stuck): Φ over every
+        cell costs more than the rest of the refresh, and a step reads it only in the agents'
+        windows (:meth:`_risk_window`, cached until the maps change; a rover's reward reads the
+        centre of its own). :meth:`state` and :attr:`risk` compute it in full.
         """
         if not self._maps_dirty:
             return
         gp = self.mapper.alpha_gp
+        mean, std = self._mean_ncm3, self._std_ncm3
         if math.isnan(gp.prior_mean_value):
             # A "running" prior has no mean before the first footstep: read 1 N/cm³ until then.
-            mean = np.ones(self.grid.shape)
+            mean[...] = 1.0
         else:
-            mean = self.mapper.mean_map()
+            mean[...] = self.mapper.mean_map()
         self._var = gp.var
-        std = np.sqrt(self._var).reshape(self.grid.shape)
-        self._mean_ncm3, self._std_ncm3 = mean, std
-        # (R, ny, nx): every rover's P(stuck) in one pass.
-        self._p_stuck = stuck_probability(mean, std, self._critical_alpha[:, None, None]
-                                          )[self._rover_alpha_index]
+        np.sqrt(self._var.reshape(self.grid.shape), out=std)
+        self._std_positive = bool(self._var.min() > 0.0)
         self._risk: list[RiskMaps] | None = None
+        self._risk_windows.clear()
+        self._state_risk_stale = True
         prior = self._prior_value()
         if prior != self._border_prior:
             # The border reads the prior, which moves with a running prior mean.
@@ -453,10 +474,26 @@ class ScoutRoverCore:
         np.minimum(std * (1.0 / math.sqrt(self.cfg.map.signal_var)), 1.0, out=inner[1],
                    casting="same_kind")
         inner[2] = self.mapper.fitness_map()
-        self._padded_rover[(slice(None), *self._interior)] = self._p_stuck
-        # The worst rover's P(stuck) (0 without rovers); rounding to float32 commutes with max.
-        inner[3] = self._p_stuck.max(axis=0, initial=0.0)
         self._maps_dirty = False
+
+    def _risk_window(self, u: int, iy: int, ix: int) -> np.ndarray:
+        """(k, k) float64 P(stuck) at the ``u``-th distinct critical strength in the window
+        centred on cell ``(iy, ix)`` (1 outside the field); cached until the maps change."""
+        key = (u, iy, ix)
+        win = self._risk_windows.get(key)
+        if win is None:
+            k = self.window
+            mean = self._padded_mean[iy:iy + k, ix:ix + k]
+            std = self._padded_std[iy:iy + k, ix:ix + k]
+            if self._std_positive:
+                # stuck_probability without its zero-std case: Φ((α* − mean) / std).
+                win = np.subtract(self._critical_alpha[u], mean)
+                win /= std
+                ndtr(win, out=win)
+            else:
+                win = stuck_probability(mean, std, self._critical_alpha[u])
+            self._risk_windows[key] = win
+        return win
 
     @property
     def risk(self) -> list[RiskMaps]:
@@ -784,8 +821,10 @@ class ScoutRoverCore:
 
         dist = self._goal_distance(r)
         reward = w.w_progress * (self._prev_goal_dist[i] - dist)
-        iy, ix = self._cell_of((qx, qy))
-        reward -= w.w_risk * float(self._p_stuck[i][iy, ix]) * dt
+        # P(stuck) under the rover: the centre of the window its observation reads next.
+        p = self.window // 2
+        p_stuck = self._risk_window(self._rover_alpha_index[i], *self._cell_of((qx, qy)))[p, p]
+        reward -= w.w_risk * float(p_stuck) * dt
         tol = self.cfg.science.goal_tolerance_m
         goals = r.goal_idx
         # A goal counts when the step's segment passes within tolerance (no overshooting).
@@ -842,7 +881,7 @@ class ScoutRoverCore:
             vx, vy = s.vel_mps.tolist()
             head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax,
                     1.0 - s.walked_m / s.budget_m]
-            risk_layer = None
+            risks = range(len(self._critical_alpha))  # the worst rover's risk
         else:
             r = self.rovers[i]
             vmax = self._v_max[i]
@@ -854,7 +893,7 @@ class ScoutRoverCore:
                 gx, gy = (gx - px) / diag, (gy - py) / diag
             head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax, gx, gy,
                     1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
-            risk_layer = self._padded_rover[i]
+            risks = (self._rover_alpha_index[i],)
         iy, ix = self._cell_of((px, py))
         size = len(head) + N_MAP_CHANNELS * k * k
         if out is None:
@@ -868,8 +907,10 @@ class ScoutRoverCore:
         # Window k×k centred on the agent's cell: the layers are padded by k // 2.
         win = out[len(head):].reshape(N_MAP_CHANNELS, k, k)
         win[:] = self._padded[:, iy:iy + k, ix:ix + k]
-        if risk_layer is not None:
-            win[3] = risk_layer[iy:iy + k, ix:ix + k]
+        if len(risks) == 1:
+            win[3] = self._risk_window(risks[0], iy, ix)
+        elif risks:  # rounding to float32 commutes with max
+            win[3] = np.max([self._risk_window(u, iy, ix) for u in risks], axis=0)
         return out
 
     def state(self) -> np.ndarray:
@@ -888,6 +929,11 @@ class ScoutRoverCore:
             rows += [(r.pos_m[0] - cx) / sx, (r.pos_m[1] - cy) / sy, r.vel_mps[0] / v,
                      r.vel_mps[1] / v, float(not r.done)]
         maps = self._padded[(slice(None), *self._interior)]
+        if self._state_risk_stale and len(self._critical_alpha):
+            # The worst rover's P(stuck); rounding to float32 commutes with max.
+            maps[3] = stuck_probability(self._mean_ncm3, self._std_ncm3,
+                                        self._critical_alpha[:, None, None]).max(axis=0)
+        self._state_risk_stale = False
         return np.concatenate([np.clip(np.asarray(rows, dtype=np.float32), -1, 1),
                                maps.ravel()]).astype(np.float32)
 
