@@ -16,13 +16,15 @@ round-off; the tests compare it with scikit-learn at 1e-6).
 Cost of one measurement (the environment adds one per footstep). ``L⁻¹ K(X, grid)`` (n × G)
 is not stored: its new row needs ``K(grid, X) β`` with ``β = K⁻¹ K(X, x)`` (two triangular
 solves, O(n²)). On a tensor grid (``MapGrid.xy``) the kernel factorises,
-``K(x_i, grid)[iy, ix] = C · ey_i[iy] · ex_i[ix]``, so that product is one small GEMM
-``Eyᵀ (β ⊙ Ex)`` (ny × n × nx) from tables of n × (nx + ny) factors, compute-bound, instead of
-a memory-bound pass over n·G stored doubles; on any other point set the kernel rows are
-stored (n × G). :func:`add_point` updates several GPs that share the measurement positions
-(the strength and fitness maps of one footstep) with one set of factors and one GEMM. The std
-is not stored: the square root of G cells is taken only when :attr:`IncrementalGP.std` is
-read.
+``K(x_i, grid)[iy, ix] = C · ey_i[iy] · ex_i[ix]``, so the whole row, ``K(x, grid)`` minus
+that product and divided by l₂₂, is one small GEMM ``(γ ⊙ Ey)ᵀ Ex`` ((m·ny) × (n + 1) × nx for
+m maps) over the data and the new point with coefficients ``γ = [−β; 1]·C/l₂₂``, from tables
+of n × (nx + ny) factors: compute-bound, instead of a memory-bound pass over n·G stored
+doubles, and no separate pass for the prior term or the scaling. On any other point set the
+kernel rows are stored (n × G). :func:`add_point` updates several GPs that share the
+measurement positions (the strength and fitness maps of one footstep) with one set of factors
+and one GEMM. The std is not stored: the square root of G cells is taken only when
+:attr:`IncrementalGP.std` is read.
 
 Prior mean. A zero prior mean makes unexplored ground read as α ≈ 0 ("very soft"), so the prior
 mean is explicit: a float (e.g. the scenario prior) or ``"running"`` (the mean of the data seen
@@ -217,44 +219,41 @@ class IncrementalGP:
         sq *= self.signal_var
         return sq
 
-    def _unit_rows(self, pos: np.ndarray) -> np.ndarray:
-        """(m, width) rows of ``_unit_kxg`` for the points ``pos`` (m, 2): K(p, grid) / C, as
-        its 1-D factors [ex | ey] on a tensor grid."""
+    def _store_unit_rows(self, start: int, pos: np.ndarray) -> None:
+        """Write the rows of ``_unit_kxg`` of the points ``pos`` (m, 2) at ``start``: K(p, grid)
+        / C, as its 1-D factors [ex | ey] on a tensor grid."""
+        m = pos.shape[0]
+        out = self._unit_kxg[start:start + m]
         if self._axes is None:
-            return self._kernel(pos, self._grid) / self.signal_var
+            out[:] = self._kernel(pos, self._grid) / self.signal_var
+            return
         nx = self._axes[0].size
-        rows = self._axes_xy[None, :] - np.repeat(pos, (nx, self._axes[1].size), axis=1)
-        rows *= rows
-        rows *= self._exp_scale
-        return np.exp(rows, out=rows)
+        if m == 1:  # a footstep: two subtractions instead of np.repeat (the same floats)
+            np.subtract(self._axes[0], pos[0, 0], out=out[0, :nx])
+            np.subtract(self._axes[1], pos[0, 1], out=out[0, nx:])
+        else:
+            np.subtract(self._axes_xy[None, :], np.repeat(pos, (nx, self._axes[1].size), axis=1),
+                        out=out)
+        out *= out
+        out *= self._exp_scale
+        np.exp(out, out=out)
 
-    def _unit_cov(self, unit_rows: np.ndarray, beta: np.ndarray) -> np.ndarray:
-        """(m, G) ``(K(P, grid) − βᵀ K(X, grid)) / C``: the prior covariance of new points P
-        with the grid minus the part the data X explain, for unit rows (m, width) of P and
-        β = K⁻¹ K(X, P) (n, m). One unit row may serve all m columns of β (one point, m GPs
-        sharing the data positions).
+    def _combine(self, coef: np.ndarray) -> np.ndarray:
+        """(m, G) ``Σᵢ coef[i, j] K(xᵢ, grid) / C`` over the first r rows of the table, for
+        ``coef`` (r, m): e.g. a new row of ``L⁻¹ K(X, grid)`` from the coefficients of the old
+        measurements and of the new one.
 
-        On a tensor grid βᵀ K(X, grid) is Σᵢ βᵢ eyᵢ ⊗ exᵢ: one GEMM Eyᵀ (β ⊙ Ex) of
-        ny × n × (m·nx) from the factor tables, so no n × G array is stored or read.
+        On a tensor grid ``K(xᵢ, grid)[iy, ix] = C · eyᵢ[iy] · exᵢ[ix]``, so this is one GEMM
+        ``(coef ⊙ Ey)ᵀ Ex`` of (m·ny) × r × nx from the factor tables: no r × G array is
+        stored or read, and the result comes out in (m, ny, nx) order.
         """
-        n, m = beta.shape
+        r, m = coef.shape
+        table = self._unit_kxg[:r]
         if self._axes is None:
-            prior = unit_rows
-            explained = beta.T @ self._unit_kxg[:n] if n else None
-        else:
-            nx, ny = self._axes[0].size, self._axes[1].size
-            prior = unit_rows[:, nx:, None] * unit_rows[:, None, :nx]  # (·, ny, nx)
-            explained = None
-            if n:
-                table = self._unit_kxg[:n]
-                weighted = (beta[:, :, None] * table[:, None, :nx]).reshape(n, m * nx)
-                explained = (table[:, nx:].T @ weighted).reshape(ny, m, nx).transpose(1, 0, 2)
-        cov = np.empty((m, *prior.shape[1:]))
-        if explained is None:
-            cov[:] = prior
-        else:
-            np.subtract(prior, explained, out=cov)
-        return cov.reshape(m, -1)
+            return coef.T @ table
+        nx = self._axes[0].size
+        weighted = (coef[:, :, None] * table[:, None, nx:]).reshape(r, -1)  # (r, m·ny)
+        return (weighted.T @ table[:, :nx]).reshape(m, -1)
 
     def _solve_chol(self, rhs: np.ndarray, trans: bool = False) -> np.ndarray:
         """L⁻¹ rhs (``trans``: L⁻ᵀ rhs) for rhs of shape (n, m)."""
@@ -335,12 +334,13 @@ class IncrementalGP:
         schur[np.diag_indices(m)] += self._diag
         schur -= cross.T @ cross
         l22 = cholesky(schur, lower=True, check_finite=False)
-        # cov(new points, grid | data) = K(new, grid) − K(new, data) K⁻¹ K(data, grid).
+        # The new rows of V: L22⁻¹ cov(new points, grid | data), with cov = K(new, grid) −
+        # K(new, data) K⁻¹ K(data, grid) = C·[−β; I]ᵀ [K(data, grid); K(new, grid)] / C.
         beta = self._solve_chol(cross, trans=True)  # (n, m)
-        unit = self._unit_rows(pos)
-        cov = self._unit_cov(unit, beta)
-        cov *= self.signal_var
-        v_new = solve_triangular(l22, cov, lower=True, check_finite=False, overwrite_b=True)
+        self._store_unit_rows(n, pos)
+        coef = np.vstack([-beta, np.eye(m)])
+        coef = self.signal_var * solve_triangular(l22, coef.T, lower=True, check_finite=False).T
+        v_new = self._combine(coef)
         a_y = solve_triangular(l22, vals - cross.T @ self._a_y[:n], lower=True,
                                check_finite=False)
         a_1 = solve_triangular(l22, 1.0 - cross.T @ self._a_1[:n], lower=True,
@@ -348,7 +348,6 @@ class IncrementalGP:
 
         sl = slice(n, n + m)
         self._x[sl], self._y[sl] = pos, vals
-        self._unit_kxg[sl] = unit
         rows = np.hstack([cross.T, l22])  # (m, n + m), lower-triangular part is L's new rows
         for i in range(m):
             self._chol[_packed_size(n + i): _packed_size(n + i + 1)] = rows[i, : n + i + 1]
@@ -464,26 +463,31 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
     n = first._n
     for gp in gps:
         gp._grow(n + 1)
-    unit = first._unit_rows(np.array([[x, y]]))
+    first._store_unit_rows(n, np.array([[x, y]]))
+    unit = first._unit_kxg[n]
+    for gp in gps[1:]:
+        gp._unit_kxg[n] = unit
+    # The new row of V of GP k, Σᵢ coef[i, k] K(xᵢ, grid) / C: −βₖ·Cₖ/l₂₂ for the data,
+    # Cₖ/l₂₂ for the new point.
+    coef = np.empty((n + 1, len(gps)))
     if n:
         data = first._x[:n]
         unit_data = (data[:, 0] - x) ** 2
         unit_data += (data[:, 1] - y) ** 2
         unit_data *= first._exp_scale
         np.exp(unit_data, out=unit_data)  # K(data, new point) / C
-        beta = np.empty((n, len(gps)))
         crosses, l22s = [], []
         for k, gp in enumerate(gps):
             cross = dtpsv(n, gp._chol, unit_data * gp.signal_var, lower=0, trans=1)
-            beta[:, k] = dtpsv(n, gp._chol, cross, lower=0, trans=0)  # K⁻¹ K(data, point)
+            l22 = math.sqrt(gp.signal_var + gp._diag - float(cross @ cross))
+            beta = dtpsv(n, gp._chol, cross, lower=0, trans=0)  # K⁻¹ K(data, point)
+            np.multiply(beta, -gp.signal_var / l22, out=coef[:n, k])
             crosses.append(cross)
-            l22s.append(math.sqrt(gp.signal_var + gp._diag - float(cross @ cross)))
+            l22s.append(l22)
     else:
-        beta = np.empty((0, len(gps)))
         l22s = [math.sqrt(gp.signal_var + gp._diag) for gp in gps]
-    cov = first._unit_cov(unit, beta)  # (k, G) in units of each GP's C
-    cov *= np.array([gp.signal_var / l22 for gp, l22 in zip(gps, l22s)])[:, None]
-    for k, (gp, value, l22, v) in enumerate(zip(gps, values, l22s, cov)):  # v: new row of V
+    coef[n] = [gp.signal_var / l22 for gp, l22 in zip(gps, l22s)]
+    for k, (gp, value, l22, v) in enumerate(zip(gps, values, l22s, first._combine(coef))):
         if n:
             cross = crosses[k]
             a_y = (value - float(cross @ gp._a_y[:n])) / l22
@@ -495,7 +499,6 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
         gp._x[n] = (x, y)
         gp._y[n] = value
         gp._a_y[n], gp._a_1[n] = a_y, a_1
-        gp._unit_kxg[n] = unit[0]
         gp._w += gp._mean_coefficients(a_y, a_1)[:, None] * v
         v *= v
         gp._var -= v
