@@ -74,10 +74,11 @@ class GroundStack:
         """(k, 3) ``[alpha_ncm3, crust_strength_ncm2, crust_thickness_cm]`` at ``points_xy``
         (k, 2), point j on the field of slot ``slots[j]`` (or all on one slot); points
         outside the extent read the nearest edge, as ``RegolithField.alpha_at``."""
-        if len(points_xy) <= _SCALAR_POINTS and np.ndim(slots) == 0:
-            slot = int(slots)
-            return np.array([self._read_one(x, y, slot) for x, y in points_xy.tolist()]
-                            ).reshape(-1, 3)
+        k = len(points_xy)
+        if k <= _SCALAR_POINTS:
+            per_point = [int(slots)] * k if np.ndim(slots) == 0 else np.asarray(slots).tolist()
+            return np.array([self._read_one(x, y, slot) for (x, y), slot in
+                             zip(points_xy.tolist(), per_point)]).reshape(-1, 3)
         x_m, y_m = self._grid
         nx, ny = x_m.size, y_m.size
         step = float((x_m[-1] - x_m[0]) / (x_m.size - 1))  # RegolithField.resolution_m
