@@ -63,14 +63,16 @@ def _non_negative(name: str) -> Callable[[str], float]:
     return _number(name, "a finite number >= 0", lambda v: v >= 0)
 
 
-def _count(name: str) -> Callable[[str], int]:
+def integer_at_least(name: str, minimum: int = 0) -> Callable[[str], int]:
+    """argparse type: an integer >= ``minimum``; the error names the option."""
+
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if value < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text!r}")
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {text!r}")
         return value
 
     return parse
@@ -439,7 +441,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="hypothesis npz: x, y, mean[, std] in the map's units (N/cm^3)")
     c.add_argument("--risk", type=Path, default=None,
                    help="RISK.npz of the same map: no targets on its obstacles")
-    c.add_argument("--n-targets", type=_count("--n-targets"), default=3,
+    c.add_argument("--n-targets", type=integer_at_least("--n-targets"), default=3,
                    help="number of targets (default 3)")
     c.add_argument("--min-spacing-m", type=_non_negative("--min-spacing-m"), default=1.0,
                    help="minimum distance between targets in metres (default 1.0)")

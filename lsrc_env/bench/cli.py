@@ -27,21 +27,10 @@ def _names(text: str) -> list[str]:
     return items
 
 
-def _positive_int(name: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {text!r}")
-        return value
-
-    return parse
-
-
 def register(sub) -> None:
     """Add ``lsrc bench`` (and its ``planners`` benchmark) to the CLI."""
+    from lsrc_env.cli import integer_at_least  # here: lsrc_env.cli imports this module
+
     bench = sub.add_parser("bench", help="benchmarks (lsrc bench planners --help)")
     kinds = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
     p = kinds.add_parser(
@@ -55,7 +44,7 @@ def register(sub) -> None:
     p.add_argument("--scenarios", type=_names, default=None,
                    help="comma-separated config files (.yaml) and/or scenario names (a name "
                         "swaps only the field of --config); default: --config alone")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), default=5,
+    p.add_argument("--seeds", type=integer_at_least("--seeds", 1), default=5,
                    help="seeds 0..N-1 per scenario x rover (default 5)")
     p.add_argument("--rovers", type=_names, default=None,
                    help="comma-separated TYPE[:PAYLOAD_KG], e.g. wheeled:60,rhex:40 (no "
@@ -66,7 +55,7 @@ def register(sub) -> None:
                    help="module name or .py file registering planners (repeatable)")
     p.add_argument("--backend", choices=BACKENDS, default="local",
                    help="local process pool (default) or ray")
-    p.add_argument("--workers", type=_positive_int("--workers"), default=None,
+    p.add_argument("--workers", type=integer_at_least("--workers", 1), default=None,
                    help="local processes or local-Ray CPUs (default: this machine's cores; "
                         "1 runs in this process)")
     p.add_argument("--ray-address", default=None,
