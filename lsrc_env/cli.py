@@ -8,6 +8,8 @@ Sub-commands (``lsrc <command> --help`` for each):
 - ``sweep``     a map -> high-risk area versus payload for one or more rovers (.csv + .png)
 - ``science``   a map (+ hypothesis) -> science reward and targets (.npz + .png)
 - ``mission``   the main job: scout -> map -> risk -> plan -> rover, results table and figures
+- ``evaluate``  scout policies (learned, boustrophedon, random) on held-out fields
+- ``bench``     ``lsrc bench planners``: planner x rover x scenario x seed sweeps (local or Ray)
 
 Errors in the input (malformed rows, unknown units, a missing toe area, bad keys or values)
 are reported on stderr as ``lsrc <command>: error: ...`` naming the file and line, with exit
