@@ -586,8 +586,8 @@ class ScoutRoverCore:
             rewards[name] -= w_scout.w_effort * float(a @ a) + w_scout.w_out_of_bounds * off_field
         movers = [i for i, name in enumerate(self.rover_names) if name in acts]
         # The footsteps, then the moving rovers: one lookup of the TRUE field for all.
-        points = np.concatenate([np.array(steps.xy).reshape(-1, 2),
-                                 np.array([self.rovers[i].pos_m for i in movers]).reshape(-1, 2)])
+        points = np.array(steps.xy + [self.rovers[i].pos_m.tolist() for i in movers]
+                          ).reshape(-1, 2)
         return StepPlan(live, acts, rewards, steps, movers, points)
 
     def read_ground(self, points_xy: np.ndarray, n_footsteps: int
@@ -722,13 +722,13 @@ class ScoutRoverCore:
         """One step of scout ``i`` at ``act`` × gait speed (its footsteps noted in ``steps``,
         measured by :meth:`_measure`); True if the command left the field."""
         s = self.scouts[i]
-        start = s.pos_m
         ax, ay = act.tolist()
         v = self.gaits[i].speed_mps
-        px, py = start.tolist()
+        px, py = s.pos_m.tolist()
         tx, ty, off_field = self._clamp_xy(px + ax * v * dt, py + ay * v * dt)
         self._walk(i, tx, ty, steps)
-        s.vel_mps = (s.pos_m - start) / dt
+        qx, qy = s.pos_m.tolist()
+        s.vel_mps = np.array([(qx - px) / dt, (qy - py) / dt])
         s.trail_xy.append(s.pos_m.copy())
         return off_field
 
@@ -851,9 +851,9 @@ class ScoutRoverCore:
         h = r.history
         if len(h) < h.maxlen:
             return False
-        driven = sum(row[0] for row in h)
-        commanded = sum(row[1] for row in h) / len(h)
-        return commanded >= 0.5 and driven < self.cfg.limits.stuck_min_progress_m
+        if sum(row[0] for row in h) >= self.cfg.limits.stuck_min_progress_m:
+            return False  # a moving rover: decided by the first sum alone
+        return sum(row[1] for row in h) / len(h) >= 0.5
 
     # ------------------------------------------------------------------ observations
     def obs_size(self, agent: str) -> int:
