@@ -11,10 +11,11 @@ One step of length ``dt_s``:
 2. each scout walks ``action * gait speed`` and measures at every footstep it passes (a
    simulated force-depth trace at the TRUE field, the estimator, then the exact incremental
    GP update of the strength and fitness maps);
-3. if the maps changed, each rover's P(stuck) map is recomputed from the ESTIMATED mean and
-   std (closed loop: the scout keeps mapping while rovers move), and so are the observation
-   layers; a rover's full risk maps (slip, speed, obstacles, torque) are computed from the
-   same maps when first read (:attr:`ScoutRoverCore.risk`);
+3. if the maps changed, the observation layers are recomputed from the ESTIMATED mean and
+   std (closed loop: the scout keeps mapping while rovers move); each rover's P(stuck) is
+   evaluated where it is read (the agents' observation windows, the cell under a rover), and
+   a rover's full risk maps (P(stuck), slip, speed, obstacles, torque) from the same maps
+   when first read (:attr:`ScoutRoverCore.risk`);
 4. each rover moves with its command reduced by the slip its locomotion model gives at the
    TRUE strength under it; sustained near-zero motion at a firm command is immobilisation;
 5. rewards, terminations and observations.
@@ -22,8 +23,8 @@ One step of length ``dt_s``:
 Speed (``docs/notes/performance.md``, ``benchmarks/env_throughput.py``): per step the core
 does the exact GP update of each footstep (both maps at once), one read of the true ground
 for all footsteps and rovers (:class:`~lsrc_env.env.ground.GroundStack`), the rover models
-in Python floats, the P(stuck) maps only, and window slices of preallocated padded layers;
-everything else is computed when read.
+in Python floats, P(stuck) only in the windows read, and window slices of preallocated
+padded layers; everything else is computed when read.
 
 Randomness: one ``numpy.random.SeedSequence`` per ``reset(seed=...)``, spawned into child
 generators for the field, the sensor noise and the spawns/goals, so episodes are
