@@ -3,7 +3,9 @@
 - the Ames stiff-ground bias: Traveler truth -> simulated scout reading per class and gait;
 - the calibration curve (noise-free reading against true strength);
 - crusts: reading and R² with and without a brittle crust;
-- cost of one footstep (simulate + estimate) against np.polyfit on the same trace.
+- cost of one footstep (simulate + estimate, and the environment's ``measure_ground``) against
+  np.polyfit on the same trace, and the first footstep of the process (numba compiles the
+  kernels, or loads them from its disk cache, on first use).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/sensing_calibration.py``
 """
@@ -15,8 +17,14 @@ import time
 import numpy as np
 
 from lsrc_env import limit_blas_threads
+from lsrc_env.sensing import _kernels
 from lsrc_env.sensing.estimator import estimate_penetration
-from lsrc_env.sensing.footstep import SPIRIT_TOE, apparent_alpha_ncm3, simulate_footstep
+from lsrc_env.sensing.footstep import (
+    SPIRIT_TOE,
+    apparent_alpha_ncm3,
+    measure_ground,
+    simulate_footstep,
+)
 
 GAITS = ("crawl_n_sense", "trot_walk")
 AMES = (("tamped", 5.07, "1.80 ± 0.24"), ("raked", 1.34, "1.21 ± 0.23"),
@@ -49,7 +57,12 @@ def _median_call(fn, *args, **kwargs) -> float:
 
 def main() -> None:
     limit_blas_threads(1)
-    rng = np.random.default_rng(0)
+    t = time.perf_counter()
+    tr = simulate_footstep(1.34, np.random.default_rng(0))
+    estimate_penetration(tr.depth_m, tr.force_n, SPIRIT_TOE.area_cm2)
+    first_s = time.perf_counter() - t
+    cached = all(not k.stats.cache_misses for k in (_kernels.press_trace, _kernels.fit_press))
+    rng = np.random.default_rng(0)  # the tables' draws
     print("Ames stiff-ground bias (Spirit toe, 300 noisy footsteps per cell class)")
     print(f"{'class':>7} {'truth':>6} {'paper scout':>12}  " + "  ".join(
         f"{g + ' noise-free':>24} {'simulated':>14} {'R2':>5}" for g in GAITS))
@@ -77,14 +90,19 @@ def main() -> None:
         print(f"{alpha:>6g} {sigma:>6g} {h:>5g}  " + "  ".join(f"{c:>22}" for c in cells))
 
     print("\nCost per footstep (median of 7 x 200 calls)")
+    ground = np.array([1.34]), np.array([0.0]), np.array([0.0])
     for g in GAITS:
         tr = simulate_footstep(1.34, rng, gait=g)
         base = _median_call(np.polyfit, tr.depth_m, tr.force_n, 1)
         sim = _median_call(simulate_footstep, 1.34, rng, gait=g)
         est = _median_call(estimate_penetration, tr.depth_m, tr.force_n, SPIRIT_TOE.area_cm2)
+        env = _median_call(measure_ground, *ground, rng, g)
         print(f"{g:<14} polyfit {1e6 * base:6.0f} us   simulate {1e6 * sim:6.0f} us "
               f"({sim / base:.1f}x)   estimate {1e6 * est:6.0f} us ({est / base:.1f}x)   "
+              f"measure_ground {1e6 * env:6.0f} us ({env / base:.1f}x)   "
               f"samples {tr.t_s.size}")
+    print(f"first footstep of this process: {first_s:.2f} s (numba kernels "
+          f"{'loaded from the disk cache' if cached else 'compiled'})")
 
 
 if __name__ == "__main__":

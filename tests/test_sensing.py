@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -212,11 +214,24 @@ def test_absolute_onset_threshold_of_the_firmware():
     (np.r_[np.linspace(0, 0.03, 25), np.linspace(0.015, 0.04, 25)], np.linspace(0, 10, 50),
      "not monotone"),
     (np.linspace(0, 0.04, 50), -np.linspace(0, 10, 50), "never rises above zero"),
+    (np.linspace(0, 0.04, 50), np.full(50, 10.0), "above the end-of-loading threshold"),
+    (np.linspace(0, 0.04, 50), np.r_[np.zeros(3), np.full(47, 10.0)],
+     "loading phase has only 4 samples, need >= 8"),
     (np.ones((2, 50)), np.ones((2, 50)), "depth_m must be 1-D"),
 ])
 def test_estimator_rejects_bad_traces(depth, force, match):
     with pytest.raises(ValueError, match=match):
         estimate_penetration(depth, force, 1.266)
+
+
+def test_estimator_reads_strided_arrays_as_their_copies():
+    """Views with strides (a column of a table, every other sample) fit like contiguous
+    copies of the same samples."""
+    trace = simulate_footstep(1.34, np.random.default_rng(8), gait="trot_walk")
+    table = np.stack([trace.depth_m, trace.force_n], axis=1)  # columns are strided views
+    assert estimate_penetration(table[:, 0], table[:, 1], 8.6) == _estimate(trace)
+    z, f = trace.depth_m[::2], trace.force_n[::2]
+    assert estimate_penetration(z, f, 8.6) == estimate_penetration(z.copy(), f.copy(), 8.6)
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [
@@ -391,6 +406,53 @@ def test_simulation_is_deterministic_under_a_seed():
     clean = simulate_footstep(1.0, None, gait="trot_walk")
     assert not np.array_equal(a.force_n, clean.force_n)
     assert np.all(np.diff(clean.t_s) > 0)
+
+
+@pytest.mark.parametrize("gait", sorted(GAITS))
+def test_noise_is_one_documented_draw_per_footstep(gait):
+    """The noisy trace is the noise-free one plus 2T + 1 standard normals drawn in one call
+    (force, depth, ground plane): seeds keep giving the same readings."""
+    g = GAITS[gait]
+    clean = simulate_footstep(1.34, None, gait=gait)
+    rng = np.random.default_rng(11)
+    noisy = simulate_footstep(1.34, rng, gait=gait)
+    n = clean.t_s.size
+    draw = np.random.default_rng(11).standard_normal(2 * n + 1)
+    np.testing.assert_array_equal(noisy.force_n, clean.force_n + g.force_noise_n * draw[:n])
+    np.testing.assert_array_equal(
+        noisy.depth_m, clean.depth_m + g.depth_noise_m * draw[n:-1] + g.ground_plane_noise_m
+        * draw[-1])
+    assert rng.standard_normal() == np.random.default_rng(11).standard_normal(2 * n + 2)[-1]
+
+
+def test_toe_deformation_limits_and_shapes():
+    """Stiff (f/k₁) well below buckling, soft (slope 1/k₂) well above, zero at zero force;
+    any input shape."""
+    toe = SPIRIT_TOE
+    k1, k2, fb = toe.stiffness_n_per_cm, toe.post_buckling_stiffness_n_per_cm, toe.buckling_force_n
+    d = toe.deformation_cm(np.array([[0.0, 5.0], [100.0, 120.0]]))
+    assert d.shape == (2, 2)
+    assert d[0, 0] == 0.0
+    assert d[0, 1] == pytest.approx(5.0 / k1, rel=1e-4)
+    assert d[1, 0] == pytest.approx(100.0 / k2 - fb * (1.0 / k2 - 1.0 / k1), rel=1e-6)
+    assert (d[1, 1] - d[1, 0]) / 20.0 == pytest.approx(1.0 / k2, rel=1e-6)
+    assert toe.deformation_cm(5.0).shape == ()
+    assert toe.deformation_cm(np.array([5.0]))[0] == d[0, 1]
+
+
+def test_kernels_compile_on_first_use_not_at_import():
+    """Importing the package and its sensing modules compiles nothing (numba compiles, or
+    loads from its disk cache, on the first call)."""
+    code = ("import lsrc_env, lsrc_env.env.core\n"
+            "from lsrc_env.sensing import _kernels as k\n"
+            "print(sum(len(f.signatures) for f in (k.press_trace, k.add_noise, k.fit_press,"
+            " k.toe_deformations_cm)))\n"
+            "from lsrc_env.sensing import simulate_footstep\n"
+            "simulate_footstep(1.0, None)\n"
+            "print(len(k.press_trace.signatures))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["0", "1"]
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -36,20 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from lsrc_env.errors import FileFormatError
+from lsrc_env.sensing import _kernels
 
 _MIN_POINTS = 8
 _ONSET_FRACTION = 0.1  # default relative onset threshold (of F_max)
 _END_FRACTION = 0.95  # default end of loading (of F_max): the scout firmware's
-# The phases are located on a running mean of ~1 % of the record (3 to 51 samples): enough to
-# ride over the Traveler's stick-slip sawtooth, short next to a press.
-_MAX_SMOOTH = 51
-# Depth may retreat by this fraction of the penetration during loading (sensor noise, the
-# stair steps of a position encoder) before the trace counts as non-monotone.
-_MAX_RETREAT_FRACTION = 0.25
-# The descent starts where the toe was last within this fraction of the stroke of its top.
-_START_TOLERANCE = 0.01
-_ONSET_SIGMAS = 3.0
-_MAD_TO_SIGMA = 1.4826  # σ of a Gaussian per unit median absolute deviation
 
 
 class TraceFormatError(FileFormatError):
@@ -108,23 +99,6 @@ class PenetrationEstimate:
     depth0_m: float
 
 
-def _moving_average(z: np.ndarray, f: np.ndarray, width: int) -> np.ndarray:
-    """Centred running means of two equal-length signals, (2, T), odd ``width``, edge values
-    repeated (both rows in one padded buffer: one cumulative sum)."""
-    half = width // 2
-    n = z.size
-    pad = np.empty((2, n + 2 * half))
-    pad[0, half: half + n] = z
-    pad[1, half: half + n] = f
-    pad[0, :half], pad[1, :half] = z[0], f[0]
-    pad[0, half + n:], pad[1, half + n:] = z[-1], f[-1]
-    c = pad.cumsum(axis=-1)
-    out = c[:, width - 1:].copy()
-    out[:, 1:] -= c[:, : -width]
-    out /= width
-    return out
-
-
 def _real(value: object, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
@@ -141,7 +115,7 @@ def _signal(values: object, name: str) -> np.ndarray:
     if not np.isfinite(arr).all():
         i = int(np.argmin(np.isfinite(arr)))
         raise ValueError(f"{name} must be finite; found {arr[i]} at index {i}")
-    return arr
+    return np.ascontiguousarray(arr)  # one array layout for the compiled fit
 
 
 def estimate_penetration(
@@ -200,149 +174,48 @@ def estimate_penetration(
         raise ValueError(f"depth_m and force_n must have the same length, got {z.size}, {f.size}")
     if z.size < min_points:
         raise ValueError(f"a trace needs at least {min_points} samples, got {z.size}")
-    return _fit_press(z, f, area, onset_force_n, onset_fraction, end_fraction, min_points)
+    return _fit_press(z, f, area, onset_force_n, onset_fraction, end_fraction, int(min_points))
 
 
 def _fit_press(z: np.ndarray, f: np.ndarray, area: float, onset_force_n: float | None = None,
                onset_fraction: float = _ONSET_FRACTION, end_fraction: float = _END_FRACTION,
                min_points: int = _MIN_POINTS) -> PenetrationEstimate:
-    """:func:`estimate_penetration` on validated arguments: finite float (T,) arrays of equal
-    length ≥ ``min_points`` and checked thresholds (the footstep simulator calls this
-    directly). Raises the same ValueErrors about the trace's shape of loading."""
-    # Smoothed copies only locate the phases; the fit uses the raw samples.
-    width = min(max(z.size // 100, 3), _MAX_SMOOTH) | 1
-    zs, fs = _moving_average(z, f, width)
-
-    # ndarray methods rather than np.* wrappers: these arrays are short (~100 samples),
-    # where the wrappers' Python overhead costs more than the arithmetic.
-    i_top = int(zs.argmax())
-    descent = zs[i_top::-1]
-    lowest = float(descent.min())
-    rise = float(zs[i_top]) - lowest
-    if not rise > 0:
-        raise ValueError(
-            "depth_m never increases before its deepest point; depth must be positive "
-            "downward (pass depth, not height)"
-        )
-    # A hold at the top of the stroke is not part of the approach.
-    i_a = i_top - int((descent <= lowest + _START_TOLERANCE * rise).argmax())
-    load_z = zs[i_a : i_top + 1]
-    retreat = float((np.maximum.accumulate(load_z) - load_z).max())
-    if retreat > _MAX_RETREAT_FRACTION * rise:
-        raise ValueError(
-            f"depth_m is not monotone during loading: it retreats by {retreat:.4g} m within a "
-            f"{rise:.4g} m press (allowed: {_MAX_RETREAT_FRACTION:.0%})"
-        )
-    load_f = fs[i_a : i_top + 1]
-    f_max = float(load_f.max())
-    if not f_max > 0:
-        raise ValueError("force_n never rises above zero during loading")
-
-    i_end, frac = _last_below(load_f, end_fraction * f_max)
-    if i_end < 0:
-        raise ValueError("force_n is above the end-of-loading threshold from the first sample")
-    stop = i_end + 2 if frac > 0 else i_end + 1
-    w = np.ones(stop)
-    w[i_end + 1 :] = frac
-
-    f_on = onset_fraction * f_max if onset_force_n is None else min(onset_force_n, 0.5 * f_max)
-    # A threshold inside the noise band would fire during the approach and force the onset
-    # too early; white-noise σ from the sample-to-sample differences (robust to the signal).
-    step = np.subtract(f[1:], f[:-1])  # np.diff(f)
-    np.abs(step, out=step)
-    mid = step.size // 2
-    step.partition(mid)  # in place (step is a fresh array): step[mid] is the median
-    noise_n = _MAD_TO_SIGMA * float(step[mid]) / math.sqrt(2.0 * width)
-    f_on = min(max(f_on, _ONSET_SIGMAS * noise_n), 0.5 * f_max)
-    i_det = int((load_f >= f_on).argmax())
-    last_onset = min(i_det, i_end + 1 - min_points)
-    if last_onset < 0:
-        raise ValueError(f"the loading phase has only {i_end + 1} samples, need >= {min_points}")
-    j, z0 = _hinge_onset(z[i_a : i_a + stop], f[i_a : i_a + stop], w, last_onset)
-
-    w = w[j:]
-    j += i_a
-    stop += i_a
-    i_end += i_a
-    u = z[j:stop] - z0
-    fw = f[j:stop]
-    wu = w * u
-    suu = float(wu @ u)
-    if not suu > 0:
-        raise ValueError("depth_m does not change within the fit window")
-    k = float(wu @ fw) / suu
-    mean = float(w @ fw) / float(w.sum())
-    dev = fw - mean
-    res = fw - k * u
-    ss_tot = float((w * dev) @ dev)
-    ss_res = float((w * res) @ res)
-    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else 0.0
+    """:func:`estimate_penetration` on validated arguments: finite contiguous float64 (T,)
+    arrays of equal length ≥ ``min_points`` and checked thresholds (the footstep simulator
+    calls this directly). The fit is the compiled
+    :func:`~lsrc_env.sensing._kernels.fit_press`; raises the same ValueErrors about the
+    trace's shape of loading."""
+    status, k, r2, i_start, i_end, z0, extra1, extra2 = _kernels.fit_press(
+        z, f, 0.0 if onset_force_n is None else onset_force_n, onset_fraction, end_fraction,
+        min_points)
+    if status != _kernels.FIT_OK:
+        raise ValueError(_fit_error(status, extra1, extra2, min_points))
     return PenetrationEstimate(
         k_n_per_m=k,
         alpha_ncm3=k / 100.0 / area,
         r2=r2,
-        i_start=j,
+        i_start=i_start,
         i_end=i_end,
-        n_points=i_end - j + 1,
+        n_points=i_end - i_start + 1,
         depth0_m=z0,
     )
 
 
-def _last_below(x: np.ndarray, level: float) -> tuple[int, float]:
-    """Last index i with x[i] < level (−1 if none) and where level is crossed towards i + 1.
-
-    The fraction is 0 when i is the last sample or x does not rise to the next sample.
-    """
-    below = (x < level).nonzero()[0]
-    if below.size == 0:
-        return -1, 0.0
-    i = int(below[-1])
-    if i + 1 < x.size and x[i + 1] > x[i]:
-        return i, float((level - x[i]) / (x[i + 1] - x[i]))
-    return i, 0.0
-
-
-def _hinge_onset(z: np.ndarray, f: np.ndarray, w: np.ndarray, last: int) -> tuple[int, float]:
-    """Contact onset of the hinge model f = 0 for z < z₀, f = k·(z − z₀) for z ≥ z₀.
-
-    Minimises the weighted SSE over k and a continuous z₀ no deeper than ``z[last]`` and no
-    shallower than ``z[0]``. Partition j (samples j… in contact) allows z₀ in
-    [z[j−1], z[j]]; its best z₀ is the unconstrained line's zero crossing clipped to that
-    interval, and the SSE is continuous in z₀, so the onset moves smoothly with the data.
-    All partitions in O(n) from reverse cumulative sums.
-
-    Returns:
-        (j, z₀): the first sample in contact and the onset depth.
-    """
-
-    z_ref = float(z[0])
-    z = z - z_ref  # the sums below lose less precision near the origin
-    # Reverse cumulative sums of w, wz, wz², wf, wfz, wf² for every partition at once.
-    terms = np.empty((6, z.size))
-    terms[0] = w
-    np.multiply(w, z, out=terms[1])
-    np.multiply(terms[1], z, out=terms[2])
-    np.multiply(w, f, out=terms[3])
-    np.multiply(terms[3], z, out=terms[4])
-    np.multiply(terms[3], f, out=terms[5])
-    s_w, s_z, s_zz, s_f, s_fz, s_ff = terms[:, ::-1].cumsum(axis=1)[:, ::-1][:, : last + 1]
-    before = np.empty(last + 1)  # SSE of the samples before the partition (f = 0 there)
-    before[0] = 0.0
-    terms[5, :last].cumsum(out=before[1:])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = (s_w * s_fz - s_z * s_f) / (s_w * s_zz - s_z * s_z)
-        crossing = (s_z * slope - s_f) / (s_w * slope)
-    hi = z[: last + 1]
-    lo = np.empty_like(hi)
-    lo[0] = hi[0]
-    lo[1:] = hi[:-1]
-    z0 = np.where(np.isfinite(crossing) & (slope > 0), crossing, hi)
-    np.minimum(np.maximum(z0, lo, out=z0), hi, out=z0)  # np.clip(z0, lo, hi), without overhead
-    num = s_fz - z0 * s_f
-    den = s_zz - 2.0 * z0 * s_z + z0 * z0 * s_w
-    gain = np.divide(num * num, den, out=np.zeros(den.shape), where=den > 0)
-    j = int((before + s_ff - gain).argmin())
-    return j, float(z0[j]) + z_ref
+def _fit_error(status: int, extra1: float, extra2: float, min_points: int) -> str:
+    """The message of a failed :func:`~lsrc_env.sensing._kernels.fit_press` status."""
+    if status == _kernels.FIT_NO_RISE:
+        return ("depth_m never increases before its deepest point; depth must be positive "
+                "downward (pass depth, not height)")
+    if status == _kernels.FIT_RETREAT:
+        return (f"depth_m is not monotone during loading: it retreats by {extra1:.4g} m within "
+                f"a {extra2:.4g} m press (allowed: {_kernels.MAX_RETREAT_FRACTION:.0%})")
+    if status == _kernels.FIT_NO_FORCE:
+        return "force_n never rises above zero during loading"
+    if status == _kernels.FIT_ABOVE_END:
+        return "force_n is above the end-of-loading threshold from the first sample"
+    if status == _kernels.FIT_TOO_SHORT:
+        return f"the loading phase has only {int(extra1)} samples, need >= {min_points}"
+    return "depth_m does not change within the fit window"
 
 
 _TRAVELER_COLUMNS = ("time", "toeforce_y", "toe_position_y")

@@ -38,6 +38,7 @@ from typing import Protocol
 
 import numpy as np
 
+from lsrc_env.sensing import _kernels
 from lsrc_env.sensing.estimator import (
     ForceDepthTrace,
     PenetrationEstimate,
@@ -59,16 +60,6 @@ __all__ = [
     "measure_ground",
     "simulate_footstep",
 ]
-
-_N_GRID = 257  # soil-depth samples of the force law (≤ 0.16 mm apart over a 4 cm stroke)
-_GRID_STEPS = np.arange(_N_GRID, dtype=float)
-# Granular unloading is nearly elastic and much stiffer than loading (most of the penetration
-# is plastic); only the retract's end of the trace depends on this ratio.
-_UNLOAD_STIFFNESS_RATIO = 10.0
-_RETRACT_CM = 0.5  # recorded part of the retract
-_CRUST_REFERENCE_DIAMETER_CM = 1.27  # Traveler's toe, with which crust strengths are measured
-# A brittle crust loses its load over this fraction of its thickness once it breaks.
-_CRUST_DROP_FRACTION = 0.25
 
 
 @dataclass(frozen=True)
@@ -111,37 +102,18 @@ class Toe:
         if not (math.isfinite(self.buckling_width_n) and self.buckling_width_n > 0):
             raise ValueError(f"buckling_width_n must be finite and > 0, got "
                              f"{self.buckling_width_n}")
+        # Python floats whatever was passed (the compiled kernels take one argument type);
+        # the law's kernel arguments (k₁, f_b, k₂, s) packed once.
+        law = ("stiffness_n_per_cm", "buckling_force_n", "post_buckling_stiffness_n_per_cm",
+               "buckling_width_n")
+        for name in ("area_cm2", *law):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "_law", tuple(getattr(self, name) for name in law))
 
     def deformation_cm(self, force_n: np.ndarray) -> np.ndarray:
         """Toe compression δ(f) [cm] under normal force ``force_n`` [N] (≥ 0), same shape."""
         f = np.asarray(force_n, dtype=float)
-        delta = f / self.stiffness_n_per_cm
-        if math.isfinite(self.buckling_force_n):
-            s = self.buckling_width_n
-            extra = 1.0 / self.post_buckling_stiffness_n_per_cm - 1.0 / self.stiffness_n_per_cm
-            delta = delta + extra * s * (
-                np.logaddexp(0.0, (f - self.buckling_force_n) / s)
-                - _softplus(-self.buckling_force_n / s)
-            )
-        return delta
-
-    def _deformation_at(self, force_n: float) -> float:
-        """:meth:`deformation_cm` of one force, in Python floats (the same value)."""
-        delta = force_n / self.stiffness_n_per_cm
-        if math.isfinite(self.buckling_force_n):
-            s = self.buckling_width_n
-            extra = 1.0 / self.post_buckling_stiffness_n_per_cm - 1.0 / self.stiffness_n_per_cm
-            delta = delta + extra * s * (_softplus((force_n - self.buckling_force_n) / s)
-                                         - _softplus(-self.buckling_force_n / s))
-        return delta
-
-
-def _softplus(x: float) -> float:
-    """log(1 + eˣ) as ``np.logaddexp(0.0, x)`` evaluates it (the same float)."""
-    t = -x
-    if t > 0:
-        return math.log1p(math.exp(-t))
-    return x + math.log1p(math.exp(t))
+        return _kernels.toe_deformations_cm(f.ravel(), *self._law).reshape(f.shape)
 
 
 SPIRIT_TOE = Toe(
@@ -198,10 +170,14 @@ class Gait:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"Gait.{name} must be finite and > 0, got {value}")
-        for name in ("force_noise_n", "depth_noise_m", "ground_plane_noise_m", "hold_s"):
+        non_negative = ("force_noise_n", "depth_noise_m", "ground_plane_noise_m", "hold_s")
+        for name in non_negative:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"Gait.{name} must be finite and >= 0, got {value}")
+        # Python floats whatever was passed: the compiled kernels take one argument type.
+        for name in (*positive, *non_negative):
+            object.__setattr__(self, name, float(getattr(self, name)))
 
 
 GAITS: dict[str, Gait] = {
@@ -271,38 +247,6 @@ def _ground(alpha_ncm3: float, crust_strength_ncm2: float, crust_thickness_cm: f
     return alpha, sigma_c, h_c
 
 
-def _soil_force_n(
-    depth_cm: np.ndarray,
-    alpha_ncm3: float,
-    area_cm2: float,
-    crust_strength_ncm2: float,
-    crust_thickness_cm: float,
-    layer_alpha_ncm3: float | None,
-    layer_depth_cm: float,
-) -> np.ndarray:
-    """Soil reaction [N] on a flat toe of ``area_cm2`` at soil penetration ``depth_cm``."""
-    if layer_alpha_ncm3 is None:
-        force = alpha_ncm3 * area_cm2 * depth_cm
-    else:
-        upper = np.minimum(depth_cm, layer_depth_cm)
-        force = area_cm2 * (alpha_ncm3 * upper + layer_alpha_ncm3 * (depth_cm - upper))
-    if crust_strength_ncm2 > 0:
-        # The strengths are Traveler yield forces per its toe area; a crust fails in punching
-        # shear along the toe's rim, so the breaking force scales with the toe's diameter.
-        diameter_cm = 2.0 * math.sqrt(area_cm2 / math.pi)
-        peak = crust_strength_ncm2 * math.pi / 4.0 * _CRUST_REFERENCE_DIAMETER_CM * diameter_cm
-        h = crust_thickness_cm
-        # Elastic up to its breaking stress as the toe pushes through the crust's thickness,
-        # then a brittle drop.
-        crust = np.where(
-            depth_cm <= h,
-            peak * depth_cm / h,
-            peak * np.clip(1.0 - (depth_cm - h) / (_CRUST_DROP_FRACTION * h), 0.0, None),
-        )
-        force = force + crust
-    return force
-
-
 def simulate_footstep(
     alpha_ncm3: float,
     rng: np.random.Generator | None,
@@ -353,77 +297,18 @@ def simulate_footstep(
 def _press(alpha: float, rng: np.random.Generator | None, g: Gait, toe: Toe, sigma_c: float,
            h_c: float, layer_alpha_ncm3: float | None, layer_depth_cm: float
            ) -> tuple[np.ndarray, np.ndarray]:
-    """``(depth_m, force_n)`` (T,) of :func:`simulate_footstep` from validated arguments.
-
-    Runs once per footstep inside ``env.step``: buffers are filled in place rather than
-    concatenated, and scalars stay Python floats; the values are those of the plain numpy
-    expressions in the comments.
-    """
-    # Force and kinematic depth as functions of the soil penetration, on a grid that ends
-    # where either limit must have stopped the press (the soil alone, without the crust, then
-    # carries the force limit), so stiff ground is resolved as finely as soft ground.
-    max_depth_cm = 100.0 * g.max_depth_m
-    weakest = alpha if layer_alpha_ncm3 is None else min(alpha, layer_alpha_ncm3)
-    soil_max_cm = min(max_depth_cm, 1.001 * g.max_force_n / (weakest * toe.area_cm2))
-    # np.linspace(0.0, soil_max_cm, _N_GRID), as linspace computes it.
-    soil_cm = _GRID_STEPS * (soil_max_cm / (_N_GRID - 1))
-    soil_cm[-1] = soil_max_cm
-    force = _soil_force_n(soil_cm, alpha, toe.area_cm2, sigma_c, h_c, layer_alpha_ncm3,
-                          layer_depth_cm)
-    kin_cm = soil_cm + toe.deformation_cm(force)
-    if sigma_c > 0:
-        # The leg only moves down: where the toe springs back faster than the soil yields (a
-        # crust breaking under a loaded toe) the state snaps to the next point the leg
-        # reaches. Without a crust the force, hence the depth, only increases.
-        reached = np.maximum.accumulate(kin_cm)
-        new = np.concatenate(([True], kin_cm[1:] > reached[:-1]))
-        kin_cm, force = kin_cm[new], force[new]
-
-    stop_cm = max_depth_cm
-    i = int((force >= g.max_force_n).argmax())
-    if force[i] >= g.max_force_n:
-        t = (g.max_force_n - force[i - 1]) / (force[i] - force[i - 1])
-        stop_cm = min(stop_cm, kin_cm[i - 1] + t * (kin_cm[i] - kin_cm[i - 1]))
-
-    # Time grid: contact (kinematic depth 0) falls exactly on a sample, so the noise-free
-    # trace's onset does not jitter with α.
-    step_cm = 100.0 * g.penetration_speed_mps / g.sample_rate_hz
-    n_approach = math.ceil(100.0 * g.approach_m / step_cm)
-    n_press = math.ceil(stop_cm / step_cm)
-    n_hold = round(g.hold_s * g.sample_rate_hz)
-    # A fixed retract length keeps the record length, hence the estimator's smoothing width
-    # and the noise-free reading, continuous in α.
-    n_retract = math.ceil(_RETRACT_CM / step_cm)
-    n_p = n_approach + n_press + 1
-    hold = slice(n_p, n_p + n_hold)
-    back = slice(n_p + n_hold, n_p + n_hold + n_retract)
-    depth_cm = np.empty(n_p + n_hold + n_retract)
-    force_n = np.empty_like(depth_cm)
-    press = np.minimum(np.arange(-n_approach, n_press + 1) * step_cm, stop_cm,
-                       out=depth_cm[:n_p])
-    force_n[:n_p] = np.interp(press, kin_cm, force, left=0.0)
-    f_end = float(force_n[n_p - 1])
-    rebound_cm = toe._deformation_at(f_end) + f_end / (
-        _UNLOAD_STIFFNESS_RATIO * alpha * toe.area_cm2
-    )
-    depth_cm[hold] = stop_cm
-    retract = np.subtract(stop_cm, step_cm * np.arange(1, n_retract + 1), out=depth_cm[back])
-    force_n[hold] = f_end
-    # f_end · clip(1 − (stop − retract) / rebound, 0, None)
-    unload = np.subtract(stop_cm, retract, out=force_n[back])
-    unload /= max(rebound_cm, 1e-9)
-    np.subtract(1.0, unload, out=unload)
-    np.maximum(unload, 0.0, out=unload)
-    unload *= f_end
-    depth_m = np.divide(depth_cm, 100.0, out=depth_cm)
+    """``(depth_m, force_n)`` (T,) of :func:`simulate_footstep` from validated arguments: the
+    compiled press (:func:`~lsrc_env.sensing._kernels.press_trace`), then the sensor noise,
+    2T + 1 standard normals from one ``rng`` call (force, depth, ground plane)."""
+    layered = layer_alpha_ncm3 is not None
+    depth_m, force_n = _kernels.press_trace(
+        alpha, toe.area_cm2, *toe._law, sigma_c, h_c, layered,
+        layer_alpha_ncm3 if layered else 0.0, layer_depth_cm, g.max_depth_m, g.max_force_n,
+        g.penetration_speed_mps, g.sample_rate_hz, g.approach_m, g.hold_s)
     if rng is not None:
-        n = depth_m.size
-        noise = rng.standard_normal(2 * n + 1)
-        noise[:n] *= g.force_noise_n
-        force_n += noise[:n]
-        noise[n:-1] *= g.depth_noise_m
-        depth_m += noise[n:-1]
-        depth_m += g.ground_plane_noise_m * noise[-1]
+        noise = rng.standard_normal(2 * depth_m.size + 1)
+        _kernels.add_noise(depth_m, force_n, noise, g.force_noise_n, g.depth_noise_m,
+                           g.ground_plane_noise_m)
     return depth_m, force_n
 
 
