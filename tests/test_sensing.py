@@ -440,6 +440,17 @@ def test_toe_deformation_limits_and_shapes():
     assert toe.deformation_cm(np.array([5.0]))[0] == d[0, 1]
 
 
+@settings(max_examples=60, deadline=None)
+@given(values=st.lists(st.integers(0, 6), min_size=1, max_size=300), data=st.data())
+def test_noise_median_selection_is_the_sorted_median(values, data):
+    """The fit's median (Hoare selection) is the sorted array's entry, ties included."""
+    from lsrc_env.sensing._kernels import _select
+
+    x = np.array(values, dtype=float) * 0.25
+    k = data.draw(st.integers(0, x.size - 1))
+    assert _select(x.copy(), k) == np.sort(x)[k]
+
+
 def test_kernels_compile_on_first_use_not_at_import():
     """Importing the package and its sensing modules compiles nothing (numba compiles, or
     loads from its disk cache, on the first call)."""

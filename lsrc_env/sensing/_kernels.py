@@ -304,6 +304,32 @@ def _hinge_onset(z: np.ndarray, f: np.ndarray, w: np.ndarray, last: int) -> tupl
 
 
 @_njit
+def _select(x: np.ndarray, k: int) -> float:
+    """The k-th smallest entry of ``x`` (0-based), reordering ``x`` in place (Hoare's
+    selection: O(n) on average, against O(n log n) for a sort; the same value)."""
+    lo, hi = 0, x.size - 1
+    while lo < hi:
+        pivot = x[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while x[i] < pivot:
+                i += 1
+            while x[j] > pivot:
+                j -= 1
+            if i <= j:
+                x[i], x[j] = x[j], x[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            return x[k]
+    return x[k]
+
+
+@_njit
 def fit_press(z: np.ndarray, f: np.ndarray, onset_force_n: float, onset_fraction: float,
               end_fraction: float, min_points: int
               ) -> tuple[int, float, float, int, int, float, float, float]:
@@ -368,7 +394,7 @@ def fit_press(z: np.ndarray, f: np.ndarray, onset_force_n: float, onset_fraction
     # too early; white-noise σ from the median sample-to-sample difference (robust to the
     # signal).
     step = np.abs(f[1:] - f[:-1])
-    step_median = np.sort(step)[step.size // 2]
+    step_median = _select(step, step.size // 2)
     noise_n = _MAD_TO_SIGMA * step_median / math.sqrt(2.0 * width)
     f_on = min(max(f_on, _ONSET_SIGMAS * noise_n), 0.5 * f_max)
     i_det = 0
