@@ -67,7 +67,7 @@ def rft() -> None:
     print("\nRFT wheel steady state (direct solve)")
     print("  slip    W~       theta0 rad  sinkage/R  torque/(m g R)")
     for s in (0.05, 0.3, 0.63):
-        w = brentq(lambda w: float(wheel_steady_state_direct(w).slip) - s, 1e-5,
+        w = brentq(lambda w, s=s: float(wheel_steady_state_direct(w).slip) - s, 1e-5,
                    max_w_tilde() * 0.999)
         st = wheel_steady_state_direct(w)
         print(f"  {s:4.2f}  {w:.4f}    {float(st.theta0_rad):.4f}      "
