@@ -30,6 +30,11 @@ disc, from 0.5-5 m further below: whether it reaches the goal (within its 0.25 m
 or stalls. The static balance point of attraction and repulsion lies 0.82 m from an
 obstacle; a rover arriving at speed can coast past it.
 
+Grid planner. The share of a plan's time spent in each stage (graph, Dijkstra, string
+pulling, fillets, time parametrisation; timing layout), and the path around a 2 m square,
+(1, 7.7) to (9, 7.3), against the analytic taut string over the square's corners: sharp,
+filleted, and with one string-pulling pass only.
+
 BLAS is pinned to one thread (``lsrc_env.limit_blas_threads``). Run:
 ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/planner_scenes.py [--per-scene]`` (about a
 minute; ``--scene-repeats 1`` for a third of that).
@@ -40,10 +45,14 @@ default_goals=<k>/52 grid_goals=<k>/52``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import math
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from unittest import mock
 
 import numpy as np
 from scipy import ndimage
@@ -57,12 +66,15 @@ from lsrc_env.planning import (
     PlanningMaps,
     PotentialFieldPlanner,
 )
+from lsrc_env.planning import grid as grid_module
 
 WIDTH_M, HEIGHT_M = 10.0, 15.0
 SCENE_RESOLUTIONS_M = (0.05, 0.25)
 TIMING_RESOLUTIONS_M = (0.25, 0.1, 0.05)
 GOAL_CLEARANCE_M = 0.3  # > half a 0.25 m cell's diagonal: a goal cell is never an obstacle
 TIMING_CLEARANCE_M = 1.0
+GRID_STAGES = {"_grid_graph": "graph", "dijkstra": "Dijkstra", "_taut": "string pulling",
+               "_fillet_radii": "fillets", "time_parametrise": "timing"}
 CLEARANCES_M = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 APPROACHES_M = (5.0, 2.0, 1.0, 0.5)
 
@@ -250,6 +262,31 @@ def scene_table(repeats: int, per_scene: bool) -> dict[str, list[Outcome]]:
     return results
 
 
+def timed(fn: Callable, spent_s: list[float]) -> Callable:
+    """``fn`` that adds its wall time to ``spent_s[0]`` on every call."""
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent_s[0] += time.perf_counter() - t0
+    return wrapper
+
+
+def grid_time_split(layout: Layout, maps: PlanningMaps) -> dict[str, float]:
+    """Shares of one default grid plan's time spent in each of ``GRID_STAGES`` (functions of
+    ``lsrc_env.planning.grid``, wrapped with timers for this plan), and the rest."""
+    spent = {name: [0.0] for name in GRID_STAGES}
+    with contextlib.ExitStack() as stack:
+        for name, acc in spent.items():
+            stack.enter_context(mock.patch.object(
+                grid_module, name, timed(getattr(grid_module, name), acc)))
+        total_s = plan(GridPlanner(), layout, maps).planning_time_s
+    shares = {label: spent[name][0] / total_s for name, label in GRID_STAGES.items()}
+    shares["rest"] = 1.0 - sum(shares.values())  # obstacle polygons, cost map, checks
+    return shares
+
+
 def timing_table(repeats: int) -> None:
     """Median plan time of each planner on the timing layout at three resolutions; print."""
     layout = timing_layout()
@@ -258,8 +295,9 @@ def timing_table(repeats: int) -> None:
                 ("grid + speed map", GridPlanner(use_speed_map=True), True))
     print(f"\ntimings: {len(layout.shapes)} discs, start {layout.start_xy}, goals "
           f"{list(layout.goals_xy)}; median of {repeats} plans [ms] (ratio to naive)")
-    print(f"{'cells':<20} {'obstacle':>8} " + " ".join(f"{p[0]:>20}" for p in planners)
+    print(f"{'cells':<20} {'obstacles':>14} " + " ".join(f"{p[0]:>20}" for p in planners)
           + "   potential-field path")
+    splits = []
     for res in TIMING_RESOLUTIONS_M:
         maps = {False: layout.maps(res), True: layout.maps(res, with_speed=True)}
         medians, paths = [], []
@@ -270,10 +308,36 @@ def timing_table(repeats: int) -> None:
         ny, nx = maps[False].shape
         pf, pf_s = paths[1], medians[1]
         cells = " ".join(f"{1e3 * t:>10.1f} ({t / medians[0]:>5.0f}x)" for t in medians)
-        print(f"{f'{nx} x {ny} ({res:g} m)':<20} {100 * maps[False].obstacle.mean():>7.1f}% "
+        print(f"{f'{nx} x {ny} ({res:g} m)':<20} {pf.info['n_obstacles']:>3} "
+              f"({100 * maps[False].obstacle.mean():>4.1f}% cells) "
               f"{cells}   {pf.duration_s:.1f} s of motion, {pf.goals_reached}/"
               f"{pf.goals_total} goals, {pf.info['reason']}, "
               f"{1e6 * pf_s / len(pf.t_s):.0f} us/step")
+        splits.append((f"{nx} x {ny}", grid_time_split(layout, maps[False])))
+    print("\ngrid plan time by stage (one default plan each)")
+    print(f"{'cells':<12}" + "".join(f"{label:>16}" for label in splits[0][1]))
+    for cells_label, shares in splits:
+        print(f"{cells_label:<12}" + "".join(f"{100 * v:>15.0f}%" for v in shares.values()))
+
+
+def taut_string_table() -> None:
+    """Grid path around a 2 m square against the analytic taut string (0.05 m cells)."""
+    square = Box(4.0, 6.0, 6.5, 8.5)
+    layout = Layout("square", (square,), (1.0, 7.7), ((9.0, 7.3),))
+    maps = layout.maps(0.05)
+    start, goal = layout.start_xy, layout.goals_xy[0]
+    analytic_m = min(math.dist(start, (square.xmin_m, y)) + square.xmax_m - square.xmin_m
+                     + math.dist((square.xmax_m, y), goal) for y in (square.ymin_m, square.ymax_m))
+    print(f"\ngrid planner around a 2 m square, {start} to {goal}: analytic taut string "
+          f"{analytic_m:.3f} m")
+    sharp = plan(GridPlanner(max_fillet_radius_m=0.0), layout, maps).length_m()
+    filleted = plan(GridPlanner(), layout, maps).length_m()
+    with mock.patch.object(grid_module, "_TAUT_PASSES", 0):
+        single = plan(GridPlanner(max_fillet_radius_m=0.0), layout, maps).length_m()
+    for name, length_m in (("taut (4 passes), sharp corners", sharp),
+                           ("taut (4 passes), filleted", filleted),
+                           ("one string-pulling pass, sharp corners", single)):
+        print(f"  {name:<40} {length_m:.3f} m  ({100 * (length_m / analytic_m - 1):+.2f} %)")
 
 
 def clearance_table() -> None:
@@ -313,6 +377,7 @@ def main() -> None:
     results = scene_table(args.scene_repeats, args.per_scene)
     timing_table(args.repeats)
     clearance_table()
+    taut_string_table()
     print(f"\nwall time {time.perf_counter() - t0:.0f} s")
 
     def entered(name: str) -> str:
