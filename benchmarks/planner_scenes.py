@@ -36,8 +36,8 @@ pulling, fillets, time parametrisation; timing layout), and the path around a 2 
 filleted, and with one string-pulling pass only.
 
 BLAS is pinned to one thread (``lsrc_env.limit_blas_threads``). Run:
-``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/planner_scenes.py [--per-scene]`` (about a
-minute; ``--scene-repeats 1`` for a third of that).
+``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/planner_scenes.py [--per-scene]`` (about
+80 s on 2 shared cores; ``--scene-repeats 1`` for about 30 s).
 The last line is ``RESULT paper_entered=<k>/28 default_entered=<k>/28
 default_goals=<k>/52 grid_goals=<k>/52``.
 """
