@@ -364,6 +364,16 @@ def _check_range(name: str, bounds: tuple[float, float], *, positive: bool = Tru
                          f"{'0 < ' if positive else ''}low <= high, got {bounds}")
 
 
+def _check_patches(layer: Layer, second_range: str) -> None:
+    """Validate a patch layer's ``count``, ``radius_m``, ``edge_m`` and one more range."""
+    if not isinstance(layer.count, int) or layer.count < 0:
+        raise ValueError(f"count must be an int >= 0, got {layer.count!r}")
+    _check_range("radius_m", layer.radius_m)
+    _check_range(second_range, getattr(layer, second_range))
+    if layer.edge_m < 0:
+        raise ValueError(f"edge_m must be >= 0, got {layer.edge_m}")
+
+
 @dataclass(frozen=True)
 class GaussianRandomField(FieldGenerator):
     """Log-normal strength with the mapping GP's RBF correlation: α = median·exp(σ·g).
@@ -482,12 +492,7 @@ class SoftPockets(Layer):
     edge_m: float = 0.3
 
     def __post_init__(self) -> None:
-        if not isinstance(self.count, int) or self.count < 0:
-            raise ValueError(f"count must be an int >= 0, got {self.count!r}")
-        _check_range("radius_m", self.radius_m)
-        _check_range("alpha_ncm3", self.alpha_ncm3)
-        if self.edge_m < 0:
-            raise ValueError(f"edge_m must be >= 0, got {self.edge_m}")
+        _check_patches(self, "alpha_ncm3")
 
     def apply(self, field: RegolithField, rng: np.random.Generator) -> RegolithField:
         _check_rng(rng)
@@ -529,12 +534,7 @@ class Crusts(Layer):
     texture_length_scale_m: float = 0.2
 
     def __post_init__(self) -> None:
-        if not isinstance(self.count, int) or self.count < 0:
-            raise ValueError(f"count must be an int >= 0, got {self.count!r}")
-        _check_range("radius_m", self.radius_m)
-        _check_range("thickness_cm", self.thickness_cm)
-        if self.edge_m < 0:
-            raise ValueError(f"edge_m must be >= 0, got {self.edge_m}")
+        _check_patches(self, "thickness_cm")
 
     def apply(self, field: RegolithField, rng: np.random.Generator) -> RegolithField:
         _check_rng(rng)
