@@ -476,3 +476,30 @@ def test_risk_channel_of_every_observation_is_the_rovers_p_stuck_map(overrides):
         np.testing.assert_array_equal(env.state()[-ny * nx:].reshape(ny, nx),
                                       worst.astype(np.float32))
     assert checked >= 20
+
+
+@pytest.mark.parametrize("prior", ["running", "scenario", 0.7])
+def test_state_map_channels_are_the_mappers_maps(prior):
+    # The layers are refreshed by one compiled pass (env/_layers.py); here they are recomputed
+    # from the mapper's own numpy maps: normalised log10 mean, std / sqrt(C) clipped to 1, R².
+    env = scout_rover_v0.parallel_env(overrides={**SMALL, "map": {"prior_mean": prior}},
+                                      max_cycles=80)
+    core = env.core
+    env.reset(seed=2)
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+    assert core.mapper.n_measurements > 5
+    ny, nx = core.grid.shape
+    maps = env.state()[-4 * ny * nx:].reshape(4, ny, nx)
+    mean = core.mapper.mean_map()
+    expected_log = (np.log10(np.clip(mean, 1e-2, 1e2)) + 2.0) / 2.0 - 1.0
+    np.testing.assert_allclose(maps[0], expected_log, rtol=0, atol=2e-7)
+    np.testing.assert_allclose(
+        maps[1], np.minimum(core.mapper.std_map() / math.sqrt(core.cfg.map.signal_var), 1.0),
+        rtol=0, atol=1e-7)
+    np.testing.assert_allclose(maps[2], core.mapper.fitness_map(), rtol=0, atol=1e-7)
+    # The float64 maps behind P(stuck) are the mapper's, to the bit.
+    np.testing.assert_array_equal(core._mean_ncm3, mean)
+    np.testing.assert_array_equal(core._std_ncm3, core.mapper.std_map())
+    assert mean.std() > 0.01  # the footsteps moved the map off its prior

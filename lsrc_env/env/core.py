@@ -47,6 +47,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from lsrc_env.config import EnvConfig, config_from_dict, load_config, merge_overrides
+from lsrc_env.env._layers import refresh_layers
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.env.state import RoverState, ScoutState
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
@@ -405,6 +406,7 @@ class ScoutRoverCore:
         self._padded[(3, *self._interior)] = 0.0  # no rovers: nothing to get stuck on
         self._padded_mean = np.full((ny + 2 * p, nx + 2 * p), -np.inf)
         self._padded_std = np.ones((ny + 2 * p, nx + 2 * p))
+        self._var = np.empty(ny * nx)  # max(var, 0) of the strength GP, what the reward reads
         self._risk_windows: dict[tuple[int, int, int], np.ndarray] = {}
         self._state_risk_stale = True
         self._border_prior: float | None = None  # the prior the border of channel 0 holds
@@ -452,29 +454,21 @@ class ScoutRoverCore:
         """
         if not self._maps_dirty:
             return
-        gp = self.mapper.alpha_gp
-        mean, std = self._mean_ncm3, self._std_ncm3
-        if math.isnan(gp.prior_mean_value):
-            # A "running" prior has no mean before the first footstep: read 1 N/cm³ until then.
-            mean[...] = 1.0
-        else:
-            mean[...] = self.mapper.mean_map()
-        self._var = gp.var
-        np.sqrt(self._var.reshape(self.grid.shape), out=std)
-        self._std_positive = bool(self._var.min() > 0.0)
+        gp, fit = self.mapper.alpha_gp, self.mapper.fitness_gp
+        prior = self._prior_value()
+        if prior != self._border_prior:
+            # The border reads the prior, which moves with a running prior mean (this fills
+            # the interior of channel 0 too; the refresh below rewrites it).
+            self._padded[0] = self._normalised_log_alpha(prior)
+            self._border_prior = prior
+        # One compiled pass: mean, std, max(var, 0) and channels 0-2 of the interior.
+        self._std_positive = refresh_layers(
+            gp._w, gp._var, gp.prior_mean_value, fit._w, fit.prior_mean_value,
+            1.0 / math.sqrt(self.cfg.map.signal_var), *_LOG_ALPHA_RANGE, self._mean_ncm3,
+            self._std_ncm3, self._var, self._padded, self.window // 2)
         self._risk: list[RiskMaps] | None = None
         self._risk_windows.clear()
         self._state_risk_stale = True
-        prior = self._prior_value()
-        if prior != self._border_prior:
-            # The border reads the prior, which moves with a running prior mean.
-            self._padded[0] = self._normalised_log_alpha(prior)
-            self._border_prior = prior
-        inner = self._padded[(slice(None), *self._interior)]
-        inner[0] = self._normalised_log_alpha(mean)
-        np.minimum(std * (1.0 / math.sqrt(self.cfg.map.signal_var)), 1.0, out=inner[1],
-                   casting="same_kind")
-        inner[2] = self.mapper.fitness_map()
         self._maps_dirty = False
 
     def _risk_window(self, u: int, iy: int, ix: int) -> np.ndarray:

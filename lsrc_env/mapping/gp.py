@@ -50,6 +50,8 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dtpsv
 from scipy.spatial.distance import cdist
 
+from lsrc_env.mapping import _kernels
+
 __all__ = ["IncrementalGP", "MIN_DIAG_FRACTION", "add_point"]
 
 MIN_DIAG_FRACTION = 1e-8
@@ -457,7 +459,8 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
     costs in the environment. Arguments are not checked (callers validate).
 
     The block update of :meth:`IncrementalGP.add_batch` for m = 1, with the triangular
-    solves as BLAS dtpsv on the packed factor.
+    solves as BLAS dtpsv on the packed factor, the new grid rows one GEMM and the grid update
+    one compiled pass (:func:`lsrc_env.mapping._kernels.apply_row`).
     """
     first = gps[0]
     n = first._n
@@ -499,8 +502,10 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
         gp._x[n] = (x, y)
         gp._y[n] = value
         gp._a_y[n], gp._a_1[n] = a_y, a_1
-        gp._w += gp._mean_coefficients(a_y, a_1)[:, None] * v
-        v *= v
-        gp._var -= v
+        # The mean weights and the variance in one compiled pass over the grid.
+        if gp.prior_mean == "running":
+            _kernels.apply_row(gp._w, gp._var, v, a_y, a_1)
+        else:
+            _kernels.apply_row(gp._w, gp._var, v, a_y - gp.prior_mean * a_1, 0.0)
         gp._sum_y += value
         gp._n = n + 1

@@ -1,0 +1,89 @@
+"""Compiled refresh of the observation layers (numba): one pass over the map grid.
+
+After each footstep the core turns the two GPs' weights into the float64 mean and std maps
+(from which P(stuck) is read) and the float32 mean, std and fitness channels of the padded
+observation layers. As numpy that is ~20 whole-grid operations, each a pass over memory and a
+call's overhead; here it is one loop doing the same floating-point operations in the same order
+(``(m + w_y) − m·w_1``, ``√max(var, 0)``, the clamp–log10–affine map of the mean), so the
+layers equal the numpy expressions of :class:`~lsrc_env.mapping.gp.IncrementalGP` (``mean``,
+``std``) and :meth:`~lsrc_env.mapping.maps.StrengthMapper.fitness_map`, except where libm's
+``log10`` and numpy's differ in the last bit of a float64 (then the float32 channel 0 can
+differ by one float32 ulp in rare cells; nothing compares it with a numpy recomputation).
+
+``njit(cache=True)``: compiled on first call in a process and cached to ``__pycache__``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_KW = dict(cache=True, error_model="numpy")
+_njit = numba.njit(**_KW)
+
+
+@numba.njit(inline="always", **_KW)
+def _gp_mean(w: np.ndarray, prior: float, j: int) -> float:
+    """GP mean at cell ``j`` as :attr:`IncrementalGP.mean` computes it (1 without a prior)."""
+    if math.isnan(prior):
+        return 1.0
+    if w.shape[0] == 2:
+        return (prior + w[0, j]) - prior * w[1, j]
+    return prior + w[0, j]
+
+
+@_njit
+def refresh_layers(w_alpha: np.ndarray, var_alpha: np.ndarray, prior_alpha: float,
+                   w_fitness: np.ndarray, prior_fitness: float, inv_sqrt_signal_var: float,
+                   log_lo: float, log_hi: float, mean_out: np.ndarray, std_out: np.ndarray,
+                   var_out: np.ndarray, padded: np.ndarray, pad: int) -> bool:
+    """Write the map layers of the current GP weights; returns whether every std is > 0.
+
+    Args:
+        w_alpha: (r, G) strength-GP mean weights, r = 2 for a running prior (``[w_y, w_1]``:
+            mean = (m + w_y) − m·w_1) or 1 for a fixed prior (mean = m + w_y).
+        var_alpha: (G,) strength-GP latent variance (may hold round-off below 0).
+        prior_alpha: the prior mean m in effect [N/cm³]; NaN (a running prior before the first
+            footstep) reads 1 N/cm³ everywhere.
+        w_fitness: (r, G) fitness-GP weights, as ``w_alpha``: R² = clip(mean, 0, 1).
+        prior_fitness: the fitness prior in effect (NaN reads 1: no footstep yet).
+        inv_sqrt_signal_var: 1/√C of the strength GP (channel 1 is min(std/√C, 1)).
+        log_lo, log_hi: log10 α range mapped onto [−1, 1] in channel 0.
+        mean_out, std_out: (ny, nx) float64 mean [N/cm³] and latent std maps (G = ny·nx,
+            row-major), written.
+        var_out: (G,) float64 max(var, 0), written.
+        padded: (4, ny + 2·pad, nx + 2·pad) float32 layers; channels 0–2 of the interior are
+            written (normalised log mean, std/√C clipped to 1, fitness), the border and
+            channel 3 are left alone.
+        pad: border width in cells.
+    """
+    ny, nx = mean_out.shape
+    a_lo, a_hi = 10.0**log_lo, 10.0**log_hi
+    scale = 2.0 / (log_hi - log_lo)
+    positive = True
+    for iy in range(ny):
+        for ix in range(nx):
+            j = iy * nx + ix
+            mean = _gp_mean(w_alpha, prior_alpha, j)
+            v = var_alpha[j]
+            v = v if v > 0.0 else 0.0
+            positive = positive and v > 0.0
+            std = math.sqrt(v)
+            mean_out[iy, ix] = mean
+            std_out[iy, ix] = std
+            var_out[j] = v
+            t = mean if mean > a_lo else a_lo
+            t = t if t < a_hi else a_hi
+            t = math.log10(t)
+            t -= log_lo
+            t *= scale
+            t -= 1.0
+            padded[0, pad + iy, pad + ix] = t
+            s = std * inv_sqrt_signal_var
+            padded[1, pad + iy, pad + ix] = s if s < 1.0 else 1.0
+            f = _gp_mean(w_fitness, prior_fitness, j)
+            f = f if f > 0.0 else 0.0
+            padded[2, pad + iy, pad + ix] = f if f < 1.0 else 1.0
+    return positive
