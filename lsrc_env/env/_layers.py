@@ -3,12 +3,12 @@
 After each footstep the core turns the two GPs' weights into the float64 mean and std maps
 (from which P(stuck) is read) and the float32 mean, std and fitness channels of the padded
 observation layers. As numpy that is ~20 whole-grid operations, each a pass over memory and a
-call's overhead; here it is one loop doing the same floating-point operations in the same order
-(``(m + w_y) − m·w_1``, ``√max(var, 0)``, the clamp–log10–affine map of the mean), so the
-layers equal the numpy expressions of :class:`~lsrc_env.mapping.gp.IncrementalGP` (``mean``,
-``std``) and :meth:`~lsrc_env.mapping.maps.StrengthMapper.fitness_map`, except where libm's
-``log10`` and numpy's differ in the last bit of a float64 (then the float32 channel 0 can
-differ by one float32 ulp in rare cells; nothing compares it with a numpy recomputation).
+call's overhead; here it is one loop (:func:`refresh_layers`), numpy's ``log10`` of the
+clamped mean (vectorised; a scalar ``log10`` in the loop cost five times as much), and one
+loop writing channel 0 (:func:`write_log_channel`). The floating-point operations are those
+of the numpy expressions, in the same order (``(m + w_y) − m·w_1``, ``√max(var, 0)``, clamp,
+log10, affine map), so the layers equal :class:`~lsrc_env.mapping.gp.IncrementalGP`'s
+``mean`` and ``std`` and :meth:`~lsrc_env.mapping.maps.StrengthMapper.fitness_map` to the bit.
 
 ``njit(cache=True)``: compiled on first call in a process and cached to ``__pycache__``.
 """
@@ -38,8 +38,12 @@ def _gp_mean(w: np.ndarray, prior: float, j: int) -> float:
 def refresh_layers(w_alpha: np.ndarray, var_alpha: np.ndarray, prior_alpha: float,
                    w_fitness: np.ndarray, prior_fitness: float, inv_sqrt_signal_var: float,
                    log_lo: float, log_hi: float, mean_out: np.ndarray, std_out: np.ndarray,
-                   var_out: np.ndarray, padded: np.ndarray, pad: int) -> bool:
+                   var_out: np.ndarray, clamped_out: np.ndarray, padded: np.ndarray,
+                   pad: int) -> bool:
     """Write the map layers of the current GP weights; returns whether every std is > 0.
+
+    Channel 0 is finished by ``np.log10(clamped_out, out=clamped_out)`` and
+    :func:`write_log_channel`.
 
     Args:
         w_alpha: (r, G) strength-GP mean weights, r = 2 for a running prior (``[w_y, w_1]``:
@@ -54,14 +58,14 @@ def refresh_layers(w_alpha: np.ndarray, var_alpha: np.ndarray, prior_alpha: floa
         mean_out, std_out: (ny, nx) float64 mean [N/cm³] and latent std maps (G = ny·nx,
             row-major), written.
         var_out: (G,) float64 max(var, 0), written.
-        padded: (4, ny + 2·pad, nx + 2·pad) float32 layers; channels 0–2 of the interior are
-            written (normalised log mean, std/√C clipped to 1, fitness), the border and
-            channel 3 are left alone.
+        clamped_out: (G,) float64 mean clamped to [10^log_lo, 10^log_hi], written.
+        padded: (4, ny + 2·pad, nx + 2·pad) float32 layers; channels 1–2 of the interior are
+            written (std/√C clipped to 1, fitness), the border and channels 0, 3 are left
+            alone.
         pad: border width in cells.
     """
     ny, nx = mean_out.shape
     a_lo, a_hi = 10.0**log_lo, 10.0**log_hi
-    scale = 2.0 / (log_hi - log_lo)
     positive = True
     for iy in range(ny):
         for ix in range(nx):
@@ -75,15 +79,33 @@ def refresh_layers(w_alpha: np.ndarray, var_alpha: np.ndarray, prior_alpha: floa
             std_out[iy, ix] = std
             var_out[j] = v
             t = mean if mean > a_lo else a_lo
-            t = t if t < a_hi else a_hi
-            t = math.log10(t)
-            t -= log_lo
-            t *= scale
-            t -= 1.0
-            padded[0, pad + iy, pad + ix] = t
+            clamped_out[j] = t if t < a_hi else a_hi
             s = std * inv_sqrt_signal_var
             padded[1, pad + iy, pad + ix] = s if s < 1.0 else 1.0
             f = _gp_mean(w_fitness, prior_fitness, j)
             f = f if f > 0.0 else 0.0
             padded[2, pad + iy, pad + ix] = f if f < 1.0 else 1.0
     return positive
+
+
+@_njit
+def write_log_channel(log_alpha: np.ndarray, log_lo: float, log_hi: float, padded: np.ndarray,
+                      pad: int) -> None:
+    """Channel 0 of the interior: ``(log10 α − log_lo) · 2/(log_hi − log_lo) − 1`` (float32).
+
+    Args:
+        log_alpha: (G,) log10 of the clamped mean, row-major over (ny, nx).
+        log_lo, log_hi: the log10 range mapped onto [−1, 1].
+        padded: (4, ny + 2·pad, nx + 2·pad) layers, channel 0 of the interior written.
+        pad: border width in cells.
+    """
+    ny = padded.shape[1] - 2 * pad
+    nx = padded.shape[2] - 2 * pad
+    scale = 2.0 / (log_hi - log_lo)
+    for iy in range(ny):
+        for ix in range(nx):
+            t = log_alpha[iy * nx + ix]
+            t -= log_lo
+            t *= scale
+            t -= 1.0
+            padded[0, pad + iy, pad + ix] = t

@@ -47,7 +47,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from lsrc_env.config import EnvConfig, config_from_dict, load_config, merge_overrides
-from lsrc_env.env._layers import refresh_layers
+from lsrc_env.env._layers import refresh_layers, write_log_channel
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.env.state import RoverState, ScoutState
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
@@ -407,6 +407,7 @@ class ScoutRoverCore:
         self._padded_mean = np.full((ny + 2 * p, nx + 2 * p), -np.inf)
         self._padded_std = np.ones((ny + 2 * p, nx + 2 * p))
         self._var = np.empty(ny * nx)  # max(var, 0) of the strength GP, what the reward reads
+        self._log_mean = np.empty(ny * nx)  # scratch of the refresh: log10 of the clamped mean
         self._risk_windows: dict[tuple[int, int, int], np.ndarray] = {}
         self._state_risk_stale = True
         self._border_prior: float | None = None  # the prior the border of channel 0 holds
@@ -461,11 +462,15 @@ class ScoutRoverCore:
             # the interior of channel 0 too; the refresh below rewrites it).
             self._padded[0] = self._normalised_log_alpha(prior)
             self._border_prior = prior
-        # One compiled pass: mean, std, max(var, 0) and channels 0-2 of the interior.
+        # Compiled passes (env/_layers.py): mean, std, max(var, 0), channels 1-2, then the
+        # normalised log10 mean in channel 0.
+        pad, log_mean = self.window // 2, self._log_mean
         self._std_positive = refresh_layers(
             gp._w, gp._var, gp.prior_mean_value, fit._w, fit.prior_mean_value,
             1.0 / math.sqrt(self.cfg.map.signal_var), *_LOG_ALPHA_RANGE, self._mean_ncm3,
-            self._std_ncm3, self._var, self._padded, self.window // 2)
+            self._std_ncm3, self._var, log_mean, self._padded, pad)
+        np.log10(log_mean, out=log_mean)
+        write_log_channel(log_mean, *_LOG_ALPHA_RANGE, self._padded, pad)
         self._risk: list[RiskMaps] | None = None
         self._risk_windows.clear()
         self._state_risk_stale = True
