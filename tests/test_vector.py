@@ -264,6 +264,6 @@ def test_ground_stack_reads_every_scenario_as_its_field_does(scenario):
     np.testing.assert_array_equal(values[:, 0], field.alpha_at(pts))
     np.testing.assert_array_equal(values[:, 1], strength)
     np.testing.assert_array_equal(values[:, 2], thickness)
-    # A step's few points take the Python-float path: the same floats.
+    # Reading a step's few points at a time gives the same floats.
     few = np.concatenate([stack.read(pts[j:j + 3], 0) for j in range(0, len(pts), 3)])
     np.testing.assert_array_equal(few, values)

@@ -4,23 +4,49 @@ A step reads the true field at its footsteps (strength, crust strength, crust th
 and under its rovers (strength). Through ``RegolithField.alpha_at`` and ``crust_at`` that is
 three interpolation calls, each with its own argument checks and index arithmetic; the
 :class:`GroundStack` keeps the three layers of one or more fields as one array and reads
-them all at once. It repeats the arithmetic of ``RegolithField._interpolate`` operation for
-operation (bilinear between cell centres, fractional indices clipped to the grid), so the
-values are the floats ``alpha_at`` / ``crust_at`` return (``tests/test_vector.py`` checks
-this on random fields and points, inside and outside the extent).
+them all at once, in one compiled loop (numba; a step reads 1–4 points, where numpy's ~25
+calls or a Python-float loop cost 5–20 µs of overhead). The loop repeats the arithmetic of
+``RegolithField._interpolate`` operation for operation (bilinear between cell centres,
+fractional indices clipped to the grid), so the values are the floats ``alpha_at`` /
+``crust_at`` return (``tests/test_vector.py`` checks this on random fields and points, inside
+and outside the extent).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from lsrc_env.terrain.fields import RegolithField
 
 __all__ = ["GroundStack"]
 
-# Up to this many points a read runs in Python floats: a step reads 1–4 points, where the
-# ~25 numpy calls of the array path cost more than the arithmetic (same floats either way).
-_SCALAR_POINTS = 8
+_NO_SLOTS = np.empty(0, dtype=np.intp)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _read_points(cells: np.ndarray, x0: float, y0: float, step: float, nx: int, ny: int,
+                 points_xy: np.ndarray, slots: np.ndarray, slot: int) -> np.ndarray:
+    """(k, 3) bilinear reads of the stacked ``cells`` at ``points_xy`` (k, 2): point j on slot
+    ``slots[j]``, or all on ``slot`` when ``slots`` is empty."""
+    k = points_xy.shape[0]
+    out = np.empty((k, 3))
+    for j in range(k):
+        fx = (points_xy[j, 0] - x0) / step
+        fx = min(max(fx, 0.0), float(nx - 1))
+        fy = (points_xy[j, 1] - y0) / step
+        fy = min(max(fy, 0.0), float(ny - 1))
+        ix = min(int(fx), nx - 2)
+        iy = min(int(fy), ny - 2)
+        tx = fx - ix
+        ty = fy - iy
+        s = slots[j] if slots.size else slot
+        row = (s * ny + iy) * nx + ix
+        for c in range(3):
+            bottom = cells[row, c] * (1.0 - tx) + cells[row + 1, c] * tx
+            top = cells[row + nx, c] * (1.0 - tx) + cells[row + nx + 1, c] * tx
+            out[j, c] = bottom * (1.0 - ty) + top * ty
+    return out
 
 
 class GroundStack:
@@ -74,36 +100,9 @@ class GroundStack:
         """(k, 3) ``[alpha_ncm3, crust_strength_ncm2, crust_thickness_cm]`` at ``points_xy``
         (k, 2), point j on the field of slot ``slots[j]`` (or all on one slot); points
         outside the extent read the nearest edge, as ``RegolithField.alpha_at``."""
-        k = len(points_xy)
-        if k <= _SCALAR_POINTS:
-            per_point = [int(slots)] * k if np.ndim(slots) == 0 else np.asarray(slots).tolist()
-            return np.array([self._read_one(x, y, slot) for (x, y), slot in
-                             zip(points_xy.tolist(), per_point)]).reshape(-1, 3)
-        x_m, y_m = self._grid
-        nx, ny = x_m.size, y_m.size
-        step = float((x_m[-1] - x_m[0]) / (x_m.size - 1))  # RegolithField.resolution_m
-        # np.clip(·, 0, n - 1) as min(max(·)): the same floats without np.clip's overhead.
-        fx = np.minimum(np.maximum((points_xy[..., 0] - x_m[0]) / step, 0.0), nx - 1)
-        fy = np.minimum(np.maximum((points_xy[..., 1] - y_m[0]) / step, 0.0), ny - 1)
-        ix = np.minimum(fx.astype(np.intp), nx - 2)
-        iy = np.minimum(fy.astype(np.intp), ny - 2)
-        tx = (fx - ix)[:, None]
-        ty = (fy - iy)[:, None]
-        cells = self._cells
-        row = (np.asarray(slots) * ny + iy) * nx + ix  # the corner (iy, ix) of each point
-        bottom = cells[row] * (1.0 - tx) + cells[row + 1] * tx
-        top = cells[row + nx] * (1.0 - tx) + cells[row + nx + 1] * tx
-        return bottom * (1.0 - ty) + top * ty
-
-    def _read_one(self, x: float, y: float, slot: int) -> list[float]:
-        """:meth:`read` of one point in Python floats, operation for operation."""
         x0, y0, step, nx, ny = self._axes
-        fx = min(max((x - x0) / step, 0.0), float(nx - 1))
-        fy = min(max((y - y0) / step, 0.0), float(ny - 1))
-        ix, iy = min(int(fx), nx - 2), min(int(fy), ny - 2)
-        tx, ty = fx - ix, fy - iy
-        row = (slot * ny + iy) * nx + ix
-        (b0, b1), (t0, t1) = (self._cells[row:row + 2].tolist(),
-                              self._cells[row + nx:row + nx + 2].tolist())
-        return [(p * (1.0 - tx) + q * tx) * (1.0 - ty) + (u * (1.0 - tx) + v * tx) * ty
-                for p, q, u, v in zip(b0, b1, t0, t1)]
+        pts = np.ascontiguousarray(points_xy, dtype=float).reshape(-1, 2)
+        if np.ndim(slots) == 0:
+            return _read_points(self._cells, x0, y0, step, nx, ny, pts, _NO_SLOTS, int(slots))
+        return _read_points(self._cells, x0, y0, step, nx, ny, pts,
+                            np.asarray(slots, dtype=np.intp), 0)
