@@ -101,8 +101,10 @@ class GroundStack:
         (k, 2), point j on the field of slot ``slots[j]`` (or all on one slot); points
         outside the extent read the nearest edge, as ``RegolithField.alpha_at``."""
         x0, y0, step, nx, ny = self._axes
-        pts = np.ascontiguousarray(points_xy, dtype=float).reshape(-1, 2)
-        if np.ndim(slots) == 0:
+        pts = np.asarray(points_xy).reshape(-1, 2)
+        if pts.dtype != np.float64 or not pts.flags.c_contiguous:
+            pts = np.ascontiguousarray(pts, dtype=np.float64)
+        if isinstance(slots, (int, np.integer)):
             return _read_points(self._cells, x0, y0, step, nx, ny, pts, _NO_SLOTS, int(slots))
         return _read_points(self._cells, x0, y0, step, nx, ny, pts,
                             np.asarray(slots, dtype=np.intp), 0)
