@@ -171,6 +171,29 @@ def test_copy_is_independent_and_reset_restores_prior():
     np.testing.assert_allclose(gp.std, np.sqrt(C))
 
 
+@pytest.mark.parametrize("prior", ["running", 0.7])
+def test_grid_weights_give_the_mean_and_var_and_are_read_only(prior):
+    # The documented reading of grid_weights (what the env's compiled refresh relies on),
+    # checked against scikit-learn's posterior on the same points.
+    grid, xy, y = random_problem(5, 25)
+    gp = IncrementalGP(grid, prior_mean=prior)
+    for p, v in zip(xy, y):
+        gp.add(p, v)  # one footstep at a time: the compiled grid pass of add_point
+    w, var = gp.grid_weights
+    m = gp.prior_mean_value
+    mean = (m + w[0]) - m * w[1] if prior == "running" else m + w[0]
+    assert w.shape == ((2 if prior == "running" else 1), grid.shape[0])
+    ref_mean, ref_std, _ = sklearn_maps(xy, y, grid, y.mean() if prior == "running" else prior)
+    np.testing.assert_allclose(mean, ref_mean, atol=1e-9)
+    np.testing.assert_allclose(np.sqrt(np.maximum(var, 0)), ref_std, atol=1e-9)
+    with pytest.raises(ValueError, match="read-only"):
+        w[0, 0] = 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        var[0] = 1.0
+    gp.add(xy[0] + 0.1, 1.0)  # the views stay valid and follow the model (no copy)
+    np.testing.assert_array_equal(gp.grid_weights[1], var)
+
+
 def test_running_prior_is_undefined_without_data():
     gp = IncrementalGP(np.zeros((3, 2)), prior_mean="running")
     assert np.all(np.isnan(gp.mean))

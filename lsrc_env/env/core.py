@@ -466,7 +466,7 @@ class ScoutRoverCore:
         # normalised log10 mean in channel 0.
         pad, log_mean = self.window // 2, self._log_mean
         self._std_positive = refresh_layers(
-            gp._w, gp._var, gp.prior_mean_value, fit._w, fit.prior_mean_value,
+            *gp.grid_weights, gp.prior_mean_value, fit.grid_weights[0], fit.prior_mean_value,
             1.0 / math.sqrt(self.cfg.map.signal_var), *_LOG_ALPHA_RANGE, self._mean_ncm3,
             self._std_ncm3, self._var, log_mean, self._padded, pad)
         np.log10(log_mean, out=log_mean)

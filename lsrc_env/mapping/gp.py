@@ -389,6 +389,20 @@ class IncrementalGP:
         return self._y[: self._n].copy()
 
     @property
+    def grid_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(w, var)``: the grid state behind :attr:`mean` and :attr:`var`, as read-only views
+        (no copy; they follow later measurements until :meth:`reset`), for compiled consumers
+        such as the environment's layer refresh.
+
+        ``w`` is (r, G): for a running prior r = 2 and mean = (m + w[0]) − m·w[1], for a fixed
+        prior r = 1 and mean = m + w[0], with m = :attr:`prior_mean_value`. ``var`` is the
+        (G,) latent variance before clipping at 0 (round-off can leave it slightly below).
+        """
+        w, var = self._w.view(), self._var.view()
+        w.flags.writeable = var.flags.writeable = False
+        return w, var
+
+    @property
     def prior_mean_value(self) -> float:
         """The prior mean in effect: the fixed value, or the running data mean (NaN if none)."""
         if self.prior_mean == "running":
