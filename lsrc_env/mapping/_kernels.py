@@ -19,19 +19,19 @@ _njit = numba.njit(cache=True, error_model="numpy")
 
 
 @_njit
-def apply_row(w: np.ndarray, var: np.ndarray, v: np.ndarray, c0: float, c1: float) -> None:
-    """``w[0] += c0·v``, ``w[1] += c1·v`` (when w has two rows) and ``var −= v²``, in place.
+def apply_row(w: np.ndarray, var: np.ndarray, v: np.ndarray, coef: np.ndarray) -> None:
+    """``w[k] += coef[k]·v`` for every row k of the mean weights and ``var −= v²``, in place.
 
     Args:
         w: (r, G) mean weights, r = 1 or 2.
         var: (G,) latent variance.
         v: (G,) the new row of ``L⁻¹ K(X, grid)``.
-        c0, c1: the new entries of the weights' coefficients (c1 unused when r = 1).
+        coef: (r,) what each row of ``w`` gains per unit of v
+            (:meth:`~lsrc_env.mapping.gp.IncrementalGP._mean_coefficients`).
     """
-    two = w.shape[0] == 2
+    rows = w.shape[0]
     for j in range(v.shape[0]):
         vj = v[j]
-        w[0, j] += c0 * vj
-        if two:
-            w[1, j] += c1 * vj
+        for k in range(rows):
+            w[k, j] += coef[k] * vj
         var[j] -= vj * vj

@@ -517,9 +517,6 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
         gp._y[n] = value
         gp._a_y[n], gp._a_1[n] = a_y, a_1
         # The mean weights and the variance in one compiled pass over the grid.
-        if gp.prior_mean == "running":
-            _kernels.apply_row(gp._w, gp._var, v, a_y, a_1)
-        else:
-            _kernels.apply_row(gp._w, gp._var, v, a_y - gp.prior_mean * a_1, 0.0)
+        _kernels.apply_row(gp._w, gp._var, v, gp._mean_coefficients(a_y, a_1))
         gp._sum_y += value
         gp._n = n + 1
