@@ -83,6 +83,17 @@ class _CoreView(gym.Env, EzPickle):
                                             dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
 
+    def _pickled_core(self, config: Any, overrides: dict | None, max_episode_steps: int | None,
+                      render_mode: str | None, field_generator: Any, rover: bool,
+                      **core_kwargs: Any) -> ScoutRoverCore:
+        """Record the view's constructor arguments for pickling (EzPickle) and build its core
+        on the single-agent config (``rover``: keep the first rover too)."""
+        EzPickle.__init__(self, config=config, overrides=overrides,
+                          max_episode_steps=max_episode_steps, render_mode=render_mode,
+                          field_generator=field_generator)
+        cfg = _single_agent_config(config, overrides, max_episode_steps, rover=rover)
+        return ScoutRoverCore(cfg, field_generator=field_generator, **core_kwargs)
+
     def _reset_core(self, seed: int | None) -> None:
         super().reset(seed=seed)
         self.core.reset(seed=int(self.np_random.integers(2**63)))
@@ -127,11 +138,8 @@ class ScoutCoverageEnv(_CoreView):
     def __init__(self, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, render_mode: str | None = None,
                  field_generator: Any = None) -> None:
-        EzPickle.__init__(self, config=config, overrides=overrides,
-                          max_episode_steps=max_episode_steps, render_mode=render_mode,
-                          field_generator=field_generator)
-        cfg = _single_agent_config(config, overrides, max_episode_steps, rover=False)
-        core = ScoutRoverCore(cfg, field_generator=field_generator, simulate_rovers=False)
+        core = self._pickled_core(config, overrides, max_episode_steps, render_mode,
+                                  field_generator, rover=False, simulate_rovers=False)
         super().__init__(core, core.scout_names[0], render_mode)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -145,11 +153,8 @@ class RoverNavEnv(_CoreView):
     def __init__(self, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, render_mode: str | None = None,
                  field_generator: Any = None) -> None:
-        EzPickle.__init__(self, config=config, overrides=overrides,
-                          max_episode_steps=max_episode_steps, render_mode=render_mode,
-                          field_generator=field_generator)
-        cfg = _single_agent_config(config, overrides, max_episode_steps, rover=True)
-        core = ScoutRoverCore(cfg, field_generator=field_generator)
+        core = self._pickled_core(config, overrides, max_episode_steps, render_mode,
+                                  field_generator, rover=True)
         self._scout = core.scout_names[0]
         super().__init__(core, core.rover_names[0], render_mode)
 
