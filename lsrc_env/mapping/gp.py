@@ -50,8 +50,6 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dtpsv
 from scipy.spatial.distance import cdist
 
-from lsrc_env.mapping import _kernels
-
 __all__ = ["IncrementalGP", "MIN_DIAG_FRACTION", "add_point"]
 
 MIN_DIAG_FRACTION = 1e-8
@@ -473,8 +471,7 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
     costs in the environment. Arguments are not checked (callers validate).
 
     The block update of :meth:`IncrementalGP.add_batch` for m = 1, with the triangular
-    solves as BLAS dtpsv on the packed factor, the new grid rows one GEMM and the grid update
-    one compiled pass (:func:`lsrc_env.mapping._kernels.apply_row`).
+    solves as BLAS dtpsv on the packed factor.
     """
     first = gps[0]
     n = first._n
@@ -516,7 +513,8 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
         gp._x[n] = (x, y)
         gp._y[n] = value
         gp._a_y[n], gp._a_1[n] = a_y, a_1
-        # The mean weights and the variance in one compiled pass over the grid.
-        _kernels.apply_row(gp._w, gp._var, v, gp._mean_coefficients(a_y, a_1))
+        gp._w += gp._mean_coefficients(a_y, a_1)[:, None] * v
+        v *= v
+        gp._var -= v
         gp._sum_y += value
         gp._n = n + 1
