@@ -11,6 +11,8 @@ throughput benchmark's env) after 30 steps, each stage called ``--calls`` times,
 * ``gp add``: one footstep into a fresh strength + fitness mapper on the env's grid, averaged
   over its first 120 footsteps;
 * ``observe``: one rover's and the scout's observation; ``move rover``: one rover's step;
+* ``validate``: the three agents' actions; ``sense``: one footstep's simulated press, noise
+  and fit (``measure_ground``, the scout's gait, 0.8 N/cm³, no crust);
 * ``step``: process CPU time per step of whole 400-step rounds with random actions (median
   of 15 rounds).
 
@@ -56,6 +58,7 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
     """Stage costs [µs] of the checkout this process imports."""
     from lsrc_env import limit_blas_threads, scout_rover_v0
     from lsrc_env.mapping.maps import StrengthMapper
+    from lsrc_env.sensing.footstep import SPIRIT_TOE, measure_ground
 
     limit_blas_threads()
     env = scout_rover_v0.parallel_env(config=TWO_ROVERS)
@@ -65,6 +68,7 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
         env.step({a: np.array([0.1, 0.1]) for a in env.agents})
     act = np.array([0.01, 0.01])
     points = np.array([[1.0, 2.0], [2.0, 3.0], [3.0, 3.0]])
+    alpha, none = np.array([0.8]), np.zeros(1)  # one footstep's ground, no crust
 
     def refresh():
         core._maps_dirty = True
@@ -84,6 +88,11 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
         "observe rover": _median_us(lambda: core.observe("rover_0"), calls, repeats),
         "observe scout": _median_us(lambda: core.observe("scout_0"), calls, repeats),
         "move rover": _median_us(lambda: core._move_rover(0, act, 0.5, 0.8), calls, repeats),
+        "validate": _median_us(lambda: core._validate_actions(
+            {a: act for a in core.agent_names}, core.agent_names), calls, repeats),
+        "sense": _median_us(lambda: measure_ground(alpha, none, none, core.rng_sensor,
+                                                   gait=core.gaits[0], toe=SPIRIT_TOE),
+                            calls, repeats),
     }
     env = scout_rover_v0.parallel_env(config=TWO_ROVERS)
     rng = np.random.default_rng(0)
