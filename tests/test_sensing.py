@@ -13,8 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lsrc_env.sensing import (
+    CALIBRATED_PRESS_STRENGTH_CV,
     GAITS,
+    GAITS_CALIBRATED,
     SPIRIT_TOE,
+    TRAVELER_PRESS,
     TRAVELER_TOE,
     ForceDepthTrace,
     Gait,
@@ -23,6 +26,8 @@ from lsrc_env.sensing import (
     apparent_alpha_ncm3,
     estimate_penetration,
     measure_footstep,
+    measure_footsteps,
+    measure_ground,
     read_traveler_trace,
     simulate_footstep,
 )
@@ -488,6 +493,8 @@ def test_toe_and_gait_validate():
             post_buckling_stiffness_n_per_cm=20.0)
     with pytest.raises(ValueError, match="Gait.penetration_speed_mps"):
         dataclasses.replace(GAITS["crawl_n_sense"], penetration_speed_mps=0.0)
+    with pytest.raises(ValueError, match="Gait.press_strength_cv"):
+        dataclasses.replace(GAITS["crawl_n_sense"], press_strength_cv=-0.1)
     assert isinstance(GAITS["crawl_n_sense"], Gait)
     assert GAITS["crawl_n_sense"].penetration_speed_mps == pytest.approx(0.08)  # paper
     assert SPIRIT_TOE.area_cm2 == pytest.approx(8.6)
@@ -525,3 +532,137 @@ def test_measure_footstep_samples_the_field():
     assert soft == _estimate(simulate_footstep(0.3, np.random.default_rng(5)))
     with pytest.raises(ValueError, match="xy"):
         measure_footstep(field, np.zeros(3), None)
+
+
+# --------------------------------------------------------------------------- between-press scatter
+def _cv(values) -> float:
+    """Between-press coefficient of variation: sample SD (n − 1) over the mean."""
+    values = np.asarray(values, dtype=float)
+    return float(values.std(ddof=1) / values.mean())
+
+
+def _traveler_slopes(alpha: float, n: int, seed: int, gait: Gait) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.array([_estimate(simulate_footstep(alpha, rng, gait=gait, toe=TRAVELER_TOE),
+                               TRAVELER_TOE).k_n_per_m for _ in range(n)])
+
+
+@pytest.mark.parametrize("packing", ["loose", "dense"])
+def test_calibrated_presses_scatter_like_the_real_traveler_presses(real, packing):
+    """Traveler's own press at the strength of one real preparation: the between-press CV of
+    k̂ is the real traces' CV within a factor 1.5 with the calibrated packing factor; without
+    it the simulated press is several times too clean (the gap this parameter closes)."""
+    slopes = [e.k_n_per_m for p, _, _, e, *_ in real if p == packing]
+    cv_real = _cv(slopes)
+    alpha = float(np.mean(slopes)) / 100.0 / TRAVELER_TOE.area_cm2
+    calibrated = dataclasses.replace(TRAVELER_PRESS,
+                                     press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)
+    sim = _traveler_slopes(alpha, 300, seed=21, gait=calibrated)
+    assert 1 / 1.5 < _cv(sim) / cv_real < 1.5
+    # E[m] = 1: the factor scatters the slope without biasing it.
+    assert sim.mean() / 100.0 / TRAVELER_TOE.area_cm2 == pytest.approx(alpha, rel=0.03)
+    assert _cv(_traveler_slopes(alpha, 100, seed=21, gait=TRAVELER_PRESS)) < cv_real / 3
+
+
+def _ames_class_readings(gait: Gait, field_seed: int) -> dict[str, np.ndarray]:
+    """Crawl-lattice footsteps (0.125 m apart, 64 per cell) over every cell of each Ames
+    class of one ``ames_lhs1`` field: the readings per class."""
+    from lsrc_env.terrain import make_scenario
+
+    field = make_scenario("ames_lhs1", rng=field_seed)
+    offsets = np.arange(0.0625, 1.0, 0.125)
+    rng = np.random.default_rng(1000 + field_seed)
+    out = {}
+    for prep in AMES_SCOUT_NCM3:
+        iy, ix = np.nonzero(field.meta["preparation"] == prep)
+        xy = np.array([(x + ox, y + oy) for y, x in zip(iy, ix)
+                       for oy in offsets for ox in offsets])
+        out[prep] = np.array([e.alpha_ncm3 for e in measure_footsteps(field, xy, rng, gait)])
+    return out
+
+
+@pytest.mark.parametrize("field_seed", [0, 1])
+def test_ames_class_spread_and_means_with_calibrated_noise(field_seed):
+    """The scout (Spirit toe, Crawl N' Sense as on Ames, calibrated gait) over each class's
+    cells: the spread of its readings is the paper's ± within a factor 2 and the means
+    stay within the paper's ±."""
+    readings = _ames_class_readings(GAITS_CALIBRATED["crawl_n_sense"], field_seed)
+    for prep, (mean, spread) in AMES_SCOUT_NCM3.items():
+        values = readings[prep]
+        assert values.size >= 7 * 64, prep
+        assert abs(values.mean() - mean) <= spread, prep
+        assert spread / 2 <= values.std() <= 2 * spread, prep
+
+
+def test_packing_factor_is_opt_in_and_draws_nothing_by_default():
+    """Every default gait has press_strength_cv = 0, its footsteps consume exactly the sensor
+    noise's 2T + 1 normals (the traces of the model without the factor) and equal those of a
+    gait that sets 0 explicitly; the calibrated gaits draw one normal more, first."""
+    ground = np.array([0.3, 1.34, 5.07]), np.zeros(3), np.zeros(3)
+    for name, gait in GAITS.items():
+        assert gait.press_strength_cv == 0.0, name
+        rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
+        a = measure_ground(*ground, rng_a, gait)
+        b = measure_ground(*ground, rng_b, dataclasses.replace(gait, press_strength_cv=0.0))
+        assert a == b, name
+        assert rng_a.standard_normal() == rng_b.standard_normal(), name
+        n = simulate_footstep(1.34, None, gait=gait).t_s.size
+        rng = np.random.default_rng(4)
+        simulate_footstep(1.34, rng, gait=gait)
+        assert rng.standard_normal() == np.random.default_rng(4).standard_normal(2 * n + 2)[-1]
+        rng = np.random.default_rng(4)
+        simulate_footstep(1.34, rng, gait=GAITS_CALIBRATED[name])
+        assert rng.standard_normal() == np.random.default_rng(4).standard_normal(2 * n + 3)[-1]
+        assert GAITS_CALIBRATED[name] == dataclasses.replace(
+            gait, press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)
+
+
+@pytest.mark.parametrize("gait", sorted(GAITS_CALIBRATED))
+def test_packing_factor_is_the_documented_log_normal_on_the_soil(gait):
+    """The calibrated trace is the default gait's trace on m·α, m = exp(s·ξ − s²/2) with ξ
+    the first normal drawn and s² = ln(1 + c²); the crust is not scaled."""
+    c = CALIBRATED_PRESS_STRENGTH_CV
+    s = math.sqrt(math.log1p(c * c))
+    for alpha, crust in ((0.3, {}), (1.2, {"crust_strength_ncm2": 10.0,
+                                            "crust_thickness_cm": 0.88})):
+        rng = np.random.default_rng(9)
+        xi = rng.standard_normal()
+        expected = simulate_footstep(alpha * math.exp(s * xi - 0.5 * s * s), rng, gait=gait,
+                                     **crust)
+        got = simulate_footstep(alpha, np.random.default_rng(9), gait=GAITS_CALIBRATED[gait],
+                                **crust)
+        np.testing.assert_array_equal(got.force_n, expected.force_n)
+        np.testing.assert_array_equal(got.depth_m, expected.depth_m)
+    # Layered ground: both layers scaled by the same factor.
+    rng = np.random.default_rng(9)
+    m = math.exp(s * rng.standard_normal() - 0.5 * s * s)
+    expected = simulate_footstep(0.3 * m, rng, gait=gait, layer_alpha_ncm3=3.0 * m,
+                                 layer_depth_cm=1.0)
+    got = simulate_footstep(0.3, np.random.default_rng(9), gait=GAITS_CALIBRATED[gait],
+                            layer_alpha_ncm3=3.0, layer_depth_cm=1.0)
+    np.testing.assert_array_equal(got.force_n, expected.force_n)
+
+
+def test_what_stays_monotone_with_the_packing_factor():
+    """Per press, a stiffer ground can read softer once the packing varies (so the per-press
+    monotonicity of the noise-free curve cannot hold with noise). What holds instead: the
+    noise-free reading ignores the factor (the calibration curve is unchanged), a press with
+    noise-free sensors reads the curve at m·α (monotone in α for a common draw), and the
+    mean reading is ordered."""
+    calibrated = GAITS_CALIBRATED["crawl_n_sense"]
+    alpha = np.array([0.3, 0.45, 0.7, 1.0, 1.34, 2.0])
+    np.testing.assert_array_equal(apparent_alpha_ncm3(alpha, gait=calibrated),
+                                  apparent_alpha_ncm3(alpha))
+    quiet = dataclasses.replace(calibrated, force_noise_n=0.0, depth_noise_m=0.0,
+                                ground_plane_noise_m=0.0)
+    common = [_estimate(simulate_footstep(a, np.random.default_rng(5), gait=quiet)).alpha_ncm3
+              for a in alpha]
+    assert np.all(np.diff(common) > 0)
+    xi = np.random.default_rng(5).standard_normal()
+    s = math.sqrt(math.log1p(CALIBRATED_PRESS_STRENGTH_CV ** 2))
+    np.testing.assert_allclose(common, apparent_alpha_ncm3(alpha * math.exp(s * xi - s * s / 2)),
+                               rtol=1e-12)
+    soft = np.array([e.alpha_ncm3 for e in _readings(0.3, 200, seed=6, gait=calibrated)])
+    firm = np.array([e.alpha_ncm3 for e in _readings(0.36, 200, seed=7, gait=calibrated)])
+    assert np.mean(firm < soft) > 0.1  # per press, 20 % stiffer ground often reads softer
+    assert firm.mean() > soft.mean()

@@ -28,12 +28,26 @@ deformation (~2 cm at 60 N) lumps every series compliance the leg kinematics doe
 Noise: white force noise (the force is estimated from motor currents), white depth noise
 (kinematics), and a per-step offset of the ground plane estimated from the stance toes. Pass
 ``rng=None`` for the noise-free trace (calibration, monotonicity checks).
+
+Between-press variability (opt-in, ``Gait.press_strength_cv``). Repeated presses into one
+preparation do not meet the same ground: the packing of the few cm³ under the toe differs from
+press to press, and the real Traveler slopes of one preparation scatter by 11–14 % while the
+stick-slip noise inside one press explains only 2–5 % of that
+(``docs/notes/sensing.md``). Each press therefore sees the soil's strength times a packing
+factor m, log-normal with mean 1 and coefficient of variation c = ``press_strength_cv``:
+
+    α_press = m·α,  m = exp(s·ξ − s²/2),  s² = ln(1 + c²),  ξ ~ N(0, 1),
+
+one standard normal drawn before the press (the crust, a cemented layer with its own field, is
+not scaled). With c = 0 (the default of every gait in :data:`GAITS`) nothing is drawn and the
+traces are those of the noise-free-packing model; :data:`GAITS_CALIBRATED` carries
+:data:`CALIBRATED_PRESS_STRENGTH_CV`, calibrated to the real traces' between-press scatter.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -47,8 +61,11 @@ from lsrc_env.sensing.estimator import (
 )
 
 __all__ = [
+    "CALIBRATED_PRESS_STRENGTH_CV",
     "GAITS",
+    "GAITS_CALIBRATED",
     "SPIRIT_TOE",
+    "TRAVELER_PRESS",
     "TRAVELER_TOE",
     "ForceDepthTrace",
     "Gait",
@@ -130,6 +147,10 @@ TRAVELER_TOE = Toe(name="traveler", area_cm2=1.266)
 """Traveler's 12.7 mm diameter flat penetrometer toe (π·0.635² ≈ 1.266 cm², the lab's value),
 effectively rigid."""
 
+CALIBRATED_PRESS_STRENGTH_CV = 0.125
+"""Calibrated ``Gait.press_strength_cv``: the between-press scatter of the real Traveler slopes
+of one preparation (loose and dense; ``docs/notes/sensing.md``)."""
+
 
 @dataclass(frozen=True)
 class Gait:
@@ -148,6 +169,10 @@ class Gait:
         max_depth_m: the press stops at this kinematic depth [m].
         approach_m: height above the ground at which recording starts [m].
         hold_s: time held at the end of the press before retracting [s].
+        press_strength_cv: coefficient of variation c of the per-press packing factor on
+            the soil's strength (dimensionless, ≥ 0; module docstring): each noisy press sees
+            m·α with m log-normal, E[m] = 1, CV(m) = c. 0 (default): no factor and no extra
+            random number, the traces of the model without it.
     """
 
     name: str
@@ -162,6 +187,7 @@ class Gait:
     max_depth_m: float
     approach_m: float
     hold_s: float
+    press_strength_cv: float = 0.0
 
     def __post_init__(self) -> None:
         positive = ("speed_mps", "step_length_m", "penetration_speed_mps", "sample_rate_hz",
@@ -170,7 +196,8 @@ class Gait:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"Gait.{name} must be finite and > 0, got {value}")
-        non_negative = ("force_noise_n", "depth_noise_m", "ground_plane_noise_m", "hold_s")
+        non_negative = ("force_noise_n", "depth_noise_m", "ground_plane_noise_m", "hold_s",
+                        "press_strength_cv")
         for name in non_negative:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -178,6 +205,8 @@ class Gait:
         # Python floats whatever was passed: the compiled kernels take one argument type.
         for name in (*positive, *non_negative):
             object.__setattr__(self, name, float(getattr(self, name)))
+        # σ of ln m, once per gait rather than per press.
+        object.__setattr__(self, "_log_sigma", math.sqrt(math.log1p(self.press_strength_cv**2)))
 
 
 GAITS: dict[str, Gait] = {
@@ -217,6 +246,39 @@ GAITS: dict[str, Gait] = {
         hold_s=0.02,
     ),
 }
+
+
+GAITS_CALIBRATED: dict[str, Gait] = {
+    name: replace(gait, press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)
+    for name, gait in GAITS.items()}
+"""The scout gaits with the calibrated between-press variability (opt-in; :data:`GAITS` draws
+no packing factor). Both gaits take the value calibrated on Traveler: the factor is the
+ground's, not the leg's, and trot's extra scatter is already in its sensor noise."""
+
+TRAVELER_PRESS = Gait(
+    name="traveler_press",
+    # Traveler presses in place on the bench: the walking fields are placeholders.
+    speed_mps=0.1,
+    step_length_m=0.1,
+    # The lab's protocol (data README): 1 cm/s to 4 cm, 3 s hold (``delay_after_down``).
+    penetration_speed_mps=0.01,
+    max_depth_m=0.04,
+    max_force_n=100.0,
+    sample_rate_hz=460.0,  # the traces' 456–467 Hz
+    # The real force is constant to the last digit while the leg is still and moves in ~0.2 N
+    # increments during a press: no white noise beyond that resolution. Its in-press
+    # fluctuation is a smooth stick-slip oscillation (~0.2 s) whose slope error (2–5 %) is
+    # part of the between-press scatter the packing factor is calibrated to.
+    force_noise_n=0.2,
+    depth_noise_m=0.0001,  # the encoder's ~0.15 mm steps
+    # Depth is measured from the leg's start height; the estimator finds the contact itself.
+    ground_plane_noise_m=0.0,
+    approach_m=0.015,
+    hold_s=3.0,
+)
+"""The Traveler leg penetrometer's press (``TRAVELER_TOE``), without between-press
+variability; ``replace(TRAVELER_PRESS, press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)`` is
+the press the calibration compares with the real traces."""
 
 
 def _gait(gait: str | Gait) -> Gait:
@@ -297,10 +359,20 @@ def simulate_footstep(
 def _press(alpha: float, rng: np.random.Generator | None, g: Gait, toe: Toe, sigma_c: float,
            h_c: float, layer_alpha_ncm3: float | None, layer_depth_cm: float
            ) -> tuple[np.ndarray, np.ndarray]:
-    """``(depth_m, force_n)`` (T,) of :func:`simulate_footstep` from validated arguments: the
-    compiled press (:func:`~lsrc_env.sensing._kernels.press_trace`), then the sensor noise,
-    2T + 1 standard normals from one ``rng`` call (force, depth, ground plane)."""
+    """``(depth_m, force_n)`` (T,) of :func:`simulate_footstep` from validated arguments.
+
+    With ``rng`` and ``g.press_strength_cv > 0`` one standard normal is drawn first for the
+    press's packing factor on the soil (upper and lower layer alike); then the compiled press
+    (:func:`~lsrc_env.sensing._kernels.press_trace`), then the sensor noise, 2T + 1 standard
+    normals from one ``rng`` call (force, depth, ground plane). The packing factor comes first
+    because it sets the press's length T when the force limit stops it."""
     layered = layer_alpha_ncm3 is not None
+    if rng is not None and g.press_strength_cv > 0:
+        s = g._log_sigma
+        packing = math.exp(s * float(rng.standard_normal()) - 0.5 * s * s)
+        alpha *= packing
+        if layered:
+            layer_alpha_ncm3 *= packing
     depth_m, force_n = _kernels.press_trace(
         alpha, toe.area_cm2, *toe._law, sigma_c, h_c, layered,
         layer_alpha_ncm3 if layered else 0.0, layer_depth_cm, g.max_depth_m, g.max_force_n,
