@@ -13,6 +13,14 @@ by the new row ``v = (K(x, grid) − K(x, X) K⁻¹ K(X, grid)) / l₂₂`` of `
 ``var −= v²``, ``mean += a·v``. The result is the exact posterior (it equals a full refit to
 round-off; the tests compare it with scikit-learn at 1e-6).
 
+Per-measurement noise. Each measurement may carry its own noise variance nᵢ (``add(...,
+noise_var=...)``, ``add_batch(..., noise_var=...)``): the factor is then that of
+``K(X, X) + diag(nᵢ)``. Only the diagonal entry of the appended row changes
+(``l₂₂² = C + nᵢ − cᵀc``), so the update is the same row append at the same cost. Without it
+every measurement gets the model's ``noise_var`` and the arithmetic is exactly that of a
+homoscedastic model. :mod:`lsrc_env.mapping.hyperparameters` fits l, C and n by maximum
+likelihood.
+
 Cost of one measurement (the environment adds one per footstep). ``L⁻¹ K(X, grid)`` (n × G)
 is not stored: its new row needs ``K(grid, X) β`` with ``β = K⁻¹ K(X, x)`` (two triangular
 solves, O(n²)). On a tensor grid (``MapGrid.xy``) the kernel factorises,
@@ -50,7 +58,7 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dtpsv
 from scipy.spatial.distance import cdist
 
-__all__ = ["IncrementalGP", "MIN_DIAG_FRACTION", "add_point"]
+__all__ = ["IncrementalGP", "MIN_DIAG_FRACTION", "add_point", "diagonal_term"]
 
 MIN_DIAG_FRACTION = 1e-8
 """Floor on the diagonal term, as a fraction of ``signal_var``.
@@ -61,6 +69,13 @@ For any realistic noise (the paper's 0.2 against C = 5) the floor is inactive.
 """
 
 _INITIAL_CAPACITY = 64
+
+
+def diagonal_term(noise_var: float | np.ndarray, signal_var: float) -> float | np.ndarray:
+    """The diagonal entry of K + diag(n) for measurement noise ``noise_var`` (a float or an
+    array), floored at :data:`MIN_DIAG_FRACTION` · ``signal_var`` (see there)."""
+    return np.maximum(noise_var, MIN_DIAG_FRACTION * signal_var) if isinstance(
+        noise_var, np.ndarray) else max(noise_var, MIN_DIAG_FRACTION * signal_var)
 
 
 def _packed_size(n: int) -> int:
@@ -111,8 +126,9 @@ class IncrementalGP:
         grid_xy: (G, 2) grid positions in metres (e.g. ``MapGrid.xy``).
         length_scale_m: RBF length scale l in metres (paper: 0.5).
         signal_var: constant factor C, the prior variance of the field in value units² (paper: 5).
-        noise_var: white-noise variance n of one measurement in value units² (paper: 0.2).
-            0 is allowed (interpolation); see :data:`MIN_DIAG_FRACTION`.
+        noise_var: white-noise variance n of one measurement in value units² (paper: 0.2),
+            used for every measurement added without its own ``noise_var``. 0 is allowed
+            (interpolation); see :data:`MIN_DIAG_FRACTION`.
         prior_mean: a float (explicit prior, e.g. the scenario's prior mean) or ``"running"``
             (the mean of all values added so far). With ``"running"`` and no data, the mean is
             undefined and reported as NaN; pass a float if a map is needed before the first
@@ -145,7 +161,7 @@ class IncrementalGP:
         self.length_scale_m = _positive_float(length_scale_m, "length_scale_m")
         self.signal_var = _positive_float(signal_var, "signal_var")
         self.noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
-        self._diag = max(self.noise_var, MIN_DIAG_FRACTION * self.signal_var)
+        self._diag = diagonal_term(self.noise_var, self.signal_var)
         self._exp_scale = -0.5 / self.length_scale_m**2  # kernel exponent per m²
         if isinstance(prior_mean, str):
             if prior_mean != "running":
@@ -165,11 +181,12 @@ class IncrementalGP:
     # ------------------------------------------------------------------ storage
     def _tables(self) -> tuple[str, ...]:
         """Names of the per-measurement arrays (one row or entry per measurement)."""
-        return ("_x", "_y", "_a_y", "_a_1", "_unit_kxg")
+        return ("_x", "_y", "_noise", "_a_y", "_a_1", "_unit_kxg")
 
     def _allocate(self, capacity: int) -> None:
         self._x = np.empty((capacity, 2))
         self._y = np.empty(capacity)
+        self._noise = np.empty(capacity)  # noise variance of each measurement
         # L packed row by row: row i at [i(i+1)/2, (i+1)(i+2)/2). The first n rows are then a
         # contiguous prefix, so solves never copy a strided (n, n) slice of a larger buffer.
         self._chol = np.empty(_packed_size(capacity))
@@ -268,15 +285,18 @@ class IncrementalGP:
         return solve_triangular(dense, rhs, lower=True, trans=int(trans), check_finite=False)
 
     # ------------------------------------------------------------------ updates
-    def add(self, xy: np.ndarray, value: float) -> None:
+    def add(self, xy: np.ndarray, value: float, noise_var: float | None = None) -> None:
         """Add one measurement.
 
         Args:
             xy: (2,) position in metres.
             value: measured value (e.g. α in N/cm³).
+            noise_var: noise variance of this measurement in value units² (>= 0); None: the
+                model's :attr:`noise_var`.
 
         Raises:
-            ValueError: if ``xy`` does not have shape (2,) or anything is NaN/infinite.
+            ValueError: if ``xy`` does not have shape (2,), anything is NaN/infinite or
+                ``noise_var`` is negative.
         """
         pos = np.asarray(xy, dtype=float)
         if pos.shape != (2,):
@@ -290,13 +310,16 @@ class IncrementalGP:
         val = float(val.reshape(()))
         if not math.isfinite(val):
             raise ValueError("values contains NaN or infinite measurements")
-        self._add_one(x, y, val)
+        if noise_var is not None:
+            noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
+        self._add_one(x, y, val, noise_var)
 
-    def _add_one(self, x: float, y: float, value: float) -> None:
+    def _add_one(self, x: float, y: float, value: float, noise_var: float | None) -> None:
         """One validated measurement (:func:`add_point` for this GP alone)."""
-        add_point((self,), x, y, (value,))
+        add_point((self,), x, y, (value,), None if noise_var is None else (noise_var,))
 
-    def add_batch(self, xy: np.ndarray, values: np.ndarray) -> None:
+    def add_batch(self, xy: np.ndarray, values: np.ndarray,
+                  noise_var: np.ndarray | float | None = None) -> None:
         """Add m measurements at once (a block update of L; exact).
 
         Cost O(n²·m + n·m·G + m²·G) for n measurements already in the model; for a single
@@ -305,9 +328,12 @@ class IncrementalGP:
         Args:
             xy: (m, 2) positions in metres.
             values: (m,) measured values.
+            noise_var: (m,) noise variances of the measurements in value units² (>= 0), or
+                one float for all of them; None: the model's :attr:`noise_var`.
 
         Raises:
-            ValueError: on bad shapes or NaN/infinite positions or values.
+            ValueError: on bad shapes, NaN/infinite positions or values, or a negative or
+                non-finite ``noise_var``.
         """
         pos = np.asarray(xy, dtype=float)
         if pos.ndim != 2 or pos.shape[1] != 2:
@@ -321,17 +347,28 @@ class IncrementalGP:
         if not np.all(np.isfinite(vals)):
             raise ValueError("values contains NaN or infinite measurements")
         m = pos.shape[0]
+        noise = None
+        if noise_var is not None:
+            noise = np.broadcast_to(np.asarray(noise_var, dtype=float), (m,)) if np.ndim(
+                noise_var) == 0 else np.asarray(noise_var, dtype=float)
+            if noise.shape != (m,):
+                raise ValueError(f"noise_var must be a float or have shape ({m},) to match xy, "
+                                 f"got {noise.shape}")
+            if not np.all(np.isfinite(noise) & (noise >= 0.0)):
+                raise ValueError("noise_var must be finite and >= 0 for every measurement")
         if m == 0:
             return
         if m == 1:
-            self._add_one(float(pos[0, 0]), float(pos[0, 1]), float(vals[0]))
+            self._add_one(float(pos[0, 0]), float(pos[0, 1]), float(vals[0]),
+                          None if noise is None else float(noise[0]))
             return
         n = self._n
         self._grow(n + m)
         # Bordered Cholesky: [[L, 0], [Cᵀ, L22]] factors [[K, k], [kᵀ, k_new + nI]].
         cross = self._solve_chol(self._kernel(self._x[:n], pos))  # (n, m)
         schur = self._kernel(pos, pos)
-        schur[np.diag_indices(m)] += self._diag
+        schur[np.diag_indices(m)] += (self._diag if noise is None
+                                      else diagonal_term(noise, self.signal_var))
         schur -= cross.T @ cross
         l22 = cholesky(schur, lower=True, check_finite=False)
         # The new rows of V: L22⁻¹ cov(new points, grid | data), with cov = K(new, grid) −
@@ -348,6 +385,7 @@ class IncrementalGP:
 
         sl = slice(n, n + m)
         self._x[sl], self._y[sl] = pos, vals
+        self._noise[sl] = self.noise_var if noise is None else noise
         rows = np.hstack([cross.T, l22])  # (m, n + m), lower-triangular part is L's new rows
         for i in range(m):
             self._chol[_packed_size(n + i): _packed_size(n + i + 1)] = rows[i, : n + i + 1]
@@ -385,6 +423,12 @@ class IncrementalGP:
     def values(self) -> np.ndarray:
         """(n,) measured values (copy)."""
         return self._y[: self._n].copy()
+
+    @property
+    def noise_vars(self) -> np.ndarray:
+        """(n,) noise variance of each measurement in value units² (copy): the ``noise_var``
+        it was added with, or the model's :attr:`noise_var`."""
+        return self._noise[: self._n].copy()
 
     @property
     def grid_weights(self) -> tuple[np.ndarray, np.ndarray]:
@@ -461,20 +505,30 @@ class IncrementalGP:
 
 
 def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
-              values: tuple[float, ...]) -> None:
+              values: tuple[float, ...],
+              noise_vars: tuple[float | None, ...] | None = None) -> None:
     """Add one measurement at ``(x, y)`` to one or more GPs, ``values[k]`` to ``gps[k]``.
 
     The GPs must share the grid, the length scale and every measurement position so far
     (e.g. :class:`~lsrc_env.mapping.maps.StrengthMapper`'s strength and fitness maps, fed
     the same footsteps); each keeps its own C, noise and prior. The kernel factors, the
     distances to the data and one GEMM then serve all of them, which is what a footstep
-    costs in the environment. Arguments are not checked (callers validate).
+    costs in the environment. ``noise_vars[k]`` is the measurement's noise variance in
+    ``gps[k]`` (None, or ``noise_vars`` None: that GP's ``noise_var``). Arguments are not
+    checked (callers validate).
 
     The block update of :meth:`IncrementalGP.add_batch` for m = 1, with the triangular
     solves as BLAS dtpsv on the packed factor.
     """
     first = gps[0]
     n = first._n
+    if noise_vars is None:
+        noises = [gp.noise_var for gp in gps]
+        diags = [gp._diag for gp in gps]
+    else:
+        noises = [gp.noise_var if v is None else v for gp, v in zip(gps, noise_vars)]
+        diags = [gp._diag if v is None else diagonal_term(v, gp.signal_var)
+                 for gp, v in zip(gps, noise_vars)]
     for gp in gps:
         gp._grow(n + 1)
     first._store_unit_rows(n, np.array([[x, y]]))
@@ -493,13 +547,13 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
         crosses, l22s = [], []
         for k, gp in enumerate(gps):
             cross = dtpsv(n, gp._chol, unit_data * gp.signal_var, lower=0, trans=1)
-            l22 = math.sqrt(gp.signal_var + gp._diag - float(cross @ cross))
+            l22 = math.sqrt(gp.signal_var + diags[k] - float(cross @ cross))
             beta = dtpsv(n, gp._chol, cross, lower=0, trans=0)  # K⁻¹ K(data, point)
             np.multiply(beta, -gp.signal_var / l22, out=coef[:n, k])
             crosses.append(cross)
             l22s.append(l22)
     else:
-        l22s = [math.sqrt(gp.signal_var + gp._diag) for gp in gps]
+        l22s = [math.sqrt(gp.signal_var + diag) for gp, diag in zip(gps, diags)]
     coef[n] = [gp.signal_var / l22 for gp, l22 in zip(gps, l22s)]
     for k, (gp, value, l22, v) in enumerate(zip(gps, values, l22s, first._combine(coef))):
         if n:
@@ -512,6 +566,7 @@ def add_point(gps: tuple[IncrementalGP, ...], x: float, y: float,
         gp._chol[_packed_size(n + 1) - 1] = l22
         gp._x[n] = (x, y)
         gp._y[n] = value
+        gp._noise[n] = noises[k]
         gp._a_y[n], gp._a_1[n] = a_y, a_1
         gp._w += gp._mean_coefficients(a_y, a_1)[:, None] * v
         v *= v

@@ -18,6 +18,22 @@ Fitness GP defaults (values in [0, 1], dimensionless):
   prepared bed (±0.05 within each packing).
 - length scale: the α length scale (0.5 m), since crusts and pockets are seen by both.
 The fitness map is clipped to [0, 1].
+
+R²-weighted measurement noise (``StrengthMapper(noise_from_r2=True)``). A footstep whose
+force–depth trace a line fits poorly is a less certain reading of α, so its noise variance in
+the strength GP is
+
+    nᵢ = n · sᵢ,   sᵢ = 1 / max(R²ᵢ, floor)   (:func:`r2_noise_scale`, floor 0.1 by default),
+
+with n the GP's ``noise_var``. Why this form: nᵢ = n + n·(1 − R²ᵢ)/R²ᵢ, the noise of a
+perfect fit plus a term in (1 − R²)/R², the factor by which the fit quality enters the variance
+of a least-squares slope (var k̂ = k²·(1 − R²)/(R²·(N − 2)) for N samples of one trace); at
+R² = 1 it is the unweighted model, so n keeps its meaning; the floor caps the down-weighting
+at 1/floor (10× the variance, √10 ≈ 3.2× the std) so a failed fit (R² ≤ floor, or a negative
+R²: worse than a constant) still counts, as one tenth of a good footstep; an unknown R²
+(None/NaN) gets n. Only the shape 1/R² is assumed: :meth:`StrengthMapper.fit_hyperparameters`
+fits the scale n with the weights in place. The fitness GP is not weighted (its values are the
+R² themselves, whose repeat spread the fitness noise already describes).
 """
 
 from __future__ import annotations
@@ -34,6 +50,11 @@ from typing import IO, Literal
 import numpy as np
 
 from lsrc_env.mapping.gp import IncrementalGP, add_point
+from lsrc_env.mapping.hyperparameters import (
+    HyperparameterFit,
+    Hyperparameters,
+    fit_hyperparameters,
+)
 
 __all__ = [
     "MapGrid",
@@ -42,12 +63,43 @@ __all__ = [
     "MapFileError",
     "atomic_write",
     "load_map_npz",
+    "r2_noise_scale",
     "read_map_arrays",
 ]
 
 FITNESS_PRIOR_MEAN = 1.0
 FITNESS_SIGNAL_VAR = 0.05
 FITNESS_NOISE_VAR = 0.0025
+R2_NOISE_FLOOR = 0.1
+"""Default floor of R² in :func:`r2_noise_scale`: at most 10× the noise variance."""
+
+HYPERPARAMETER_KEYS = (
+    "length_scale_m", "signal_var", "noise_var", "prior_mean", "prior_mean_running",
+    "noise_from_r2", "r2_noise_floor", "fitted", "fitness_length_scale_m",
+    "fitness_signal_var", "fitness_noise_var", "fitness_prior_mean",
+)
+"""Names of :attr:`StrengthMapper.hyperparameters` (saved as ``gp_<name>`` scalars)."""
+
+
+def r2_noise_scale(r2: float | np.ndarray, floor: float = R2_NOISE_FLOOR) -> float | np.ndarray:
+    """Noise-variance factor of footsteps with fit quality ``r2``: 1 / max(R², floor).
+
+    Args:
+        r2: R² of the footsteps' linear force–depth fits (a float or an array); NaN means
+            unknown and gives 1.
+        floor: lowest R² that counts, in (0, 1].
+
+    Returns:
+        The factor sᵢ >= 1 (a float for a float, else an array of the shape of ``r2``).
+
+    Raises:
+        ValueError: if ``floor`` is not in (0, 1].
+    """
+    if not 0.0 < floor <= 1.0:
+        raise ValueError(f"floor must be in (0, 1], got {floor!r}")
+    if isinstance(r2, np.ndarray):
+        return np.where(np.isnan(r2), 1.0, 1.0 / np.maximum(r2, floor))
+    return 1.0 if math.isnan(r2) else 1.0 / max(r2, floor)
 
 
 class MapFileError(ValueError):
@@ -207,6 +259,11 @@ class MapData:
         fitness: (ny, nx) R² map in [0, 1], or None if no R² was measured.
         points_xy: (n, 2) measurement positions in metres; points_alpha_ncm3: (n,);
         points_r2: (n,), NaN where a measurement had no R².
+        hyperparameters: the GPs' settings the maps were made with (the ``gp_*`` keys of
+            :meth:`StrengthMapper.save_npz` without the prefix, as floats), or None for a
+            file written without them.
+        points_noise_var: (n,) noise variance of each measurement in the strength GP
+            [(N/cm³)²], or None for a file written without it.
     """
 
     x_m: np.ndarray
@@ -217,12 +274,15 @@ class MapData:
     points_xy: np.ndarray
     points_alpha_ncm3: np.ndarray
     points_r2: np.ndarray
+    hyperparameters: dict[str, float] | None = None
+    points_noise_var: np.ndarray | None = None
 
 
 def read_map_arrays(path: str | os.PathLike, map_keys: tuple[str, ...],
                     optional_map_keys: tuple[str, ...] = (),
                     extra_keys: tuple[str, ...] = (),
-                    uniform_axes: bool = True) -> dict[str, np.ndarray]:
+                    uniform_axes: bool = True,
+                    optional_extra_keys: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """Read an npz holding axes ``x``, ``y`` and maps of shape ``(len(y), len(x))``.
 
     Args:
@@ -230,6 +290,7 @@ def read_map_arrays(path: str | os.PathLike, map_keys: tuple[str, ...],
         map_keys: required (ny, nx) float maps (may hold NaN, never ±inf).
         optional_map_keys: (ny, nx) maps that may be absent.
         extra_keys: other required arrays, returned unchecked.
+        optional_extra_keys: other arrays that may be absent, returned unchecked.
         uniform_axes: require uniformly spaced axes (map grids); otherwise only strictly
             increasing (e.g. hypotheses given at irregular transect locations).
 
@@ -253,7 +314,8 @@ def read_map_arrays(path: str | os.PathLike, map_keys: tuple[str, ...],
         for key in ("x", "y", *map_keys, *extra_keys):
             if key not in data.files:
                 raise MapFileError(f"{path}: missing key {key!r} (has {sorted(data.files)})")
-        for key in ("x", "y", *map_keys, *optional_map_keys, *extra_keys):
+        for key in ("x", "y", *map_keys, *optional_map_keys, *extra_keys,
+                    *optional_extra_keys):
             if key not in data.files:
                 continue
             try:
@@ -284,7 +346,9 @@ def load_map_npz(path: str | os.PathLike) -> MapData:
         MapFileError: naming the file and the missing or bad key.
     """
     arrays = read_map_arrays(path, ("mean", "std"), ("fitness",),
-                             ("points_xy", "points_alpha_ncm3", "points_r2"))
+                             ("points_xy", "points_alpha_ncm3", "points_r2"),
+                             optional_extra_keys=(*(f"gp_{k}" for k in HYPERPARAMETER_KEYS),
+                                                  "points_noise_var"))
     std = arrays["std"]
     if not np.all(np.isfinite(std)) or np.any(std < 0):
         raise MapFileError(f"{path}: key 'std' must be finite and >= 0")
@@ -292,8 +356,8 @@ def load_map_npz(path: str | os.PathLike) -> MapData:
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise MapFileError(f"{path}: key 'points_xy' has shape {pts.shape}, expected (n, 2)")
     n = pts.shape[0]
-    for key in ("points_alpha_ncm3", "points_r2"):
-        if arrays[key].shape != (n,):
+    for key in ("points_alpha_ncm3", "points_r2", "points_noise_var"):
+        if key in arrays and arrays[key].shape != (n,):
             raise MapFileError(f"{path}: key {key!r} has shape {arrays[key].shape}, "
                                f"expected ({n},) to match 'points_xy'")
     fitness = arrays.get("fitness")
@@ -301,8 +365,15 @@ def load_map_npz(path: str | os.PathLike) -> MapData:
         raise MapFileError(f"{path}: key 'fitness' must lie in [0, 1]")
     if n and np.any(np.isnan(arrays["mean"])):
         raise MapFileError(f"{path}: key 'mean' contains NaN although measurements exist")
+    hyper = {key: arrays[f"gp_{key}"] for key in HYPERPARAMETER_KEYS if f"gp_{key}" in arrays}
+    for key, value in hyper.items():
+        if value.shape != ():
+            raise MapFileError(f"{path}: key 'gp_{key}' has shape {value.shape}, expected a "
+                               "scalar")
     return MapData(arrays["x"], arrays["y"], arrays["mean"], std, fitness,
-                   pts, arrays["points_alpha_ncm3"], arrays["points_r2"])
+                   pts, arrays["points_alpha_ncm3"], arrays["points_r2"],
+                   {key: float(v) for key, v in hyper.items()} if hyper else None,
+                   arrays.get("points_noise_var"))
 
 
 class StrengthMapper:
@@ -314,9 +385,14 @@ class StrengthMapper:
             0.2 (N/cm³)²).
         prior_mean: α prior mean in N/cm³ (e.g. ``RegolithField.prior_mean_ncm3``) or
             ``"running"``; with ``"running"`` the mean map is NaN until the first measurement.
-        fitness_length_scale_m: R² GP length scale; None uses ``length_scale_m``.
+        fitness_length_scale_m: R² GP length scale; None uses ``length_scale_m`` (and follows
+            the α length scale when :meth:`set_hyperparameters` changes it).
         fitness_signal_var, fitness_noise_var, fitness_prior_mean: R² GP (see module doc).
         capacity: initial measurement capacity of each GP (grows automatically).
+        noise_from_r2: weight each footstep's noise in the α GP by its R²: noise variance
+            ``noise_var · r2_noise_scale(r2, r2_noise_floor)`` (module doc). False: every
+            footstep gets ``noise_var`` (the paper's model).
+        r2_noise_floor: lowest R² that counts in the weighting, in (0, 1].
     """
 
     def __init__(
@@ -331,10 +407,20 @@ class StrengthMapper:
         fitness_noise_var: float = FITNESS_NOISE_VAR,
         fitness_prior_mean: float = FITNESS_PRIOR_MEAN,
         capacity: int = 64,
+        noise_from_r2: bool = False,
+        r2_noise_floor: float = R2_NOISE_FLOOR,
     ) -> None:
         if not isinstance(grid, MapGrid):
             raise TypeError(f"grid must be a MapGrid, got {type(grid).__name__}")
+        if not isinstance(noise_from_r2, bool):
+            raise TypeError(f"noise_from_r2 must be a bool, got {type(noise_from_r2).__name__}")
+        r2_noise_scale(1.0, r2_noise_floor)  # validates the floor
         self.grid = grid
+        self.noise_from_r2 = noise_from_r2
+        self.r2_noise_floor = float(r2_noise_floor)
+        self._fitness_follows_alpha = fitness_length_scale_m is None
+        #: The last :meth:`fit_hyperparameters` result (None: the constructor's values).
+        self.hyperparameter_fit: HyperparameterFit | None = None
         self.alpha_gp = IncrementalGP(grid.xy, length_scale_m, signal_var, noise_var,
                                       prior_mean, capacity)
         self.fitness_gp = IncrementalGP(
@@ -345,7 +431,7 @@ class StrengthMapper:
         self._n = 0
 
     def reset(self) -> None:
-        """Forget all measurements."""
+        """Forget all measurements (the current hyperparameters, fitted or not, stay)."""
         self.alpha_gp.reset()
         self.fitness_gp.reset()
         self._n = 0
@@ -366,7 +452,8 @@ class StrengthMapper:
             alpha_ncm3: estimated penetration resistance per unit area, N/cm³.
             r2: R² of the footstep's linear fit; None or NaN if unknown (the convention of the
                 measurement logs). Values ≤ 1 are accepted; negative R² (a fit worse than a
-                constant) counts as 0 in the fitness map.
+                constant) counts as 0 in the fitness map. With ``noise_from_r2`` it also sets
+                the footstep's noise in the α GP.
 
         Raises:
             ValueError: on bad shapes, NaN/inf position or α, infinite r2, or r2 > 1.
@@ -382,9 +469,11 @@ class StrengthMapper:
             raise ValueError("r2 contains infinite values (use NaN or None for unknown)")
         if fit > 1.0:
             raise ValueError(f"r2 must be <= 1, got max {fit}")
+        noise = (self.alpha_gp.noise_var * r2_noise_scale(fit, self.r2_noise_floor)
+                 if self.noise_from_r2 else None)
         if (math.isnan(fit) or self.fitness_gp.n != self.alpha_gp.n
                 or self.fitness_gp.length_scale_m != self.alpha_gp.length_scale_m):
-            self.alpha_gp.add(pos, alpha_ncm3)  # validates the position and the value
+            self.alpha_gp.add(pos, alpha_ncm3, noise)  # validates the position and the value
             if not math.isnan(fit):
                 self.fitness_gp.add(pos, max(fit, 0.0))
         else:
@@ -395,7 +484,8 @@ class StrengthMapper:
                 raise ValueError("xy contains NaN or infinite positions")
             if not math.isfinite(alpha):
                 raise ValueError("values contains NaN or infinite measurements")
-            add_point((self.alpha_gp, self.fitness_gp), x, y, (alpha, max(fit, 0.0)))
+            add_point((self.alpha_gp, self.fitness_gp), x, y, (alpha, max(fit, 0.0)),
+                      None if noise is None else (noise, None))
         self._store_r2(np.array([fit]))
 
     def add_measurements(self, xy: np.ndarray, alpha_ncm3: np.ndarray,
@@ -406,7 +496,8 @@ class StrengthMapper:
             xy: (m, 2) positions in metres.
             alpha_ncm3: (m,) strengths in N/cm³.
             r2: (m,) R² values (≤ 1; negatives count as 0; NaN where unknown), or None if
-                unknown for all. Only footsteps with a known R² update the fitness map.
+                unknown for all. Only footsteps with a known R² update the fitness map; with
+                ``noise_from_r2`` they also set the footsteps' noise in the α GP.
         """
         pos = np.asarray(xy, dtype=float)
         alpha = np.asarray(alpha_ncm3, dtype=float)
@@ -419,7 +510,9 @@ class StrengthMapper:
                 raise ValueError("r2 contains infinite values (use NaN or None for unknown)")
             if np.any(r2 > 1.0):
                 raise ValueError(f"r2 must be <= 1, got max {np.nanmax(r2)}")
-        self.alpha_gp.add_batch(pos, alpha)  # validates shapes and values
+        noise = (self.alpha_gp.noise_var * r2_noise_scale(r2, self.r2_noise_floor)
+                 if self.noise_from_r2 and r2 is not None else None)
+        self.alpha_gp.add_batch(pos, alpha, noise)  # validates shapes and values
         m = alpha.shape[0]
         if r2 is not None:
             known = ~np.isnan(r2)
@@ -435,6 +528,89 @@ class StrengthMapper:
         self._r2[self._n: self._n + m] = r2
         self._n += m
 
+    # ------------------------------------------------------------------ hyperparameters
+    def noise_scales(self) -> np.ndarray:
+        """(n,) noise-variance factor of each footstep in the α GP relative to its
+        ``noise_var``: ``r2_noise_scale(r2)`` with ``noise_from_r2``, else all 1."""
+        if self.noise_from_r2:
+            return r2_noise_scale(self._r2[: self._n], self.r2_noise_floor)
+        return np.ones(self._n)
+
+    def set_hyperparameters(self, length_scale_m: float | None = None,
+                            signal_var: float | None = None,
+                            noise_var: float | None = None) -> None:
+        """Rebuild the α GP with new hyperparameters (None keeps a value) from the footsteps
+        so far; the maps are then exactly those of a new mapper with these values fed the same
+        footsteps in one :meth:`add_measurements`.
+
+        The R² weights are kept (noise variance ``noise_var · noise_scales()``). The fitness
+        GP follows a new length scale if it was built with ``fitness_length_scale_m=None``
+        (rebuilt from its own data; its other settings stay), so the two keep sharing one
+        update per footstep. Cost: one block update of n footsteps, O(n³ + n²·G) per GP.
+
+        Raises:
+            ValueError: a value that is not finite and > 0 (``noise_var``: >= 0).
+        """
+        old = self.alpha_gp
+        new = Hyperparameters(
+            old.length_scale_m if length_scale_m is None else length_scale_m,
+            old.signal_var if signal_var is None else signal_var,
+            old.noise_var if noise_var is None else noise_var)
+        capacity = max(2 * old.n, 64)  # room to keep mapping without re-allocating at once
+        self.hyperparameter_fit = None  # set again by fit_hyperparameters
+        self.alpha_gp = IncrementalGP(self.grid.xy, *new.as_tuple(), prior_mean=old.prior_mean,
+                                      capacity=capacity)
+        self.alpha_gp.add_batch(old.positions, old.values,
+                                new.noise_var * self.noise_scales() if self.noise_from_r2
+                                else None)
+        fit = self.fitness_gp
+        if self._fitness_follows_alpha and fit.length_scale_m != new.length_scale_m:
+            self.fitness_gp = IncrementalGP(self.grid.xy, new.length_scale_m, fit.signal_var,
+                                            fit.noise_var, fit.prior_mean, capacity)
+            self.fitness_gp.add_batch(fit.positions, fit.values)
+
+    def fit_hyperparameters(self, **kwargs) -> HyperparameterFit:
+        """Fit l, C and n of the α GP to the footsteps so far by maximum marginal likelihood
+        and rebuild the GP with them (:meth:`set_hyperparameters`).
+
+        The prior mean is the GP's (explicit, or the running data mean), the R² weights are
+        in the likelihood with ``noise_from_r2`` (n is then the noise of a perfect fit), and
+        the current values are the first start. Keyword arguments go to
+        :func:`~lsrc_env.mapping.hyperparameters.fit_hyperparameters` (bounds,
+        ``n_restarts``, ``rng``, ``max_points``, ``subsample``). The result is also kept as
+        :attr:`hyperparameter_fit`.
+
+        Raises:
+            ValueError: fewer than 2 footsteps, more than ``max_points`` without
+                ``subsample=True``, or bad arguments.
+        """
+        gp = self.alpha_gp
+        kwargs.setdefault("initial", Hyperparameters(gp.length_scale_m, gp.signal_var,
+                                                     gp.noise_var))
+        result = fit_hyperparameters(gp.positions, gp.values, prior_mean=gp.prior_mean,
+                                     noise_scale=self.noise_scales(), **kwargs)
+        self.set_hyperparameters(*result.fitted.as_tuple())
+        self.hyperparameter_fit = result
+        return result
+
+    @property
+    def hyperparameters(self) -> dict[str, float]:
+        """The GPs' settings (:data:`HYPERPARAMETER_KEYS`) as floats: α kernel, prior mean in
+        effect (NaN for a running prior without data) and whether it runs (1/0), R²
+        weighting (1/0) and its floor, whether the α values were fitted (1/0), and the fitness
+        GP's kernel and prior."""
+        a, f = self.alpha_gp, self.fitness_gp
+        return {"length_scale_m": a.length_scale_m, "signal_var": a.signal_var,
+                "noise_var": a.noise_var, "prior_mean": a.prior_mean_value,
+                "prior_mean_running": float(a.prior_mean == "running"),
+                "noise_from_r2": float(self.noise_from_r2),
+                "r2_noise_floor": self.r2_noise_floor,
+                "fitted": float(self.hyperparameter_fit is not None),
+                "fitness_length_scale_m": f.length_scale_m,
+                "fitness_signal_var": f.signal_var, "fitness_noise_var": f.noise_var,
+                "fitness_prior_mean": f.prior_mean_value}
+
+    # ------------------------------------------------------------------ results
     @property
     def n_measurements(self) -> int:
         """Number of footsteps added."""
@@ -464,8 +640,10 @@ class StrengthMapper:
 
         Keys: ``x`` (nx,), ``y`` (ny,) metres; ``mean``, ``std`` (ny, nx) N/cm³; ``fitness``
         (ny, nx) when any R² is known; ``points_xy`` (n, 2), ``points_alpha_ncm3`` (n,),
-        ``points_r2`` (n,) with NaN where unknown. The file is written exactly at ``path``
-        (no ``.npz`` suffix is added).
+        ``points_r2`` (n,) with NaN where unknown, ``points_noise_var`` (n,) each footstep's
+        noise variance in the α GP [(N/cm³)²]; ``gp_<name>`` scalars for every entry of
+        :attr:`hyperparameters`. The file is written exactly at ``path`` (no ``.npz`` suffix
+        is added).
 
         Returns:
             The destination path.
@@ -473,11 +651,15 @@ class StrengthMapper:
         rows = self.measurements
         arrays = {"x": self.grid.x_m, "y": self.grid.y_m, "mean": self.mean_map(),
                   "std": self.std_map(), "points_xy": rows[:, :2],
-                  "points_alpha_ncm3": rows[:, 2], "points_r2": rows[:, 3]}
+                  "points_alpha_ncm3": rows[:, 2], "points_r2": rows[:, 3],
+                  "points_noise_var": self.alpha_gp.noise_vars,
+                  **{f"gp_{k}": np.array(v) for k, v in self.hyperparameters.items()}}
         if self.fitness_gp.n:
             arrays["fitness"] = self.fitness_map()
         return atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
     def __repr__(self) -> str:
+        weighting = (f", noise_from_r2=True, r2_noise_floor={self.r2_noise_floor}"
+                     if self.noise_from_r2 else "")
         return (f"StrengthMapper(shape={self.grid.shape}, n={self._n}, alpha_gp={self.alpha_gp!r}, "
-                f"fitness_gp={self.fitness_gp!r})")
+                f"fitness_gp={self.fitness_gp!r}{weighting})")
