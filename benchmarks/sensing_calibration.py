@@ -1,37 +1,132 @@
 """Print the sensing calibration tables quoted in the README (docs/notes/sensing.md).
 
+- between-press repeatability: the real Traveler slopes of one preparation (loose, dense), the
+  slope error inside one press (HAC), and simulated Traveler presses at the same strengths
+  without and with the calibrated packing factor (``CALIBRATED_PRESS_STRENGTH_CV``);
+- Ames LHS-1: mean ± SD of the scout's readings over each class's cells (``ames_lhs1`` fields,
+  crawl-lattice footsteps) for both gaits, without and with the packing factor;
 - the Ames stiff-ground bias: Traveler truth -> simulated scout reading per class and gait;
 - the calibration curve (noise-free reading against true strength);
 - crusts: reading and R² with and without a brittle crust;
-- cost of one footstep (simulate + estimate, and the environment's ``measure_ground``) against
-  np.polyfit on the same trace, and the first footstep of the process (numba compiles the
-  kernels, or loads them from its disk cache, on first use).
+- cost of one footstep (simulate + estimate, and the environment's ``measure_ground`` with the
+  default and the calibrated gait) against np.polyfit on the same trace, and the first
+  footstep of the process (numba compiles the kernels, or loads them from its disk cache, on
+  first use).
+
+The last line is ``RESULT repeat_cv_sim=… repeat_cv_real=… tamped_sd=… raked_sd=…
+sifted_sd=…``: the between-press CV of k̂ averaged over the loose and dense preparations
+(simulated with the calibrated factor, and real), and the calibrated Crawl N' Sense spreads
+[N/cm³] over the Ames classes.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/sensing_calibration.py``
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import statistics
 import time
+import timeit
+from pathlib import Path
 
 import numpy as np
 
 from lsrc_env import limit_blas_threads
 from lsrc_env.sensing import _kernels
-from lsrc_env.sensing.estimator import estimate_penetration
+from lsrc_env.sensing.estimator import estimate_penetration, read_traveler_trace
 from lsrc_env.sensing.footstep import (
+    CALIBRATED_PRESS_STRENGTH_CV,
+    GAITS,
+    GAITS_CALIBRATED,
     SPIRIT_TOE,
+    TRAVELER_PRESS,
+    TRAVELER_TOE,
     apparent_alpha_ncm3,
+    measure_footsteps,
     measure_ground,
     simulate_footstep,
 )
+from lsrc_env.terrain import make_scenario
 
-GAITS = ("crawl_n_sense", "trot_walk")
-AMES = (("tamped", 5.07, "1.80 ± 0.24"), ("raked", 1.34, "1.21 ± 0.23"),
-        ("sifted", 0.51, "0.60 ± 0.25"))
+TRACES = Path(__file__).resolve().parents[1] / "tests" / "data" / "traveler_penetration"
+PACKINGS = (("loose", "GB_V0565"), ("dense", "GB_V0625"))
+# Bartlett window of the slope error inside one press: the real force residual oscillates
+# with a ~0.2 s (~90 samples) stick-slip period, so the window spans about one period.
+HAC_LAG = 100
+AMES = (("tamped", 5.07, 1.80, 0.24), ("raked", 1.34, 1.21, 0.23),
+        ("sifted", 0.51, 0.60, 0.25))
+AMES_FIELD_SEEDS = (0, 1, 2)
 CURVE = (0.05, 0.1, 0.3, 0.51, 1.0, 1.34, 2.0, 3.0, 5.07, 8.38, 20.0, 100.0)
 CRUSTS = ((0.3, 0.0, 0.0), (0.3, 8.0, 0.5), (1.2, 0.0, 0.0), (1.2, 10.0, 0.88),
           (1.2, 19.0, 0.88), (1.2, 40.0, 0.88), (17.0, 19.0, 0.88), (0.1, 0.0, 0.0))
+
+
+def cv(values) -> float:
+    """Coefficient of variation: sample SD (n − 1) over the mean."""
+    values = np.asarray(values, dtype=float)
+    return float(values.std(ddof=1) / values.mean())
+
+
+def slope_error_hac(trace, est) -> float:
+    """Relative standard error of k̂ inside one press from its correlated residuals: the
+    through-the-onset slope's sandwich variance with a Bartlett window of HAC_LAG samples."""
+    s = slice(est.i_start, est.i_end + 1)
+    u = trace.depth_m[s] - est.depth0_m
+    g = u * (trace.force_n[s] - est.k_n_per_m * u)
+    var = g @ g + sum(2.0 * (1.0 - lag / (HAC_LAG + 1)) * (g[:-lag] @ g[lag:])
+                      for lag in range(1, HAC_LAG + 1))
+    return math.sqrt(var) / (u @ u) / est.k_n_per_m
+
+
+def real_presses() -> dict[str, list[tuple[str, object, object]]]:
+    """Per packing: (file name, trace, estimate) of the real Traveler presses."""
+    out: dict[str, list] = {name: [] for name, _ in PACKINGS}
+    for path in sorted(TRACES.glob("*.csv")):
+        for name, prefix in PACKINGS:
+            if path.name.startswith(prefix):
+                trace = read_traveler_trace(path)
+                out[name].append((path.name, trace, estimate_penetration(
+                    trace.depth_m, trace.force_n, TRAVELER_TOE.area_cm2)))
+    return out
+
+
+def traveler_slopes(alpha: float, gait, n: int, rng) -> np.ndarray:
+    """k̂ [N/m] of ``n`` simulated Traveler presses at ``alpha``."""
+    out = np.empty(n)
+    for i in range(n):
+        tr = simulate_footstep(alpha, rng, gait=gait, toe=TRAVELER_TOE)
+        out[i] = estimate_penetration(tr.depth_m, tr.force_n, TRAVELER_TOE.area_cm2).k_n_per_m
+    return out
+
+
+def as_recorded_press(presses) -> object:
+    """TRAVELER_PRESS with the kinematics the traces record (mean descent speed over the fit
+    windows, mean deepest point below the start height) instead of the settings' 1 cm/s to
+    4 cm."""
+    speeds, depths = [], []
+    for _, trace, est in (p for rows in presses.values() for p in rows):
+        s = slice(est.i_start, est.i_end + 1)
+        speeds.append(np.polyfit(trace.t_s[s], trace.depth_m[s], 1)[0])
+        depths.append(trace.depth_m.max())
+    return dataclasses.replace(TRAVELER_PRESS, penetration_speed_mps=float(np.mean(speeds)),
+                               max_depth_m=float(np.mean(depths)),
+                               press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)
+
+
+def ames_class_readings(gait, field_seed: int) -> dict[str, np.ndarray]:
+    """Readings of crawl-lattice footsteps (0.125 m apart, 64 per 1 m cell) over each Ames
+    class's cells of one ``ames_lhs1`` field."""
+    field = make_scenario("ames_lhs1", rng=field_seed)
+    offsets = np.arange(0.0625, 1.0, 0.125)
+    rng = np.random.default_rng(1000 + field_seed)
+    out = {}
+    for prep, *_ in AMES:
+        iy, ix = np.nonzero(field.meta["preparation"] == prep)
+        xy = np.array([(x + ox, y + oy) for y, x in zip(iy, ix)
+                       for oy in offsets for ox in offsets])
+        out[prep] = np.array([e.alpha_ncm3 for e in measure_footsteps(field, xy, rng, gait)])
+    return out
 
 
 def readings(alpha: float, gait: str, n: int, rng, crust=(0.0, 0.0)) -> np.ndarray:
@@ -45,14 +140,75 @@ def readings(alpha: float, gait: str, n: int, rng, crust=(0.0, 0.0)) -> np.ndarr
 
 
 def _median_call(fn, *args, **kwargs) -> float:
-    """Median seconds per call of ``fn(*args, **kwargs)`` over 7 repeats of 200 calls."""
-    ts = []
-    for _ in range(7):
-        t = time.perf_counter()
-        for _ in range(200):
-            fn(*args, **kwargs)
-        ts.append((time.perf_counter() - t) / 200)
-    return float(np.median(ts))
+    """Median seconds per call of ``fn(*args, **kwargs)`` over 7 timeit repeats of 200."""
+    return statistics.median(timeit.repeat(lambda: fn(*args, **kwargs), number=200,
+                                           repeat=7)) / 200
+
+
+def repeatability(rng) -> tuple[float, float]:
+    """Print the between-press tables; return the mean simulated (calibrated) and real CVs."""
+    presses = real_presses()
+    c = CALIBRATED_PRESS_STRENGTH_CV
+    print("Real Traveler presses (estimator k̂; slope error inside the press: HAC, "
+          f"Bartlett {HAC_LAG} samples)")
+    print(f"{'file':<26} {'k [N/m]':>8} {'alpha':>6} {'in-press SE':>11}")
+    for rows in presses.values():
+        for name, trace, est in rows:
+            print(f"{name[:26]:<26} {est.k_n_per_m:>8.1f} {est.alpha_ncm3:>6.3f} "
+                  f"{slope_error_hac(trace, est):>10.1%}")
+    recorded = as_recorded_press(presses)
+    print(f"\nBetween-press CV of k̂ at one preparation: real vs simulated Traveler presses "
+          f"(400 each; packing factor c = {c})")
+    print(f"{'packing':<8} {'alpha':>6} {'real CV':>8} {'in-press':>8} {'beyond':>7}  "
+          f"{'sim c=0':>8} {'sim c':>7} {'sim/real':>8}  {'as recorded':>11}")
+    sim_cvs, real_cvs, clean_cvs = [], [], []
+    for packing, rows in presses.items():
+        slopes = np.array([est.k_n_per_m for *_, est in rows])
+        alpha = float(slopes.mean()) / 100.0 / TRAVELER_TOE.area_cm2
+        se = math.sqrt(np.mean([slope_error_hac(tr, est) ** 2 for _, tr, est in rows]))
+        real_cv = cv(slopes)
+        clean = cv(traveler_slopes(alpha, TRAVELER_PRESS, 400, rng))
+        sim = cv(traveler_slopes(alpha, dataclasses.replace(
+            TRAVELER_PRESS, press_strength_cv=c), 400, rng))
+        rec = cv(traveler_slopes(alpha, recorded, 400, rng))
+        beyond = math.sqrt(max(real_cv ** 2 - se ** 2, 0.0))
+        print(f"{packing:<8} {alpha:>6.3f} {real_cv:>8.1%} {se:>8.1%} {beyond:>7.1%}  "
+              f"{clean:>8.1%} {sim:>7.1%} {sim / real_cv:>8.2f}  {rec:>11.1%}")
+        sim_cvs.append(sim)
+        real_cvs.append(real_cv)
+        clean_cvs.append(clean)
+    feb19 = [est.k_n_per_m for name, _, est in presses["dense"] if "new" not in name]
+    # The one c that is off both preparations' CVs by the same factor, given the press's own
+    # (noise-only) scatter in quadrature.
+    target = math.sqrt(real_cvs[0] * real_cvs[1])
+    best = math.sqrt(max(target ** 2 - float(np.mean(np.square(clean_cvs))), 0.0))
+    print(f"dense without the separate GB_V0625new preparation: real CV {cv(feb19):.1%}")
+    print(f"'as recorded': the press the traces show ({100 * recorded.penetration_speed_mps:.2f}"
+          f" cm/s to {100 * recorded.max_depth_m:.1f} cm) instead of the settings' 1 cm/s "
+          "to 4 cm")
+    print(f"c equally off both preparations: {best:.3f} (calibrated constant: {c})")
+    return float(np.mean(sim_cvs)), float(np.mean(real_cvs))
+
+
+def ames_spread() -> dict[str, float]:
+    """Print the Ames class means ± SDs; return the calibrated crawl SDs per class."""
+    print(f"\nAmes LHS-1: scout readings over each class's cells (mean ± SD, fields "
+          f"{AMES_FIELD_SEEDS}, 64 footsteps per cell)")
+    columns = [(f"{g} c=0", GAITS[g]) for g in GAITS] + [
+        (f"{g} c={CALIBRATED_PRESS_STRENGTH_CV}", GAITS_CALIBRATED[g]) for g in GAITS]
+    table = {}
+    for label, gait in columns:
+        per_seed = [ames_class_readings(gait, s) for s in AMES_FIELD_SEEDS]
+        table[label] = {prep: (float(np.mean([r[prep].mean() for r in per_seed])),
+                               float(np.mean([r[prep].std() for r in per_seed])))
+                        for prep, *_ in AMES}
+    print(f"{'class':>7} {'paper':>12}  " + "  ".join(f"{label:>22}" for label, _ in columns))
+    for prep, _, mean, spread in AMES:
+        cells = [f"{table[label][prep][0]:>13.2f} ± {table[label][prep][1]:.3f}"
+                 for label, _ in columns]
+        print(f"{prep:>7} {mean:>5.2f} ± {spread:.2f}  " + "  ".join(f"{c:>22}" for c in cells))
+    calibrated = table[f"crawl_n_sense c={CALIBRATED_PRESS_STRENGTH_CV}"]
+    return {prep: calibrated[prep][1] for prep, *_ in AMES}
 
 
 def main() -> None:
@@ -62,25 +218,30 @@ def main() -> None:
     estimate_penetration(tr.depth_m, tr.force_n, SPIRIT_TOE.area_cm2)
     first_s = time.perf_counter() - t
     cached = all(not k.stats.cache_misses for k in (_kernels.press_trace, _kernels.fit_press))
-    rng = np.random.default_rng(0)  # the tables' draws
-    print("Ames stiff-ground bias (Spirit toe, 300 noisy footsteps per cell class)")
+    # Own draws for the repeatability tables, so the older tables keep theirs.
+    cv_sim, cv_real = repeatability(np.random.default_rng(1))
+    spreads = ames_spread()
+    rng = np.random.default_rng(0)  # the remaining tables' draws
+
+    print("\nAmes stiff-ground bias at the class truths (Spirit toe, default gaits, 300 noisy "
+          "footsteps per class)")
     print(f"{'class':>7} {'truth':>6} {'paper scout':>12}  " + "  ".join(
         f"{g + ' noise-free':>24} {'simulated':>14} {'R2':>5}" for g in GAITS))
-    for name, alpha, paper in AMES:
+    for name, alpha, mean, spread in AMES:
         cells = []
         for g in GAITS:
             r = readings(alpha, g, 300, rng)
             free = float(apparent_alpha_ncm3(alpha, g))
             cells.append(f"{free:>24.3f} {r[:, 0].mean():>7.2f} ± {r[:, 0].std():.3f} "
                          f"{r[:, 1].mean():>5.3f}")
-        print(f"{name:>7} {alpha:>6.2f} {paper:>12}  " + "  ".join(cells))
+        print(f"{name:>7} {alpha:>6.2f} {mean:>5.2f} ± {spread:.2f}  " + "  ".join(cells))
 
     print("\nCalibration curve: noise-free reading [N/cm³] for true α")
     print("alpha          " + " ".join(f"{a:>6g}" for a in CURVE))
     for g in GAITS:
         print(f"{g:<14} " + " ".join(f"{v:>6.3f}" for v in apparent_alpha_ncm3(CURVE, g)))
 
-    print("\nCrusts: mean reading and R² of 100 noisy footsteps")
+    print("\nCrusts: mean reading and R² of 100 noisy footsteps (default gaits)")
     print(f"{'alpha':>6} {'crust':>6} {'h_cm':>5}  " + "  ".join(f"{g:>22}" for g in GAITS))
     for alpha, sigma, h in CRUSTS:
         cells = []
@@ -89,20 +250,24 @@ def main() -> None:
             cells.append(f"{r[:, 0].mean():>10.2f} / R2 {r[:, 1].mean():.2f}")
         print(f"{alpha:>6g} {sigma:>6g} {h:>5g}  " + "  ".join(f"{c:>22}" for c in cells))
 
-    print("\nCost per footstep (median of 7 x 200 calls)")
+    print("\nCost per footstep (median of 7 timeit repeats x 200 calls)")
     ground = np.array([1.34]), np.array([0.0]), np.array([0.0])
     for g in GAITS:
         tr = simulate_footstep(1.34, rng, gait=g)
         base = _median_call(np.polyfit, tr.depth_m, tr.force_n, 1)
         sim = _median_call(simulate_footstep, 1.34, rng, gait=g)
         est = _median_call(estimate_penetration, tr.depth_m, tr.force_n, SPIRIT_TOE.area_cm2)
-        env = _median_call(measure_ground, *ground, rng, g)
-        print(f"{g:<14} polyfit {1e6 * base:6.0f} us   simulate {1e6 * sim:6.0f} us "
-              f"({sim / base:.1f}x)   estimate {1e6 * est:6.0f} us ({est / base:.1f}x)   "
-              f"measure_ground {1e6 * env:6.0f} us ({env / base:.1f}x)   "
-              f"samples {tr.t_s.size}")
+        env = _median_call(measure_ground, *ground, rng, GAITS[g])
+        env_c = _median_call(measure_ground, *ground, rng, GAITS_CALIBRATED[g])
+        print(f"{g:<14} polyfit {1e6 * base:5.0f} us   simulate {1e6 * sim:5.0f} us "
+              f"({sim / base:.1f}x)   estimate {1e6 * est:5.0f} us ({est / base:.1f}x)   "
+              f"measure_ground {1e6 * env:5.1f} us ({env / base:.1f}x), calibrated "
+              f"{1e6 * env_c:5.1f} us ({env_c / env:.2f}x)   samples {tr.t_s.size}")
     print(f"first footstep of this process: {first_s:.2f} s (numba kernels "
           f"{'loaded from the disk cache' if cached else 'compiled'})")
+    print(f"RESULT repeat_cv_sim={cv_sim:.4f} repeat_cv_real={cv_real:.4f} "
+          f"tamped_sd={spreads['tamped']:.3f} raked_sd={spreads['raked']:.3f} "
+          f"sifted_sd={spreads['sifted']:.3f}")
 
 
 if __name__ == "__main__":
