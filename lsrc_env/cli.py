@@ -206,12 +206,19 @@ def _map_extent(extent: list[float] | None, bbox: tuple[float, float, float, flo
 
 
 def cmd_map(args: argparse.Namespace) -> int:
-    """Krige a measurement log into MAP.npz (x, y, mean, std[, fitness]) and MAP.png."""
-    from lsrc_env.mapping.maps import MapGrid, StrengthMapper
+    """Krige a measurement log into MAP.npz (x, y, mean, std[, fitness], gp_* settings) and
+    MAP.png; optionally with R²-weighted footstep noise and fitted GP hyperparameters."""
+    from lsrc_env.mapping.hyperparameters import MAX_FIT_POINTS, fit_hyperparameters
+    from lsrc_env.mapping.maps import MapGrid, StrengthMapper, r2_noise_scale
     from lsrc_env.mapping.plots import save_map_figure
     from lsrc_env.sensing.logs import read_measurement_log
 
     log = read_measurement_log(args.log, toe_area_cm2=args.toe_area_cm2)
+    if args.noise_from_r2 and not log.has_r2:
+        raise CLIError(f"--noise-from-r2 needs R^2 values; {args.log} has none")
+    if args.fit_hyperparameters and len(log) < 2:
+        raise CLIError(f"--fit-hyperparameters needs at least 2 measurements; {args.log} has "
+                       f"{len(log)}")
     xmin, xmax, ymin, ymax = _map_extent(args.extent, log.bounding_box(), args.resolution)
     # Checked before the grid exists: building a too-large grid is already the problem.
     nx, ny = (max(1, round(width / args.resolution)) for width in (xmax - xmin, ymax - ymin))
@@ -221,7 +228,19 @@ def cmd_map(args: argparse.Namespace) -> int:
                        "a smaller --extent")
     grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, args.resolution)
     prior = float(np.mean(log.alpha_ncm3)) if args.prior_mean is None else args.prior_mean
-    mapper = StrengthMapper(grid, prior_mean=prior)
+    fit = None
+    if args.fit_hyperparameters:
+        # Fitted before the maps are built: StrengthMapper.fit_hyperparameters would build
+        # them twice. Above MAX_FIT_POINTS a seeded random subset is fitted (O(n³)).
+        fit = fit_hyperparameters(
+            log.xy_m, log.alpha_ncm3, prior_mean=prior, n_restarts=args.fit_restarts,
+            noise_scale=r2_noise_scale(log.r2) if args.noise_from_r2 else None,
+            subsample=True, max_points=MAX_FIT_POINTS)
+        mapper = StrengthMapper(grid, *fit.fitted.as_tuple(), prior_mean=prior,
+                                noise_from_r2=args.noise_from_r2)
+        mapper.hyperparameter_fit = fit
+    else:
+        mapper = StrengthMapper(grid, prior_mean=prior, noise_from_r2=args.noise_from_r2)
     mapper.add_measurements(log.xy_m, log.alpha_ncm3, log.r2)
     png = args.out.with_suffix(".png")
     with _staged(args.out, png) as (npz_tmp, png_tmp):
@@ -236,6 +255,11 @@ def cmd_map(args: argparse.Namespace) -> int:
     print(f"wrote {args.out} and {png}: {len(log)} measurements ({log.kind} log{conversion}"
           f"{fitness}); grid {grid.shape[1]} x {grid.shape[0]} cells over x {xmin:g}..{xmax:g}"
           f" m, y {ymin:g}..{ymax:g} m; prior mean {prior:.3f} N/cm^3")
+    if args.noise_from_r2:
+        print(f"footstep noise weighted by R^2: noise_var / max(R^2, {mapper.r2_noise_floor:g})"
+              " (unknown R^2: noise_var)")
+    if fit is not None:
+        print(f"GP hyperparameters fitted by maximum marginal likelihood: {fit.summary()}")
     return 0
 
 
@@ -392,6 +416,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="toe contact area in cm^2 (default: Traveler's 1.266)")
     e.set_defaults(func=cmd_estimate)
 
+    from lsrc_env.mapping.hyperparameters import MAX_FIT_POINTS
+
     m = sub.add_parser("map", help="kriging maps from a measurement log")
     m.add_argument("--log", required=True, type=Path,
                    help="scout export (x,y,z,value,uncertainty,unit,source_name,unix_time) or "
@@ -405,6 +431,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="map cell size in metres (default 0.1)")
     m.add_argument("--prior-mean", type=_positive("--prior-mean"), default=None,
                    help="GP prior mean in N/cm^3 (default: the mean of the data)")
+    m.add_argument("--noise-from-r2", action="store_true",
+                   help="weight each footstep's noise variance by its fit: noise_var / "
+                        "max(R^2, 0.1) (default: the same noise for every footstep)")
+    m.add_argument("--fit-hyperparameters", action="store_true",
+                   help="fit the GP length scale, signal and noise variance to the log by "
+                        "maximum marginal likelihood (default: the paper's 0.5 m, 5, 0.2); "
+                        f"above {MAX_FIT_POINTS} footsteps a random subset is fitted")
+    m.add_argument("--fit-restarts", type=integer_at_least("--fit-restarts"), default=3,
+                   help="optimiser restarts of --fit-hyperparameters besides the start from "
+                        "the paper's values (default 3)")
     m.add_argument("--out", required=True, type=_out_path(".npz"),
                    help="output MAP.npz (+ MAP.png beside it)")
     m.set_defaults(func=cmd_map)
