@@ -40,7 +40,7 @@ factor m, log-normal with mean 1 and coefficient of variation c = ``press_streng
 
 one standard normal drawn before the press (the crust, a cemented layer with its own field, is
 not scaled). With c = 0 (the default of every gait in :data:`GAITS`) nothing is drawn and the
-traces are those of the noise-free-packing model; :data:`GAITS_CALIBRATED` carries
+traces are those of the model without the factor; :data:`GAITS_CALIBRATED` carries
 :data:`CALIBRATED_PRESS_STRENGTH_CV`, calibrated to the real traces' between-press scatter.
 """
 
@@ -260,7 +260,9 @@ TRAVELER_PRESS = Gait(
     # Traveler presses in place on the bench: the walking fields are placeholders.
     speed_mps=0.1,
     step_length_m=0.1,
-    # The lab's protocol (data README): 1 cm/s to 4 cm, 3 s hold (``delay_after_down``).
+    # The lab's protocol (data README, settings rows): 1 cm/s to 4 cm, 3 s hold
+    # (``delay_after_down``). The traces themselves descend at ~1.9 cm/s to ~9.6 cm; simulated
+    # that way the between-press CV is the same (benchmarks/sensing_calibration.py).
     penetration_speed_mps=0.01,
     max_depth_m=0.04,
     max_force_n=100.0,
@@ -275,6 +277,7 @@ TRAVELER_PRESS = Gait(
     ground_plane_noise_m=0.0,
     approach_m=0.015,
     hold_s=3.0,
+    press_strength_cv=0.0,  # explicit: the reference press without the factor
 )
 """The Traveler leg penetrometer's press (``TRAVELER_TOE``), without between-press
 variability; ``replace(TRAVELER_PRESS, press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)`` is
@@ -324,7 +327,8 @@ def simulate_footstep(
 
     Args:
         alpha_ncm3: true penetration resistance per unit area of the (upper) soil [N/cm³], > 0.
-        rng: source of the sensor noise; None gives the noise-free trace.
+        rng: source of the sensor noise and, if the gait has one, the packing factor; None
+            gives the noise-free trace.
         gait: a :class:`Gait` or a key of :data:`GAITS`.
         toe: the toe (area and compliance).
         crust_strength_ncm2: breaking stress of a brittle surface crust [N/cm²]; 0: none.
@@ -429,7 +433,7 @@ def measure_footstep(
     Args:
         field: the true regolith field (``alpha_at``, ``crust_at``).
         xy: (2,) toe position ``(x, y)`` [m].
-        rng: sensor-noise generator; None: noise-free.
+        rng: generator of the sensor noise and packing factor; None: noise-free.
         gait: a :class:`Gait` or a key of :data:`GAITS`.
         toe: the toe.
 
@@ -465,7 +469,7 @@ def measure_footsteps(
     Args:
         field: the true regolith field (``alpha_at``, ``crust_at``).
         xy: (k, 2) toe positions ``(x, y)`` [m].
-        rng: sensor-noise generator; None: noise-free.
+        rng: generator of the sensor noise and packing factor; None: noise-free.
         gait: a :class:`Gait` or a key of :data:`GAITS`.
         toe: the toe.
 
