@@ -37,13 +37,16 @@ AMES_TRUTH_NCM3 = {"tamped": 5.07, "raked": 1.34, "sifted": 0.51}
 AMES_SCOUT_NCM3 = {"tamped": (1.80, 0.24), "raked": (1.21, 0.23), "sifted": (0.60, 0.25)}
 # SPEC §8 preparation classes by cell mean [N/cm³].
 AMES_CLASSES = {"tamped": (4.0, math.inf), "raked": (1.0, 4.0), "sifted": (0.0, 1.0)}
+# The gaits with sensor noise only (no between-press packing factor), for the tests of the
+# sensor noise itself: they hold whatever the gaits' default packing factor is.
+SENSOR_ONLY = {name: dataclasses.replace(g, press_strength_cv=0.0) for name, g in GAITS.items()}
 
 
 def _estimate(trace: ForceDepthTrace, toe: Toe = SPIRIT_TOE):
     return estimate_penetration(trace.depth_m, trace.force_n, toe.area_cm2)
 
 
-def _readings(alpha: float, n: int, seed: int, gait: str = "crawl_n_sense",
+def _readings(alpha: float, n: int, seed: int, gait: str | Gait = "crawl_n_sense",
               toe: Toe = SPIRIT_TOE, **crust: float) -> list:
     rng = np.random.default_rng(seed)
     return [_estimate(simulate_footstep(alpha, rng, gait=gait, toe=toe, **crust), toe)
@@ -260,7 +263,8 @@ def test_rigid_toe_recovers_alpha_within_the_noise(alpha):
     """Unbiased on a rigid toe, with the scatter white force noise gives a slope fitted
     together with its onset (a line with two parameters), σ_k = σ_F / √Σ(u − ū)²."""
     gait = GAITS["crawl_n_sense"]
-    values = np.array([e.alpha_ncm3 for e in _readings(alpha, 150, seed=1, toe=TRAVELER_TOE)])
+    values = np.array([e.alpha_ncm3 for e in _readings(alpha, 150, seed=1, toe=TRAVELER_TOE,
+                                                       gait=SENSOR_ONLY["crawl_n_sense"])])
     clean = simulate_footstep(alpha, None, toe=TRAVELER_TOE)
     fit = _estimate(clean, TRAVELER_TOE)
     u = clean.depth_m[fit.i_start : fit.i_end + 1] - fit.depth0_m
@@ -346,8 +350,8 @@ def test_trot_walk_is_faster_and_noisier():
     crawl, trot = GAITS["crawl_n_sense"], GAITS["trot_walk"]
     assert trot.speed_mps > 4 * crawl.speed_mps
     for alpha in (0.3, 1.34):
-        c = _readings(alpha, 120, seed=3, gait="crawl_n_sense")
-        t = _readings(alpha, 120, seed=3, gait="trot_walk")
+        c = _readings(alpha, 120, seed=3, gait=SENSOR_ONLY["crawl_n_sense"])
+        t = _readings(alpha, 120, seed=3, gait=SENSOR_ONLY["trot_walk"])
         err_c = np.abs([e.alpha_ncm3 - apparent_alpha_ncm3(alpha) for e in c])
         err_t = np.abs([e.alpha_ncm3 - apparent_alpha_ncm3(alpha, gait="trot_walk") for e in t])
         assert np.mean(err_t) > 2 * np.mean(err_c)
@@ -415,12 +419,13 @@ def test_simulation_is_deterministic_under_a_seed():
 
 @pytest.mark.parametrize("gait", sorted(GAITS))
 def test_noise_is_one_documented_draw_per_footstep(gait):
-    """The noisy trace is the noise-free one plus 2T + 1 standard normals drawn in one call
-    (force, depth, ground plane): seeds keep giving the same readings."""
-    g = GAITS[gait]
-    clean = simulate_footstep(1.34, None, gait=gait)
+    """Without a packing factor (the default gaits: see the opt-in test) the noisy trace is
+    the noise-free one plus 2T + 1 standard normals drawn in one call (force, depth, ground
+    plane): seeds keep giving the same readings."""
+    g = SENSOR_ONLY[gait]
+    clean = simulate_footstep(1.34, None, gait=g)
     rng = np.random.default_rng(11)
-    noisy = simulate_footstep(1.34, rng, gait=gait)
+    noisy = simulate_footstep(1.34, rng, gait=g)
     n = clean.t_s.size
     draw = np.random.default_rng(11).standard_normal(2 * n + 1)
     np.testing.assert_array_equal(noisy.force_n, clean.force_n + g.force_noise_n * draw[:n])
@@ -522,14 +527,15 @@ class _Field:
 
 def test_measure_footstep_samples_the_field():
     field = _Field()
-    soft = measure_footstep(field, np.array([0.5, 0.5]), np.random.default_rng(5))
-    firm = measure_footstep(field, np.array([1.5, 0.5]), np.random.default_rng(5))
-    crust = measure_footstep(field, np.array([2.5, 0.5]), np.random.default_rng(5))
+    gait = SENSOR_ONLY["crawl_n_sense"]
+    soft = measure_footstep(field, np.array([0.5, 0.5]), np.random.default_rng(5), gait)
+    firm = measure_footstep(field, np.array([1.5, 0.5]), np.random.default_rng(5), gait)
+    crust = measure_footstep(field, np.array([2.5, 0.5]), np.random.default_rng(5), gait)
     assert field.calls == [(2,)] * 3
     assert soft.alpha_ncm3 == pytest.approx(0.3, rel=0.1)
     assert firm.alpha_ncm3 == pytest.approx(AMES_SCOUT_NCM3["raked"][0], abs=0.23)
     assert crust.r2 < soft.r2 - 0.25
-    assert soft == _estimate(simulate_footstep(0.3, np.random.default_rng(5)))
+    assert soft == _estimate(simulate_footstep(0.3, np.random.default_rng(5), gait))
     with pytest.raises(ValueError, match="xy"):
         measure_footstep(field, np.zeros(3), None)
 
@@ -619,7 +625,7 @@ def test_packing_factor_is_opt_in_and_draws_nothing_by_default():
 
 @pytest.mark.parametrize("gait", sorted(GAITS_CALIBRATED))
 def test_packing_factor_is_the_documented_log_normal_on_the_soil(gait):
-    """The calibrated trace is the default gait's trace on m·α, m = exp(s·ξ − s²/2) with ξ
+    """The calibrated trace is the sensor-only gait's trace on m·α, m = exp(s·ξ − s²/2) with ξ
     the first normal drawn and s² = ln(1 + c²); the crust is not scaled."""
     c = CALIBRATED_PRESS_STRENGTH_CV
     s = math.sqrt(math.log1p(c * c))
@@ -627,8 +633,8 @@ def test_packing_factor_is_the_documented_log_normal_on_the_soil(gait):
                                             "crust_thickness_cm": 0.88})):
         rng = np.random.default_rng(9)
         xi = rng.standard_normal()
-        expected = simulate_footstep(alpha * math.exp(s * xi - 0.5 * s * s), rng, gait=gait,
-                                     **crust)
+        expected = simulate_footstep(alpha * math.exp(s * xi - 0.5 * s * s), rng,
+                                     gait=SENSOR_ONLY[gait], **crust)
         got = simulate_footstep(alpha, np.random.default_rng(9), gait=GAITS_CALIBRATED[gait],
                                 **crust)
         np.testing.assert_array_equal(got.force_n, expected.force_n)
@@ -636,7 +642,7 @@ def test_packing_factor_is_the_documented_log_normal_on_the_soil(gait):
     # Layered ground: both layers scaled by the same factor.
     rng = np.random.default_rng(9)
     m = math.exp(s * rng.standard_normal() - 0.5 * s * s)
-    expected = simulate_footstep(0.3 * m, rng, gait=gait, layer_alpha_ncm3=3.0 * m,
+    expected = simulate_footstep(0.3 * m, rng, gait=SENSOR_ONLY[gait], layer_alpha_ncm3=3.0 * m,
                                  layer_depth_cm=1.0)
     got = simulate_footstep(0.3, np.random.default_rng(9), gait=GAITS_CALIBRATED[gait],
                             layer_alpha_ncm3=3.0, layer_depth_cm=1.0)
