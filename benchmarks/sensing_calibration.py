@@ -9,14 +9,14 @@
 - the calibration curve (noise-free reading against true strength);
 - crusts: reading and R² with and without a brittle crust;
 - cost of one footstep (simulate + estimate, and the environment's ``measure_ground`` with the
-  default and the calibrated gait) against np.polyfit on the same trace, and the first
-  footstep of the process (numba compiles the kernels, or loads them from its disk cache, on
-  first use).
+  default and the calibrated gait) against np.polyfit on the same trace, timed interleaved
+  (``_harness.interleaved``, median of 7 repeats), and the first footstep of the process
+  (numba compiles the kernels, or loads them from its disk cache, on first use).
 
 The last line is ``RESULT repeat_cv_sim=… repeat_cv_real=… tamped_sd=… raked_sd=…
 sifted_sd=…``: the between-press CV of k̂ averaged over the loose and dense preparations
 (simulated with the calibrated factor, and real), and the calibrated Crawl N' Sense spreads
-[N/cm³] over the Ames classes.
+[N/cm³] over the Ames classes. Threads: BLAS/OpenMP pinned to 1 (``_harness.pin_threads``).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/sensing_calibration.py``
 """
@@ -25,14 +25,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import statistics
 import time
-import timeit
 from pathlib import Path
 
 import numpy as np
 
-from lsrc_env import limit_blas_threads
+from _harness import interleaved, median, pin_threads, ratio, result
 from lsrc_env.sensing import _kernels
 from lsrc_env.sensing.estimator import estimate_penetration, read_traveler_trace
 from lsrc_env.sensing.footstep import (
@@ -139,10 +137,19 @@ def readings(alpha: float, gait: str, n: int, rng, crust=(0.0, 0.0)) -> np.ndarr
     return out
 
 
-def _median_call(fn, *args, **kwargs) -> float:
-    """Median seconds per call of ``fn(*args, **kwargs)`` over 7 timeit repeats of 200."""
-    return statistics.median(timeit.repeat(lambda: fn(*args, **kwargs), number=200,
-                                           repeat=7)) / 200
+def footstep_costs(gait: str, trace, rng) -> dict[str, list[float]]:
+    """Seconds per call, one value per interleaved repeat: np.polyfit on ``trace`` (the
+    in-run baseline), simulate, estimate, and ``measure_ground`` with the default and the
+    calibrated ``gait`` (1.34 N/cm³, no crust)."""
+    ground = np.array([1.34]), np.array([0.0]), np.array([0.0])
+    return interleaved({
+        "polyfit": lambda: np.polyfit(trace.depth_m, trace.force_n, 1),
+        "simulate": lambda: simulate_footstep(1.34, rng, gait=gait),
+        "estimate": lambda: estimate_penetration(trace.depth_m, trace.force_n,
+                                                 SPIRIT_TOE.area_cm2),
+        "env": lambda: measure_ground(*ground, rng, GAITS[gait]),
+        "env_calibrated": lambda: measure_ground(*ground, rng, GAITS_CALIBRATED[gait]),
+    }, repeats=7)
 
 
 def repeatability(rng) -> tuple[float, float]:
@@ -212,7 +219,7 @@ def ames_spread() -> dict[str, float]:
 
 
 def main() -> None:
-    limit_blas_threads(1)
+    pin_threads(1)
     t = time.perf_counter()
     tr = simulate_footstep(1.34, np.random.default_rng(0))
     estimate_penetration(tr.depth_m, tr.force_n, SPIRIT_TOE.area_cm2)
@@ -250,24 +257,23 @@ def main() -> None:
             cells.append(f"{r[:, 0].mean():>10.2f} / R2 {r[:, 1].mean():.2f}")
         print(f"{alpha:>6g} {sigma:>6g} {h:>5g}  " + "  ".join(f"{c:>22}" for c in cells))
 
-    print("\nCost per footstep (median of 7 timeit repeats x 200 calls)")
-    ground = np.array([1.34]), np.array([0.0]), np.array([0.0])
+    print("\nCost per footstep (interleaved, median of 7 repeats of ~0.1 s each)")
     for g in GAITS:
         tr = simulate_footstep(1.34, rng, gait=g)
-        base = _median_call(np.polyfit, tr.depth_m, tr.force_n, 1)
-        sim = _median_call(simulate_footstep, 1.34, rng, gait=g)
-        est = _median_call(estimate_penetration, tr.depth_m, tr.force_n, SPIRIT_TOE.area_cm2)
-        env = _median_call(measure_ground, *ground, rng, GAITS[g])
-        env_c = _median_call(measure_ground, *ground, rng, GAITS_CALIBRATED[g])
-        print(f"{g:<14} polyfit {1e6 * base:5.0f} us   simulate {1e6 * sim:5.0f} us "
-              f"({sim / base:.1f}x)   estimate {1e6 * est:5.0f} us ({est / base:.1f}x)   "
-              f"measure_ground {1e6 * env:5.1f} us ({env / base:.1f}x), calibrated "
-              f"{1e6 * env_c:5.1f} us ({env_c / env:.2f}x)   samples {tr.t_s.size}")
+        t = footstep_costs(g, tr, rng)
+        base = t["polyfit"]
+        print(f"{g:<14} polyfit {1e6 * median(base):5.0f} us   simulate "
+              f"{1e6 * median(t['simulate']):5.0f} us ({ratio(t['simulate'], base):.1f}x)   "
+              f"estimate {1e6 * median(t['estimate']):5.0f} us "
+              f"({ratio(t['estimate'], base):.1f}x)   measure_ground "
+              f"{1e6 * median(t['env']):5.1f} us ({ratio(t['env'], base):.1f}x), calibrated "
+              f"{1e6 * median(t['env_calibrated']):5.1f} us "
+              f"({ratio(t['env_calibrated'], t['env']):.2f}x)   samples {tr.t_s.size}")
     print(f"first footstep of this process: {first_s:.2f} s (numba kernels "
           f"{'loaded from the disk cache' if cached else 'compiled'})")
-    print(f"RESULT repeat_cv_sim={cv_sim:.4f} repeat_cv_real={cv_real:.4f} "
-          f"tamped_sd={spreads['tamped']:.3f} raked_sd={spreads['raked']:.3f} "
-          f"sifted_sd={spreads['sifted']:.3f}")
+    result(repeat_cv_sim=f"{cv_sim:.4f}", repeat_cv_real=f"{cv_real:.4f}",
+           tamped_sd=f"{spreads['tamped']:.3f}", raked_sd=f"{spreads['raked']:.3f}",
+           sifted_sd=f"{spreads['sifted']:.3f}")
 
 
 if __name__ == "__main__":
