@@ -1,25 +1,44 @@
 # Two commands do all the set-up on a fresh machine with Python 3.11:
 #   make run    the main job (scout -> map -> risk -> plan -> rover mission), results + figures
 #   make test   the test suite
+# Both install from the committed lock first: a new upstream release changes nothing here
+# until `make lock` is run and its result committed.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+LOCK := requirements/lock.txt
 STAMP := $(VENV)/.installed
+# `make lock` sees only packages uploaded before this time, so running it again gives the
+# same lock; move it forward (and commit the new lock) to take new releases.
+LOCK_UPLOADED_PRIOR_TO := 2026-12-18T00:00:00Z
 # BLAS on 2 cores: small linear algebra is faster single-threaded (see benchmarks/).
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
+# `make bench QUICK=1`: the slow benchmarks in their short form (fewer repeats or seeds).
+QUICK ?=
+QUICK_FLAG := $(if $(QUICK),--quick,)
 
-.PHONY: install run test lint bench clean
+.PHONY: install lock run test lint bench clean
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
-	$(PY) -m venv $(VENV)
-	$(BIN)/pip install -q -U pip setuptools wheel
-	$(BIN)/pip install -q -e '.[all]'
+# The lock holds every package with its hash, so pip installs exactly those (--no-deps:
+# nothing resolved at install time); the project goes in last, built by the locked
+# setuptools (--no-build-isolation: no unpinned build environment).
+$(STAMP): $(LOCK) pyproject.toml
+	@$(PY) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' \
+		|| { echo "$(LOCK) is for Python 3.11; set PY=python3.11"; exit 1; }
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --no-deps --require-hashes -r $(LOCK)
+	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip check
+	$(BIN)/python tools/lock.py check $(LOCK)
 	touch $(STAMP)
+
+lock:
+	$(PY) tools/lock.py lock --uploaded-prior-to $(LOCK_UPLOADED_PRIOR_TO) --out $(LOCK)
 
 run: $(STAMP)
 	$(BIN)/lsrc mission --config configs/white_sands.yaml --out out/mission
@@ -31,9 +50,17 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# One at a time: they time things, and the machine has 2 cores.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/gp_update.py
 	$(BIN)/python benchmarks/risk_map.py
+	$(BIN)/python benchmarks/sensing_calibration.py
+	$(BIN)/python benchmarks/risk_calibration.py
+	$(BIN)/python benchmarks/terrain_lookup.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/mission_seeds.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/planner_scenes.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/env_throughput.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/env_stages.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

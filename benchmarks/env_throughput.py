@@ -1,15 +1,17 @@
-"""Steps per second of ``scout_rover_v0`` against MPE2's ``simple_spread_v3``, in one run,
+"""Steps per second of ``scout_rover_v0`` against MPE2's ``simple_spread``, in one run,
 and of the vectorised scout view (``lsrc_env.vector``) against Gymnasium's SyncVectorEnv.
 
 Parallel envs: ``scout_rover_v0.parallel_env()`` with the default config (White Sands,
 1 trot scout, mapping and risk updates on) and 2 rovers (two default wheeled rovers: the
-rover count made explicit), against ``mpe2.simple_spread_v3.parallel_env(N=3,
-continuous_actions=True)`` (its defaults otherwise). Each round resets with a seed and runs
+rover count made explicit), against ``mpe2.simple_spread_vN.parallel_env(N=3,
+continuous_actions=True)`` (its defaults otherwise), vN the newest the installed mpe2 has
+(``simple_spread_v3`` up to mpe2 1.1, ``simple_spread_v4`` from 1.2; the output names the
+release and the module measured). Each round resets with a seed and runs
 ``--steps`` steps (resetting when an episode ends) with uniform random actions drawn before
 the timed loop; rounds interleave the environments so load from other processes hits all of
 them alike, and the table reports medians over ``--repeats`` rounds of wall-clock and of
 process CPU time (the second is what a shared machine distorts least). The ratio column is
-relative to ``simple_spread_v3``.
+relative to ``simple_spread``.
 
 Vector env: ``ScoutCoverageVectorEnv(n)`` against ``gym.make_vec("lsrc/ScoutCoverage-v0",
 num_envs=n, vectorization_mode="sync")`` at n = 1, 16, 64 (``--sizes``), in env-steps per
@@ -19,28 +21,34 @@ second (n per vector step), ``--vector-steps`` steps per round.
 commit unpacked with ``git archive HEAD~1 | tar -x -C DIR``) in a subprocess per round,
 interleaved with the rounds here, so an optimisation is measured before/after in one run.
 
-Threads: BLAS and OpenMP pools pinned to 1 thread with ``lsrc_env.limit_blas_threads``
-(many small products; threads only synchronise on 2 cores). The last line is
-``RESULT ratio_vs_mpe2=<float> lsrc_steps_per_s=<float>`` (wall clock, 1 scout + 2 rovers).
+Threads: BLAS and OpenMP pools pinned to 1 thread (``_harness.pin_threads``; many small
+products, threads only synchronise on 2 cores). The last line is ``RESULT
+ratio_vs_mpe2=<float> lsrc_steps_per_s=<float> mpe2=<version> mpe2_env=<module>`` (wall
+clock, 1 scout + 2 rovers). ``--quick`` (3 rounds of 200 steps, vector envs at 1 and 16)
+takes about a fifth of the full run's time, for a check that it runs, not for a figure.
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/env_throughput.py [--steps 400] [--repeats 7]
+    OMP_NUM_THREADS=1 python benchmarks/env_throughput.py [--steps 400] [--repeats 7] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib
 import json
 import os
-import statistics
+import pkgutil
+import re
 import subprocess
 import sys
-import time
 
 import numpy as np
 
-MPE = "mpe2 simple_spread_v3 N=3, continuous"
+from _harness import Stopwatch, median, parse_args, pin_threads, ratio, result, versions
+
+MPE = "mpe2 simple_spread N=3, continuous"
 LSRC = "scout_rover_v0 1 scout + 2 rovers"
 PARALLEL = {
     LSRC: {"rovers": [{"type": "wheeled"}, {"type": "wheeled"}]},
@@ -69,11 +77,23 @@ class _GymAsParallel:
         return out
 
 
+@functools.cache
+def simple_spread():
+    """The newest ``mpe2.simple_spread_vN`` module installed, and its name (mpe2 renames the
+    module when the environment's behaviour changes: v3 became v4 in mpe2 1.2)."""
+    import mpe2
+
+    found = {int(m.name.rsplit("_v", 1)[1]): m.name for m in pkgutil.iter_modules(mpe2.__path__)
+             if re.fullmatch(r"simple_spread_v\d+", m.name)}
+    if not found:
+        raise SystemExit(f"{versions('mpe2')} has no simple_spread_vN module")
+    name = found[max(found)]
+    return importlib.import_module(f"mpe2.{name}"), name
+
+
 def _make(name: str):
     if name == MPE:
-        from mpe2 import simple_spread_v3
-
-        return simple_spread_v3.parallel_env(N=3, continuous_actions=True)
+        return simple_spread()[0].parallel_env(N=3, continuous_actions=True)
     if name == GYM_SCOUT:
         from lsrc_env.gym_views import ScoutCoverageEnv
 
@@ -94,12 +114,12 @@ def _actions(env, steps: int, seed: int) -> list[dict]:
 def _round(env, actions: list[dict], seed: int) -> tuple[float, float]:
     """(wall s, CPU s) of ``len(actions)`` parallel steps from ``reset(seed)``."""
     env.reset(seed=seed)
-    w0, c0 = time.perf_counter(), time.process_time()
-    for act in actions:
-        if not env.agents:
-            env.reset()
-        env.step({a: act[a] for a in env.agents})
-    return time.perf_counter() - w0, time.process_time() - c0
+    with Stopwatch() as sw:
+        for act in actions:
+            if not env.agents:
+                env.reset()
+            env.step({a: act[a] for a in env.agents})
+    return sw.wall_s, sw.cpu_s
 
 
 def _worker(names: list[str], steps: int, seed: int) -> dict[str, tuple[float, float]]:
@@ -154,13 +174,12 @@ def _vector_table(args) -> list[tuple[int, float, float, float, float]]:
         for r in range(args.vector_repeats):
             for k, env in envs.items():
                 env.reset(seed=r)
-                w0, c0 = time.perf_counter(), time.process_time()
-                for a in acts[r]:
-                    env.step(a)
-                wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-                rates[k][0].append(n * args.vector_steps / wall)
-                rates[k][1].append(n * args.vector_steps / cpu)
-        med = {k: (statistics.median(v[0]), statistics.median(v[1])) for k, v in rates.items()}
+                with Stopwatch() as sw:
+                    for a in acts[r]:
+                        env.step(a)
+                rates[k][0].append(n * args.vector_steps / sw.wall_s)
+                rates[k][1].append(n * args.vector_steps / sw.cpu_s)
+        med = {k: (median(v[0]), median(v[1])) for k, v in rates.items()}
         rows.append((n, *med["vector"], *med["sync"]))
         for env in envs.values():
             env.close()
@@ -179,30 +198,33 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--src", default=None, help="another checkout to time as 'before'")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
-    args = p.parse_args(argv)
-    from lsrc_env import limit_blas_threads
-
-    limit_blas_threads(1)
+    args = parse_args(p, argv, quick={"steps": 200, "repeats": 3, "sizes": [1, 16],
+                                      "vector_repeats": 2})
     if args.worker:
+        pin_threads(1, file=sys.stderr)  # the parent parses stdout
         print(json.dumps(_worker(list(PARALLEL), args.steps, args.seed)))
         return
+    module, module_name = simple_spread()
+    pin_threads(1)
+    mpe_label = f"mpe2 {versions('mpe2').split()[-1]} {module_name} N=3, continuous"
+    print(f"baseline: {mpe_label} ({module.__name__}); {versions('pettingzoo', 'gymnasium')}")
     times = _parallel_table(args)
-    base = [statistics.median(v) for v in times[MPE]]
-    print(f"threads: BLAS/OpenMP pinned to 1 (lsrc_env.limit_blas_threads), OMP_NUM_THREADS="
-          f"{os.environ.get('OMP_NUM_THREADS', 'unset')}; {args.steps} steps x {args.repeats} "
-          f"rounds, medians; actions drawn before the timed loop")
+    print(f"{args.steps} steps x {args.repeats} rounds, medians; actions drawn before the "
+          f"timed loop")
     print(f"{'environment':<52} {'steps/s':>8} {'ratio':>6} {'CPU steps/s':>12} {'ratio':>6}")
     for n, (wall, cpu) in times.items():
-        w, c = statistics.median(wall), statistics.median(cpu)
-        print(f"{n:<52} {w:>8.0f} {w / base[0]:>6.3f} {c:>12.0f} {c / base[1]:>6.3f}")
+        print(f"{mpe_label if n == MPE else n:<52} {median(wall):>8.0f} "
+              f"{ratio(wall, times[MPE][0]):>6.3f} {median(cpu):>12.0f} "
+              f"{ratio(cpu, times[MPE][1]):>6.3f}")
     print(f"\nvector scout view: env-steps/s, {args.vector_steps} steps x {args.vector_repeats} "
           f"rounds, medians (wall | CPU)")
     print(f"{'num_envs':>8} {'ScoutCoverageVectorEnv':>24} {'SyncVectorEnv':>16} {'speed-up':>9}")
     for n, vw, vc, sw, sc in _vector_table(args):
         print(f"{n:>8} {vw:>11.0f} | {vc:>10.0f} {sw:>7.0f} | {sc:>6.0f} {vw / sw:>5.2f} | "
               f"{vc / sc:.2f}")
-    lsrc = statistics.median(times[LSRC][0])
-    print(f"RESULT ratio_vs_mpe2={lsrc / base[0]:.3f} lsrc_steps_per_s={lsrc:.0f}")
+    result(ratio_vs_mpe2=f"{ratio(times[LSRC][0], times[MPE][0]):.3f}",
+           lsrc_steps_per_s=f"{median(times[LSRC][0]):.0f}",
+           mpe2=versions("mpe2").split()[-1], mpe2_env=module_name)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,10 @@
 For each seed: does the naive rover reach the first goal and get immobilised before the
 second, while the potential-field rover reaches every goal (the paper's field result)?
 
-Run: ``.venv/bin/python benchmarks/mission_seeds.py [--seeds 13] [--config C]``
+BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). About a minute on 2 cores;
+``--quick`` runs seeds 0-3 only (a check that it runs; the README figure is 13 seeds).
+
+Run: ``.venv/bin/python benchmarks/mission_seeds.py [--seeds 13] [--config C] [--quick]``
 Last line: ``RESULT paper_outcome=<k>/<n>``.
 """
 
@@ -13,7 +16,7 @@ import argparse
 
 import numpy as np
 
-from lsrc_env import limit_blas_threads
+from _harness import parse_args, pin_threads, result
 from lsrc_env.mission import run_mission
 
 
@@ -21,8 +24,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seeds", type=int, default=13, help="seeds 0..N-1 (default 13)")
     p.add_argument("--config", default="configs/white_sands.yaml")
-    args = p.parse_args()
-    limit_blas_threads(1)
+    args = parse_args(p, quick={"seeds": 4})
+    pin_threads(1)
     ok = 0
     print(f"{'seed':>4} {'naive goals':>11} {'stuck':>5} {'safe goals':>10} {'stuck':>5} "
           f"{'paper':>5}  targets (m)")
@@ -36,7 +39,7 @@ def main() -> None:
         print(f"{seed:>4} {n.goals_reached:>9}/{n.goals_total} {str(n.stuck):>5} "
               f"{s.goals_reached:>8}/{s.goals_total} {str(s.stuck):>5} {str(good):>5}  "
               f"{np.round(out['targets_xy'], 2).tolist()}")
-    print(f"RESULT paper_outcome={ok}/{args.seeds}")
+    result(paper_outcome=f"{ok}/{args.seeds}")
 
 
 if __name__ == "__main__":

@@ -35,9 +35,10 @@ pulling, fillets, time parametrisation; timing layout), and the path around a 2 
 (1, 7.7) to (9, 7.3), against the analytic taut string over the square's corners: sharp,
 filleted, and with one string-pulling pass only.
 
-BLAS is pinned to one thread (``lsrc_env.limit_blas_threads``). Run:
+BLAS is pinned to one thread (``_harness.pin_threads``). Run:
 ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/planner_scenes.py [--per-scene]`` (about
-80 s on 2 shared cores; ``--scene-repeats 1`` for about 30 s).
+80 s on 2 shared cores; ``--quick``, one plan per scene and two per timing cell, for about
+30 s: the same outcomes, which are deterministic, and rougher timings).
 The last line is ``RESULT paper_entered=<k>/28 default_entered=<k>/28
 default_goals=<k>/52 grid_goals=<k>/52``.
 """
@@ -48,7 +49,6 @@ import argparse
 import contextlib
 import dataclasses
 import math
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -57,7 +57,7 @@ from unittest import mock
 import numpy as np
 from scipy import ndimage
 
-from lsrc_env import limit_blas_threads
+from _harness import Stopwatch, median, parse_args, pin_threads, ratio, result
 from lsrc_env.planning import (
     GridPlanner,
     NaivePlanner,
@@ -236,7 +236,7 @@ def scene_table(repeats: int, per_scene: bool) -> dict[str, list[Outcome]]:
                    != dataclasses.replace(runs[0], planning_time_s=0.0) for r in runs):
                 raise SystemExit(f"{name} is not deterministic on {layout.name}")
             outs.append(dataclasses.replace(
-                runs[0], planning_time_s=statistics.median(r.planning_time_s for r in runs)))
+                runs[0], planning_time_s=median(r.planning_time_s for r in runs)))
         results[name] = outs
     n, goals = len(scenes), sum(len(layout.goals_xy) for _, layout, _ in scenes)
     print(f"{n} scenes, {goals} goals; plan time: median over scenes of the median of "
@@ -247,7 +247,7 @@ def scene_table(repeats: int, per_scene: bool) -> dict[str, list[Outcome]]:
         counts = " ".join(f"{sum(getattr(o, key) for o in outs):>5}/{n}"
                           for key in ("entered", "left_map", "stalled"))
         reached = sum(o.goals_reached for o in outs)
-        median_ms = 1e3 * statistics.median(o.planning_time_s for o in outs)
+        median_ms = 1e3 * median(o.planning_time_s for o in outs)
         print(f"{name:<50} {counts} {reached:>4}/{goals} {median_ms:>8.1f} ms")
     if per_scene:
         print("\nper scene: goals reached, E = entered an obstacle, L = left the map, "
@@ -300,14 +300,15 @@ def timing_table(repeats: int) -> None:
     splits = []
     for res in TIMING_RESOLUTIONS_M:
         maps = {False: layout.maps(res), True: layout.maps(res, with_speed=True)}
-        medians, paths = [], []
+        times, paths = [], []
         for _, planner, with_speed in planners:
             runs = [plan(planner, layout, maps[with_speed]) for _ in range(repeats)]
-            medians.append(statistics.median(p.planning_time_s for p in runs))
+            times.append([p.planning_time_s for p in runs])
             paths.append(runs[0])
         ny, nx = maps[False].shape
-        pf, pf_s = paths[1], medians[1]
-        cells = " ".join(f"{1e3 * t:>10.1f} ({t / medians[0]:>5.0f}x)" for t in medians)
+        pf, pf_s = paths[1], median(times[1])
+        cells = " ".join(f"{1e3 * median(t):>10.1f} ({ratio(t, times[0]):>5.0f}x)"
+                         for t in times)
         print(f"{f'{nx} x {ny} ({res:g} m)':<20} {pf.info['n_obstacles']:>3} "
               f"({100 * maps[False].obstacle.mean():>4.1f}% cells) "
               f"{cells}   {pf.duration_s:.1f} s of motion, {pf.goals_reached}/"
@@ -369,16 +370,16 @@ def main() -> None:
                              "must repeat exactly; default 3)")
     parser.add_argument("--per-scene", action="store_true",
                         help="also print every scene's outcome for every planner")
-    args = parser.parse_args()
+    args = parse_args(parser, quick={"scene_repeats": 1, "repeats": 2})
     if min(args.repeats, args.scene_repeats) < 1:
         parser.error("--repeats and --scene-repeats must be >= 1")
-    limit_blas_threads(1)
-    t0 = time.perf_counter()
-    results = scene_table(args.scene_repeats, args.per_scene)
-    timing_table(args.repeats)
-    clearance_table()
-    taut_string_table()
-    print(f"\nwall time {time.perf_counter() - t0:.0f} s")
+    pin_threads(1)
+    with Stopwatch() as sw:
+        results = scene_table(args.scene_repeats, args.per_scene)
+        timing_table(args.repeats)
+        clearance_table()
+        taut_string_table()
+    print(f"\nwall time {sw.wall_s:.0f} s")
 
     def entered(name: str) -> str:
         return f"{sum(o.entered for o in results[name])}/{len(results[name])}"
@@ -387,8 +388,8 @@ def main() -> None:
         outs = results[name]
         return f"{sum(o.goals_reached for o in outs)}/{sum(o.goals_total for o in outs)}"
 
-    print(f"RESULT paper_entered={entered(PAPER)} default_entered={entered(DEFAULT)} "
-          f"default_goals={goals(DEFAULT)} grid_goals={goals(GRID)}")
+    result(paper_entered=entered(PAPER), default_entered=entered(DEFAULT),
+           default_goals=goals(DEFAULT), grid_goals=goals(GRID))
 
 
 if __name__ == "__main__":

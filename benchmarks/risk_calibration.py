@@ -8,7 +8,9 @@
   cross-check (qishuny/3D-RFT-wheel: R = 0.13 m, width 1.23 R, ζ = 3.05 N/cm³, 80 N, slip 0);
 - ``wheeled``: the slip on the softest Ames cell with 60 kg payload (paper: 63 %) and α*.
 
-Run: ``.venv/bin/python benchmarks/risk_calibration.py``
+BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). Run:
+``.venv/bin/python benchmarks/risk_calibration.py``; the last line is ``RESULT
+rhex_lab_alpha_star=<N/cm^3> w_tilde_max=<float> wheeled60_alpha_star=<N/cm^3>``.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import dataclasses
 import numpy as np
 from scipy.optimize import brentq
 
-from lsrc_env import limit_blas_threads
+from _harness import pin_threads, result
 from lsrc_env.risk import get_rover, payload_sweep, wheel_steady_state_direct
 from lsrc_env.risk.rft import max_w_tilde, wheel_forces
 from lsrc_env.risk.rhex import critical_alpha_ncm3, rhex, rhex_lab, rhex_performance
@@ -93,14 +95,14 @@ def wheeled() -> None:
 
 
 def main() -> None:
-    limit_blas_threads(1)
+    pin_threads(1)
     lab()
     full_scale()
     rft()
     wheeled()
     crit = get_rover("wheeled", payload_kg=60.0).critical_alpha_ncm3
-    print(f"RESULT rhex_lab_alpha_star={critical_alpha_ncm3(rhex_lab, max_slip=np.inf):.4f} "
-          f"w_tilde_max={max_w_tilde():.4f} wheeled60_alpha_star={crit:.4f}")
+    result(rhex_lab_alpha_star=f"{critical_alpha_ncm3(rhex_lab, max_slip=np.inf):.4f}",
+           w_tilde_max=f"{max_w_tilde():.4f}", wheeled60_alpha_star=f"{crit:.4f}")
 
 
 if __name__ == "__main__":

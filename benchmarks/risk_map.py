@@ -8,18 +8,18 @@ to the critical strength. Error metric: ``|table - direct| / max(|direct|, floor
 floor 1e-3 for slip and 1e-3 · (wheel load · R) for torque, because both vanish on hard
 ground, where a plain relative error is meaningless. Stuck flags must agree exactly.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/risk_map.py``. The last line is
+BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). Run:
+``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/risk_map.py``. The last line is
 ``RESULT cells_per_s=<float> max_rel_err=<float>``.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import time
 
 import numpy as np
 
+from _harness import Stopwatch, median, pin_threads, result, speedup
 from lsrc_env.risk import get_rover, risk_maps, wheel_steady_state_direct
 from lsrc_env.risk.rft import max_w_tilde
 
@@ -36,24 +36,22 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    print("OMP_NUM_THREADS=" + os.environ.get("OMP_NUM_THREADS", "<unset>"),
-          "OPENBLAS_NUM_THREADS=" + os.environ.get("OPENBLAS_NUM_THREADS", "<unset>"))
+    pin_threads(1)
     rng = np.random.default_rng(args.seed)
     shape = (args.size, args.size)
     mean = np.exp(rng.normal(0.0, 1.0, shape))
     std = rng.uniform(0.0, 1.0, shape)
     rover = get_rover("wheeled", args.payload_kg)
 
-    t0 = time.perf_counter()
-    max_w_tilde()  # builds the cached table
-    build_s = time.perf_counter() - t0
+    with Stopwatch() as build:
+        max_w_tilde()  # builds the cached table
 
     times = []
     for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        risk = risk_maps(mean, std, rover)
-        times.append(time.perf_counter() - t0)
-    table_s = float(np.median(times))
+        with Stopwatch() as sw:
+            risk = risk_maps(mean, std, rover)
+        times.append(sw.wall_s)
+    table_s = median(times)
     cells_per_s = mean.size / table_s
 
     flat = mean.ravel()
@@ -62,9 +60,9 @@ def main() -> None:
     idx = np.unique(np.concatenate([near, rng.choice(flat.size, args.samples - near.size,
                                                      replace=False)]))
     k = rover.params.w_tilde_times_alpha_ncm3(rover.payload_kg)
-    t0 = time.perf_counter()
-    ref = wheel_steady_state_direct(k / flat[idx])
-    direct_s_per_cell = (time.perf_counter() - t0) / idx.size
+    with Stopwatch() as sw:
+        ref = wheel_steady_state_direct(k / flat[idx])
+    direct_s_per_cell = sw.wall_s / idx.size
 
     load_r = rover.params.wheel_load_n(rover.payload_kg) * rover.params.wheel_radius_m
     slip_err = np.abs(risk.slip.ravel()[idx] - ref.slip) / np.maximum(np.abs(ref.slip),
@@ -78,17 +76,18 @@ def main() -> None:
     max_rel_err = float(max(slip_err.max(), torque_err.max()))
 
     print(f"wheeled rover, payload {args.payload_kg:g} kg, alpha* = {crit:.4f} N/cm^3; "
-          f"table build {build_s:.2f} s (once per process)")
+          f"table build {build.wall_s:.2f} s (once per process)")
     print(f"{'method':<22}{'cells':>10}{'time [s]':>12}{'s / Mcell':>12}{'cells/s':>14}")
     print(f"{'table (risk_maps)':<22}{mean.size:>10}{table_s:>12.4f}"
           f"{table_s / mean.size * 1e6:>12.4f}{cells_per_s:>14.4g}")
     print(f"{'direct solve':<22}{idx.size:>10}{direct_s_per_cell * idx.size:>12.4f}"
           f"{direct_s_per_cell * 1e6:>12.1f}{1.0 / direct_s_per_cell:>14.4g}")
-    print(f"speed-up table / direct: {direct_s_per_cell * cells_per_s:.3g}x; "
+    table_speedup = speedup([direct_s_per_cell], [table_s / mean.size])
+    print(f"speed-up table / direct: {table_speedup:.3g}x; "
           f"stuck cells in sample: {int(ref.stuck.sum())}/{idx.size}")
     print(f"max rel err: slip {slip_err.max():.3g}, torque {torque_err.max():.3g} "
           f"(floors: slip {SLIP_FLOOR:g}, torque {TORQUE_FLOOR_MGR:g} m g R)")
-    print(f"RESULT cells_per_s={cells_per_s:.6g} max_rel_err={max_rel_err:.6g}")
+    result(cells_per_s=f"{cells_per_s:.6g}", max_rel_err=f"{max_rel_err:.6g}")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@
 Each value is the median over ``--repeats`` repeats; a repeat of a fast call averages over
 enough loops to last about 0.1 s (the first, untimed call warms up). Baseline and contender
 alternate within each repeat, in this process, with BLAS pinned to one thread
-(``lsrc_env.limit_blas_threads``).
+(``_harness.interleaved``, ``_harness.pin_threads``).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/terrain_lookup.py [--repeats 7]``. The
 last line is ``RESULT alpha_at_1pt_speedup=<x> alpha_at_10k_speedup=<x> grf_speedup=<x>``.
@@ -23,41 +23,18 @@ last line is ``RESULT alpha_at_1pt_speedup=<x> alpha_at_10k_speedup=<x> grf_spee
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from collections.abc import Callable
 
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 from scipy.spatial.distance import pdist, squareform
 
-from lsrc_env import limit_blas_threads
+from _harness import interleaved, median, pin_threads, result, speedup
 from lsrc_env.terrain import SCENARIOS, gaussian_random_field, make_scenario
 
 MANY_POINTS = 10_000
 GRF_SHAPE, GRF_RESOLUTION_M, GRF_LENGTH_M = (48, 48), 0.1, 0.5
 TARGET_REPEAT_S = 0.1
 
-
-def loops_for(fn: Callable[[], object]) -> int:
-    """Calls of ``fn`` that take about ``TARGET_REPEAT_S`` (at least one)."""
-    t0 = time.perf_counter()
-    fn()
-    once_s = time.perf_counter() - t0
-    return max(1, int(TARGET_REPEAT_S / max(once_s, 1e-9)))
-
-
-def time_calls(fns: tuple[Callable[[], object], ...], repeats: int) -> list[float]:
-    """Median seconds per call of each of ``fns``, timed alternately within each repeat."""
-    loops = [loops_for(fn) for fn in fns]
-    times: list[list[float]] = [[] for _ in fns]
-    for _ in range(repeats):
-        for fn, n, out in zip(fns, loops, times):
-            t0 = time.perf_counter()
-            for _ in range(n):
-                fn()
-            out.append((time.perf_counter() - t0) / n)
-    return [statistics.median(t) for t in times]
 
 
 def dense_cholesky_sampler(shape: tuple[int, int], resolution_m: float, length_scale_m: float
@@ -90,7 +67,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
-    limit_blas_threads(1)
+    pin_threads(1)
     rng = np.random.default_rng(args.seed)
 
     field = make_scenario("white_sands", rng=0)
@@ -103,16 +80,18 @@ def main() -> None:
     if err > 1e-12:
         raise SystemExit(f"alpha_at and RegularGridInterpolator disagree: {err:.2e} rel")
 
-    one = time_calls((lambda: field.alpha_at(one_xy), lambda: interp(one_yx)), args.repeats)
-    many = time_calls((lambda: field.alpha_at(many_xy), lambda: interp(many_yx)), args.repeats)
+    one = interleaved({"ours": lambda: field.alpha_at(one_xy), "base": lambda: interp(one_yx)},
+                      args.repeats, TARGET_REPEAT_S)
+    many = interleaved({"ours": lambda: field.alpha_at(many_xy),
+                        "base": lambda: interp(many_yx)}, args.repeats, TARGET_REPEAT_S)
 
     chol, jitter = dense_cholesky_sampler(GRF_SHAPE, GRF_RESOLUTION_M, GRF_LENGTH_M)
     g = chol.shape[0]
-    *grf, factored_s = time_calls(
-        (lambda: gaussian_random_field(GRF_SHAPE, GRF_RESOLUTION_M, GRF_LENGTH_M, rng),
-         lambda: dense_cholesky_sampler(GRF_SHAPE, GRF_RESOLUTION_M, GRF_LENGTH_M)[0]
+    grf = interleaved(
+        {"ours": lambda: gaussian_random_field(GRF_SHAPE, GRF_RESOLUTION_M, GRF_LENGTH_M, rng),
+         "base": lambda: dense_cholesky_sampler(GRF_SHAPE, GRF_RESOLUTION_M, GRF_LENGTH_M)[0]
          @ rng.standard_normal(g),
-         lambda: chol @ rng.standard_normal(g)), args.repeats)
+         "factored": lambda: chol @ rng.standard_normal(g)}, args.repeats, TARGET_REPEAT_S)
 
     print(f"medians of {args.repeats} repeats; alpha_at on white_sands {field.shape[1]} x "
           f"{field.shape[0]} cells; alpha_at vs RegularGridInterpolator max rel diff "
@@ -122,20 +101,23 @@ def main() -> None:
             (f"alpha_at, {MANY_POINTS:,} points", many, "RegularGridInterpolator"),
             (f"GRF {GRF_SHAPE[0]} x {GRF_SHAPE[1]} (G = {g}), l = {GRF_LENGTH_M:g} m", grf,
              f"dense Cholesky (jitter {jitter:.0e})"))
-    for name, (ours, base), base_name in rows:
-        print(f"{name:<40} {fmt(ours):>12} {fmt(base):>12} {base / ours:>7.1f}x   "
-              f"baseline: {base_name}")
-    print(f"{'  (one more draw, factor prebuilt)':<40} {fmt(grf[0]):>12} {fmt(factored_s):>12} "
-          f"{factored_s / grf[0]:>7.1f}x   baseline: L @ z with the factor L above")
+    for name, times, base_name in rows:
+        print(f"{name:<40} {fmt(median(times['ours'])):>12} {fmt(median(times['base'])):>12} "
+              f"{speedup(times['base'], times['ours']):>7.1f}x   baseline: {base_name}")
+    print(f"{'  (one more draw, factor prebuilt)':<40} {fmt(median(grf['ours'])):>12} "
+          f"{fmt(median(grf['factored'])):>12} {speedup(grf['factored'], grf['ours']):>7.1f}x"
+          "   baseline: L @ z with the factor L above")
 
     print(f"\nscenario build, make_scenario(name, rng=0), median of {args.repeats}")
     for name in sorted(SCENARIOS):
-        (build_s,) = time_calls((lambda name=name: make_scenario(name, rng=0),), args.repeats)
+        build_s = median(interleaved({name: lambda name=name: make_scenario(name, rng=0)},
+                                     args.repeats, TARGET_REPEAT_S)[name])
         shape = make_scenario(name, rng=0).shape
         print(f"{name:<14} {fmt(build_s):>10}   {shape[1]} x {shape[0]} cells at "
               f"{SCENARIOS[name].default_resolution_m:g} m")
-    print(f"RESULT alpha_at_1pt_speedup={one[1] / one[0]:.2f} "
-          f"alpha_at_10k_speedup={many[1] / many[0]:.2f} grf_speedup={grf[1] / grf[0]:.0f}")
+    result(alpha_at_1pt_speedup=f"{speedup(one['base'], one['ours']):.2f}",
+           alpha_at_10k_speedup=f"{speedup(many['base'], many['ours']):.2f}",
+           grf_speedup=f"{speedup(grf['base'], grf['ours']):.0f}")
 
 
 if __name__ == "__main__":
