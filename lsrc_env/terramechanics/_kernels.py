@@ -429,18 +429,20 @@ def slip_index(slip: float, ns: int, slip_step: float) -> tuple[int, float]:
 
 @_njit
 def wheeled_step(sinkage: np.ndarray, alpha: np.ndarray, command: float, dt: float,
-                 grade: float, tables: np.ndarray, params: np.ndarray):
+                 grade: float, tables: np.ndarray, params: np.ndarray,
+                 out: np.ndarray) -> tuple[float, int]:
     """One step of the wheeled vehicle (see :class:`~.vehicles.WheeledVehicle`).
 
-    Returns ``(new sinkage (c,), torque (c,), slip, reason)``; a negative reason is an
-    argument error.
+    Writes the new sinkage into ``out[:c]`` and the torque into ``out[c:]`` (the caller
+    allocates it: cheaper than returning compiled arrays) and returns ``(slip, reason)``;
+    a negative reason is an argument error.
     """
     nc = sinkage.size
-    new = np.empty(nc)
-    torque = np.empty(nc)
+    new = out[:nc]
+    torque = out[nc:]
     err = _check_step(alpha, command, dt, grade, params[P_MAX_COMMAND])
     if err != MOBILE:
-        return new, torque, 1.0, err
+        return 1.0, err
     sink_ref = tables[0]
     nu = sink_ref.size
     ns = (tables.shape[0] - 1) // 2
@@ -459,10 +461,9 @@ def wheeled_step(sinkage: np.ndarray, alpha: np.ndarray, command: float, dt: flo
         z = 0.0 if z < 0.0 else (radius if z > radius else z)
         new[i] = z
         f_eff[i] = invert_decreasing(sink_ref, z)
-    slip, reason = wheel_balance(f_eff, params[P_WEIGHT] * math.sin(grade), tables, ns,
-                                 params[P_SLIP_STEP], params[P_TORQUE_LIMIT],
-                                 params[P_F_BEARING], torque)
-    return new, torque, slip, reason
+    return wheel_balance(f_eff, params[P_WEIGHT] * math.sin(grade), tables, ns,
+                         params[P_SLIP_STEP], params[P_TORQUE_LIMIT], params[P_F_BEARING],
+                         torque)
 
 
 @_njit
@@ -542,17 +543,18 @@ def tripod_advance(sinkage: np.ndarray, loads: np.ndarray, tripod: np.ndarray,
 
 @_njit
 def rhex_step(sinkage: np.ndarray, alpha: np.ndarray, command: float, dt: float,
-              grade: float, sink_tables: np.ndarray, legs: np.ndarray, params: np.ndarray):
+              grade: float, sink_tables: np.ndarray, legs: np.ndarray, params: np.ndarray,
+              new: np.ndarray) -> tuple[float, int]:
     """One step of the RHex vehicle (see :class:`~.vehicles.RHexVehicle`).
 
-    ``legs`` rows: load [N], load class (row of ``sink_tables``), tripod, per leg.
-    Returns ``(new sinkage (c,), slip, reason)``; a negative reason is an argument error.
+    ``legs`` rows: load [N], load class (row of ``sink_tables``), tripod, per leg. Writes
+    the new sinkage into ``new`` (c,) and returns ``(slip, reason)``; a negative reason is
+    an argument error.
     """
     nc = sinkage.size
-    new = np.empty(nc)
     err = _check_step(alpha, command, dt, grade, params[P_MAX_COMMAND])
     if err != MOBILE:
-        return new, 1.0, err
+        return 1.0, err
     nu = sink_tables.shape[1]
     travel = command * dt
     for i in range(nc):
@@ -562,7 +564,7 @@ def rhex_step(sinkage: np.ndarray, alpha: np.ndarray, command: float, dt: float,
         new[i] = z if z > 0.0 else 0.0
     advance, reason = tripod_advance(new, legs[0], legs[2], params[P_WEIGHT] * math.sin(grade),
                                      params)
-    return new, 1.0 - advance, reason
+    return 1.0 - advance, reason
 
 
 @_njit

@@ -265,10 +265,7 @@ class _Vehicle:
         raise NotImplementedError
 
     def _as_array(self, value, name: str) -> np.ndarray:
-        """``value`` as a (c,) float64 array; the common case (already one) costs a few
-        attribute checks."""
-        if type(value) is np.ndarray and value.dtype is _F64 and value.shape == self._shape:
-            return value
+        """``value`` as a (c,) float64 array."""
         arr = np.asarray(value, dtype=np.float64)
         if arr.shape != self._shape:
             what = "strength" if name == "alpha_ncm3" else "sinkage"
@@ -352,6 +349,7 @@ class WheeledVehicle(_Vehicle):
         self.hardware = hardware
         self.payload_kg = _check_payload(payload_kg)
         self._tables = _wheel_tables(hardware, self.payload_kg)
+        self._packed = self._tables.packed
         x = 0.5 * hardware.chassis_length_m - hardware.wheel_radius_m
         y = 0.5 * (hardware.chassis_width_m - hardware.wheel_width_m)
         #: (4, 2) wheel contacts (front-left, front-right, rear-left, rear-right) in the
@@ -411,13 +409,21 @@ class WheeledVehicle(_Vehicle):
             ValueError: wrong shapes, a NaN strength, or a command, dt or grade out of
                 range.
         """
-        new, torque, slip, reason = K.wheeled_step(
-            self._as_array(state, "state"), self._as_array(alpha_ncm3, "alpha_ncm3"),
-            command_speed_mps, dt_s, grade_rad, self._tables.packed, self._params)
+        # The common case (float64 arrays of the right shape) costs attribute checks only;
+        # float() keeps the compiled kernel to one specialisation.
+        if not (type(state) is np.ndarray and state.dtype is _F64 and state.shape == (4,)):
+            state = self._as_array(state, "state")
+        if not (type(alpha_ncm3) is np.ndarray and alpha_ncm3.dtype is _F64
+                and alpha_ncm3.shape == (4,)):
+            alpha_ncm3 = self._as_array(alpha_ncm3, "alpha_ncm3")
+        command = float(command_speed_mps)
+        out = np.empty(8)
+        slip, reason = K.wheeled_step(state, alpha_ncm3, command, float(dt_s), float(grade_rad),
+                                      self._packed, self._params, out)
         if reason < 0:
             self._raise_step_error(reason, command_speed_mps, dt_s, grade_rad)
-        return AdvanceResult(command_speed_mps * (1.0 - slip), slip, new, torque,
-                             reason != 0, REASONS[reason])
+        return AdvanceResult(command * (1.0 - slip), slip, out[:4], out[4:], reason != 0,
+                             REASONS[reason])
 
     def steady_state(self, alpha_ncm3, grade_rad: float = 0.0) -> SteadyState:
         """Steady state with all four wheels on ground of strength α (vectorised).
@@ -433,7 +439,7 @@ class WheeledVehicle(_Vehicle):
         if np.isnan(alpha).any():
             raise ValueError("alpha_ncm3 contains NaN")
         slip, sink, torque, reason = K.wheeled_steady(alpha, 4, _grade(grade_rad),
-                                                      self._tables.packed, self._params)
+                                                      self._packed, self._params)
         return SteadyState(slip, np.repeat(sink[:, None], 4, axis=1), torque,
                            reason != K.MOBILE, np.asarray(REASONS)[reason])
 
@@ -538,12 +544,18 @@ class RHexVehicle(_Vehicle):
             ValueError: wrong shapes, a NaN strength, or a command, dt or grade out of
                 range.
         """
-        new, slip, reason = K.rhex_step(
-            self._as_array(state, "state"), self._as_array(alpha_ncm3, "alpha_ncm3"),
-            command_speed_mps, dt_s, grade_rad, self._sink, self._legs, self._params)
+        if not (type(state) is np.ndarray and state.dtype is _F64 and state.shape == (6,)):
+            state = self._as_array(state, "state")
+        if not (type(alpha_ncm3) is np.ndarray and alpha_ncm3.dtype is _F64
+                and alpha_ncm3.shape == (6,)):
+            alpha_ncm3 = self._as_array(alpha_ncm3, "alpha_ncm3")
+        command = float(command_speed_mps)
+        new = np.empty(6)
+        slip, reason = K.rhex_step(state, alpha_ncm3, command, float(dt_s), float(grade_rad),
+                                   self._sink, self._legs, self._params, new)
         if reason < 0:
             self._raise_step_error(reason, command_speed_mps, dt_s, grade_rad)
-        return AdvanceResult(command_speed_mps * (1.0 - slip), slip, new, None, reason != 0,
+        return AdvanceResult(command * (1.0 - slip), slip, new, None, reason != 0,
                              REASONS[reason])
 
     def steady_state(self, alpha_ncm3, grade_rad: float = 0.0) -> SteadyState:
