@@ -20,20 +20,22 @@ radius: Bekker's conventions in the limits). With the twin's negative k_c the mo
 
 - *Plate-like contacts (wheel rims).* A soil cannot pull a contact down: where the
   modulus is ≤ 0 it bears nothing and the contact sinks until its footprint is wide
-  enough (SCM: the yield stress would be tensile, the next step's elastic trial is then
-  negative and the node is released by its uni-laterality check). We clamp the modulus at
-  0 (:func:`plate_modulus_npm3`). A wheel whose axle-deep footprint is still narrower
-  than b₀ has no bearing at all: it is immobilised.
+  enough (SCM: the yield stress comes out tensile, is applied once, after which the
+  elastic trial is negative and the node is released by its uni-laterality check). We
+  clamp the modulus at 0 (:func:`plate_modulus_npm3`). A wheel whose axle-deep footprint
+  is still narrower than b₀ has no bearing at all: it is immobilised.
 - *Narrow intruders (C-legs, the penetrometer itself).* α is measured with a 12.7 mm
   toe (b = 6.35 mm); read literally, the width term would give that toe the modulus
   α − 15.7 N/cm³ < 0 on every Ames cell, i.e. the measurement that defines α could not
   exist. The soil demonstrably bears narrow intruders with the penetration modulus
   ``k_φ``. SCM too drops the term (``1/b = 0``) for patches it cannot resolve as a plate
-  (hull area below 1 cm², i.e. a leg narrower than the grid). And the twin's RHex crossed
+  (hull area below 1 cm²: on a grid coarser than a leg's width, the leg's patch is a
+  single row of nodes, whose hull has no area). And the twin's RHex crossed
   1–4 N/cm³ ground with 40 kg: with the width term its 2.75 cm legs (b ≤ 2.75 cm) would
   have had no bearing below 3.6 N/cm³. Legs therefore bear with ``k_φ`` alone.
 
-References: Bekker (1969), Wong (2010) *Theory of Ground Vehicles*; Project Chrono SCM
+References: Bekker (1969) *Introduction to Terrain-Vehicle Systems*; Wong, *Theory of
+Ground Vehicles*; Project Chrono SCM
 (``SCMTerrain.cpp``: contact-patch ``1/b = P / (2A)``, zero for patches under 1 cm²;
 uni-lateral normal stress); the paper, App. A.2.
 """

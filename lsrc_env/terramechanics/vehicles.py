@@ -329,7 +329,7 @@ def _wheel_tables(hardware: WheeledHardware, payload_kg: float) -> _WheelTables:
     if np.any(np.diff(sink_ref) > 1e-12):
         raise RuntimeError("steady sinkage is not monotone in strength; the table cannot "
                            "be inverted (report this hardware)")
-    packed = np.vstack([sink_ref[None, :], dp.T, tq.T])
+    packed = np.ascontiguousarray(np.vstack([sink_ref[None, :], dp.T, tq.T]))
     packed.setflags(write=False)
     return _WheelTables(packed, float(np.flatnonzero(no_bearing)[-1]) if no_bearing.any()
                         else -1.0)
