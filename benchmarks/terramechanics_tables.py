@@ -5,6 +5,7 @@
 - the critical strength against payload, and its reason;
 - the Chrono-twin straight runs (paper Fig. 4C-D): where the RHex rover stops;
 - the truth's slip against today's risk models over α in [0.2, 20] N/cm³;
+- slip against grade, and the steepest grade climbed;
 - Bekker's closed form against the full integral;
 - table construction time and the cost of one ``advance`` (timeit, best of repeats).
 
@@ -97,6 +98,26 @@ def truth_vs_risk() -> None:
                   f"{alphas.size}; alpha* truth {crit_t:.3f}, model {crit_m:.3f} N/cm^3")
 
 
+def grades() -> None:
+    print("\nSlip against grade (uniform ground, 60 kg payload; 1 = immobilised) and the "
+          "steepest grade still climbed")
+    degrees = (0.0, 5.0, 10.0, 15.0, 20.0, 30.0)
+    print("  vehicle  alpha_ncm3  " + "  ".join(f"{d:4.0f} deg" for d in degrees)
+          + "  steepest_deg  reason_beyond")
+    for name in ("wheeled", "rhex"):
+        v = make_vehicle(name, 60.0)
+        for alpha in (3.0, 5.0, 17.0):
+            slips = [v.steady_state([alpha], np.radians(d)).slip[0] for d in degrees]
+            fine = np.arange(0.0, 45.0, 0.25)
+            stuck = np.array([v.steady_state([alpha], np.radians(d)).immobilised[0]
+                              for d in fine])
+            first = int(np.argmax(stuck)) if stuck.any() else fine.size
+            beyond = (v.steady_state([alpha], np.radians(fine[first])).reason[0]
+                      if first < fine.size else "-")
+            print(f"  {name:7s}  {alpha:10.1f}  " + "  ".join(f"{x:8.3f}" for x in slips)
+                  + f"  {fine[max(first - 1, 0)]:12.2f}  {beyond}")
+
+
 def closed_form() -> None:
     print("\nBekker closed form vs full integral (towed rim, b = width, no shear, c1 = c2 = 0;"
           f" R = {WHEELED.wheel_radius_m} m, W = {WHEELED.wheel_width_m} m, k_phi = 3e6)")
@@ -135,6 +156,7 @@ def main() -> None:
     wheeled_share, rhex_share = shares()
     chrono_runs()
     truth_vs_risk()
+    grades()
     closed_form()
     timing()
     print(f"RESULT wheeled_immobilised_share={wheeled_share:.3f} "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ast
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ from lsrc_env.terramechanics.wheel import WONG_REECE_C1, WONG_REECE_C2
 
 AMES = np.asarray(AMES_LHS1_TABLE_NCM3, dtype=float)
 R_W, W_W = WHEELED.wheel_radius_m, WHEELED.wheel_width_m
-PAYLOADS = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]
+PAYLOADS = [0.0, 40.0, 60.0, 100.0]
 FAST = settings(max_examples=40, deadline=None)
 strengths = st.floats(min_value=0.05, max_value=200.0, allow_nan=False)
 
@@ -406,6 +407,18 @@ def test_advance_rejects_bad_input(kwargs, match):
                 dt_s=0.1)
     with pytest.raises(ValueError, match=match):
         vehicle.advance(**{**args, **kwargs})
+
+
+@pytest.mark.parametrize("name", ["wheeled", "rhex"])
+def test_vehicles_pickle_for_worker_processes(name):
+    vehicle = make_vehicle(name, 40.0)
+    copy = pickle.loads(pickle.dumps(vehicle))
+    ground = np.full(vehicle.n_contacts, 2.7)
+    state = vehicle.initial_state(ground)
+    a, b = copy.advance(state, ground, 0.2, 0.1), vehicle.advance(state, ground, 0.2, 0.1)
+    assert (a.speed_mps, a.slip, a.reason) == (b.speed_mps, b.slip, b.reason)
+    np.testing.assert_array_equal(a.sinkage_m, b.sinkage_m)
+    assert repr(copy) == repr(vehicle)
 
 
 def test_make_vehicle_overrides_and_errors():

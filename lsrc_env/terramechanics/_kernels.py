@@ -29,7 +29,6 @@ _N_LEG = 32
 LEG_X, LEG_W = np.polynomial.legendre.leggauss(_N_LEG)
 
 HALF_PI = 0.5 * math.pi
-_BISECT = 60  # halvings of a [0, π/2] bracket: below 1e-15 rad
 
 # Reasons of immobilisation returned by the step kernels.
 MOBILE = 0

@@ -234,14 +234,6 @@ def _params(**values: float) -> np.ndarray:
     return params
 
 
-def _strengths(alpha_ncm3, n: int) -> np.ndarray:
-    alpha = np.asarray(alpha_ncm3, dtype=np.float64)
-    if alpha.shape != (n,):
-        raise ValueError(f"alpha_ncm3 must have shape ({n},) (one strength per contact), "
-                         f"got {alpha.shape}")
-    return alpha
-
-
 class _Vehicle:
     """What both vehicles share: contacts, state checks, the step's argument checks."""
 
@@ -389,7 +381,7 @@ class WheeledVehicle(_Vehicle):
         """
         if alpha_ncm3 is None:
             return np.zeros(self.n_contacts)
-        return self.steady_state(_strengths(alpha_ncm3, self.n_contacts)).sinkage_m[:, 0]
+        return self.steady_state(self._as_array(alpha_ncm3, "alpha_ncm3")).sinkage_m[:, 0]
 
     def advance(self, state, alpha_ncm3, command_speed_mps: float, dt_s: float,
                 grade_rad: float = 0.0) -> AdvanceResult:
@@ -522,7 +514,7 @@ class RHexVehicle(_Vehicle):
         """
         if alpha_ncm3 is None:
             return np.zeros(self.n_contacts)
-        alpha = _strengths(alpha_ncm3, self.n_contacts)
+        alpha = self._as_array(alpha_ncm3, "alpha_ncm3")
         return np.array([self.steady_state(a).sinkage_m[0, i] for i, a in enumerate(alpha)])
 
     def advance(self, state, alpha_ncm3, command_speed_mps: float, dt_s: float,
