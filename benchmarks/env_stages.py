@@ -70,9 +70,25 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
     points = np.array([[1.0, 2.0], [2.0, 3.0], [3.0, 3.0]])
     alpha, none = np.array([0.8]), np.zeros(1)  # one footstep's ground, no crust
 
-    def refresh():
-        core._maps_dirty = True
-        core._refresh_maps()
+    # The stages by their name in this tree or in the tree before the env was split into
+    # parts (``--src`` may point at either).
+    if hasattr(core, "belief"):
+        refresh = core.belief.refresh
+        one = np.array([0.8])
+
+        def move_rover():
+            core._drive(0, act, 0.5, one)
+
+        rng_sensor = core.episode.rng_sensor
+    else:
+        def refresh():
+            core._maps_dirty = True
+            core._refresh_maps()
+
+        def move_rover():
+            core._move_rover(0, act, 0.5, 0.8)
+
+        rng_sensor = core.rng_sensor
 
     footsteps = np.random.default_rng(0).uniform([0, 0], [10, 15], (120, 2))
 
@@ -87,10 +103,10 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
         "gp add": _median_us(gp_adds, max(1, calls // 500), repeats) / len(footsteps),
         "observe rover": _median_us(lambda: core.observe("rover_0"), calls, repeats),
         "observe scout": _median_us(lambda: core.observe("scout_0"), calls, repeats),
-        "move rover": _median_us(lambda: core._move_rover(0, act, 0.5, 0.8), calls, repeats),
+        "move rover": _median_us(move_rover, calls, repeats),
         "validate": _median_us(lambda: core._validate_actions(
             {a: act for a in core.agent_names}, core.agent_names), calls, repeats),
-        "sense": _median_us(lambda: measure_ground(alpha, none, none, core.rng_sensor,
+        "sense": _median_us(lambda: measure_ground(alpha, none, none, rng_sensor,
                                                    gait=core.gaits[0], toe=SPIRIT_TOE),
                             calls, repeats),
     }

@@ -316,3 +316,21 @@ def merge_overrides(cfg: EnvConfig, overrides: dict[str, Any]) -> EnvConfig:
         return out
 
     return config_from_dict(deep(cfg.model_dump(), overrides), source="<overrides>")
+
+
+def resolve_config(config: EnvConfig | dict | str | os.PathLike | None,
+                   overrides: dict | None = None) -> EnvConfig:
+    """An :class:`EnvConfig` from a config object, a dict, a YAML path or None (defaults),
+    with nested ``overrides`` applied."""
+    if config is None:
+        cfg = config_from_dict({})
+    elif isinstance(config, EnvConfig):
+        cfg = config
+    elif isinstance(config, dict):
+        cfg = config_from_dict(config)
+    elif isinstance(config, (str, bytes)) or hasattr(config, "__fspath__"):
+        cfg = load_config(config)
+    else:
+        raise TypeError(f"config must be an EnvConfig, dict, YAML path or None, got "
+                        f"{type(config).__name__}")
+    return merge_overrides(cfg, overrides) if overrides else cfg

@@ -46,8 +46,8 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
 from agents.boustrophedon import boustrophedon_waypoints
-from lsrc_env.config import EnvConfig, RoverConfig, ScoutConfig, merge_overrides
-from lsrc_env.env.core import ScoutRoverCore, resolve_config
+from lsrc_env.config import EnvConfig, RoverConfig, ScoutConfig, merge_overrides, resolve_config
+from lsrc_env.env.core import ScoutRoverCore, StepPlan
 
 __all__ = ["RoverNavEnv", "ScoutCoverageEnv"]
 
@@ -76,7 +76,7 @@ class _CoreView(gym.Env, EzPickle):
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
         self.core = core
-        self._agent = agent
+        self.agent = agent
         self.render_mode = render_mode
         self.max_episode_steps = core.cfg.limits.max_cycles
         self.observation_space = spaces.Box(-1.0, 1.0, (core.obs_size(agent),),
@@ -94,35 +94,42 @@ class _CoreView(gym.Env, EzPickle):
         cfg = _single_agent_config(config, overrides, max_episode_steps, rover=rover)
         return ScoutRoverCore(cfg, field_generator=field_generator, **core_kwargs)
 
-    def _reset_core(self, seed: int | None) -> None:
+    def start_episode(self, seed: int | None) -> None:
+        """:meth:`reset` without building the observation and info: seeds the view's
+        ``np_random`` (Gymnasium's convention) and starts the core's episode from it (and,
+        for RoverNav, scouts the field). ``reset`` is this, then ``core.observe`` and
+        ``core.agent_info`` of :attr:`agent`."""
         super().reset(seed=seed)
         self.core.reset(seed=int(self.np_random.integers(2**63)))
 
     def _actions(self, action: Any) -> dict[str, Any]:
-        return {self._agent: action}
+        return {self.agent: action}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self.start_episode(seed)
+        return self.core.observe(self.agent), self.core.agent_info(self.agent)
 
     def step(self, action):
-        reward, terminated, truncated, info = self._advance(action)
-        return self.core.observe(self._agent), reward, terminated, truncated, info
+        plan = self.begin_step(action)
+        reward, terminated, truncated, info = self.end_step(
+            plan, self.core.read_ground(plan.points_xy, plan.n_footsteps))
+        return self.core.observe(self.agent), reward, terminated, truncated, info
 
-    def _advance(self, action) -> tuple[float, bool, bool, dict]:
-        """:meth:`step` without the observation: ``(reward, terminated, truncated, info)``."""
-        plan = self._begin(action)
-        return self._end(plan, self.core.read_ground(plan.points_xy, len(plan.steps.xy)))
-
-    def _begin(self, action):
-        """:meth:`ScoutRoverCore.begin_step` of this agent's action (the vector env reads the
-        ground of every field at once between this and :meth:`_end`)."""
-        if not self.core.alive(self._agent):
+    def begin_step(self, action) -> StepPlan:
+        """The first half of :meth:`step` (:meth:`ScoutRoverCore.begin_step` of this agent's
+        action); a batch of views (``lsrc_env.vector``) reads the ground of every field at
+        once between this and :meth:`end_step`."""
+        if not self.core.alive(self.agent):
             raise RuntimeError("step() called on a finished episode; call reset() first")
         return self.core.begin_step(self._actions(action))
 
-    def _end(self, plan, ground) -> tuple[float, bool, bool, dict]:
-        """:meth:`ScoutRoverCore.end_step`: ``(reward, terminated, truncated, info)``."""
+    def end_step(self, plan: StepPlan, ground) -> tuple[float, bool, bool, dict]:
+        """The second half of :meth:`step` on ``ground`` (:meth:`ScoutRoverCore.read_ground`
+        at ``plan.points_xy``): ``(reward, terminated, truncated, info)``, no observation."""
         rewards, terms, infos = self.core.end_step(plan, ground)
-        terminated = bool(terms[self._agent])
+        terminated = bool(terms[self.agent])
         truncated = not terminated and self.core.cycle >= self.max_episode_steps
-        return float(rewards[self._agent]), terminated, truncated, infos[self._agent]
+        return float(rewards[self.agent]), terminated, truncated, infos[self.agent]
 
     def render(self):
         if self.render_mode is None:
@@ -142,10 +149,6 @@ class ScoutCoverageEnv(_CoreView):
                                   field_generator, rover=False, simulate_rovers=False)
         super().__init__(core, core.scout_names[0], render_mode)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        self._reset_core(seed)
-        return self.core.observe(self._agent), self.core.agent_info(self._agent)
-
 
 class RoverNavEnv(_CoreView):
     """``lsrc/RoverNav-v0``: one rover on a map scouted at reset (module docstring)."""
@@ -158,16 +161,15 @@ class RoverNavEnv(_CoreView):
         self._scout = core.scout_names[0]
         super().__init__(core, core.rover_names[0], render_mode)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        self._reset_core(seed)
+    def start_episode(self, seed: int | None) -> None:
+        super().start_episode(seed)
         mission = self.core.cfg.mission
         region = mission.region_within(self.core.field.extent)
         self.core.survey(self._scout, boustrophedon_waypoints(region, mission.lane_spacing_m))
-        return self.core.observe(self._agent), self.core.agent_info(self._agent)
 
     def _actions(self, action: Any) -> dict[str, Any]:
         # The scout has finished its survey and stands still while the rover drives.
-        acts = {self._agent: action}
+        acts = {self.agent: action}
         if self.core.alive(self._scout):
             acts[self._scout] = np.zeros(2)
         return acts

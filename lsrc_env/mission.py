@@ -133,21 +133,20 @@ def rover_run(env: ScoutRoverParallelEnv, rover: str, planner: str, goals: np.nd
         acts = _zero_actions(env)
         acts[rover] = agent.act(obs[rover], core.estimated_maps(rover))
         obs, _, _, _, infos = env.step(acts)
-        agent.notify_goal_reached(core.rovers[i].goals_reached)
+        agent.notify_goal_reached(infos[rover]["goals_reached"])
         bar.update(1)
         if agent.finished and rover in env.agents:
             break  # the plan ended short of the goals (a planner stall): the rover waits
     bar.close()
-    r = core.rovers[i]
-    trail = np.asarray(r.trail)
-    run = trail[trail[:, 0] > t0]
+    r = core.rover_state(rover)
+    speeds = r.log.table(after_s=t0)["speed_mps"]
     elapsed = (r.goal_times_s[-1] - t0) if (r.done and not r.stuck) else (core.t_s - t0)
     plan = agent.plans[0]
     return RunResult(
         planner=planner, rover=model.name, goals_reached=r.goals_reached,
         goals_total=len(r.goals_xy), stuck=r.stuck, time_s=float(elapsed),
         path_length_m=float(r.path_length_m), max_slip=float(r.max_slip),
-        mean_speed_mps=float(run[:, 3].mean()) if len(run) else 0.0,
+        mean_speed_mps=float(speeds.mean()) if len(speeds) else 0.0,
         planning_time_s=float(plan.planning_time_s), plan_stalled=bool(plan.stalled),
     ), agent
 
@@ -239,11 +238,10 @@ def write_outputs(out: dict, out_dir: Path, figures: bool = True) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out_dir / "results.json",
                       json.dumps([asdict(r) for r in out["results"]], indent=2) + "\n")
-    core = out["env"].core
-    m = core.mapper.measurements  # (n, 4): x, y, alpha, r2
-    times = np.asarray(core.footstep_times_s)
-    write_scout_log(out_dir / "measurements.csv", m[:, :2],
-                    m[:, 2] * 100.0 * SPIRIT_TOE.area_cm2, r2=m[:, 3], unix_time_s=times)
+    steps = out["env"].core.footstep_log().table()
+    write_scout_log(out_dir / "measurements.csv", np.column_stack([steps["x_m"], steps["y_m"]]),
+                    steps["alpha_ncm3"] * 100.0 * SPIRIT_TOE.area_cm2, r2=steps["r2"],
+                    unix_time_s=steps["t_s"])
     if figures:
         from lsrc_env.mission_plots import save_mission_figures
 

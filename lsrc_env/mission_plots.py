@@ -72,25 +72,23 @@ def save_mission_figures(out: dict, out_dir: Path) -> list[Path]:
     axes = np.atleast_1d(fig.subplots(1, len(runs)))
     vmax = max(snap.rover_models[snap.rover_names.index(rover)].nominal_speed_mps, 1e-3)
     for ax, (planner, env) in zip(axes, runs.items()):
-        core = env.core
-        r = core.rovers[core.rover_names.index(rover)]
-        trail = np.asarray(r.trail)
-        trail = trail[trail[:, 0] >= snap.t_s]
+        r = env.core.rover_state(rover)
+        log = r.log.table(from_s=snap.t_s)
         ax.imshow(risk.p_stuck, origin="lower", extent=g.extent, cmap="Reds", vmin=0, vmax=1,
                   alpha=0.8)
         ax.contour(g.x_m, g.y_m, risk.obstacle.astype(float), levels=[0.5], colors="k",
                    linewidths=0.8)
         plan = out["agents"][planner].plans[0]
         ax.plot(plan.xy[:, 0], plan.xy[:, 1], ":", color="tab:blue", lw=1, label="plan")
-        if len(trail) > 1:
-            pts = trail[:, 1:3]
+        pts = np.column_stack([log["x_m"], log["y_m"]])
+        if len(pts) > 1:
             segs = np.stack([pts[:-1], pts[1:]], axis=1)
             lc = LineCollection(segs, cmap="viridis", linewidths=2.5)
-            lc.set_array(trail[1:, 3])
+            lc.set_array(log["speed_mps"][1:])
             lc.set_clim(0, vmax)
             ax.add_collection(lc)
             fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.03, label="speed (m/s)")
-        ax.plot(*trail[0, 1:3], "o", color="tab:blue", ms=6, label="start")
+        ax.plot(*pts[0], "o", color="tab:blue", ms=6, label="start")
         ax.plot(targets[:, 0], targets[:, 1], "*", ms=12, color="gold", mec="k", mew=0.5,
                 label="goals")
         if r.stuck:
@@ -108,11 +106,9 @@ def save_mission_figures(out: dict, out_dir: Path) -> list[Path]:
     fig = Figure(figsize=(7, 3.4))
     ax = fig.subplots()
     for planner, env in runs.items():
-        core = env.core
-        r = core.rovers[core.rover_names.index(rover)]
-        trail = np.asarray(r.trail)
-        trail = trail[trail[:, 0] > snap.t_s]
-        ax.plot(trail[:, 0] - snap.t_s, trail[:, 3], label=planner)
+        r = env.core.rover_state(rover)
+        log = r.log.table(after_s=snap.t_s)
+        ax.plot(log["t_s"] - snap.t_s, log["speed_mps"], label=planner)
         for t in r.goal_times_s:
             ax.axvline(t - snap.t_s, ls=":", lw=0.8, color=ax.lines[-1].get_color())
     ax.set_xlabel("time since rover start (s)")

@@ -179,6 +179,27 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
         """What ``agent`` may know: the scout-built maps (and its own risk if a rover)."""
         return self.core.estimated_maps(agent)
 
+    def observation_layout(self, agent: str):
+        """Name, slice and shape of every block of ``agent``'s observation
+        (:class:`~lsrc_env.env.observer.ObservationLayout`)."""
+        return self.core.observation_layout(agent)
+
+    def state_layout(self):
+        """Name, slice and shape of every block of :meth:`state`."""
+        return self.core.state_layout()
+
+    def rover_log(self, rover: str):
+        """The rover's :class:`~lsrc_env.env.types.RoverLog` (one row per step)."""
+        return self.core.rover_log(rover)
+
+    def scout_log(self, scout: str):
+        """The scout's :class:`~lsrc_env.env.types.ScoutLog`."""
+        return self.core.scout_log(scout)
+
+    def footstep_log(self):
+        """The team's :class:`~lsrc_env.env.types.FootstepLog` (every mapped footstep)."""
+        return self.core.footstep_log()
+
 
 def parallel_env(**kwargs) -> ScoutRoverParallelEnv:
     """The parallel environment; arguments as in the module docstring."""

@@ -48,11 +48,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from lsrc_env.env.ground import GroundStack
+from lsrc_env.env.reward import SCOUT_TERMS
 from lsrc_env.gym_views import ScoutCoverageEnv
 
 __all__ = ["ScoutCoverageVectorEnv"]
 
-_INFO_KEYS = ("walked_m", "footsteps", "budget_left_m")  # ScoutRoverCore.agent_info of a scout
+# ScoutRoverCore.agent_info of a scout, with their dtypes.
+_INFO_KEYS = {"walked_m": float, "footsteps": int, "budget_left_m": float,
+              **{f"reward/{t}": float for t in SCOUT_TERMS}}
 
 
 def _read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tuple]:
@@ -62,7 +65,7 @@ def _read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tupl
     stacked = [i for i, plan in plans.items() if stack.stacked(i) and len(plan.points_xy)]
     for i, plan in plans.items():
         if i not in stacked:
-            out[i] = envs[i].core.read_ground(plan.points_xy, len(plan.steps.xy))
+            out[i] = envs[i].core.read_ground(plan.points_xy, plan.n_footsteps)
     if not stacked:
         return out
     counts = [len(plans[i].points_xy) for i in stacked]
@@ -70,7 +73,7 @@ def _read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tupl
                         np.repeat(stacked, counts))
     start = 0
     for i, count in zip(stacked, counts):
-        feet = start + len(plans[i].steps.xy)
+        feet = start + plans[i].n_footsteps
         out[i] = (values[start:start + count, 0], values[start:feet, 1], values[start:feet, 2])
         start += count
     return out
@@ -130,17 +133,17 @@ class ScoutCoverageVectorEnv(VectorEnv):
     def _reset_env(self, i: int, seed: int | None) -> dict:
         """Reset sub-env ``i`` into row ``i`` of the batch; returns its info."""
         env = self.envs[i]
-        env._reset_core(seed)
+        env.start_episode(seed)
         self._ground.load(i, env.core.field)
-        env.core.observe(env._agent, out=self._obs[i])
-        return env.core.agent_info(env._agent)
+        env.core.observe(env.agent, out=self._obs[i])
+        return env.core.agent_info(env.agent)
 
     def _infos(self, rows: list[dict | None]) -> dict[str, np.ndarray]:
         """Per-key arrays with ``_key`` masks from one info dict (or None) per sub-env, as
         :meth:`VectorEnv._add_info` builds them."""
         present = np.array([r is not None for r in rows])
         infos: dict[str, np.ndarray] = {}
-        for key, dtype in zip(_INFO_KEYS, (float, int, float)):
+        for key, dtype in _INFO_KEYS.items():
             infos[key] = np.array([0 if r is None else r[key] for r in rows], dtype=dtype)
             infos[f"_{key}"] = present.copy()
         return infos
@@ -223,13 +226,13 @@ class ScoutCoverageVectorEnv(VectorEnv):
                 self._rewards[i] = 0.0
                 self._terminations[i] = self._truncations[i] = False
             else:
-                plans[i] = env._begin(acts[i])
+                plans[i] = env.begin_step(acts[i])
         grounds = _read_grounds(self._ground, self.envs, plans)
         finals: dict[str, Any] = {}
         for i, plan in plans.items():
             env = self.envs[i]
-            reward, terminated, truncated, info = env._end(plan, grounds[i])
-            env.core.observe(env._agent, out=self._obs[i])
+            reward, terminated, truncated, info = env.end_step(plan, grounds[i])
+            env.core.observe(env.agent, out=self._obs[i])
             self._rewards[i], self._terminations[i], self._truncations[i] = (
                 reward, terminated, truncated)
             if mode is AutoresetMode.SAME_STEP and (terminated or truncated):

@@ -430,7 +430,8 @@ def test_survey_walks_the_polyline_within_budget_and_advances_the_clock():
     steps = np.linalg.norm(np.diff(core.mapper.measurements[:, :2], axis=0), axis=1)
     np.testing.assert_allclose(steps, gait.step_length_m, atol=1e-9)
     assert core.t_s == pytest.approx(5.0 / gait.speed_mps) and core.cycle == 0
-    assert core.footstep_times_s == sorted(core.footstep_times_s)
+    times = core.footstep_log().column("t_s").tolist()
+    assert len(times) == n and times == sorted(times)
     iy, ix = core.grid.index_of(np.array([[2.5, 1.0], [4.0, 2.0], [2.5, 8.0]]))
     std = core.mapper.std_map()[iy, ix]
     assert max(std[:2]) < 0.35 * math.sqrt(5.0) and std[2] == pytest.approx(math.sqrt(5.0))
@@ -464,7 +465,8 @@ def test_risk_channel_of_every_observation_is_the_rovers_p_stuck_map(overrides):
         p_stuck = {r: env.estimated_maps(r).p_stuck for r in core.rover_names}
         worst = np.max(list(p_stuck.values()), axis=0)
         for a, o in obs.items():
-            is_scout, i = core._index[a]
+            is_scout = a in core.scout_names
+            i = (core.scout_names if is_scout else core.rover_names).index(a)
             pos = (core.scouts if is_scout else core.rovers)[i].pos_m
             iy, ix = core.grid.index_of(pos)
             expected = _window(worst if is_scout else p_stuck[a], int(iy), int(ix), k, 1.0)
@@ -500,6 +502,6 @@ def test_state_map_channels_are_the_mappers_maps(prior):
         rtol=0, atol=1e-7)
     np.testing.assert_allclose(maps[2], core.mapper.fitness_map(), rtol=0, atol=1e-7)
     # The float64 maps behind P(stuck) are the mapper's, to the bit.
-    np.testing.assert_array_equal(core._mean_ncm3, mean)
-    np.testing.assert_array_equal(core._std_ncm3, core.mapper.std_map())
+    np.testing.assert_array_equal(core.belief.mean_ncm3, mean)
+    np.testing.assert_array_equal(core.belief.std_ncm3, core.mapper.std_map())
     assert mean.std() > 0.01  # the footsteps moved the map off its prior

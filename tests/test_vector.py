@@ -216,15 +216,11 @@ def test_stacked_ground_lookup_returns_the_fields_own_values(points, seed):
     @dataclass
     class Plan:  # what _read_grounds needs of a StepPlan
         points_xy: np.ndarray
-        steps: object
-
-    @dataclass
-    class Steps:
-        xy: list
+        n_footsteps: int
 
     pts = np.array(points)
     feet = len(pts) // 2 + 1
-    plans = {i: Plan(pts + 0.1 * i, Steps([None] * feet)) for i in range(3)}
+    plans = {i: Plan(pts + 0.1 * i, feet) for i in range(3)}
 
     @dataclass
     class Env:  # the fallback path reads a field whose grid is not the stack's
@@ -250,7 +246,7 @@ def test_stacked_ground_lookup_returns_the_fields_own_values(points, seed):
 @pytest.mark.parametrize("scenario", ["white_sands", "ames_lhs1", "ames_chrono", "procedural"])
 def test_ground_stack_reads_every_scenario_as_its_field_does(scenario):
     from lsrc_env.config import config_from_dict
-    from lsrc_env.env.core import make_field
+    from lsrc_env.env.generator import make_field
 
     field = make_field(config_from_dict({"scenario": {"name": scenario}}),
                        np.random.default_rng(1))

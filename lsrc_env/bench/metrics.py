@@ -92,7 +92,7 @@ def row_key(row: dict[str, Any]) -> tuple[str, str, str, int]:
 
 def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stalls: int,
                 plan_ended: bool, path_length_m: float, time_s: float, slip_max: float,
-                mean_speed_mps: float, planning_time_s: float, trail: np.ndarray, dt_s: float,
+                mean_speed_mps: float, planning_time_s: float, slip: np.ndarray, dt_s: float,
                 p_stuck_at: np.ndarray, science_at_targets: np.ndarray,
                 footsteps: int) -> dict[str, Any]:
     """The metric columns of one finished run.
@@ -102,8 +102,7 @@ def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stal
             mean_speed_mps, planning_time_s: the run's result (``mission.RunResult``).
         stalls: number of the run's plans that reported a stall.
         plan_ended: the rover followed its plan to the end.
-        trail: (T, 5) the run's steps as the environment recorded them: time [s], x [m],
-            y [m], speed [m/s], TRUE slip at the step's start.
+        slip: (T,) the TRUE slip of each of the run's steps (the rover log's ``slip``).
         dt_s: environment time step [s].
         p_stuck_at: (T,) estimated P(stuck) of the map the planner used, at each step's end
             position (where the environment charges its risk penalty).
@@ -114,12 +113,12 @@ def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stal
         ``{column: value}`` for every column of :data:`COLUMNS` except the key, the config
         hash and ``error``.
     """
-    trail = np.asarray(trail, dtype=float).reshape(-1, 5)
+    slip = np.asarray(slip, dtype=float).reshape(-1)
     p_stuck_at = np.asarray(p_stuck_at, dtype=float)
     science = np.asarray(science_at_targets, dtype=float)
-    if p_stuck_at.shape != (len(trail),):
-        raise ValueError(f"p_stuck_at must have shape ({len(trail)},) (one value per trail "
-                         f"row), got {p_stuck_at.shape}")
+    if p_stuck_at.shape != slip.shape:
+        raise ValueError(f"p_stuck_at must have shape {slip.shape} (one value per step), got "
+                         f"{p_stuck_at.shape}")
     if science.shape != (goals_total,):
         raise ValueError(f"science_at_targets must have shape ({goals_total},), got "
                          f"{science.shape}")
@@ -128,7 +127,7 @@ def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stal
     success = goals_reached == goals_total and not immobilised
     outcome = ("success" if success else "immobilised" if immobilised
                else "plan_ended" if plan_ended else "time_limit")
-    steps = len(trail)
+    steps = len(slip)
     return {
         "success": success,
         "outcome": outcome,
@@ -142,7 +141,7 @@ def run_metrics(*, goals_reached: int, goals_total: int, immobilised: bool, stal
         "p_stuck_max": float(p_stuck_at.max()) if steps else math.nan,
         "p_stuck_cum_s": float(p_stuck_at.sum() * dt_s),
         "slip_max": float(slip_max),
-        "slip_cum_s": float(trail[:, 4].sum() * dt_s),
+        "slip_cum_s": float(slip.sum() * dt_s),
         "mean_speed_mps": float(mean_speed_mps),
         "science_reward": float(science[:goals_reached].sum()),
         "science_available": float(science.sum()),

@@ -372,17 +372,16 @@ def run_cell(cell: Cell) -> list[dict[str, Any]]:
             rows.append(key | {"planner": planner}
                         | failed_metrics(err, len(targets), footsteps, float(science.sum())))
             continue
-        state = run_env.core.rovers[run_env.core.rover_names.index(rover)]
-        trail = np.asarray(state.trail, dtype=float)
-        trail = trail[trail[:, 0] > t0_s]
+        log = run_env.core.rover_log(rover).table(after_s=t0_s)
         metrics = run_metrics(
             goals_reached=result.goals_reached, goals_total=result.goals_total,
             immobilised=result.stuck, stalls=sum(p.stalled for p in agent.plans),
             plan_ended=agent.finished,
             path_length_m=result.path_length_m, time_s=result.time_s,
             slip_max=result.max_slip, mean_speed_mps=result.mean_speed_mps,
-            planning_time_s=sum(p.planning_time_s for p in agent.plans), trail=trail,
-            dt_s=core.cfg.limits.dt_s, p_stuck_at=maps.sample(maps.p_stuck, trail[:, 1:3]),
+            planning_time_s=sum(p.planning_time_s for p in agent.plans), slip=log["slip"],
+            dt_s=core.cfg.limits.dt_s,
+            p_stuck_at=maps.sample(maps.p_stuck, np.column_stack([log["x_m"], log["y_m"]])),
             science_at_targets=science, footsteps=footsteps)
         rows.append(key | {"planner": planner} | metrics | {"error": ""})
     return rows

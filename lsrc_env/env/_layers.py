@@ -23,6 +23,28 @@ import numpy as np
 _KW = dict(cache=True, error_model="numpy")
 _njit = numba.njit(**_KW)
 
+#: log10 α range [log10 N/cm³] mapped onto [-1, 1] in channel 0 of the observations.
+LOG_ALPHA_RANGE = (-2.0, 2.0)
+
+
+@numba.njit(inline="always", **_KW)
+def _unit_range(log_alpha: float, log_lo: float, scale: float) -> float:
+    """``(log10 α − log_lo) · scale − 1``: log10 α onto [−1, 1] (scale = 2/(log_hi − log_lo))."""
+    log_alpha -= log_lo
+    log_alpha *= scale
+    log_alpha -= 1.0
+    return log_alpha
+
+
+def normalised_log_alpha(alpha_ncm3: float) -> float:
+    """Channel 0's value of one strength [N/cm³]: α clamped to :data:`LOG_ALPHA_RANGE`, log10,
+    onto [−1, 1]; the floats of the grid pass (:func:`refresh_layers` clamps, numpy's
+    ``log10``, :func:`write_log_channel`)."""
+    lo, hi = LOG_ALPHA_RANGE
+    clamped = np.array([min(max(float(alpha_ncm3), 10.0**lo), 10.0**hi)])
+    np.log10(clamped, out=clamped)
+    return float(_unit_range(clamped[0], lo, 2.0 / (hi - lo)))
+
 
 @numba.njit(inline="always", **_KW)
 def _gp_mean(w: np.ndarray, prior: float, j: int) -> float:
@@ -104,8 +126,4 @@ def write_log_channel(log_alpha: np.ndarray, log_lo: float, log_hi: float, padde
     scale = 2.0 / (log_hi - log_lo)
     for iy in range(ny):
         for ix in range(nx):
-            t = log_alpha[iy * nx + ix]
-            t -= log_lo
-            t *= scale
-            t -= 1.0
-            padded[0, pad + iy, pad + ix] = t
+            padded[0, pad + iy, pad + ix] = _unit_range(log_alpha[iy * nx + ix], log_lo, scale)

@@ -51,8 +51,7 @@ def render_frame(core, width_px: int = 960, height_px: int = 600) -> np.ndarray:
             ax.plot(tr[:, 0], tr[:, 1], "-", color="white", lw=0.6, alpha=0.8)
             ax.plot(*s.pos_m, "o", color="white", ms=3)
         for r in core.rovers:
-            tr = np.asarray(r.trail)
-            ax.plot(tr[:, 1], tr[:, 2], "-", color="orange", lw=1.0)
+            ax.plot(r.log.column("x_m"), r.log.column("y_m"), "-", color="orange", lw=1.0)
             ax.plot(*r.pos_m, "s", color="red" if r.stuck else "orange", ms=4)
         for route in core.routes_xy:  # goals of simulated and virtual rovers alike
             ax.plot(route[1:, 0], route[1:, 1], "*", color="gold", ms=7, mec="k", mew=0.4)

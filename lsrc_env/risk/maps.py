@@ -322,20 +322,27 @@ def risk_maps(mean_ncm3, std_ncm3, rover: RoverModel, threshold: float = 0.5) ->
 
 
 def stuck_probability(mean_ncm3: np.ndarray, std_ncm3: np.ndarray,
-                      critical_alpha_ncm3: float | np.ndarray) -> np.ndarray:
+                      critical_alpha_ncm3: float | np.ndarray, *,
+                      std_positive: bool = False) -> np.ndarray:
     """``P(α_true < α*)`` under N(mean, std²), elementwise: the ``p_stuck`` of
-    :func:`risk_maps` alone (the environment refreshes only this map every step).
+    :func:`risk_maps` alone (the environment evaluates it in its observation windows).
 
     Args:
         mean_ncm3: mean strength [N/cm³], any shape, no NaN.
         std_ncm3: std [N/cm³], same shape, >= 0 (not checked here).
         critical_alpha_ncm3: the rover's α* [N/cm³]; an array broadcasting against the maps
             (e.g. (R, 1, 1)) evaluates R rovers at once.
+        std_positive: the caller knows every std is > 0: skips the zero-std case (the
+            environment's per-step path, where that scan would cost more than Φ).
 
     Returns:
         Probabilities in [0, 1], of the broadcast shape; where std = 0, 1 if mean < α*
         else 0.
     """
+    if std_positive:
+        p_stuck = np.subtract(critical_alpha_ncm3, mean_ncm3)
+        p_stuck /= std_ncm3
+        return ndtr(p_stuck, out=p_stuck)
     with np.errstate(divide="ignore", invalid="ignore"):
         p_stuck = ndtr((critical_alpha_ncm3 - mean_ncm3) / std_ncm3)
     zero_std = std_ncm3 == 0

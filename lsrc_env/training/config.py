@@ -14,8 +14,13 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from lsrc_env.config import ConfigError, EnvConfig, ScoutRewardConfig, merge_overrides
-from lsrc_env.env.core import resolve_config
+from lsrc_env.config import (
+    ConfigError,
+    EnvConfig,
+    ScoutRewardConfig,
+    merge_overrides,
+    resolve_config,
+)
 
 __all__ = ["TrainConfig", "env_config", "load_train_config", "merge_train_overrides",
            "train_config_from_dict"]

@@ -38,8 +38,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from lsrc_env.config import EnvConfig, merge_overrides
-from lsrc_env.env.core import resolve_config
+from lsrc_env.config import EnvConfig, merge_overrides, resolve_config
 from lsrc_env.mission import rover_run
 from lsrc_env.risk.maps import risk_maps
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv

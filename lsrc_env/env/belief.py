@@ -1,0 +1,209 @@
+"""What the robot team knows: the scout-built maps and every layer derived from them.
+
+:class:`TeamBelief` holds one episode's derived layers of the team's kriging maps (the
+:class:`~lsrc_env.mapping.maps.StrengthMapper` of the :class:`~lsrc_env.env.types.EpisodeState`):
+the observation layers padded by half a window (so an agent's window is one slice), the
+float64 mean and std behind P(stuck), the strength variance the scout reward reads, P(stuck)
+windows, each rover's full risk maps and the science map. Nothing here reads the true field.
+
+Cost model (``docs/notes/performance.md``): after each footstep :meth:`TeamBelief.refresh`
+rewrites the mean, std and fitness layers in one compiled pass (``env/_layers.py``); P(stuck)
+is evaluated only where it is read (the agents' windows, cached until the maps change), and
+a rover's full risk maps and the state's risk channel only on their first read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lsrc_env.env._layers import (
+    LOG_ALPHA_RANGE,
+    normalised_log_alpha,
+    refresh_layers,
+    write_log_channel,
+)
+from lsrc_env.mapping.maps import MapGrid, StrengthMapper
+from lsrc_env.risk.maps import RiskMaps, RoverModel, risk_maps, stuck_probability
+from lsrc_env.science import ScienceWeights, science_reward
+
+__all__ = ["N_MAP_CHANNELS", "EstimatedMaps", "TeamBelief"]
+
+#: Map channels of the observation windows and the state: strength mean (normalised log10 α),
+#: latent std / √C, fitness R², P(stuck) (the agent's own rover or the worst rover).
+N_MAP_CHANNELS = 4
+MAP_CHANNELS = ("mean", "std", "fitness", "p_stuck")
+
+
+@dataclass(frozen=True)
+class EstimatedMaps:
+    """What a robot team can know at a moment: the scout-built maps and a rover's risk.
+
+    Handed to baseline agents and planners; it never contains the true field.
+
+    Attributes:
+        x_m: (nx,) and y_m: (ny,) map cell centres.
+        mean_ncm3, std_ncm3, fitness: (ny, nx) kriging maps (std is the latent std).
+        slip, speed_mps, p_stuck: (ny, nx) the rover's predicted slip, speed and P(stuck),
+            or None for a scout.
+        obstacle: (ny, nx) bool, p_stuck above the configured threshold (None for a scout).
+        n_measurements: footsteps behind the maps.
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    mean_ncm3: np.ndarray
+    std_ncm3: np.ndarray
+    fitness: np.ndarray
+    slip: np.ndarray | None
+    speed_mps: np.ndarray | None
+    p_stuck: np.ndarray | None
+    obstacle: np.ndarray | None
+    n_measurements: int
+
+
+class TeamBelief:
+    """Derived layers of one episode's maps (module docstring).
+
+    Args:
+        grid: the map grid.
+        mapper: the team's mapper (read, never written here).
+        window_cells: k, the side of the observation windows (odd).
+        signal_var: the strength GP's signal variance C (channel 1 is std/√C).
+        critical_alpha_ncm3: (u,) the distinct critical strengths of the configured rovers.
+        rover_models: one model per configured rover (risk maps).
+        risk_threshold: P(stuck) above which a cell is an obstacle.
+        steep: (ny, nx) bool, cells whose slope exceeds the rovers' limit (obstacles too).
+        science_weights: the science reward's weights.
+
+    Outside the field the layers read the prior strength, full uncertainty, fitness 1 and
+    P(stuck) 1 (impassable): the float64 border is mean −inf, std 1.
+    """
+
+    def __init__(self, grid: MapGrid, mapper: StrengthMapper, window_cells: int,
+                 signal_var: float, critical_alpha_ncm3: np.ndarray,
+                 rover_models: list[RoverModel], risk_threshold: float, steep: np.ndarray,
+                 science_weights: ScienceWeights) -> None:
+        self.grid = grid
+        self.mapper = mapper
+        self.window = k = window_cells
+        self.inv_sqrt_signal_var = 1.0 / math.sqrt(signal_var)
+        self.critical_alpha = critical_alpha_ncm3
+        self.rover_models = rover_models
+        self.risk_threshold = risk_threshold
+        self.steep = steep
+        self.science_weights = science_weights
+        p = k // 2
+        ny, nx = grid.shape
+        self.interior = (slice(p, p + ny), slice(p, p + nx))
+        self.padded = np.ones((N_MAP_CHANNELS, ny + 2 * p, nx + 2 * p), dtype=np.float32)
+        self.padded[(3, *self.interior)] = 0.0  # no rovers: nothing to get stuck on
+        self.padded_mean = np.full((ny + 2 * p, nx + 2 * p), -np.inf)
+        self.padded_std = np.ones((ny + 2 * p, nx + 2 * p))
+        self.var = np.empty(ny * nx)  # max(var, 0) of the strength GP (the scout reward's)
+        self._log_mean = np.empty(ny * nx)  # scratch: log10 of the clamped mean
+        self._risk_windows: dict[tuple[int, int, int], np.ndarray] = {}
+        self._risk: list[RiskMaps] | None = None
+        self._state_risk_stale = True
+        self._border_prior: float | None = None  # the prior the border of channel 0 holds
+        self._std_positive = False
+
+    @property
+    def mean_ncm3(self) -> np.ndarray:
+        """(ny, nx) view of the float64 mean map behind the layers (a view into the padded
+        array, so that a deep copy keeps it there)."""
+        return self.padded_mean[self.interior]
+
+    @property
+    def std_ncm3(self) -> np.ndarray:
+        """(ny, nx) view of the float64 latent std map behind the layers."""
+        return self.padded_std[self.interior]
+
+    def prior_value(self) -> float:
+        """The strength prior in effect [N/cm³] (1 before a running prior has data)."""
+        v = self.mapper.alpha_gp.prior_mean_value
+        return 1.0 if not np.isfinite(v) else float(v)
+
+    def refresh(self) -> None:
+        """Recompute the map layers after new measurements (one compiled pass)."""
+        gp, fit = self.mapper.alpha_gp, self.mapper.fitness_gp
+        prior = self.prior_value()
+        if prior != self._border_prior:
+            # The border reads the prior, which moves with a running prior mean (this fills
+            # the interior of channel 0 too; the refresh below rewrites it).
+            self.padded[0] = normalised_log_alpha(prior)
+            self._border_prior = prior
+        pad, log_mean = self.window // 2, self._log_mean
+        self._std_positive = refresh_layers(
+            *gp.grid_weights, gp.prior_mean_value, fit.grid_weights[0], fit.prior_mean_value,
+            self.inv_sqrt_signal_var, *LOG_ALPHA_RANGE, self.mean_ncm3, self.std_ncm3,
+            self.var, log_mean, self.padded, pad)
+        np.log10(log_mean, out=log_mean)
+        write_log_channel(log_mean, *LOG_ALPHA_RANGE, self.padded, pad)
+        self._risk = None
+        self._risk_windows.clear()
+        self._state_risk_stale = True
+
+    def risk_window(self, u: int, iy: int, ix: int) -> np.ndarray:
+        """(k, k) float64 P(stuck) at the ``u``-th distinct critical strength in the window
+        centred on cell ``(iy, ix)`` (1 outside the field); cached until the maps change."""
+        key = (u, iy, ix)
+        win = self._risk_windows.get(key)
+        if win is None:
+            k = self.window
+            win = stuck_probability(self.padded_mean[iy:iy + k, ix:ix + k],
+                                    self.padded_std[iy:iy + k, ix:ix + k],
+                                    self.critical_alpha[u], std_positive=self._std_positive)
+            self._risk_windows[key] = win
+        return win
+
+    def state_maps(self) -> np.ndarray:
+        """(4, ny, nx) float32 view of the map channels at map resolution, the risk channel
+        the worst configured rover's P(stuck) (filled on the first read after a refresh)."""
+        maps = self.padded[(slice(None), *self.interior)]
+        if self._state_risk_stale and len(self.critical_alpha):
+            # Rounding to float32 commutes with max.
+            maps[3] = stuck_probability(self.mean_ncm3, self.std_ncm3,
+                                        self.critical_alpha[:, None, None]).max(axis=0)
+        self._state_risk_stale = False
+        return maps
+
+    @property
+    def risk(self) -> list[RiskMaps]:
+        """Each configured rover's risk maps from the current estimated maps.
+
+        Computed on the first read after the maps change. Obstacles: P(stuck) above the
+        threshold, or slopes above the rovers' limit (LiDAR, known before scouting; the
+        paper's rover corridors are where slope < 15°).
+        """
+        if self._risk is None:
+            self._risk = [dataclasses.replace(r, obstacle=r.obstacle | self.steep)
+                          for r in (risk_maps(self.mean_ncm3, self.std_ncm3, m,
+                                              threshold=self.risk_threshold)
+                                    for m in self.rover_models)]
+        return self._risk
+
+    def estimated_maps(self, rover_index: int | None) -> EstimatedMaps:
+        """The maps a scout (``rover_index`` None) or rover ``rover_index`` may use."""
+        g, mapper = self.grid, self.mapper
+        common = dict(x_m=g.x_m.copy(), y_m=g.y_m.copy(), mean_ncm3=mapper.mean_map(),
+                      std_ncm3=mapper.std_map(), fitness=mapper.fitness_map(),
+                      n_measurements=mapper.n_measurements)
+        if rover_index is None:
+            return EstimatedMaps(slip=None, speed_mps=None, p_stuck=None, obstacle=None,
+                                 **common)
+        r = self.risk[rover_index]
+        return EstimatedMaps(slip=r.slip.copy(), speed_mps=r.speed_mps.copy(),
+                             p_stuck=r.p_stuck.copy(), obstacle=r.obstacle.copy(), **common)
+
+    def science_map(self) -> np.ndarray:
+        """Science reward (ny, nx) from the current maps; the hypothesis is the GP's prior
+        mean (the scenario prior, or the running mean of the measurements)."""
+        mapper = self.mapper
+        return science_reward(mapper.mean_map(), mapper.std_map(),
+                              fitness=mapper.fitness_map(),
+                              hypothesis=np.full(self.grid.shape, self.prior_value()),
+                              weights=self.science_weights)

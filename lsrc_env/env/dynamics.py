@@ -1,0 +1,241 @@
+"""How the robots move and sense: the scouts' walk and footsteps, the rovers' ground truth.
+
+**Scouts** (:class:`ScoutDynamics`): a scout walks its command times its gait's speed,
+straight, inside the field; it measures at every footstep it passes (a footstep every step
+length): a simulated force–depth press at the TRUE ground there, then the estimator
+(:func:`lsrc_env.sensing.footstep.measure_ground`), the sensor noise drawn in footstep order.
+
+**Rovers** (:class:`RoverDynamics`): what a rover really does on the TRUE ground under it is
+the environment's ground truth, one swappable part. A model names where it reads the ground
+(:meth:`RoverDynamics.contact_points`, e.g. its wheels or legs) and turns that ground and a
+command into motion (:meth:`RoverDynamics.move`). The planners' risk models
+(:mod:`lsrc_env.risk`) only approximate it. :class:`RiskModelTruth` is the world in which the
+truth IS the planners' model (the rover moves at the slip its own risk model gives at the
+true strength under its centre): useful to separate map error from model error.
+
+Task bookkeeping shared by every truth model: goals reached along a step's segment
+(:func:`advance_goals`) and immobilisation (:func:`immobilised`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from lsrc_env.env.types import EpisodeState, RoverState
+from lsrc_env.geometry import point_segment_distance
+from lsrc_env.risk.maps import RoverModel
+from lsrc_env.sensing.footstep import SPIRIT_TOE, Gait, measure_ground
+
+__all__ = ["EDGE_M", "Footsteps", "RiskModelTruth", "RoverDynamics", "ScoutDynamics",
+           "advance_goals", "clamp_xy", "goal_distance", "immobilised"]
+
+#: Agents stay this far inside the field edge [m].
+EDGE_M = 1e-6
+
+
+def clamp_xy(extent: tuple[float, float, float, float], x: float, y: float
+             ) -> tuple[float, float, bool]:
+    """``(x, y)`` moved inside ``extent`` (by :data:`EDGE_M`), in Python floats, and whether
+    it had to be moved."""
+    xmin, xmax, ymin, ymax = extent
+    qx = min(max(x, xmin + EDGE_M), xmax - EDGE_M)
+    qy = min(max(y, ymin + EDGE_M), ymax - EDGE_M)
+    return qx, qy, qx != x or qy != y
+
+
+@dataclass
+class Footsteps:
+    """Footsteps noted during one step (or one survey), not yet measured or mapped."""
+
+    xy: list = field(default_factory=list)
+    scout: list = field(default_factory=list)  # index of the scout that made each footstep
+    alpha_ncm3: list = field(default_factory=list)
+    r2: list = field(default_factory=list)
+    walked_m: list = field(default_factory=list)  # scout odometer at each footstep
+
+
+class ScoutDynamics:
+    """The scouts' walk and footstep sensing.
+
+    Args:
+        gaits: one :class:`~lsrc_env.sensing.footstep.Gait` per scout (speed, step length,
+            press and noise).
+    """
+
+    def __init__(self, gaits: list[Gait]) -> None:
+        self.gaits = gaits
+
+    def speed_mps(self, i: int) -> float:
+        """Scout ``i``'s top speed (its gait's) [m/s]."""
+        return self.gaits[i].speed_mps
+
+    def walk(self, state: EpisodeState, i: int, tx: float, ty: float,
+             steps: Footsteps) -> None:
+        """Walk scout ``i`` straight toward ``(tx, ty)`` (inside the field) until it is reached
+        or the budget is spent, noting a footstep every step length on the way."""
+        s = state.scouts[i]
+        px, py = s.pos_m.tolist()
+        sx, sy = tx - px, ty - py
+        length = math.hypot(sx, sy)
+        dist = min(length, s.budget_m - s.walked_m)
+        if dist <= 0:
+            return
+        ux, uy = sx / length, sy / length
+        walked = 0.0
+        while s.to_next_step_m <= dist - walked:
+            walked += s.to_next_step_m
+            steps.xy.append((px + ux * walked, py + uy * walked))
+            steps.scout.append(i)
+            steps.walked_m.append(s.walked_m + walked)
+            s.footsteps += 1
+            s.to_next_step_m = s.step_length_m
+        s.to_next_step_m -= dist - walked
+        s.pos_m = np.array([px + ux * dist, py + uy * dist])
+        s.walked_m += dist
+        if s.walked_m >= s.budget_m - 1e-9:
+            s.done = True
+
+    def move(self, state: EpisodeState, i: int, act: np.ndarray, dt: float,
+             extent: tuple[float, float, float, float], steps: Footsteps) -> bool:
+        """One step of scout ``i`` at ``act`` (unit disc) × gait speed for ``dt`` [s], its
+        footsteps noted in ``steps``; True if the command left the field."""
+        s = state.scouts[i]
+        ax, ay = act.tolist()
+        v = self.gaits[i].speed_mps
+        px, py = s.pos_m.tolist()
+        tx, ty, off_field = clamp_xy(extent, px + ax * v * dt, py + ay * v * dt)
+        self.walk(state, i, tx, ty, steps)
+        qx, qy = s.pos_m.tolist()
+        s.vel_mps = np.array([(qx - px) / dt, (qy - py) / dt])
+        s.log.append(state.t_s + dt, qx, qy, s.walked_m, s.footsteps)
+        return off_field
+
+    def measure(self, state: EpisodeState, steps: Footsteps, alpha: np.ndarray,
+                strength: np.ndarray, thickness: np.ndarray) -> np.ndarray:
+        """Measure the TRUE ground at the noted footsteps: one simulated press and fit each,
+        the sensor noise drawn in footstep order. ``alpha`` (k,) may go on past the
+        footsteps (the rovers' contact points); that rest is returned."""
+        feet = len(steps.xy)
+        if feet:
+            start = 0
+            for i, run in itertools.groupby(steps.scout):
+                stop = start + len(list(run))
+                for est in measure_ground(alpha[start:stop], strength[start:stop],
+                                          thickness[start:stop], state.rng_sensor,
+                                          gait=self.gaits[i], toe=SPIRIT_TOE):
+                    steps.alpha_ncm3.append(est.alpha_ncm3)
+                    steps.r2.append(est.r2)
+                start = stop
+        return alpha[feet:]
+
+
+@runtime_checkable
+class RoverDynamics(Protocol):
+    """A ground-truth model of rover motion: the part another physics replaces.
+
+    A model is configured for the episode's rovers (one locomotion model each) and acts on
+    :class:`~lsrc_env.env.types.RoverState` objects. Per step the environment asks each
+    moving rover for its :meth:`contact_points`, reads the TRUE strength there (one batched
+    read for the whole step), and calls :meth:`move`.
+    """
+
+    name: str
+
+    def reset(self, state: EpisodeState) -> None:
+        """Set up the per-rover truth state (``RoverState.contact``) of a new episode."""
+
+    def n_contacts(self, i: int) -> int:
+        """How many ground points rover ``i`` reads per step."""
+
+    def contact_points(self, rover: RoverState, i: int) -> list[list[float]]:
+        """Where rover ``i`` reads the ground this step: ``n_contacts(i)`` points ``[x, y]``
+        [m] (world frame), from its pose before the step."""
+
+    def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
+             alpha_ncm3: np.ndarray) -> tuple[float, float, float, float]:
+        """Advance rover ``i`` toward ``target_xy`` (where its command would take it on firm
+        ground, inside the field) over ``dt`` [s] on the TRUE strength ``alpha_ncm3``
+        (n_contacts,) [N/cm³] under its contacts.
+
+        Returns:
+            ``(x, y, slip, extra)``: the position reached [m], the slip in [0, 1] (1 = no
+            progress), and model detail for the log as ``(sinkage_m, torque_nm)`` (NaN where
+            the model does not resolve it).
+        """
+
+
+class RiskModelTruth:
+    """The truth is the planner's own risk model: each rover moves at the slip its risk
+    model gives at the TRUE strength under its centre (``truth.model: risk_model``).
+
+    Args:
+        models: one :class:`~lsrc_env.risk.maps.RoverModel` per rover.
+    """
+
+    name = "risk_model"
+
+    def __init__(self, models: list[RoverModel]) -> None:
+        self.models = models
+        self._v_max = [m.nominal_speed_mps for m in models]
+
+    def reset(self, state: EpisodeState) -> None:
+        pass
+
+    def n_contacts(self, i: int) -> int:
+        return 1
+
+    def contact_points(self, rover: RoverState, i: int) -> list[list[float]]:
+        return [rover.pos_m.tolist()]
+
+    def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
+             alpha_ncm3: np.ndarray) -> tuple[float, float, float, float]:
+        perf = self.models[i].performance(float(alpha_ncm3[0]))
+        px, py = rover.pos_m.tolist()
+        ratio = perf.speed_mps / self._v_max[i]
+        qx, qy = px + (target_xy[0] - px) * ratio, py + (target_xy[1] - py) * ratio
+        torque = math.nan if perf.torque_nm is None else perf.torque_nm
+        return qx, qy, perf.slip, (math.nan, torque)
+
+
+def advance_goals(rover: RoverState, p0: tuple[float, float], p1: tuple[float, float],
+                  t_s: float, tolerance_m: float) -> int:
+    """Count the goals reached on the step's segment ``p0``–``p1`` (a goal counts when the
+    segment passes within ``tolerance_m``: no overshooting), in order; returns how many."""
+    reached = 0
+    while (rover.goal_idx < len(rover.goals_xy) and point_segment_distance(
+            rover.goals_xy[rover.goal_idx].tolist(), p0, p1) <= tolerance_m):
+        rover.goal_idx += 1
+        rover.goal_times_s.append(t_s)
+        reached += 1
+    return reached
+
+
+def goal_distance(rover: RoverState) -> float:
+    """Distance [m] from the rover to its current goal (0 once every goal is reached)."""
+    if rover.goal_idx >= len(rover.goals_xy):
+        return 0.0
+    gx, gy = rover.goals_xy[rover.goal_idx].tolist()
+    px, py = rover.pos_m.tolist()
+    # np.hypot, not math.hypot: they round differently in the last bit, and recorded
+    # episodes are compared to the bit across versions.
+    return float(np.hypot(gx - px, gy - py))
+
+
+def immobilised(rover: RoverState, min_progress_m: float) -> bool:
+    """Sustained near-zero motion over the window while commanded firmly.
+
+    Motion is the distance driven (summed over steps), not the net displacement: a rover that
+    turns back and forth on firm ground is badly steered, not immobilised. The command counts
+    as far as the field edge lets it: pushing against the edge is not immobilisation either.
+    """
+    h = rover.history
+    if len(h) < h.maxlen:
+        return False
+    if sum(row[0] for row in h) >= min_progress_m:
+        return False  # a moving rover: decided by the first sum alone
+    return sum(row[1] for row in h) / len(h) >= 0.5

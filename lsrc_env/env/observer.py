@@ -1,0 +1,224 @@
+"""Observations and the global state, with a named layout of every block.
+
+Every entry comes from the scout-built maps (:class:`~lsrc_env.env.belief.TeamBelief`) and
+the agents' own kinematics; none from the true field. Layouts (all float32 in [-1, 1]):
+
+- scout: ``x, y, vx, vy, budget_left``, then four k×k egocentric map windows;
+- rover: ``x, y, vx, vy, goal_dx, goal_dy, goals_left``, then the same windows with its own
+  P(stuck) in the fourth;
+- state: per agent ``x, y, vx, vy, alive``, then the four map channels at map resolution.
+
+Positions are normalised by the field half-extent, velocities by the agent's top speed, goal
+vectors by the field diagonal. Windows are channel-major (``mean``: log10 α over [-2, 2]
+onto [-1, 1]; ``std``: latent std / √C; ``fitness``: R²; ``p_stuck``), centred on the
+agent's map cell; outside the field they read the prior strength, full uncertainty,
+fitness 1 and P(stuck) 1. :meth:`Observer.layout` names each block and its slice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lsrc_env.env.belief import MAP_CHANNELS, N_MAP_CHANNELS, TeamBelief
+from lsrc_env.env.types import EpisodeState
+from lsrc_env.geometry import UniformGrid
+
+__all__ = ["ObsBlock", "ObservationLayout", "Observer"]
+
+SCOUT_HEAD = ("x", "y", "vx", "vy", "budget_left")
+ROVER_HEAD = ("x", "y", "vx", "vy", "goal_dx", "goal_dy", "goals_left")
+_HEAD_DOC = {
+    "x": "x position / field half-width (centred)",
+    "y": "y position / field half-height (centred)",
+    "vx": "x velocity / top speed", "vy": "y velocity / top speed",
+    "budget_left": "1 - walked / walking budget",
+    "goal_dx": "current goal x offset / field diagonal",
+    "goal_dy": "current goal y offset / field diagonal",
+    "goals_left": "1 - goals reached / goals",
+    "alive": "1 while the agent acts",
+}
+_MAP_DOC = {
+    "mean": "estimated strength: log10 α over [-2, 2] onto [-1, 1]",
+    "std": "latent std / sqrt(signal variance), clipped to 1",
+    "fitness": "estimated model fitness R²",
+    "p_stuck": "estimated P(stuck) (own rover; scouts and state: worst rover)",
+}
+
+
+@dataclass(frozen=True)
+class ObsBlock:
+    """One named block of an observation or state vector.
+
+    Attributes:
+        name: e.g. ``"x"``, ``"map/mean"``, ``"rover_0/vx"``.
+        start, stop: its slice of the vector.
+        shape: the block's shape (``()`` for a scalar, ``(k, k)`` for a window).
+        description: what it holds and how it is normalised.
+    """
+
+    name: str
+    start: int
+    stop: int
+    shape: tuple[int, ...]
+    description: str
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.start, self.stop)
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """The named blocks of a vector, in order; ``layout["map/mean"]`` is that block's slice.
+
+    Attributes:
+        blocks: the blocks, contiguous from 0 to :attr:`size`.
+    """
+
+    blocks: tuple[ObsBlock, ...]
+
+    @property
+    def size(self) -> int:
+        return self.blocks[-1].stop if self.blocks else 0
+
+    @property
+    def names(self) -> list[str]:
+        return [b.name for b in self.blocks]
+
+    def __getitem__(self, name: str) -> slice:
+        for b in self.blocks:
+            if b.name == name:
+                return b.slice
+        raise KeyError(f"no block {name!r}; blocks are {self.names}")
+
+    def split(self, vector: np.ndarray) -> dict[str, np.ndarray]:
+        """``{name: value}`` of a vector of this layout (scalars as 0-d arrays, windows
+        reshaped)."""
+        v = np.asarray(vector)
+        if v.shape != (self.size,):
+            raise ValueError(f"vector must have shape ({self.size},), got {v.shape}")
+        return {b.name: v[b.slice].reshape(b.shape) for b in self.blocks}
+
+    @classmethod
+    def build(cls, parts: list[tuple[str, tuple[int, ...], str]]) -> ObservationLayout:
+        blocks, start = [], 0
+        for name, shape, doc in parts:
+            stop = start + math.prod(shape)
+            blocks.append(ObsBlock(name, start, stop, shape, doc))
+            start = stop
+        return cls(tuple(blocks))
+
+
+class Observer:
+    """Builds observations and the state from an episode (module docstring).
+
+    Args:
+        window_cells: k, the side of the map windows (odd).
+        scout_speeds_mps: each scout's top speed; rover_speeds_mps: each rover's.
+        rover_risk_index: per rover, the index of its critical strength among the distinct
+            ones (:attr:`TeamBelief.critical_alpha`); scouts read the worst of them.
+    """
+
+    def __init__(self, window_cells: int, scout_speeds_mps: list[float],
+                 rover_speeds_mps: list[float], rover_risk_index: list[int]) -> None:
+        self.window = window_cells
+        self.scout_speeds = scout_speeds_mps
+        self.rover_speeds = rover_speeds_mps
+        self.rover_risk_index = rover_risk_index
+        self._norm = (0.0, 1.0, 0.0, 1.0, 1.0)
+        self.cells: UniformGrid | None = None
+
+    def reset(self, state: EpisodeState) -> None:
+        """Take the episode's map grid (cell lookup) and field extent (normalisation:
+        centre, half-extent, diagonal)."""
+        self.cells = UniformGrid(state.grid.x_m, state.grid.y_m)
+        xmin, xmax, ymin, ymax = state.field.extent
+        self._norm = (0.5 * (xmin + xmax), 0.5 * (xmax - xmin), 0.5 * (ymin + ymax),
+                      0.5 * (ymax - ymin), math.hypot(xmax - xmin, ymax - ymin))
+
+    # ------------------------------------------------------------------ layouts
+    def layout(self, scout: bool) -> ObservationLayout:
+        """The layout of a scout's (``scout``) or a rover's observation."""
+        k = self.window
+        head = SCOUT_HEAD if scout else ROVER_HEAD
+        return ObservationLayout.build(
+            [(h, (), _HEAD_DOC[h]) for h in head]
+            + [(f"map/{c}", (k, k), _MAP_DOC[c]) for c in MAP_CHANNELS])
+
+    def state_layout(self, agents: list[str], grid_shape: tuple[int, int]
+                     ) -> ObservationLayout:
+        """The layout of the global state for ``agents`` (scouts first, then rovers)."""
+        per_agent = ("x", "y", "vx", "vy", "alive")
+        return ObservationLayout.build(
+            [(f"{a}/{h}", (), _HEAD_DOC[h]) for a in agents for h in per_agent]
+            + [(f"map/{c}", grid_shape, _MAP_DOC[c]) for c in MAP_CHANNELS])
+
+    def obs_size(self, scout: bool) -> int:
+        return (len(SCOUT_HEAD) if scout else len(ROVER_HEAD)) + N_MAP_CHANNELS * self.window**2
+
+    # ------------------------------------------------------------------ vectors
+    def observe(self, state: EpisodeState, belief: TeamBelief, scout: bool, i: int,
+                out: np.ndarray | None = None) -> np.ndarray:
+        """Observation of scout or rover ``i`` (float32, every entry in [-1, 1]).
+
+        ``out``: a float32 array of :meth:`obs_size` to fill (e.g. a row of a batch buffer)
+        instead of a new one; it is returned.
+        """
+        cx, sx, cy, sy, diag = self._norm
+        k = self.window
+        if scout:
+            s = state.scouts[i]
+            vmax = self.scout_speeds[i]
+            px, py = s.pos_m.tolist()
+            vx, vy = s.vel_mps.tolist()
+            head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax,
+                    1.0 - s.walked_m / s.budget_m]
+            risks = range(len(belief.critical_alpha))  # the worst rover's risk
+        else:
+            r = state.rovers[i]
+            vmax = self.rover_speeds[i]
+            px, py = r.pos_m.tolist()
+            vx, vy = r.vel_mps.tolist()
+            gx = gy = 0.0
+            if r.goal_idx < len(r.goals_xy):
+                gx, gy = r.goals_xy[r.goal_idx].tolist()
+                gx, gy = (gx - px) / diag, (gy - py) / diag
+            head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax, gx, gy,
+                    1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
+            risks = (self.rover_risk_index[i],)
+        iy, ix = self.cells.cell_of(px, py)
+        size = len(head) + N_MAP_CHANNELS * k * k
+        if out is None:
+            out = np.empty(size, dtype=np.float32)
+        elif out.shape != (size,) or out.dtype != np.float32:
+            raise ValueError(f"out must be a float32 array of shape ({size},), got "
+                             f"{out.dtype} {out.shape}")
+        # Clipping in float64 and then rounding to float32 is rounding and then clipping (±1
+        # are float32 numbers), so the list is clipped in Python.
+        out[:len(head)] = [min(max(h, -1.0), 1.0) for h in head]
+        # Window k×k centred on the agent's cell: the layers are padded by k // 2.
+        win = out[len(head):].reshape(N_MAP_CHANNELS, k, k)
+        win[:] = belief.padded[:, iy:iy + k, ix:ix + k]
+        if len(risks) == 1:
+            win[3] = belief.risk_window(risks[0], iy, ix)
+        elif risks:  # rounding to float32 commutes with max
+            win[3] = np.max([belief.risk_window(u, iy, ix) for u in risks], axis=0)
+        return out
+
+    def state(self, state: EpisodeState, belief: TeamBelief) -> np.ndarray:
+        """Global view for centralised critics (:meth:`state_layout`)."""
+        cx, sx, cy, sy, _ = self._norm
+        rows = []
+        for i, s in enumerate(state.scouts):
+            v = self.scout_speeds[i]
+            rows += [(s.pos_m[0] - cx) / sx, (s.pos_m[1] - cy) / sy, s.vel_mps[0] / v,
+                     s.vel_mps[1] / v, float(not s.done)]
+        for i, r in enumerate(state.rovers):
+            v = self.rover_speeds[i]
+            rows += [(r.pos_m[0] - cx) / sx, (r.pos_m[1] - cy) / sy, r.vel_mps[0] / v,
+                     r.vel_mps[1] / v, float(not r.done)]
+        return np.concatenate([np.clip(np.asarray(rows, dtype=np.float32), -1, 1),
+                               belief.state_maps().ravel()]).astype(np.float32)

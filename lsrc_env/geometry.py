@@ -1,0 +1,201 @@
+"""Planar geometry shared by every stage: uniform grids and distances to segments.
+
+One grid convention holds across the package (docs/DESIGN.md): arrays are indexed
+``[iy, ix]`` with shape ``(ny, nx)``; ``x_m`` (nx,) and ``y_m`` (ny,) are cell-centre
+coordinates in metres, uniformly spaced, increasing; points are arrays of shape ``(..., 2)``
+holding ``(x, y)`` in metres. :class:`UniformGrid` holds that geometry (axis validation,
+extent, cell index, cell-centre points); fields, maps, planning maps and the environment
+use it instead of repeating the arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+__all__ = ["UniformGrid", "coordinate_axis", "point_segment_distance", "polyline_distance",
+           "segment_distance"]
+
+_SPACING_RTOL = 1e-6
+
+
+def coordinate_axis(values: Any, name: str, min_size: int = 2) -> np.ndarray:
+    """A validated cell-centre axis: 1-D, finite, strictly increasing, uniformly spaced.
+
+    Args:
+        values: the cell centres [m].
+        name: the argument's name, for the error message.
+        min_size: fewest centres allowed (1 allows a single-cell axis).
+
+    Returns:
+        A read-only float64 copy.
+
+    Raises:
+        ValueError: naming ``name`` and what is wrong.
+    """
+    axis = np.array(values, dtype=float)
+    if axis.ndim != 1 or axis.size < min_size:
+        raise ValueError(f"{name} must be a 1-D array of at least {min_size} cell centre"
+                         f"{'s' if min_size > 1 else ''}, got shape {axis.shape}")
+    if not np.all(np.isfinite(axis)):
+        raise ValueError(f"{name} must be finite")
+    if axis.size > 1:
+        steps = np.diff(axis)
+        spacing = float(steps.mean())
+        if spacing <= 0 or np.any(steps <= 0):
+            raise ValueError(f"{name} must be strictly increasing")
+        if np.max(np.abs(steps - spacing)) > _SPACING_RTOL * spacing:
+            raise ValueError(f"{name} must be uniformly spaced (steps range "
+                             f"{steps.min():.6g}..{steps.max():.6g} m)")
+    axis.setflags(write=False)
+    return axis
+
+
+@dataclass(frozen=True, eq=False)
+class UniformGrid:
+    """Cell centres of a uniform grid and the arithmetic on them.
+
+    Attributes:
+        x_m: (nx,) cell-centre x [m], uniformly spaced, increasing.
+        y_m: (ny,) cell-centre y [m].
+
+    A single-cell axis is allowed (its extent is the centre itself, ±0). The spacing of an
+    axis is its first step ``c[1] - c[0]``: the grids here are built by ``arange``/``linspace``
+    arithmetic, for which that is the spacing to the last bit that every reader used.
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x_m", coordinate_axis(self.x_m, "x_m", min_size=1))
+        object.__setattr__(self, "y_m", coordinate_axis(self.y_m, "y_m", min_size=1))
+
+    @classmethod
+    def from_extent(cls, xmin: float, xmax: float, ymin: float, ymax: float,
+                    resolution_m: float) -> UniformGrid:
+        """Grid whose cells tile ``[xmin, xmax] × [ymin, ymax]`` (cell edges, metres).
+
+        The number of cells per axis is ``round(width / resolution_m)`` (at least 1), so the
+        actual spacing can differ slightly from ``resolution_m`` when the extent is not a
+        multiple of it.
+
+        Raises:
+            ValueError: an empty or non-finite extent, or ``resolution_m`` not finite > 0.
+        """
+        bounds = np.array([xmin, xmax, ymin, ymax], dtype=float)
+        if not np.all(np.isfinite(bounds)) or xmax <= xmin or ymax <= ymin:
+            raise ValueError(f"extent must be finite with xmin < xmax and ymin < ymax, got "
+                             f"({float(xmin):g}, {float(xmax):g}, {float(ymin):g}, "
+                             f"{float(ymax):g})")
+        if not (isinstance(resolution_m, (int, float, np.floating, np.integer))
+                and math.isfinite(resolution_m) and resolution_m > 0):
+            raise ValueError(f"resolution_m must be finite and > 0, got {resolution_m!r}")
+
+        def centres(lo: float, hi: float) -> np.ndarray:
+            count = max(1, round((hi - lo) / resolution_m))
+            return lo + (np.arange(count) + 0.5) * ((hi - lo) / count)
+
+        return cls(centres(xmin, xmax), centres(ymin, ymax))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(ny, nx)``."""
+        return (self.y_m.size, self.x_m.size)
+
+    @property
+    def size(self) -> int:
+        """Number of cells G = ny·nx."""
+        return self.y_m.size * self.x_m.size
+
+    @cached_property
+    def spacing_m(self) -> tuple[float, float]:
+        """Cell size ``(dx, dy)`` [m] (1.0 along a single-cell axis, where it is unused)."""
+        return (float(self.x_m[1] - self.x_m[0]) if self.x_m.size > 1 else 1.0,
+                float(self.y_m[1] - self.y_m[0]) if self.y_m.size > 1 else 1.0)
+
+    @cached_property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of the cell edges [m] (matplotlib ``extent`` order)."""
+        def edges(c: np.ndarray) -> tuple[float, float]:
+            half = 0.5 * (c[1] - c[0]) if c.size > 1 else 0.0
+            return float(c[0] - half), float(c[-1] + half)
+
+        return (*edges(self.x_m), *edges(self.y_m))
+
+    @cached_property
+    def xy(self) -> np.ndarray:
+        """(G, 2) cell centres [m], row-major: ``xy[iy * nx + ix]`` (read-only)."""
+        xx, yy = np.meshgrid(self.x_m, self.y_m)
+        xy = np.stack([xx.ravel(), yy.ravel()], axis=1)
+        xy.setflags(write=False)
+        return xy
+
+    def cell_index(self, xy: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``(iy, ix)`` (int arrays of shape ``xy.shape[:-1]``) of the cells holding
+        points ``xy`` (..., 2) [m]; points outside the grid map to the nearest edge cell.
+
+        Raises:
+            ValueError: ``xy`` not of shape (..., 2) or not finite.
+        """
+        pts = np.asarray(xy, dtype=float)
+        if pts.ndim == 0 or pts.shape[-1] != 2:
+            raise ValueError(f"xy must have shape (..., 2) holding (x, y) in metres, got "
+                             f"shape {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("xy contains NaN or infinite positions")
+        dx, dy = self.spacing_m
+        ix = np.clip(np.rint((pts[..., 0] - self.x_m[0]) / dx), 0, self.x_m.size - 1)
+        iy = np.clip(np.rint((pts[..., 1] - self.y_m[0]) / dy), 0, self.y_m.size - 1)
+        return iy.astype(np.intp), ix.astype(np.intp)
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """:meth:`cell_index` of one point in Python floats (per-step use): ``(iy, ix)``."""
+        dx, dy = self.spacing_m
+        ny, nx = self.y_m.size, self.x_m.size
+        ix = round((x - float(self.x_m[0])) / dx)
+        iy = round((y - float(self.y_m[0])) / dy)
+        return min(max(iy, 0), ny - 1), min(max(ix, 0), nx - 1)
+
+    def contains(self, xy: Any) -> np.ndarray:
+        """Whether points (..., 2) [m] lie inside the extent (edges included)."""
+        xy = np.asarray(xy, dtype=float)
+        xmin, xmax, ymin, ymax = self.extent
+        return ((xy[..., 0] >= xmin) & (xy[..., 0] <= xmax)
+                & (xy[..., 1] >= ymin) & (xy[..., 1] <= ymax))
+
+
+def point_segment_distance(p, a, b) -> float:
+    """Distance [m] from one point ``p`` (2,) to the segment ``a``–``b``, in Python floats.
+
+    For per-step use (a rover's goal check): sequences of two floats in, a float out.
+    """
+    abx, aby = b[0] - a[0], b[1] - a[1]
+    denom = abx * abx + aby * aby
+    t = 0.0 if denom == 0 else min(max(((p[0] - a[0]) * abx + (p[1] - a[1]) * aby) / denom,
+                                       0.0), 1.0)
+    return math.hypot(p[0] - a[0] - t * abx, p[1] - a[1] - t * aby)
+
+
+def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance [m] from points (G, 2) to the segment ``a``–``b`` (each (2,))."""
+    ab = b - a
+    denom = float(ab @ ab)
+    t = np.zeros(len(points)) if denom == 0 else np.clip((points - a) @ ab / denom, 0.0, 1.0)
+    return np.hypot(*(points - (a + t[:, None] * ab)).T)
+
+
+def polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance [m] from points (G, 2) to the polyline through ``vertices`` (k, 2)."""
+    points = np.asarray(points, dtype=float)
+    vertices = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    if len(vertices) == 1:
+        return np.hypot(*(points - vertices[0]).T)
+    d = np.full(len(points), np.inf)
+    for a, b in zip(vertices[:-1], vertices[1:]):
+        d = np.minimum(d, segment_distance(points, a, b))
+    return d
