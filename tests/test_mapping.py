@@ -1032,11 +1032,46 @@ def test_lsrc_map_r2_weighting_needs_r2(tmp_path, capsys):
 
 
 # ----------------------------------------------------------------------------- tables
-def _interval(values):
+def _interval(values, higher_is_better):
+    """Paired differences: mean [95 % t-interval], and in how many pairs the variant won."""
     from lsrc_env.stats import t_interval
 
-    mean, lo, hi, _ = t_interval(values)
-    return f"{mean:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+    mean, lo, hi, n = t_interval(values)
+    wins = int(np.sum(values > 0 if higher_is_better else values < 0))
+    return f"{mean:+.3f} [{lo:+.3f}, {hi:+.3f}] {wins}/{n}"
+
+
+def _print_fit_costs():
+    import time
+
+    from scipy.spatial.distance import pdist, squareform
+
+    from lsrc_env.mapping.hyperparameters import _neg_lml
+
+    print("Cost on one core: N random points on 10 m × 15 m (wall-clock, one run each)")
+    print("| N | one likelihood evaluation | fit: 4 starts (evaluations) | fit: 1 start "
+          "(evaluations) | set_hyperparameters on 40 × 60 cells |")
+    print("|---|---|---|---|---|")
+    grid = MapGrid.from_extent(0, 10, 0, 15, 0.25)
+    for n in (100, 250, 500, 1000):
+        rng = np.random.default_rng(0)
+        xy = rng.uniform([0, 0], [10, 15], (n, 2))
+        y = 1.2 + 0.5 * np.sin(xy[:, 0]) + rng.normal(0, 0.2, n)
+        args = (squareform(pdist(xy, "sqeuclidean")), y - y.mean(), np.ones(n))
+        t0 = time.perf_counter()
+        _neg_lml(np.log(PAPER_HYPERPARAMETERS.as_tuple()), *args)
+        t1 = time.perf_counter()
+        full = fit_hyperparameters(xy, y)
+        t2 = time.perf_counter()
+        one = fit_hyperparameters(xy, y, n_restarts=0)
+        t3 = time.perf_counter()
+        mapper = StrengthMapper(grid, prior_mean="running")
+        mapper.add_measurements(xy, y)
+        t4 = time.perf_counter()
+        mapper.set_hyperparameters(*full.fitted.as_tuple())
+        t5 = time.perf_counter()
+        print(f"| {n} | {1e3 * (t1 - t0):.1f} ms | {t2 - t1:.2f} s ({full.evaluations}) | "
+              f"{t3 - t2:.2f} s ({one.evaluations}) | {1e3 * (t5 - t4):.0f} ms |")
 
 
 def _print_real_data_tables():
@@ -1107,9 +1142,58 @@ def _print_ames_tables(seeds=range(10)):
             cells = [f"{np.median(col['l']):.3g}, {np.median(col['C']):.3g}, "
                      f"{np.median(col['n']):.3g}"]
             for k in ("spearman", "auc_sifted", "log_loss", "rmse"):
-                diff = "" if variant == "fixed" else _interval(col[k] - base[k])
+                diff = "" if variant == "fixed" else _interval(
+                    col[k] - base[k], higher_is_better=k in ("spearman", "auc_sifted"))
                 cells += [f"{col[k].mean():.3f}", diff]
             print(f"| {variant} | " + " | ".join(cells) + " |")
+
+
+def _print_ames_readings(seeds=range(10)):
+    """R² and reading error of the walk's footsteps by preparation class (all seeds)."""
+    from lsrc_env.sensing import measure_footstep
+    from lsrc_env.terrain.scenarios import make_scenario
+
+    xy, _ = ames_zigzag_xy()
+    rows = []
+    for seed in seeds:
+        field = make_scenario("ames_lhs1", seed)
+        sensor = np.random.default_rng(1000 + seed)
+        cell = field.meta["cell_size_m"]
+        prep = field.meta["preparation"][(xy[:, 1] // cell).astype(int),
+                                         (xy[:, 0] // cell).astype(int)]
+        for p, c in zip(xy, prep):
+            est = measure_footstep(field, p, sensor)
+            rows.append((c, est.r2, est.alpha_ncm3 - float(field.alpha_at(p))))
+    r2 = np.array([r[1] for r in rows])
+    q = np.quantile(r2, [0.1, 0.25, 0.5, 0.75, 0.9])
+    print(f"\names walk footsteps ({len(rows)}): R² quantiles 10/25/50/75/90 % = "
+          + ", ".join(f"{v:.3f}" for v in q))
+    for c in ("sifted", "raked", "tamped"):
+        sel = [r for r in rows if r[0] == c]
+        err = np.array([r[2] for r in sel])
+        print(f"  {c}: {len(sel)} footsteps, median R² {np.median([r[1] for r in sel]):.3f}, "
+              f"share R² < 0.9 {np.mean([r[1] < 0.9 for r in sel]):.2f}, reading error "
+              f"(α̂ − α) mean {err.mean():+.3f}, RMS {np.sqrt(np.mean(err**2)):.3f} N/cm³")
+
+
+def _print_restart_modes(seeds=range(10)):
+    """Whether the restarts' seed decides the optimum: the ames walks, running prior."""
+    from lsrc_env.sensing import measure_footstep
+    from lsrc_env.terrain.scenarios import make_scenario
+
+    xy, _ = ames_zigzag_xy()
+    differ = []
+    for seed in seeds:
+        field = make_scenario("ames_lhs1", seed)
+        sensor = np.random.default_rng(1000 + seed)
+        alpha = np.array([measure_footstep(field, p, sensor).alpha_ncm3 for p in xy])
+        a, b = (fit_hyperparameters(xy, alpha, rng=g) for g in (0, seed))
+        if abs(a.log_marginal_likelihood - b.log_marginal_likelihood) > 1e-3:
+            differ.append(f"seed {seed}: l = {a.fitted.length_scale_m:.3f} m (log lik. "
+                          f"{a.log_marginal_likelihood:.2f}) vs {b.fitted.length_scale_m:.3f} m "
+                          f"({b.log_marginal_likelihood:.2f})")
+    print(f"\names walks, running prior, restarts seeded 0 vs s: different optima in "
+          f"{len(differ)}/{len(seeds)}: " + "; ".join(differ))
 
 
 if __name__ == "__main__":
@@ -1117,5 +1201,8 @@ if __name__ == "__main__":
 
     limit_blas_threads(1)
     print(f"fixed = the paper's {PAPER_HYPERPARAMETERS}")
+    _print_fit_costs()
     _print_real_data_tables()
     _print_ames_tables()
+    _print_ames_readings()
+    _print_restart_modes()
