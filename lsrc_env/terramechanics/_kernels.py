@@ -187,16 +187,23 @@ def wheel_table(k_phi: np.ndarray, k_c: float, n: float, c: float, tan_phi: floa
 
 
 @_njit
-def first_balance(dp_row: np.ndarray, slips: np.ndarray, resistance: float) -> float:
-    """Smallest slip (linear between grid points) at which ``dp_row >= resistance``;
-    -1 if none on the grid."""
-    if dp_row[0] >= resistance:
+def crossing_slip(j: int, prev: float, total: float, resistance: float,
+                  slip_step: float) -> float:
+    """Slip at which a drawbar pull on the uniform slip grid, first >= ``resistance`` at
+    index j (``prev`` at j - 1), reaches it (linear between the grid points)."""
+    if j == 0:
         return 0.0
-    for j in range(1, slips.size):
+    return slip_step * (j - 1 + (resistance - prev) / (total - prev))
+
+
+@_njit
+def first_balance(dp_row: np.ndarray, slip_step: float, resistance: float) -> float:
+    """Smallest slip at which ``dp_row`` (on the uniform slip grid) reaches
+    ``resistance``; -1 if none on the grid."""
+    for j in range(dp_row.size):
         if dp_row[j] >= resistance:
-            d0 = dp_row[j - 1]
-            return slips[j - 1] + (slips[j] - slips[j - 1]) * (resistance - d0) / (
-                dp_row[j] - d0)
+            return crossing_slip(j, dp_row[j - 1] if j > 0 else 0.0, dp_row[j], resistance,
+                                 slip_step)
     return -1.0
 
 
@@ -377,9 +384,9 @@ def wheel_balance(f_eff: np.ndarray, resistance: float, tables: np.ndarray, ns: 
     """Common slip of wheels driven at one rim speed, each at its effective table position.
 
     ``tables`` rows: 0 the reference sinkage, 1..ns the drawbar pull at slips
-    ``j · slip_step``, ns+1..2ns the torque. Writes each wheel's
-    driving torque into ``torque`` (at the balance, else at the largest slip; capped at
-    the limit) and returns ``(slip, reason)``.
+    ``j · slip_step``, ns+1..2ns the torque. Writes each wheel's driving torque into
+    ``torque`` (at the balance, else at the largest slip; capped at the limit) and returns
+    ``(slip, reason)``.
     """
     nc = f_eff.size
     slip = -1.0
@@ -389,10 +396,7 @@ def wheel_balance(f_eff: np.ndarray, resistance: float, tables: np.ndarray, ns: 
         for i in range(nc):
             total += lerp(tables[1 + j], f_eff[i])
         if total >= resistance:
-            if j == 0:
-                slip = 0.0
-            else:
-                slip = slip_step * (j - 1 + (resistance - prev) / (total - prev))
+            slip = crossing_slip(j, prev, total, resistance, slip_step)
             break
         prev = total
     js, ts = slip_index(slip if slip >= 0.0 else (ns - 1) * slip_step, ns, slip_step)

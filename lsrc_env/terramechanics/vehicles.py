@@ -314,7 +314,7 @@ def _wheel_tables(hardware: WheeledHardware, payload_kg: float) -> _WheelTables:
     sink_ref = np.empty(alpha.size)
     no_bearing = np.zeros(alpha.size, dtype=bool)
     for u in range(alpha.size):
-        s = K.first_balance(dp[u], _SLIPS, 0.0)
+        s = K.first_balance(dp[u], _SLIPS[1], 0.0)
         j = _SLIPS.size - 1 if s < 0 else min(int(np.searchsorted(_SLIPS, s)), _SLIPS.size - 1)
         sink_ref[u] = sink[u, -1] if s < 0 else np.interp(s, _SLIPS, sink[u])
         no_bearing[u] = not bearing[u, j]
