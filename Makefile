@@ -56,7 +56,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/risk_map.py
 	$(BIN)/python benchmarks/sensing_calibration.py
 	$(BIN)/python benchmarks/risk_calibration.py
-	$(BIN)/python benchmarks/terrain_lookup.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/terramechanics_tables.py
+	$(BIN)/python benchmarks/terrain_lookup.py
 	$(BIN)/python benchmarks/mission_seeds.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/planner_scenes.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/env_throughput.py $(QUICK_FLAG)

@@ -43,6 +43,7 @@ import pkgutil
 import re
 import subprocess
 import sys
+from importlib.metadata import version
 
 import numpy as np
 
@@ -206,7 +207,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     module, module_name = simple_spread()
     pin_threads(1)
-    mpe_label = f"mpe2 {versions('mpe2').split()[-1]} {module_name} N=3, continuous"
+    mpe_label = f"mpe2 {version('mpe2')} {module_name} N=3, continuous"
     print(f"baseline: {mpe_label} ({module.__name__}); {versions('pettingzoo', 'gymnasium')}")
     times = _parallel_table(args)
     print(f"{args.steps} steps x {args.repeats} rounds, medians; actions drawn before the "
@@ -224,7 +225,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{vc / sc:.2f}")
     result(ratio_vs_mpe2=f"{ratio(times[LSRC][0], times[MPE][0]):.3f}",
            lsrc_steps_per_s=f"{median(times[LSRC][0]):.0f}",
-           mpe2=versions("mpe2").split()[-1], mpe2_env=module_name)
+           mpe2=version("mpe2"), mpe2_env=module_name)
 
 
 if __name__ == "__main__":

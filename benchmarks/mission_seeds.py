@@ -3,7 +3,7 @@
 For each seed: does the naive rover reach the first goal and get immobilised before the
 second, while the potential-field rover reaches every goal (the paper's field result)?
 
-BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). About a minute on 2 cores;
+BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). About 1.5 min on 2 shared cores;
 ``--quick`` runs seeds 0-3 only (a check that it runs; the README figure is 13 seeds).
 
 Run: ``.venv/bin/python benchmarks/mission_seeds.py [--seeds 13] [--config C] [--quick]``
