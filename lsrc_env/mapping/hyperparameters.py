@@ -67,8 +67,8 @@ __all__ = [
 
 MAX_FIT_POINTS = 1000
 """Most measurements :func:`fit_hyperparameters` takes without ``subsample=True``: one
-likelihood evaluation at N = 1000 costs ~0.1 s on one core and a fit ~50-200 evaluations
-(``docs/notes/mapping.md``); the cost grows as N³."""
+likelihood evaluation at N = 1000 costs ~0.2-0.4 s on one core and a start ~20 evaluations,
+so the default 4 starts take ~25 s (``docs/notes/mapping.md``); the cost grows as N³."""
 
 LENGTH_SCALE_BOUNDS_M = (0.05, 20.0)
 """Default bounds of l [m]: from about one map cell (nothing shorter shows on a 0.05-0.1 m

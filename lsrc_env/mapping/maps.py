@@ -33,7 +33,9 @@ at 1/floor (10× the variance, √10 ≈ 3.2× the std) so a failed fit (R² ≤
 R²: worse than a constant) still counts, as one tenth of a good footstep; an unknown R²
 (None/NaN) gets n. Only the shape 1/R² is assumed: :meth:`StrengthMapper.fit_hyperparameters`
 fits the scale n with the weights in place. The fitness GP is not weighted (its values are the
-R² themselves, whose repeat spread the fitness noise already describes).
+R² themselves, whose repeat spread the fitness noise already describes). Off by default: on
+the real Traveler traces and the simulated Ames walk a low R² does not mark a noisier α
+(``docs/notes/mapping.md``).
 """
 
 from __future__ import annotations
