@@ -1,19 +1,33 @@
-"""Baseline agents: they act from observations and estimated maps only, never the truth."""
+"""Baseline agents for scout_rover_v0: they act from observations and estimated maps only.
 
-from agents.boustrophedon import BoustrophedonScout, boustrophedon_waypoints
-from agents.planned_rover import (
+The user-facing home of the baselines. The implementations live in
+:mod:`lsrc_env.baselines` (the library's mission runner, benchmark and training use them, and
+the library never imports this top-level package); each module here re-exports its part.
+
+- :mod:`agents.boustrophedon`: the paper's zig-zag scout;
+- :mod:`agents.planned_rover`: rovers that plan on the estimated maps (potential field, naive,
+  grid) and track the plan;
+- :mod:`agents.random_agent`: uniform random commands;
+- :mod:`agents.base`: the agent interface and observation helpers.
+"""
+
+from lsrc_env.baselines import (
+    BoustrophedonScout,
     PlannedRover,
+    RandomAgent,
+    boustrophedon_scout,
+    boustrophedon_waypoints,
     grid_rover,
     naive_rover,
     planning_maps,
     potential_field_rover,
 )
-from agents.random_agent import RandomAgent
 
 __all__ = [
     "BoustrophedonScout",
     "PlannedRover",
     "RandomAgent",
+    "boustrophedon_scout",
     "boustrophedon_waypoints",
     "grid_rover",
     "naive_rover",

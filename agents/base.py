@@ -1,48 +1,5 @@
-"""The baseline-agent interface.
+"""The baseline-agent interface and observation helpers (:mod:`lsrc_env.baselines.base`)."""
 
-An agent maps what a robot could know to a normalised velocity command:
-``act(obs, maps) -> (2,) array in [-1, 1]``. ``obs`` is the agent's observation vector of
-``scout_rover_v0`` and ``maps`` an :class:`~lsrc_env.env.core.EstimatedMaps` (the scout-built
-maps, and the rover's own risk). Neither ever holds the true field.
-"""
+from lsrc_env.baselines.base import Agent, extent_of, heading_command, position_from_obs
 
-from __future__ import annotations
-
-import math
-from typing import Protocol
-
-import numpy as np
-
-
-class Agent(Protocol):
-    """A policy for one robot."""
-
-    def reset(self) -> None: ...
-
-    def act(self, obs: np.ndarray, maps) -> np.ndarray: ...
-
-
-def extent_of(maps) -> tuple[float, float, float, float]:
-    """Field extent (cell edges, metres) from a map's cell centres (public knowledge)."""
-    dx = float(maps.x_m[1] - maps.x_m[0])
-    dy = float(maps.y_m[1] - maps.y_m[0])
-    return (float(maps.x_m[0] - dx / 2), float(maps.x_m[-1] + dx / 2),
-            float(maps.y_m[0] - dy / 2), float(maps.y_m[-1] + dy / 2))
-
-
-def position_from_obs(obs: np.ndarray, maps) -> np.ndarray:
-    """World position (2,) in metres decoded from the first two observation entries."""
-    xmin, xmax, ymin, ymax = extent_of(maps)
-    return np.array([0.5 * (xmin + xmax) + float(obs[0]) * 0.5 * (xmax - xmin),
-                     0.5 * (ymin + ymax) + float(obs[1]) * 0.5 * (ymax - ymin)])
-
-
-def heading_command(pos: np.ndarray, target: np.ndarray, speed_frac: float = 1.0,
-                    slow_radius_m: float = 0.0) -> np.ndarray:
-    """Unit-disc command toward ``target``, slowing linearly inside ``slow_radius_m``."""
-    d = target - pos
-    dist = math.hypot(d[0], d[1])
-    if dist < 1e-9:
-        return np.zeros(2)
-    frac = speed_frac if slow_radius_m <= 0 else speed_frac * min(1.0, dist / slow_radius_m)
-    return d / dist * frac
+__all__ = ["Agent", "extent_of", "heading_command", "position_from_obs"]

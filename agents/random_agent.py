@@ -1,19 +1,5 @@
-"""Uniformly random velocity commands (a floor for any learned or scripted policy)."""
+"""Uniformly random commands (:mod:`lsrc_env.baselines.random_agent`)."""
 
-from __future__ import annotations
+from lsrc_env.baselines.random_agent import RandomAgent
 
-import numpy as np
-
-
-class RandomAgent:
-    """Samples each command uniformly from [-1, 1]² with its own seeded generator."""
-
-    def __init__(self, seed: int | None = None) -> None:
-        self.seed = seed
-        self.reset()
-
-    def reset(self) -> None:
-        self.rng = np.random.default_rng(self.seed)
-
-    def act(self, obs: np.ndarray, maps) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, size=2)
+__all__ = ["RandomAgent"]

@@ -1,8 +1,19 @@
-"""Typed, validated configuration (YAML in ``configs/``).
+"""Typed, validated configuration: one strict loader for every config of the project.
 
-Configs are data: a YAML file is loaded into the pydantic models below. Every model forbids
-unknown keys, so a misspelt key fails at load time with its dotted path and the keys that are
-allowed; a bad value fails with its path and the constraint it broke.
+Configs are data: a YAML file (or a dict) is validated into the pydantic models below. Every
+model forbids unknown keys, so a misspelt key fails at load time with its dotted path and the
+keys allowed there; a bad value fails with its path and the constraint it broke. Names
+(scenarios, rover types, gaits, planners) are checked against their registries when the
+config is validated, so a registered plugin planner is as valid as a built-in one.
+
+The same machinery serves the environment (:class:`EnvConfig`, :func:`load_config`), the
+mission runner (``lsrc_env.mission.MissionConfig``) and training
+(``lsrc_env.training.config.TrainConfig``): :class:`StrictModel`, :func:`validate`,
+:func:`merge`, :func:`read_yaml`.
+
+A config file may hold, besides the environment's sections, sections of the applications
+that run it (:data:`APP_SECTIONS`: ``mission``); the environment ignores those, and the
+application that owns a section validates it.
 
 Example::
 
@@ -14,28 +25,85 @@ Example::
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
-SCENARIO_NAMES = ("ames_lhs1", "ames_chrono", "white_sands", "procedural")
-ROVER_TYPES = ("rhex_lab", "rhex", "wheeled")
-GAIT_NAMES = ("crawl_n_sense", "trot_walk")
-PLANNER_NAMES = ("naive", "potential_field", "grid")
+#: Top-level sections a config file may hold for the applications (not the environment).
+APP_SECTIONS = ("mission",)
 
-XY = Annotated[list[float], Field(min_length=2, max_length=2)]
-NonNeg = Annotated[float, Field(ge=0.0)]
-Pos = Annotated[float, Field(gt=0.0)]
+M = TypeVar("M", bound=BaseModel)
 
 
 class ConfigError(ValueError):
     """A configuration that does not validate; the message lists each bad key and why."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+class StrictModel(BaseModel):
+    """Base of every config model: unknown keys are errors, values are frozen, defaults are
+    validated too, and numbers must be finite (``inf`` is as wrong as NaN in a config)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True,
+                              allow_inf_nan=False)
+
+
+_Strict = StrictModel
+
+
+def _registered(kind: str, names: Callable[[], list[str]]) -> Callable[[str], str]:
+    """A validator: the value must be one of the names a registry holds when validated."""
+    def check(value: str) -> str:
+        allowed = names()
+        if value not in allowed:
+            raise ValueError(f"unknown {kind} {value!r}; registered: {', '.join(allowed)}")
+        return value
+
+    return check
+
+
+def _scenario_names() -> list[str]:
+    from lsrc_env.terrain.scenarios import SCENARIOS
+
+    return list(SCENARIOS)
+
+
+def _rover_names() -> list[str]:
+    from lsrc_env.risk.maps import ROVER_PRESETS
+
+    return list(ROVER_PRESETS)
+
+
+def _gait_names() -> list[str]:
+    from lsrc_env.sensing.footstep import GAITS
+
+    return list(GAITS)
+
+
+def _planner_names() -> list[str]:
+    from lsrc_env.planning import available_planners
+
+    return available_planners()
+
+
+ScenarioName = Annotated[str, AfterValidator(_registered("scenario", _scenario_names))]
+RoverType = Annotated[str, AfterValidator(_registered("rover type", _rover_names))]
+GaitName = Annotated[str, AfterValidator(_registered("gait", _gait_names))]
+PlannerName = Annotated[str, AfterValidator(_registered("planner", _planner_names))]
+
+XY = Annotated[list[float], Field(min_length=2, max_length=2)]
+NonNeg = Annotated[float, Field(ge=0.0)]
+Pos = Annotated[float, Field(gt=0.0)]
 
 
 class ProceduralConfig(_Strict):
@@ -63,7 +131,7 @@ class ProceduralConfig(_Strict):
 class ScenarioConfig(_Strict):
     """Which regolith field the episode runs on."""
 
-    name: Literal["ames_lhs1", "ames_chrono", "white_sands", "procedural"] = "white_sands"
+    name: ScenarioName = "white_sands"
     resolution_m: Pos | None = None
     procedural: ProceduralConfig = ProceduralConfig()
 
@@ -75,14 +143,14 @@ class MapConfig(_Strict):
     length_scale_m: Pos = 0.5
     signal_var: Pos = 5.0
     noise_var: Pos = 0.2
-    prior_mean: Literal["scenario", "running"] | float = "scenario"
+    prior_mean: Literal["scenario", "running"] | Pos = "scenario"
     fitness: bool = True
 
 
 class ScoutConfig(_Strict):
     """One legged scout."""
 
-    gait: Literal["crawl_n_sense", "trot_walk"] = "trot_walk"
+    gait: GaitName = "trot_walk"
     start_xy: XY | None = None
     budget_m: Pos = 150.0
 
@@ -90,7 +158,7 @@ class ScoutConfig(_Strict):
 class RoverConfig(_Strict):
     """One rover; ``type`` picks the locomotion model of ``lsrc_env.risk``."""
 
-    type: Literal["rhex_lab", "rhex", "wheeled"] = "wheeled"
+    type: RoverType = "wheeled"
     payload_kg: NonNeg = 0.0
     start_xy: XY | None = None
 
@@ -161,31 +229,6 @@ class ObservationConfig(_Strict):
         return v
 
 
-class MissionConfig(_Strict):
-    """The mission runner (``lsrc mission``): scout region, lanes and the planners compared."""
-
-    scout_region: Annotated[list[float], Field(min_length=4, max_length=4)] | None = None
-    lane_spacing_m: Pos = 1.0
-    planners: list[Literal["naive", "potential_field", "grid"]] = ["naive", "potential_field"]
-    rover_index: Annotated[int, Field(ge=0)] = 0
-
-    @field_validator("scout_region")
-    @classmethod
-    def _ordered(cls, v: list[float] | None) -> list[float] | None:
-        if v is not None and not (v[0] < v[1] and v[2] < v[3]):
-            raise ValueError("must be [xmin, xmax, ymin, ymax] with xmin < xmax and ymin < ymax")
-        return v
-
-    def region_within(self, extent: tuple[float, float, float, float],
-                      margin_m: float = 0.25) -> tuple[float, float, float, float]:
-        """The rectangle to scout: ``scout_region``, else ``extent`` (xmin, xmax, ymin, ymax,
-        metres) inset by ``margin_m`` so the footsteps stay off the field edge."""
-        if self.scout_region is not None:
-            return tuple(self.scout_region)
-        xmin, xmax, ymin, ymax = extent
-        return (xmin + margin_m, xmax - margin_m, ymin + margin_m, ymax - margin_m)
-
-
 class EnvConfig(_Strict):
     """Everything an episode needs: field, agents, mapping, risk, science, rewards, limits."""
 
@@ -198,7 +241,6 @@ class EnvConfig(_Strict):
     rewards: RewardConfig = RewardConfig()
     limits: LimitsConfig = LimitsConfig()
     observation: ObservationConfig = ObservationConfig()
-    mission: MissionConfig = MissionConfig()
 
     @model_validator(mode="after")
     def _some_agent(self) -> EnvConfig:
@@ -207,7 +249,8 @@ class EnvConfig(_Strict):
         return self
 
 
-def _format_errors(err: ValidationError, source: str) -> str:
+def format_errors(err: ValidationError, source: str, root: type[BaseModel],
+                  what: str = "configuration") -> str:
     """One line per bad key: its dotted name, then why and what is allowed.
 
     pydantic reports a value that fails every member of a union once per member, with the
@@ -216,23 +259,33 @@ def _format_errors(err: ValidationError, source: str) -> str:
     """
     problems: dict[str, list[str]] = {}
     for e in err.errors():
-        loc = _key_path(e["loc"], keep_last=e["type"] == "extra_forbidden")
+        loc = _key_path(root, e["loc"], keep_last=e["type"] == "extra_forbidden")
         name = ".".join(str(p) for p in loc) or "(top level)"
         if e["type"] == "extra_forbidden":
-            parent = _model_at(EnvConfig, loc[:-1])
+            parent = _model_at(root, loc[:-1])
             allowed = ", ".join(parent.model_fields) if parent else "?"
             problems.setdefault(name, []).append(f"unknown key; allowed keys here: {allowed}")
         else:
-            got = repr(e.get("input"))
-            got = got if len(got) <= 60 else got[:57] + "..."
+            got = _short_repr(e.get("input"))
             msg = e["msg"].removeprefix("Value error, ")
             problems.setdefault(name, []).append(f"{msg} (got {got})")
-    lines = [f"invalid configuration {source}:"]
-    lines += [f"  {name}: {' | '.join(msgs)}" for name, msgs in problems.items()]
+    lines = [f"invalid {what} {source}:"]
+    lines += [f"  {name}: {' | '.join(dict.fromkeys(msgs))}" for name, msgs in problems.items()]
     return "\n".join(lines)
 
 
-def _key_path(loc: tuple, keep_last: bool) -> tuple:
+def _short_repr(value: Any) -> str:
+    """A value as a user wrote it (numbers as numbers, not ``np.float64(...)``), cut at 60."""
+    if isinstance(value, float) or type(value).__module__ == "numpy":
+        try:
+            value = value.item() if hasattr(value, "item") else value
+        except (ValueError, TypeError):
+            pass
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _key_path(root: type[BaseModel], loc: tuple, keep_last: bool) -> tuple:
     """``loc`` without pydantic's union-member tags: only config keys and list indices.
 
     ``keep_last`` keeps a final unknown key (an ``extra_forbidden`` error names it).
@@ -242,7 +295,7 @@ def _key_path(loc: tuple, keep_last: bool) -> tuple:
         if isinstance(part, int) or (keep_last and j == len(loc) - 1):
             out.append(part)
             continue
-        model = _model_at(EnvConfig, tuple(out))
+        model = _model_at(root, tuple(out))
         if model is not None and part in model.model_fields:
             out.append(part)
     return tuple(out)
@@ -275,62 +328,171 @@ def _model_at(model: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
     return current if isinstance(current, type) and issubclass(current, BaseModel) else None
 
 
+def validate(model: type[M], data: Any, source: str = "<dict>",
+             what: str = "configuration") -> M:
+    """Validate ``data`` (a mapping, or None for the defaults) into ``model``.
+
+    Raises:
+        ConfigError: naming every unknown key (with the allowed ones) and every bad value.
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"invalid {what} {source}: the top level must be a mapping of "
+                          f"keys to values, got {type(data).__name__}")
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(format_errors(err, source, model, what)) from None
+
+
+def deep_merge(base: dict, update: dict) -> dict:
+    """``base`` with ``update`` merged in, nested mappings key by key (copies)."""
+    out = dict(base)
+    for k, v in update.items():
+        out[k] = (deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict)
+                  else v)
+    return out
+
+
+def merge(cfg: M, overrides: dict[str, Any], source: str = "<overrides>",
+          what: str = "configuration") -> M:
+    """A copy of ``cfg`` with nested ``overrides`` applied and re-validated."""
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"invalid {what} {source}: overrides must be a mapping, got "
+                          f"{type(overrides).__name__}")
+    return validate(type(cfg), deep_merge(cfg.model_dump(), overrides), source, what)
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping (YAML would keep the
+    last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} given twice (lines {seen[key] + 1} and "
+                    f"{key_node.start_mark.line + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+
+def read_yaml(path: str | os.PathLike, what: str = "configuration") -> Any:
+    """The YAML document of a file, strictly: UTF-8, no duplicate keys.
+
+    Raises:
+        FileNotFoundError: no such file. ConfigError: not UTF-8, not valid YAML, a duplicate
+            key (one line naming the file, line and problem).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"invalid {what} {path}: not UTF-8 text (byte {err.start}: "
+                          f"{err.reason})") from None
+    except IsADirectoryError:
+        raise ConfigError(f"invalid {what} {path}: a directory, not a YAML file") from None
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f", line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"invalid {what} {path}{where}: not valid YAML: {problem}") from None
+
+
+def config_dirs() -> list[Path]:
+    """Where configs are found by name: the package's own ``configs`` (installed), then the
+    ``configs/`` folder of a source checkout."""
+    here = Path(__file__).resolve().parent
+    return [d for d in (here / "configs", here.parent / "configs") if d.is_dir()]
+
+
+def available_configs() -> list[str]:
+    """The names of the shipped configs (``white_sands``, ``ames_lhs1``, ...)."""
+    return sorted({p.stem for d in config_dirs() for p in d.glob("*.yaml")})
+
+
+def find_config(name_or_path: str | os.PathLike) -> Path:
+    """A config file from a path, or from the name of a shipped config (``"white_sands"``).
+
+    Raises:
+        FileNotFoundError: neither an existing file nor a shipped config's name (the message
+            lists the names).
+    """
+    path = Path(name_or_path)
+    if path.is_file() or path.is_dir():
+        return path
+    name = os.fspath(name_or_path)
+    if os.sep not in name and "/" not in name:
+        stem = name.removesuffix(".yaml").removesuffix(".yml")
+        for d in config_dirs():
+            if (d / f"{stem}.yaml").is_file():
+                return d / f"{stem}.yaml"
+    raise FileNotFoundError(f"no config file {name!r} (and no shipped config of that name; "
+                            f"shipped: {', '.join(available_configs()) or 'none'})")
+
+
+def load_sections(name_or_path: str | os.PathLike) -> tuple[dict, dict[str, Any], str]:
+    """A config file split into ``(environment sections, application sections, source)``.
+
+    Application sections are the top-level keys in :data:`APP_SECTIONS`; their owners
+    validate them.
+    """
+    path = find_config(name_or_path)
+    data = read_yaml(path)
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"invalid configuration {path}: the top level must be a mapping of "
+                          f"keys to values, got {type(data).__name__}")
+    env = {k: v for k, v in data.items() if k not in APP_SECTIONS}
+    return env, {k: v for k, v in data.items() if k in APP_SECTIONS}, str(path)
+
+
 def config_from_dict(data: dict[str, Any] | None, source: str = "<dict>") -> EnvConfig:
     """Validate a plain dict into an :class:`EnvConfig`.
 
     Raises:
         ConfigError: listing every unknown key (with the allowed ones) and every bad value.
     """
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"invalid configuration {source}: the top level must be a mapping")
-    try:
-        return EnvConfig.model_validate(data)
-    except ValidationError as err:
-        raise ConfigError(_format_errors(err, source)) from None
+    return validate(EnvConfig, data, source)
 
 
-def load_config(path: str | os.PathLike) -> EnvConfig:
-    """Load and validate a YAML config file.
+def load_config(name_or_path: str | os.PathLike) -> EnvConfig:
+    """Load and validate a YAML config file, by path or by a shipped config's name; its
+    application sections (:data:`APP_SECTIONS`) are left to their owners.
 
     Raises:
-        FileNotFoundError: no such file.
-        ConfigError: YAML syntax error, unknown key or bad value (named with its path).
+        FileNotFoundError: no such file or shipped config.
+        ConfigError: not UTF-8, YAML syntax error, duplicate key, unknown key or bad value
+            (named with its path).
     """
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as err:
-        raise ConfigError(f"invalid configuration {path}: not valid YAML: {err}") from None
-    return config_from_dict(data, source=str(path))
+    env, _, source = load_sections(name_or_path)
+    return config_from_dict(env, source=source)
 
 
 def merge_overrides(cfg: EnvConfig, overrides: dict[str, Any]) -> EnvConfig:
     """A copy of ``cfg`` with nested ``overrides`` applied and re-validated."""
-
-    def deep(base: dict, upd: dict) -> dict:
-        out = dict(base)
-        for k, v in upd.items():
-            out[k] = deep(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-        return out
-
-    return config_from_dict(deep(cfg.model_dump(), overrides), source="<overrides>")
+    return merge(cfg, overrides)
 
 
 def resolve_config(config: EnvConfig | dict | str | os.PathLike | None,
                    overrides: dict | None = None) -> EnvConfig:
-    """An :class:`EnvConfig` from a config object, a dict, a YAML path or None (defaults),
-    with nested ``overrides`` applied."""
+    """An :class:`EnvConfig` from a config object, a dict, a YAML path or shipped config
+    name, or None (defaults), with nested ``overrides`` applied."""
     if config is None:
         cfg = config_from_dict({})
     elif isinstance(config, EnvConfig):
         cfg = config
     elif isinstance(config, dict):
         cfg = config_from_dict(config)
-    elif isinstance(config, (str, bytes)) or hasattr(config, "__fspath__"):
+    elif isinstance(config, str) or hasattr(config, "__fspath__"):
         cfg = load_config(config)
     else:
-        raise TypeError(f"config must be an EnvConfig, dict, YAML path or None, got "
-                        f"{type(config).__name__}")
+        raise TypeError(f"config must be an EnvConfig, dict, YAML path, config name or None, "
+                        f"got {type(config).__name__}")
     return merge_overrides(cfg, overrides) if overrides else cfg

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["UniformGrid", "coordinate_axis", "point_segment_distance", "polyline_distance",
-           "segment_distance"]
+__all__ = ["UniformGrid", "cell_edges", "coordinate_axis", "point_segment_distance",
+           "polyline_distance", "segment_distance"]
 
 _SPACING_RTOL = 1e-6
 
@@ -53,6 +53,12 @@ def coordinate_axis(values: Any, name: str, min_size: int = 2) -> np.ndarray:
                              f"{steps.min():.6g}..{steps.max():.6g} m)")
     axis.setflags(write=False)
     return axis
+
+
+def cell_edges(centres: np.ndarray) -> tuple[float, float]:
+    """``(lo, hi)`` outer cell edges [m] of a uniform cell-centre axis (±0 for one cell)."""
+    half = 0.5 * (centres[1] - centres[0]) if len(centres) > 1 else 0.0
+    return float(centres[0] - half), float(centres[-1] + half)
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,11 +127,7 @@ class UniformGrid:
     @cached_property
     def extent(self) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` of the cell edges [m] (matplotlib ``extent`` order)."""
-        def edges(c: np.ndarray) -> tuple[float, float]:
-            half = 0.5 * (c[1] - c[0]) if c.size > 1 else 0.0
-            return float(c[0] - half), float(c[-1] + half)
-
-        return (*edges(self.x_m), *edges(self.y_m))
+        return (*cell_edges(self.x_m), *cell_edges(self.y_m))
 
     @cached_property
     def xy(self) -> np.ndarray:

@@ -20,8 +20,8 @@ picklable, for vectorised training (``SubprocVecEnv``); many fields in one proce
 :class:`lsrc_env.vector.ScoutCoverageVectorEnv`.
 
 **RoverNav-v0** (learning to drive). At reset a scripted boustrophedon scout (lanes
-``mission.lane_spacing_m`` apart over ``mission.scout_region``, or the field inset by 0.25 m)
-maps the field in one exact batch update (:meth:`ScoutRoverCore.survey`, no per-step
+``survey_lane_spacing_m`` apart, default 1 m, over ``survey_region``, default the field inset
+by 0.25 m) maps the field in one exact batch update (:meth:`ScoutRoverCore.survey`, no per-step
 overhead), within its budget; then one rover (the config's first) drives to its goals on the
 scouted maps, moving as the TRUE ground lets it. Reward: the rover reward of
 ``scout_rover_v0`` (progress, science per goal, risk, immobilisation). Terminates when the
@@ -31,7 +31,8 @@ rover is immobilised or has reached every goal; truncated at ``max_episode_steps
 path or None), ``overrides`` (nested dict), ``max_episode_steps`` (overrides
 ``limits.max_cycles``; ``gymnasium.make`` consumes this keyword itself and adds a
 ``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``), ``field_generator`` (a callable
-``rng -> RegolithField``, e.g. a procedural curriculum; None: the configured scenario).
+``rng -> RegolithField``, e.g. a procedural curriculum; None: the configured scenario);
+RoverNav also ``survey_lane_spacing_m`` and ``survey_region`` ((xmin, xmax, ymin, ymax) m).
 Deterministic under ``reset(seed=...)``: the episode seed is drawn from the view's
 ``np_random``.
 """
@@ -45,9 +46,9 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from agents.boustrophedon import boustrophedon_waypoints
 from lsrc_env.config import EnvConfig, RoverConfig, ScoutConfig, merge_overrides, resolve_config
 from lsrc_env.env.core import ScoutRoverCore, StepPlan
+from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, boustrophedon_waypoints, inset_region
 
 __all__ = ["RoverNavEnv", "ScoutCoverageEnv"]
 
@@ -85,12 +86,13 @@ class _CoreView(gym.Env, EzPickle):
 
     def _pickled_core(self, config: Any, overrides: dict | None, max_episode_steps: int | None,
                       render_mode: str | None, field_generator: Any, rover: bool,
-                      **core_kwargs: Any) -> ScoutRoverCore:
-        """Record the view's constructor arguments for pickling (EzPickle) and build its core
-        on the single-agent config (``rover``: keep the first rover too)."""
+                      view_kwargs: dict | None = None, **core_kwargs: Any) -> ScoutRoverCore:
+        """Record the view's constructor arguments for pickling (EzPickle; ``view_kwargs``:
+        the view's own) and build its core on the single-agent config (``rover``: keep the
+        first rover too)."""
         EzPickle.__init__(self, config=config, overrides=overrides,
                           max_episode_steps=max_episode_steps, render_mode=render_mode,
-                          field_generator=field_generator)
+                          field_generator=field_generator, **(view_kwargs or {}))
         cfg = _single_agent_config(config, overrides, max_episode_steps, rover=rover)
         return ScoutRoverCore(cfg, field_generator=field_generator, **core_kwargs)
 
@@ -155,17 +157,25 @@ class RoverNavEnv(_CoreView):
 
     def __init__(self, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, render_mode: str | None = None,
-                 field_generator: Any = None) -> None:
+                 field_generator: Any = None,
+                 survey_lane_spacing_m: float = DEFAULT_LANE_SPACING_M,
+                 survey_region: Any = None) -> None:
+        view_kwargs = dict(survey_lane_spacing_m=survey_lane_spacing_m,
+                           survey_region=survey_region)
+        # Checked now, not at the first reset.
+        boustrophedon_waypoints(inset_region((0.0, 1.0, 0.0, 1.0), survey_region),
+                                survey_lane_spacing_m)
         core = self._pickled_core(config, overrides, max_episode_steps, render_mode,
-                                  field_generator, rover=True)
+                                  field_generator, rover=True, view_kwargs=view_kwargs)
         self._scout = core.scout_names[0]
+        self.survey_lane_spacing_m = float(survey_lane_spacing_m)
+        self.survey_region = survey_region
         super().__init__(core, core.rover_names[0], render_mode)
 
     def start_episode(self, seed: int | None) -> None:
         super().start_episode(seed)
-        mission = self.core.cfg.mission
-        region = mission.region_within(self.core.field.extent)
-        self.core.survey(self._scout, boustrophedon_waypoints(region, mission.lane_spacing_m))
+        region = inset_region(self.core.extent, self.survey_region)
+        self.core.survey(self._scout, boustrophedon_waypoints(region, self.survey_lane_spacing_m))
 
     def _actions(self, action: Any) -> dict[str, Any]:
         # The scout has finished its survey and stands still while the rover drives.

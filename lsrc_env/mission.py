@@ -14,7 +14,10 @@
 4. a results table is printed and ``results.json``, figures and the scout's measurement log
    (scout export format) are written.
 
-``lsrc mission [--config configs/white_sands.yaml] [--seed S] [--out DIR]`` runs it.
+``lsrc mission [--config white_sands] [--seed S] [--out DIR]`` runs it. The mission's own
+settings (scouting region and lanes, the planners compared, the mission rover) are the
+``mission:`` section of a config file (:class:`MissionConfig`), not part of the environment's
+config.
 """
 
 from __future__ import annotations
@@ -22,21 +25,108 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field, field_validator
 from scipy import ndimage
 from tqdm.auto import tqdm
 
-from agents.boustrophedon import BoustrophedonScout
-from agents.planned_rover import PlannedRover
-from lsrc_env.config import EnvConfig
+from lsrc_env.baselines.boustrophedon import BoustrophedonScout, boustrophedon_scout
+from lsrc_env.baselines.planned_rover import PlannedRover
+from lsrc_env.config import (
+    EnvConfig,
+    PlannerName,
+    Pos,
+    StrictModel,
+    config_from_dict,
+    load_sections,
+    validate,
+)
+from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M
 from lsrc_env.science import select_targets
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
 from lsrc_env.sensing.footstep import SPIRIT_TOE
 from lsrc_env.sensing.logs import atomic_write_text, write_scout_log
+
+
+class MissionConfig(StrictModel):
+    """The mission runner's settings (the ``mission:`` section of a config file).
+
+    Attributes:
+        scout_region: [xmin, xmax, ymin, ymax] to scout [m]; None: the field inset by 0.25 m.
+        lane_spacing_m: boustrophedon lane spacing [m].
+        planners: registered planner names, run in this order from the same scouted state.
+        rover_index: which configured rover the mission drives.
+    """
+
+    scout_region: Annotated[list[float], Field(min_length=4, max_length=4)] | None = None
+    lane_spacing_m: Pos = DEFAULT_LANE_SPACING_M
+    planners: Annotated[list[PlannerName], Field(min_length=1)] = ["naive", "potential_field"]
+    rover_index: Annotated[int, Field(ge=0)] = 0
+
+    @field_validator("scout_region")
+    @classmethod
+    def _ordered(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None and not (v[0] < v[1] and v[2] < v[3]):
+            raise ValueError("must be [xmin, xmax, ymin, ymax] with xmin < xmax and ymin < ymax")
+        return v
+
+    def check_against(self, env: EnvConfig, extent: tuple[float, float, float, float] | None
+                      = None) -> None:
+        """Raise ValueError if the settings do not fit ``env`` (its rovers; the field
+        ``extent`` [m] if known)."""
+        if not env.scouts or not env.rovers:
+            raise ValueError("a mission needs at least one scout and one rover in the config")
+        if self.rover_index >= len(env.rovers):
+            raise ValueError(f"mission.rover_index {self.rover_index} names no rover (the "
+                             f"config has {len(env.rovers)})")
+        if extent is not None and self.scout_region is not None:
+            xmin, xmax, ymin, ymax = self.scout_region
+            if xmax <= extent[0] or xmin >= extent[1] or ymax <= extent[2] or ymin >= extent[3]:
+                raise ValueError(f"mission.scout_region {self.scout_region} lies outside the "
+                                 f"field {[round(v, 6) for v in extent]}")
+
+
+def mission_config_from_dict(data: dict | None, source: str = "<dict>") -> MissionConfig:
+    """Validate a ``mission:`` section (raises ConfigError naming each bad key)."""
+    return validate(MissionConfig, data, f"{source} (mission)")
+
+
+def load_mission(config: EnvConfig | str | os.PathLike | dict | None,
+                 mission: MissionConfig | dict | None = None
+                 ) -> tuple[EnvConfig, MissionConfig]:
+    """The environment and mission configs of a mission.
+
+    Args:
+        config: a YAML path or shipped config name (its ``mission:`` section is read too), an
+            EnvConfig, a dict of env sections (a ``mission`` key in it is the mission
+            section), or None (the defaults: White Sands).
+        mission: mission settings that replace the file's section.
+    """
+    section: Any = None
+    if config is None:
+        env = config_from_dict({})
+    elif isinstance(config, EnvConfig):
+        env = config
+    elif isinstance(config, dict):
+        data = dict(config)
+        section = data.pop("mission", None)
+        env = config_from_dict(data)
+    else:
+        data, apps, source = load_sections(config)
+        env = config_from_dict(data, source=source)
+        section = apps.get("mission")
+    if isinstance(mission, MissionConfig):
+        cfg = mission
+    else:
+        cfg = mission_config_from_dict(mission if mission is not None else section)
+    cfg.check_against(env)
+    return env, cfg
 
 
 @dataclass
@@ -71,7 +161,7 @@ def choose_targets(env: ScoutRoverParallelEnv, rover: str) -> np.ndarray:
     """Science targets from the scouted maps (configured targets win), nearest first."""
     core = env.core
     cfg = core.cfg
-    start = core.rovers[core.rover_names.index(rover)].pos_m
+    start = core.rover_state(rover).pos_m
     if cfg.science.targets_xy is not None:
         return np.asarray(cfg.science.targets_xy, dtype=float)
     maps = core.estimated_maps(rover)
@@ -90,16 +180,13 @@ def _zero_actions(env) -> dict:
     return {a: np.zeros(2, dtype=np.float32) for a in env.agents}
 
 
-def scout_phase(env: ScoutRoverParallelEnv, progress: bool = True) -> BoustrophedonScout:
+def scout_phase(env: ScoutRoverParallelEnv, mission: MissionConfig,
+                progress: bool = True) -> BoustrophedonScout:
     """Walk the boustrophedon until its lanes or the scout's budget are done."""
     core = env.core
-    cfg = core.cfg
     scout_name = core.scout_names[0]
-    gait = core.gaits[0]
-    agent = BoustrophedonScout(cfg.mission.region_within(core.field.extent),
-                               cfg.mission.lane_spacing_m,
-                               max_step_m=gait.speed_mps * cfg.limits.dt_s)
-    total = int(math.ceil(agent.length_m / (gait.speed_mps * cfg.limits.dt_s))) + 50
+    agent = boustrophedon_scout(core, scout_name, mission.lane_spacing_m, mission.scout_region)
+    total = int(math.ceil(agent.length_m / agent.max_step_m)) + 50
     obs = {a: core.observe(a) for a in env.agents}
     bar = tqdm(total=total, desc="scouting", unit="step", disable=not progress, leave=False)
     while scout_name in env.agents and not agent.finished:
@@ -155,14 +242,17 @@ class NoTargetError(RuntimeError):
     """No science target could be chosen on ground the rover may enter."""
 
 
-def scouted_episode(config: EnvConfig | str | dict | None, seed: int, progress: bool = True
+def scouted_episode(config: EnvConfig | str | dict | None, seed: int, progress: bool = True,
+                    mission: MissionConfig | dict | None = None
                     ) -> tuple[ScoutRoverParallelEnv, str, np.ndarray, float]:
     """Steps 1-2 of the mission: reset, scout, choose the targets and give them to the rover.
 
     Args:
-        config: an EnvConfig, a YAML path or a dict.
+        config: an EnvConfig, a YAML path or shipped config name, or a dict
+            (:func:`load_mission`).
         seed: episode seed (field texture, sensor noise).
         progress: show the scouting progress bar.
+        mission: the mission settings (default: the file's ``mission:`` section).
 
     Returns:
         ``(env, rover, targets_xy (k, 2) [m], time_limit_s)``: the scouted env (copy it
@@ -173,14 +263,14 @@ def scouted_episode(config: EnvConfig | str | dict | None, seed: int, progress: 
         ValueError: the config has no scout or no rover.
         NoTargetError: no science target on ground the rover may enter.
     """
-    env = ScoutRoverParallelEnv(config=config)
+    env_cfg, mission = load_mission(config, mission)
+    env = ScoutRoverParallelEnv(config=env_cfg)
     core = env.core
     cfg = core.cfg
-    if not core.scout_names or not core.rover_names:
-        raise ValueError("a mission needs at least one scout and one rover in the config")
     env.reset(seed=seed)
-    scout_phase(env, progress=progress)
-    rover = core.rover_names[cfg.mission.rover_index]
+    mission.check_against(cfg, core.extent)
+    scout_phase(env, mission, progress=progress)
+    rover = core.rover_names[mission.rover_index]
     targets = choose_targets(env, rover)
     if len(targets) == 0:
         raise NoTargetError("no science target could be chosen on ground the rover may enter")
@@ -203,11 +293,13 @@ def format_table(results: list[RunResult]) -> str:
 
 def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
                 out_dir: str | Path | None = "out/mission", progress: bool = True,
-                figures: bool = True) -> dict:
+                figures: bool = True, mission: MissionConfig | dict | None = None) -> dict:
     """Run the whole mission; see the module docstring.
 
     Args:
-        config: an EnvConfig, a YAML path or a dict (default: White Sands defaults).
+        config: an EnvConfig, a YAML path or shipped config name, or a dict (default: the
+            White Sands defaults); a file's ``mission:`` section gives the mission settings.
+        mission: mission settings replacing the file's section.
         seed: episode seed (field texture, sensor noise).
         out_dir: output folder (results.json, figures, measurement log); None writes nothing.
         progress: show progress bars.
@@ -215,19 +307,23 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
 
     Returns:
         ``{"results": [RunResult...], "targets_xy": (k, 2), "seed", "env": scouted snapshot,
-        "runs": {planner: env after the run}, "agents": {planner: PlannedRover}}``.
+        "rover": the mission rover's name, "mission": MissionConfig, "runs": {planner: env
+        after the run}, "agents": {planner: PlannedRover}}``.
     """
     t_start = time.perf_counter()
-    snapshot, rover, targets, time_limit = scouted_episode(config, seed, progress=progress)
+    env_cfg, mission = load_mission(config, mission)
+    snapshot, rover, targets, time_limit = scouted_episode(env_cfg, seed, progress=progress,
+                                                           mission=mission)
     results, runs, agents = [], {}, {}
-    for planner in snapshot.core.cfg.mission.planners:
+    for planner in mission.planners:
         run_env = copy.deepcopy(snapshot)
         res, agent = rover_run(run_env, rover, planner, targets, time_limit, progress=progress)
         results.append(res)
         runs[planner] = run_env
         agents[planner] = agent
-    out = {"results": results, "targets_xy": targets, "seed": seed, "env": snapshot, "runs": runs,
-           "agents": agents, "wall_time_s": time.perf_counter() - t_start}
+    out = {"results": results, "targets_xy": targets, "seed": seed, "env": snapshot,
+           "rover": rover, "mission": mission, "runs": runs, "agents": agents,
+           "wall_time_s": time.perf_counter() - t_start}
     if out_dir is not None:
         write_outputs(out, Path(out_dir), figures=figures)
     return out
@@ -251,8 +347,8 @@ def write_outputs(out: dict, out_dir: Path, figures: bool = True) -> None:
 def register(sub) -> None:
     """Add ``lsrc mission`` to the CLI."""
     p = sub.add_parser("mission", help="the main job: scout -> map -> risk -> plan -> rover")
-    p.add_argument("--config", default="configs/white_sands.yaml",
-                   help="scenario config (YAML), default configs/white_sands.yaml")
+    p.add_argument("--config", default="white_sands",
+                   help="a config file or a shipped config's name (default white_sands)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     p.add_argument("--out", default="out/mission", help="output folder (default out/mission)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

@@ -32,7 +32,7 @@ def save_mission_figures(out: dict, out_dir: Path) -> list[Path]:
     """Write ``maps.png``, ``risk.png``, ``paths.png`` and ``speed.png`` into ``out_dir``."""
     snap = out["env"].core
     f, g = snap.field, snap.grid
-    rover = snap.rover_names[snap.cfg.mission.rover_index]
+    rover = out["rover"]
     maps = snap.estimated_maps(rover)
     targets = out["targets_xy"]
     scout_trail = np.asarray(snap.scouts[0].trail_xy)

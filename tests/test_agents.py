@@ -26,9 +26,11 @@ from agents import (
 )
 from lsrc_env import scout_rover_v0
 from lsrc_env.env.core import EstimatedMaps
+from lsrc_env.planning.coverage import inset_region
 from lsrc_env.terrain.fields import RegolithField
 
 AGENTS_DIR = Path(__file__).parents[1] / "agents"
+BASELINES_DIR = Path(__file__).parents[1] / "lsrc_env" / "baselines"
 
 
 def _lane_distance(points: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
@@ -79,7 +81,7 @@ def test_boustrophedon_lanes_are_at_most_the_requested_spacing_apart():
 def test_boustrophedon_rejects_bad_arguments():
     with pytest.raises(ValueError, match="region must be"):
         boustrophedon_waypoints((1.0, 0.0, 0.0, 1.0), 1.0)
-    with pytest.raises(ValueError, match="lane_spacing_m must be > 0"):
+    with pytest.raises(ValueError, match="lane_spacing_m must be finite and > 0"):
         boustrophedon_waypoints((0.0, 1.0, 0.0, 1.0), 0.0)
     with pytest.raises(ValueError, match="along must be 'x' or 'y'"):
         boustrophedon_waypoints((0.0, 1.0, 0.0, 1.0), 0.5, along="z")
@@ -90,7 +92,7 @@ def test_boustrophedon_scout_walks_every_lane_and_finishes_in_the_env():
                                                  "rovers": []})
     obs, _ = env.reset(seed=0)
     core = env.core
-    region = core.cfg.mission.region_within(core.field.extent)
+    region = inset_region(core.extent)
     step_m = core.gaits[0].speed_mps * core.cfg.limits.dt_s
     scout = BoustrophedonScout(region, lane_spacing_m=1.0, max_step_m=step_m)
     steps = 0
@@ -185,7 +187,7 @@ def test_no_agent_is_handed_the_true_field():
     obs, _ = env.reset(seed=2)
     core = env.core
     truth = core.field
-    region = core.cfg.mission.region_within(truth.extent)
+    region = inset_region(truth.extent)
     v = [m.nominal_speed_mps for m in core.rover_models]
     goals = [r.goals_xy for r in core.rovers]
     agents = {
@@ -234,10 +236,11 @@ FORBIDDEN = ("lsrc_env.terrain", "lsrc_env.sensing", "lsrc_env.env.core")
 
 
 def test_agents_source_does_not_import_the_truth():
-    """Statically: no module in agents/ imports the terrain (the true field), the sensing
-    simulator or the env core, nor reaches into an env's ``core``/``field``."""
-    files = sorted(AGENTS_DIR.glob("*.py"))
-    assert len(files) >= 5
+    """Statically: no module of the baselines (lsrc_env/baselines/, re-exported by agents/)
+    imports the terrain (the true field), the sensing simulator or the env core, nor reaches
+    into an env's ``core``/``field``."""
+    files = sorted(AGENTS_DIR.glob("*.py")) + sorted(BASELINES_DIR.glob("*.py"))
+    assert len(files) >= 10
     for path in files:
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for node in ast.walk(tree):
@@ -256,7 +259,8 @@ def test_agents_source_does_not_import_the_truth():
 
 def test_importing_the_agents_does_not_load_the_truth_modules():
     code = ("import sys, agents, agents.base, agents.boustrophedon, agents.planned_rover, "
-            "agents.random_agent; print(sorted(m for m in sys.modules if m.startswith("
+            "agents.random_agent, lsrc_env.baselines; "
+            "print(sorted(m for m in sys.modules if m.startswith("
             f"{FORBIDDEN!r})))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=AGENTS_DIR.parent)

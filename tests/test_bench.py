@@ -36,8 +36,9 @@ from lsrc_env.bench import (
 )
 from lsrc_env.bench.metrics import COLUMN_NAMES, format_row, parse_row
 from lsrc_env.bench.store import RunStore
+from lsrc_env.bench.sweep import DEFAULT_PLANNERS
 from lsrc_env.cli import main
-from lsrc_env.config import PLANNER_NAMES, load_config, merge_overrides
+from lsrc_env.config import load_config, merge_overrides
 from lsrc_env.mission import run_mission
 from lsrc_env.planning import Planner, register_planner
 
@@ -105,7 +106,7 @@ def tiny(tmp_path_factory):
 def spec(tiny):
     """2 rovers x 2 seeds x 4 planners (the three built-ins and the plugin): 4 cells, 16 runs."""
     return SweepSpec(scenarios=(Scenario("tiny", tiny["config"]),), seeds=(0, 1),
-                     planners=(*PLANNER_NAMES, "straight_slow"),
+                     planners=(*DEFAULT_PLANNERS, "straight_slow"),
                      rovers=(RoverSpec("wheeled", 60.0), RoverSpec("rhex", 40.0)),
                      plugins=(Plugin.resolve(tiny["plugin"]),))
 
@@ -295,7 +296,7 @@ def test_custom_planner_plugs_in_from_the_command_line(tiny, tmp_path, capsys):
     (["--import", "no_such_planner_module_xyz"], "cannot import planner module"),
     (["--rovers", "tank:10"], "rover type must be one of"),
     (["--rovers", "rhex:heavy"], "payload after ':' must be a number"),
-    (["--scenarios", "mars"], "must be a config file (.yaml) or one of"),
+    (["--scenarios", "mars"], "must be a config file (.yaml), a shipped config"),
     (["--ray-address", "auto"], "--ray-address needs --backend ray"),
 ])
 def test_bad_arguments_exit_2_naming_the_problem(tiny, tmp_path, capsys, extra, message):

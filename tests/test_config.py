@@ -15,18 +15,19 @@ from lsrc_env import scout_rover_v0
 from lsrc_env.config import (
     ConfigError,
     EnvConfig,
-    MissionConfig,
     config_from_dict,
     load_config,
     merge_overrides,
 )
+from lsrc_env.mission import MissionConfig, load_mission
+from lsrc_env.planning.coverage import inset_region
 from lsrc_env.risk.maps import get_rover
 
 # Environment configs; train_*.yaml are training configs (tests/test_train.py loads them).
 CONFIGS = sorted(p for p in (Path(__file__).parents[1] / "configs").glob("*.yaml")
                  if not p.name.startswith("train_"))
 TOP_KEYS = ("scenario", "map", "scouts", "rovers", "risk", "science", "rewards", "limits",
-            "observation", "mission")
+            "observation")
 
 
 def test_the_four_scenario_configs_exist():
@@ -107,9 +108,9 @@ def test_unknown_key_in_a_list_item_names_the_index():
 
 
 @pytest.mark.parametrize("data, name, allowed", [
-    ({"rovers": [{"type": "tank"}]}, "rovers.0.type", "'rhex_lab', 'rhex' or 'wheeled'"),
-    ({"scouts": [{"gait": "gallop"}]}, "scouts.0.gait", "'crawl_n_sense' or 'trot_walk'"),
-    ({"scenario": {"name": "mars"}}, "scenario.name", "'ames_lhs1', 'ames_chrono'"),
+    ({"rovers": [{"type": "tank"}]}, "rovers.0.type", "registered: rhex_lab, rhex, wheeled"),
+    ({"scouts": [{"gait": "gallop"}]}, "scouts.0.gait", "registered: crawl_n_sense, trot_walk"),
+    ({"scenario": {"name": "mars"}}, "scenario.name", "registered: ames_lhs1, ames_chrono"),
     ({"limits": {"dt_s": -0.5}}, "limits.dt_s", "greater than 0"),
     ({"risk": {"threshold": 1.5}}, "risk.threshold", "less than 1"),
     ({"observation": {"window_cells": 10}}, "observation.window_cells", "must be odd"),
@@ -117,7 +118,6 @@ def test_unknown_key_in_a_list_item_names_the_index():
      "'grf' or 'patchwork'"),
     ({"map": {"prior_mean": "mean"}}, "map.prior_mean", "'scenario' or 'running'"),
     ({"scouts": [{"start_xy": [1.0]}]}, "scouts.0.start_xy", "at least 2 items"),
-    ({"mission": {"scout_region": [4, 1, 0, 6]}}, "mission.scout_region", "xmin < xmax"),
     ({"scouts": [], "rovers": []}, "(top level)", "at least one scout or one rover"),
 ])
 def test_bad_values_name_the_key_and_what_is_allowed(data, name, allowed):
@@ -146,6 +146,12 @@ def test_any_unknown_top_level_key_is_rejected_by_name(key):
     assert f"{key}: unknown key" in _message({key: 1})
 
 
+def _error_text(fn, *args) -> str:
+    with pytest.raises(ConfigError) as info:
+        fn(*args)
+    return str(info.value)
+
+
 def test_yaml_errors_name_the_file(tmp_path):
     bad_key = tmp_path / "bad_key.yaml"
     bad_key.write_text("scenario:\n  name: white_sands\n  resolutoin_m: 0.1\n")
@@ -157,8 +163,17 @@ def test_yaml_errors_name_the_file(tmp_path):
         load_config(listing)
     broken = tmp_path / "broken.yaml"
     broken.write_text("scenario: [white_sands\n")
-    with pytest.raises(ConfigError, match="broken.yaml: not valid YAML"):
+    with pytest.raises(ConfigError, match=r"broken.yaml, line 2, column 1: not valid YAML: "):
         load_config(broken)
+    assert "\n" not in _error_text(load_config, broken)  # one line, not PyYAML's five
+    twice = tmp_path / "twice.yaml"
+    twice.write_text("limits:\n  dt_s: 0.5\n  dt_s: 0.25\n")
+    with pytest.raises(ConfigError, match=r"twice.yaml.*key 'dt_s' given twice \(lines 2 and 3\)"):
+        load_config(twice)
+    latin1 = tmp_path / "latin1.yaml"
+    latin1.write_bytes("# Größe\nlimits: {dt_s: 0.5}\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="latin1.yaml: not UTF-8 text"):
+        load_config(latin1)
     with pytest.raises(FileNotFoundError):
         load_config(tmp_path / "missing.yaml")
     empty = tmp_path / "empty.yaml"
@@ -177,6 +192,53 @@ def test_overrides_merge_nested_keys_and_revalidate():
 
 
 def test_mission_region_is_the_configured_one_or_the_inset_extent():
-    assert MissionConfig().region_within((0.0, 4.0, 0.0, 6.0)) == (0.25, 3.75, 0.25, 5.75)
+    assert inset_region((0.0, 4.0, 0.0, 6.0), MissionConfig().scout_region) == (
+        0.25, 3.75, 0.25, 5.75)
     cfg = MissionConfig(scout_region=[1.0, 2.0, 3.0, 4.0])
-    assert cfg.region_within((0.0, 4.0, 0.0, 6.0)) == (1.0, 2.0, 3.0, 4.0)
+    assert inset_region((0.0, 4.0, 0.0, 6.0), cfg.scout_region) == (1.0, 2.0, 3.0, 4.0)
+
+
+def test_mission_settings_are_not_part_of_the_env_config():
+    assert "mission" not in EnvConfig.model_fields
+    with pytest.raises(ConfigError, match="mission: unknown key"):
+        config_from_dict({"mission": {"lane_spacing_m": 0.5}})
+    # A config file's mission section belongs to the mission runner, which validates it.
+    env = load_config("configs/white_sands.yaml")
+    env2, mission = load_mission("configs/white_sands.yaml")
+    assert env2 == env and mission.lane_spacing_m == 0.5
+    with pytest.raises(ConfigError, match=r"\(mission\):\n  lane_spacing_m: .*greater than 0"):
+        load_mission(None, {"lane_spacing_m": -1.0})
+    with pytest.raises(ValueError, match="rover_index 3 names no rover"):
+        load_mission(None, {"rover_index": 3})
+    with pytest.raises(ConfigError, match="scout_region: must be .*xmin < xmax"):
+        load_mission(None, {"scout_region": [4, 1, 0, 6]})
+
+
+def test_allowed_names_come_from_the_registries():
+    from lsrc_env.planning import available_planners, register_planner
+    from lsrc_env.planning.naive import NaivePlanner
+
+    with pytest.raises(ConfigError, match="unknown rover type 'tank'; registered: rhex_lab"):
+        config_from_dict({"rovers": [{"type": "tank"}]})
+    with pytest.raises(ConfigError, match="unknown gait 'gallop'"):
+        config_from_dict({"scouts": [{"gait": "gallop"}]})
+    with pytest.raises(ConfigError, match="unknown scenario 'mars'"):
+        config_from_dict({"scenario": {"name": "mars"}})
+    from lsrc_env.mission import mission_config_from_dict
+
+    with pytest.raises(ConfigError, match="unknown planner 'straight_test_only'"):
+        mission_config_from_dict({"planners": ["straight_test_only"]})
+    # A planner registered at run time is as valid in a mission config as a built-in one.
+
+    @register_planner("straight_test_only")
+    class StraightTestOnly(NaivePlanner):
+        pass
+
+    try:
+        assert MissionConfig(planners=["naive", "straight_test_only"]).planners[1] == \
+            "straight_test_only"
+    finally:
+        from lsrc_env.planning import base
+
+        base._REGISTRY.pop("straight_test_only", None)
+    assert "straight_test_only" not in available_planners()

@@ -14,6 +14,7 @@ from test_env import UniformField
 import lsrc_env  # noqa: F401  (registers the ids)
 from lsrc_env.env.core import N_MAP_CHANNELS
 from lsrc_env.gym_views import RoverNavEnv, ScoutCoverageEnv
+from lsrc_env.planning.coverage import inset_region
 from lsrc_env.risk.maps import get_rover
 
 IDS = ("lsrc/ScoutCoverage-v0", "lsrc/RoverNav-v0")
@@ -135,7 +136,7 @@ def test_rover_nav_starts_on_a_scouted_map():
     core = env.core
     assert core.agent_names == ["scout_0", "rover_0"] and core.cycle == 0
     assert core.mapper.n_measurements > 80 and core.t_s > 0
-    region = core.cfg.mission.region_within(core.field.extent)
+    region = inset_region(core.extent)
     inside = ((core.grid.xy[:, 0] > region[0]) & (core.grid.xy[:, 0] < region[1])
               & (core.grid.xy[:, 1] > region[2]) & (core.grid.xy[:, 1] < region[3]))
     prior_std = math.sqrt(core.cfg.map.signal_var)
@@ -153,12 +154,12 @@ def test_rover_nav_scouted_map_warns_of_soft_ground_that_then_traps_the_rover():
     ground as dangerous, and the true soft ground does immobilise it."""
     crit = get_rover("wheeled").critical_alpha_ncm3
     ov = {"rovers": [{"type": "wheeled", "start_xy": [2.0, 5.0]}],
-          "science": {"targets_xy": [[18.0, 5.0]]}, "map": {"prior_mean": "running"},
-          "mission": {"scout_region": [0.25, 6.0, 2.0, 8.0], "lane_spacing_m": 0.5}}
-    firm = RoverNavEnv(overrides=ov, field_generator=UniformField(3.0))
+          "science": {"targets_xy": [[18.0, 5.0]]}, "map": {"prior_mean": "running"}}
+    survey = {"survey_region": [0.25, 6.0, 2.0, 8.0], "survey_lane_spacing_m": 0.5}
+    firm = RoverNavEnv(overrides=ov, field_generator=UniformField(3.0), **survey)
     k2 = firm.core.window**2
     assert firm.reset(seed=0)[0][-k2:].max() < 0.05  # P(stuck) around the rover
-    env = RoverNavEnv(overrides=ov, field_generator=UniformField(0.5 * crit))
+    env = RoverNavEnv(overrides=ov, field_generator=UniformField(0.5 * crit), **survey)
     obs, _ = env.reset(seed=0)
     # Every cell in view is above the obstacle threshold. (With the paper's noise variance,
     # 0.2 (N/cm³)², the map cannot tell 0.05 from α* = 0.09 more sharply than P ≈ 0.55.)

@@ -15,7 +15,7 @@ import sys
 import time
 
 from lsrc_env.bench.backends import BACKENDS
-from lsrc_env.config import PLANNER_NAMES
+from lsrc_env.bench.sweep import DEFAULT_PLANNERS
 
 __all__ = ["register"]
 
@@ -39,8 +39,9 @@ def register(sub) -> None:
         description="Every planner x rover x scenario x seed: the scout maps each scenario "
                     "x seed x rover once, every planner plans on that map, and the rover is "
                     "driven on the true field. Interrupted sweeps resume from DIR/runs.csv.")
-    p.add_argument("--config", default="configs/white_sands.yaml",
-                   help="base config (YAML), default configs/white_sands.yaml")
+    p.add_argument("--config", default="white_sands",
+                   help="base config: a YAML file or a shipped config's name (default "
+                        "white_sands)")
     p.add_argument("--scenarios", type=_names, default=None,
                    help="comma-separated config files (.yaml) and/or scenario names (a name "
                         "swaps only the field of --config); default: --config alone")
@@ -49,8 +50,9 @@ def register(sub) -> None:
     p.add_argument("--rovers", type=_names, default=None,
                    help="comma-separated TYPE[:PAYLOAD_KG], e.g. wheeled:60,rhex:40 (no "
                         "payload: 0 kg); default: each config's mission rover")
-    p.add_argument("--planners", type=_names, default=list(PLANNER_NAMES),
-                   help=f"comma-separated registered planners (default {','.join(PLANNER_NAMES)})")
+    p.add_argument("--planners", type=_names, default=list(DEFAULT_PLANNERS),
+                   help=f"comma-separated registered planners (default "
+                        f"{','.join(DEFAULT_PLANNERS)})")
     p.add_argument("--import", dest="imports", action="append", default=[], metavar="MOD",
                    help="module name or .py file registering planners (repeatable)")
     p.add_argument("--backend", choices=BACKENDS, default="local",

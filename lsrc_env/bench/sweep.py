@@ -38,15 +38,11 @@ from tqdm.auto import tqdm
 from lsrc_env.bench.backends import run_tasks
 from lsrc_env.bench.metrics import failed_metrics, run_metrics
 from lsrc_env.bench.store import RunStore
-from lsrc_env.config import (
-    PLANNER_NAMES,
-    ROVER_TYPES,
-    SCENARIO_NAMES,
-    EnvConfig,
-    config_from_dict,
-    load_config,
-    merge_overrides,
-)
+from lsrc_env.config import EnvConfig, merge_overrides
+from lsrc_env.mission import MissionConfig, load_mission
+
+#: The built-in planners, the default of a sweep.
+DEFAULT_PLANNERS = ("naive", "potential_field", "grid")
 
 __all__ = [
     "Cell",
@@ -127,7 +123,7 @@ class RoverSpec:
     """The rover of a cell: a locomotion model type and its payload.
 
     Attributes:
-        type: one of ``lsrc_env.config.ROVER_TYPES``.
+        type: a registered rover type (``lsrc_env.risk.maps.ROVER_PRESETS``).
         payload_kg: payload [kg], >= 0.
     """
 
@@ -135,8 +131,11 @@ class RoverSpec:
     payload_kg: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.type not in ROVER_TYPES:
-            raise ValueError(f"rover type must be one of {ROVER_TYPES}, got {self.type!r}")
+        from lsrc_env.risk.maps import ROVER_PRESETS
+
+        if self.type not in ROVER_PRESETS:
+            raise ValueError(f"rover type must be one of {list(ROVER_PRESETS)}, got "
+                             f"{self.type!r}")
         if not (isinstance(self.payload_kg, int | float) and 0 <= self.payload_kg < np.inf):
             raise ValueError(f"payload_kg must be a finite number >= 0, got {self.payload_kg!r}")
 
@@ -163,15 +162,18 @@ class RoverSpec:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A labelled episode config (field, scout, rovers, science, limits).
+    """A labelled episode config (field, scout, rovers, science, limits) and its mission
+    settings (scouting lanes, mission rover).
 
     Attributes:
         label: the name the rows carry.
-        config: the validated config.
+        config: the validated env config.
+        mission: the mission settings (its ``planners`` are not used: the sweep's are).
     """
 
     label: str
     config: EnvConfig
+    mission: MissionConfig = MissionConfig()
 
     def __post_init__(self) -> None:
         if not isinstance(self.config, EnvConfig):
@@ -179,54 +181,62 @@ class Scenario:
         if not self.label or any(c in self.label for c in "\r\n"):
             raise ValueError(f"label must be a non-empty single-line string, got "
                              f"{self.label!r}")
-        if not self.config.scouts or not self.config.rovers:
-            raise ValueError(f"scenario {self.label!r}: the benchmark needs a scout and a "
-                             "rover in the config")
-        if self.config.mission.rover_index >= len(self.config.rovers):
-            raise ValueError(f"scenario {self.label!r}: mission.rover_index "
-                             f"{self.config.mission.rover_index} names no rover (the config "
-                             f"has {len(self.config.rovers)})")
+        try:
+            self.mission.check_against(self.config)
+        except ValueError as err:
+            raise ValueError(f"scenario {self.label!r}: {err}") from None
+
+    @classmethod
+    def from_config(cls, config: str | os.PathLike | EnvConfig | dict | None) -> Scenario:
+        """A config file or shipped config name (label: its stem; its ``mission:`` section is
+        read), an EnvConfig or a dict (label: its scenario name), or None (the defaults)."""
+        env, mission = load_mission(config)
+        label = (Path(config).stem if isinstance(config, str | os.PathLike)
+                 else env.scenario.name)
+        return cls(label, env, mission)
 
     @classmethod
     def resolve(cls, spec: str, base: Scenario | None) -> Scenario:
-        """``spec`` is a YAML config path (label: its stem) or a scenario name, which swaps
-        only the field of ``base`` (its agents, budgets and limits stay; needs a base).
+        """``spec`` is a YAML config path or a shipped config's name (label: its stem), or a
+        scenario name, which swaps only the field of ``base`` (its agents, budgets and limits
+        stay; needs a base).
 
         Raises:
-            ValueError: neither a ``.yaml``/``.yml`` path nor a scenario name.
+            ValueError: neither a config nor a scenario name.
         """
-        if spec.endswith((".yaml", ".yml")):
-            return cls(Path(spec).stem, load_config(spec))
-        if spec in SCENARIO_NAMES and base is not None:
-            return cls(spec, merge_overrides(base.config, {"scenario": {"name": spec}}))
-        raise ValueError(f"scenario {spec!r} must be a config file (.yaml) or one of "
-                         f"{SCENARIO_NAMES}")
+        from lsrc_env.config import available_configs
+        from lsrc_env.terrain.scenarios import SCENARIOS
+
+        if spec.endswith((".yaml", ".yml")) or (spec in available_configs()
+                                                 and not (spec in SCENARIOS and base)):
+            return cls.from_config(spec)
+        if spec in SCENARIOS and base is not None:
+            return cls(spec, merge_overrides(base.config, {"scenario": {"name": spec}}),
+                       base.mission)
+        raise ValueError(f"scenario {spec!r} must be a config file (.yaml), a shipped config "
+                         f"({', '.join(available_configs())}) or a scenario name "
+                         f"({', '.join(SCENARIOS)}) with a base config")
 
     def mission_rover(self) -> RoverSpec:
         """The rover the config's mission drives."""
-        r = self.config.rovers[self.config.mission.rover_index]
+        r = self.config.rovers[self.mission.rover_index]
         return RoverSpec(r.type, r.payload_kg)
 
     def with_rover(self, rover: RoverSpec) -> EnvConfig:
         """The config with ``rover`` as the mission rover (its start and the others stay)."""
         rovers = self.config.model_dump()["rovers"]
-        i = self.config.mission.rover_index
+        i = self.mission.rover_index
         rovers[i] |= {"type": rover.type, "payload_kg": rover.payload_kg}
         return merge_overrides(self.config, {"rovers": rovers})
 
 
-def _base_scenario(config: str | os.PathLike | EnvConfig | dict | None) -> Scenario:
-    """The base config as a scenario, labelled by its file's stem or its scenario name."""
-    if isinstance(config, str | os.PathLike):
-        return Scenario(Path(config).stem, load_config(config))
-    cfg = (config if isinstance(config, EnvConfig)
-           else config_from_dict(config, source="config"))
-    return Scenario(cfg.scenario.name, cfg)
-
-
-def config_sha(config: EnvConfig) -> str:
-    """First 12 hex digits of the SHA-256 of the config (sorted JSON)."""
-    text = json.dumps(config.model_dump(mode="json"), sort_keys=True)
+def config_sha(config: EnvConfig, mission: MissionConfig | None = None) -> str:
+    """First 12 hex digits of the SHA-256 of the config and the mission's scouting settings
+    (sorted JSON; the planner list is not part of it: each row names its planner)."""
+    data = config.model_dump(mode="json")
+    if mission is not None:
+        data["mission"] = mission.model_dump(mode="json", exclude={"planners"})
+    text = json.dumps(data, sort_keys=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
 
@@ -239,6 +249,7 @@ class Cell:
         config: the episode's config (the rover already set as the mission rover).
         planners: planner names, run in this order on copies of the scouted state.
         plugins: modules to import first.
+        mission: the scouting settings.
     """
 
     scenario: str
@@ -247,10 +258,11 @@ class Cell:
     config: EnvConfig
     planners: tuple[str, ...]
     plugins: tuple[Plugin, ...] = ()
+    mission: MissionConfig = MissionConfig()
 
     @property
     def config_sha(self) -> str:
-        return config_sha(self.config)
+        return config_sha(self.config, self.mission)
 
 
 @dataclass(frozen=True)
@@ -268,7 +280,7 @@ class SweepSpec:
 
     scenarios: tuple[Scenario, ...]
     seeds: tuple[int, ...]
-    planners: tuple[str, ...] = PLANNER_NAMES
+    planners: tuple[str, ...] = DEFAULT_PLANNERS
     rovers: tuple[RoverSpec, ...] | None = None
     plugins: tuple[Plugin, ...] = ()
 
@@ -297,7 +309,7 @@ class SweepSpec:
     @classmethod
     def from_args(cls, config: str | os.PathLike | EnvConfig | dict | None = None,
                   scenarios: Sequence[str] | None = None, seeds: int = 5,
-                  planners: Sequence[str] = PLANNER_NAMES,
+                  planners: Sequence[str] = DEFAULT_PLANNERS,
                   rovers: Sequence[str] | None = None,
                   imports: Sequence[str] = ()) -> SweepSpec:
         """A spec from the command line's strings.
@@ -314,8 +326,11 @@ class SweepSpec:
         if not isinstance(seeds, int) or seeds < 1:
             raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
         # The base is only read when used: config files in ``scenarios`` do not need it.
-        uses_base = not scenarios or not all(s.endswith((".yaml", ".yml")) for s in scenarios)
-        base = _base_scenario(config) if uses_base else None
+        from lsrc_env.terrain.scenarios import SCENARIOS
+
+        uses_base = not scenarios or any(s in SCENARIOS and not s.endswith((".yaml", ".yml"))
+                                         for s in scenarios)
+        base = Scenario.from_config(config) if uses_base else None
         return cls(
             scenarios=(tuple(Scenario.resolve(s, base) for s in scenarios) if scenarios
                        else (base,)),
@@ -332,7 +347,7 @@ class SweepSpec:
             for rover in self.rovers or (scenario.mission_rover(),):
                 config = scenario.with_rover(rover)
                 out += [Cell(scenario.label, rover.label, int(seed), config, self.planners,
-                             self.plugins) for seed in self.seeds]
+                             self.plugins, scenario.mission) for seed in self.seeds]
         return out
 
 
@@ -343,8 +358,8 @@ def run_cell(cell: Cell) -> list[dict[str, Any]]:
     failure of a planner's run (or a cell without a science target) becomes that row's
     ``error``; the other planners still run.
     """
-    from agents.planned_rover import planning_maps
     from lsrc_env import limit_blas_threads
+    from lsrc_env.baselines.planned_rover import planning_maps
     from lsrc_env.mission import NoTargetError, rover_run, scouted_episode
 
     limit_blas_threads(1)
@@ -354,7 +369,8 @@ def run_cell(cell: Cell) -> list[dict[str, Any]]:
            "config_sha": cell.config_sha}
     try:
         env, rover, targets, time_limit_s = scouted_episode(cell.config, cell.seed,
-                                                            progress=False)
+                                                            progress=False,
+                                                            mission=cell.mission)
     except NoTargetError as err:
         return [key | {"planner": p} | failed_metrics(err) for p in cell.planners]
     core = env.core

@@ -186,6 +186,12 @@ class ScoutRoverCore:
         return self.episode.field
 
     @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of the field [m]: the testbed's boundary, known to the
+        team (not the truth about its ground)."""
+        return self._extent
+
+    @property
     def grid(self) -> MapGrid:
         return self.episode.grid
 

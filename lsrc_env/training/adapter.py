@@ -4,7 +4,7 @@
 copy one agent, the learner (``scout_0``), is driven by the SB3 policy; every other agent is
 scripted inside the adapter: rovers wait while the scout maps, then plan on the LIVE
 estimated maps and re-plan as the scout refines them (:class:`WaitingRover` around
-:class:`~agents.planned_rover.PlannedRover`); extra scouts walk a boustrophedon. The
+:class:`~lsrc_env.baselines.planned_rover.PlannedRover`); extra scouts walk a boustrophedon. The
 learner's reward is its own plus ``w_team`` times the rovers' rewards of the step, so the
 scout is paid when the rovers it maps for make progress and avoid getting stuck.
 
@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from agents.boustrophedon import BoustrophedonScout
-from agents.planned_rover import PlannedRover
+from lsrc_env.baselines.boustrophedon import boustrophedon_scout
+from lsrc_env.baselines.planned_rover import PlannedRover
 from lsrc_env.training.seeds import Split, episode_seed
 
 __all__ = ["ScoutRoleVecEnv", "WaitingRover", "default_scripted_agent"]
@@ -63,17 +63,12 @@ def default_scripted_agent(env, name: str, rover_planner: str = "grid",
     """The scripted agent for a non-learning ``name`` of a freshly reset ``env``: a waiting
     planned rover for rovers, a boustrophedon for extra scouts."""
     core = env.core
-    dt = core.cfg.limits.dt_s
     if name in core.rover_names:
-        i = core.rover_names.index(name)
-        speed = core.rover_models[i].nominal_speed_mps
-        rover = PlannedRover(rover_planner, core.rovers[i].goals_xy, speed,
-                             max_step_m=speed * dt, replan_every=replan_every)
+        speed = core.rover_models[core.rover_names.index(name)].nominal_speed_mps
+        rover = PlannedRover(rover_planner, core.rover_state(name).goals_xy, speed,
+                             max_step_m=speed * core.cfg.limits.dt_s, replan_every=replan_every)
         return WaitingRover(rover, rover_wait_steps)
-    i = core.scout_names.index(name)
-    return BoustrophedonScout(core.cfg.mission.region_within(core.field.extent),
-                              core.cfg.mission.lane_spacing_m,
-                              max_step_m=core.gaits[i].speed_mps * dt)
+    return boustrophedon_scout(core, name)
 
 
 class ScoutRoleVecEnv(VecEnv):
@@ -166,13 +161,13 @@ class ScoutRoleVecEnv(VecEnv):
                     acts[name] = agent.act(self._agent_obs[i][name], env.estimated_maps(name))
             obs, rew, term, trunc, inf = env.step(acts)
             self._agent_obs[i] = obs
-            rover_reward = sum(r for a, r in rew.items() if a in env.core.rover_names)
+            rover_reward = sum(r for a, r in rew.items() if a.startswith("rover_"))
             for name, agent in self._scripted[i].items():
                 if name in inf and hasattr(agent, "notify_goal_reached"):
                     agent.notify_goal_reached(inf[name]["goals_reached"])
             rewards[i] = rew[self.learner] + self.w_team * rover_reward
             info = dict(inf[self.learner], rover_reward=rover_reward,
-                        rovers_alive=sum(a in env.agents for a in env.core.rover_names))
+                        rovers_alive=sum(a.startswith("rover_") for a in env.agents))
             dones[i] = bool(term[self.learner] or trunc[self.learner])
             if dones[i]:
                 info["terminal_observation"] = obs[self.learner]

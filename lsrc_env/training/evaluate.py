@@ -39,6 +39,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from lsrc_env.config import EnvConfig, merge_overrides, resolve_config
+from lsrc_env.geometry import polyline_distance
 from lsrc_env.mission import rover_run
 from lsrc_env.risk.maps import risk_maps
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
@@ -81,6 +82,7 @@ class EvalSettings:
         min_precision: precision target of ``route_recall_at_p``.
         max_scout_steps_factor: a policy gets this many times the full-speed step count
             of the largest budget before the remaining budgets are scored as reached.
+        rover_index: which configured rover plans on the scout's map.
     """
 
     budgets_m: tuple[float, ...] = (10.0, 20.0, 30.0, 40.0)
@@ -89,6 +91,7 @@ class EvalSettings:
     corridor_m: float = 1.0
     min_precision: float = 0.9
     max_scout_steps_factor: float = 3.0
+    rover_index: int = 0
 
     def __post_init__(self) -> None:
         b = np.asarray(self.budgets_m, dtype=float)
@@ -133,18 +136,6 @@ def recall_at_precision(scores: np.ndarray, truth: np.ndarray, min_precision: fl
 
 def _ratio(num: int, den: int) -> float:
     return num / den if den else math.nan
-
-
-def _polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Distance (m) from points (G, 2) to the polyline through vertices (k, 2)."""
-    if len(vertices) == 1:
-        return np.hypot(*(points - vertices[0]).T)
-    a, b = vertices[:-1], vertices[1:]  # (s, 2) segments
-    ab = b - a
-    denom = np.maximum((ab * ab).sum(axis=1), 1e-12)
-    t = np.clip(((points[:, None, :] - a) * ab).sum(axis=2) / denom, 0.0, 1.0)  # (G, s)
-    nearest = a + t[..., None] * ab
-    return np.hypot(*(points[:, None, :] - nearest).transpose(2, 0, 1)).min(axis=1)
 
 
 def episode_config(env_cfg: EnvConfig, settings: EvalSettings) -> EnvConfig:
@@ -204,17 +195,19 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
     obs, _ = env.reset(seed=core_seed(seed))
     core = env.core
     scout = core.scout_names[0]
-    ri = cfg.mission.rover_index
+    ri = settings.rover_index
+    if not 0 <= ri < len(cfg.rovers):
+        raise ValueError(f"rover_index {ri} names no rover (the config has {len(cfg.rovers)})")
     rover = core.rover_names[ri]
     model = core.rover_models[ri]
     thr = cfg.risk.threshold
     # Scoring only: the true strength at the map cells and its obstacles for this rover.
     truth = core.field.alpha_at(core.grid.xy).reshape(core.grid.shape)
     true_obstacle = risk_maps(truth, np.zeros_like(truth), model, threshold=thr).obstacle
-    corridor = (_polyline_distance(core.grid.xy, core.routes_xy[ri])
+    corridor = (polyline_distance(core.grid.xy, core.routes_xy[ri])
                 <= settings.corridor_m).reshape(core.grid.shape)
     route_truth = true_obstacle[corridor]
-    goals = core.rovers[ri].goals_xy.copy()
+    goals = core.rover_state(rover).goals_xy.copy()
 
     def score(budget: float) -> dict:
         maps = core.estimated_maps(rover)

@@ -13,10 +13,11 @@ from typing import Protocol
 
 import numpy as np
 
-from agents.base import extent_of
-from agents.boustrophedon import BoustrophedonScout
-from agents.random_agent import RandomAgent
+from lsrc_env.baselines.base import extent_of
+from lsrc_env.baselines.boustrophedon import BoustrophedonScout
+from lsrc_env.baselines.random_agent import RandomAgent
 from lsrc_env.config import EnvConfig
+from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 from lsrc_env.sensing.footstep import GAITS
 
 __all__ = ["BoustrophedonPolicy", "ModelPolicy", "RandomPolicy", "ScoutPolicy", "load_model",
@@ -34,11 +35,11 @@ class ScoutPolicy(Protocol):
 
 
 class BoustrophedonPolicy:
-    """The paper's zig-zag over ``mission.region_within``.
+    """The paper's zig-zag over the field inset by 0.25 m.
 
     Args:
-        lane_spacing_m: lane spacing (m); None uses the config's ``mission.lane_spacing_m``
-            (the paper's walk). A wider spacing spreads a short budget over the field.
+        lane_spacing_m: lane spacing (m); None: 1 m lanes, the paper's walk. A wider spacing
+            spreads a short budget over the field.
     """
 
     def __init__(self, lane_spacing_m: float | None = None) -> None:
@@ -50,9 +51,9 @@ class BoustrophedonPolicy:
 
     def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
         step_m = GAITS[env_cfg.scouts[0].gait].speed_mps * env_cfg.limits.dt_s
-        spacing = self.lane_spacing_m or env_cfg.mission.lane_spacing_m
-        self._agent = BoustrophedonScout(env_cfg.mission.region_within(extent_of(maps)),
-                                         spacing, max_step_m=step_m)
+        spacing = self.lane_spacing_m or DEFAULT_LANE_SPACING_M
+        self._agent = BoustrophedonScout(inset_region(extent_of(maps)), spacing,
+                                         max_step_m=step_m)
 
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         return self._agent.act(obs, maps)

@@ -1,0 +1,70 @@
+"""Boustrophedon (lawnmower) scout: the paper's zig-zag coverage walk."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lsrc_env.baselines.base import heading_command, position_from_obs
+from lsrc_env.planning.coverage import (
+    DEFAULT_LANE_SPACING_M,
+    boustrophedon_length_m,
+    boustrophedon_waypoints,
+    inset_region,
+)
+
+__all__ = ["BoustrophedonScout", "boustrophedon_length_m", "boustrophedon_scout",
+           "boustrophedon_waypoints"]
+
+
+class BoustrophedonScout:
+    """Walks a zig-zag over ``region`` at full gait speed, lane after lane.
+
+    Args:
+        region: (xmin, xmax, ymin, ymax) to cover, metres.
+        lane_spacing_m: lane spacing, metres.
+        along: lane direction, ``"y"`` or ``"x"``.
+        tolerance_m: distance at which a waypoint counts as reached.
+        max_step_m: distance the scout covers in one env step at full command (gait speed
+            times dt); the command is scaled down so a step never overshoots a waypoint.
+    """
+
+    def __init__(self, region, lane_spacing_m: float = 1.0, along: str = "y",
+                 tolerance_m: float = 0.02, max_step_m: float | None = None) -> None:
+        self.waypoints = boustrophedon_waypoints(tuple(region), lane_spacing_m, along)
+        self.tolerance_m = tolerance_m
+        self.max_step_m = max_step_m
+        self.reset()
+
+    def reset(self) -> None:
+        self.index = 0
+
+    @property
+    def length_m(self) -> float:
+        return boustrophedon_length_m(self.waypoints)
+
+    @property
+    def finished(self) -> bool:
+        return self.index >= len(self.waypoints)
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        pos = position_from_obs(obs, maps)
+        while not self.finished and math.dist(pos, self.waypoints[self.index]) < self.tolerance_m:
+            self.index += 1
+        if self.finished:
+            return np.zeros(2)
+        return heading_command(pos, self.waypoints[self.index],
+                               slow_radius_m=self.max_step_m or 0.0)
+
+
+def boustrophedon_scout(core, scout: str = "scout_0",
+                        lane_spacing_m: float = DEFAULT_LANE_SPACING_M,
+                        region=None) -> BoustrophedonScout:
+    """The zig-zag scout for ``scout`` of a reset env core (``ScoutRoverCore``): lanes
+    ``lane_spacing_m`` apart over ``region`` (default: the field inset by 0.25 m), steps
+    that never overshoot a waypoint at the scout's gait speed."""
+    i = core.scout_names.index(scout)
+    step_m = core.gaits[i].speed_mps * core.cfg.limits.dt_s
+    return BoustrophedonScout(inset_region(core.extent, region), lane_spacing_m,
+                              max_step_m=step_m)
