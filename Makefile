@@ -8,9 +8,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 LOCK := requirements/lock.txt
 STAMP := $(VENV)/.installed
-# `make lock` sees only packages uploaded before this time, so running it again gives the
-# same lock; move it forward (and commit the new lock) to take new releases.
+# `make lock` keeps the versions already locked (running it again gives the same file) and
+# adds what a new requirement needs; `make lock UPGRADE=1` re-resolves everything from the
+# releases uploaded before this time (move it forward to take newer ones).
 LOCK_UPLOADED_PRIOR_TO := 2026-12-18T00:00:00Z
+UPGRADE ?=
 # BLAS on 2 cores: small linear algebra is faster single-threaded (see benchmarks/).
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
@@ -38,7 +40,8 @@ $(STAMP): $(LOCK) pyproject.toml
 	touch $(STAMP)
 
 lock:
-	$(PY) tools/lock.py lock --uploaded-prior-to $(LOCK_UPLOADED_PRIOR_TO) --out $(LOCK)
+	$(PY) tools/lock.py lock --uploaded-prior-to $(LOCK_UPLOADED_PRIOR_TO) --out $(LOCK) \
+		$(if $(UPGRADE),--upgrade,)
 
 run: $(STAMP)
 	$(BIN)/lsrc mission --config configs/white_sands.yaml --out out/mission

@@ -3,18 +3,20 @@
 ``lock``: resolves ``.[all]`` (every extra) plus the build backend (setuptools, wheel) and
 pip itself in a throw-away venv with ``pip install --dry-run --report`` and writes exact
 pins with the sha256 of the wheel pip picked. pip is used, not uv or poetry, because it
-is what finds the CPU build of torch on this machine's disk. Only packages uploaded
-before ``--uploaded-prior-to`` are considered, so running it again gives the same lock;
-moving that date forward takes new releases. The lock is for what the resolving machine
-is, CPython 3.11 on Linux x86_64 (the wheels' hashes are platform files'), and the
-script refuses anything else.
+is what finds the CPU build of torch on this machine's disk. The versions already in the
+lock are kept (passed as constraints), so running it again gives the same lock and a new
+requirement adds only what it needs; ``--upgrade`` drops them and takes the newest
+releases uploaded before ``--uploaded-prior-to``. The date alone does not make a re-run
+reproducible: an index can list a release days after its recorded upload time. The lock
+is for what the resolving machine is, CPython 3.11 on Linux x86_64 (the hashes are of
+platform wheels), and the script refuses anything else.
 
 ``check``: the running environment holds exactly the locked versions, satisfies every
 requirement of the project's pyproject.toml under every extra (a requirement added
 without re-locking fails here, where ``pip check`` would not look), and contains no
 CUDA build of torch and no ``nvidia-*`` package.
 
-    python3 tools/lock.py lock [--uploaded-prior-to ISO-8601] [--out requirements/lock.txt]
+    python3 tools/lock.py lock --uploaded-prior-to ISO-8601 [--upgrade] [--out FILE]
     .venv/bin/python tools/lock.py check [requirements/lock.txt]
 """
 
@@ -59,8 +61,8 @@ def _project_extras() -> list[str]:
     return sorted(data["project"].get("optional-dependencies", {}))
 
 
-def _resolve(cutoff: str, tmp: Path) -> str:
-    """pip's installation report for ``.[all]`` resolved from scratch in a new venv."""
+def _resolve(cutoff: str, keep: dict[str, str], tmp: Path) -> str:
+    """The lock's text for ``.[all]``, resolved in a new venv with the ``keep`` pins."""
     env_dir = tmp / "venv"
     venv.create(env_dir, with_pip=True)
     py = str(env_dir / "bin" / "python")
@@ -69,9 +71,17 @@ def _resolve(cutoff: str, tmp: Path) -> str:
                    check=True)
     report = tmp / "report.json"
     extras = ",".join(_project_extras())
-    subprocess.run([*pip, "install", "--dry-run", "--ignore-installed", "--only-binary=:all:",
-                    "--uploaded-prior-to", cutoff, "--report", str(report),
-                    f".[{extras}]", "pip", "setuptools", "wheel"], check=True, cwd=ROOT)
+    constraints = tmp / "keep.txt"
+    constraints.write_text("".join(f"{n}=={v}\n" for n, v in keep.items()), encoding="utf-8")
+    try:
+        subprocess.run([*pip, "install", "--dry-run", "--ignore-installed",
+                        "--only-binary=:all:", "--uploaded-prior-to", cutoff,
+                        "--constraint", str(constraints), "--report", str(report),
+                        f".[{extras}]", "pip", "setuptools", "wheel"], check=True, cwd=ROOT)
+    except subprocess.CalledProcessError:
+        raise SystemExit("resolution failed" + (" with the versions of the current lock kept; "
+                         "if pyproject.toml now excludes one, re-run with --upgrade (make "
+                         "lock UPGRADE=1)" if keep else "")) from None
     # Markers are evaluated by the venv's packaging, not whatever the caller's Python has.
     out = subprocess.run([py, __file__, "_render", str(report), cutoff],
                          check=True, stdout=subprocess.PIPE, text=True)
@@ -121,8 +131,8 @@ def _render(report_path: str, cutoff: str) -> str:
         f"{env['platform_system']} {env['platform_machine']}, with the sha256 of the wheel",
         "# pip installs here. Made by `make lock` (tools/lock.py, pip "
         f"{PIP_VERSION}) from packages",
-        f"# uploaded before {cutoff}. Do not edit: change pyproject.toml or the date in the",
-        "# Makefile and run `make lock`.",
+        f"# uploaded before {cutoff}, keeping the versions already locked. Do not edit:",
+        "# change pyproject.toml and run `make lock`; `make lock UPGRADE=1` takes new releases.",
     ]
     problems = []
     for name in sorted(items):
@@ -150,8 +160,9 @@ def _render(report_path: str, cutoff: str) -> str:
 def lock(args: argparse.Namespace) -> None:
     _check_platform()
     with tempfile.TemporaryDirectory(prefix="lsrc-lock-") as tmp:
-        text = _resolve(args.uploaded_prior_to, Path(tmp))
-    out = ROOT / args.out
+        out = ROOT / args.out
+        keep = {} if args.upgrade or not out.exists() else _read_lock(out)
+        text = _resolve(args.uploaded_prior_to, keep, Path(tmp))
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_suffix(".tmp")
     partial.write_text(text, encoding="utf-8")
@@ -213,6 +224,8 @@ def main() -> None:
     p_lock = sub.add_parser("lock", help="resolve .[all] into the lock file")
     p_lock.add_argument("--uploaded-prior-to", required=True,
                         help="ISO-8601 time: later uploads are not considered")
+    p_lock.add_argument("--upgrade", action="store_true",
+                        help="do not keep the versions of the current lock")
     p_lock.add_argument("--out", default="requirements/lock.txt")
     p_check = sub.add_parser("check", help="check this environment against the lock")
     p_check.add_argument("lock", nargs="?", default="requirements/lock.txt")
