@@ -24,7 +24,6 @@ on to ``total_timesteps``, continuing the step count (``reset_num_timesteps=Fals
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -32,6 +31,7 @@ from pathlib import Path
 import yaml
 
 from lsrc_env.config import ConfigError
+from lsrc_env.fileio import staged_outputs
 from lsrc_env.training.config import (
     TrainConfig,
     env_config,
@@ -82,15 +82,12 @@ def load_for_resume(cfg: TrainConfig, path: Path, venv, tb_dir: Path | None = No
 
 
 def save_atomic(model, path: Path, replay_buffer: bool) -> None:
-    """Save ``model`` (and a SAC replay buffer) under a temporary name, then rename."""
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
-    if replay_buffer and hasattr(model, "replay_buffer"):
-        buf = replay_buffer_path(path)
-        tmp_buf = buf.with_name(f".{buf.stem}.{os.getpid()}.tmp.pkl")
-        model.save_replay_buffer(tmp_buf)
-        os.replace(tmp_buf, buf)
+    """Save ``model`` (and a SAC replay buffer) under temporary names, then rename both."""
+    buffers = replay_buffer and hasattr(model, "replay_buffer")
+    with staged_outputs(path, *([replay_buffer_path(path)] if buffers else [])) as tmps:
+        model.save(tmps[0])
+        if buffers:
+            model.save_replay_buffer(tmps[1])
 
 
 def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -> Path:

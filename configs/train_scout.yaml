@@ -8,7 +8,7 @@ n_envs: 2                 # SubprocVecEnv on the 2 cores (1: DummyVecEnv in this
 env:
   mode: coverage          # coverage: ScoutCoverage-v0 (virtual rovers);
                           # cooperative: scout_rover_v0 with scripted planning rovers
-  config: configs/procedural.yaml
+  config: procedural       # a shipped config name or a YAML path
   overrides: {}
   budget_m: 40.0          # the scout's walking budget: 200 steps at full trot (0.2 m/step)
   max_episode_steps: 400  # truncation (a scout that dawdles)

@@ -17,19 +17,21 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["UniformGrid", "cell_edges", "coordinate_axis", "point_segment_distance",
+__all__ = ["UniformGrid", "axis_spacing", "cell_edges", "coordinate_axis", "point_segment_distance",
            "polyline_distance", "segment_distance"]
 
 _SPACING_RTOL = 1e-6
 
 
-def coordinate_axis(values: Any, name: str, min_size: int = 2) -> np.ndarray:
+def coordinate_axis(values: Any, name: str, min_size: int = 2,
+                    uniform: bool = True) -> np.ndarray:
     """A validated cell-centre axis: 1-D, finite, strictly increasing, uniformly spaced.
 
     Args:
         values: the cell centres [m].
         name: the argument's name, for the error message.
         min_size: fewest centres allowed (1 allows a single-cell axis).
+        uniform: require uniform spacing (to 1e-6 of the mean step).
 
     Returns:
         A read-only float64 copy.
@@ -48,16 +50,23 @@ def coordinate_axis(values: Any, name: str, min_size: int = 2) -> np.ndarray:
         spacing = float(steps.mean())
         if spacing <= 0 or np.any(steps <= 0):
             raise ValueError(f"{name} must be strictly increasing")
-        if np.max(np.abs(steps - spacing)) > _SPACING_RTOL * spacing:
+        if uniform and np.max(np.abs(steps - spacing)) > _SPACING_RTOL * spacing:
             raise ValueError(f"{name} must be uniformly spaced (steps range "
                              f"{steps.min():.6g}..{steps.max():.6g} m)")
     axis.setflags(write=False)
     return axis
 
 
+def axis_spacing(centres: np.ndarray) -> float:
+    """Cell size [m] of a uniform cell-centre axis: its mean step (1.0 for a single cell,
+    where it is unused)."""
+    n = len(centres)
+    return float((centres[-1] - centres[0]) / (n - 1)) if n > 1 else 1.0
+
+
 def cell_edges(centres: np.ndarray) -> tuple[float, float]:
     """``(lo, hi)`` outer cell edges [m] of a uniform cell-centre axis (±0 for one cell)."""
-    half = 0.5 * (centres[1] - centres[0]) if len(centres) > 1 else 0.0
+    half = 0.5 * axis_spacing(centres) if len(centres) > 1 else 0.0
     return float(centres[0] - half), float(centres[-1] + half)
 
 
@@ -70,8 +79,7 @@ class UniformGrid:
         y_m: (ny,) cell-centre y [m].
 
     A single-cell axis is allowed (its extent is the centre itself, ±0). The spacing of an
-    axis is its first step ``c[1] - c[0]``: the grids here are built by ``arange``/``linspace``
-    arithmetic, for which that is the spacing to the last bit that every reader used.
+    axis is its mean step ``(c[-1] − c[0]) / (n − 1)`` (:func:`axis_spacing`).
     """
 
     x_m: np.ndarray
@@ -121,8 +129,7 @@ class UniformGrid:
     @cached_property
     def spacing_m(self) -> tuple[float, float]:
         """Cell size ``(dx, dy)`` [m] (1.0 along a single-cell axis, where it is unused)."""
-        return (float(self.x_m[1] - self.x_m[0]) if self.x_m.size > 1 else 1.0,
-                float(self.y_m[1] - self.y_m[0]) if self.y_m.size > 1 else 1.0)
+        return axis_spacing(self.x_m), axis_spacing(self.y_m)
 
     @cached_property
     def extent(self) -> tuple[float, float, float, float]:

@@ -47,11 +47,13 @@ from lsrc_env.config import (
     load_sections,
     validate,
 )
+from lsrc_env.fileio import atomic_write_text
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M
 from lsrc_env.science import select_targets
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
+from lsrc_env.sensing.estimator import slope_from_alpha
 from lsrc_env.sensing.footstep import SPIRIT_TOE
-from lsrc_env.sensing.logs import atomic_write_text, write_scout_log
+from lsrc_env.sensing.logs import write_scout_log
 
 
 class MissionConfig(StrictModel):
@@ -336,31 +338,9 @@ def write_outputs(out: dict, out_dir: Path, figures: bool = True) -> None:
                       json.dumps([asdict(r) for r in out["results"]], indent=2) + "\n")
     steps = out["env"].core.footstep_log().table()
     write_scout_log(out_dir / "measurements.csv", np.column_stack([steps["x_m"], steps["y_m"]]),
-                    steps["alpha_ncm3"] * 100.0 * SPIRIT_TOE.area_cm2, r2=steps["r2"],
+                    slope_from_alpha(steps["alpha_ncm3"], SPIRIT_TOE.area_cm2), r2=steps["r2"],
                     unix_time_s=steps["t_s"])
     if figures:
         from lsrc_env.mission_plots import save_mission_figures
 
         save_mission_figures(out, out_dir)
-
-
-def register(sub) -> None:
-    """Add ``lsrc mission`` to the CLI."""
-    p = sub.add_parser("mission", help="the main job: scout -> map -> risk -> plan -> rover")
-    p.add_argument("--config", default="white_sands",
-                   help="a config file or a shipped config's name (default white_sands)")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
-    p.add_argument("--out", default="out/mission", help="output folder (default out/mission)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.set_defaults(func=_cmd_mission)
-
-
-def _cmd_mission(args) -> int:
-    out = run_mission(args.config, seed=args.seed, out_dir=args.out,
-                      figures=not args.no_figures)
-    print(format_table(out["results"]))
-    print(f"targets (m): {np.round(out['targets_xy'], 2).tolist()}")
-    figs = "" if args.no_figures else ", maps.png, risk.png, paths.png, speed.png"
-    print(f"wrote {args.out}/: results.json, measurements.csv{figs} "
-          f"({out['wall_time_s']:.1f} s)")
-    return 0

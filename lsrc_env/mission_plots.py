@@ -10,7 +10,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
-from lsrc_env.mapping.maps import atomic_write
+from lsrc_env.fileio import atomic_write
 from lsrc_env.risk.plots import save_risk_figure
 
 

@@ -14,7 +14,6 @@ local process pool or to Ray with identical rows, and an interrupted sweep resum
 """
 
 from lsrc_env.bench.backends import BACKENDS, run_tasks
-from lsrc_env.bench.cli import register
 from lsrc_env.bench.metrics import COLUMNS, KEY_COLUMNS, WALL_CLOCK_COLUMNS
 from lsrc_env.bench.report import summarise, t_interval, wilson_interval, write_report
 from lsrc_env.bench.sweep import (
@@ -39,7 +38,6 @@ __all__ = [
     "Scenario",
     "SweepResult",
     "SweepSpec",
-    "register",
     "run_cell",
     "run_sweep",
     "run_tasks",

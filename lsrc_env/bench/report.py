@@ -22,8 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from lsrc_env.mapping.maps import atomic_write
-from lsrc_env.sensing.logs import atomic_write_text
+from lsrc_env.fileio import atomic_write, atomic_write_text
 from lsrc_env.stats import t_interval, wilson_interval
 
 __all__ = [

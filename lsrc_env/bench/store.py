@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from lsrc_env.bench.metrics import COLUMN_NAMES, format_row, parse_row, row_key
-from lsrc_env.mapping.maps import atomic_write
+from lsrc_env.fileio import atomic_write
 
 try:  # POSIX; elsewhere the store works without the lock
     import fcntl

@@ -20,6 +20,8 @@ import math
 import numba
 import numpy as np
 
+from lsrc_env.mapping._kernels import gp_mean_at
+
 _KW = dict(cache=True, error_model="numpy")
 _njit = numba.njit(**_KW)
 
@@ -48,12 +50,11 @@ def normalised_log_alpha(alpha_ncm3: float) -> float:
 
 @numba.njit(inline="always", **_KW)
 def _gp_mean(w: np.ndarray, prior: float, j: int) -> float:
-    """GP mean at cell ``j`` as :attr:`IncrementalGP.mean` computes it (1 without a prior)."""
+    """GP mean at cell ``j`` (:func:`~lsrc_env.mapping._kernels.gp_mean_at`); 1 without a
+    prior (a running prior before the first footstep)."""
     if math.isnan(prior):
         return 1.0
-    if w.shape[0] == 2:
-        return (prior + w[0, j]) - prior * w[1, j]
-    return prior + w[0, j]
+    return gp_mean_at(w, prior, j)
 
 
 @_njit

@@ -134,7 +134,7 @@ class Observer:
     def reset(self, state: EpisodeState) -> None:
         """Take the episode's map grid (cell lookup) and field extent (normalisation:
         centre, half-extent, diagonal)."""
-        self.cells = UniformGrid(state.grid.x_m, state.grid.y_m)
+        self.cells: UniformGrid = state.grid
         xmin, xmax, ymin, ymax = state.field.extent
         self._norm = (0.5 * (xmin + xmax), 0.5 * (xmax - xmin), 0.5 * (ymin + ymax),
                       0.5 * (ymax - ymin), math.hypot(xmax - xmin, ymax - ymin))

@@ -58,6 +58,8 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dtpsv
 from scipy.spatial.distance import cdist
 
+from lsrc_env.mapping._kernels import gp_mean
+
 __all__ = ["IncrementalGP", "MIN_DIAG_FRACTION", "add_point", "diagonal_term"]
 
 MIN_DIAG_FRACTION = 1e-8
@@ -454,10 +456,7 @@ class IncrementalGP:
     @property
     def mean(self) -> np.ndarray:
         """(G,) posterior mean on the grid, in value units."""
-        m = self.prior_mean_value
-        if self.prior_mean == "running":
-            return m + self._w[0] - m * self._w[1]
-        return m + self._w[0]
+        return gp_mean(self._w, float(self.prior_mean_value))
 
     @property
     def var(self) -> np.ndarray:

@@ -43,14 +43,14 @@ from __future__ import annotations
 import copy as _copy
 import math
 import os
-import tempfile
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Literal
+from typing import Literal
 
 import numpy as np
 
+from lsrc_env.fileio import atomic_write
+from lsrc_env.geometry import UniformGrid, coordinate_axis
 from lsrc_env.mapping.gp import IncrementalGP, add_point
 from lsrc_env.mapping.hyperparameters import (
     HyperparameterFit,
@@ -63,7 +63,6 @@ __all__ = [
     "StrengthMapper",
     "MapData",
     "MapFileError",
-    "atomic_write",
     "load_map_npz",
     "r2_noise_scale",
     "read_map_arrays",
@@ -108,147 +107,18 @@ class MapFileError(ValueError):
     """A map or hypothesis file is missing a key or holds a bad array; names file and key."""
 
 
-def _axis(values: np.ndarray, name: str, uniform: bool = True) -> np.ndarray:
-    arr = np.asarray(values, dtype=float)
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D array of cell centres, got shape "
-                         f"{arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or infinite coordinates")
-    if arr.size > 1:
-        step = np.diff(arr)
-        if np.any(step <= 0):
-            raise ValueError(f"{name} must be strictly increasing")
-        if uniform and not np.allclose(step, step[0], rtol=1e-6, atol=0.0):
-            raise ValueError(f"{name} must be uniformly spaced")
-    return arr
+class MapGrid(UniformGrid):
+    """The grid of a map: cell centres, maps on it are arrays indexed ``[iy, ix]``.
 
-
-@dataclass(frozen=True, eq=False)
-class MapGrid:
-    """A regular grid of cell centres; maps on it are arrays indexed ``[iy, ix]``.
-
-    Attributes:
-        x_m: (nx,) cell-centre x coordinates in metres, uniformly spaced, increasing.
-        y_m: (ny,) cell-centre y coordinates in metres, uniformly spaced, increasing.
+    A :class:`~lsrc_env.geometry.UniformGrid` (axes ``x_m`` (nx,), ``y_m`` (ny,) in metres,
+    uniform, increasing; ``xy``, ``shape``, ``size``, ``extent``, ``cell_index``);
+    :meth:`from_extent` tiles a rectangle with cells of about a resolution.
     """
-
-    x_m: np.ndarray
-    y_m: np.ndarray
-
-    def __post_init__(self) -> None:
-        x = _axis(self.x_m, "x_m")
-        y = _axis(self.y_m, "y_m")
-        x.setflags(write=False)
-        y.setflags(write=False)
-        object.__setattr__(self, "x_m", x)
-        object.__setattr__(self, "y_m", y)
-        xx, yy = np.meshgrid(x, y)  # (ny, nx): row-major [iy, ix] when flattened
-        xy = np.stack([xx.ravel(), yy.ravel()], axis=1)
-        xy.setflags(write=False)
-        object.__setattr__(self, "_xy", xy)
-
-    @classmethod
-    def from_extent(cls, xmin: float, xmax: float, ymin: float, ymax: float,
-                    resolution_m: float) -> MapGrid:
-        """Grid whose cells tile the extent ``[xmin, xmax] × [ymin, ymax]`` (cell edges).
-
-        The number of cells per axis is ``round(width / resolution_m)`` (at least 1) and the
-        cells tile the extent exactly, so the actual spacing can differ slightly from
-        ``resolution_m`` when the extent is not a multiple of it.
-
-        Raises:
-            ValueError: if an extent is empty/non-finite or ``resolution_m`` is not > 0.
-        """
-        bounds = np.array([xmin, xmax, ymin, ymax], dtype=float)
-        if not np.all(np.isfinite(bounds)) or xmax <= xmin or ymax <= ymin:
-            raise ValueError(f"extent must be finite with xmin < xmax and ymin < ymax, got "
-                             f"({xmin}, {xmax}, {ymin}, {ymax})")
-        if not np.isfinite(resolution_m) or resolution_m <= 0:
-            raise ValueError(f"resolution_m must be finite and > 0, got {resolution_m}")
-
-        def centres(lo: float, hi: float) -> np.ndarray:
-            count = max(1, round((hi - lo) / resolution_m))
-            return lo + (np.arange(count) + 0.5) * ((hi - lo) / count)
-
-        return cls(centres(xmin, xmax), centres(ymin, ymax))
-
-    @property
-    def xy(self) -> np.ndarray:
-        """(G, 2) cell centres in metres, G = ny·nx, row-major: ``xy[iy * nx + ix]``."""
-        return self._xy  # type: ignore[attr-defined]
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """``(ny, nx)``."""
-        return (self.y_m.size, self.x_m.size)
-
-    @property
-    def size(self) -> int:
-        """Number of cells G."""
-        return self.y_m.size * self.x_m.size
-
-    @property
-    def extent(self) -> tuple[float, float, float, float]:
-        """``(xmin, xmax, ymin, ymax)`` of the cell edges in metres (single-cell axes: ±0)."""
-        def edges(c: np.ndarray) -> tuple[float, float]:
-            half = 0.5 * (c[1] - c[0]) if c.size > 1 else 0.0
-            return float(c[0] - half), float(c[-1] + half)
-
-        return (*edges(self.x_m), *edges(self.y_m))
 
     def index_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Indices ``(iy, ix)`` of the cell containing each point; outside points clamp.
-
-        Args:
-            xy: (..., 2) points in metres.
-
-        Returns:
-            ``(iy, ix)`` int arrays of shape ``xy.shape[:-1]``.
-        """
-        pts = np.asarray(xy, dtype=float)
-        if pts.ndim == 0 or pts.shape[-1] != 2:
-            raise ValueError(f"xy must have shape (..., 2), got {pts.shape}")
-        if not np.all(np.isfinite(pts)):
-            raise ValueError("xy contains NaN or infinite positions")
-
-        def nearest(c: np.ndarray, q: np.ndarray) -> np.ndarray:
-            if c.size == 1:
-                return np.zeros(q.shape, dtype=int)
-            idx = np.rint((q - c[0]) / (c[1] - c[0])).astype(int)
-            return np.clip(idx, 0, c.size - 1)
-
-        return nearest(self.y_m, pts[..., 1]), nearest(self.x_m, pts[..., 0])
-
-
-def default_file_mode() -> int:
-    """The mode ``open()`` would give a new file under the current umask (mkstemp's is 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
-    """Write a file atomically: ``write(fh)`` fills a temp file beside ``path``, then rename.
-
-    On any error the temp file is removed and an existing file at ``path`` is left untouched.
-
-    Returns:
-        The destination path.
-    """
-    dest = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, default_file_mode())
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, dest)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return dest
+        """Indices ``(iy, ix)`` of the cell containing each point (..., 2) [m]; outside
+        points clamp (:meth:`~lsrc_env.geometry.UniformGrid.cell_index`)."""
+        return self.cell_index(xy)
 
 
 @dataclass(frozen=True, eq=False)
@@ -326,7 +196,7 @@ def read_map_arrays(path: str | os.PathLike, map_keys: tuple[str, ...],
                 raise MapFileError(f"{path}: key {key!r} is not a numeric array ({err})") from err
     for key in ("x", "y"):
         try:
-            out[key] = _axis(out[key], key, uniform_axes)
+            out[key] = coordinate_axis(out[key], key, min_size=1, uniform=uniform_axes)
         except ValueError as err:
             raise MapFileError(f"{path}: key {key!r}: {err}") from err
     shape = (out["y"].size, out["x"].size)

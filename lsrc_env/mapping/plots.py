@@ -13,7 +13,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from lsrc_env.mapping.maps import MapGrid, atomic_write
+from lsrc_env.fileio import atomic_write
+from lsrc_env.mapping.maps import MapGrid
 
 __all__ = ["save_map_figure"]
 

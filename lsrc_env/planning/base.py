@@ -28,9 +28,12 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
+
+from lsrc_env.geometry import UniformGrid, coordinate_axis
 
 __all__ = [
     "Path",
@@ -41,20 +44,6 @@ __all__ = [
     "register_planner",
     "time_parametrise",
 ]
-
-
-def _as_axis(values: Any, name: str) -> np.ndarray:
-    """A uniformly spaced, increasing, finite 1-D axis of at least two cell centres."""
-    axis = np.asarray(values, dtype=float)
-    if axis.ndim != 1 or axis.size < 2:
-        raise ValueError(f"{name} must be a 1-D array of at least 2 cell centres, got shape "
-                         f"{axis.shape}")
-    if not np.all(np.isfinite(axis)):
-        raise ValueError(f"{name} must be finite")
-    step = np.diff(axis)
-    if np.any(step <= 0) or not np.allclose(step, step[0], rtol=1e-6, atol=0.0):
-        raise ValueError(f"{name} must be uniformly spaced and strictly increasing")
-    return axis
 
 
 def _as_layer(values: Any, name: str, shape: tuple[int, int], lo: float,
@@ -91,8 +80,8 @@ class PlanningMaps:
     speed_mps: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        x_m = _as_axis(self.x_m, "x_m")
-        y_m = _as_axis(self.y_m, "y_m")
+        x_m = coordinate_axis(self.x_m, "x_m")
+        y_m = coordinate_axis(self.y_m, "y_m")
         obstacle = np.asarray(self.obstacle)
         if obstacle.dtype != bool:
             raise TypeError(f"obstacle must be a bool array, got dtype {obstacle.dtype}")
@@ -120,33 +109,29 @@ class PlanningMaps:
         """(ny, nx)."""
         return self.obstacle.shape
 
+    @cached_property
+    def grid(self) -> UniformGrid:
+        """The maps' :class:`~lsrc_env.geometry.UniformGrid` (extent, cell lookup)."""
+        return UniformGrid(self.x_m, self.y_m)
+
     @property
     def resolution_m(self) -> tuple[float, float]:
         """Cell size (dx, dy) [m]."""
-        return float(self.x_m[1] - self.x_m[0]), float(self.y_m[1] - self.y_m[0])
+        return self.grid.spacing_m
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
         """(xmin, xmax, ymin, ymax) of the cell edges [m]."""
-        dx, dy = self.resolution_m
-        return (float(self.x_m[0] - dx / 2), float(self.x_m[-1] + dx / 2),
-                float(self.y_m[0] - dy / 2), float(self.y_m[-1] + dy / 2))
+        return self.grid.extent
 
     def contains(self, xy: np.ndarray) -> np.ndarray:
         """Whether points (..., 2) [m] lie inside the map extent (edges included)."""
-        xy = np.asarray(xy, dtype=float)
-        xmin, xmax, ymin, ymax = self.extent
-        return ((xy[..., 0] >= xmin) & (xy[..., 0] <= xmax)
-                & (xy[..., 1] >= ymin) & (xy[..., 1] <= ymax))
+        return self.grid.contains(xy)
 
     def cell_index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices (iy, ix), each of shape (...), of the cells holding points (..., 2) [m];
         points outside the extent map to the nearest edge cell."""
-        xy = np.asarray(xy, dtype=float)
-        dx, dy = self.resolution_m
-        ix = np.clip(np.rint((xy[..., 0] - self.x_m[0]) / dx), 0, self.x_m.size - 1)
-        iy = np.clip(np.rint((xy[..., 1] - self.y_m[0]) / dy), 0, self.y_m.size - 1)
-        return iy.astype(np.intp), ix.astype(np.intp)
+        return self.grid.cell_index(xy)
 
     def sample(self, layer: np.ndarray, xy: np.ndarray) -> np.ndarray:
         """Nearest-cell values (...) of a (ny, nx) layer at points (..., 2) [m]."""

@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from lsrc_env.mapping.maps import atomic_write
+from lsrc_env.fileio import atomic_write
 from lsrc_env.risk.maps import RiskMaps
 
 __all__ = ["save_payload_sweep_figure", "save_risk_figure"]

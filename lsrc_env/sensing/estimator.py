@@ -47,6 +47,18 @@ class TraceFormatError(FileFormatError):
     """A trace file that cannot be read; the message names file, line and problem."""
 
 
+
+def alpha_from_slope(k_n_per_m, toe_area_cm2):
+    """Strength α [N/cm³] from a force–depth slope k [N/m] and a toe area A [cm²]:
+    α = k / 100 / A (1 N/m = 0.01 N/cm). Scalars or arrays."""
+    return k_n_per_m / 100.0 / toe_area_cm2
+
+
+def slope_from_alpha(alpha_ncm3, toe_area_cm2):
+    """The force–depth slope k [N/m] of strength α [N/cm³] under a toe of area A [cm²]
+    (the inverse of :func:`alpha_from_slope`)."""
+    return alpha_ncm3 * 100.0 * toe_area_cm2
+
 @dataclass(frozen=True)
 class ForceDepthTrace:
     """One footstep as the sensors report it.
@@ -192,7 +204,7 @@ def _fit_press(z: np.ndarray, f: np.ndarray, area: float, onset_force_n: float |
         raise ValueError(_fit_error(status, extra1, extra2, min_points))
     return PenetrationEstimate(
         k_n_per_m=k,
-        alpha_ncm3=k / 100.0 / area,
+        alpha_ncm3=alpha_from_slope(k, area),
         r2=r2,
         i_start=i_start,
         i_end=i_end,

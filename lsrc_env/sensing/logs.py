@@ -38,7 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from lsrc_env.errors import FileFormatError
-from lsrc_env.mapping.maps import atomic_write
+from lsrc_env.fileio import atomic_write_text
+from lsrc_env.sensing.estimator import alpha_from_slope
 from lsrc_env.sensing.footstep import SPIRIT_TOE
 
 __all__ = [
@@ -46,7 +47,6 @@ __all__ = [
     "SPIRIT_TOE_AREA_CM2",
     "LogFormatError",
     "MeasurementLog",
-    "atomic_write_text",
     "read_measurement_log",
     "write_alpha_csv",
     "write_scout_log",
@@ -220,7 +220,8 @@ def _read_scout(path: Path, rows, toe_area_cm2: float) -> MeasurementLog:
             raise LogFormatError(path, line, f"an {source} record needs unit '1', got {unit!r}")
         value = _number(path, line, "value", fields[3])
         if u in _SLOPE_UNITS:
-            alpha = _strength(path, line, value, "the slope (value, N/m)") / 100.0 / toe_area_cm2
+            alpha = alpha_from_slope(_strength(path, line, value, "the slope (value, N/m)"),
+                                     toe_area_cm2)
             converted = True
         elif u in _ALPHA_UNITS:
             alpha = _strength(path, line, value, "the strength (value, N/cm^3)")
@@ -280,7 +281,7 @@ def _read_headered(path: Path, rows, toe_area_cm2: float | None) -> MeasurementL
         ys.append(_number(path, line, "y", fields[col["y"]]))
         v = _strength(path, line, _number(path, line, value_col, fields[col[value_col]]),
                       value_col)
-        alphas.append(v / 100.0 / toe_area_cm2 if is_slope else v)
+        alphas.append(alpha_from_slope(v, toe_area_cm2) if is_slope else v)
         text = fields[col["r2"]] if "r2" in col else ""
         r2s.append(_r2_value(path, line, "r2", text) if text else math.nan)
     if not xs:
@@ -291,13 +292,6 @@ def _read_headered(path: Path, rows, toe_area_cm2: float | None) -> MeasurementL
                           r2=np.asarray(r2s, dtype=float), z_m=np.full(n, np.nan),
                           unix_time_s=np.full(n, np.nan), kind="headered",
                           toe_area_cm2=float(toe_area_cm2) if is_slope else None)
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically, creating missing parent folders."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def _column(values, n: int, name: str) -> np.ndarray:

@@ -16,26 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from lsrc_env.geometry import UniformGrid, axis_spacing, coordinate_axis
+
 _SPACING_RTOL = 1e-6
-
-
-def _coordinate_axis(values: Any, name: str) -> tuple[np.ndarray, float]:
-    """Validate a cell-centre axis and return it (read-only float array) with its spacing."""
-    axis = np.array(values, dtype=float)
-    if axis.ndim != 1 or axis.size < 2:
-        raise ValueError(f"{name} must be a 1-D array of at least 2 cell centres, got shape "
-                         f"{axis.shape}")
-    if not np.all(np.isfinite(axis)):
-        raise ValueError(f"{name} must be finite")
-    steps = np.diff(axis)
-    spacing = float(steps.mean())
-    if spacing <= 0 or np.any(steps <= 0):
-        raise ValueError(f"{name} must be strictly increasing")
-    if np.max(np.abs(steps - spacing)) > _SPACING_RTOL * spacing:
-        raise ValueError(f"{name} must be uniformly spaced (steps range "
-                         f"{steps.min():.6g}..{steps.max():.6g} m)")
-    axis.setflags(write=False)
-    return axis, spacing
 
 
 def _grid_array(values: Any, name: str, shape: tuple[int, int], *, positive: bool = False,
@@ -88,8 +71,8 @@ class RegolithField:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise TypeError(f"name must be a non-empty str, got {self.name!r}")
-        x_m, dx = _coordinate_axis(self.x_m, "x_m")
-        y_m, dy = _coordinate_axis(self.y_m, "y_m")
+        x_m, y_m = coordinate_axis(self.x_m, "x_m"), coordinate_axis(self.y_m, "y_m")
+        dx, dy = axis_spacing(x_m), axis_spacing(y_m)
         if abs(dx - dy) > _SPACING_RTOL * dx:
             raise ValueError(f"x_m and y_m must have the same spacing (square cells), got "
                              f"{dx:.6g} m and {dy:.6g} m")
@@ -125,17 +108,20 @@ class RegolithField:
         """Grid shape ``(ny, nx)``."""
         return self.alpha_ncm3.shape
 
+    @cached_property
+    def grid(self) -> UniformGrid:
+        """The field's :class:`~lsrc_env.geometry.UniformGrid` (extent, cell lookup, points)."""
+        return UniformGrid(self.x_m, self.y_m)
+
     @property
     def resolution_m(self) -> float:
         """Cell size [m] (the same in x and y)."""
-        return float((self.x_m[-1] - self.x_m[0]) / (self.x_m.size - 1))
+        return axis_spacing(self.x_m)
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` of the cell edges [m] (matplotlib ``extent`` order)."""
-        half = 0.5 * self.resolution_m
-        return (float(self.x_m[0] - half), float(self.x_m[-1] + half),
-                float(self.y_m[0] - half), float(self.y_m[-1] + half))
+        return self.grid.extent
 
     def _interpolate(self, grid: np.ndarray, xy: Any) -> np.ndarray:
         """Bilinear interpolation of a (ny, nx) grid at points (..., 2), clamped to the edge.

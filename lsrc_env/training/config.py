@@ -8,18 +8,21 @@ are validated when the file is loaded, not only when used.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from lsrc_env.config import (
     ConfigError,
     EnvConfig,
+    PlannerName,
     ScoutRewardConfig,
+    StrictModel,
+    deep_merge,
     merge_overrides,
+    read_yaml,
     resolve_config,
+    validate,
 )
 
 __all__ = ["TrainConfig", "env_config", "load_train_config", "merge_train_overrides",
@@ -30,8 +33,7 @@ Pos = Annotated[float, Field(gt=0.0)]
 Prob = Annotated[float, Field(gt=0.0, le=1.0)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+_Strict = StrictModel
 
 
 class CooperativeConfig(_Strict):
@@ -42,7 +44,7 @@ class CooperativeConfig(_Strict):
     its own plus ``w_team`` times the rovers' rewards of the step.
     """
 
-    rover_planner: Literal["naive", "potential_field", "grid"] = "grid"
+    rover_planner: PlannerName = "grid"
     rover_wait_steps: Annotated[int, Field(ge=0)] = 100
     replan_every: Annotated[int, Field(ge=0)] = 40
     w_team: Annotated[float, Field(ge=0.0)] = 0.1
@@ -52,7 +54,7 @@ class EnvSection(_Strict):
     """Which environment the scout learns in, and its task."""
 
     mode: Literal["coverage", "cooperative"] = "coverage"
-    config: str = "configs/procedural.yaml"
+    config: str = "procedural"
     overrides: dict[str, Any] = {}
     budget_m: Pos = 40.0
     max_episode_steps: PosInt = 400
@@ -129,37 +131,11 @@ class TrainConfig(_Strict):
         return merge_train_overrides(self, self.smoke, keep_smoke=False)
 
 
-def _format(err: ValidationError, source: str) -> str:
-    lines = [f"invalid training configuration {source}:"]
-    for e in err.errors():
-        name = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        if e["type"] == "extra_forbidden":
-            lines.append(f"  {name}: unknown key; allowed keys here: "
-                         f"{', '.join(_allowed(e['loc'][:-1]))}")
-        else:
-            lines.append(f"  {name}: {e['msg'].removeprefix('Value error, ')} "
-                         f"(got {e.get('input')!r})")
-    return "\n".join(lines)
-
-
-def _allowed(loc: tuple) -> list[str]:
-    model: Any = TrainConfig
-    for part in loc:
-        model = model.model_fields[part].annotation
-    return list(model.model_fields)
-
-
 def merge_train_overrides(cfg: TrainConfig, overrides: dict[str, Any],
                           keep_smoke: bool = True, source: str = "<smoke overrides>"
                           ) -> TrainConfig:
     """A copy of ``cfg`` with nested ``overrides`` merged in and re-validated."""
-    def deep(base: dict, upd: dict) -> dict:
-        out = dict(base)
-        for k, v in upd.items():
-            out[k] = deep(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-        return out
-
-    data = deep(cfg.model_dump(), overrides)
+    data = deep_merge(cfg.model_dump(), overrides)
     if not keep_smoke:
         data["smoke"] = {}
     return train_config_from_dict(data, source=source)
@@ -171,15 +147,7 @@ def train_config_from_dict(data: dict[str, Any] | None, source: str = "<dict>") 
     Raises:
         ConfigError: naming every unknown key (with the allowed ones) and every bad value.
     """
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"invalid training configuration {source}: the top level must be "
-                          "a mapping")
-    try:
-        cfg = TrainConfig.model_validate(data)
-    except ValidationError as err:
-        raise ConfigError(_format(err, source)) from None
+    cfg = validate(TrainConfig, data, source, what="training configuration")
     if cfg.smoke:
         try:
             cfg.with_smoke()
@@ -189,16 +157,16 @@ def train_config_from_dict(data: dict[str, Any] | None, source: str = "<dict>") 
 
 
 def load_train_config(path: str | os.PathLike) -> TrainConfig:
-    """Load and validate a training YAML file.
+    """Load and validate a training YAML file (by path or a shipped config's name).
 
     Raises:
-        FileNotFoundError: no such file. ConfigError: bad YAML, unknown key or bad value.
+        FileNotFoundError: no such file. ConfigError: not UTF-8, bad YAML, a duplicate key,
+            an unknown key or a bad value.
     """
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as err:
-        raise ConfigError(f"invalid training configuration {path}: not valid YAML: {err}") from None
+    from lsrc_env.config import find_config
+
+    path = find_config(path)
+    data = read_yaml(path, what="training configuration")
     return train_config_from_dict(data, source=str(path))
 
 

@@ -31,25 +31,24 @@ import copy
 import csv
 import io
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from lsrc_env.config import EnvConfig, merge_overrides, resolve_config
+from lsrc_env.config import EnvConfig, merge_overrides
+from lsrc_env.fileio import atomic_write_text
 from lsrc_env.geometry import polyline_distance
 from lsrc_env.mission import rover_run
 from lsrc_env.risk.maps import risk_maps
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
-from lsrc_env.sensing.logs import atomic_write_text
 from lsrc_env.stats import t_interval, wilson_interval
-from lsrc_env.training.policies import ScoutPolicy, load_policy
-from lsrc_env.training.seeds import Split, core_seed, episode_seeds
+from lsrc_env.training.policies import ScoutPolicy
+from lsrc_env.training.seeds import core_seed
 
 __all__ = ["EpisodeTrace", "EvalSettings", "evaluate", "evaluate_episode", "format_summary",
-           "format_paired", "interval", "pooled", "recall_at_precision", "register",
+           "format_paired", "interval", "pooled", "recall_at_precision",
            "summarise"]
 
 #: Columns of ``evaluation.csv``.
@@ -104,6 +103,11 @@ class EvalSettings:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if not 0 < self.min_precision <= 1:
             raise ValueError(f"min_precision must be in (0, 1], got {self.min_precision}")
+        from lsrc_env.planning import available_planners
+
+        if self.planner not in available_planners():
+            raise ValueError(f"unknown planner {self.planner!r}; registered: "
+                             f"{', '.join(available_planners())}")
 
 
 def recall_at_precision(scores: np.ndarray, truth: np.ndarray, min_precision: float) -> float:
@@ -395,60 +399,3 @@ def write_csv(rows: list[dict], path: Path) -> None:
     w.writeheader()
     w.writerows(rows)
     atomic_write_text(path, buf.getvalue())
-
-
-def register(sub) -> None:
-    """Add ``lsrc evaluate`` to the CLI."""
-    p = sub.add_parser("evaluate", help="scout policies on held-out fields: map error, "
-                                        "hazard recall/precision, rover success")
-    p.add_argument("--policy", nargs="+", required=True,
-                   help="MODEL.zip (trained by train.py), boustrophedon (the config's lanes), "
-                        "boustrophedon:SPACING_M or random; several are compared on the same "
-                        "fields")
-    p.add_argument("--episodes", type=int, required=True, help="episodes (fields) per policy")
-    p.add_argument("--config", default="configs/procedural.yaml",
-                   help="environment config (default configs/procedural.yaml)")
-    p.add_argument("--budgets", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0],
-                   help="walked distances (m) at which the maps are scored (default 10 20 30 "
-                        "40); the scout's budget is the largest")
-    p.add_argument("--split", choices=["test", "validation"], default="test",
-                   help="seed split (default test: never seen in training)")
-    p.add_argument("--planner", choices=["naive", "potential_field", "grid"],
-                   default="potential_field", help="the rover's planner (default potential_field)")
-    p.add_argument("--rover-time-s", type=float, default=120.0,
-                   help="time the rover has to reach its goals (default 120)")
-    p.add_argument("--min-precision", type=float, default=0.9,
-                   help="precision target of route_recall_at_p (default 0.9)")
-    p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_evaluate)
-
-
-def _cmd_evaluate(args) -> int:
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    settings = EvalSettings(budgets_m=tuple(args.budgets), planner=args.planner,
-                            rover_time_s=args.rover_time_s, min_precision=args.min_precision)
-    env_cfg = resolve_config(args.config, None)
-    policies = [load_policy(spec) for spec in args.policy]
-    split = Split.TEST if args.split == "test" else Split.VALIDATION
-    seeds = episode_seeds(split, args.episodes)
-    traces: list[EpisodeTrace] = []
-    rows = evaluate(policies, env_cfg, seeds, settings, split=args.split,
-                    progress=not args.no_progress, traces=traces)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(rows, out / "evaluation.csv")
-    from lsrc_env.training.plots import plot_comparison
-
-    tmp = out / f".comparison.{os.getpid()}.tmp.png"
-    plot_comparison(summarise(rows), tmp, SUMMARY_METRICS, traces=traces)
-    os.replace(tmp, out / "comparison.png")
-    print(format_summary(rows))
-    paired = format_paired(rows)
-    if paired:
-        print(paired)
-    print(f"{args.episodes} {args.split} fields from {args.config}; 95 % intervals over "
-          f"episodes (Wilson for rover success, t otherwise; (n): episodes where the metric "
-          f"is defined); wrote {out}/evaluation.csv, comparison.png")
-    return 0

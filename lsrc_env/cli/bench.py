@@ -10,26 +10,16 @@ Writes ``DIR/runs.csv`` (one row per run, resumable), ``summary.csv``, ``summary
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 from lsrc_env.bench.backends import BACKENDS
 from lsrc_env.bench.sweep import DEFAULT_PLANNERS
-
-__all__ = ["register"]
-
-
-def _names(text: str) -> list[str]:
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    if not items:
-        raise argparse.ArgumentTypeError(f"expected a comma-separated list, got {text!r}")
-    return items
+from lsrc_env.cli._args import integer_at_least, names
 
 
-def register(sub) -> None:
-    """Add ``lsrc bench`` (and its ``planners`` benchmark) to the CLI."""
-    from lsrc_env.cli import integer_at_least  # here: lsrc_env.cli imports this module
+def add_parser(sub) -> None:
+    """Add ``lsrc bench`` (and its ``planners`` benchmark) to the command line."""
 
     bench = sub.add_parser("bench", help="benchmarks (lsrc bench planners --help)")
     kinds = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
@@ -42,15 +32,15 @@ def register(sub) -> None:
     p.add_argument("--config", default="white_sands",
                    help="base config: a YAML file or a shipped config's name (default "
                         "white_sands)")
-    p.add_argument("--scenarios", type=_names, default=None,
+    p.add_argument("--scenarios", type=names, default=None,
                    help="comma-separated config files (.yaml) and/or scenario names (a name "
                         "swaps only the field of --config); default: --config alone")
     p.add_argument("--seeds", type=integer_at_least("--seeds", 1), default=5,
                    help="seeds 0..N-1 per scenario x rover (default 5)")
-    p.add_argument("--rovers", type=_names, default=None,
+    p.add_argument("--rovers", type=names, default=None,
                    help="comma-separated TYPE[:PAYLOAD_KG], e.g. wheeled:60,rhex:40 (no "
                         "payload: 0 kg); default: each config's mission rover")
-    p.add_argument("--planners", type=_names, default=list(DEFAULT_PLANNERS),
+    p.add_argument("--planners", type=names, default=list(DEFAULT_PLANNERS),
                    help=f"comma-separated registered planners (default "
                         f"{','.join(DEFAULT_PLANNERS)})")
     p.add_argument("--import", dest="imports", action="append", default=[], metavar="MOD",

@@ -1,0 +1,72 @@
+"""The ``lsrc`` command line: one module per command.
+
+Sub-commands (``lsrc <command> --help`` for each):
+
+- ``estimate``  one penetrometer trace -> JSON with ``k_n_per_m``, ``alpha_ncm3``, ``r2``
+- ``map``       a measurement log -> strength / uncertainty / fitness maps (.npz + .png)
+- ``risk``      a map -> a rover's slip, speed, P(stuck), obstacles (.npz + .png)
+- ``sweep``     a map -> high-risk area versus payload for one or more rovers (.csv + .png)
+- ``science``   a map (+ hypothesis) -> science reward and targets (.npz + .png)
+- ``mission``   the main job: scout -> map -> risk -> plan -> rover, results table and figures
+- ``evaluate``  scout policies (learned, boustrophedon, random) on held-out fields
+- ``bench``     ``lsrc bench planners``: planner x rover x scenario x seed sweeps (local or Ray)
+
+Errors in the input (malformed rows, unknown units, a missing toe area, bad keys or values)
+are reported on stderr as ``lsrc <command>: error: ...`` naming the file and line, with exit
+status 2. A command's output files appear together or not at all: they are written under
+temporary names beside their destinations and renamed only when every one is complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from lsrc_env.cli import bench, estimate, evaluate, mission, risk, science, sweep
+from lsrc_env.cli import map as map_command
+from lsrc_env.cli._args import CLIError, integer_at_least
+
+__all__ = ["CLIError", "build_parser", "integer_at_least", "main"]
+
+COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``lsrc`` argument parser with every sub-command."""
+    p = argparse.ArgumentParser(
+        prog="lsrc", description="Scout-rover cooperation on regolith fields: sensing, maps, "
+                                 "risk, science targets, missions and benchmarks. "
+                                 "'lsrc COMMAND --help' describes each command.")
+    sub = p.add_subparsers(dest="command", required=True)
+    for command in COMMANDS:
+        command.add_parser(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``lsrc`` with ``argv`` (default: ``sys.argv[1:]``) and return the exit status.
+
+    Usage errors and input errors return 2 after printing ``lsrc <command>: error: ...`` on
+    stderr; ``--help`` returns 0.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # argparse has printed the usage error or the help
+        return done.code if isinstance(done.code, int) else 2
+    from lsrc_env import limit_blas_threads
+
+    limit_blas_threads(1)  # many small products: threaded BLAS only adds synchronisation
+    try:
+        return int(args.func(args) or 0)
+    except FileNotFoundError as err:
+        msg = f"no such file: {err.filename}"
+    except (CLIError, ValueError, OSError) as err:
+        msg = str(err)
+    print(f"lsrc {args.command}: error: {msg}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,112 @@
+"""Shared pieces of the ``lsrc`` commands: argument types, input readers, errors.
+
+Every argument type checks its value when it is parsed and names the option in its error
+(argparse prints it as ``lsrc <command>: error: ...`` with exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["CLIError", "cell_area_m2", "integer_at_least", "names", "non_negative", "number",
+           "out_path", "positive", "read_strength_map", "save_npz"]
+
+
+class CLIError(Exception):
+    """A user-facing error: printed without a traceback."""
+
+
+def number(name: str, allowed: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
+    """argparse type: a finite float for which ``ok`` holds (``allowed`` says which)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (math.isfinite(value) and ok(value)):
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}")
+        return value
+
+    return parse
+
+
+def positive(name: str) -> Callable[[str], float]:
+    return number(name, "a positive finite number", lambda v: v > 0)
+
+
+def non_negative(name: str) -> Callable[[str], float]:
+    return number(name, "a finite number >= 0", lambda v: v >= 0)
+
+
+def integer_at_least(name: str, minimum: int = 0) -> Callable[[str], int]:
+    """argparse type: an integer >= ``minimum``; the error names the option."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+def out_path(suffix: str) -> Callable[[str], Path]:
+    """argparse type: an output file ending in ``suffix`` inside an existing folder."""
+    def parse(text: str) -> Path:
+        path = Path(text)
+        if path.suffix != suffix:
+            raise argparse.ArgumentTypeError(f"output must end in {suffix}, got {text!r}")
+        if not path.parent.is_dir():
+            raise argparse.ArgumentTypeError(f"output folder {str(path.parent)!r} does not "
+                                             "exist")
+        return path
+
+    return parse
+
+
+def save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    # A file handle, because np.savez appends ".npz" to a path that lacks it.
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def read_strength_map(path: Path) -> dict[str, np.ndarray]:
+    """``x``, ``y``, ``mean``, ``std`` and, if present, ``fitness`` of a strength-map npz.
+
+    Any npz with these keys works (``lsrc map`` writes them): ``mean`` finite [N/cm³],
+    ``std`` finite and >= 0 [N/cm³], ``fitness`` in [0, 1].
+    """
+    from lsrc_env.mapping.maps import MapFileError, read_map_arrays
+
+    arrays = read_map_arrays(path, ("mean", "std"), ("fitness",))
+    checks = {"mean": ("finite", np.isfinite(arrays["mean"])),
+              "std": ("finite and >= 0", arrays["std"] >= 0)}
+    if "fitness" in arrays:
+        checks["fitness"] = ("in [0, 1]", (arrays["fitness"] >= 0) & (arrays["fitness"] <= 1))
+    for key, (allowed, ok) in checks.items():
+        if not np.all(ok):
+            raise MapFileError(f"{path}: key {key!r} must be {allowed} everywhere")
+    return arrays
+
+
+def cell_area_m2(x_m: np.ndarray, y_m: np.ndarray) -> float:
+    """Area of one map cell [m²] (an axis of one cell counts as 1 m wide)."""
+    dx = float(x_m[1] - x_m[0]) if x_m.size > 1 else 1.0
+    dy = float(y_m[1] - y_m[0]) if y_m.size > 1 else 1.0
+    return dx * dy
+
+
+def names(text: str) -> list[str]:
+    """argparse type: a non-empty comma-separated list."""
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list, got {text!r}")
+    return items

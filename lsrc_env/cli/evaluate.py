@@ -1,0 +1,78 @@
+"""``lsrc evaluate``: scout policies on held-out fields (map error, hazard recall, rover
+success), with paired differences."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lsrc_env.config import resolve_config
+from lsrc_env.fileio import staged_outputs
+from lsrc_env.training.evaluate import (
+    SUMMARY_METRICS,
+    EpisodeTrace,
+    EvalSettings,
+    evaluate,
+    format_paired,
+    format_summary,
+    summarise,
+    write_csv,
+)
+from lsrc_env.training.policies import load_policy
+from lsrc_env.training.seeds import Split, episode_seeds
+
+
+def add_parser(sub) -> None:
+    """Add ``lsrc evaluate`` to the command line's sub-parsers."""
+    p = sub.add_parser("evaluate", help="scout policies on held-out fields: map error, "
+                                        "hazard recall/precision, rover success")
+    p.add_argument("--policy", nargs="+", required=True,
+                   help="MODEL.zip (trained by train.py), boustrophedon (the config's lanes), "
+                        "boustrophedon:SPACING_M or random; several are compared on the same "
+                        "fields")
+    p.add_argument("--episodes", type=int, required=True, help="episodes (fields) per policy")
+    p.add_argument("--config", default="procedural",
+                   help="environment config: a YAML file or a shipped config's name (default "
+                        "procedural)")
+    p.add_argument("--budgets", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0],
+                   help="walked distances (m) at which the maps are scored (default 10 20 30 "
+                        "40); the scout's budget is the largest")
+    p.add_argument("--split", choices=["test", "validation"], default="test",
+                   help="seed split (default test: never seen in training)")
+    p.add_argument("--planner", default="potential_field",
+                   help="the rover's planner, a registered planner (default potential_field)")
+    p.add_argument("--rover-time-s", type=float, default=120.0,
+                   help="time the rover has to reach its goals (default 120)")
+    p.add_argument("--min-precision", type=float, default=0.9,
+                   help="precision target of route_recall_at_p (default 0.9)")
+    p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
+
+
+def cmd_evaluate(args) -> int:
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    settings = EvalSettings(budgets_m=tuple(args.budgets), planner=args.planner,
+                            rover_time_s=args.rover_time_s, min_precision=args.min_precision)
+    env_cfg = resolve_config(args.config, None)
+    policies = [load_policy(spec) for spec in args.policy]
+    split = Split.TEST if args.split == "test" else Split.VALIDATION
+    seeds = episode_seeds(split, args.episodes)
+    traces: list[EpisodeTrace] = []
+    rows = evaluate(policies, env_cfg, seeds, settings, split=args.split,
+                    progress=not args.no_progress, traces=traces)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, out / "evaluation.csv")
+    from lsrc_env.training.plots import plot_comparison
+
+    with staged_outputs(out / "comparison.png") as (tmp,):
+        plot_comparison(summarise(rows), tmp, SUMMARY_METRICS, traces=traces)
+    print(format_summary(rows))
+    paired = format_paired(rows)
+    if paired:
+        print(paired)
+    print(f"{args.episodes} {args.split} fields from {args.config}; 95 % intervals over "
+          f"episodes (Wilson for rover success, t otherwise; (n): episodes where the metric "
+          f"is defined); wrote {out}/evaluation.csv, comparison.png")
+    return 0

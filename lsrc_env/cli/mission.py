@@ -1,0 +1,29 @@
+"""``lsrc mission``: the main job (scout -> map -> risk -> plan -> rover), table and figures."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lsrc_env.mission import format_table, run_mission
+
+
+def add_parser(sub) -> None:
+    """Add ``lsrc mission`` to the command line's sub-parsers."""
+    p = sub.add_parser("mission", help="the main job: scout -> map -> risk -> plan -> rover")
+    p.add_argument("--config", default="white_sands",
+                   help="a config file or a shipped config's name (default white_sands)")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--out", default="out/mission", help="output folder (default out/mission)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(func=cmd_mission)
+
+
+def cmd_mission(args) -> int:
+    out = run_mission(args.config, seed=args.seed, out_dir=args.out,
+                      figures=not args.no_figures)
+    print(format_table(out["results"]))
+    print(f"targets (m): {np.round(out['targets_xy'], 2).tolist()}")
+    figs = "" if args.no_figures else ", maps.png, risk.png, paths.png, speed.png"
+    print(f"wrote {args.out}/: results.json, measurements.csv{figs} "
+          f"({out['wall_time_s']:.1f} s)")
+    return 0
