@@ -229,6 +229,18 @@ class ObservationConfig(_Strict):
         return v
 
 
+class TruthConfig(_Strict):
+    """What really moves the rovers: the environment's ground truth.
+
+    ``terramechanics`` (default): Bekker/Wong–Reece wheels and C-legs on the true ground
+    under every contact (:mod:`lsrc_env.env.truth`), physics the planners' risk models only
+    approximate. ``risk_model``: each rover moves at the slip its own risk model gives at
+    the true strength under its centre (the truth is the model: only the map can be wrong).
+    """
+
+    model: Literal["terramechanics", "risk_model"] = "risk_model"
+
+
 class EnvConfig(_Strict):
     """Everything an episode needs: field, agents, mapping, risk, science, rewards, limits."""
 
@@ -241,6 +253,7 @@ class EnvConfig(_Strict):
     rewards: RewardConfig = RewardConfig()
     limits: LimitsConfig = LimitsConfig()
     observation: ObservationConfig = ObservationConfig()
+    truth: TruthConfig = TruthConfig()
 
     @model_validator(mode="after")
     def _some_agent(self) -> EnvConfig:

@@ -274,15 +274,20 @@ def test_bad_constructor_arguments_raise_clear_errors():
 
 
 # ---------------------------------------------------------------- physics and terminations
+@pytest.mark.parametrize("truth", ["terramechanics", "risk_model"])
 @pytest.mark.parametrize("rover_type, payload_kg", [("wheeled", 0.0), ("rhex", 40.0)])
-def test_a_rover_below_its_critical_strength_is_immobilised(rover_type, payload_kg):
+def test_a_rover_below_its_critical_strength_is_immobilised(rover_type, payload_kg, truth):
     """The TRUE strength decides: the maps (prior 5 N/cm³, no scout) think the ground is firm,
-    yet just below α* the rover is stuck after the detector's window, just above it is not."""
-    crit = get_rover(rover_type, payload_kg).critical_alpha_ncm3
+    yet just below the truth's α* the rover is stuck after the detector's window, just above
+    it is not."""
+    from lsrc_env.env.truth import truth_vehicle
+
+    crit = (truth_vehicle(rover_type, payload_kg).critical_alpha_ncm3() if truth ==
+            "terramechanics" else get_rover(rover_type, payload_kg).critical_alpha_ncm3)
     ov = {"scouts": [], "rovers": [{"type": rover_type, "payload_kg": payload_kg,
                                     "start_xy": [2.0, 5.0]}],
           "science": {"targets_xy": [[19.0, 5.0]]}, "map": {"prior_mean": 5.0},
-          "limits": {"dt_s": 0.5, "stuck_window_s": 10.0}}
+          "limits": {"dt_s": 0.5, "stuck_window_s": 10.0}, "truth": {"model": truth}}
     window_steps = 20
     outcomes = {}
     for label, factor in (("soft", 0.95), ("firm", 1.05)):

@@ -52,7 +52,9 @@ def test_registered_views_pass_the_gymnasium_env_checker(env_id):
 
 @pytest.mark.parametrize("cls", (ScoutCoverageEnv, RoverNavEnv))
 def test_views_are_deterministic_under_reset_seed_and_picklable(cls):
-    env = cls(overrides=SMALL, max_episode_steps=40)
+    # An RHex: the wheeled rover is stranded on most of the Ames testbed (its truth's
+    # critical strength is 2.3 N/cm³), the episode would end before the truncation tested.
+    env = cls(overrides={**SMALL, "rovers": [{"type": "rhex"}]}, max_episode_steps=40)
     clone = pickle.loads(pickle.dumps(env))
     first = episode(env, seed=3, action_seed=1)
     assert len(first) == 41  # truncated at max_episode_steps (neither view ends earlier here)

@@ -130,7 +130,8 @@ class ScoutRoverCore:
             and risk maps exist (routes weight the scout reward, the worst-rover risk is a
             scout channel) but they are not agents and never move.
         generator: the episode generator (default :class:`ScenarioGenerator`).
-        rover_dynamics: the rovers' ground truth (default: :class:`RiskModelTruth`).
+        rover_dynamics: the rovers' ground truth (default: ``truth.model`` of the config:
+            :class:`~lsrc_env.env.truth.TerramechanicsTruth` or :class:`RiskModelTruth`).
         observer: the observation builder (default :class:`Observer`).
         reward: the reward terms (default :class:`Reward`).
     """
@@ -162,7 +163,15 @@ class ScoutRoverCore:
         firm = 2.0 * max([m.critical_alpha_ncm3 for m in self.rover_models], default=0.0)
         self.generator = generator or ScenarioGenerator(cfg, field_generator, firm)
         self.scout_dynamics = ScoutDynamics(self.gaits)
-        self.rover_dynamics = rover_dynamics or RiskModelTruth(self.rover_models)
+        if rover_dynamics is None:
+            if cfg.truth.model == "terramechanics":
+                from lsrc_env.env.truth import TerramechanicsTruth, truth_vehicle
+
+                rover_dynamics = TerramechanicsTruth(
+                    [truth_vehicle(r.type, r.payload_kg) for r in cfg.rovers])
+            else:
+                rover_dynamics = RiskModelTruth(self.rover_models)
+        self.rover_dynamics = rover_dynamics
         self.observer = observer or Observer(self.window, [g.speed_mps for g in self.gaits],
                                              self._v_max, self._rover_alpha_index)
         self.reward = reward or Reward(cfg.rewards, cfg.map.signal_var)

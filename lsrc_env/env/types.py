@@ -173,6 +173,7 @@ class RoverState:
         path_length_m: distance driven so far.
         goal_times_s: time at which each goal was reached.
         prev_goal_dist_m: distance to the current goal after the last step (progress reward).
+        heading_rad: direction of travel (x east = 0, counter-clockwise) [rad].
         contact: the ground-truth model's per-rover state (e.g. the sinkage of each contact),
             owned by the env's rover dynamics.
     """
@@ -188,6 +189,7 @@ class RoverState:
     path_length_m: float = 0.0
     goal_times_s: list = field(default_factory=list)
     prev_goal_dist_m: float = 0.0
+    heading_rad: float = 0.0
     contact: Any = None
 
     @property
