@@ -45,6 +45,8 @@ import timeit
 
 import numpy as np
 
+from _harness import result
+
 TWO_ROVERS = {"rovers": [{"type": "wheeled"}, {"type": "wheeled"}]}
 EPISODE_CONFIGS = (("config", TWO_ROVERS), ("config", None),
                    ("overrides", {"scenario": {"name": "ames_lhs1"}, "rovers": [{"type": "rhex"}]}))
@@ -211,11 +213,10 @@ def main() -> None:
     if args.worker:
         _worker(args)
         return
-    from lsrc_env import limit_blas_threads
+    from _harness import pin_threads
 
-    limit_blas_threads()
-    print(f"threads: BLAS/OpenMP pinned to 1, OMP_NUM_THREADS="
-          f"{os.environ.get('OMP_NUM_THREADS', 'unset')}; medians of {args.repeats} repeats")
+    pin_threads(1)
+    print(f"medians of {args.repeats} repeats")
     with tempfile.TemporaryDirectory() as tmp:
         mine_rec = os.path.join(tmp, "this.pkl") if args.compare_episodes else None
         other_rec = os.path.join(tmp, "other.pkl") if args.compare_episodes else None
@@ -229,9 +230,13 @@ def main() -> None:
             if other:
                 line += f" {other[stage]:9.1f} {other[stage] / us:10.2f}"
             print(line)
+        fields = {"step_cpu_us": here["step (CPU)"]}
+        if other:
+            fields["step_cpu_ratio_other_this"] = other["step (CPU)"] / here["step (CPU)"]
         if args.compare_episodes:
             n, unequal, maxdiff = compare_episodes(other_rec, mine_rec)
-            print(f"RESULT episode_values={n} unequal={unequal} max_abs_diff={maxdiff:.3g}")
+            fields |= {"episode_values": n, "unequal": unequal, "max_abs_diff": f"{maxdiff:.3g}"}
+        result(**fields)
 
 
 if __name__ == "__main__":
