@@ -2,15 +2,20 @@
 
 - ``rhex_lab``: speed on compact sand, the strength of no forward progress, slip 0.95, and
   the critical strength against robot mass (paper, Lab Validation);
-- ``rhex``: the Ames testbed cells (SPEC §8) classified at 40 and 80 kg payload (SPEC §5.1),
-  and the stuck area against payload;
+- ``rhex`` against the terramechanics truth: the fit of Δt (for each h/R, the Δt that puts
+  α* on the truth's, and the speed error left), α* and the immobilised share of the 24 Ames
+  cells against payload (model and truth), the Chrono-twin rows (paper Fig. 4C-D), the share
+  of cells under 10 % slip at 40 kg, and speed against strength;
 - RFT: the steady state at a few slips, the no-solution W̃, and the public sinkage
   cross-check (qishuny/3D-RFT-wheel: R = 0.13 m, width 1.23 R, ζ = 3.05 N/cm³, 80 N, slip 0);
-- ``wheeled``: the slip on the softest Ames cell with 60 kg payload (paper: 63 %) and α*.
+- ``wheeled`` against the truth: the fit of ζ = c α_z, α* (and what sets it: sinkage or the
+  motor torque limit) and the Ames share against payload, slip and torque against strength.
 
 BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). Run:
-``.venv/bin/python benchmarks/risk_calibration.py``; the last line is ``RESULT
-rhex_lab_alpha_star=<N/cm^3> w_tilde_max=<float> wheeled60_alpha_star=<N/cm^3>``.
+``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/risk_calibration.py`` (~20 s); the last line
+is ``RESULT wheeled60_share=... rhex60_share=... wheeled60_alpha_star=...
+rhex60_alpha_star=... zeta_per_alpha=... rhex_dt_s=... rhex_lab_alpha_star=...
+w_tilde_max=...``.
 """
 
 from __future__ import annotations
@@ -18,13 +23,28 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scipy.constants import g as G_MPS2
 from scipy.optimize import brentq
 
 from _harness import pin_threads, result
 from lsrc_env.risk import get_rover, payload_sweep, wheel_steady_state_direct
 from lsrc_env.risk.rft import max_w_tilde, wheel_forces
-from lsrc_env.risk.rhex import critical_alpha_ncm3, rhex, rhex_lab, rhex_performance
+from lsrc_env.risk.rhex import (
+    RHEX_MAX_SLIP,
+    critical_alpha_ncm3,
+    rhex,
+    rhex_lab,
+    rhex_performance,
+)
+from lsrc_env.terrain.procedural import preparation_of
 from lsrc_env.terrain.scenarios import AMES_LHS1_TABLE_NCM3
+from lsrc_env.terramechanics import make_vehicle
+
+AMES = np.asarray(AMES_LHS1_TABLE_NCM3, dtype=float)
+PAYLOADS_KG = (0.0, 20.0, 40.0, 60.0, 80.0, 100.0)
+# Strengths of the model-vs-truth curves [N/cm³] (the brief's range 0.2-20).
+CURVE_NCM3 = np.array([0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 10.0, 20.0])
+PAPER_SHARE_60KG = {"wheeled": 0.63, "rhex": 0.28}
 
 
 def lab() -> None:
@@ -42,27 +62,91 @@ def lab() -> None:
         print(f"  {m:7.1f}   {critical_alpha_ncm3(p, max_slip=np.inf):.4f}")
 
 
-def full_scale() -> None:
-    cells = AMES_LHS1_TABLE_NCM3.ravel()
-    sifted, raked = cells < 1.0, (cells >= 1.0) & (cells < 4.0)
-    tamped = cells >= 4.0
+def _rhex_speed_error(params, truths: dict) -> float:
+    """RMS of (model − truth) speed / nominal speed over α* < α <= 20 at 40, 60, 80 kg."""
+    errors = []
+    for payload in (40.0, 60.0, 80.0):
+        truth = truths[payload]
+        alpha = np.geomspace(1.01 * truth.critical_alpha_ncm3(), 20.0, 60)
+        v_truth = 1.0 - truth.steady_state(alpha).slip
+        v_model = rhex_performance(alpha, params, payload).speed_mps / params.max_speed_mps
+        errors.append((v_model - v_truth) ** 2)
+    return float(np.sqrt(np.mean(errors)))
+
+
+def rhex_fit(truths: dict) -> float:
+    """Print the (h/R, Δt) family that matches the truth's α*; return the preset's Δt fit."""
+    # Model and truth α* are both proportional to the total mass (fixed critical depth):
+    # one number per kilogram, fitted in the least-squares sense over the payloads.
+    masses = np.array([rhex.mass_kg + p for p in PAYLOADS_KG])
+    crit = np.array([truths[p].critical_alpha_ncm3() for p in PAYLOADS_KG])
+    per_kg = float(masses @ crit / (masses @ masses))
     print(f"\nrhex (27.4 kg, R = {100 * rhex.leg_radius_m:g} cm, W = "
-          f"{100 * rhex.leg_width_m:g} cm) on the 24 Ames cells (SPEC §8)")
-    print("  payload kg  alpha*  sifted stuck  raked crossed  raked stuck  tamped passable"
-          "  slip<10 %")
-    for payload in (40.0, 80.0):
-        rover = get_rover("rhex", payload_kg=payload)
-        crit = rover.critical_alpha_ncm3
-        stuck = cells < crit
-        slip = np.asarray(rover.slip(cells))
-        print(f"  {payload:10.0f}  {crit:6.3f}  {stuck[sifted].sum():>5}/{sifted.sum()}"
-              f"       {(~stuck[raked]).sum():>5}/{raked.sum()}       "
-              f"{stuck[raked].sum():>3}/{raked.sum()}         {(~stuck[tamped]).sum():>3}/"
-              f"{tamped.sum()}        {np.mean(slip < 0.1):5.0%}")
-    payloads = np.array([0, 20, 40, 60, 80, 100], dtype=float)
-    _, frac = payload_sweep(AMES_LHS1_TABLE_NCM3, "rhex", payloads)
-    print("  stuck cells vs payload: " + ", ".join(
-        f"{p:.0f} kg {f:.0%}" for p, f in zip(payloads, frac)))
+          f"{100 * rhex.leg_width_m:g} cm, {rhex.gait_frequency_hz:g} Hz) against the truth")
+    print("  truth alpha* / total mass: " + ", ".join(
+        f"{c / m:.5f}" for c, m in zip(crit, masses)) + f"  -> {per_kg:.5f} N/cm^3 per kg")
+    u = np.sqrt(1.0 - 1.0 / (1.0 + RHEX_MAX_SLIP) ** 2)
+    r_cm, area_cm2 = 100 * rhex.leg_radius_m, rhex.stance_area_cm2
+    omega_r = rhex.omega_rad_s * rhex.leg_radius_m
+
+    def dt_for(h_over_r: float) -> float:
+        # α* = M (g + Rω/Δt) / (n R W z*), z* = R (1 + u) - h: solve for Δt.
+        dynamic = per_kg * area_cm2 * r_cm * (1.0 + u - h_over_r) - G_MPS2
+        return omega_r / dynamic if dynamic > 0 else np.inf
+
+    print("  h/R    dt_s for the truth's alpha*   rms speed error vs truth (40/60/80 kg)")
+    for h_over_r in (0.0, 0.1, 0.2, 0.25, 0.3, 0.35):
+        dt = dt_for(h_over_r)
+        params = dataclasses.replace(rhex, hip_height_m=h_over_r * rhex.leg_radius_m,
+                                     response_time_s=dt)
+        print(f"  {h_over_r:4.2f}   {dt:8.3f}                     "
+              f"{_rhex_speed_error(params, truths):.3f}")
+    h_over_r = rhex.hip_height_m / rhex.leg_radius_m
+    dt = dt_for(h_over_r)
+    print(f"  preset: h/R = {h_over_r:g} (lab), fitted dt = {dt:.3f} s -> "
+          f"{rhex.response_time_s:g} s; rms speed error {_rhex_speed_error(rhex, truths):.3f}")
+    return dt
+
+
+def payload_table(name: str, truths: dict) -> None:
+    print(f"  {name}: payload_kg  alpha*_model  alpha*_truth  residual  share_model  "
+          "share_truth" + ("  set_by" if name == "wheeled" else ""))
+    _, shares = payload_sweep(AMES, name, PAYLOADS_KG)
+    for payload, share in zip(PAYLOADS_KG, shares):
+        rover, truth = get_rover(name, payload), truths[payload]
+        crit_t = truth.critical_alpha_ncm3()
+        line = (f"  {payload:19.0f}  {rover.critical_alpha_ncm3:12.3f}  {crit_t:12.3f}  "
+                f"{rover.critical_alpha_ncm3 / crit_t - 1:+8.1%}  {share:11.3f}  "
+                f"{truth.steady_state(AMES).immobilised.mean():11.3f}")
+        if name == "wheeled":
+            line += "  torque" if rover.params.torque_limited(payload) else "  sinkage"
+        print(line)
+    print(f"  at 60 kg: model {shares[3]:.1%} of the 24 cells (paper "
+          f"{PAPER_SHARE_60KG[name]:.0%})")
+
+
+def rhex_ames(truths: dict) -> None:
+    payload_table("rhex", truths)
+    rover40 = get_rover("rhex", 40.0)
+    print(f"  40 kg: slip < 10 % on {np.mean(np.asarray(rover40.slip(AMES)) < 0.1):.0%} of "
+          "the cells (paper: most of the testbed)")
+    print("  Chrono-twin rows (paper Fig. 4C-D): first cell where the model is immobilised")
+    for y in (1, 0):
+        row = AMES[y]
+        label = " -> ".join(f"{v:.2f} {preparation_of(v).name}" for v in row)
+        for payload in (40.0, 80.0):
+            stuck = np.asarray(get_rover("rhex", payload).speed_mps(row)) == 0
+            at = f"x {int(np.argmax(stuck))}-{int(np.argmax(stuck)) + 1} m, " \
+                 f"{preparation_of(row[np.argmax(stuck)]).name}" if stuck.any() else "none"
+            print(f"    y {y}-{y + 1} m ({label}), {payload:.0f} kg: {at}")
+    print("  speed / nominal speed against strength (1 - slip for the truth)")
+    print("    payload  alpha:  " + " ".join(f"{a:5.2f}" for a in CURVE_NCM3))
+    for payload in (40.0, 60.0, 80.0):
+        v_model = np.asarray(get_rover("rhex", payload).speed_mps(CURVE_NCM3)) / \
+            rhex.max_speed_mps
+        v_truth = 1.0 - truths[payload].steady_state(CURVE_NCM3).slip
+        print(f"    {payload:5.0f} kg model  " + " ".join(f"{v:5.3f}" for v in v_model))
+        print("             truth  " + " ".join(f"{v:5.3f}" for v in v_truth))
 
 
 def rft() -> None:
@@ -74,7 +158,10 @@ def rft() -> None:
         st = wheel_steady_state_direct(w)
         print(f"  {s:4.2f}  {w:.4f}    {float(st.theta0_rad):.4f}      "
               f"{float(st.sinkage_over_r):.4f}     {float(st.torque_over_mgr):.4f}")
-    print(f"  no self-propelled steady state above W~ = {max_w_tilde():.4f} (immobilised)")
+    limit = wheel_steady_state_direct(max_w_tilde() * (1 - 1e-9))
+    print(f"  no self-propelled steady state above W~ = {max_w_tilde():.4f} (slip "
+          f"{float(limit.slip):.3f}, torque/(m g R) {float(limit.torque_over_mgr):.3f}: "
+          "immobilised)")
     # Public cross-check: a free-rolling wheel (slip 0) under 80 N.
     r_cm, width_cm, zeta = 13.0, 1.23 * 13.0, 3.05
     w_tilde = 80.0 / (zeta * r_cm**2 * width_cm)
@@ -84,25 +171,59 @@ def rft() -> None:
           f"{sink_cm:.3f} cm (public code: 0.615 cm, {100 * (sink_cm / 0.615 - 1):+.1f} %)")
 
 
-def wheeled() -> None:
-    soft = float(AMES_LHS1_TABLE_NCM3.min())
-    print("\nwheeled (4 wheels, R 16.5 cm, width 11.6 cm, 50 kg chassis)")
-    for payload in (0.0, 60.0):
-        rover = get_rover("wheeled", payload_kg=payload)
-        print(f"  payload {payload:4.0f} kg: alpha* = {rover.critical_alpha_ncm3:.3f} N/cm^3, "
-              f"slip on the softest Ames cell ({soft} N/cm^3) = {float(rover.slip(soft)):.4f}"
-              + ("  (paper: 63 %)" if payload else ""))
+def wheeled_fit(truths: dict) -> float:
+    """Print the fit of ζ = c α_z and the wheeled rover against the truth; return the fit."""
+    rover = get_rover("wheeled", 60.0)
+    p = rover.params
+    print(f"\nwheeled ({p.n_wheels} wheels, R {100 * p.wheel_radius_m:g} cm, width "
+          f"{100 * p.wheel_width_m:g} cm, {p.chassis_mass_kg:g} kg chassis, "
+          f"{p.torque_limit_nm:g} N m per wheel) against the truth")
+    unscaled = get_rover("wheeled", 60.0, zeta_per_alpha=1.0).critical_alpha_ncm3
+    crit_t = truths[60.0].critical_alpha_ncm3()
+    fit = unscaled / crit_t
+    print(f"  60 kg: alpha* with zeta = alpha_z {unscaled:.4f} N/cm^3; truth {crit_t:.3f} -> "
+          f"c = {fit:.4f} (preset {p.zeta_per_alpha:g}: alpha* "
+          f"{rover.critical_alpha_ncm3:.3f})")
+    ratio = p.torque_limit_nm / (p.wheel_load_n(0.0) * p.wheel_radius_m)
+    limit = wheel_steady_state_direct(max_w_tilde() * (1 - 1e-9))
+    onset_kg = p.chassis_mass_kg * (ratio / float(limit.torque_over_mgr) - 1.0)
+    print(f"  the {p.torque_limit_nm:g} N m limit binds above {onset_kg:.1f} kg payload (the "
+          "largest steady torque, at the sinkage limit, then exceeds it)")
+    payload_table("wheeled", truths)
+    print("  slip and torque per wheel against strength (1 = immobilised)")
+    print("    payload  alpha:       " + " ".join(f"{a:5.2f}" for a in CURVE_NCM3))
+    for payload in (0.0, 60.0, 100.0):
+        perf = get_rover("wheeled", payload).performance(CURVE_NCM3)
+        truth = truths[payload].steady_state(CURVE_NCM3)
+        print(f"    {payload:5.0f} kg slip   model " + " ".join(f"{s:5.3f}" for s in perf.slip))
+        print("                  truth " + " ".join(f"{s:5.3f}" for s in truth.slip))
+        print("          torque  model " + " ".join(f"{t:5.1f}" for t in perf.torque_nm))
+        print("                  truth " + " ".join(f"{t:5.1f}" for t in truth.torque_nm))
+        both = (np.asarray(perf.slip) < 1) & (truth.slip < 1)
+        if both.any():
+            gap = np.abs(np.asarray(perf.slip) - truth.slip)[both]
+            print(f"          where both move: mean |slip diff| {gap.mean():.3f}, max "
+                  f"{gap.max():.3f}")
+    return fit
 
 
 def main() -> None:
     pin_threads(1)
+    truths = {name: {p: make_vehicle(name, p) for p in PAYLOADS_KG}
+              for name in ("wheeled", "rhex")}
     lab()
-    full_scale()
+    dt = rhex_fit(truths["rhex"])
+    rhex_ames(truths["rhex"])
     rft()
-    wheeled()
-    crit = get_rover("wheeled", payload_kg=60.0).critical_alpha_ncm3
-    result(rhex_lab_alpha_star=f"{critical_alpha_ncm3(rhex_lab, max_slip=np.inf):.4f}",
-           w_tilde_max=f"{max_w_tilde():.4f}", wheeled60_alpha_star=f"{crit:.4f}")
+    fit = wheeled_fit(truths["wheeled"])
+    shares = {name: float(payload_sweep(AMES, name, [60.0])[1][0])
+              for name in ("wheeled", "rhex")}
+    result(wheeled60_share=f"{shares['wheeled']:.3f}", rhex60_share=f"{shares['rhex']:.3f}",
+           wheeled60_alpha_star=f"{get_rover('wheeled', 60.0).critical_alpha_ncm3:.3f}",
+           rhex60_alpha_star=f"{get_rover('rhex', 60.0).critical_alpha_ncm3:.3f}",
+           zeta_per_alpha=f"{fit:.4f}", rhex_dt_s=f"{dt:.3f}",
+           rhex_lab_alpha_star=f"{critical_alpha_ncm3(rhex_lab, max_slip=np.inf):.4f}",
+           w_tilde_max=f"{max_w_tilde():.4f}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,9 @@ payload) through the table (median over repeats), and solves a sample of cells d
 (``wheel_steady_state_direct``: nested root finding per cell), including the cells closest
 to the critical strength. Error metric: ``|table - direct| / max(|direct|, floor)`` with
 floor 1e-3 for slip and 1e-3 · (wheel load · R) for torque, because both vanish on hard
-ground, where a plain relative error is meaningless. Stuck flags must agree exactly.
+ground, where a plain relative error is meaningless. Stuck flags must agree exactly (direct:
+no steady state, or a steady torque above the motor limit); slip is compared where the
+direct solve has a steady state.
 
 BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). Run:
 ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/risk_map.py``. The last line is
@@ -65,13 +67,15 @@ def main() -> None:
     direct_s_per_cell = sw.wall_s / idx.size
 
     load_r = rover.params.wheel_load_n(rover.payload_kg) * rover.params.wheel_radius_m
-    slip_err = np.abs(risk.slip.ravel()[idx] - ref.slip) / np.maximum(np.abs(ref.slip),
-                                                                        SLIP_FLOOR)
     ref_torque = load_r * ref.torque_over_mgr
+    ref_stuck = ref.stuck | (ref_torque > rover.params.torque_limit_nm)
+    steady = ~ref_stuck
+    slip_err = np.abs(risk.slip.ravel()[idx] - ref.slip)[steady] / np.maximum(
+        np.abs(ref.slip[steady]), SLIP_FLOOR)
     torque_err = np.abs(risk.torque_nm.ravel()[idx] - ref_torque) / np.maximum(
         np.abs(ref_torque), TORQUE_FLOOR_MGR * load_r)
     stuck_table = risk.speed_mps.ravel()[idx] == 0.0
-    if not np.array_equal(stuck_table, ref.stuck):
+    if not np.array_equal(stuck_table, ref_stuck):
         raise SystemExit("stuck flags of table and direct solves disagree")
     max_rel_err = float(max(slip_err.max(), torque_err.max()))
 
@@ -84,7 +88,8 @@ def main() -> None:
           f"{direct_s_per_cell * 1e6:>12.1f}{1.0 / direct_s_per_cell:>14.4g}")
     table_speedup = speedup([direct_s_per_cell], [table_s / mean.size])
     print(f"speed-up table / direct: {table_speedup:.3g}x; "
-          f"stuck cells in sample: {int(ref.stuck.sum())}/{idx.size}")
+          f"stuck cells in sample: {int(ref_stuck.sum())}/{idx.size} "
+          f"({int((ref_stuck & ~ref.stuck).sum())} of them by the torque limit)")
     print(f"max rel err: slip {slip_err.max():.3g}, torque {torque_err.max():.3g} "
           f"(floors: slip {SLIP_FLOOR:g}, torque {TORQUE_FLOOR_MGR:g} m g R)")
     result(cells_per_s=f"{cells_per_s:.6g}", max_rel_err=f"{max_rel_err:.6g}")

@@ -22,10 +22,19 @@ from lsrc_env.risk import (
     risk_maps,
     wheel_steady_state,
     wheel_steady_state_direct,
+    wheeled,
 )
-from lsrc_env.risk.rft import alpha_x, alpha_z, max_w_tilde, rim_angles, wheel_forces
+from lsrc_env.risk.rft import (
+    alpha_x,
+    alpha_z,
+    max_w_tilde,
+    rim_angles,
+    w_tilde_at_torque_ratio,
+    wheel_forces,
+)
 from lsrc_env.terrain.procedural import preparation_of
 from lsrc_env.terrain.scenarios import AMES_LHS1_TABLE_NCM3, make_scenario
+from lsrc_env.terramechanics import RHEX, WHEELED, make_vehicle
 
 # Cell means of the Ames LHS-1 testbed (SPEC §8); the Chrono twin's cells are exactly these.
 AMES = np.asarray(AMES_LHS1_TABLE_NCM3, dtype=float)
@@ -33,7 +42,11 @@ AMES_CLASS = np.array([[preparation_of(v).name for v in row] for row in AMES])
 SIFTED, RAKED, TAMPED = (AMES_CLASS == name for name in ("sifted", "raked", "tamped"))
 
 ROVERS = ["rhex_lab", "rhex", "wheeled"]
-PAYLOAD_MAX_KG = {"rhex_lab": 0.3, "rhex": 100.0, "wheeled": 60.0}
+# Up to 120 kg the wheeled rover crosses into the regime where its motors, not the sinkage,
+# set α* (from ~98 kg).
+PAYLOAD_MAX_KG = {"rhex_lab": 0.3, "rhex": 100.0, "wheeled": 120.0}
+# Paper, Results: immobilised share of the mapped Ames region with 60 kg payload (SPEC §5.2).
+PAPER_SHARE_60KG = {"wheeled": 0.63, "rhex": 0.28}
 FAST = settings(max_examples=60, deadline=None)
 
 # Finite strengths from very soft to very hard ground [N/cm³].
@@ -316,37 +329,162 @@ def test_rhex_40kg_payload_on_ames_truth(ames_truth):
 
 def test_rhex_80kg_payload_on_ames_truth(ames_truth):
     stuck, low_slip = _stuck_per_ames_cell(ames_truth, 80.0)
-    # Immobilised in medium ground: the raked cells entered from the tamped column on the
-    # straight high -> medium -> low rows (y 0-2 m), and most raked cells overall ...
-    assert stuck[0, 1] > 0.5 and stuck[1, 1] > 0.5
-    assert np.mean(stuck[RAKED] > 0.5) > 0.5
+    # Immobilised in medium ground: the raked cell of the straight high -> medium -> low row
+    # (y 1-2 m, paper Fig. 4C), and on more raked ground than at 40 kg ...
+    assert stuck[1, 1] > 0.5
+    assert stuck[RAKED].mean() > _stuck_per_ames_cell(ames_truth, 40.0)[0][RAKED].mean() + 0.1
     # ... while the tamped cells of the safe path stay passable.
     assert stuck[TAMPED].max() < 0.05
     assert low_slip < _stuck_per_ames_cell(ames_truth, 40.0)[1]
 
 
+def _first_stuck_cell(rover_name, payload_kg, row):
+    """Index of the first cell of a row of Ames cells where the rover is immobilised."""
+    stuck = np.asarray(get_rover(rover_name, payload_kg).speed_mps(row)) == 0
+    return int(np.argmax(stuck)) if stuck.any() else None
+
+
+def test_rhex_chrono_twin_runs_along_an_ames_row():
+    # Paper Fig. 4C-D, a straight path of decreasing strength (row y 1-2 m: tamped 4.93 ->
+    # raked 1.04 -> sifted 0.30 -> 0.28): 80 kg is immobilised in the medium-strength
+    # (raked) cell; 40 kg crosses it and fails in the low-strength (sifted) one.
+    row = AMES[1]
+    assert [preparation_of(v).name for v in row[:3]] == ["tamped", "raked", "sifted"]
+    assert _first_stuck_cell("rhex", 80.0, row) == 1
+    assert _first_stuck_cell("rhex", 40.0, row) == 2
+
+
 def test_rhex_high_risk_area_grows_with_payload():
-    payloads, area = payload_sweep(AMES, "rhex", [40, 60, 80, 100])
-    assert np.all(np.diff(area) >= 0) and area[-1] > area[0]
-    assert area[0] == pytest.approx(SIFTED.mean())
+    payloads, area = payload_sweep(AMES, "rhex", [0, 40, 60, 80, 100])
+    assert np.all(np.diff(area) > 0)
+    assert area[2] == pytest.approx(SIFTED.mean())  # 60 kg: exactly the sifted cells
+
+
+@pytest.mark.parametrize("name", ["wheeled", "rhex"])
+def test_immobilised_share_of_ames_at_60kg_is_the_papers(name):
+    _, share = payload_sweep(AMES, name, [60.0])
+    assert share[0] == pytest.approx(PAPER_SHARE_60KG[name], abs=0.08)
+    assert np.mean(AMES < get_rover(name, 60.0).critical_alpha_ncm3) == share[0]
 
 
 def test_wheeled_60kg_payload_on_ames():
     rover = get_rover("wheeled", payload_kg=60.0)
     perf = rover.performance(AMES)
     slip, torque = np.asarray(perf.slip), np.asarray(perf.torque_nm)
-    # Paper: the wheeled rover reaches 63 % slip with 60 kg payload (and still moves).
-    assert slip.max() == pytest.approx(0.63, abs=0.01)
-    assert np.unravel_index(slip.argmax(), AMES.shape) == np.unravel_index(AMES.argmin(),
-                                                                           AMES.shape)
-    assert not (np.asarray(perf.speed_mps) == 0).any()
-    # Slip and torque rise as strength falls (paper Fig. methods F).
+    moving = np.asarray(perf.speed_mps) > 0
+    # The trade-off of the paper: stranded on every sifted and most raked cells, mobile on
+    # the tamped ones (where the slip is still large) ...
+    assert not moving[SIFTED].any() and moving[TAMPED].all()
+    assert (~moving[RAKED]).mean() > 0.5
+    assert np.all(slip[moving] < 0.75) and slip[moving].max() > 0.5
+    # ... and slip and torque rise as strength falls (paper Fig. methods F).
     order = np.argsort(AMES.ravel())
     assert np.all(np.diff(slip.ravel()[order]) <= 0)
     assert np.all(np.diff(torque.ravel()[order]) <= 0)
 
 
+# --------------------------------------------------- the motor torque limit (wheeled)
+
+def test_torque_above_the_motor_limit_is_immobilisation():
+    # With 100 kg payload the RFT wheel still has a steady state a little above its bearing
+    # limit (W̃ < W̃_max), but that state needs more than the 30 N m motors give.
+    rover = get_rover("wheeled", 100.0)
+    k = rover.params.w_tilde_times_alpha_ncm3(100.0)
+    alpha = 1.02 * k / max_w_tilde()
+    assert not wheel_steady_state(k / alpha).stuck
+    assert rover.torque_nm(alpha) > rover.params.torque_limit_nm
+    assert rover.critical_alpha_ncm3 > alpha and rover.params.torque_limited(100.0)
+    assert rover.slip(alpha) == 1.0 and rover.speed_mps(alpha) == 0.0
+    maps = risk_maps(np.array([alpha, 2 * alpha]), np.zeros(2), rover)
+    assert list(maps.p_stuck) == [1.0, 0.0] and list(maps.obstacle) == [True, False]
+    # A stronger motor frees it; its α* is then the bearing limit again.
+    strong = get_rover("wheeled", 100.0, torque_limit_nm=40.0)
+    assert strong.critical_alpha_ncm3 == pytest.approx(k / max_w_tilde(), rel=1e-12)
+    assert 0 < strong.slip(alpha) < 1 and strong.speed_mps(alpha) > 0
+    assert risk_maps(np.array([alpha]), np.zeros(1), strong).p_stuck[0] == 0.0
+    # 60 kg: the sinkage, not the motors, strands the rover.
+    assert not wheeled.torque_limited(60.0)
+
+
+@FAST
+@given(st.floats(5.0, 40.0), st.floats(0.0, 120.0))
+def test_torque_limit_is_the_boundary_of_immobilisation(limit_nm, payload):
+    rover = get_rover("wheeled", payload, torque_limit_nm=limit_nm)
+    crit = rover.critical_alpha_ncm3
+    above, below = crit * (1 + 1e-9), crit * (1 - 1e-9)
+    assert rover.speed_mps(above) > 0 and rover.speed_mps(below) == 0
+    assert rover.torque_nm(above) <= limit_nm * (1 + 1e-6)
+    k = rover.params.w_tilde_times_alpha_ncm3(payload)
+    if rover.params.torque_limited(payload):
+        assert rover.torque_nm(crit) == pytest.approx(limit_nm, rel=1e-6)
+        assert k / crit < max_w_tilde()
+    else:
+        assert k / crit == pytest.approx(max_w_tilde(), rel=1e-12)
+    # Lowering the limit can only strand the rover on more ground.
+    assert get_rover("wheeled", payload, torque_limit_nm=0.5 * limit_nm).critical_alpha_ncm3 \
+        >= crit
+
+
+def test_torque_ratio_inverse():
+    for w in (1e-4, 0.01, 0.2, 0.4):
+        ratio = wheel_steady_state(w).torque_over_mgr
+        assert w_tilde_at_torque_ratio(ratio) == pytest.approx(w, rel=1e-9)
+    assert w_tilde_at_torque_ratio(0.6) == np.inf
+    with pytest.raises(ValueError, match="torque_over_mgr"):
+        w_tilde_at_torque_ratio(-0.1)
+
+
+# ------------------------------------------------------ the risk models against the truth
+
+def test_presets_carry_the_truths_hardware():
+    # The numbers are duplicated (risk may not import terramechanics): they must agree.
+    assert (wheeled.chassis_mass_kg, wheeled.wheel_radius_m, wheeled.wheel_width_m,
+            wheeled.nominal_speed_mps, wheeled.torque_limit_nm) == (
+        WHEELED.chassis_mass_kg, WHEELED.wheel_radius_m, WHEELED.wheel_width_m,
+        WHEELED.nominal_speed_mps, WHEELED.torque_limit_nm)
+    assert wheeled.n_wheels == make_vehicle("wheeled").n_contacts
+    assert (rhex.mass_kg, rhex.leg_radius_m, rhex.leg_width_m, rhex.gait_frequency_hz) == (
+        RHEX.mass_kg, RHEX.leg_radius_m, RHEX.leg_width_m, RHEX.gait_frequency_hz)
+    assert rhex.max_speed_mps == pytest.approx(RHEX.nominal_speed_mps, rel=1e-12)
+
+
+@pytest.mark.parametrize("name,payload_kg", [("wheeled", 60.0), ("rhex", 40.0),
+                                             ("rhex", 60.0), ("rhex", 80.0)])
+def test_critical_strength_tracks_the_truth(name, payload_kg):
+    truth = make_vehicle(name, payload_kg).critical_alpha_ncm3()  # a scan, to 0.5 %
+    assert get_rover(name, payload_kg).critical_alpha_ncm3 == pytest.approx(truth, rel=0.03)
+
+
+def test_risk_models_are_not_the_truth():
+    # Different physics: the same ground gives clearly different slip and speed. Slip here
+    # is 1 - v / v_nominal for both (the RHex model's own slip is (v_max - v) / v).
+    alpha = np.array([3.0, 6.0, 20.0])
+    model, truth = get_rover("wheeled", 60.0), make_vehicle("wheeled", 60.0).steady_state(alpha)
+    assert np.max(np.abs(np.asarray(model.slip(alpha)) - truth.slip)) > 0.1
+    assert np.max(np.abs(np.asarray(model.torque_nm(alpha)) - truth.torque_nm)) > 1.0
+    # The wheeled α* grows with the total mass in the model, hardly at all in the truth.
+    assert get_rover("wheeled", 0.0).critical_alpha_ncm3 < 0.6 * make_vehicle(
+        "wheeled", 0.0).critical_alpha_ncm3()
+    alpha = np.array([2.5, 5.0, 20.0])
+    model, truth = get_rover("rhex", 60.0), make_vehicle("rhex", 60.0).steady_state(alpha)
+    model_slip = 1 - np.asarray(model.speed_mps(alpha)) / model.nominal_speed_mps
+    assert np.max(np.abs(model_slip - truth.slip)) > 0.1
+
+
 # ---------------------------------------------------------------------------- risk maps
+
+@FAST
+@given(st.sampled_from(ROVERS), st.floats(0.0, 1.0), st.floats(0.0, 1.0),
+       st.floats(0.2, 2.0), st.floats(0.05, 1.0))
+def test_p_stuck_rises_as_strength_falls_and_payload_rises(name, f1, f2, rel_mean, rel_std):
+    light, heavy = (get_rover(name, f * PAYLOAD_MAX_KG[name]) for f in sorted((f1, f2)))
+    crit = light.critical_alpha_ncm3
+    mean = crit * rel_mean * np.array([1.5, 1.0, 0.5])
+    std = np.full(3, crit * rel_std)
+    p_light = risk_maps(mean, std, light).p_stuck
+    assert np.all(np.diff(p_light) >= 0)
+    assert np.all(risk_maps(mean, std, heavy).p_stuck >= p_light)
+
 
 @FAST
 @given(st.sampled_from(ROVERS), st.floats(0.001, 0.3))
@@ -395,16 +533,19 @@ def test_get_rover_names_and_overrides():
     with pytest.raises(ValueError, match="payload_kg"):
         get_rover("rhex", payload_kg=-1.0)
     big = get_rover("wheeled", 60.0, wheel_radius_m=0.25)
-    assert big.slip(0.3) < get_rover("wheeled", 60.0).slip(0.3)
+    assert big.slip(4.0) < get_rover("wheeled", 60.0).slip(4.0)
+    with pytest.raises(ValueError, match="torque_limit_nm"):
+        get_rover("wheeled", torque_limit_nm=0.0)
     assert get_rover("rhex", leg_width_m=0.04).critical_alpha_ncm3 < get_rover(
         "rhex").critical_alpha_ncm3
 
 
 def test_payload_sweep_wheeled_slip_threshold():
-    payloads, area = payload_sweep(AMES, "wheeled", [0, 20, 40, 60], slip_threshold=0.3)
+    payloads, stuck = payload_sweep(AMES, "wheeled", [0, 20, 40, 60])
     np.testing.assert_array_equal(payloads, [0, 20, 40, 60])
-    assert np.all(np.diff(area) >= 0) and area[0] > 0 and area[-1] < SIFTED.mean() + 1e-12
-    assert np.all(payload_sweep(AMES, "wheeled", [0, 60])[1] == 0)  # never sinks on Ames
+    assert np.all(np.diff(stuck) >= 0) and stuck[0] > SIFTED.mean()
+    _, area = payload_sweep(AMES, "wheeled", [0, 20, 40, 60], slip_threshold=0.3)
+    assert np.all(area >= stuck) and area[-1] > stuck[-1]  # slipping tamped cells count too
 
 
 def test_risk_figure_is_written_atomically(tmp_path):

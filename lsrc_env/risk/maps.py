@@ -3,8 +3,9 @@
 A rover model turns strength α_z [N/cm³] into slip, speed and (wheeled) axle torque. Slip
 in this interface lies in [0, 1] for both rovers: the model's slip where the rover moves, 1
 where it is immobilised (RHex: slip > 0.95, the paper's threshold; wheeled: no
-self-propelled steady state, the wheels sink to the axle). Speed is 0 exactly there, and
-that happens exactly where α_z < ``critical_alpha_ncm3``.
+self-propelled steady state, the wheels sink to the axle, or the steady axle torque exceeds
+the motor limit). Speed is 0 exactly there, and that happens exactly where
+α_z < ``critical_alpha_ncm3``.
 
 :func:`risk_maps` evaluates slip, speed and torque at the map's mean and the probability
 of immobilisation ``p_stuck = P(α_true < α*)`` under the map's N(mean, std²).
@@ -12,6 +13,7 @@ of immobilisation ``p_stuck = P(α_true < α*)`` under the map's N(mean, std²).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields, replace
 from typing import NamedTuple, Protocol, runtime_checkable
@@ -160,7 +162,9 @@ class WheeledRover:
     """Rigid-wheeled rover (RFT steady state, :mod:`lsrc_env.risk.rft`) with a payload.
 
     Speed is ``nominal_speed_mps · (1 - slip)`` (slip ``s = 1 - v / (ω R)``); the torque is
-    the axle torque of one wheel.
+    the RFT-required axle torque of one wheel (in immobilised cells: at most its value at
+    the no-solution limit, and above ``params.torque_limit_nm`` where the motors are what
+    strands the rover).
 
     Attributes:
         params: rover parameters.
@@ -180,20 +184,23 @@ class WheeledRover:
         """Rim speed ωR [m/s]."""
         return self.params.nominal_speed_mps
 
-    @property
+    @functools.cached_property
     def critical_alpha_ncm3(self) -> float:
-        """Strength at which the wheels sink to the axle [N/cm³]."""
+        """Strength below which the wheels sink to the axle or need more than the motor
+        torque [N/cm³] (computed once: every look-up compares with it)."""
         return self.params.critical_alpha_ncm3(self.payload_kg)
 
     def performance(self, alpha_ncm3) -> RoverPerformance:
         """Slip, speed and per-wheel axle torque from the W̃ table. See :class:`RoverModel`."""
         k = self.params.w_tilde_times_alpha_ncm3(self.payload_kg)
         load_times_r = self.params.wheel_load_n(self.payload_kg) * self.params.wheel_radius_m
+        crit = self.critical_alpha_ncm3
         if _is_scalar(alpha_ncm3):
             alpha = float(alpha_ncm3)
             if math.isnan(alpha):
                 raise ValueError("alpha_ncm3 contains NaN")
-            slip, torque_ratio = slip_and_torque_ratio_at(k / alpha if alpha > 0 else math.inf)
+            slip, torque_ratio = slip_and_torque_ratio_at(k / alpha if alpha > 0 else math.inf,
+                                                          alpha < crit)
             return RoverPerformance(slip, self.params.nominal_speed_mps * (1.0 - slip),
                                     load_times_r * torque_ratio)
         alpha = np.asarray(alpha_ncm3, dtype=float)
@@ -201,7 +208,7 @@ class WheeledRover:
             raise ValueError("alpha_ncm3 contains NaN")
         with np.errstate(divide="ignore"):
             w_tilde = np.where(alpha > 0, k / alpha, np.inf)
-        slip, torque_ratio = slip_and_torque_ratio(w_tilde)
+        slip, torque_ratio = slip_and_torque_ratio(w_tilde, alpha < crit)
         speed = self.params.nominal_speed_mps * (1.0 - slip)
         return RoverPerformance(*_scalar_or_array(alpha, slip, speed, load_times_r * torque_ratio))
 

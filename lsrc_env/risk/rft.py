@@ -24,6 +24,11 @@ net thrust at every sinkage and slip, so no balance either.
 Everything is dimensionless: forces in units of ``ζ R² ℓ``, torque in ``ζ R³ ℓ``; the
 steady state depends only on ``W̃ = m g / (ζ R² ℓ)``. Maps use a table in W̃ built once
 (:func:`wheel_steady_state`); :func:`wheel_steady_state_direct` solves the equations.
+
+The scout's strength sets the material scaling in proportion, ``ζ = c α_z`` (paper:
+"ζ ∝ α_z"; :data:`ZETA_PER_ALPHA`), and a rover is immobilised where its wheels sink to the
+axle (W̃ above the no-solution limit) or where the steady axle torque exceeds its motor
+limit (:meth:`WheeledParams.critical_w_tilde`).
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from scipy.optimize import brentq
 
 __all__ = [
     "RFT_GENERIC_COEFFS",
+    "ZETA_PER_ALPHA",
     "WheelForces",
     "WheelSteadyState",
     "WheeledParams",
@@ -49,6 +55,7 @@ __all__ = [
     "rim_angles",
     "slip_and_torque_ratio",
     "slip_and_torque_ratio_at",
+    "w_tilde_at_torque_ratio",
     "wheel_forces",
     "wheel_steady_state",
     "wheel_steady_state_direct",
@@ -61,6 +68,16 @@ RFT_GENERIC_COEFFS = {
     "C11": -0.124, "C01": 0.253, "C-11": 0.007, "D10": 0.088,
 }
 _C = RFT_GENERIC_COEFFS
+
+#: ζ / α_z: the RFT material scaling per unit scout strength (paper: "ζ ∝ α_z"). The generic
+#: coefficients were fitted to dry, cohesionless beads and seeds, for which the flat-plate
+#: α_z(0, π/2) = 1 makes c = 1; on the Ames LHS-1 ground a wheel meets far less resistance
+#: than that reading of the scout's 12.7 mm toe predicts (the twin soil's negative k_c
+#: weakens wide footprints; cohesion and bulldozing eat the thrust). c is fitted so that the
+#: 60 kg ``wheeled`` preset's α* equals the terramechanics truth's, 2.495 N/cm³
+#: (``benchmarks/terramechanics_tables.py``): 0.2019 / 2.495 = 0.0809 -> 0.081.
+#: Calibration and residuals: docs/notes/risk.md.
+ZETA_PER_ALPHA = 0.081
 
 # Gauss-Legendre order of the rim integral: with 128 nodes forces and torque agree with
 # adaptive quadrature to < 1e-6 of F_z over 0 < θ0 ≤ π/2, 0 ≤ s ≤ 1 (tested); 64 nodes
@@ -297,13 +314,21 @@ def _slip_and_ratio_at(tab: _WheelTable, i, frac, stuck) -> tuple[np.ndarray, np
     return slip, tab.torque_ratio[i] + frac * tab.dtorque_ratio[i]
 
 
-def slip_and_torque_ratio(w_tilde) -> tuple[np.ndarray, np.ndarray]:
+def slip_and_torque_ratio(w_tilde, stuck=None) -> tuple[np.ndarray, np.ndarray]:
     """``(slip, torque_over_mgr)`` of :func:`wheel_steady_state` only (arrays): the part maps
-    need, without the sinkage."""
-    return _slip_and_ratio_at(*_table_position(w_tilde))
+    need, without the sinkage.
+
+    Args:
+        w_tilde: W̃ >= 0, any shape.
+        stuck: where to report slip 1, broadcastable bool; default W̃ > W̃_max. A rover
+            passes its own criterion (e.g. α < α* with the torque limit), so that the
+            boundary of slip 1 is exactly its critical strength.
+    """
+    tab, i, frac, beyond = _table_position(w_tilde)
+    return _slip_and_ratio_at(tab, i, frac, beyond if stuck is None else stuck)
 
 
-def slip_and_torque_ratio_at(w_tilde: float) -> tuple[float, float]:
+def slip_and_torque_ratio_at(w_tilde: float, stuck: bool | None = None) -> tuple[float, float]:
     """:func:`slip_and_torque_ratio` of one W̃ in Python floats (the same values; a rover
     evaluates this at the true strength under it every step)."""
     if not w_tilde >= 0.0:  # also rejects NaN
@@ -312,8 +337,38 @@ def slip_and_torque_ratio_at(w_tilde: float) -> tuple[float, float]:
     pos = min(float(np.cbrt(w_tilde)) * tab.inv_dc, float(_TABLE_SIZE - 1))  # numpy's cbrt
     i = int(pos)
     frac = pos - i
-    slip = 1.0 if w_tilde > tab.w_max else float(tab.slip[i] + frac * tab.dslip[i])
+    if stuck is None:
+        stuck = w_tilde > tab.w_max
+    slip = 1.0 if stuck else float(tab.slip[i] + frac * tab.dslip[i])
     return slip, float(tab.torque_ratio[i] + frac * tab.dtorque_ratio[i])
+
+
+def w_tilde_at_torque_ratio(torque_over_mgr: float) -> float:
+    """The W̃ at which the steady axle torque reaches ``torque_over_mgr`` (× wheel load × R).
+
+    The inverse of the table's torque ratio (strictly increasing in W̃, tested), in the
+    table's own piecewise-linear interpolation, so that a look-up at the returned W̃ gives
+    the ratio back.
+
+    Args:
+        torque_over_mgr: torque ratio >= 0.
+
+    Returns:
+        W̃ in [0, W̃_max]; ``inf`` if the ratio exceeds the largest steady torque ratio (the
+        one at W̃_max: the torque never reaches it).
+
+    Raises:
+        ValueError: if the ratio is negative or NaN.
+    """
+    if not torque_over_mgr >= 0.0:
+        raise ValueError(f"torque_over_mgr must be >= 0, got {torque_over_mgr!r}")
+    tab = _wheel_table()
+    if torque_over_mgr > tab.torque_ratio[-1]:
+        return math.inf
+    i = min(int(np.searchsorted(tab.torque_ratio, torque_over_mgr, side="right")) - 1,
+            _TABLE_SIZE - 2)
+    frac = (torque_over_mgr - tab.torque_ratio[i]) / tab.dtorque_ratio[i]
+    return float(((i + frac) / tab.inv_dc) ** 3)
 
 
 def wheel_steady_state(w_tilde) -> WheelSteadyState:
@@ -396,6 +451,10 @@ class WheeledParams:
         wheel_radius_m: wheel radius R [m].
         wheel_width_m: wheel width ℓ [m].
         nominal_speed_mps: rim speed ωR [m/s], the speed at zero slip.
+        torque_limit_nm: motor torque limit per wheel [N m]; a steady state that needs more
+            is immobilisation.
+        zeta_per_alpha: RFT material scaling per unit scout strength, ``ζ = c α_z``
+            (default :data:`ZETA_PER_ALPHA`).
     """
 
     chassis_mass_kg: float
@@ -403,13 +462,18 @@ class WheeledParams:
     wheel_radius_m: float
     wheel_width_m: float
     nominal_speed_mps: float
+    torque_limit_nm: float
+    zeta_per_alpha: float = ZETA_PER_ALPHA
 
     def __post_init__(self) -> None:
         for name in ("chassis_mass_kg", "wheel_radius_m", "wheel_width_m",
-                     "nominal_speed_mps"):
+                     "nominal_speed_mps", "zeta_per_alpha"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (isinstance(self.torque_limit_nm, (int, float)) and self.torque_limit_nm > 0):
+            raise ValueError(f"torque_limit_nm must be a number > 0 (inf: no limit), got "
+                             f"{self.torque_limit_nm!r}")
         if not (isinstance(self.n_wheels, (int, np.integer)) and self.n_wheels >= 1):
             raise ValueError(f"n_wheels must be an integer >= 1, got {self.n_wheels!r}")
 
@@ -420,18 +484,34 @@ class WheeledParams:
         return (self.chassis_mass_kg + payload_kg) * G_MPS2 / self.n_wheels
 
     def w_tilde_times_alpha_ncm3(self, payload_kg: float = 0.0) -> float:
-        """``W̃ · ζ`` [N/cm³]: divide by the strength ζ = α_z [N/cm³] to get W̃."""
+        """``W̃ · α_z = m g / (c R² ℓ)`` [N/cm³]: divide by the scout's strength α_z [N/cm³]
+        to get W̃ (ζ = c α_z)."""
         r_cm = 100.0 * self.wheel_radius_m
-        return self.wheel_load_n(payload_kg) / (r_cm * r_cm * 100.0 * self.wheel_width_m)
+        return self.wheel_load_n(payload_kg) / (
+            self.zeta_per_alpha * r_cm * r_cm * 100.0 * self.wheel_width_m)
+
+    def critical_w_tilde(self, payload_kg: float = 0.0) -> float:
+        """W̃ above which the rover is immobilised: the no-solution limit W̃_max (the wheels
+        sink to the axle), or the lower W̃ where the steady axle torque exceeds
+        ``torque_limit_nm`` (the torque rises with W̃)."""
+        ratio_limit = self.torque_limit_nm / (self.wheel_load_n(payload_kg) * self.wheel_radius_m)
+        return min(max_w_tilde(), w_tilde_at_torque_ratio(ratio_limit))
+
+    def torque_limited(self, payload_kg: float = 0.0) -> bool:
+        """True if the motor torque limit, not the sinkage, sets the critical strength."""
+        return self.critical_w_tilde(payload_kg) < max_w_tilde()
 
     def critical_alpha_ncm3(self, payload_kg: float = 0.0) -> float:
-        """Strength below which the wheels sink to the axle (W̃ > W̃_max) [N/cm³]."""
-        return self.w_tilde_times_alpha_ncm3(payload_kg) / max_w_tilde()
+        """Strength below which the rover is immobilised (W̃ above
+        :meth:`critical_w_tilde`: sunk to the axle, or above the torque limit) [N/cm³]."""
+        return self.w_tilde_times_alpha_ncm3(payload_kg) / self.critical_w_tilde(payload_kg)
 
 
-#: Fixed-axle four-wheel 100 × 60 cm rover (paper). Wheel size is not in the paper: 50 kg
-#: chassis and 33 cm wheels are typical of ~1 m skid-steer field platforms; the width
-#: 11.6 cm puts the slip at 0.63 on the softest Ames cell (0.28 N/cm³) with 60 kg payload
-#: (paper: 63 %). 0.5 m/s nominal speed. Calibration: docs/notes/risk.md.
+#: The environment's wheeled rover (its hardware duplicated from the terramechanics truth,
+#: ``lsrc_env.terramechanics.vehicles.WHEELED``, which this package may not import;
+#: tests/test_risk.py checks that the two agree): fixed-axle, four wheels, 100 × 60 cm
+#: (paper), 50 kg chassis, rigid wheels R = 0.165 m and 0.116 m wide, 0.5 m/s rim speed,
+#: 30 N m motor torque per wheel. The paper gives no wheel size; calibration of ζ = c α_z
+#: and the torque criterion: docs/notes/risk.md.
 wheeled = WheeledParams(chassis_mass_kg=50.0, n_wheels=4, wheel_radius_m=0.165,
-                        wheel_width_m=0.116, nominal_speed_mps=0.5)
+                        wheel_width_m=0.116, nominal_speed_mps=0.5, torque_limit_nm=30.0)

@@ -13,8 +13,8 @@ The root's argument reaches 0 at ``z = 2R - h`` (no forward progress). On stiff 
 i.e. slip would *rise* with strength. There the leg does not intrude deep enough to enter
 the rotary-walking regime at all: it walks as on hard ground with a full stride, so we use
 ``v = v_max`` (depth clamped to ``R - h`` in the speed formula). Slip is then monotone
-non-increasing in strength. Calibration of h, Δt (lab) and of the full-scale leg: see the
-presets below and ``docs/notes/risk.md``.
+non-increasing in strength. Calibration of h and Δt (lab; full scale against the
+terramechanics truth): see the presets below and ``docs/notes/risk.md``.
 """
 
 from __future__ import annotations
@@ -201,10 +201,14 @@ rhex_lab = RHexParams(mass_kg=0.4, leg_radius_m=0.04, leg_width_m=0.011,
                       gait_frequency_hz=1.0, n_stance_legs=3, hip_height_m=0.01,
                       response_time_s=0.144)
 
-#: Full-scale RHex rover (paper): 27.4 kg without payload, 17.5 cm C-legs (R = 8.75 cm).
-#: Gait 1 Hz and h/R = 1/4, Δt = 0.144 s carried over from the lab calibration; the leg
-#: width 2.75 cm is fitted to the Chrono/Ames results (40 kg payload: crosses raked, stuck
-#: in sifted cells; 80 kg: stuck in raked cells). Calibration: docs/notes/risk.md.
+#: Full-scale RHex rover: the environment's RHex (hardware duplicated from the
+#: terramechanics truth, ``lsrc_env.terramechanics.vehicles.RHEX``, which this package may
+#: not import; tests/test_risk.py checks that the two agree): 27.4 kg without payload
+#: (paper), 17.5 cm C-legs (R = 8.75 cm) 2.75 cm wide, 1 Hz, alternating tripod. h/R = 1/4
+#: carried over from the lab (geometric similarity; the truth's slip curve barely
+#: distinguishes h/R), Δt = 0.6 s fitted so that α* tracks the truth's critical strength at
+#: every payload (both are proportional to the total mass: 0.0106 N/cm³ per kg; 0.92 N/cm³
+#: at 60 kg payload). Calibration and residuals: docs/notes/risk.md.
 rhex = RHexParams(mass_kg=27.4, leg_radius_m=0.0875, leg_width_m=0.0275,
                   gait_frequency_hz=1.0, n_stance_legs=3, hip_height_m=0.021875,
-                  response_time_s=0.144)
+                  response_time_s=0.6)
