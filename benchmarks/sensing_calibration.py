@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,6 @@ from lsrc_env.sensing.estimator import estimate_penetration, read_traveler_trace
 from lsrc_env.sensing.footstep import (
     CALIBRATED_PRESS_STRENGTH_CV,
     GAITS,
-    GAITS_CALIBRATED,
     SPIRIT_TOE,
     TRAVELER_PRESS,
     TRAVELER_TOE,
@@ -148,7 +148,8 @@ def footstep_costs(gait: str, trace, rng) -> dict[str, list[float]]:
         "estimate": lambda: estimate_penetration(trace.depth_m, trace.force_n,
                                                  SPIRIT_TOE.area_cm2),
         "env": lambda: measure_ground(*ground, rng, GAITS[gait]),
-        "env_calibrated": lambda: measure_ground(*ground, rng, GAITS_CALIBRATED[gait]),
+        "env_sensor_noise_only": lambda: measure_ground(
+            *ground, rng, replace(GAITS[gait], press_strength_cv=0.0)),
     }, repeats=7)
 
 
@@ -201,8 +202,8 @@ def ames_spread() -> dict[str, float]:
     """Print the Ames class means ± SDs; return the calibrated crawl SDs per class."""
     print(f"\nAmes LHS-1: scout readings over each class's cells (mean ± SD, fields "
           f"{AMES_FIELD_SEEDS}, 64 footsteps per cell)")
-    columns = [(f"{g} c=0", GAITS[g]) for g in GAITS] + [
-        (f"{g} c={CALIBRATED_PRESS_STRENGTH_CV}", GAITS_CALIBRATED[g]) for g in GAITS]
+    columns = [(f"{g} c=0", replace(GAITS[g], press_strength_cv=0.0)) for g in GAITS] + [
+        (f"{g} c={CALIBRATED_PRESS_STRENGTH_CV}", GAITS[g]) for g in GAITS]
     table = {}
     for label, gait in columns:
         per_seed = [ames_class_readings(gait, s) for s in AMES_FIELD_SEEDS]
@@ -266,9 +267,9 @@ def main() -> None:
               f"{1e6 * median(t['simulate']):5.0f} us ({ratio(t['simulate'], base):.1f}x)   "
               f"estimate {1e6 * median(t['estimate']):5.0f} us "
               f"({ratio(t['estimate'], base):.1f}x)   measure_ground "
-              f"{1e6 * median(t['env']):5.1f} us ({ratio(t['env'], base):.1f}x), calibrated "
-              f"{1e6 * median(t['env_calibrated']):5.1f} us "
-              f"({ratio(t['env_calibrated'], t['env']):.2f}x)   samples {tr.t_s.size}")
+              f"{1e6 * median(t['env']):5.1f} us ({ratio(t['env'], base):.1f}x), sensor noise only "
+              f"{1e6 * median(t['env_sensor_noise_only']):5.1f} us "
+              f"({ratio(t['env_sensor_noise_only'], t['env']):.2f}x)   samples {tr.t_s.size}")
     print(f"first footstep of this process: {first_s:.2f} s (numba kernels "
           f"{'loaded from the disk cache' if cached else 'compiled'})")
     result(repeat_cv_sim=f"{cv_sim:.4f}", repeat_cv_real=f"{cv_real:.4f}",

@@ -280,10 +280,16 @@ def test_custom_planner_plugs_in_from_the_command_line(tiny, tmp_path, capsys):
         naive, slow = (next(r for r in rows if r["seed"] == seed and r["planner"] == p)
                        for p in ("naive", "straight_slow"))
         # The same straight line at 0.35 of the wheeled rover's 0.5 m/s: the same outcome
-        # and length, more time.
+        # and length, more time. Where it is immobilised, the slower rover is declared stuck
+        # a little earlier on the way into the soft ground (less than 5 cm in 10 s is a
+        # smaller slip at a smaller command), never later.
         assert (slow["goals_reached"], slow["immobilised"]) == (naive["goals_reached"],
                                                                 naive["immobilised"])
-        assert slow["path_length_m"] == pytest.approx(naive["path_length_m"], rel=0.05)
+        if naive["immobilised"]:
+            assert naive["path_length_m"] - 0.5 < slow["path_length_m"] <= (
+                naive["path_length_m"] + 1e-9)
+        else:
+            assert slow["path_length_m"] == pytest.approx(naive["path_length_m"], rel=0.05)
         if naive["success"]:
             assert slow["time_to_goals_s"] > 1.2 * naive["time_to_goals_s"]
     for name in ("summary.csv", "summary.md"):

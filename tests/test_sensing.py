@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 from lsrc_env.sensing import (
     CALIBRATED_PRESS_STRENGTH_CV,
     GAITS,
-    GAITS_CALIBRATED,
     SPIRIT_TOE,
     TRAVELER_PRESS,
     TRAVELER_TOE,
@@ -27,7 +26,6 @@ from lsrc_env.sensing import (
     estimate_penetration,
     measure_footstep,
     measure_footsteps,
-    measure_ground,
     read_traveler_trace,
     simulate_footstep,
 )
@@ -592,7 +590,7 @@ def test_ames_class_spread_and_means_with_calibrated_noise(field_seed):
     """The scout (Spirit toe, Crawl N' Sense as on Ames, calibrated gait) over each class's
     cells: the spread of its readings is the paper's ± within a factor 2 and the means
     stay within the paper's ±."""
-    readings = _ames_class_readings(GAITS_CALIBRATED["crawl_n_sense"], field_seed)
+    readings = _ames_class_readings(GAITS["crawl_n_sense"], field_seed)
     for prep, (mean, spread) in AMES_SCOUT_NCM3.items():
         values = readings[prep]
         assert values.size >= 7 * 64, prep
@@ -600,30 +598,22 @@ def test_ames_class_spread_and_means_with_calibrated_noise(field_seed):
         assert spread / 2 <= values.std() <= 2 * spread, prep
 
 
-def test_packing_factor_is_opt_in_and_draws_nothing_by_default():
-    """Every default gait has press_strength_cv = 0, its footsteps consume exactly the sensor
-    noise's 2T + 1 normals (the traces of the model without the factor) and equal those of a
-    gait that sets 0 explicitly; the calibrated gaits draw one normal more, first."""
-    ground = np.array([0.3, 1.34, 5.07]), np.zeros(3), np.zeros(3)
+def test_packing_factor_is_on_by_default_and_c0_draws_the_sensor_noise_only():
+    """Every scout gait carries the calibrated press_strength_cv and draws one normal (the
+    packing factor) before the sensor noise's 2T + 1; with c = 0 a footstep consumes exactly
+    those 2T + 1 (the sensor noise alone)."""
     for name, gait in GAITS.items():
-        assert gait.press_strength_cv == 0.0, name
-        rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
-        a = measure_ground(*ground, rng_a, gait)
-        b = measure_ground(*ground, rng_b, dataclasses.replace(gait, press_strength_cv=0.0))
-        assert a == b, name
-        assert rng_a.standard_normal() == rng_b.standard_normal(), name
+        assert gait.press_strength_cv == CALIBRATED_PRESS_STRENGTH_CV, name
         n = simulate_footstep(1.34, None, gait=gait).t_s.size
         rng = np.random.default_rng(4)
-        simulate_footstep(1.34, rng, gait=gait)
+        simulate_footstep(1.34, rng, gait=SENSOR_ONLY[name])
         assert rng.standard_normal() == np.random.default_rng(4).standard_normal(2 * n + 2)[-1]
         rng = np.random.default_rng(4)
-        simulate_footstep(1.34, rng, gait=GAITS_CALIBRATED[name])
+        simulate_footstep(1.34, rng, gait=gait)
         assert rng.standard_normal() == np.random.default_rng(4).standard_normal(2 * n + 3)[-1]
-        assert GAITS_CALIBRATED[name] == dataclasses.replace(
-            gait, press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)
 
 
-@pytest.mark.parametrize("gait", sorted(GAITS_CALIBRATED))
+@pytest.mark.parametrize("gait", sorted(GAITS))
 def test_packing_factor_is_the_documented_log_normal_on_the_soil(gait):
     """The calibrated trace is the sensor-only gait's trace on m·α, m = exp(s·ξ − s²/2) with ξ
     the first normal drawn and s² = ln(1 + c²); the crust is not scaled."""
@@ -635,7 +625,7 @@ def test_packing_factor_is_the_documented_log_normal_on_the_soil(gait):
         xi = rng.standard_normal()
         expected = simulate_footstep(alpha * math.exp(s * xi - 0.5 * s * s), rng,
                                      gait=SENSOR_ONLY[gait], **crust)
-        got = simulate_footstep(alpha, np.random.default_rng(9), gait=GAITS_CALIBRATED[gait],
+        got = simulate_footstep(alpha, np.random.default_rng(9), gait=GAITS[gait],
                                 **crust)
         np.testing.assert_array_equal(got.force_n, expected.force_n)
         np.testing.assert_array_equal(got.depth_m, expected.depth_m)
@@ -644,7 +634,7 @@ def test_packing_factor_is_the_documented_log_normal_on_the_soil(gait):
     m = math.exp(s * rng.standard_normal() - 0.5 * s * s)
     expected = simulate_footstep(0.3 * m, rng, gait=SENSOR_ONLY[gait], layer_alpha_ncm3=3.0 * m,
                                  layer_depth_cm=1.0)
-    got = simulate_footstep(0.3, np.random.default_rng(9), gait=GAITS_CALIBRATED[gait],
+    got = simulate_footstep(0.3, np.random.default_rng(9), gait=GAITS[gait],
                             layer_alpha_ncm3=3.0, layer_depth_cm=1.0)
     np.testing.assert_array_equal(got.force_n, expected.force_n)
 
@@ -655,7 +645,7 @@ def test_what_stays_monotone_with_the_packing_factor():
     noise-free reading ignores the factor (the calibration curve is unchanged), a press with
     noise-free sensors reads the curve at m·α (monotone in α for a common draw), and the
     mean reading is ordered."""
-    calibrated = GAITS_CALIBRATED["crawl_n_sense"]
+    calibrated = GAITS["crawl_n_sense"]
     alpha = np.array([0.3, 0.45, 0.7, 1.0, 1.34, 2.0])
     np.testing.assert_array_equal(apparent_alpha_ncm3(alpha, gait=calibrated),
                                   apparent_alpha_ncm3(alpha))

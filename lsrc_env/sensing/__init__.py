@@ -1,7 +1,7 @@
 """sensing stage of the LSRC pipeline (see docs/DESIGN.md).
 
 - :mod:`~lsrc_env.sensing.footstep`: simulated force–depth trace of one scout footstep (toe
-  compliance, gaits, crusts, the opt-in between-press packing factor) and
+  compliance, gaits, crusts, the calibrated between-press packing factor) and
   :func:`~lsrc_env.sensing.footstep.measure_footstep`.
 - :mod:`~lsrc_env.sensing.estimator`: α̂_z and R² from a trace; the Traveler trace reader.
 - :mod:`~lsrc_env.sensing.logs`: scout measurement logs.
@@ -17,7 +17,6 @@ from lsrc_env.sensing.estimator import (
 from lsrc_env.sensing.footstep import (
     CALIBRATED_PRESS_STRENGTH_CV,
     GAITS,
-    GAITS_CALIBRATED,
     SPIRIT_TOE,
     TRAVELER_PRESS,
     TRAVELER_TOE,
@@ -33,7 +32,6 @@ from lsrc_env.sensing.footstep import (
 __all__ = [
     "CALIBRATED_PRESS_STRENGTH_CV",
     "GAITS",
-    "GAITS_CALIBRATED",
     "SPIRIT_TOE",
     "TRAVELER_PRESS",
     "TRAVELER_TOE",

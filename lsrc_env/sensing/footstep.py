@@ -29,7 +29,7 @@ Noise: white force noise (the force is estimated from motor currents), white dep
 (kinematics), and a per-step offset of the ground plane estimated from the stance toes. Pass
 ``rng=None`` for the noise-free trace (calibration, monotonicity checks).
 
-Between-press variability (opt-in, ``Gait.press_strength_cv``). Repeated presses into one
+Between-press variability (``Gait.press_strength_cv``). Repeated presses into one
 preparation do not meet the same ground: the packing of the few cm³ under the toe differs from
 press to press, and the real Traveler slopes of one preparation scatter by 11–14 % while the
 stick-slip noise inside one press explains only 2–5 % of that
@@ -39,15 +39,16 @@ factor m, log-normal with mean 1 and coefficient of variation c = ``press_streng
     α_press = m·α,  m = exp(s·ξ − s²/2),  s² = ln(1 + c²),  ξ ~ N(0, 1),
 
 one standard normal drawn before the press (the crust, a cemented layer with its own field, is
-not scaled). With c = 0 (the default of every gait in :data:`GAITS`) nothing is drawn and the
-traces are those of the model without the factor; :data:`GAITS_CALIBRATED` carries
-:data:`CALIBRATED_PRESS_STRENGTH_CV`, calibrated to the real traces' between-press scatter.
+not scaled). Every gait of :data:`GAITS` carries :data:`CALIBRATED_PRESS_STRENGTH_CV`,
+calibrated to the real traces' between-press scatter (the factor is the ground's, not the
+leg's, so both gaits take it; trot's extra scatter is in its sensor noise); with c = 0 nothing
+is drawn and the traces are those of the sensor noise alone.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -63,7 +64,6 @@ from lsrc_env.sensing.estimator import (
 __all__ = [
     "CALIBRATED_PRESS_STRENGTH_CV",
     "GAITS",
-    "GAITS_CALIBRATED",
     "SPIRIT_TOE",
     "TRAVELER_PRESS",
     "TRAVELER_TOE",
@@ -171,8 +171,9 @@ class Gait:
         hold_s: time held at the end of the press before retracting [s].
         press_strength_cv: coefficient of variation c of the per-press packing factor on
             the soil's strength (dimensionless, ≥ 0; module docstring): each noisy press sees
-            m·α with m log-normal, E[m] = 1, CV(m) = c. 0 (default): no factor and no extra
-            random number, the traces of the model without it.
+            m·α with m log-normal, E[m] = 1, CV(m) = c. Default: the value calibrated on the
+            real Traveler repeats (:data:`CALIBRATED_PRESS_STRENGTH_CV`); 0: no factor and
+            no extra random number (the sensor noise alone).
     """
 
     name: str
@@ -187,7 +188,7 @@ class Gait:
     max_depth_m: float
     approach_m: float
     hold_s: float
-    press_strength_cv: float = 0.0
+    press_strength_cv: float = CALIBRATED_PRESS_STRENGTH_CV
 
     def __post_init__(self) -> None:
         positive = ("speed_mps", "step_length_m", "penetration_speed_mps", "sample_rate_hz",
@@ -247,13 +248,6 @@ GAITS: dict[str, Gait] = {
     ),
 }
 
-
-GAITS_CALIBRATED: dict[str, Gait] = {
-    name: replace(gait, press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)
-    for name, gait in GAITS.items()}
-"""The scout gaits with the calibrated between-press variability (opt-in; :data:`GAITS` draws
-no packing factor). Both gaits take the value calibrated on Traveler: the factor is the
-ground's, not the leg's, and trot's extra scatter is already in its sensor noise."""
 
 TRAVELER_PRESS = Gait(
     name="traveler_press",
