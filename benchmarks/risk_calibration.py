@@ -62,16 +62,18 @@ def lab() -> None:
         print(f"  {m:7.1f}   {critical_alpha_ncm3(p, max_slip=np.inf):.4f}")
 
 
-def _rhex_speed_error(params, truths: dict) -> float:
-    """RMS of (model − truth) speed / nominal speed over α* < α <= 20 at 40, 60, 80 kg."""
+def _rhex_speed_error(params, truths: dict) -> tuple[float, float]:
+    """(RMS, max) of |model − truth| speed / nominal speed over α* < α <= 20 N/cm³ at 40,
+    60 and 80 kg payload."""
     errors = []
     for payload in (40.0, 60.0, 80.0):
         truth = truths[payload]
         alpha = np.geomspace(1.01 * truth.critical_alpha_ncm3(), 20.0, 60)
         v_truth = 1.0 - truth.steady_state(alpha).slip
         v_model = rhex_performance(alpha, params, payload).speed_mps / params.max_speed_mps
-        errors.append((v_model - v_truth) ** 2)
-    return float(np.sqrt(np.mean(errors)))
+        errors.append(np.abs(v_model - v_truth))
+    errors = np.concatenate(errors)
+    return float(np.sqrt(np.mean(errors**2))), float(errors.max())
 
 
 def rhex_fit(truths: dict) -> float:
@@ -94,17 +96,21 @@ def rhex_fit(truths: dict) -> float:
         dynamic = per_kg * area_cm2 * r_cm * (1.0 + u - h_over_r) - G_MPS2
         return omega_r / dynamic if dynamic > 0 else np.inf
 
-    print("  h/R    dt_s for the truth's alpha*   rms speed error vs truth (40/60/80 kg)")
+    print("  h/R    dt_s for the truth's alpha*   speed error vs truth, rms / max "
+          "(40/60/80 kg, alpha* < alpha <= 20)")
     for h_over_r in (0.0, 0.1, 0.2, 0.25, 0.3, 0.35):
         dt = dt_for(h_over_r)
         params = dataclasses.replace(rhex, hip_height_m=h_over_r * rhex.leg_radius_m,
                                      response_time_s=dt)
-        print(f"  {h_over_r:4.2f}   {dt:8.3f}                     "
-              f"{_rhex_speed_error(params, truths):.3f}")
+        rms, worst = _rhex_speed_error(params, truths)
+        print(f"  {h_over_r:4.2f}   {dt:8.3f}                     {rms:.3f} / {worst:.3f}")
     h_over_r = rhex.hip_height_m / rhex.leg_radius_m
     dt = dt_for(h_over_r)
+    rms, worst = _rhex_speed_error(rhex, truths)
+    u_full = (1.0 - h_over_r) / (1.0 + u - h_over_r)
     print(f"  preset: h/R = {h_over_r:g} (lab), fitted dt = {dt:.3f} s -> "
-          f"{rhex.response_time_s:g} s; rms speed error {_rhex_speed_error(rhex, truths):.3f}")
+          f"{rhex.response_time_s:g} s; speed error rms {rms:.3f}, max {worst:.3f}; "
+          f"full stride above {1.0 / u_full:.2f} alpha*")
     return dt
 
 
