@@ -76,13 +76,19 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
     # parts (``--src`` may point at either).
     if hasattr(core, "belief"):
         refresh = core.belief.refresh
-        one = np.array([0.8])
+        under = core.read_ground(np.array(core.rover_dynamics.contact_points(core.rovers[0], 0)))
 
         def move_rover():
-            core._drive(0, act, 0.5, one)
+            core._drive(0, act, 0.5, under)
 
         rng_sensor = core.episode.rng_sensor
+
+        def read_ground():
+            core.read_ground(points)
     else:
+        def read_ground():
+            core.read_ground(points, 1)
+
         def refresh():
             core._maps_dirty = True
             core._refresh_maps()
@@ -101,7 +107,7 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
 
     out = {
         "refresh": _median_us(refresh, calls, repeats),
-        "ground read": _median_us(lambda: core.read_ground(points, 1), calls, repeats),
+        "ground read": _median_us(read_ground, calls, repeats),
         "gp add": _median_us(gp_adds, max(1, calls // 500), repeats) / len(footsteps),
         "observe rover": _median_us(lambda: core.observe("rover_0"), calls, repeats),
         "observe scout": _median_us(lambda: core.observe("scout_0"), calls, repeats),

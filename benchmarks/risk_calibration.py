@@ -3,13 +3,19 @@
 - ``rhex_lab``: speed on compact sand, the strength of no forward progress, slip 0.95, and
   the critical strength against robot mass (paper, Lab Validation);
 - ``rhex`` against the terramechanics truth: the fit of Δt (for each h/R, the Δt that puts
-  α* on the truth's, and the speed error left), α* and the immobilised share of the 24 Ames
-  cells against payload (model and truth), the Chrono-twin rows (paper Fig. 4C-D), the share
-  of cells under 10 % slip at 40 kg, and speed against strength;
+  α* on the truth's as the scout reads it, and the speed error left), α* and the immobilised
+  share of the 24 Ames cells against payload (model on the mapped cells, the scout's
+  readings; truth on the true cells), the Chrono-twin rows (paper Fig. 4C-D), the share of
+  cells under 10 % slip at 40 kg, and speed against strength;
 - RFT: the steady state at a few slips, the no-solution W̃, and the public sinkage
   cross-check (qishuny/3D-RFT-wheel: R = 0.13 m, width 1.23 R, ζ = 3.05 N/cm³, 80 N, slip 0);
 - ``wheeled`` against the truth: the fit of ζ = c α_z, α* (and what sets it: sinkage or the
   motor torque limit) and the Ames share against payload, slip and torque against strength.
+
+The risk models take the scout's map, so they are calibrated in the scout's units: a model's
+α* is fitted to the truth's α* *as the scout reads it* (the noise-free ``crawl_n_sense``
+reading, ``lsrc_env.sensing.apparent_alpha_ncm3``: its toe compliance reads stiff ground
+low), and the paper's 63 % / 28 % are shares of the mapped region (the cells' readings).
 
 BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). Run:
 ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/risk_calibration.py`` (~20 s); the last line
@@ -36,15 +42,26 @@ from lsrc_env.risk.rhex import (
     rhex_lab,
     rhex_performance,
 )
+from lsrc_env.sensing.footstep import apparent_alpha_ncm3
 from lsrc_env.terrain.procedural import preparation_of
 from lsrc_env.terrain.scenarios import AMES_LHS1_TABLE_NCM3
 from lsrc_env.terramechanics import make_vehicle
 
 AMES = np.asarray(AMES_LHS1_TABLE_NCM3, dtype=float)
+
+
+def read(alpha_ncm3):
+    """What the crawling scout reads of true strengths (noise-free) [N/cm³]."""
+    return apparent_alpha_ncm3(alpha_ncm3, gait="crawl_n_sense")
+
+
+#: The mapped Ames region: the scout's readings of the 24 cells.
+AMES_MAPPED = read(AMES)
 PAYLOADS_KG = (0.0, 20.0, 40.0, 60.0, 80.0, 100.0)
 # Strengths of the model-vs-truth curves [N/cm³] (the brief's range 0.2-20).
 CURVE_NCM3 = np.array([0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 10.0, 20.0])
 PAPER_SHARE_60KG = {"wheeled": 0.63, "rhex": 0.28}
+CURVE_READ = read(CURVE_NCM3)  # the curves' strengths as the scout reads them
 
 
 def lab() -> None:
@@ -78,14 +95,16 @@ def _rhex_speed_error(params, truths: dict) -> tuple[float, float]:
 
 def rhex_fit(truths: dict) -> float:
     """Print the (h/R, Δt) family that matches the truth's α*; return the preset's Δt fit."""
-    # Model and truth α* are both proportional to the total mass (fixed critical depth):
-    # one number per kilogram, fitted in the least-squares sense over the payloads.
+    # The model's α* is proportional to the total mass (fixed critical depth), the truth's
+    # too, but the scout's reading of it is compressed at large payloads (toe compliance):
+    # the number per kilogram is fitted at 60 kg payload (the paper's 28 %).
     masses = np.array([rhex.mass_kg + p for p in PAYLOADS_KG])
-    crit = np.array([truths[p].critical_alpha_ncm3() for p in PAYLOADS_KG])
-    per_kg = float(masses @ crit / (masses @ masses))
+    crit = read(np.array([truths[p].critical_alpha_ncm3() for p in PAYLOADS_KG]))
+    i60 = PAYLOADS_KG.index(60.0)
+    per_kg = float(crit[i60] / masses[i60])
     print(f"\nrhex (27.4 kg, R = {100 * rhex.leg_radius_m:g} cm, W = "
           f"{100 * rhex.leg_width_m:g} cm, {rhex.gait_frequency_hz:g} Hz) against the truth")
-    print("  truth alpha* / total mass: " + ", ".join(
+    print("  truth alpha* as read / total mass: " + ", ".join(
         f"{c / m:.5f}" for c, m in zip(crit, masses)) + f"  -> {per_kg:.5f} N/cm^3 per kg")
     u = np.sqrt(1.0 - 1.0 / (1.0 + RHEX_MAX_SLIP) ** 2)
     r_cm, area_cm2 = 100 * rhex.leg_radius_m, rhex.stance_area_cm2
@@ -100,6 +119,9 @@ def rhex_fit(truths: dict) -> float:
           "(40/60/80 kg, alpha* < alpha <= 20)")
     for h_over_r in (0.0, 0.1, 0.2, 0.25, 0.3, 0.35):
         dt = dt_for(h_over_r)
+        if not np.isfinite(dt):
+            print(f"  {h_over_r:4.2f}   none (the full stride is lost before alpha*)")
+            continue
         params = dataclasses.replace(rhex, hip_height_m=h_over_r * rhex.leg_radius_m,
                                      response_time_s=dt)
         rms, worst = _rhex_speed_error(params, truths)
@@ -115,19 +137,20 @@ def rhex_fit(truths: dict) -> float:
 
 
 def payload_table(name: str, truths: dict) -> None:
-    print(f"  {name}: payload_kg  alpha*_model  alpha*_truth  residual  share_model  "
+    print(f"  {name}: payload_kg  alpha*_model  truth alpha* (read)  residual  share_model  "
           "share_truth" + ("  set_by" if name == "wheeled" else ""))
-    _, shares = payload_sweep(AMES, name, PAYLOADS_KG)
+    _, shares = payload_sweep(AMES_MAPPED, name, PAYLOADS_KG)
     for payload, share in zip(PAYLOADS_KG, shares):
         rover, truth = get_rover(name, payload), truths[payload]
         crit_t = truth.critical_alpha_ncm3()
-        line = (f"  {payload:19.0f}  {rover.critical_alpha_ncm3:12.3f}  {crit_t:12.3f}  "
-                f"{rover.critical_alpha_ncm3 / crit_t - 1:+8.1%}  {share:11.3f}  "
-                f"{truth.steady_state(AMES).immobilised.mean():11.3f}")
+        read_t = float(read(crit_t))
+        line = (f"  {payload:19.0f}  {rover.critical_alpha_ncm3:12.3f}  {crit_t:8.3f} "
+                f"({read_t:.3f})  {rover.critical_alpha_ncm3 / read_t - 1:+8.1%}  "
+                f"{share:11.3f}  {truth.steady_state(AMES).immobilised.mean():11.3f}")
         if name == "wheeled":
             line += "  torque" if rover.params.torque_limited(payload) else "  sinkage"
         print(line)
-    print(f"  at 60 kg: model {shares[3]:.1%} of the 24 cells (paper "
+    print(f"  at 60 kg: model {shares[3]:.1%} of the 24 mapped cells (paper "
           f"{PAPER_SHARE_60KG[name]:.0%})")
 
 
@@ -145,10 +168,11 @@ def rhex_ames(truths: dict) -> None:
             at = f"x {int(np.argmax(stuck))}-{int(np.argmax(stuck)) + 1} m, " \
                  f"{preparation_of(row[np.argmax(stuck)]).name}" if stuck.any() else "none"
             print(f"    y {y}-{y + 1} m ({label}), {payload:.0f} kg: {at}")
-    print("  speed / nominal speed against strength (1 - slip for the truth)")
+    print("  speed / nominal speed against the true strength (the model on the scout's reading "
+          "of it; 1 - slip for the truth)")
     print("    payload  alpha:  " + " ".join(f"{a:5.2f}" for a in CURVE_NCM3))
     for payload in (40.0, 60.0, 80.0):
-        v_model = np.asarray(get_rover("rhex", payload).speed_mps(CURVE_NCM3)) / \
+        v_model = np.asarray(get_rover("rhex", payload).speed_mps(CURVE_READ)) / \
             rhex.max_speed_mps
         v_truth = 1.0 - truths[payload].steady_state(CURVE_NCM3).slip
         print(f"    {payload:5.0f} kg model  " + " ".join(f"{v:5.3f}" for v in v_model))
@@ -186,20 +210,21 @@ def wheeled_fit(truths: dict) -> float:
           f"{p.torque_limit_nm:g} N m per wheel) against the truth")
     unscaled = get_rover("wheeled", 60.0, zeta_per_alpha=1.0).critical_alpha_ncm3
     crit_t = truths[60.0].critical_alpha_ncm3()
-    fit = unscaled / crit_t
-    print(f"  60 kg: alpha* with zeta = alpha_z {unscaled:.4f} N/cm^3; truth {crit_t:.3f} -> "
-          f"c = {fit:.4f} (preset {p.zeta_per_alpha:g}: alpha* "
-          f"{rover.critical_alpha_ncm3:.3f})")
+    fit = unscaled / float(read(crit_t))
+    print(f"  60 kg: alpha* with zeta = alpha_z {unscaled:.4f} N/cm^3; truth {crit_t:.3f}, as "
+          f"read {float(read(crit_t)):.3f} -> c = {fit:.4f} (preset {p.zeta_per_alpha:g}: "
+          f"alpha* {rover.critical_alpha_ncm3:.3f})")
     ratio = p.torque_limit_nm / (p.wheel_load_n(0.0) * p.wheel_radius_m)
     limit = wheel_steady_state_direct(max_w_tilde() * (1 - 1e-9))
     onset_kg = p.chassis_mass_kg * (ratio / float(limit.torque_over_mgr) - 1.0)
     print(f"  the {p.torque_limit_nm:g} N m limit binds above {onset_kg:.1f} kg payload (the "
           "largest steady torque, at the sinkage limit, then exceeds it)")
     payload_table("wheeled", truths)
-    print("  slip and torque per wheel against strength (1 = immobilised)")
+    print("  slip and torque per wheel against the true strength (the model on the scout's "
+          "reading of it; 1 = immobilised)")
     print("    payload  alpha:       " + " ".join(f"{a:5.2f}" for a in CURVE_NCM3))
     for payload in (0.0, 60.0, 100.0):
-        perf = get_rover("wheeled", payload).performance(CURVE_NCM3)
+        perf = get_rover("wheeled", payload).performance(CURVE_READ)
         truth = truths[payload].steady_state(CURVE_NCM3)
         print(f"    {payload:5.0f} kg slip   model " + " ".join(f"{s:5.3f}" for s in perf.slip))
         print("                  truth " + " ".join(f"{s:5.3f}" for s in truth.slip))
@@ -222,7 +247,7 @@ def main() -> None:
     rhex_ames(truths["rhex"])
     rft()
     fit = wheeled_fit(truths["wheeled"])
-    shares = {name: float(payload_sweep(AMES, name, [60.0])[1][0])
+    shares = {name: float(payload_sweep(AMES_MAPPED, name, [60.0])[1][0])
               for name in ("wheeled", "rhex")}
     result(wheeled60_share=f"{shares['wheeled']:.3f}", rhex60_share=f"{shares['rhex']:.3f}",
            wheeled60_alpha_star=f"{get_rover('wheeled', 60.0).critical_alpha_ncm3:.3f}",

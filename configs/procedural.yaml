@@ -29,8 +29,11 @@ scouts:
   - gait: trot_walk
     budget_m: 150.0
 rovers:
-  - type: wheeled
-    payload_kg: 60.0
+  # An RHex with 40 kg: its truth is stranded below ~0.7 N/cm^3 (the soft pockets). A wheeled
+  # rover's truth is stranded below ~2.3 N/cm^3 whatever its payload, on most of a field of
+  # median 1.5 N/cm^3.
+  - type: rhex
+    payload_kg: 40.0
 risk:
   threshold: 0.5
 science:

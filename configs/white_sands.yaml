@@ -1,6 +1,9 @@
 # White Sands dune field (paper, Analogue Mission 2): 10 m x 15 m barchan slip face and
 # interdune with crusts. The default mission: a trot-walking scout maps the transect, the
-# wheeled rover (60 kg payload) goes to the crust targets, naive versus potential-field plan.
+# wheeled rover (20 kg payload) goes to the crust targets, naive versus potential-field plan.
+# 20 kg, not the 60 kg of the Ames comparison: the scout reads the firm gypsum at about
+# 1.8-2 N/cm^3 (toe compliance), and the wheeled risk model strands a 60 kg rover below a
+# reading of 1.52, so at 60 kg most of the scouted interdune is too uncertain to plan on.
 scenario:
   name: white_sands
 map:
@@ -14,9 +17,10 @@ map:
 scouts:
   - gait: trot_walk
     budget_m: 400.0
+    localisation: gps     # outdoors: footsteps located by GPS (configs/README: presets)
 rovers:
   - type: wheeled
-    payload_kg: 60.0
+    payload_kg: 20.0
 risk:
   threshold: 0.5
 science:

@@ -137,7 +137,15 @@ class ScenarioConfig(_Strict):
 
 
 class MapConfig(_Strict):
-    """Kriging map settings (SPEC §4); the defaults are the paper's GP hyperparameters."""
+    """Kriging map settings (SPEC §4); the defaults are the paper's GP hyperparameters.
+
+    ``noise_from_r2``: each footstep's noise variance in the strength GP is
+    ``noise_var / max(R², 0.1)`` (a poor fit is a less certain reading). ``fit_every``: every
+    this many footsteps the strength GP's length scale, signal and noise variance are fitted
+    to the footsteps so far by maximum marginal likelihood and the maps rebuilt with them
+    (0: the configured values throughout). The std channel of the observations stays
+    normalised by the configured ``signal_var``.
+    """
 
     resolution_m: Pos = 0.25
     length_scale_m: Pos = 0.5
@@ -145,14 +153,38 @@ class MapConfig(_Strict):
     noise_var: Pos = 0.2
     prior_mean: Literal["scenario", "running"] | Pos = "scenario"
     fitness: bool = True
+    noise_from_r2: bool = False
+    fit_every: Annotated[int, Field(ge=0)] = 0
+
+
+#: Footstep localisation presets: (σ [m], correlation time τ [s]) of the error between where
+#: a scout steps and where it believes it stepped (the paper: "motion capture (or GPS when
+#: outside) and the robot's kinematics"; it gives no accuracy). Motion capture: millimetres
+#: for the body, about 1 cm to the toe through the leg kinematics, independent per step.
+#: GPS: a differential fix whose error drifts over tens of seconds; 0.1 m keeps the 0.5 m
+#: White Sands lanes apart, as the paper's scout map shows them.
+LOCALISATION = {"exact": (0.0, 0.0), "motion_capture": (0.01, 0.0), "gps": (0.1, 30.0)}
 
 
 class ScoutConfig(_Strict):
-    """One legged scout."""
+    """One legged scout.
+
+    ``localisation``: where it believes its footsteps are (:data:`LOCALISATION`); the maps
+    are built at the believed positions, the ground is pressed at the true ones.
+    ``position_noise_m`` overrides the preset's σ.
+    """
 
     gait: GaitName = "trot_walk"
     start_xy: XY | None = None
     budget_m: Pos = 150.0
+    localisation: Literal["exact", "motion_capture", "gps"] = "motion_capture"
+    position_noise_m: NonNeg | None = None
+
+    @property
+    def position_noise(self) -> tuple[float, float]:
+        """``(σ [m], τ [s])`` of the footstep localisation error."""
+        sigma, tau = LOCALISATION[self.localisation]
+        return (sigma if self.position_noise_m is None else self.position_noise_m), tau
 
 
 class RoverConfig(_Strict):
@@ -238,7 +270,7 @@ class TruthConfig(_Strict):
     the true strength under its centre (the truth is the model: only the map can be wrong).
     """
 
-    model: Literal["terramechanics", "risk_model"] = "risk_model"
+    model: Literal["terramechanics", "risk_model"] = "terramechanics"
 
 
 class EnvConfig(_Strict):

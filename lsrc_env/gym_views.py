@@ -114,7 +114,7 @@ class _CoreView(gym.Env, EzPickle):
     def step(self, action):
         plan = self.begin_step(action)
         reward, terminated, truncated, info = self.end_step(
-            plan, self.core.read_ground(plan.points_xy, plan.n_footsteps))
+            plan, self.core.read_ground(plan.points_xy))
         return self.core.observe(self.agent), reward, terminated, truncated, info
 
     def begin_step(self, action) -> StepPlan:

@@ -65,7 +65,7 @@ def _read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tupl
     stacked = [i for i, plan in plans.items() if stack.stacked(i) and len(plan.points_xy)]
     for i, plan in plans.items():
         if i not in stacked:
-            out[i] = envs[i].core.read_ground(plan.points_xy, plan.n_footsteps)
+            out[i] = envs[i].core.read_ground(plan.points_xy)
     if not stacked:
         return out
     counts = [len(plans[i].points_xy) for i in stacked]
@@ -73,8 +73,7 @@ def _read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tupl
                         np.repeat(stacked, counts))
     start = 0
     for i, count in zip(stacked, counts):
-        feet = start + plans[i].n_footsteps
-        out[i] = (values[start:start + count, 0], values[start:feet, 1], values[start:feet, 2])
+        out[i] = tuple(values[start:start + count, c] for c in range(3))
         start += count
     return out
 

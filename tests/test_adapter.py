@@ -15,7 +15,9 @@ from lsrc_env.training.seeds import Split, episode_seed, split_of
 SMALL = {"scenario": {"name": "procedural", "resolution_m": 0.25,
                       "procedural": {"width_m": 6.0, "height_m": 6.0}},
          "scouts": [{"gait": "trot_walk", "budget_m": 2.0}],
-         "rovers": [{"type": "wheeled", "payload_kg": 60.0}],
+         # An RHex: the wheeled rover's truth is stranded below ~2.3 N/cm³, on most of a
+         # procedural field of median 1.5 N/cm³.
+         "rovers": [{"type": "rhex", "payload_kg": 40.0}],
          "limits": {"max_cycles": 200}}
 
 
@@ -137,7 +139,7 @@ def test_rover_that_dies_early_leaves_the_scout_running():
 
 def test_rover_that_reaches_its_goal_early_terminates_and_is_not_asked_again():
     overrides = {**SMALL, "scouts": [{"gait": "trot_walk", "budget_m": 6.0}],
-                 "rovers": [{"type": "wheeled", "payload_kg": 0.0, "start_xy": [3.0, 1.0]}],
+                 "rovers": [{"type": "rhex", "payload_kg": 0.0, "start_xy": [3.0, 1.0]}],
                  "science": {"targets_xy": [[3.0, 1.6]]}}
     calls = []
 
@@ -153,7 +155,7 @@ def test_rover_that_reaches_its_goal_early_terminates_and_is_not_asked_again():
         _, _, dones, infos = venv.step(full_speed(1))
         assert not dones[0]
     assert infos[0]["rovers_alive"] == 0
-    assert 0 < len(calls) < 10  # 0.6 m to the goal tolerance at up to 0.25 m per step
+    assert 0 < len(calls) < 10  # 0.6 m to the goal tolerance at up to 0.175 m per step
 
 
 def test_waiting_planned_rovers_drive_after_the_wait():

@@ -79,10 +79,16 @@ def test_procedural_config_is_the_paper_setup():
     cfg = load_config(next(p for p in CONFIGS if p.stem == "procedural"))
     assert cfg.scenario.name == "procedural"
     assert [s.gait for s in cfg.scouts] == ["trot_walk"]
-    assert [r.type for r in cfg.rovers] == ["wheeled"]
-    # Its soft pockets are below the rover's critical strength: they are real hazards.
-    crit = get_rover("wheeled", cfg.rovers[0].payload_kg).critical_alpha_ncm3
-    assert cfg.scenario.procedural.soft_alpha_ncm3[0] < crit
+    assert [r.type for r in cfg.rovers] == ["rhex"]
+    # Its soft pockets are below the rover's critical strength, in its model and in the
+    # truth: they are real hazards; the field's median is not.
+    from lsrc_env.env.truth import truth_vehicle
+
+    payload = cfg.rovers[0].payload_kg
+    for crit in (get_rover("rhex", payload).critical_alpha_ncm3,
+                 truth_vehicle("rhex", payload).critical_alpha_ncm3()):
+        assert cfg.scenario.procedural.soft_alpha_ncm3[1] < crit
+        assert cfg.scenario.procedural.median_alpha_ncm3 > 1.5 * crit
 
 
 def _message(data) -> str:

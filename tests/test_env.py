@@ -129,11 +129,12 @@ def test_a_different_seed_changes_the_field_texture():
 
 
 def test_a_different_seed_changes_the_sensor_noise_only():
-    """On a fixed field the same walk puts footsteps at the same places; the readings there
-    differ between seeds (sensor noise) and repeat under the same seed."""
+    """On a fixed field the same walk puts footsteps at the same places (exact localisation);
+    the readings there differ between seeds (sensor noise) and repeat under the same seed."""
     def readings(seed: int) -> np.ndarray:
         env = scout_rover_v0.parallel_env(field_generator=UniformField(1.0), max_cycles=15,
-                                          overrides={"rovers": []})
+                                          overrides={"rovers": [], "scouts": [
+                                              {"localisation": "exact"}]})
         env.reset(seed=seed)
         drive(env, {"scout_0": (1.0, 0.0)}, 15)
         return env.core.mapper.measurements
@@ -424,7 +425,8 @@ def test_scout_reward_pays_for_uncertainty_removed_and_charges_off_field_command
 
 
 def test_survey_walks_the_polyline_within_budget_and_advances_the_clock():
-    core = ScoutRoverCore(overrides={"scouts": [{"budget_m": 5.0, "start_xy": [1.0, 1.0]}],
+    core = ScoutRoverCore(overrides={"scouts": [{"budget_m": 5.0, "start_xy": [1.0, 1.0],
+                                                 "localisation": "exact"}],
                                      "rovers": []}, field_generator=UniformField(1.0))
     core.reset(seed=0)
     n = core.survey("scout_0", [[4.0, 1.0], [4.0, 9.0]])
@@ -510,3 +512,55 @@ def test_state_map_channels_are_the_mappers_maps(prior):
     np.testing.assert_array_equal(core.belief.mean_ncm3, mean)
     np.testing.assert_array_equal(core.belief.std_ncm3, core.mapper.std_map())
     assert mean.std() > 0.01  # the footsteps moved the map off its prior
+
+
+# ---------------------------------------------------------------- localisation, kernel fits
+ZIGZAG = [[0.3, 0.3], [0.3, 5.7], [1.3, 5.7], [1.3, 0.3], [2.3, 0.3], [2.3, 5.7], [3.3, 5.7],
+          [3.3, 0.3]]  # lanes over the 4 m x 6 m Ames testbed
+
+
+def _footsteps(localisation: str, seed: int = 0):
+    core = ScoutRoverCore(overrides={**SMALL, "rovers": [],
+                                     "scouts": [{"localisation": localisation}]})
+    core.reset(seed=seed)
+    core.survey("scout_0", ZIGZAG)
+    return core, core.footstep_log().table()
+
+
+def test_footsteps_are_mapped_where_the_scout_believes_it_stepped():
+    (_, exact), (_, mocap), (core, gps) = (_footsteps(loc) for loc in
+                                           ("exact", "motion_capture", "gps"))
+    assert len(exact["x_m"]) > 80
+    # The ground is pressed at the true footsteps: the same readings whatever the belief.
+    np.testing.assert_array_equal(exact["alpha_ncm3"], gps["alpha_ncm3"])
+    for table, (sigma, correlated) in ((mocap, (0.01, False)), (gps, (0.1, True))):
+        err = np.column_stack([table["x_m"] - exact["x_m"], table["y_m"] - exact["y_m"]])
+        assert 0.5 * sigma < err.std() < 1.5 * sigma
+        lag1 = np.corrcoef(err[1:, 0], err[:-1, 0])[0, 1]
+        # GPS drifts over tens of seconds (footsteps ~0.6 s apart); motion capture does not.
+        assert (lag1 > 0.8) if correlated else (abs(lag1) < 0.3)
+    # The maps are built at the believed positions.
+    np.testing.assert_array_equal(core.mapper.measurements[:, 0], gps["x_m"])
+    with pytest.raises(ConfigError, match="scouts.0.localisation"):
+        scout_rover_v0.parallel_env(overrides={"scouts": [{"localisation": "sextant"}]})
+
+
+def test_the_kernel_is_refitted_every_so_many_footsteps():
+    core = ScoutRoverCore(overrides={**SMALL, "rovers": [], "map": {"fit_every": 40}})
+    core.reset(seed=1)
+    mapper = core.mapper
+    core.survey("scout_0", ZIGZAG[:4])  # two lanes, a single batch of footsteps
+    n = mapper.n_measurements
+    assert n >= 40 and mapper.hyperparameter_fit is not None
+    first = mapper.hyperparameter_fit
+    assert mapper.hyperparameters["length_scale_m"] != 0.5  # the paper's value, refitted
+    core.survey("scout_0", ZIGZAG[4:])
+    assert mapper.n_measurements // 40 > n // 40 and mapper.hyperparameter_fit is not first
+    assert np.isfinite(core.state()).all()
+    # The observation layers follow the rebuilt GP.
+    np.testing.assert_array_equal(core.belief.mean_ncm3, mapper.mean_map())
+    # No refit without the option.
+    plain = ScoutRoverCore(overrides={**SMALL, "rovers": []})
+    plain.reset(seed=1)
+    plain.survey("scout_0", ZIGZAG[:2])
+    assert plain.mapper.hyperparameter_fit is None

@@ -32,6 +32,7 @@ from lsrc_env.risk.rft import (
     w_tilde_at_torque_ratio,
     wheel_forces,
 )
+from lsrc_env.sensing import apparent_alpha_ncm3
 from lsrc_env.terrain.procedural import preparation_of
 from lsrc_env.terrain.scenarios import AMES_LHS1_TABLE_NCM3, make_scenario
 from lsrc_env.terramechanics import RHEX, WHEELED, make_vehicle
@@ -47,6 +48,16 @@ ROVERS = ["rhex_lab", "rhex", "wheeled"]
 PAYLOAD_MAX_KG = {"rhex_lab": 0.3, "rhex": 100.0, "wheeled": 120.0}
 # Paper, Results: immobilised share of the mapped Ames region with 60 kg payload (SPEC §5.2).
 PAPER_SHARE_60KG = {"wheeled": 0.63, "rhex": 0.28}
+
+
+def read(alpha_ncm3):
+    """The crawling scout's noise-free reading of true strengths [N/cm³]: what the risk
+    models are handed (the map), and the units they are calibrated in."""
+    return apparent_alpha_ncm3(alpha_ncm3, gait="crawl_n_sense")
+
+
+#: The mapped Ames region (the paper's 63 % / 28 % are shares of it): the cells as read.
+AMES_MAPPED = read(AMES)
 FAST = settings(max_examples=60, deadline=None)
 
 # Finite strengths from very soft to very hard ground [N/cm³].
@@ -303,9 +314,10 @@ def test_stuck_exactly_below_critical_strength(name, payload_fraction, values):
 # --------------------------------------------------- SPEC §5.1 on the Ames LHS-1 testbed
 
 def _stuck_per_ames_cell(field, payload_kg):
-    """(6, 4) fraction of each 1 m cell of a true Ames field where the RHex is immobilised,
-    and the fraction of the testbed with slip < 10 %."""
-    perf = get_rover("rhex", payload_kg=payload_kg).performance(field.alpha_ncm3)
+    """(6, 4) fraction of each 1 m cell of a true Ames field where the RHex model, handed
+    the scout's reading of it, is immobilised, and the fraction of the testbed with slip
+    < 10 %."""
+    perf = get_rover("rhex", payload_kg=payload_kg).performance(read(field.alpha_ncm3))
     px = round(field.meta["cell_size_m"] / field.resolution_m)
     stuck = (np.asarray(perf.speed_mps) == 0).reshape(6, px, 4, px).mean(axis=(1, 3))
     return stuck, float(np.mean(np.asarray(perf.slip) < 0.10))
@@ -340,7 +352,7 @@ def test_rhex_80kg_payload_on_ames_truth(ames_truth):
 
 def _first_stuck_cell(rover_name, payload_kg, row):
     """Index of the first cell of a row of Ames cells where the rover is immobilised."""
-    stuck = np.asarray(get_rover(rover_name, payload_kg).speed_mps(row)) == 0
+    stuck = np.asarray(get_rover(rover_name, payload_kg).speed_mps(read(row))) == 0
     return int(np.argmax(stuck)) if stuck.any() else None
 
 
@@ -355,21 +367,25 @@ def test_rhex_chrono_twin_runs_along_an_ames_row():
 
 
 def test_rhex_high_risk_area_grows_with_payload():
-    payloads, area = payload_sweep(AMES, "rhex", [0, 40, 60, 80, 100])
+    payloads, area = payload_sweep(AMES_MAPPED, "rhex", [0, 40, 60, 80, 100])
     assert np.all(np.diff(area) > 0)
     assert area[2] == pytest.approx(SIFTED.mean())  # 60 kg: exactly the sifted cells
 
 
 @pytest.mark.parametrize("name", ["wheeled", "rhex"])
 def test_immobilised_share_of_ames_at_60kg_is_the_papers(name):
-    _, share = payload_sweep(AMES, name, [60.0])
+    # The paper's shares are of the mapped region: the model on the scout's readings.
+    _, share = payload_sweep(AMES_MAPPED, name, [60.0])
     assert share[0] == pytest.approx(PAPER_SHARE_60KG[name], abs=0.08)
-    assert np.mean(AMES < get_rover(name, 60.0).critical_alpha_ncm3) == share[0]
+    assert np.mean(AMES_MAPPED < get_rover(name, 60.0).critical_alpha_ncm3) == share[0]
+    # ... and the truth strands the rover on the same share of the true cells.
+    truth = make_vehicle(name, 60.0).steady_state(AMES).immobilised.mean()
+    assert truth == pytest.approx(PAPER_SHARE_60KG[name], abs=0.08)
 
 
 def test_wheeled_60kg_payload_on_ames():
     rover = get_rover("wheeled", payload_kg=60.0)
-    perf = rover.performance(AMES)
+    perf = rover.performance(AMES_MAPPED)
     slip, torque = np.asarray(perf.slip), np.asarray(perf.torque_nm)
     moving = np.asarray(perf.speed_mps) > 0
     # The trade-off of the paper: stranded on every sifted and most raked cells, mobile on
@@ -378,7 +394,7 @@ def test_wheeled_60kg_payload_on_ames():
     assert (~moving[RAKED]).mean() > 0.5
     assert np.all(slip[moving] < 0.75) and slip[moving].max() > 0.5
     # ... and slip and torque rise as strength falls (paper Fig. methods F).
-    order = np.argsort(AMES.ravel())
+    order = np.argsort(AMES_MAPPED.ravel())
     assert np.all(np.diff(slip.ravel()[order]) <= 0)
     assert np.all(np.diff(torque.ravel()[order]) <= 0)
 
@@ -451,8 +467,11 @@ def test_presets_carry_the_truths_hardware():
 @pytest.mark.parametrize("name,payload_kg", [("wheeled", 60.0), ("rhex", 40.0),
                                              ("rhex", 60.0), ("rhex", 80.0)])
 def test_critical_strength_tracks_the_truth(name, payload_kg):
+    # In the scout's units: the model's α* is the truth's as the scout reads it (one constant
+    # fitted at 60 kg; the residuals at 40 and 80 kg are 1-4 %).
     truth = make_vehicle(name, payload_kg).critical_alpha_ncm3()  # a scan, to 0.5 %
-    assert get_rover(name, payload_kg).critical_alpha_ncm3 == pytest.approx(truth, rel=0.03)
+    assert get_rover(name, payload_kg).critical_alpha_ncm3 == pytest.approx(
+        float(read(truth)), rel=0.04)
 
 
 def test_risk_models_are_not_the_truth():
@@ -541,10 +560,12 @@ def test_get_rover_names_and_overrides():
 
 
 def test_payload_sweep_wheeled_slip_threshold():
-    payloads, stuck = payload_sweep(AMES, "wheeled", [0, 20, 40, 60])
+    payloads, stuck = payload_sweep(AMES_MAPPED, "wheeled", [0, 20, 40, 60])
     np.testing.assert_array_equal(payloads, [0, 20, 40, 60])
-    assert np.all(np.diff(stuck) >= 0) and stuck[0] > SIFTED.mean()
-    _, area = payload_sweep(AMES, "wheeled", [0, 20, 40, 60], slip_threshold=0.3)
+    # Stranded on more of the mapped testbed with every payload step, from the sifted cells
+    # up (at 0 kg the model's α* is below the softest raked reading).
+    assert np.all(np.diff(stuck) > 0) and 0 < stuck[0] <= SIFTED.mean()
+    _, area = payload_sweep(AMES_MAPPED, "wheeled", [0, 20, 40, 60], slip_threshold=0.3)
     assert np.all(area >= stuck) and area[-1] > stuck[-1]  # slipping tamped cells count too
 
 

@@ -9,7 +9,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from lsrc_env.risk.maps import get_rover
 from lsrc_env.terrain import (
     AMES_LHS1_TABLE_NCM3,
     SCENARIOS,
@@ -30,9 +29,12 @@ from lsrc_env.terrain.procedural import (
     WHITE_SANDS_ALPHA_NCM3,
     WHITE_SANDS_CRUST_STRENGTH_NCM2,
     WHITE_SANDS_CRUST_THICKNESS_CM,
+    WHITE_SANDS_NUGGET_SIGMA_LOG,
+    WHITE_SANDS_SPATIAL_SIGMA_LOG,
     preparation_of,
 )
-from lsrc_env.terrain.scenarios import white_sands_layout
+from lsrc_env.terrain.scenarios import WHITE_SANDS_START_PAD_M, white_sands_layout
+from lsrc_env.terramechanics import make_vehicle
 
 TRAVELER_TOE_CM2 = 1.266
 
@@ -319,10 +321,16 @@ def test_loose_sand_class_lies_in_the_lab_loose_range():
 # ---------------------------------------------------------------------------------------------
 
 
-# "Firm" for the layout tests: twice the critical strength of the loaded wheeled rover (60 kg
-# payload, α* ≈ 0.20 N/cm³), the rover the White Sands mission drives. The sand under the
-# crusts (median 1.2 N/cm³) is firm in this sense, though its texture dips below 1 N/cm³.
-FIRM_NCM3 = 2.0 * get_rover("wheeled", payload_kg=60.0).critical_alpha_ncm3
+# "Firm" for the layout tests: ground the White Sands mission's rover (wheeled, 20 kg) can
+# drive on in the terramechanics truth: above its critical strength, or under a crust, which
+# carries a wheel (≈ 2 N/cm² of ground pressure against ≈ 19 N/cm² of breaking stress).
+FIRM_NCM3 = make_vehicle("wheeled", 20.0).critical_alpha_ncm3()
+
+
+def _passable(field, xy):
+    """Whether the wheeled rover can drive at points (..., 2) of a field (truth, above)."""
+    strength, _ = field.crust_at(xy)
+    return (field.alpha_at(xy) >= FIRM_NCM3) | (strength > 0)
 
 
 @pytest.fixture(scope="module")
@@ -347,13 +355,13 @@ def test_loose_tongue_blocks_the_straight_segment_between_targets(seed):
     length_m = np.linalg.norm(t2 - t1)
     assert np.mean(along < 0.2) * length_m >= 2.0
     # ... while the first leg, start -> target 1, is firm all the way.
-    assert field.alpha_at(segment(field.meta["start_xy"], t1)).min() >= FIRM_NCM3
+    assert _passable(field, segment(field.meta["start_xy"], t1)).all()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_firm_detour_connects_start_and_both_targets(seed):
     field = make_scenario("white_sands", rng=seed)
-    labels, _ = ndimage.label(field.alpha_ncm3 >= FIRM_NCM3)
+    labels, _ = ndimage.label((field.alpha_ncm3 >= FIRM_NCM3) | (field.crust_strength_ncm2 > 0))
     points = [field.meta["start_xy"], *field.meta["crust_centres_xy"]]
     components = {labels[grid_index(field, p)] for p in points}
     assert len(components) == 1 and 0 not in components
@@ -405,11 +413,33 @@ def test_crust_patches_sit_at_the_targets_on_firm_interdune(white_sands):
 
 def test_white_sands_firm_ground_follows_the_calibrated_log_normal(white_sands):
     x, y = np.meshgrid(white_sands.x_m, white_sands.y_m)
-    firm = white_sands_layout(x, y).looseness == 0.0
+    # The plain interdune: not loose, no crust, off the start pad.
+    start = white_sands.meta["start_xy"]
+    firm = ((white_sands_layout(x, y).looseness == 0.0) & (white_sands.crust_thickness_cm == 0)
+            & (np.hypot(x - start[0], y - start[1]) > WHITE_SANDS_START_PAD_M))
     log_alpha = np.log(white_sands.alpha_ncm3[firm])
-    # One field holds ~30 m² / (2π·0.3²) ≈ 50 correlation areas: loose tolerances.
+    # One field holds ~30 m² / (2π·0.3²) ≈ 50 correlation areas: loose tolerances. The field
+    # carries the spatial part of the trials' spread; the nugget (between repeated presses at
+    # one flag) is left to the presses.
     assert np.exp(np.median(log_alpha)) == pytest.approx(WHITE_SANDS_ALPHA_NCM3.median, rel=0.3)
-    assert log_alpha.std() == pytest.approx(WHITE_SANDS_ALPHA_NCM3.sigma_log, rel=0.2)
+    assert log_alpha.std() == pytest.approx(WHITE_SANDS_SPATIAL_SIGMA_LOG, rel=0.2)
+    assert white_sands.meta["nugget_sigma_log"] == WHITE_SANDS_NUGGET_SIGMA_LOG
+
+
+def test_white_sands_nugget_is_the_real_repeat_scatter(data_dir):
+    import collections
+
+    with open(data_dir / "white_sands" / "penetration_aggregate.csv", newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r.get("avgStiffness")]
+    by_flag = collections.defaultdict(list)
+    for r in rows:
+        by_flag[(r["locations"], r["flagNums"])].append(np.log(float(r["avgStiffness"])))
+    repeats = [np.array(v) for v in by_flag.values() if len(v) > 1]
+    dof = sum(len(v) - 1 for v in repeats)
+    pooled = np.sqrt(sum(((v - v.mean()) ** 2).sum() for v in repeats) / dof)
+    assert dof == 11 and WHITE_SANDS_NUGGET_SIGMA_LOG == pytest.approx(pooled, abs=5e-4)
+    assert WHITE_SANDS_NUGGET_SIGMA_LOG**2 + WHITE_SANDS_SPATIAL_SIGMA_LOG**2 == pytest.approx(
+        WHITE_SANDS_ALPHA_NCM3.sigma_log**2, rel=1e-12)
 
 
 def test_white_sands_layout_does_not_depend_on_the_seed():

@@ -216,11 +216,9 @@ def test_stacked_ground_lookup_returns_the_fields_own_values(points, seed):
     @dataclass
     class Plan:  # what _read_grounds needs of a StepPlan
         points_xy: np.ndarray
-        n_footsteps: int
 
     pts = np.array(points)
-    feet = len(pts) // 2 + 1
-    plans = {i: Plan(pts + 0.1 * i, feet) for i in range(3)}
+    plans = {i: Plan(pts + 0.1 * i) for i in range(3)}
 
     @dataclass
     class Env:  # the fallback path reads a field whose grid is not the stack's
@@ -230,15 +228,14 @@ def test_stacked_ground_lookup_returns_the_fields_own_values(points, seed):
         def __init__(self, field):
             self.field = field
 
-        def read_ground(self, xy, n):
-            s, h = self.field.crust_at(xy[:n])
-            return self.field.alpha_at(xy), s, h
+        def read_ground(self, xy):
+            return self.field.alpha_at(xy), *self.field.crust_at(xy)
 
     out = _read_grounds(stack, [Env(Core(f)) for f in fields], plans)
     for i, f in enumerate(fields):
         alpha, strength, thickness = out[i]
         np.testing.assert_array_equal(alpha, f.alpha_at(plans[i].points_xy))
-        s, h = f.crust_at(plans[i].points_xy[:feet])
+        s, h = f.crust_at(plans[i].points_xy)
         np.testing.assert_array_equal(strength, s)
         np.testing.assert_array_equal(thickness, h)
 

@@ -96,11 +96,6 @@ class StepPlan:
     contacts: list
     points_xy: np.ndarray
 
-    @property
-    def n_footsteps(self) -> int:
-        """F: the first F rows of :attr:`points_xy` are footsteps (crust read there too)."""
-        return len(self.steps.xy)
-
 
 def _unit_disc(x: float, y: float) -> tuple[float, float]:
     """(x, y) clipped to [-1, 1]² and then to the unit disc, in Python floats.
@@ -162,7 +157,7 @@ class ScoutRoverCore:
         self.window = cfg.observation.window_cells
         firm = 2.0 * max([m.critical_alpha_ncm3 for m in self.rover_models], default=0.0)
         self.generator = generator or ScenarioGenerator(cfg, field_generator, firm)
-        self.scout_dynamics = ScoutDynamics(self.gaits)
+        self.scout_dynamics = ScoutDynamics(self.gaits, [s.position_noise for s in cfg.scouts])
         if rover_dynamics is None:
             if cfg.truth.model == "terramechanics":
                 from lsrc_env.env.truth import TerramechanicsTruth, truth_vehicle
@@ -238,7 +233,8 @@ class ScoutRoverCore:
         if seed is not None or self._master is None:
             self._master = np.random.default_rng(seed)
         ss = np.random.SeedSequence(self._master.integers(2**63))
-        field_ss, sensor_ss, spawn_ss = ss.spawn(3)
+        # Spawned in this order, the first three streams do not depend on the fourth.
+        field_ss, sensor_ss, spawn_ss, position_ss = ss.spawn(4)
         rng_sensor = np.random.default_rng(sensor_ss)
         start = self.generator(np.random.default_rng(field_ss),
                                np.random.default_rng(spawn_ss))
@@ -249,7 +245,8 @@ class ScoutRoverCore:
         m = cfg.map
         prior_mean = field.prior_mean_ncm3 if m.prior_mean == "scenario" else m.prior_mean
         mapper = StrengthMapper(grid, length_scale_m=m.length_scale_m, signal_var=m.signal_var,
-                                noise_var=m.noise_var, prior_mean=prior_mean)
+                                noise_var=m.noise_var, prior_mean=prior_mean,
+                                noise_from_r2=m.noise_from_r2)
         scouts = [ScoutState(pos_m=p, budget_m=s.budget_m,
                              step_length_m=self.gaits[i].step_length_m)
                   for i, (p, s) in enumerate(zip(start.scout_starts, cfg.scouts))]
@@ -262,7 +259,8 @@ class ScoutRoverCore:
         self.episode = st = EpisodeState(
             field=field, grid=grid, mapper=mapper, scouts=scouts, rovers=rovers,
             routes_xy=[np.vstack([p, goals]) for p in start.rover_starts],
-            rng_sensor=rng_sensor, slope_deg=slope, footsteps=FootstepLog())
+            rng_sensor=rng_sensor, rng_position=np.random.default_rng(position_ss),
+            slope_deg=slope, footsteps=FootstepLog())
         for s in scouts:
             s.log.append(0.0, *s.pos_m.tolist(), 0.0, 0)
         nan = math.nan
@@ -413,7 +411,7 @@ class ScoutRoverCore:
                 a live agent without an action.
         """
         plan = self.begin_step(actions)
-        return self.end_step(plan, self.read_ground(plan.points_xy, plan.n_footsteps))
+        return self.end_step(plan, self.read_ground(plan.points_xy))
 
     def begin_step(self, actions: dict[str, Any]) -> StepPlan:
         """First half of :meth:`step`: validate, walk the scouts (their footsteps noted, not
@@ -440,21 +438,16 @@ class ScoutRoverCore:
         return StepPlan(live, acts, effort, steps, movers, contacts,
                         np.array(points).reshape(-1, 2))
 
-    def read_ground(self, points_xy: np.ndarray, n_footsteps: int
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The TRUE field at ``points_xy`` (k, 2): ``(alpha (k,), crust strength, crust
-        thickness)``, the crust only at the first ``n_footsteps`` points (footsteps)."""
+    def read_ground(self, points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The TRUE field at ``points_xy`` (k, 2): ``(alpha_ncm3, crust_strength_ncm2,
+        crust_thickness_cm)``, each (k,)."""
         if not len(points_xy):
             return np.empty(0), np.empty(0), np.empty(0)
         if self._ground.stacked(0):
             values = self._ground.read(points_xy, 0)  # the floats of alpha_at / crust_at
-            return values[:, 0], values[:n_footsteps, 1], values[:n_footsteps, 2]
+            return values[:, 0], values[:, 1], values[:, 2]
         field = self.episode.field
-        alpha = field.alpha_at(points_xy)
-        if not n_footsteps:
-            return alpha, np.empty(0), np.empty(0)
-        strength, thickness = field.crust_at(points_xy[:n_footsteps])
-        return alpha, strength, thickness
+        return (field.alpha_at(points_xy), *field.crust_at(points_xy))
 
     def end_step(self, plan: StepPlan, ground: tuple[np.ndarray, np.ndarray, np.ndarray]
                  ) -> tuple[dict, dict, dict]:
@@ -462,7 +455,7 @@ class ScoutRoverCore:
         ``plan.points_xy``: measure, map, move the rovers, rewards; returns what
         :meth:`step` returns."""
         st, dt, steps = self.episode, self.cfg.limits.dt_s, plan.steps
-        alpha_contacts = self.scout_dynamics.measure(st, steps, *ground)
+        contacts = self.scout_dynamics.measure(st, steps, *ground)
         # A team reward: every scout is paid for all the uncertainty removed this step
         # (exactly 0 without footsteps: the maps did not change).
         gain = 0.0
@@ -480,7 +473,7 @@ class ScoutRoverCore:
         for i, n in zip(plan.movers, plan.contacts):
             name = self.rover_names[i]
             rewards[name], terms[name] = self._drive(
-                i, plan.acts[name], dt, alpha_contacts[start:start + n])
+                i, plan.acts[name], dt, tuple(c[start:start + n] for c in contacts))
             start += n
 
         live = plan.live
@@ -489,21 +482,33 @@ class ScoutRoverCore:
         return {a: rewards[a] for a in live}, terminations, infos
 
     def _map_footsteps(self, steps: Footsteps, times_s: list[float]) -> None:
-        """Map the measured footsteps (one exact update), log them, refresh the layers."""
+        """Map the measured footsteps where the scouts believe they are (one exact update),
+        log them, refit the kernel when due (``map.fit_every``), refresh the layers."""
         st = self.episode
-        for t, (x, y), a, r2, i in zip(times_s, steps.xy, steps.alpha_ncm3, steps.r2,
+        believed = self.scout_dynamics.localise(st, steps)
+        for t, (x, y), a, r2, i in zip(times_s, believed, steps.alpha_ncm3, steps.r2,
                                        steps.scout):
             st.footsteps.append(t, x, y, a, r2, i)
-        if len(steps.xy) == 1:
-            st.mapper.add_measurement(np.array(steps.xy[0]), steps.alpha_ncm3[0], steps.r2[0])
+        mapper = st.mapper
+        before = mapper.n_measurements
+        if len(believed) == 1:
+            mapper.add_measurement(np.array(believed[0]), steps.alpha_ncm3[0], steps.r2[0])
         else:
-            st.mapper.add_measurements(np.array(steps.xy), np.array(steps.alpha_ncm3),
-                                       np.array(steps.r2))
+            mapper.add_measurements(np.array(believed), np.array(steps.alpha_ncm3),
+                                    np.array(steps.r2))
+        every = self.cfg.map.fit_every
+        if every and mapper.n_measurements // every > before // every:
+            # Deterministic: one start from the current values, a seeded subset above the
+            # fit's size limit.
+            mapper.fit_hyperparameters(n_restarts=0, rng=np.random.default_rng(0),
+                                       subsample=True)
         self.belief.refresh()
 
-    def _drive(self, i: int, act: np.ndarray, dt: float, alpha_ncm3: np.ndarray
+    def _drive(self, i: int, act: np.ndarray, dt: float,
+               ground: tuple[np.ndarray, np.ndarray, np.ndarray]
                ) -> tuple[float, dict[str, float]]:
-        """One step of rover ``i`` on the TRUE strength under its contacts; its reward."""
+        """One step of rover ``i`` on the TRUE ground under its contacts (strength, crust
+        strength and thickness, each (c,)); its reward."""
         st = self.episode
         r = st.rovers[i]
         v_max = self._v_max[i]
@@ -512,8 +517,7 @@ class ScoutRoverCore:
         ax, ay = act.tolist()
         px, py = r.pos_m.tolist()
         fx, fy, _ = clamp_xy(self._extent, px + ax * v_max * dt, py + ay * v_max * dt)
-        qx, qy, slip, (sinkage, torque) = self.rover_dynamics.move(r, i, (fx, fy), dt,
-                                                                   alpha_ncm3)
+        qx, qy, slip, (sinkage, torque) = self.rover_dynamics.move(r, i, (fx, fy), dt, ground)
         r.pos_m = np.array([qx, qy])
         r.vel_mps = np.array([(qx - px) / dt, (qy - py) / dt])
         step_m = math.hypot(qx - px, qy - py)
@@ -604,7 +608,7 @@ class ScoutRoverCore:
             s.log.append(st.t_s + (s.walked_m - walked_before) / speed, *s.pos_m.tolist(),
                          s.walked_m, s.footsteps)
         self.scout_dynamics.measure(st, steps, *self.read_ground(
-            np.array(steps.xy).reshape(-1, 2), len(steps.xy)))
+            np.array(steps.xy).reshape(-1, 2)))
         s.vel_mps = np.zeros(2)
         if steps.xy:
             self._map_footsteps(steps, [st.t_s + (w - walked_before) / speed

@@ -4,6 +4,9 @@
 straight, inside the field; it measures at every footstep it passes (a footstep every step
 length): a simulated force–depth press at the TRUE ground there, then the estimator
 (:func:`lsrc_env.sensing.footstep.measure_ground`), the sensor noise drawn in footstep order.
+Where the field has a nugget (``meta["nugget_sigma_log"]``: ground varying at the toe's scale,
+below the field's cells), each press meets the field's strength times a log-normal factor of
+that spread.
 
 **Rovers** (:class:`RoverDynamics`): what a rover really does on the TRUE ground under it is
 the environment's ground truth, one swappable part. A model names where it reads the ground
@@ -36,6 +39,10 @@ __all__ = ["EDGE_M", "Footsteps", "RiskModelTruth", "RoverDynamics", "ScoutDynam
 
 #: Agents stay this far inside the field edge [m].
 EDGE_M = 1e-6
+#: Smallest strength a footstep reports [N/cm³]: on very soft ground the press's forces are
+#: a few newtons, and the noise can tilt the fitted slope to zero or below; the scout then
+#: reports "no measurable resistance" at this floor (the observations' log-α floor).
+MIN_READING_NCM3 = 0.01
 
 
 def clamp_xy(extent: tuple[float, float, float, float], x: float, y: float
@@ -60,15 +67,20 @@ class Footsteps:
 
 
 class ScoutDynamics:
-    """The scouts' walk and footstep sensing.
+    """The scouts' walk, footstep sensing and footstep localisation.
 
     Args:
         gaits: one :class:`~lsrc_env.sensing.footstep.Gait` per scout (speed, step length,
             press and noise).
+        position_noise: per scout ``(σ [m], τ [s])`` of its footstep localisation error, an
+            Ornstein–Uhlenbeck process in time per axis (τ = 0: independent per footstep;
+            σ = 0: exact, no random number drawn).
     """
 
-    def __init__(self, gaits: list[Gait]) -> None:
+    def __init__(self, gaits: list[Gait],
+                 position_noise: list[tuple[float, float]] | None = None) -> None:
         self.gaits = gaits
+        self.position_noise = position_noise or [(0.0, 0.0)] * len(gaits)
 
     def speed_mps(self, i: int) -> float:
         """Scout ``i``'s top speed (its gait's) [m/s]."""
@@ -115,12 +127,39 @@ class ScoutDynamics:
         s.log.append(state.t_s + dt, qx, qy, s.walked_m, s.footsteps)
         return off_field
 
+    def localise(self, state: EpisodeState, steps: Footsteps) -> list[tuple[float, float]]:
+        """Where the scouts believe the noted footsteps are: the true positions plus each
+        scout's localisation error, updated footstep by footstep in order."""
+        out = []
+        for (x, y), i, walked in zip(steps.xy, steps.scout, steps.walked_m):
+            sigma, tau = self.position_noise[i]
+            if sigma == 0.0:
+                out.append((x, y))
+                continue
+            s = state.scouts[i]
+            dt = (walked - s.error_walked_m) / self.gaits[i].speed_mps
+            rho = math.exp(-dt / tau) if tau > 0 else 0.0
+            e = s.position_error_m * rho + (sigma * math.sqrt(1.0 - rho * rho)
+                                            * state.rng_position.standard_normal(2))
+            s.position_error_m, s.error_walked_m = e, walked
+            out.append((x + float(e[0]), y + float(e[1])))
+        return out
+
     def measure(self, state: EpisodeState, steps: Footsteps, alpha: np.ndarray,
-                strength: np.ndarray, thickness: np.ndarray) -> np.ndarray:
-        """Measure the TRUE ground at the noted footsteps: one simulated press and fit each,
-        the sensor noise drawn in footstep order. ``alpha`` (k,) may go on past the
-        footsteps (the rovers' contact points); that rest is returned."""
+                strength: np.ndarray, thickness: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Measure the TRUE ground (strength [N/cm³], crust strength [N/cm²] and thickness
+        [cm], each (k,)) at the noted footsteps: one simulated press and fit each, the
+        sensor noise drawn in footstep order. The arrays may go on past the footsteps (the
+        rovers' contact points); that rest is returned."""
         feet = len(steps.xy)
+        nugget = state.field.meta.get("nugget_sigma_log", 0.0)
+        if feet and nugget > 0:
+            # The ground under the toe: the field's value times the nugget's log-normal
+            # factor (mean 1), one per footstep, drawn before the presses.
+            s = float(nugget)
+            alpha = alpha.copy()
+            alpha[:feet] *= np.exp(s * state.rng_sensor.standard_normal(feet) - 0.5 * s * s)
         if feet:
             start = 0
             for i, run in itertools.groupby(steps.scout):
@@ -128,10 +167,10 @@ class ScoutDynamics:
                 for est in measure_ground(alpha[start:stop], strength[start:stop],
                                           thickness[start:stop], state.rng_sensor,
                                           gait=self.gaits[i], toe=SPIRIT_TOE):
-                    steps.alpha_ncm3.append(est.alpha_ncm3)
+                    steps.alpha_ncm3.append(max(est.alpha_ncm3, MIN_READING_NCM3))
                     steps.r2.append(est.r2)
                 start = stop
-        return alpha[feet:]
+        return alpha[feet:], strength[feet:], thickness[feet:]
 
 
 @runtime_checkable
@@ -157,10 +196,12 @@ class RoverDynamics(Protocol):
         [m] (world frame), from its pose before the step."""
 
     def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
-             alpha_ncm3: np.ndarray) -> tuple[float, float, float, float]:
+             ground: tuple[np.ndarray, np.ndarray, np.ndarray]
+             ) -> tuple[float, float, float, tuple[float, float]]:
         """Advance rover ``i`` toward ``target_xy`` (where its command would take it on firm
-        ground, inside the field) over ``dt`` [s] on the TRUE strength ``alpha_ncm3``
-        (n_contacts,) [N/cm³] under its contacts.
+        ground, inside the field) over ``dt`` [s] on the TRUE ground under its contacts:
+        ``ground = (alpha_ncm3, crust_strength_ncm2, crust_thickness_cm)``, each
+        (n_contacts,).
 
         Returns:
             ``(x, y, slip, extra)``: the position reached [m], the slip in [0, 1] (1 = no
@@ -193,8 +234,9 @@ class RiskModelTruth:
         return [rover.pos_m.tolist()]
 
     def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
-             alpha_ncm3: np.ndarray) -> tuple[float, float, float, float]:
-        perf = self.models[i].performance(float(alpha_ncm3[0]))
+             ground: tuple[np.ndarray, np.ndarray, np.ndarray]
+             ) -> tuple[float, float, float, tuple[float, float]]:
+        perf = self.models[i].performance(float(ground[0][0]))
         px, py = rover.pos_m.tolist()
         ratio = perf.speed_mps / self._v_max[i]
         qx, qy = px + (target_xy[0] - px) * ratio, py + (target_xy[1] - py) * ratio

@@ -15,6 +15,16 @@ App. A.2 soil at the TRUE strength under each contact. Per step:
 3. the rover moves along its command by the realised distance and turns to the command's
    heading (point-mass steering).
 
+**Crusts.** A brittle surface crust (breaking stress σ_c [N/cm²], thickness h_c [cm]) carries
+a contact whose ground pressure stays below σ_c: the contact then meets ground at least as
+strong as the crust, α_eff = max(α, σ_c / h_c); a contact pressing harder breaks through to
+the sand beneath (α). The pressure is the contact's load over its footprint on the crust:
+its width times the chord of the rim where it bends the crust by its thickness,
+2·√(h_c (2R − h_c)). A loaded wheel (≈ 2 N/cm² at 60 kg) rides on the White Sands crusts
+(≈ 19 N/cm²); a C-leg carrying half an RHex's weight on 2.75 cm (≈ 15–20 N/cm²) punches
+through the weaker ones. The sensor sees the same crust with its own toe
+(:mod:`lsrc_env.sensing.footstep`); the risk models see only the map.
+
 Immobilisation is then decided as for every truth model (no progress over the stuck
 window). The risk models (:mod:`lsrc_env.risk`) the planners use are different physics (RFT,
 rotary walking) fitted to the same hardware; they approximate this truth, so a plan can be
@@ -36,6 +46,15 @@ __all__ = ["LAB_RHEX_HARDWARE", "TerramechanicsTruth", "truth_vehicle"]
 #: wide, 1 Hz) as terramechanics hardware; the body thickness (5 cm) is not in the paper.
 LAB_RHEX_HARDWARE = dict(mass_kg=0.4, leg_radius_m=0.04, leg_width_m=0.011,
                          body_length_m=0.205, body_width_m=0.105, body_thickness_m=0.05)
+
+
+def _contact_geometry(vehicle) -> tuple[list[float], float, float]:
+    """Per-contact load [N], and the rim radius and width [cm] of a vehicle's contacts."""
+    hw = vehicle.hardware
+    if hasattr(vehicle, "leg_loads_n"):
+        return (vehicle.leg_loads_n.tolist(), 100.0 * hw.leg_radius_m, 100.0 * hw.leg_width_m)
+    return ([vehicle.wheel_load_n] * vehicle.n_contacts, 100.0 * hw.wheel_radius_m,
+            100.0 * hw.wheel_width_m)
 
 
 def truth_vehicle(rover_type: str, payload_kg: float):
@@ -60,6 +79,8 @@ class TerramechanicsTruth:
         self.vehicles = vehicles
         self._offsets = [v.contact_offsets_m.tolist() for v in vehicles]
         self._v_max = [v.nominal_speed_mps for v in vehicles]
+        # Per contact: load [N], rim radius and width [cm] (the crust's footprint).
+        self._contacts = [_contact_geometry(v) for v in vehicles]
 
     def reset(self, state: EpisodeState) -> None:
         """Face each rover toward its first goal and settle it into the ground under it."""
@@ -79,8 +100,26 @@ class TerramechanicsTruth:
         c, s = math.cos(rover.heading_rad), math.sin(rover.heading_rad)
         return [[px + c * ox - s * oy, py + s * ox + c * oy] for ox, oy in self._offsets[i]]
 
+    def effective_alpha(self, i: int, alpha_ncm3: np.ndarray, crust_strength_ncm2: np.ndarray,
+                        crust_thickness_cm: np.ndarray) -> np.ndarray:
+        """(c,) the strength rover ``i``'s contacts meet [N/cm³]: α, or under a crust that
+        holds their pressure, at least the crust's σ_c / h_c (module docstring)."""
+        if not crust_strength_ncm2.any():
+            return alpha_ncm3
+        load_n, radius_cm, width_cm = self._contacts[i]
+        out = alpha_ncm3.copy()
+        for j, (sigma, h) in enumerate(zip(crust_strength_ncm2.tolist(),
+                                           crust_thickness_cm.tolist())):
+            if sigma > 0 and h > 0:
+                chord_cm = 2.0 * math.sqrt(h * max(2.0 * radius_cm - h, h))
+                if load_n[j] / (width_cm * chord_cm) < sigma:
+                    out[j] = max(out[j], sigma / h)
+        return out
+
     def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
-             alpha_ncm3: np.ndarray) -> tuple[float, float, float, tuple[float, float]]:
+             ground: tuple[np.ndarray, np.ndarray, np.ndarray]
+             ) -> tuple[float, float, float, tuple[float, float]]:
+        alpha_ncm3 = self.effective_alpha(i, *ground)
         px, py = rover.pos_m.tolist()
         dx, dy = target_xy[0] - px, target_xy[1] - py
         dist = math.hypot(dx, dy)

@@ -137,6 +137,8 @@ class ScoutState:
         footsteps: number of footsteps measured.
         done: budget spent (terminated).
         log: its :class:`ScoutLog`.
+        position_error_m: (2,) the localisation error of its last footstep (believed − true).
+        error_walked_m: the odometer at that footstep (the error decorrelates with time).
     """
 
     pos_m: np.ndarray
@@ -148,6 +150,8 @@ class ScoutState:
     footsteps: int = 0
     done: bool = False
     log: ScoutLog = field(default_factory=ScoutLog)
+    position_error_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    error_walked_m: float = 0.0
 
     @property
     def trail_xy(self) -> np.ndarray:
@@ -214,6 +218,7 @@ class EpisodeState:
         routes_xy: per configured rover (simulated or virtual) its route, (k + 1, 2): start,
             then its goals.
         rng_sensor: the sensor-noise stream (drawn in footstep order).
+        rng_position: the footstep-localisation stream.
         footsteps: the team's :class:`FootstepLog`.
         slope_deg: (ny, nx) surface inclination at the map cells (LiDAR, known before
             scouting).
@@ -227,6 +232,7 @@ class EpisodeState:
     rovers: list[RoverState]
     routes_xy: list[np.ndarray]
     rng_sensor: np.random.Generator
+    rng_position: np.random.Generator
     slope_deg: np.ndarray
     footsteps: FootstepLog = field(default_factory=FootstepLog)
     t_s: float = 0.0

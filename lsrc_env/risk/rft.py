@@ -72,12 +72,12 @@ _C = RFT_GENERIC_COEFFS
 #: ζ / α_z: the RFT material scaling per unit scout strength (paper: "ζ ∝ α_z"). The generic
 #: coefficients were fitted to dry, cohesionless beads and seeds, for which the flat-plate
 #: α_z(0, π/2) = 1 makes c = 1; on the Ames LHS-1 ground a wheel meets far less resistance
-#: than that reading of the scout's 12.7 mm toe predicts (the twin soil's negative k_c
-#: weakens wide footprints; cohesion and bulldozing eat the thrust). c is fitted so that the
-#: 60 kg ``wheeled`` preset's α* equals the terramechanics truth's, 2.495 N/cm³
-#: (``benchmarks/terramechanics_tables.py``): 0.2019 / 2.495 = 0.0809 -> 0.081.
-#: Calibration and residuals: docs/notes/risk.md.
-ZETA_PER_ALPHA = 0.081
+#: than that reading of the scout's toe predicts (the twin soil's negative k_c weakens wide
+#: footprints; cohesion and bulldozing eat the thrust). The model takes the scout's map, so
+#: c is fitted in the scout's units: the 60 kg ``wheeled`` preset's α* is the terramechanics
+#: truth's (2.495 N/cm³) as the crawling scout reads it, 1.524 N/cm³ (its toe reads stiff
+#: ground low): 0.2019 / 1.524 = 0.1325. Calibration and residuals: docs/notes/risk.md.
+ZETA_PER_ALPHA = 0.1325
 
 # Gauss-Legendre order of the rim integral: with 128 nodes forces and torque agree with
 # adaptive quadrature to < 1e-6 of F_z over 0 < θ0 ≤ π/2, 0 ≤ s ≤ 1 (tested); 64 nodes

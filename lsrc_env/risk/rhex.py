@@ -206,9 +206,9 @@ rhex_lab = RHexParams(mass_kg=0.4, leg_radius_m=0.04, leg_width_m=0.011,
 #: not import; tests/test_risk.py checks that the two agree): 27.4 kg without payload
 #: (paper), 17.5 cm C-legs (R = 8.75 cm) 2.75 cm wide, 1 Hz, alternating tripod. h/R = 1/4
 #: carried over from the lab (geometric similarity; the truth's slip curve barely
-#: distinguishes h/R), Δt = 0.6 s fitted so that α* tracks the truth's critical strength at
-#: every payload (both are proportional to the total mass: 0.0106 N/cm³ per kg; 0.92 N/cm³
-#: at 60 kg payload). Calibration and residuals: docs/notes/risk.md.
+#: distinguishes h/R), Δt = 0.86 s fitted so that α* tracks the truth's critical strength as
+#: the crawling scout reads it (the model takes the scout's map): 0.90 N/cm³ at 60 kg
+#: payload (truth 0.92). Calibration and residuals: docs/notes/risk.md.
 rhex = RHexParams(mass_kg=27.4, leg_radius_m=0.0875, leg_width_m=0.0275,
                   gait_frequency_hz=1.0, n_stance_legs=3, hip_height_m=0.021875,
-                  response_time_s=0.6)
+                  response_time_s=0.86)

@@ -66,6 +66,14 @@ class LogNormal:
 # (tests/data/white_sands/penetration_aggregate.csv). α = avgStiffness [N/m] / 100 / 1.266 cm²;
 # log α passes Shapiro-Wilk (p = 0.87). Fit: median = exp(mean log α), sigma = std(log α, ddof=1).
 WHITE_SANDS_ALPHA_NCM3 = LogNormal(median=17.02, sigma_log=1.085)
+# Of that spread, the part between repeated presses at one flag (11 flags pressed twice,
+# pooled within-flag std of log α, 11 degrees of freedom) is the ground varying at the toe's
+# scale: the nugget. A wheel's ~100 cm² footprint averages it out; the field at 0.1 m cells
+# carries the rest, sqrt(1.085² − 0.755²) = 0.779, and a scout's press meets the nugget
+# again (``RegolithField.meta["nugget_sigma_log"]``).
+WHITE_SANDS_NUGGET_SIGMA_LOG = 0.755
+WHITE_SANDS_SPATIAL_SIGMA_LOG = float(np.sqrt(WHITE_SANDS_ALPHA_NCM3.sigma_log**2
+                                              - WHITE_SANDS_NUGGET_SIGMA_LOG**2))
 # Crust breaking stress = avgYield (mean force of the yield peaks, N) / 1.266 cm². Its upper
 # tail is cut off near 42 N (the leg's force range), so the fit matches quantiles, not moments:
 # median, and sigma = ln(Q75/Q25) / 1.349 (Q25 = 8.64, Q75 = 25.24 N/cm²).

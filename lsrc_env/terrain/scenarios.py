@@ -22,6 +22,8 @@ from lsrc_env.terrain.procedural import (
     WHITE_SANDS_ALPHA_NCM3,
     WHITE_SANDS_CRUST_STRENGTH_NCM2,
     WHITE_SANDS_CRUST_THICKNESS_CM,
+    WHITE_SANDS_NUGGET_SIGMA_LOG,
+    WHITE_SANDS_SPATIAL_SIGMA_LOG,
     GridSpec,
     crust_patches,
     default_generator,
@@ -99,8 +101,11 @@ def _ames_chrono(rng: np.random.Generator, resolution_m: float) -> RegolithField
 # ---------------------------------------------------------------------------------------------
 
 WHITE_SANDS_SIZE_M = (10.0, 15.0)
-#: Intended rover start [m].
+#: Intended rover start [m], on a firm pad: within this radius the texture is never softer than
+#: the interdune's median (a rover is set down where the team knows the ground carries it),
+#: tapering to the plain texture over the last 0.3 m.
 WHITE_SANDS_START_XY = (2.0, 1.2)
+WHITE_SANDS_START_PAD_M = 0.9
 #: Centres of the two interdune crust patches [m], the science targets in visiting order.
 WHITE_SANDS_CRUST_CENTRES_XY = ((1.8, 6.3), (8.2, 3.4))
 WHITE_SANDS_CRUST_RADIUS_M = 0.7
@@ -164,8 +169,9 @@ class WhiteSandsLayout:
 
     @property
     def sigma_log(self) -> np.ndarray:
-        """(ny, nx) std of log α of the fine texture."""
-        return ((1.0 - self.looseness) * WHITE_SANDS_ALPHA_NCM3.sigma_log
+        """(ny, nx) std of log α of the fine texture (the interdune's spatial part: its
+        nugget is in ``meta["nugget_sigma_log"]``)."""
+        return ((1.0 - self.looseness) * WHITE_SANDS_SPATIAL_SIGMA_LOG
                 + self.looseness * LOOSE_SAND_ALPHA_NCM3.sigma_log)
 
 
@@ -209,6 +215,9 @@ def _white_sands(rng: np.random.Generator, resolution_m: float) -> RegolithField
     log_alpha = np.log(layout.median_alpha_ncm3) + layout.sigma_log * texture
     log_alpha = (1.0 - capped) * log_alpha + capped * (
         np.log(WHITE_SANDS_SUBCRUST_ALPHA_NCM3) + LOOSE_SAND_ALPHA_NCM3.sigma_log * texture)
+    pad = np.clip((WHITE_SANDS_START_PAD_M - np.hypot(x - WHITE_SANDS_START_XY[0],
+                                                     y - WHITE_SANDS_START_XY[1])) / 0.3, 0, 1)
+    log_alpha += pad * np.maximum(np.log(WHITE_SANDS_ALPHA_NCM3.median) - log_alpha, 0.0)
     return RegolithField(
         name="white_sands", x_m=grid.x_m, y_m=grid.y_m,
         alpha_ncm3=np.exp(log_alpha),
@@ -216,7 +225,8 @@ def _white_sands(rng: np.random.Generator, resolution_m: float) -> RegolithField
         elevation_m=layout.elevation_m,
         # The site's Traveler campaign: what a random interdune spot reads before scouting.
         prior_mean_ncm3=WHITE_SANDS_ALPHA_NCM3.median,
-        meta={"start_xy": np.array(WHITE_SANDS_START_XY), "crust_centres_xy": centres})
+        meta={"start_xy": np.array(WHITE_SANDS_START_XY), "crust_centres_xy": centres,
+              "nugget_sigma_log": WHITE_SANDS_NUGGET_SIGMA_LOG})
 
 
 # ---------------------------------------------------------------------------------------------

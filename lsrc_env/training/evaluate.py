@@ -41,7 +41,6 @@ from lsrc_env.config import EnvConfig, merge_overrides
 from lsrc_env.fileio import atomic_write_text
 from lsrc_env.geometry import polyline_distance
 from lsrc_env.mission import rover_run
-from lsrc_env.risk.maps import risk_maps
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
 from lsrc_env.stats import t_interval, wilson_interval
 from lsrc_env.training.policies import ScoutPolicy
@@ -142,6 +141,16 @@ def _ratio(num: int, den: int) -> float:
     return num / den if den else math.nan
 
 
+def true_critical_alpha_ncm3(core, rover_index: int) -> float:
+    """The TRUE strength below which rover ``rover_index`` is stranded on uniform ground
+    [N/cm³]: the terramechanics truth's (``truth.model: terramechanics``), else its risk
+    model's (the truth is the model)."""
+    dyn = core.rover_dynamics
+    if hasattr(dyn, "vehicles"):
+        return float(dyn.vehicles[rover_index].critical_alpha_ncm3())
+    return float(core.rover_models[rover_index].critical_alpha_ncm3)
+
+
 def episode_config(env_cfg: EnvConfig, settings: EvalSettings) -> EnvConfig:
     """``env_cfg`` with the scout's budget at the largest budget and room for the rover run."""
     from lsrc_env.sensing.footstep import GAITS
@@ -203,11 +212,12 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
     if not 0 <= ri < len(cfg.rovers):
         raise ValueError(f"rover_index {ri} names no rover (the config has {len(cfg.rovers)})")
     rover = core.rover_names[ri]
-    model = core.rover_models[ri]
     thr = cfg.risk.threshold
-    # Scoring only: the true strength at the map cells and its obstacles for this rover.
+    # Scoring only: the true strength at the map cells and where the truth physics strands
+    # this rover (below the ground truth's critical strength; with the risk-model truth, its
+    # model's).
     truth = core.field.alpha_at(core.grid.xy).reshape(core.grid.shape)
-    true_obstacle = risk_maps(truth, np.zeros_like(truth), model, threshold=thr).obstacle
+    true_obstacle = truth < true_critical_alpha_ncm3(core, ri)
     corridor = (polyline_distance(core.grid.xy, core.routes_xy[ri])
                 <= settings.corridor_m).reshape(core.grid.shape)
     route_truth = true_obstacle[corridor]
