@@ -24,6 +24,7 @@ Example::
 
 from __future__ import annotations
 
+import operator
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -525,12 +526,16 @@ def merge_overrides(cfg: EnvConfig, overrides: dict[str, Any]) -> EnvConfig:
     return merge(cfg, overrides)
 
 
+#: The shipped config an environment built without one runs (``parallel_env()``).
+DEFAULT_CONFIG = "white_sands"
+
+
 def resolve_config(config: EnvConfig | dict | str | os.PathLike | None,
                    overrides: dict | None = None) -> EnvConfig:
     """An :class:`EnvConfig` from a config object, a dict, a YAML path or shipped config
-    name, or None (defaults), with nested ``overrides`` applied."""
+    name, or None (the shipped :data:`DEFAULT_CONFIG`), with nested ``overrides`` applied."""
     if config is None:
-        cfg = config_from_dict({})
+        cfg = load_config(DEFAULT_CONFIG)
     elif isinstance(config, EnvConfig):
         cfg = config
     elif isinstance(config, dict):
@@ -541,3 +546,71 @@ def resolve_config(config: EnvConfig | dict | str | os.PathLike | None,
         raise TypeError(f"config must be an EnvConfig, dict, YAML path, config name or None, "
                         f"got {type(config).__name__}")
     return merge_overrides(cfg, overrides) if overrides else cfg
+
+
+def _count(name: str, value) -> int:
+    """``value`` as an int >= 0 (an int-like, not a float or a bool), naming ``name``."""
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        value = operator.index(value)
+    except TypeError:
+        raise TypeError(f"{name} must be an int, got {type(value).__name__} "
+                        f"{_short_repr(value)}") from None
+    if value < 0:
+        raise ValueError(f"{name} must be >= 0, got {value}")
+    return value
+
+
+def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
+                      n_rovers: int | None = None, rover: str | None = None,
+                      payload_kg: float | None = None, width_m: float | None = None,
+                      height_m: float | None = None, max_cycles: int | None = None) -> dict:
+    """Nested overrides of ``cfg`` from the environments' flat keyword arguments (MPE2 style).
+
+    Args:
+        cfg: the config they apply to.
+        n_scouts, n_rovers: how many scouts / rovers; new ones copy the config's first (or
+            the defaults), without its start position.
+        rover: the locomotion model of every rover (a registered rover type).
+        payload_kg: the payload of every rover [kg].
+        width_m, height_m: the field's size [m] (the procedural scenario only: the paper's
+            scenarios have their testbeds' size).
+        max_cycles: the episode length in steps (``limits.max_cycles``).
+
+    Returns:
+        The nested overrides (validated when merged into ``cfg``).
+
+    Raises:
+        TypeError: a count that is not an int (``max_cycles=1.5``, ``n_rovers=True``).
+        ValueError: a negative count, or a size for a scenario that cannot be resized.
+    """
+    ov: dict = {}
+    if max_cycles is not None:
+        ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles)}
+    if n_scouts is not None:
+        n = _count("n_scouts", n_scouts)
+        first = (cfg.scouts[0] if cfg.scouts else ScoutConfig()).model_dump()
+        ov["scouts"] = [first if i == 0 else {**first, "start_xy": None} for i in range(n)]
+    rovers = None
+    if n_rovers is not None:
+        n = _count("n_rovers", n_rovers)
+        first = (cfg.rovers[0] if cfg.rovers else RoverConfig()).model_dump()
+        rovers = [first if i == 0 else {**first, "start_xy": None} for i in range(n)]
+    if rover is not None or payload_kg is not None:
+        rovers = rovers if rovers is not None else [r.model_dump() for r in cfg.rovers]
+        for r in rovers:
+            if rover is not None:
+                r["type"] = rover
+            if payload_kg is not None:
+                r["payload_kg"] = payload_kg
+    if rovers is not None:
+        ov["rovers"] = rovers
+    if width_m is not None or height_m is not None:
+        if cfg.scenario.name != "procedural":
+            raise ValueError(f"width_m/height_m resize the procedural scenario only; "
+                             f"{cfg.scenario.name!r} has its testbed's size")
+        size = {k: v for k, v in (("width_m", width_m), ("height_m", height_m))
+                if v is not None}
+        ov["scenario"] = {"procedural": size}
+    return ov

@@ -28,10 +28,12 @@ scouted maps, moving as the TRUE ground lets it. Reward: the rover reward of
 rover is immobilised or has reached every goal; truncated at ``max_episode_steps``.
 
 **Arguments** (also through ``gymnasium.make(id, ...)``): ``config`` (EnvConfig, dict, YAML
-path or None), ``overrides`` (nested dict), ``max_episode_steps`` (overrides
-``limits.max_cycles``; ``gymnasium.make`` consumes this keyword itself and adds a
-``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``), ``field_generator`` (a callable
-``rng -> RegolithField``, e.g. a procedural curriculum; None: the configured scenario);
+path, a shipped config's name, or None: ``white_sands``), ``overrides`` (nested dict), the
+flat keywords ``rover``, ``payload_kg``, ``width_m``, ``height_m`` (as ``scout_rover_v0``),
+``max_episode_steps`` (overrides ``limits.max_cycles``; ``gymnasium.make`` consumes this
+keyword itself and adds a ``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``),
+``field_generator`` (a callable ``rng -> RegolithField``, e.g. a procedural curriculum; None:
+the configured scenario);
 RoverNav also ``survey_lane_spacing_m`` and ``survey_region`` ((xmin, xmax, ymin, ymax) m).
 Deterministic under ``reset(seed=...)``: the episode seed is drawn from the view's
 ``np_random``.
@@ -46,23 +48,34 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from lsrc_env.config import EnvConfig, RoverConfig, ScoutConfig, merge_overrides, resolve_config
+from lsrc_env.config import (
+    EnvConfig,
+    RoverConfig,
+    ScoutConfig,
+    keyword_overrides,
+    merge,
+    merge_overrides,
+    resolve_config,
+)
 from lsrc_env.env.core import ScoutRoverCore, StepPlan
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, boustrophedon_waypoints, inset_region
+from lsrc_env.scout_rover_v0 import check_reset_arguments
 
 __all__ = ["RoverNavEnv", "ScoutCoverageEnv"]
 
 
 def _single_agent_config(config: Any, overrides: dict | None, max_episode_steps: int | None,
-                         rover: bool) -> EnvConfig:
-    """The config with only its first scout (and, for ``rover``, only its first rover)."""
+                         rover: bool, keywords: dict) -> EnvConfig:
+    """The config with only its first scout (and, for ``rover``, only its first rover), the
+    flat ``keywords`` (``rover``, ``payload_kg``, ``width_m``, ``height_m``) applied."""
     cfg = resolve_config(config, overrides)
+    flat = keyword_overrides(cfg, max_cycles=max_episode_steps, **keywords)
+    if flat:
+        cfg = merge(cfg, flat, source="<keyword arguments>")
     scout = cfg.scouts[0] if cfg.scouts else ScoutConfig()
     keep: dict[str, Any] = {"scouts": [scout.model_dump()]}
     if rover:
         keep["rovers"] = [(cfg.rovers[0] if cfg.rovers else RoverConfig()).model_dump()]
-    if max_episode_steps is not None:
-        keep["limits"] = {"max_cycles": max_episode_steps}
     return merge_overrides(cfg, keep)
 
 
@@ -86,15 +99,27 @@ class _CoreView(gym.Env, EzPickle):
 
     def _pickled_core(self, config: Any, overrides: dict | None, max_episode_steps: int | None,
                       render_mode: str | None, field_generator: Any, rover: bool,
-                      view_kwargs: dict | None = None, **core_kwargs: Any) -> ScoutRoverCore:
-        """Record the view's constructor arguments for pickling (EzPickle; ``view_kwargs``:
-        the view's own) and build its core on the single-agent config (``rover``: keep the
-        first rover too)."""
+                      keywords: dict, view_kwargs: dict | None = None,
+                      **core_kwargs: Any) -> ScoutRoverCore:
+        """Record the view's constructor arguments for pickling (EzPickle; ``keywords``: the
+        flat config keywords, ``view_kwargs``: the view's own) and build its core on the
+        single-agent config (``rover``: keep the first rover too)."""
         EzPickle.__init__(self, config=config, overrides=overrides,
                           max_episode_steps=max_episode_steps, render_mode=render_mode,
-                          field_generator=field_generator, **(view_kwargs or {}))
-        cfg = _single_agent_config(config, overrides, max_episode_steps, rover=rover)
+                          field_generator=field_generator, **keywords, **(view_kwargs or {}))
+        cfg = _single_agent_config(config, overrides, max_episode_steps, rover, keywords)
         return ScoutRoverCore(cfg, field_generator=field_generator, **core_kwargs)
+
+    def __deepcopy__(self, memo: dict):
+        """An independent copy of the current episode (as the PettingZoo env; pickling
+        instead rebuilds the view from its constructor arguments, as EzPickle does)."""
+        import copy
+
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        for k, v in self.__dict__.items():
+            setattr(new, k, copy.deepcopy(v, memo))
+        return new
 
     def start_episode(self, seed: int | None) -> None:
         """:meth:`reset` without building the observation and info: seeds the view's
@@ -108,6 +133,7 @@ class _CoreView(gym.Env, EzPickle):
         return {self.agent: action}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_reset_arguments(seed, options)
         self.start_episode(seed)
         return self.core.observe(self.agent), self.core.agent_info(self.agent)
 
@@ -146,9 +172,12 @@ class ScoutCoverageEnv(_CoreView):
 
     def __init__(self, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, render_mode: str | None = None,
-                 field_generator: Any = None) -> None:
+                 field_generator: Any = None, *, rover: str | None = None,
+                 payload_kg: float | None = None, width_m: float | None = None,
+                 height_m: float | None = None) -> None:
+        keywords = dict(rover=rover, payload_kg=payload_kg, width_m=width_m, height_m=height_m)
         core = self._pickled_core(config, overrides, max_episode_steps, render_mode,
-                                  field_generator, rover=False, simulate_rovers=False)
+                                  field_generator, False, keywords, simulate_rovers=False)
         super().__init__(core, core.scout_names[0], render_mode)
 
 
@@ -159,14 +188,17 @@ class RoverNavEnv(_CoreView):
                  max_episode_steps: int | None = None, render_mode: str | None = None,
                  field_generator: Any = None,
                  survey_lane_spacing_m: float = DEFAULT_LANE_SPACING_M,
-                 survey_region: Any = None) -> None:
+                 survey_region: Any = None, *, rover: str | None = None,
+                 payload_kg: float | None = None, width_m: float | None = None,
+                 height_m: float | None = None) -> None:
+        keywords = dict(rover=rover, payload_kg=payload_kg, width_m=width_m, height_m=height_m)
         view_kwargs = dict(survey_lane_spacing_m=survey_lane_spacing_m,
                            survey_region=survey_region)
         # Checked now, not at the first reset.
         boustrophedon_waypoints(inset_region((0.0, 1.0, 0.0, 1.0), survey_region),
                                 survey_lane_spacing_m)
         core = self._pickled_core(config, overrides, max_episode_steps, render_mode,
-                                  field_generator, rover=True, view_kwargs=view_kwargs)
+                                  field_generator, True, keywords, view_kwargs=view_kwargs)
         self._scout = core.scout_names[0]
         self.survey_lane_spacing_m = float(survey_lane_spacing_m)
         self.survey_region = survey_region

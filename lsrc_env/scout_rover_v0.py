@@ -47,9 +47,13 @@ at ``max_cycles``.
 
 **Arguments** of ``env``, ``parallel_env`` and ``raw_env``:
 
-- ``config``: an :class:`~lsrc_env.config.EnvConfig`, a dict, or a YAML path
-  (``configs/*.yaml``); None uses the defaults (White Sands, 1 scout, 1 wheeled rover).
-- ``max_cycles``: episode length in steps (overrides ``limits.max_cycles``).
+- ``config`` (also positional): an :class:`~lsrc_env.config.EnvConfig`, a dict, a YAML path,
+  or the name of a shipped config (``"white_sands"``, ``"ames_lhs1"``, ``"ames_chrono"``,
+  ``"procedural"``); None is the shipped ``white_sands`` config.
+- ``max_cycles``: episode length in steps (overrides ``limits.max_cycles``; an int).
+- Flat keywords (MPE2 style) for the common changes, validated like the config:
+  ``n_scouts``, ``n_rovers`` (new agents copy the first), ``rover`` (the type of every
+  rover), ``payload_kg`` (of every rover), ``width_m``, ``height_m`` (the procedural field).
 - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 - ``overrides``: nested dict merged into the config, e.g.
   ``{"scenario": {"name": "ames_lhs1"}, "rovers": [{"type": "rhex", "payload_kg": 40}]}``.
@@ -57,6 +61,7 @@ at ``max_cycles``.
   (Jumanji style); None uses the configured scenario. Must be picklable for pickling.
 
 Deterministic under ``reset(seed=...)`` over whole episodes; picklable (``EzPickle``).
+``reset`` takes no options (any given is ignored with a ``UserWarning`` naming it).
 """
 
 from __future__ import annotations
@@ -69,6 +74,7 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from lsrc_env.config import keyword_overrides, merge, resolve_config
 from lsrc_env.env.core import ScoutRoverCore
 
 __all__ = ["ScoutRoverParallelEnv", "env", "parallel_env", "raw_env"]
@@ -82,16 +88,21 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
 
     def __init__(self, config: Any = None, max_cycles: int | None = None,
                  render_mode: str | None = None, overrides: dict | None = None,
-                 field_generator: Any = None) -> None:
+                 field_generator: Any = None, *, n_scouts: int | None = None,
+                 n_rovers: int | None = None, rover: str | None = None,
+                 payload_kg: float | None = None, width_m: float | None = None,
+                 height_m: float | None = None) -> None:
+        keywords = dict(n_scouts=n_scouts, n_rovers=n_rovers, rover=rover,
+                        payload_kg=payload_kg, width_m=width_m, height_m=height_m)
         EzPickle.__init__(self, config=config, max_cycles=max_cycles, render_mode=render_mode,
-                          overrides=overrides, field_generator=field_generator)
+                          overrides=overrides, field_generator=field_generator, **keywords)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
-        ov = dict(overrides or {})
-        if max_cycles is not None:
-            ov = {**ov, "limits": {**ov.get("limits", {}), "max_cycles": int(max_cycles)}}
-        self.core = ScoutRoverCore(config, ov or None, field_generator=field_generator)
+        cfg = resolve_config(config, overrides)
+        flat = keyword_overrides(cfg, max_cycles=max_cycles, **keywords)
+        self.core = ScoutRoverCore(merge(cfg, flat, source="<keyword arguments>")
+                                   if flat else cfg, field_generator=field_generator)
         self.render_mode = render_mode
         self.max_cycles = self.core.cfg.limits.max_cycles
         self.possible_agents = list(self.core.agent_names)
@@ -127,6 +138,7 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
         return self._action_spaces[agent]
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        check_reset_arguments(seed, options)
         self.core.reset(seed=seed)
         self.agents = list(self.possible_agents)
         obs = {a: self.core.observe(a) for a in self.agents}
@@ -201,14 +213,29 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
         return self.core.footstep_log()
 
 
-def parallel_env(**kwargs) -> ScoutRoverParallelEnv:
-    """The parallel environment; arguments as in the module docstring."""
-    return ScoutRoverParallelEnv(**kwargs)
+def check_reset_arguments(seed: Any, options: dict | None) -> None:
+    """Raise on a seed that is not an int >= 0 (or None); warn on any reset option (the
+    environment takes none: an unknown option is named, not silently ignored; PettingZoo's
+    and Gymnasium's checkers pass options, so it is not an error)."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+                             or seed < 0):
+        raise TypeError(f"seed must be None or an int >= 0, got {seed!r}")
+    if options:
+        import warnings
+
+        warnings.warn(f"reset() takes no options; ignoring {sorted(map(str, options))}",
+                      UserWarning, stacklevel=3)
 
 
-def raw_env(**kwargs):
+def parallel_env(config: Any = None, **kwargs) -> ScoutRoverParallelEnv:
+    """The parallel environment; arguments as in the module docstring (``config`` may be a
+    shipped config's name: ``parallel_env("ames_lhs1")``)."""
+    return ScoutRoverParallelEnv(config, **kwargs)
+
+
+def raw_env(config: Any = None, **kwargs):
     """The AEC environment (agents act in turn; steps once all live agents have acted)."""
-    return parallel_to_aec(ScoutRoverParallelEnv(**kwargs))
+    return parallel_to_aec(ScoutRoverParallelEnv(config, **kwargs))
 
 
 env = raw_env

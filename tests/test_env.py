@@ -564,3 +564,78 @@ def test_the_kernel_is_refitted_every_so_many_footsteps():
     plain.reset(seed=1)
     plain.survey("scout_0", ZIGZAG[:2])
     assert plain.mapper.hyperparameter_fit is None
+
+
+# ---------------------------------------------------------------- constructor and API input
+def test_default_env_is_the_shipped_white_sands_config_and_configs_go_by_name():
+    from lsrc_env.config import load_config
+
+    assert scout_rover_v0.parallel_env().core.cfg == load_config("white_sands")
+    env = scout_rover_v0.parallel_env("ames_lhs1")  # positional, by name
+    assert env.core.cfg == load_config("configs/ames_lhs1.yaml")
+
+
+def test_flat_keywords_change_the_common_things_and_are_validated():
+    env = scout_rover_v0.parallel_env("procedural", n_scouts=2, n_rovers=3, rover="rhex",
+                                      payload_kg=40.0, width_m=8.0, height_m=6.0,
+                                      max_cycles=50)
+    cfg = env.core.cfg
+    assert env.possible_agents == ["scout_0", "scout_1", "rover_0", "rover_1", "rover_2"]
+    assert {(r.type, r.payload_kg) for r in cfg.rovers} == {("rhex", 40.0)}
+    assert env.core.field.extent == pytest.approx((0.0, 8.0, 0.0, 6.0))
+    assert cfg.limits.max_cycles == env.max_cycles == 50
+    for kw, err, match in ((dict(max_cycles=1.5), TypeError, "max_cycles must be an int"),
+                           (dict(n_rovers=True), TypeError, "n_rovers must be an int"),
+                           (dict(n_scouts=-1), ValueError, "n_scouts must be >= 0"),
+                           (dict(rover="tank"), ConfigError, "unknown rover type 'tank'"),
+                           (dict(payload_kg=float("inf")), ConfigError, "payload_kg"),
+                           (dict(width_m=5.0), ValueError, "procedural scenario only")):
+        with pytest.raises(err, match=match):
+            scout_rover_v0.parallel_env("white_sands", **kw)
+
+
+def test_actions_must_be_real_numbers():
+    env = scout_rover_v0.parallel_env(overrides=SMALL)
+    env.reset(seed=0)
+    for bad in ("ab", ["0.5", "0.5"], np.array([1 + 1j, 0.0]), np.array([True, False])):
+        with pytest.raises(TypeError, match="real numbers"):
+            env.step({a: bad for a in env.agents})
+
+
+def test_reset_names_the_options_it_ignores_and_checks_the_seed():
+    env = scout_rover_v0.parallel_env(overrides=SMALL)
+    with pytest.warns(UserWarning, match=r"ignoring \['foo'\]"):
+        env.reset(seed=0, options={"foo": 1})
+    with pytest.raises(TypeError, match="seed must be None or an int"):
+        env.reset(seed=1.5)
+
+
+def test_deepcopy_of_a_gymnasium_view_continues_the_episode():
+    from lsrc_env.gym_views import ScoutCoverageEnv
+
+    env = ScoutCoverageEnv(overrides=SMALL)
+    env.reset(seed=3)
+    for _ in range(7):
+        env.step(np.array([0.5, 0.5], np.float32))
+    twin = copy.deepcopy(env)
+    assert twin.core.cycle == env.core.cycle == 7
+    a = env.step(np.array([0.2, 0.9], np.float32))
+    b = twin.step(np.array([0.2, 0.9], np.float32))
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1:] == b[1:]
+
+
+def test_state_refuses_a_field_of_another_size_than_its_space():
+    sizes = iter([20.0, 20.0, 14.0])
+
+    def generator(rng):
+        return UniformField(2.0, width_m=next(sizes))(rng)
+
+    env = scout_rover_v0.parallel_env(overrides={"rovers": []}, field_generator=generator)
+    assert env.state().shape == env.state_space.shape  # the first field (built at seed 0)
+    env.reset(seed=1)
+    assert env.state().shape == env.state_space.shape
+    obs, _ = env.reset(seed=2)  # a narrower field: observations still fit their spaces
+    assert all(env.observation_space(a).contains(o) for a, o in obs.items())
+    with pytest.raises(ValueError, match="state space was built for the first episode"):
+        env.state()

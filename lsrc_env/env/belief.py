@@ -189,8 +189,10 @@ class TeamBelief:
     def estimated_maps(self, rover_index: int | None) -> EstimatedMaps:
         """The maps a scout (``rover_index`` None) or rover ``rover_index`` may use."""
         g, mapper = self.grid, self.mapper
-        common = dict(x_m=g.x_m.copy(), y_m=g.y_m.copy(), mean_ncm3=mapper.mean_map(),
-                      std_ncm3=mapper.std_map(), fitness=mapper.fitness_map(),
+        # The layers' float64 maps: the mapper's to the bit once there are footsteps, and the
+        # placeholder 1 N/cm³ (not NaN) before a running prior has data.
+        common = dict(x_m=g.x_m.copy(), y_m=g.y_m.copy(), mean_ncm3=self.mean_ncm3.copy(),
+                      std_ncm3=self.std_ncm3.copy(), fitness=mapper.fitness_map(),
                       n_measurements=mapper.n_measurements)
         if rover_index is None:
             return EstimatedMaps(slip=None, speed_mps=None, p_stuck=None, obstacle=None,
@@ -203,7 +205,6 @@ class TeamBelief:
         """Science reward (ny, nx) from the current maps; the hypothesis is the GP's prior
         mean (the scenario prior, or the running mean of the measurements)."""
         mapper = self.mapper
-        return science_reward(mapper.mean_map(), mapper.std_map(),
-                              fitness=mapper.fitness_map(),
+        return science_reward(self.mean_ncm3, self.std_ncm3, fitness=mapper.fitness_map(),
                               hypothesis=np.full(self.grid.shape, self.prior_value()),
                               weights=self.science_weights)

@@ -239,9 +239,12 @@ class ScoutRoverCore:
         start = self.generator(np.random.default_rng(field_ss),
                                np.random.default_rng(spawn_ss))
         field, cfg = start.field, self.cfg
-        self._ground.load(0, field)
-        self._extent = extent = field.extent
+        extent = field.extent
         grid = MapGrid.from_extent(*extent, cfg.map.resolution_m)
+        # The state's size follows the map grid of the first episode (its space is fixed).
+        self._state_grid_shape = getattr(self, "_state_grid_shape", grid.shape)
+        self._ground.load(0, field)
+        self._extent = extent
         m = cfg.map
         prior_mean = field.prior_mean_ncm3 if m.prior_mean == "scenario" else m.prior_mean
         mapper = StrengthMapper(grid, length_scale_m=m.length_scale_m, signal_var=m.signal_var,
@@ -361,11 +364,23 @@ class ScoutRoverCore:
         return self.observer.observe(self.episode, self.belief, is_scout, i, out)
 
     def state(self) -> np.ndarray:
-        """Global view for centralised critics (:meth:`state_layout`)."""
+        """Global view for centralised critics (:meth:`state_layout`).
+
+        Raises:
+            ValueError: this episode's field (from a ``field_generator``) has another map
+                grid than the first episode's, which the state's fixed space was built for.
+        """
+        shape, first = self.episode.grid.shape, self._state_grid_shape
+        if shape != first:
+            raise ValueError(f"this episode's map is {shape[1]} x {shape[0]} cells, the state "
+                             f"space was built for the first episode's {first[1]} x {first[0]}:"
+                             f" a field_generator that changes the field's size has no fixed "
+                             f"state (the observations are unaffected)")
         return self.observer.state(self.episode, self.belief)
 
     def state_size(self) -> int:
-        return 5 * len(self.agent_names) + N_MAP_CHANNELS * self.episode.grid.size
+        ny, nx = self._state_grid_shape
+        return 5 * len(self.agent_names) + N_MAP_CHANNELS * ny * nx
 
     def agent_info(self, agent: str) -> dict:
         """Diagnostics of ``agent`` and its last step's reward terms (``reward/<term>``).
@@ -556,11 +571,12 @@ class ScoutRoverCore:
             raise ValueError(f"no action for live agent(s) {missing}")
         out = {}
         for a in live:
-            try:
-                act = np.asarray(actions[a], dtype=float)
-            except (TypeError, ValueError):
-                raise TypeError(f"action for {a} must be a numeric (2,) array (normalised vx, "
-                                f"vy), got {actions[a]!r}") from None
+            raw = np.asarray(actions[a])
+            # Real numbers only: numpy would turn "0.5" into 0.5 and drop an imaginary part.
+            if raw.dtype.kind not in "iuf":
+                raise TypeError(f"action for {a} must be a numeric (2,) array of real numbers "
+                                f"(normalised vx, vy), got {actions[a]!r}")
+            act = raw.astype(float, copy=False)
             if act.shape != (2,):
                 raise ValueError(f"action for {a} must have shape (2,) (normalised vx, vy), "
                                  f"got shape {act.shape}")

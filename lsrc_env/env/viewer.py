@@ -29,7 +29,7 @@ def render_frame(core, width_px: int = 960, height_px: int = 600) -> np.ndarray:
     ext = f.extent
     g = core.grid
     gext = g.extent
-    mean = core.mapper.mean_map()
+    mean = core.belief.mean_ncm3  # finite before a running prior has data
     layers = [
         (f.alpha_ncm3, ext, "viridis", LogNorm(vmin=0.05, vmax=50.0)),
         (np.clip(mean, 0.05, None), gext, "viridis", LogNorm(vmin=0.05, vmax=50.0)),
