@@ -31,8 +31,9 @@ rover is immobilised or has reached every goal; truncated at ``max_episode_steps
 path, a shipped config's name, or None: ``white_sands``), ``overrides`` (nested dict), the
 flat keywords ``rover``, ``payload_kg``, ``width_m``, ``height_m`` (as ``scout_rover_v0``),
 ``max_episode_steps`` (overrides ``limits.max_cycles``; ``gymnasium.make`` consumes this
-keyword itself and adds a ``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``),
-``field_generator`` (a callable ``rng -> RegolithField``, e.g. a procedural curriculum; None:
+keyword itself and adds a ``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``; the
+views' ``render_fps`` is their sim time, 1 / ``limits.dt_s``), ``field_generator`` (a
+callable ``rng -> RegolithField``, e.g. a procedural curriculum; None:
 the configured scenario);
 RoverNav also ``survey_lane_spacing_m`` and ``survey_region`` ((xmin, xmax, ymin, ymax) m).
 Deterministic under ``reset(seed=...)``: the episode seed is drawn from the view's
@@ -50,6 +51,7 @@ from gymnasium.utils import EzPickle
 
 from lsrc_env.config import (
     EnvConfig,
+    LimitsConfig,
     RoverConfig,
     ScoutConfig,
     keyword_overrides,
@@ -59,6 +61,7 @@ from lsrc_env.config import (
 )
 from lsrc_env.env.core import ScoutRoverCore, StepPlan
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, boustrophedon_waypoints, inset_region
+from lsrc_env.render import SimTimeMetadata, Viewer, warn_no_render_mode
 from lsrc_env.scout_rover_v0 import check_reset_arguments
 
 __all__ = ["RoverNavEnv", "ScoutCoverageEnv"]
@@ -82,7 +85,9 @@ def _single_agent_config(config: Any, overrides: dict | None, max_episode_steps:
 class _CoreView(gym.Env, EzPickle):
     """A single-agent view of a :class:`ScoutRoverCore` (shared reset/step plumbing)."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    # render_fps is the sim time of the instance's config, 1 / limits.dt_s.
+    metadata = SimTimeMetadata(LimitsConfig().dt_s, render_modes=["rgb_array"])
+    _viewer: Viewer | None = None  # made on the first render()
     _agent: str
 
     def __init__(self, core: ScoutRoverCore, agent: str, render_mode: str | None) -> None:
@@ -159,12 +164,21 @@ class _CoreView(gym.Env, EzPickle):
         truncated = not terminated and self.core.cycle >= self.max_episode_steps
         return float(rewards[self.agent]), terminated, truncated, infos[self.agent]
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
+        """The current frame, (H, W, 3) uint8 (:mod:`lsrc_env.render`); without a render mode
+        a UserWarning and None (Gymnasium's convention)."""
         if self.render_mode is None:
+            warn_no_render_mode(type(self).__name__)
             return None
-        from lsrc_env.env.viewer import render_frame
+        if self._viewer is None:
+            self._viewer = Viewer(self.render_mode, self.metadata["render_fps"],
+                                  title=type(self).__name__)
+        return self._viewer.render(self.core)
 
-        return render_frame(self.core)
+    def close(self) -> None:
+        """Drop the renderer and its caches."""
+        self._viewer = None
+        super().close()
 
 
 class ScoutCoverageEnv(_CoreView):

@@ -9,7 +9,7 @@
 | Scout observation | ``Box(-1, 1, (5 + 4·k²,), float32)`` |
 | Rover observation | ``Box(-1, 1, (7 + 4·k²,), float32)`` |
 | State | ``Box(-1, 1, (5·(S+R) + 4·G,), float32)``, G = map cells |
-| Render modes | ``rgb_array`` (uint8 H×W×3), ``human`` |
+| Render modes | ``rgb_array`` (uint8 H×W×3), ``human``; ``render_fps`` = 1 / ``limits.dt_s`` |
 
 **Description.** A legged scout walks ahead of rovers and measures regolith strength α_z with
 every footstep (simulated force-depth trace at the true field, least-squares α̂_z and R²).
@@ -74,8 +74,9 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from lsrc_env.config import keyword_overrides, merge, resolve_config
+from lsrc_env.config import LimitsConfig, keyword_overrides, merge, resolve_config
 from lsrc_env.env.core import ScoutRoverCore
+from lsrc_env.render import SimTimeMetadata, Viewer, warn_no_render_mode
 
 __all__ = ["ScoutRoverParallelEnv", "env", "parallel_env", "raw_env"]
 
@@ -83,8 +84,9 @@ __all__ = ["ScoutRoverParallelEnv", "env", "parallel_env", "raw_env"]
 class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
     """The parallel PettingZoo environment (see the module docstring)."""
 
-    metadata = {"render_modes": ["rgb_array", "human"], "name": "scout_rover_v0",
-                "is_parallelizable": True, "render_fps": 4}
+    # render_fps is the sim time of the instance's config, 1 / limits.dt_s.
+    metadata = SimTimeMetadata(LimitsConfig().dt_s, render_modes=["rgb_array", "human"],
+                               name="scout_rover_v0", is_parallelizable=True)
 
     def __init__(self, config: Any = None, max_cycles: int | None = None,
                  render_mode: str | None = None, overrides: dict | None = None,
@@ -116,7 +118,7 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
             for a in self.possible_agents
         }
         self.state_space = spaces.Box(-1.0, 1.0, (self.core.state_size(),), dtype=np.float32)
-        self._fig = None
+        self._viewer: Viewer | None = None  # made on the first render()
 
     def __deepcopy__(self, memo: dict) -> ScoutRoverParallelEnv:
         """An independent copy of the current episode state (pickling instead rebuilds the
@@ -126,7 +128,7 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
         new = object.__new__(type(self))
         memo[id(self)] = new
         for k, v in self.__dict__.items():
-            setattr(new, k, None if k == "_fig" else copy.deepcopy(v, memo))
+            setattr(new, k, None if k == "_viewer" else copy.deepcopy(v, memo))
         return new
 
     def observation_space(self, agent: str) -> spaces.Box:
@@ -160,32 +162,24 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
     def state(self) -> np.ndarray:
         return self.core.state()
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: the current frame, (H, W, 3) uint8 (:mod:`lsrc_env.render`).
+        ``human``: show it in a window, at most ``metadata["render_fps"]`` frames per second
+        (sim time; no window without a display: a warning, once), and return None. Without a
+        render mode: a UserWarning and None."""
         if self.render_mode is None:
+            warn_no_render_mode(type(self).__name__)
             return None
-        from lsrc_env.env.viewer import render_frame
-
-        frame = render_frame(self.core)
-        if self.render_mode == "rgb_array":
-            return frame
-        import matplotlib.pyplot as plt
-
-        if self._fig is None:
-            self._fig = plt.figure("scout_rover_v0")
-            self._img = self._fig.add_axes((0, 0, 1, 1)).imshow(frame)
-            self._fig.axes[0].set_axis_off()
-        else:
-            self._img.set_data(frame)
-        self._fig.canvas.draw_idle()
-        plt.pause(0.001)
-        return None
+        if self._viewer is None:
+            self._viewer = Viewer(self.render_mode, self.metadata["render_fps"],
+                                  title="scout_rover_v0")
+        return self._viewer.render(self.core)
 
     def close(self) -> None:
-        if self._fig is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._fig)
-            self._fig = None
+        """Close the ``human`` window, if one is open."""
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
 
     def estimated_maps(self, agent: str):
         """What ``agent`` may know: the scout-built maps (and its own risk if a rover)."""
