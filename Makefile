@@ -37,6 +37,8 @@ $(STAMP): $(LOCK) pyproject.toml
 	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
 	$(BIN)/python -m pip check
 	$(BIN)/python tools/lock.py check $(LOCK)
+	# Compile the numba kernels now, so that the first run does not (lsrc_env/warmup.py).
+	$(BIN)/python -m lsrc_env.warmup
 	touch $(STAMP)
 
 lock:
@@ -44,7 +46,7 @@ lock:
 		$(if $(UPGRADE),--upgrade,)
 
 run: $(STAMP)
-	$(BIN)/lsrc mission --config configs/white_sands.yaml --out out/mission
+	$(BIN)/lsrc mission --config white_sands --out out/mission
 
 test: $(STAMP)
 	$(BIN)/ruff check .
@@ -60,11 +62,14 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/sensing_calibration.py
 	$(BIN)/python benchmarks/risk_calibration.py
 	$(BIN)/python benchmarks/terramechanics_tables.py
+	$(BIN)/python benchmarks/chrono_twin.py
+	$(BIN)/python benchmarks/risk_model_error.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/terrain_lookup.py
 	$(BIN)/python benchmarks/mission_seeds.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/planner_scenes.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/env_throughput.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/env_stages.py
+	$(BIN)/python benchmarks/startup.py $(QUICK_FLAG)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
