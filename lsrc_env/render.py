@@ -48,8 +48,8 @@ import numpy as np
 
 from lsrc_env.risk.maps import stuck_probability
 
-__all__ = ["COLOURS", "NO_DATA_RGB", "ColourTable", "FrameRenderer", "Layout",
-           "SimTimeMetadata", "Viewer", "warn_no_render_mode"]
+__all__ = ["COLOURS", "NO_DATA_RGB", "ColourTable", "FrameRenderer", "Layout", "MapLayers",
+           "SimTimeMetadata", "Viewer", "map_layers", "warn_no_render_mode"]
 
 #: Colour of cells without a value (a NaN mean before the first footstep, NaN cells).
 NO_DATA_RGB = (150, 150, 150)
@@ -283,6 +283,48 @@ def _pixel(colour: tuple[int, int, int]) -> np.ndarray:
     return np.array(colour, dtype=np.uint8).view(_PIXEL)[0]
 
 
+@dataclass(frozen=True)
+class MapLayers:
+    """The team's maps as displayed (frames, MCAP grids): NaN where there is no value.
+
+    Attributes:
+        mean, std: (ny, nx) kriging mean and latent std of α [N/cm³]; the mean is NaN
+            everywhere while a running prior has no data.
+        fitness: (ny, nx) model fitness R² in [0, 1].
+        science: (ny, nx) science reward in [0, 1] (NaN without a mean).
+        p_stuck: per configured rover, (ny, nx) P(stuck) (NaN without a mean).
+        obstacle: per configured rover, (ny, nx) bool, what its planner avoids: P(stuck)
+            above ``risk.threshold`` or slopes above the rovers' limit.
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+    fitness: np.ndarray
+    science: np.ndarray
+    p_stuck: tuple[np.ndarray, ...]
+    obstacle: tuple[np.ndarray, ...]
+
+
+def map_layers(core) -> MapLayers:
+    """The displayed layers of ``core``'s current maps (:class:`MapLayers`).
+
+    The environment's own layers read a placeholder strength before a running prior has
+    data (observations must be finite); a display shows that there is no data instead.
+    """
+    mapper = core.mapper
+    mean, std = mapper.mean_map(), mapper.std_map()
+    if np.isfinite(mean).all():
+        science = core.science_map()
+    else:
+        mean = np.full_like(mean, np.nan)
+        science = np.full_like(mean, np.nan)
+    p_stuck = tuple(stuck_probability(mean, std, m.critical_alpha_ncm3)
+                    for m in core.rover_models)
+    steep = core.belief.steep
+    return MapLayers(mean, std, mapper.fitness_map(), science, p_stuck,
+                     tuple((p > core.cfg.risk.threshold) | steep for p in p_stuck))
+
+
 class FrameRenderer:
     """RGB frames of a core's current state (module docstring).
 
@@ -427,26 +469,15 @@ class FrameRenderer:
     def _update_layers(self, core) -> None:
         lay = self.layout
         h, w = lay.panel_shape
-        mapper = core.mapper
-        mean = mapper.mean_map()  # NaN everywhere while a running prior has no data
-        std = mapper.std_map()
-        have_mean = bool(np.isfinite(mean).all())
-        science = core.science_map() if have_mean else np.full(lay.shape, np.nan)
-        layers = {"mean": mean, "std": std, "fitness": mapper.fitness_map(),
-                  "science": science}
+        maps = map_layers(core)
         boundaries = []
         for i, panel in enumerate(lay.panels):
-            if panel.key in layers:
-                self._write_layer(i, layers[panel.key])
-            elif panel.key == "p_stuck":
-                model = core.rover_models[panel.rover]
-                p = stuck_probability(mean, std, model.critical_alpha_ncm3)
-                self._write_layer(i, p)
-                # Obstacles as the planners see them: P(stuck) above the threshold, or
-                # slopes above the rovers' limit.
-                obstacle = (p > core.cfg.risk.threshold) | core.belief.steep
-                rows, cols = _boundary_pixels(obstacle, lay.scale)
+            if panel.key == "p_stuck":
+                self._write_layer(i, maps.p_stuck[panel.rover])
+                rows, cols = _boundary_pixels(maps.obstacle[panel.rover], lay.scale)
                 boundaries.append(i * h * w + rows * w + cols)
+            elif panel.key != "truth":
+                self._write_layer(i, getattr(maps, panel.key))
         self._boundaries = np.concatenate(boundaries) if boundaries else np.empty(0, np.intp)
         np.right_shift(self._layers, 1, out=self._light)
         self._light += 128  # halfway to white
