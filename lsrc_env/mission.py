@@ -331,11 +331,24 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
     return out
 
 
+def results_record(out: dict) -> dict:
+    """What ``results.json`` holds: enough to rerun and to compare runs. The seed, the
+    resolved environment and mission configs, the mission rover, the targets in visiting
+    order [m], and one object per planner run (:class:`RunResult`)."""
+    import lsrc_env
+
+    core = out["env"].core
+    return {"lsrc_env_version": lsrc_env.__version__, "seed": int(out["seed"]),
+            "rover": out["rover"], "targets_xy": np.asarray(out["targets_xy"]).tolist(),
+            "config": core.cfg.model_dump(mode="json"),
+            "mission": out["mission"].model_dump(mode="json"),
+            "runs": [asdict(r) for r in out["results"]]}
+
+
 def write_outputs(out: dict, out_dir: Path, figures: bool = True) -> None:
     """results.json, the scout measurement log and (optionally) the figures."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out_dir / "results.json",
-                      json.dumps([asdict(r) for r in out["results"]], indent=2) + "\n")
+    atomic_write_text(out_dir / "results.json", json.dumps(results_record(out), indent=2) + "\n")
     steps = out["env"].core.footstep_log().table()
     write_scout_log(out_dir / "measurements.csv", np.column_stack([steps["x_m"], steps["y_m"]]),
                     slope_from_alpha(steps["alpha_ncm3"], SPIRIT_TOE.area_cm2), r2=steps["r2"],

@@ -48,7 +48,16 @@ def test_targets_are_the_crust_patches_the_scout_flagged(mission):
 
 def test_results_json_and_measurement_log(mission):
     out, out_dir = mission
-    rows = json.loads((out_dir / "results.json").read_text())
+    record = json.loads((out_dir / "results.json").read_text())
+    # Enough to rerun it: the seed, the resolved configs, the targets.
+    assert record["seed"] == out["seed"] and record["rover"] == "rover_0"
+    np.testing.assert_allclose(record["targets_xy"], out["targets_xy"])
+    from lsrc_env.config import config_from_dict
+    from lsrc_env.mission import mission_config_from_dict
+
+    assert config_from_dict(record["config"]) == out["env"].core.cfg
+    assert mission_config_from_dict(record["mission"]) == out["mission"]
+    rows = record["runs"]
     keys = {"planner", "rover", "goals_reached", "goals_total", "stuck", "time_s",
             "path_length_m", "max_slip"}
     assert [r["planner"] for r in rows] == ["naive", "potential_field"]
