@@ -37,9 +37,12 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
+
+from lsrc_env.errors import check_memory
 
 #: Top-level sections a config file may hold for the applications (not the environment).
 APP_SECTIONS = ("mission",)
@@ -188,12 +191,25 @@ class ScoutConfig(_Strict):
         return (sigma if self.position_noise_m is None else self.position_noise_m), tau
 
 
+#: The heaviest payload a rover may carry [kg]: a hundred times the paper's heaviest (100 kg).
+#: The risk models' arithmetic overflows far above it (1e300 kg), and no rover of the
+#: presets carries a tenth of it.
+MAX_PAYLOAD_KG = 10_000.0
+
+
 class RoverConfig(_Strict):
     """One rover; ``type`` picks the locomotion model of ``lsrc_env.risk``."""
 
     type: RoverType = "wheeled"
     payload_kg: NonNeg = 0.0
     start_xy: XY | None = None
+
+    @field_validator("payload_kg")
+    @classmethod
+    def _payload_at_most(cls, v: float) -> float:
+        if v > MAX_PAYLOAD_KG:
+            raise ValueError(f"must be at most {MAX_PAYLOAD_KG:g} kg")
+        return v
 
 
 class RiskConfig(_Strict):
@@ -274,8 +290,77 @@ class TruthConfig(_Strict):
     model: Literal["terramechanics", "risk_model"] = "terramechanics"
 
 
+#: Memory of an episode per cell [bytes], with a margin over the measured peak (reset and
+#: steps, 1-8 rovers): 370 per map cell, 195 per cell of a paper scenario's true field, and
+#: for the procedural generator about 64 per cell of each Gaussian random field's FFT torus.
+_MAP_CELL_BYTES = 512
+_FIELD_CELL_BYTES = 256
+_TORUS_CELL_BYTES = 96
+
+
+def _field_size_m(scenario: ScenarioConfig) -> tuple[float, float]:
+    """``(width, height)`` [m] of the field a scenario config builds."""
+    if scenario.name == "procedural":
+        return scenario.procedural.width_m, scenario.procedural.height_m
+    xmin, xmax, ymin, ymax = _scenario_extent(scenario.name)
+    return xmax - xmin, ymax - ymin
+
+
+_EXTENTS: dict[str, tuple[float, float, float, float]] = {}
+
+
+def _scenario_extent(name: str) -> tuple[float, float, float, float]:
+    """A registered scenario's extent [m], from one build at its default resolution (the
+    builders alone know their testbeds' sizes; ~50 ms, once per process)."""
+    if name not in _EXTENTS:
+        from lsrc_env.terrain.scenarios import make_scenario
+
+        _EXTENTS[name] = make_scenario(name).extent
+    return _EXTENTS[name]
+
+
+def _field_resolution_m(scenario: ScenarioConfig) -> float:
+    from lsrc_env.terrain.scenarios import SCENARIOS
+
+    return scenario.resolution_m or SCENARIOS[scenario.name].default_resolution_m
+
+
+def _check_field_memory(scenario: ScenarioConfig) -> None:
+    """Refuse a true field (and, for the procedural generator, its FFT tori) that would not
+    fit in the memory limit, before anything is built."""
+    width, height = _field_size_m(scenario)
+    res = _field_resolution_m(scenario)
+    nx, ny = width / res, height / res
+    knob = "use a larger scenario.resolution_m"
+    if scenario.name == "procedural":
+        knob += " or a smaller scenario.procedural.width_m / height_m"
+    check_memory(nx * ny * _FIELD_CELL_BYTES,
+                 f"the true field of {nx:.3g} x {ny:.3g} cells ({width:g} m x {height:g} m at "
+                 f"{res:g} m)", knob)
+    if scenario.name != "procedural":
+        return
+    from lsrc_env.terrain import procedural as P
+
+    pc = scenario.procedural
+    # The generator pads each random field by _PAD_LENGTH_SCALES of its length scale; the
+    # relief layer has its own, longer one.
+    scales = [pc.length_scale_m] + ([P.Elevation().length_scale_m] if pc.elevation else [])
+    pad = P._PAD_LENGTH_SCALES * max(scales) / res
+    torus = max(nx + pad, 2 * pad) * max(ny + pad, 2 * pad)
+    check_memory(torus * _TORUS_CELL_BYTES,
+                 f"the procedural field's FFT torus of {torus:.3g} cells (length scale "
+                 f"{max(scales):g} m at {res:g} m cells)",
+                 "use a smaller scenario.procedural.length_scale_m or a larger "
+                 "scenario.resolution_m")
+
+
 class EnvConfig(_Strict):
-    """Everything an episode needs: field, agents, mapping, risk, science, rewards, limits."""
+    """Everything an episode needs: field, agents, mapping, risk, science, rewards, limits.
+
+    Validation also refuses a field or map grid whose memory estimate exceeds the limit of
+    :func:`lsrc_env.errors.check_memory` (``map.resolution_m: 1e-4``, a 100 km procedural
+    field), naming the size and the key to change.
+    """
 
     scenario: ScenarioConfig = ScenarioConfig()
     map: MapConfig = MapConfig()
@@ -293,6 +378,25 @@ class EnvConfig(_Strict):
         if not self.scouts and not self.rovers:
             raise ValueError("at least one scout or one rover is needed")
         return self
+
+    @field_validator("scenario")
+    @classmethod
+    def _field_fits_in_memory(cls, v: ScenarioConfig) -> ScenarioConfig:
+        _check_field_memory(v)
+        return v
+
+    @field_validator("map")
+    @classmethod
+    def _map_fits_in_memory(cls, v: MapConfig, info: ValidationInfo) -> MapConfig:
+        scenario = info.data.get("scenario")  # absent when the scenario itself is invalid
+        if scenario is not None:
+            width, height = _field_size_m(scenario)
+            nx, ny = width / v.resolution_m, height / v.resolution_m
+            check_memory(max(nx, 1.0) * max(ny, 1.0) * _MAP_CELL_BYTES,
+                         f"the map grid of {nx:.3g} x {ny:.3g} cells ({width:g} m x "
+                         f"{height:g} m at {v.resolution_m:g} m)",
+                         "use a larger map.resolution_m")
+        return v
 
 
 def format_errors(err: ValidationError, source: str, root: type[BaseModel],

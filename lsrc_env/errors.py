@@ -1,8 +1,28 @@
-"""Error types shared by the readers of files (traces, logs, maps)."""
+"""Error types shared by the readers of files (traces, logs, maps) and the memory guard.
+
+- :class:`FileFormatError`: a file that cannot be read (names the file, the line, the problem).
+- :class:`TooLargeError` and :func:`check_memory`: a request whose memory estimate exceeds
+  the limit is refused *before* anything is allocated, naming the size and the setting that
+  makes it large (``--resolution``, ``map.resolution_m``, ...). The limit is
+  :data:`DEFAULT_MEMORY_LIMIT_GIB`, or the environment variable :data:`MEMORY_LIMIT_ENV`
+  (GiB) where it is set.
+"""
 
 from __future__ import annotations
 
+import math
 import os
+
+__all__ = ["DEFAULT_MEMORY_LIMIT_GIB", "MEMORY_LIMIT_ENV", "FileFormatError", "TooLargeError",
+           "check_memory", "clip_text", "format_bytes", "memory_limit_bytes"]
+
+#: Environment variable that sets the memory limit of one request, in GiB.
+MEMORY_LIMIT_ENV = "LSRC_MEMORY_LIMIT_GIB"
+#: The limit where the variable is unset: a few maps of millions of cells, far above any
+#: shipped scenario (White Sands at 0.1 m needs ~10 MB), and below a laptop's memory.
+DEFAULT_MEMORY_LIMIT_GIB = 4.0
+
+_GIB = 1024**3
 
 
 class FileFormatError(ValueError):
@@ -20,3 +40,70 @@ class FileFormatError(ValueError):
         self.path = str(path)
         self.line = line
         self.problem = problem
+
+
+def clip_text(text: str, limit: int = 60) -> str:
+    """``repr(text)`` cut to ``limit`` characters, so a message quoting a field of a file (a
+    100,000-character one, say) stays one short line."""
+    shown = repr(text)
+    return shown if len(shown) <= limit else shown[: limit - 3] + "..."
+
+
+class TooLargeError(ValueError):
+    """A request refused because its memory estimate exceeds the limit.
+
+    Attributes:
+        nbytes: the estimate [bytes]. limit: the limit it exceeds [bytes].
+    """
+
+    def __init__(self, message: str, nbytes: float, limit: float):
+        super().__init__(message)
+        self.nbytes = nbytes
+        self.limit = limit
+
+
+def format_bytes(nbytes: float) -> str:
+    """A size for a message: ``'11.2 GiB'``, ``'3.0 TiB'``, ``'640 MiB'``."""
+    if not math.isfinite(nbytes):
+        return "an unbounded amount"
+    for unit, size in (("PiB", 1024**5), ("TiB", 1024**4), ("GiB", _GIB)):
+        if nbytes >= size:
+            return f"{nbytes / size:.1f} {unit}"
+    return f"{nbytes / 1024**2:.0f} MiB"
+
+
+def memory_limit_bytes() -> float:
+    """The memory one request may ask for [bytes] (:data:`MEMORY_LIMIT_ENV`, else the default).
+
+    Raises:
+        ValueError: the variable is set but is not a positive number of GiB.
+    """
+    text = os.environ.get(MEMORY_LIMIT_ENV)
+    if text is None or not text.strip():
+        return DEFAULT_MEMORY_LIMIT_GIB * _GIB
+    try:
+        gib = float(text)
+    except ValueError:
+        gib = math.nan
+    if not (math.isfinite(gib) and gib > 0):
+        raise ValueError(f"{MEMORY_LIMIT_ENV} must be a positive number of GiB, got {text!r}")
+    return gib * _GIB
+
+
+def check_memory(nbytes: float, what: str, knob: str) -> None:
+    """Refuse a request whose memory estimate exceeds :func:`memory_limit_bytes`.
+
+    Args:
+        nbytes: the estimate [bytes] (may be inf: sizes computed in floats).
+        what: what would be allocated, e.g. ``"the map grid of 1.5e+09 cells"``.
+        knob: what to change, e.g. ``"use a coarser --resolution"``.
+
+    Raises:
+        TooLargeError: ``"<what> is too large: it would need 11.2 GiB of memory (limit
+            4.0 GiB, set by LSRC_MEMORY_LIMIT_GIB); <knob>"``.
+    """
+    limit = memory_limit_bytes()
+    if not nbytes <= limit:  # also NaN and inf
+        raise TooLargeError(f"{what} is too large: it would need {format_bytes(nbytes)} of "
+                            f"memory (limit {format_bytes(limit)}, set by {MEMORY_LIMIT_ENV}); "
+                            f"{knob}", nbytes, limit)

@@ -26,6 +26,7 @@ import copy
 import json
 import math
 import os
+import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -39,16 +40,19 @@ from tqdm.auto import tqdm
 from lsrc_env.baselines.boustrophedon import BoustrophedonScout, boustrophedon_scout
 from lsrc_env.baselines.planned_rover import PlannedRover
 from lsrc_env.config import (
+    ConfigError,
     EnvConfig,
     PlannerName,
     Pos,
     StrictModel,
     config_from_dict,
+    find_config,
     load_sections,
     validate,
 )
-from lsrc_env.fileio import atomic_write_text
-from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M
+from lsrc_env.errors import check_memory
+from lsrc_env.fileio import atomic_write_text, check_distinct, staged_outputs
+from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 from lsrc_env.science import select_targets
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
 from lsrc_env.sensing.estimator import slope_from_alpha
@@ -81,17 +85,40 @@ class MissionConfig(StrictModel):
     def check_against(self, env: EnvConfig, extent: tuple[float, float, float, float] | None
                       = None) -> None:
         """Raise ValueError if the settings do not fit ``env`` (its rovers; the field
-        ``extent`` [m] if known)."""
+        ``extent`` [m] if known: the scouting region must lie on the field, and its lanes
+        must fit in the memory limit)."""
         if not env.scouts or not env.rovers:
             raise ValueError("a mission needs at least one scout and one rover in the config")
         if self.rover_index >= len(env.rovers):
             raise ValueError(f"mission.rover_index {self.rover_index} names no rover (the "
-                             f"config has {len(env.rovers)})")
-        if extent is not None and self.scout_region is not None:
+                             f"config has {len(env.rovers)}: 0..{len(env.rovers) - 1})")
+        if extent is None:
+            return
+        field = _extent_text(extent)
+        if self.scout_region is not None:
             xmin, xmax, ymin, ymax = self.scout_region
-            if xmax <= extent[0] or xmin >= extent[1] or ymax <= extent[2] or ymin >= extent[3]:
-                raise ValueError(f"mission.scout_region {self.scout_region} lies outside the "
-                                 f"field {[round(v, 6) for v in extent]}")
+            # The extent comes from cell arithmetic (10.000000000000002): a micrometre of slack.
+            tol = 1e-6
+            if (xmin < extent[0] - tol or xmax > extent[1] + tol or ymin < extent[2] - tol
+                    or ymax > extent[3] + tol):
+                raise ValueError(f"mission.scout_region {_extent_text(self.scout_region)} "
+                                 f"must lie on the field {field} (the scout measures only "
+                                 "there)")
+        region = inset_region(extent, self.scout_region)
+        lanes = (region[1] - region[0]) / self.lane_spacing_m + 1
+        check_memory(lanes * _LANE_BYTES, f"a boustrophedon of {lanes:.3g} lanes over "
+                     f"{region[1] - region[0]:g} m", "use a larger mission.lane_spacing_m")
+
+
+#: Memory of one boustrophedon lane while its waypoints are built [bytes] (two Python
+#: tuples of floats, then two rows of an array).
+_LANE_BYTES = 256
+
+
+def _extent_text(extent) -> str:
+    """``[0, 10, 0, 15]``: an extent as a user writes it, without the float dust of cell
+    arithmetic (``10.000000000000002``) or numpy reprs (``np.float64(10.0)``)."""
+    return "[" + ", ".join(f"{float(v):.6g}" for v in extent) + "]"
 
 
 def mission_config_from_dict(data: dict | None, source: str = "<dict>") -> MissionConfig:
@@ -111,6 +138,7 @@ def load_mission(config: EnvConfig | str | os.PathLike | dict | None,
         mission: mission settings that replace the file's section.
     """
     section: Any = None
+    source = "<dict>"
     if config is None:
         env = config_from_dict({})
     elif isinstance(config, EnvConfig):
@@ -125,9 +153,15 @@ def load_mission(config: EnvConfig | str | os.PathLike | dict | None,
         section = apps.get("mission")
     if isinstance(mission, MissionConfig):
         cfg = mission
+    elif mission is not None:
+        cfg = mission_config_from_dict(mission)
     else:
-        cfg = mission_config_from_dict(mission if mission is not None else section)
-    cfg.check_against(env)
+        cfg = mission_config_from_dict(section, source=source if section is not None
+                                       else "<dict>")
+    try:
+        cfg.check_against(env)
+    except ValueError as err:
+        raise ConfigError(f"invalid configuration {source}: {err}") from None
     return env, cfg
 
 
@@ -202,17 +236,49 @@ def scout_phase(env: ScoutRoverParallelEnv, mission: MissionConfig,
     return agent
 
 
+class MissionError(ValueError):
+    """A mission that cannot be run as configured (the message says why and what to change)."""
+
+
+class NoTargetError(MissionError):
+    """No science target could be chosen on ground the rover may enter."""
+
+
 def rover_run(env: ScoutRoverParallelEnv, rover: str, planner: str, goals: np.ndarray,
               time_limit_s: float, progress: bool = True) -> tuple[RunResult, PlannedRover]:
-    """Plan on the estimated maps and drive the rover in the env until done or out of time."""
+    """Plan on the estimated maps and drive the rover in the env until done or out of time.
+
+    Raises:
+        MissionError: the rover is not active in ``env`` (immobilised, done, or the episode
+            is over), or ``time_limit_s`` leaves it no step.
+        ValueError: ``goals`` is not a finite (k >= 1, 2) array, ``time_limit_s`` is not a
+            finite number > 0, an unknown rover or planner.
+    """
     core = env.core
+    if rover not in core.rover_names:
+        raise ValueError(f"unknown rover {rover!r}; rovers are {core.rover_names}")
+    goals = np.asarray(goals, dtype=float)
+    if goals.ndim != 2 or goals.shape[1] != 2 or len(goals) == 0 or not np.all(
+            np.isfinite(goals)):
+        raise ValueError(f"goals must be a finite (k >= 1, 2) array of positions [m], got "
+                         f"shape {goals.shape}" + ("" if goals.ndim != 2 or not goals.size
+                                                   else " with NaN or inf"))
+    if isinstance(time_limit_s, bool) or not (isinstance(time_limit_s, int | float | np.number)
+                                              and math.isfinite(time_limit_s)
+                                              and time_limit_s > 0):
+        raise ValueError(f"time_limit_s must be a finite number of seconds > 0, got "
+                         f"{time_limit_s!r}")
+    steps = int(math.ceil(time_limit_s / core.cfg.limits.dt_s))
+    if rover not in env.agents:
+        raise MissionError(f"{rover} is not active (immobilised, at its goals, or the episode "
+                           f"ended at cycle {core.cycle} of limits.max_cycles = "
+                           f"{core.cfg.limits.max_cycles}): nothing to run")
     i = core.rover_names.index(rover)
     model = core.rover_models[i]
     agent = PlannedRover(planner, goals, model.nominal_speed_mps,
                          max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s)
     obs = {a: core.observe(a) for a in env.agents}
     t0 = core.t_s
-    steps = int(math.ceil(time_limit_s / core.cfg.limits.dt_s))
     bar = tqdm(total=steps, desc=f"rover ({planner})", unit="step", disable=not progress,
                leave=False)
     infos: dict = {}
@@ -240,10 +306,6 @@ def rover_run(env: ScoutRoverParallelEnv, rover: str, planner: str, goals: np.nd
     ), agent
 
 
-class NoTargetError(RuntimeError):
-    """No science target could be chosen on ground the rover may enter."""
-
-
 def scouted_episode(config: EnvConfig | str | dict | None, seed: int, progress: bool = True,
                     mission: MissionConfig | dict | None = None
                     ) -> tuple[ScoutRoverParallelEnv, str, np.ndarray, float]:
@@ -262,8 +324,10 @@ def scouted_episode(config: EnvConfig | str | dict | None, seed: int, progress: 
         and the simulated time left in the episode [s].
 
     Raises:
-        ValueError: the config has no scout or no rover.
+        ValueError: the config has no scout or no rover, or the mission settings do not fit
+            the field.
         NoTargetError: no science target on ground the rover may enter.
+        MissionError: scouting used the whole episode (no time left for the rover).
     """
     env_cfg, mission = load_mission(config, mission)
     env = ScoutRoverParallelEnv(config=env_cfg)
@@ -273,11 +337,20 @@ def scouted_episode(config: EnvConfig | str | dict | None, seed: int, progress: 
     mission.check_against(cfg, core.extent)
     scout_phase(env, mission, progress=progress)
     rover = core.rover_names[mission.rover_index]
+    left_s = (cfg.limits.max_cycles - core.cycle) * cfg.limits.dt_s
+    if left_s <= 0 or rover not in env.agents:
+        raise MissionError(f"scouting used the whole episode ({core.cycle} of "
+                           f"limits.max_cycles = {cfg.limits.max_cycles} cycles): no time left "
+                           "for the rover; raise limits.max_cycles or give the scout a "
+                           "smaller budget or scout_region")
     targets = choose_targets(env, rover)
     if len(targets) == 0:
-        raise NoTargetError("no science target could be chosen on ground the rover may enter")
+        raise NoTargetError(f"no science target could be chosen on ground the rover may "
+                            f"enter (measured, {cfg.science.clearance_m:g} m from any "
+                            f"obstacle) after {core.mapper.n_measurements} footsteps; give "
+                            "the scout a larger budget_m, or set science.targets_xy")
     core.set_goals(rover, targets)
-    return env, rover, targets, (cfg.limits.max_cycles - core.cycle) * cfg.limits.dt_s
+    return env, rover, targets, left_s
 
 
 def format_table(results: list[RunResult]) -> str:
@@ -327,7 +400,8 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
            "rover": rover, "mission": mission, "runs": runs, "agents": agents,
            "wall_time_s": time.perf_counter() - t_start}
     if out_dir is not None:
-        write_outputs(out, Path(out_dir), figures=figures)
+        inputs = (find_config(config),) if isinstance(config, str | os.PathLike) else ()
+        write_outputs(out, Path(out_dir), figures=figures, inputs=inputs)
     return out
 
 
@@ -345,15 +419,32 @@ def results_record(out: dict) -> dict:
             "runs": [asdict(r) for r in out["results"]]}
 
 
-def write_outputs(out: dict, out_dir: Path, figures: bool = True) -> None:
-    """results.json, the scout measurement log and (optionally) the figures."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out_dir / "results.json", json.dumps(results_record(out), indent=2) + "\n")
-    steps = out["env"].core.footstep_log().table()
-    write_scout_log(out_dir / "measurements.csv", np.column_stack([steps["x_m"], steps["y_m"]]),
-                    slope_from_alpha(steps["alpha_ncm3"], SPIRIT_TOE.area_cm2), r2=steps["r2"],
-                    unix_time_s=steps["t_s"])
-    if figures:
-        from lsrc_env.mission_plots import save_mission_figures
+def write_outputs(out: dict, out_dir: Path, figures: bool = True,
+                  inputs: tuple[str | os.PathLike, ...] = ()) -> None:
+    """results.json, the scout measurement log and (optionally) the figures, all together or
+    none: they are made in a work folder inside ``out_dir`` and renamed into place only when
+    every one is complete (an existing earlier result stays as it was on a failure).
 
-        save_mission_figures(out, out_dir)
+    Raises:
+        ValueError: an output would overwrite one of ``inputs`` (the config file).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".mission.") as work_dir:
+        work = Path(work_dir)
+        atomic_write_text(work / "results.json",
+                          json.dumps(results_record(out), indent=2) + "\n")
+        steps = out["env"].core.footstep_log().table()
+        write_scout_log(work / "measurements.csv",
+                        np.column_stack([steps["x_m"], steps["y_m"]]),
+                        slope_from_alpha(steps["alpha_ncm3"], SPIRIT_TOE.area_cm2),
+                        r2=steps["r2"], unix_time_s=steps["t_s"])
+        names = ["results.json", "measurements.csv"]
+        if figures:
+            from lsrc_env.mission_plots import save_mission_figures
+
+            names += [p.name for p in save_mission_figures(out, work)]
+        dests = [out_dir / name for name in names]
+        check_distinct(dests, inputs)
+        with staged_outputs(*dests) as staged:
+            for name, tmp in zip(names, staged):
+                os.replace(work / name, tmp)

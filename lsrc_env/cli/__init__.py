@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 from lsrc_env.cli import bench, estimate, evaluate, mission, record, risk, science, sweep
 from lsrc_env.cli import map as map_command
-from lsrc_env.cli._args import CLIError, integer_at_least
+from lsrc_env.cli._args import CLIError, Parser, integer_at_least
 
 __all__ = ["CLIError", "build_parser", "integer_at_least", "main"]
 
@@ -34,7 +34,7 @@ COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, benc
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``lsrc`` argument parser with every sub-command."""
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="lsrc", description="Scout-rover cooperation on regolith fields: sensing, maps, "
                                  "risk, science targets, missions and benchmarks. "
                                  "'lsrc COMMAND --help' describes each command.")
@@ -61,7 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except FileNotFoundError as err:
-        msg = f"no such file: {err.filename}"
+        msg = f"no such file: {err.filename}" if err.filename else str(err)
     except (CLIError, ValueError, OSError) as err:
         msg = str(err)
     print(f"lsrc {args.command}: error: {msg}", file=sys.stderr)

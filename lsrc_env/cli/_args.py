@@ -8,17 +8,40 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CLIError", "cell_area_m2", "integer_at_least", "names", "non_negative", "number",
-           "out_path", "positive", "read_strength_map", "save_npz"]
+from lsrc_env.errors import check_memory
+
+__all__ = ["GRID_COMMAND_BYTES_PER_CELL", "CLIError", "Parser", "cell_area_m2",
+           "check_finite", "integer_at_least", "names", "non_negative", "number", "out_path",
+           "payload", "positive", "read_strength_map", "save_npz"]
+
+#: Memory a command needs per map cell besides the GP, for its maps and figure [bytes].
+#: Measured (peak RSS above the imports, 1000 x 1000 cells): lsrc map 270, risk 210,
+#: science 140, sweep 105.
+GRID_COMMAND_BYTES_PER_CELL = 320
 
 
 class CLIError(Exception):
     """A user-facing error: printed without a traceback."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, reading every negative number as a value, not an option.
+
+    argparse takes ``-1e3`` (scientific notation) or ``-inf`` for an option because its
+    negative-number pattern knows only ``-12`` and ``-1.5``: ``--extent -1e3 1e3 -1e3 1e3``
+    would fail with "expected 4 arguments". No ``lsrc`` option looks like a number.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
 def number(name: str, allowed: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
@@ -33,6 +56,14 @@ def number(name: str, allowed: str, ok: Callable[[float], bool]) -> Callable[[st
         return value
 
     return parse
+
+
+def payload(name: str) -> Callable[[str], float]:
+    """argparse type: a payload in kg, 0 ... :data:`lsrc_env.config.MAX_PAYLOAD_KG`."""
+    from lsrc_env.config import MAX_PAYLOAD_KG
+
+    return number(name, f"a number of kg in [0, {MAX_PAYLOAD_KG:g}]",
+                  lambda v: 0 <= v <= MAX_PAYLOAD_KG)
 
 
 def positive(name: str) -> Callable[[str], float]:
@@ -82,11 +113,16 @@ def read_strength_map(path: Path) -> dict[str, np.ndarray]:
     """``x``, ``y``, ``mean``, ``std`` and, if present, ``fitness`` of a strength-map npz.
 
     Any npz with these keys works (``lsrc map`` writes them): ``mean`` finite [N/cm³],
-    ``std`` finite and >= 0 [N/cm³], ``fitness`` in [0, 1].
+    ``std`` finite and >= 0 [N/cm³], ``fitness`` in [0, 1]. A map the command could not
+    process within the memory limit (:data:`GRID_COMMAND_BYTES_PER_CELL`) is refused.
     """
     from lsrc_env.mapping.maps import MapFileError, read_map_arrays
 
     arrays = read_map_arrays(path, ("mean", "std"), ("fitness",))
+    nx, ny = arrays["x"].size, arrays["y"].size
+    check_memory(float(nx) * ny * GRID_COMMAND_BYTES_PER_CELL,
+                 f"processing the {nx} x {ny}-cell map {path}",
+                 "make the map with a coarser lsrc map --resolution")
     checks = {"mean": ("finite", np.isfinite(arrays["mean"])),
               "std": ("finite and >= 0", arrays["std"] >= 0)}
     if "fitness" in arrays:
@@ -95,6 +131,15 @@ def read_strength_map(path: Path) -> dict[str, np.ndarray]:
         if not np.all(ok):
             raise MapFileError(f"{path}: key {key!r} must be {allowed} everywhere")
     return arrays
+
+
+def check_finite(arrays: dict[str, np.ndarray], cause: str) -> None:
+    """Raise CLIError if an output array holds NaN or ±inf (``cause`` says which input made
+    it so), so that no output file ever holds them."""
+    bad = [k for k, v in arrays.items()
+           if np.asarray(v).dtype.kind in "fc" and not np.all(np.isfinite(v))]
+    if bad:
+        raise CLIError(f"the results {', '.join(bad)} are not finite: {cause}")
 
 
 def cell_area_m2(x_m: np.ndarray, y_m: np.ndarray) -> float:

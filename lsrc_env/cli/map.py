@@ -9,15 +9,17 @@ from pathlib import Path
 import numpy as np
 
 from lsrc_env.cli._args import (
+    GRID_COMMAND_BYTES_PER_CELL,
     CLIError,
+    check_finite,
     integer_at_least,
     out_path,
     positive,
 )
-from lsrc_env.fileio import staged_outputs
+from lsrc_env.errors import check_memory
+from lsrc_env.fileio import check_distinct, staged_outputs
 
-#: Largest GP problem ``lsrc map`` builds: measurements × grid cells.
-MAX_GP_ENTRIES = 50_000_000
+_SIZE_KNOB = "use a coarser --resolution or a smaller --extent"
 
 
 def add_parser(sub) -> None:
@@ -61,12 +63,16 @@ def _map_extent(extent: list[float] | None, bbox: tuple[float, float, float, flo
     """
     if extent is not None:
         xmin, xmax, ymin, ymax = extent
-        if not (all(math.isfinite(v) for v in extent) and xmin < xmax and ymin < ymax):
+        if not (all(math.isfinite(v) for v in extent) and xmin < xmax and ymin < ymax
+                and math.isfinite(xmax - xmin) and math.isfinite(ymax - ymin)):
             raise CLIError(f"--extent needs finite XMIN < XMAX and YMIN < YMAX, got "
                            f"{' '.join(f'{v:g}' for v in extent)}")
         return xmin, xmax, ymin, ymax
     out = []
-    for lo, hi in (bbox[:2], bbox[2:]):
+    for name, (lo, hi) in (("x", bbox[:2]), ("y", bbox[2:])):
+        if not math.isfinite(hi - lo):  # the footsteps span more than a float can hold
+            raise CLIError(f"the footsteps' {name} span {lo:g}..{hi:g} m, too wide for a map; "
+                           "give the region to map with --extent")
         if hi - lo < resolution_m:
             mid = 0.5 * (lo + hi)
             lo, hi = mid - 1.5 * resolution_m, mid + 1.5 * resolution_m
@@ -78,10 +84,12 @@ def cmd_map(args: argparse.Namespace) -> int:
     """Krige a measurement log into MAP.npz (x, y, mean, std[, fitness], gp_* settings) and
     MAP.png; optionally with R²-weighted footstep noise and fitted GP hyperparameters."""
     from lsrc_env.mapping.hyperparameters import MAX_FIT_POINTS, fit_hyperparameters
-    from lsrc_env.mapping.maps import MapGrid, StrengthMapper, r2_noise_scale
+    from lsrc_env.mapping.maps import MapGrid, StrengthMapper, mapper_bytes, r2_noise_scale
     from lsrc_env.mapping.plots import save_map_figure
     from lsrc_env.sensing.logs import read_measurement_log
 
+    png = args.out.with_suffix(".png")
+    check_distinct((args.out, png), (args.log,))
     log = read_measurement_log(args.log, toe_area_cm2=args.toe_area_cm2)
     if args.noise_from_r2 and not log.has_r2:
         raise CLIError(f"--noise-from-r2 needs R^2 values; {args.log} has none")
@@ -89,14 +97,20 @@ def cmd_map(args: argparse.Namespace) -> int:
         raise CLIError(f"--fit-hyperparameters needs at least 2 measurements; {args.log} has "
                        f"{len(log)}")
     xmin, xmax, ymin, ymax = _map_extent(args.extent, log.bounding_box(), args.resolution)
-    # Checked before the grid exists: building a too-large grid is already the problem.
-    nx, ny = (max(1, round(width / args.resolution)) for width in (xmax - xmin, ymax - ymin))
-    if nx * ny * len(log) > MAX_GP_ENTRIES:
-        raise CLIError(f"{nx} x {ny} cells for {len(log)} measurements is too large (cells x "
-                       f"measurements > {MAX_GP_ENTRIES:.0e}); use a coarser --resolution or "
-                       "a smaller --extent")
+    # Checked before the grid exists: building a too-large grid is already the problem. The
+    # cell counts in floats first: a tiny --resolution over a wide extent overflows an int.
+    cells_x, cells_y = ((xmax - xmin) / args.resolution, (ymax - ymin) / args.resolution)
+    check_memory(max(cells_x, 1.0) * max(cells_y, 1.0) * GRID_COMMAND_BYTES_PER_CELL,
+                 f"a map of {cells_x:.3g} x {cells_y:.3g} cells", _SIZE_KNOB)
+    nx, ny = max(1, round(cells_x)), max(1, round(cells_y))
+    check_memory(mapper_bytes(nx, ny, len(log)) + nx * ny * GRID_COMMAND_BYTES_PER_CELL,
+                 f"a {nx} x {ny}-cell map of {len(log)} measurements", _SIZE_KNOB)
     grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, args.resolution)
-    prior = float(np.mean(log.alpha_ncm3)) if args.prior_mean is None else args.prior_mean
+    with np.errstate(over="ignore"):  # an overflowing mean is refused just below
+        prior = float(np.mean(log.alpha_ncm3)) if args.prior_mean is None else args.prior_mean
+    if not math.isfinite(prior):  # finite strengths whose sum overflows
+        raise CLIError(f"the mean strength of {args.log} overflows (strengths up to "
+                       f"{np.max(log.alpha_ncm3):g} N/cm^3); give --prior-mean")
     fit = None
     if args.fit_hyperparameters:
         # Fitted before the maps are built: StrengthMapper.fit_hyperparameters would build
@@ -111,7 +125,9 @@ def cmd_map(args: argparse.Namespace) -> int:
     else:
         mapper = StrengthMapper(grid, prior_mean=prior, noise_from_r2=args.noise_from_r2)
     mapper.add_measurements(log.xy_m, log.alpha_ncm3, log.r2)
-    png = args.out.with_suffix(".png")
+    check_finite({"mean": mapper.mean_map(), "std": mapper.std_map()},
+                 f"the strengths of {args.log} ({np.min(log.alpha_ncm3):g}.."
+                 f"{np.max(log.alpha_ncm3):g} N/cm^3) are too large to map")
     with staged_outputs(args.out, png) as (npz_tmp, png_tmp):
         mapper.save_npz(npz_tmp)
         save_map_figure(png_tmp, grid.x_m, grid.y_m, mapper.mean_map(), mapper.std_map(),

@@ -9,13 +9,14 @@ import numpy as np
 
 from lsrc_env.cli._args import (
     cell_area_m2,
-    non_negative,
+    check_finite,
     number,
     out_path,
+    payload,
     read_strength_map,
     save_npz,
 )
-from lsrc_env.fileio import staged_outputs
+from lsrc_env.fileio import check_distinct, staged_outputs
 
 
 def add_parser(sub) -> None:
@@ -25,7 +26,7 @@ def add_parser(sub) -> None:
     r = sub.add_parser("risk", help="a rover's traversal-risk maps from a strength map")
     r.add_argument("--map", required=True, type=Path, help="MAP.npz with x, y, mean, std")
     r.add_argument("--rover", required=True, choices=list(ROVER_PRESETS))
-    r.add_argument("--payload-kg", type=non_negative("--payload-kg"), default=0.0,
+    r.add_argument("--payload-kg", type=payload("--payload-kg"), default=0.0,
                    help="payload in kg (default 0)")
     r.add_argument("--threshold", default=0.5,
                    type=number("--threshold", "in [0, 1]", lambda v: 0 <= v <= 1),
@@ -40,6 +41,8 @@ def cmd_risk(args: argparse.Namespace) -> int:
     from lsrc_env.risk import get_rover, risk_maps
     from lsrc_env.risk.plots import save_risk_figure
 
+    png = args.out.with_suffix(".png")
+    check_distinct((args.out, png), (args.map,))
     m = read_strength_map(args.map)
     rover = get_rover(args.rover, args.payload_kg)
     risk = risk_maps(m["mean"], m["std"], rover, threshold=args.threshold)
@@ -50,7 +53,7 @@ def cmd_risk(args: argparse.Namespace) -> int:
               "critical_alpha_ncm3": np.array(risk.critical_alpha_ncm3)}
     if risk.torque_nm is not None:
         arrays["torque_nm"] = risk.torque_nm
-    png = args.out.with_suffix(".png")
+    check_finite(arrays, f"{args.rover} with a {args.payload_kg:g} kg payload")
     with staged_outputs(args.out, png) as (npz_tmp, png_tmp):
         save_npz(npz_tmp, arrays)
         save_risk_figure(png_tmp, m["x"], m["y"], risk,

@@ -14,7 +14,7 @@ from lsrc_env.cli._args import (
     read_strength_map,
     save_npz,
 )
-from lsrc_env.fileio import staged_outputs
+from lsrc_env.fileio import check_distinct, staged_outputs
 
 
 def add_parser(sub) -> None:
@@ -71,6 +71,9 @@ def cmd_science(args: argparse.Namespace) -> int:
     from lsrc_env.mapping.maps import MapFileError, read_map_arrays
     from lsrc_env.science import load_hypothesis_npz, science_reward, select_targets
 
+    png = args.out.with_suffix(".png")
+    check_distinct((args.out, png), [p for p in (args.map, args.hypothesis, args.risk)
+                                     if p is not None])
     m = read_strength_map(args.map)
     hypothesis = hypothesis_std = None
     if args.hypothesis is not None:
@@ -92,7 +95,6 @@ def cmd_science(args: argparse.Namespace) -> int:
               "target_reward": reward[iy, ix]}
     terms = ["information"] + (["fitness"] if "fitness" in m else []) + (
         ["discrepancy"] if hypothesis is not None else [])
-    png = args.out.with_suffix(".png")
     with staged_outputs(args.out, png) as (npz_tmp, png_tmp):
         save_npz(npz_tmp, arrays)
         _save_science_figure(png_tmp, m["x"], m["y"], reward, targets,

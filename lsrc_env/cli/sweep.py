@@ -11,12 +11,13 @@ import numpy as np
 
 from lsrc_env.cli._args import (
     cell_area_m2,
-    non_negative,
+    check_finite,
     number,
     out_path,
+    payload,
     read_strength_map,
 )
-from lsrc_env.fileio import staged_outputs
+from lsrc_env.fileio import check_distinct, staged_outputs
 
 
 def add_parser(sub) -> None:
@@ -27,7 +28,7 @@ def add_parser(sub) -> None:
     s.add_argument("--map", required=True, type=Path, help="MAP.npz with x, y, mean, std")
     s.add_argument("--rover", nargs="+", choices=list(ROVER_PRESETS),
                    default=["rhex", "wheeled"], help="rovers (default: rhex wheeled)")
-    s.add_argument("--payload-kg", nargs="+", type=non_negative("--payload-kg"),
+    s.add_argument("--payload-kg", nargs="+", type=payload("--payload-kg"),
                    default=[float(kg) for kg in range(0, 101, 10)],
                    help="payloads in kg (default 0 10 ... 100)")
     s.add_argument("--slip-threshold", default=None,
@@ -48,12 +49,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from lsrc_env.risk import get_rover, payload_sweep
     from lsrc_env.risk.plots import save_payload_sweep_figure
 
+    png = args.out.with_suffix(".png")
+    check_distinct((args.out, png), (args.map,))
     m = read_strength_map(args.map)
     payloads = np.unique(np.asarray(args.payload_kg, dtype=float))
     rovers = list(dict.fromkeys(args.rover))
     map_area_m2 = m["mean"].size * cell_area_m2(m["x"], m["y"])
     sweeps = {name: payload_sweep(m["mean"], name, payloads, slip_threshold=args.slip_threshold)
               for name in rovers}
+    check_finite({f"{name} risk area": fraction for name, (_, fraction) in sweeps.items()},
+                 f"payloads {payloads[0]:g}..{payloads[-1]:g} kg")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(SWEEP_COLUMNS)
@@ -62,7 +67,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             crit = get_rover(name, float(p)).critical_alpha_ncm3
             w.writerow([name, repr(float(p)), repr(crit), repr(float(f)),
                         repr(float(f) * map_area_m2)])
-    png = args.out.with_suffix(".png")
     rule = ("immobilised" if args.slip_threshold is None
             else f"immobilised or slip > {args.slip_threshold:g}")
     with staged_outputs(args.out, png) as (csv_tmp, png_tmp):

@@ -41,6 +41,12 @@ incrementally, the posterior mean for any prior mean m is ``m + w_y − m · w_1
 mean that changes with every measurement stays exact without revisiting old data; a fixed
 prior accumulates ``w_y − m · w_1`` alone.
 
+Memory. Every allocation that grows with the input is estimated before it is made
+(:func:`storage_bytes`, :func:`block_bytes`) and refused above the limit of
+:func:`lsrc_env.errors.check_memory`; a batch of m measurements is added in blocks whose
+working arrays stay under :data:`BLOCK_BYTES` (an unblocked update of m measurements holds an
+(n + m) × m × ny array: 5,000 footsteps on a 100-row grid would ask for 19 GiB).
+
 Uncertainty. :attr:`IncrementalGP.std` is the *latent* standard deviation (the uncertainty of
 the underlying field, white noise excluded). scikit-learn's ``predict(return_std=True)`` with a
 ``WhiteKernel`` in the kernel includes the noise variance, so its std never falls below √n
@@ -58,9 +64,11 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dtpsv
 from scipy.spatial.distance import cdist
 
+from lsrc_env.errors import check_memory
 from lsrc_env.mapping._kernels import gp_mean
 
-__all__ = ["IncrementalGP", "MIN_DIAG_FRACTION", "add_point", "diagonal_term"]
+__all__ = ["BLOCK_BYTES", "IncrementalGP", "MIN_DIAG_FRACTION", "add_point", "block_bytes",
+           "block_size", "diagonal_term", "storage_bytes"]
 
 MIN_DIAG_FRACTION = 1e-8
 """Floor on the diagonal term, as a fraction of ``signal_var``.
@@ -71,6 +79,62 @@ For any realistic noise (the paper's 0.2 against C = 5) the floor is inactive.
 """
 
 _INITIAL_CAPACITY = 64
+_FLOAT_BYTES = 8
+
+BLOCK_BYTES = 128 * 1024**2
+"""Working memory of one block of :meth:`IncrementalGP.add_batch` [bytes]: a larger batch
+is added in blocks of as many measurements as fit (the result is the same posterior)."""
+
+_KNOB = "use a coarser map grid (a larger resolution, a smaller extent) or fewer measurements"
+
+
+def storage_bytes(capacity: int, grid_cells: int, table_width: int) -> float:
+    """Memory an :class:`IncrementalGP` holds with room for ``capacity`` measurements [bytes].
+
+    Args:
+        capacity: measurement slots. grid_cells: G, the grid's points.
+        table_width: floats of kernel table per measurement: nx + ny on a tensor grid, G
+            otherwise.
+    """
+    per_measurement = 6 + table_width + 0.5 * (capacity + 1)  # x, y, values, L⁻¹y, ...; L
+    # The grid copy (2 G), mean weights (up to 2 G), variance, and the mean or std map read.
+    return float(_FLOAT_BYTES * (capacity * per_measurement + 6.0 * grid_cells))
+
+
+def block_bytes(n: int, m: int, grid_cells: int, ny: int | None) -> float:
+    """Working memory of one block update adding ``m`` measurements to ``n`` [bytes].
+
+    Args:
+        n: measurements already in the model. m: measurements in the block.
+        grid_cells: G. ny: grid rows on a tensor grid (None: another point set).
+
+    The arrays: K(X, new) and its two solves (3 n·m), the Schur block and its factor (2 m²),
+    the coefficients (3 (n + m)·m), the new rows of L⁻¹K(X, grid) and their square (2 m·G),
+    on a tensor grid the weighted factor table ((n + m)·m·ny), and for m > 1 the dense
+    factor of the triangular solves (n²).
+    """
+    n, m = float(n), float(m)
+    work = 3 * n * m + 2 * m * m + 3 * (n + m) * m + 2 * m * grid_cells
+    if ny is not None:
+        work += (n + m) * m * ny
+    if m > 1:
+        work += n * n
+    return _FLOAT_BYTES * work
+
+
+def block_size(n_total: int, grid_cells: int, ny: int | None) -> int:
+    """The most measurements one block of a batch update may add so that its working arrays
+    (:func:`block_bytes` without the dense factor, at the largest model of the batch,
+    ``n_total`` measurements) fit in :data:`BLOCK_BYTES`; at least 1."""
+    lo, hi = 1, max(int(n_total), 1)
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        dense = _FLOAT_BYTES * float(n_total - mid) ** 2
+        if block_bytes(n_total - mid, mid, grid_cells, ny) - dense <= BLOCK_BYTES:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
 
 
 def diagonal_term(noise_var: float | np.ndarray, signal_var: float) -> float | np.ndarray:
@@ -177,6 +241,7 @@ class IncrementalGP:
             raise ValueError(f"capacity must be a positive int, got {capacity!r}")
         if self._axes is not None:
             self._axes_xy = np.concatenate(self._axes)  # [x (nx) | y (ny)]
+        self._check_storage(int(capacity))
         self._allocate(int(capacity))
         self.reset()
 
@@ -184,6 +249,16 @@ class IncrementalGP:
     def _tables(self) -> tuple[str, ...]:
         """Names of the per-measurement arrays (one row or entry per measurement)."""
         return ("_x", "_y", "_noise", "_a_y", "_a_1", "_unit_kxg")
+
+    def _table_width(self) -> int:
+        return sum(a.size for a in self._axes) if self._axes is not None else self._grid.shape[0]
+
+    def _check_storage(self, capacity: int, extra_bytes: float = 0.0) -> None:
+        """Refuse storage for ``capacity`` measurements (plus ``extra_bytes`` of work) above
+        the memory limit, before anything is allocated."""
+        g = self._grid.shape[0]
+        check_memory(storage_bytes(capacity, g, self._table_width()) + extra_bytes,
+                     f"a GP map of {g} grid points with room for {capacity} measurements", _KNOB)
 
     def _allocate(self, capacity: int) -> None:
         self._x = np.empty((capacity, 2))
@@ -196,16 +271,18 @@ class IncrementalGP:
         self._a_1 = np.empty(capacity)  # L⁻¹ 1
         # K(x_i, grid) / C: on a tensor grid its factors [ex | ey] (K[iy, ix] = C·ey[iy]·ex[ix]),
         # else the row itself.
-        width = sum(a.size for a in self._axes) if self._axes is not None else self._grid.shape[0]
-        self._unit_kxg = np.empty((capacity, width))
+        self._unit_kxg = np.empty((capacity, self._table_width()))
 
     def _grow(self, needed: int) -> None:
         capacity = self._x.shape[0]
         if needed <= capacity:
             return
         n = self._n
+        new_capacity = max(2 * capacity, needed)
+        # The old buffers live until they are copied: both count.
+        self._check_storage(new_capacity, storage_bytes(capacity, 0, self._table_width()))
         old = {name: getattr(self, name) for name in (*self._tables(), "_chol")}
-        self._allocate(max(2 * capacity, needed))
+        self._allocate(new_capacity)
         for name in self._tables():
             getattr(self, name)[:n] = old[name][:n]
         self._chol[: _packed_size(n)] = old["_chol"][: _packed_size(n)]
@@ -282,8 +359,11 @@ class IncrementalGP:
         if rhs.shape[1] == 1:
             # Row-packed lower L is column-packed upper Lᵀ, so L x = b is the transposed solve.
             return dtpsv(n, self._chol, rhs[:, 0], lower=0, trans=int(not trans))[:, None]
+        # Row by row: np.tril_indices would add two n(n + 1)/2 index arrays (2n² floats' worth).
         dense = np.zeros((n, n))
-        dense[np.tril_indices(n)] = self._chol[: _packed_size(n)]
+        for i in range(n):
+            start = _packed_size(i)
+            dense[i, : i + 1] = self._chol[start: start + i + 1]
         return solve_triangular(dense, rhs, lower=True, trans=int(trans), check_finite=False)
 
     # ------------------------------------------------------------------ updates
@@ -325,7 +405,9 @@ class IncrementalGP:
         """Add m measurements at once (a block update of L; exact).
 
         Cost O(n²·m + n·m·G + m²·G) for n measurements already in the model; for a single
-        measurement this is the O(n²) + O(n·G) row append.
+        measurement this is the O(n²) + O(n·G) row append. The measurements go in blocks
+        whose working arrays fit in :data:`BLOCK_BYTES`; the memory the update needs is
+        checked before anything is allocated.
 
         Args:
             xy: (m, 2) positions in metres.
@@ -336,6 +418,8 @@ class IncrementalGP:
         Raises:
             ValueError: on bad shapes, NaN/infinite positions or values, or a negative or
                 non-finite ``noise_var``.
+            TooLargeError: the update would need more memory than the limit
+                (:func:`lsrc_env.errors.check_memory`).
         """
         pos = np.asarray(xy, dtype=float)
         if pos.ndim != 2 or pos.shape[1] != 2:
@@ -360,12 +444,29 @@ class IncrementalGP:
                 raise ValueError("noise_var must be finite and >= 0 for every measurement")
         if m == 0:
             return
+        n = self._n
+        g = self._grid.shape[0]
+        ny = None if self._axes is None else self._axes[1].size
+        block = block_size(n + m, g, ny)
+        capacity = self._x.shape[0]
+        grown = 0.0 if n + m <= capacity else storage_bytes(max(2 * capacity, n + m), 0,
+                                                            self._table_width())
+        check_memory(storage_bytes(capacity, g, self._table_width()) + grown
+                     + block_bytes(n + m - block, block, g, ny),
+                     f"the GP update of {n} + {m} measurements on {g} grid points", _KNOB)
+        self._grow(n + m)
+        for start in range(0, m, block):
+            sl = slice(start, start + block)
+            self._add_block(pos[sl], vals[sl], None if noise is None else noise[sl])
+
+    def _add_block(self, pos: np.ndarray, vals: np.ndarray, noise: np.ndarray | None) -> None:
+        """One validated block of m measurements (room for them already allocated)."""
+        m = pos.shape[0]
         if m == 1:
             self._add_one(float(pos[0, 0]), float(pos[0, 1]), float(vals[0]),
                           None if noise is None else float(noise[0]))
             return
         n = self._n
-        self._grow(n + m)
         # Bordered Cholesky: [[L, 0], [Cᵀ, L22]] factors [[K, k], [kᵀ, k_new + nI]].
         cross = self._solve_chol(self._kernel(self._x[:n], pos))  # (n, m)
         schur = self._kernel(pos, pos)

@@ -43,15 +43,24 @@ from __future__ import annotations
 import copy as _copy
 import math
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
+from lsrc_env.errors import check_memory
 from lsrc_env.fileio import atomic_write
 from lsrc_env.geometry import UniformGrid, coordinate_axis
-from lsrc_env.mapping.gp import IncrementalGP, add_point
+from lsrc_env.mapping.gp import (
+    IncrementalGP,
+    add_point,
+    block_bytes,
+    block_size,
+    storage_bytes,
+)
 from lsrc_env.mapping.hyperparameters import (
     HyperparameterFit,
     Hyperparameters,
@@ -64,6 +73,7 @@ __all__ = [
     "MapData",
     "MapFileError",
     "load_map_npz",
+    "mapper_bytes",
     "r2_noise_scale",
     "read_map_arrays",
 ]
@@ -80,6 +90,23 @@ HYPERPARAMETER_KEYS = (
     "fitness_signal_var", "fitness_noise_var", "fitness_prior_mean",
 )
 """Names of :attr:`StrengthMapper.hyperparameters` (saved as ``gp_<name>`` scalars)."""
+
+
+def mapper_bytes(nx: int, ny: int, n_measurements: int) -> float:
+    """Peak memory of a :class:`StrengthMapper` on an nx × ny :class:`MapGrid` fed
+    ``n_measurements`` footsteps in one :meth:`~StrengthMapper.add_measurements` [bytes].
+
+    Both GPs' storage (grown from the initial 64 slots to the batch, the old buffers alive
+    while copied), one block of the batch update (:func:`~lsrc_env.mapping.gp.block_bytes`)
+    and the mean, std and fitness maps read from them.
+    """
+    g, n, width = nx * ny, int(n_measurements), nx + ny
+    start = 64
+    final = start if n <= start else max(2 * start, n)
+    per_gp = storage_bytes(final, g, width) + (storage_bytes(start, 0, width) if n > start
+                                               else 0.0)
+    block = block_size(n, g, ny)
+    return 2 * per_gp + block_bytes(n - block, block, g, ny) + 8.0 * 3 * g
 
 
 def r2_noise_scale(r2: float | np.ndarray, floor: float = R2_NOISE_FLOOR) -> float | np.ndarray:
@@ -105,6 +132,48 @@ def r2_noise_scale(r2: float | np.ndarray, floor: float = R2_NOISE_FLOOR) -> flo
 
 class MapFileError(ValueError):
     """A map or hypothesis file is missing a key or holds a bad array; names file and key."""
+
+
+#: What a broken archive raises while it is read: a zip that is not one or is cut short
+#: (BadZipFile, EOFError), a corrupt compressed member (zlib.error), a bad member header
+#: (ValueError), a member that is not there after all (KeyError), or the read itself.
+_ARCHIVE_ERRORS = (zipfile.BadZipFile, EOFError, zlib.error, ValueError, KeyError, OSError,
+                   NotImplementedError)
+
+
+def _npz_members(path: str | os.PathLike) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """``{key: (shape, dtype)}`` of an npz's arrays, read from the member headers only (no
+    array data), so a file declaring a huge array is refused before it is allocated.
+
+    Raises:
+        MapFileError: not a zip archive, or a member that is not a readable ``.npy`` array.
+        FileNotFoundError: no such file.
+    """
+    members: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for info in archive.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                key = info.filename.removesuffix(".npy")
+                with archive.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+                    else:
+                        raise ValueError(f"member {key!r}: .npy format version {version} is "
+                                         "not supported (1.0 or 2.0)")
+                members[key] = (tuple(int(n) for n in shape), np.dtype(dtype))
+    except FileNotFoundError:
+        raise
+    except IsADirectoryError:
+        raise MapFileError(f"{path}: a directory, not an npz file") from None
+    except _ARCHIVE_ERRORS as err:
+        raise MapFileError(f"{path}: not a readable npz file ({type(err).__name__}: {err})"
+                           ) from None
+    return members
 
 
 class MapGrid(UniformGrid):
@@ -170,30 +239,36 @@ def read_map_arrays(path: str | os.PathLike, map_keys: tuple[str, ...],
         dict of float arrays by key (``x``, ``y``, the maps present, the extra keys).
 
     Raises:
-        MapFileError: naming the file and the missing or bad key.
+        MapFileError: naming the file and the missing or bad key (also a file that is not a
+            zip archive, is cut short or corrupt).
+        TooLargeError: the arrays the file declares would not fit in the memory limit.
         FileNotFoundError: if the file does not exist.
     """
+    members = _npz_members(path)
+    for key in ("x", "y", *map_keys, *extra_keys):
+        if key not in members:
+            raise MapFileError(f"{path}: missing key {key!r} (has {sorted(members)})")
+    wanted = [k for k in ("x", "y", *map_keys, *optional_map_keys, *extra_keys,
+                          *optional_extra_keys) if k in members]
+    for key in wanted:
+        shape, dtype = members[key]
+        if dtype.kind not in "biuf":  # bool, integers, floats: real numbers
+            raise MapFileError(f"{path}: key {key!r} is not a numeric array (dtype {dtype})")
+    # Each array as stored and as its float64 copy.
+    declared = sum(float(np.prod(members[k][0], dtype=float)) * (members[k][1].itemsize + 8)
+                   for k in wanted)
+    check_memory(declared, f"the arrays of {path}", "is it a map? (a map that large cannot "
+                 "be read: make it with a coarser grid)")
+    out: dict[str, np.ndarray] = {}
     try:
-        data = np.load(path, allow_pickle=False)
+        with np.load(path, allow_pickle=False) as data:
+            for key in wanted:
+                out[key] = np.asarray(data[key], dtype=float)
     except FileNotFoundError:
         raise
-    except (OSError, ValueError) as err:
-        raise MapFileError(f"{path}: not a readable npz file ({err})") from err
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise MapFileError(f"{path}: not an npz archive (a single .npy array?)")
-    out: dict[str, np.ndarray] = {}
-    with data:
-        for key in ("x", "y", *map_keys, *extra_keys):
-            if key not in data.files:
-                raise MapFileError(f"{path}: missing key {key!r} (has {sorted(data.files)})")
-        for key in ("x", "y", *map_keys, *optional_map_keys, *extra_keys,
-                    *optional_extra_keys):
-            if key not in data.files:
-                continue
-            try:
-                out[key] = np.asarray(data[key], dtype=float)
-            except (TypeError, ValueError) as err:
-                raise MapFileError(f"{path}: key {key!r} is not a numeric array ({err})") from err
+    except _ARCHIVE_ERRORS as err:
+        raise MapFileError(f"{path}: not a readable npz file ({type(err).__name__}: {err})"
+                           ) from None
     for key in ("x", "y"):
         try:
             out[key] = coordinate_axis(out[key], key, min_size=1, uniform=uniform_axes)

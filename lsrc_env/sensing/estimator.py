@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lsrc_env.errors import FileFormatError
+from lsrc_env.errors import FileFormatError, check_memory, clip_text
 from lsrc_env.sensing import _kernels
 
 _MIN_POINTS = 8
@@ -158,7 +158,8 @@ def estimate_penetration(
 
     Raises:
         ValueError: arrays of different length, too short, non-finite, depth that does not
-            increase (or retreats) during loading, no positive force, bad thresholds.
+            increase (or retreats) during loading, no positive force, a force that falls as
+            the toe goes deeper (a slope k <= 0: no resistance to read), bad thresholds.
         TypeError: non-numeric arguments.
     """
     area = _real(toe_area_cm2, "toe_area_cm2")
@@ -186,7 +187,14 @@ def estimate_penetration(
         raise ValueError(f"depth_m and force_n must have the same length, got {z.size}, {f.size}")
     if z.size < min_points:
         raise ValueError(f"a trace needs at least {min_points} samples, got {z.size}")
-    return _fit_press(z, f, area, onset_force_n, onset_fraction, end_fraction, int(min_points))
+    est = _fit_press(z, f, area, onset_force_n, onset_fraction, end_fraction, int(min_points))
+    if not est.k_n_per_m > 0:
+        # Soil pushes the toe up harder the deeper it goes; a falling force is a sign error
+        # (force pulling down) or no contact, and a negative strength would be mapped.
+        raise ValueError(f"the force falls as the toe goes deeper (slope "
+                         f"{est.k_n_per_m:.4g} N/m over the loading phase): no penetration "
+                         "resistance to read; force_n must be positive pushing the toe up")
+    return est
 
 
 def _fit_press(z: np.ndarray, f: np.ndarray, area: float, onset_force_n: float | None = None,
@@ -231,6 +239,9 @@ def _fit_error(status: int, extra1: float, extra2: float, min_points: int) -> st
 
 
 _TRAVELER_COLUMNS = ("time", "toeforce_y", "toe_position_y")
+#: Memory the trace reader holds per byte of trace [bytes]: a sample row has at least
+#: 2 bytes per column (17 columns) and keeps three floats in a tuple (~130 bytes).
+_READ_BYTES_PER_FILE_BYTE = 8
 
 
 def read_traveler_trace(path: str | os.PathLike) -> ForceDepthTrace:
@@ -250,14 +261,30 @@ def read_traveler_trace(path: str | os.PathLike) -> ForceDepthTrace:
         The trace in SI units.
 
     Raises:
-        TraceFormatError: missing header lines or columns, a row with the wrong number of
-            fields, a non-numeric or non-finite value, or fewer than two samples; the message
-            names the file and the 1-based line.
+        TraceFormatError: not UTF-8 text, missing header lines or columns, a row with the
+            wrong number of fields or a field too long for a CSV, a non-numeric or non-finite
+            value, or fewer than two samples; the message names the file and the 1-based
+            line.
+        TooLargeError: a file too large to read within the memory limit.
         FileNotFoundError: no such file.
     """
     path = Path(path)
-    with path.open(newline="") as fh:
-        rows = csv.reader(fh)
+    if path.is_dir():
+        raise TraceFormatError(path, None, "a directory, not a trace file")
+    size = path.stat().st_size
+    check_memory(size * _READ_BYTES_PER_FILE_BYTE, f"reading the trace {path} ({size} bytes)",
+                 "is it one press of a Traveler leg?")
+    try:
+        return _read_traveler_rows(path)
+    except UnicodeDecodeError as err:
+        raise TraceFormatError(path, None, f"not a UTF-8 text file ({err.reason} at byte "
+                                           f"{err.start})") from None
+
+
+def _read_traveler_rows(path: Path) -> ForceDepthTrace:
+    """:func:`read_traveler_trace` on an existing file (decoding errors raise)."""
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = _CheckedRows(path, csv.reader(fh))
         for line in (1, 2):
             if next(rows, None) is None:
                 raise TraceFormatError(path, line, "missing the settings lines before the header")
@@ -282,7 +309,7 @@ def read_traveler_trace(path: str | os.PathLike) -> ForceDepthTrace:
             except ValueError:
                 bad = next(c for c in cols if not _is_float(row[c]))
                 raise TraceFormatError(
-                    path, line, f"{names[bad]} is not a number: {row[bad]!r}"
+                    path, line, f"{names[bad]} is not a number: {clip_text(row[bad])}"
                 ) from None
             if not all(math.isfinite(v) for v in sample):
                 raise TraceFormatError(path, line, f"non-finite value in {sample}")
@@ -291,6 +318,25 @@ def read_traveler_trace(path: str | os.PathLike) -> ForceDepthTrace:
         raise TraceFormatError(path, None, f"needs at least 2 samples, got {len(values)}")
     t, fy, y = np.array(values).T
     return ForceDepthTrace(t_s=t, depth_m=-(y - y[0]), force_n=fy - fy[0])
+
+
+class _CheckedRows:
+    """A csv reader whose errors (a field longer than csv's limit, a NUL byte) raise
+    :class:`TraceFormatError` naming the file and the line."""
+
+    def __init__(self, path: Path, reader) -> None:
+        self._path, self._reader = path, reader
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> list[str]:
+        try:
+            return next(self._reader)
+        except csv.Error as err:
+            # line_num counts the lines read, the failing one included
+            raise TraceFormatError(self._path, self._reader.line_num,
+                                   f"not a CSV row ({err})") from None
 
 
 def _is_float(text: str) -> bool:

@@ -21,23 +21,26 @@ is the header of format (b), otherwise the file is a scout export (a).
     no robot, so it needs an explicit toe area.
 
 Every problem raises :class:`LogFormatError` naming the file, the 1-based line and what is
-wrong. Writers are atomic: the file appears complete or not at all.
+wrong; a log too large to read within the memory limit is refused before it is parsed
+(:data:`READ_BYTES_PER_FILE_BYTE`). Writers are atomic: the file appears complete or not at
+all.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
 import os
 from collections import defaultdict, deque
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from lsrc_env.errors import FileFormatError
+from lsrc_env.errors import FileFormatError, check_memory, clip_text
 from lsrc_env.fileio import atomic_write_text
 from lsrc_env.sensing.estimator import alpha_from_slope
 from lsrc_env.sensing.footstep import SPIRIT_TOE
@@ -61,6 +64,10 @@ _ALPHA_UNITS = {"n/cm^3", "n/cm3", "n/cm³"}
 _SLOPE_UNITS = {"n/m"}
 _R2_UNITS = {"1"}
 _UNITS_ALLOWED = "'N/m' (raw slope), 'N/cm^3' (strength), '1' (R²)"
+
+#: Memory the reader holds per byte of log [bytes]: the shortest row (``0,0,1``, 6 bytes)
+#: keeps four floats in lists (~130 bytes) until the arrays are built.
+READ_BYTES_PER_FILE_BYTE = 24
 
 
 class LogFormatError(FileFormatError):
@@ -111,7 +118,7 @@ def _check_toe_area(toe_area_cm2: float | None) -> None:
                         f"{type(toe_area_cm2).__name__}")
     if not (math.isfinite(toe_area_cm2) and toe_area_cm2 > 0):
         raise ValueError(f"toe_area_cm2 must be a positive finite number of cm², got "
-                         f"{toe_area_cm2!r}")
+                         f"{float(toe_area_cm2)!r}")  # 50.0, not np.float64(50.0)
 
 
 def _number(path, line: int, name: str, text: str, allow_nan: bool = False) -> float:
@@ -119,9 +126,10 @@ def _number(path, line: int, name: str, text: str, allow_nan: bool = False) -> f
     try:
         value = float(text)
     except ValueError:
-        raise LogFormatError(path, line, f"field '{name}' is not a number: {text!r}") from None
+        raise LogFormatError(path, line, f"field '{name}' is not a number: "
+                                         f"{clip_text(text)}") from None
     if math.isinf(value) or (math.isnan(value) and not allow_nan):
-        raise LogFormatError(path, line, f"field '{name}' is not finite: {text!r}")
+        raise LogFormatError(path, line, f"field '{name}' is not finite: {clip_text(text)}")
     return value
 
 
@@ -139,19 +147,24 @@ def _strength(path, line: int, value: float, what: str) -> float:
     return value
 
 
-def _rows(path: Path):
-    """``(line, fields)`` of every non-blank CSV row, ``line`` 1-based (where the row ends)."""
+def _rows(path: Path) -> Iterator[tuple[int, list[str]]]:
+    """``(line, fields)`` of every non-blank CSV row, ``line`` 1-based (where the row ends),
+    read as they come (the whole file is never held as text or rows)."""
+    reader = None
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
-            rows = [(reader.line_num, [f.strip() for f in fields]) for fields in reader
-                    if any(f.strip() for f in fields)]
+            for fields in reader:
+                stripped = [f.strip() for f in fields]
+                if any(stripped):
+                    yield reader.line_num, stripped
     except UnicodeDecodeError as err:
         raise LogFormatError(path, None, f"not a UTF-8 text file ({err.reason} at byte "
                                          f"{err.start})") from None
-    except csv.Error as err:
-        raise LogFormatError(path, None, f"not a CSV file ({err})") from None
-    return rows
+    except csv.Error as err:  # e.g. a field longer than csv's limit: not a log
+        # line_num counts the lines read, the failing one included
+        raise LogFormatError(path, reader.line_num if reader else None,
+                             f"not a CSV row ({err})") from None
 
 
 def _is_number(text: str) -> bool:
@@ -185,13 +198,19 @@ def read_measurement_log(path: str | os.PathLike,
     """
     _check_toe_area(toe_area_cm2)
     path = Path(path)
+    if path.is_dir():
+        raise LogFormatError(path, None, "a directory, not a log file")
+    check_memory(path.stat().st_size * READ_BYTES_PER_FILE_BYTE,
+                 f"reading the log {path} ({path.stat().st_size} bytes)",
+                 "split it into smaller logs")
     rows = _rows(path)
-    if not rows:
+    first = next(rows, None)
+    if first is None:
         raise LogFormatError(path, None, "the log is empty (no measurement rows)")
-    if any(_is_number(f) for f in rows[0][1]):
+    if any(_is_number(f) for f in first[1]):
         area = SPIRIT_TOE_AREA_CM2 if toe_area_cm2 is None else float(toe_area_cm2)
-        return _read_scout(path, rows, area)
-    return _read_headered(path, rows, toe_area_cm2)
+        return _read_scout(path, itertools.chain([first], rows), area)
+    return _read_headered(path, first, rows, toe_area_cm2)
 
 
 def _read_scout(path: Path, rows, toe_area_cm2: float) -> MeasurementLog:
@@ -212,12 +231,13 @@ def _read_scout(path: Path, rows, toe_area_cm2: float) -> MeasurementLog:
         if u in _R2_UNITS:
             if source.lower() == "stiffness":
                 raise LogFormatError(path, line, f"a Stiffness record needs unit 'N/m' or "
-                                                 f"'N/cm^3', got {unit!r}")
+                                                 f"'N/cm^3', got {clip_text(unit)}")
             key = (x, y, None if math.isnan(t) else t)
             r2_records.append((line, key, _r2_value(path, line, "value", fields[3])))
             continue
         if source.lower() in ("r2", "fitness"):
-            raise LogFormatError(path, line, f"an {source} record needs unit '1', got {unit!r}")
+            raise LogFormatError(path, line, f"an {clip_text(source)} record needs unit '1', "
+                                             f"got {clip_text(unit)}")
         value = _number(path, line, "value", fields[3])
         if u in _SLOPE_UNITS:
             alpha = alpha_from_slope(_strength(path, line, value, "the slope (value, N/m)"),
@@ -226,7 +246,8 @@ def _read_scout(path: Path, rows, toe_area_cm2: float) -> MeasurementLog:
         elif u in _ALPHA_UNITS:
             alpha = _strength(path, line, value, "the strength (value, N/cm^3)")
         else:
-            raise LogFormatError(path, line, f"unknown unit {unit!r}; allowed: {_UNITS_ALLOWED}")
+            raise LogFormatError(path, line, f"unknown unit {clip_text(unit)}; allowed: "
+                                             f"{_UNITS_ALLOWED}")
         strength.append((x, y, z, alpha, t))
     if not strength:
         raise LogFormatError(path, None, "the log has no strength rows (unit N/m or N/cm^3)")
@@ -248,8 +269,8 @@ def _read_scout(path: Path, rows, toe_area_cm2: float) -> MeasurementLog:
                           toe_area_cm2=toe_area_cm2 if converted else None)
 
 
-def _read_headered(path: Path, rows, toe_area_cm2: float | None) -> MeasurementLog:
-    (head_line, header), body = rows[0], rows[1:]
+def _read_headered(path: Path, head, body, toe_area_cm2: float | None) -> MeasurementLog:
+    head_line, header = head
     names = [h.lower() for h in header]
     expected = "expected x,y,alpha_ncm3[,r2] (or a headerless scout export)"
     unknown = [h for h in names if h not in HEADERED_COLUMNS]
