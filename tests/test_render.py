@@ -1,0 +1,261 @@
+"""The numpy renderer: frames, colour tables at known cells, no data before the first
+footstep, overlays, render modes, sim-time ``render_fps`` and the no-mode warning."""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from pettingzoo.test import render_test
+
+import lsrc_env  # noqa: F401  (registers the Gymnasium views)
+from lsrc_env import scout_rover_v0
+from lsrc_env.render import (
+    COLOURS,
+    NO_DATA_RGB,
+    ColourTable,
+    FrameRenderer,
+    map_layers,
+)
+
+WHITE_SANDS = "white_sands"  # prior_mean: running, as every shipped config
+SMALL = {"scenario": {"name": "ames_lhs1"}}
+FAR_CELL_XY = (9.5, 14.4)  # White Sands: far from the starts, goals and the field edge
+
+
+@pytest.fixture(autouse=True)
+def headless(monkeypatch):
+    """No display, whatever the machine has: human mode must work without one."""
+    for var in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
+        monkeypatch.delenv(var, raising=False)
+
+
+def add_footsteps(core, n: int = 40, seed: int = 0) -> None:
+    """Map ``n`` footsteps without moving any agent (no trails): the mapper and the layers."""
+    rng = np.random.default_rng(seed)
+    xmin, xmax, ymin, ymax = core.extent
+    xy = rng.uniform((xmin, ymin), (xmax, ymax), size=(n, 2))
+    core.mapper.add_measurements(xy, rng.lognormal(0.0, 1.0, n), rng.uniform(0.3, 1.0, n))
+    core.belief.refresh()
+
+
+def cell_centre(core, x_m: float, y_m: float) -> tuple[int, int, float, float]:
+    iy, ix = core.grid.cell_of(x_m, y_m)
+    return iy, ix, float(core.grid.x_m[ix]), float(core.grid.y_m[iy])
+
+
+# ---------------------------------------------------------------- colour tables
+def test_colour_table_maps_like_a_256_colour_colormap():
+    t = ColourTable("viridis", 0.0, 1.0)
+    idx = t.indices(np.array([-1.0, 0.0, 0.5 / 256, 1.5 / 256, 0.5, 1.0, 2.0, np.nan]))
+    assert idx.tolist() == [0, 0, 0, 1, 128, 255, 255, 256]
+    assert tuple(t.colours(np.array([np.nan]))[0]) == NO_DATA_RGB
+    from matplotlib import colormaps
+
+    expected = np.rint(colormaps["viridis"].resampled(256)(np.array([0, 128, 255]))[:, :3] * 255)
+    assert np.array_equal(t.colours(np.array([0.0, 0.5, 1.0])), expected.astype(np.uint8))
+
+
+def test_log_colour_table_clamps_non_positive_values_to_the_lowest_colour():
+    t = ColourTable("viridis", 0.05, 50.0, log=True)
+    assert t.indices(np.array([-3.0, 0.0, 0.05, math.sqrt(0.05 * 50.0), 50.0, 1e9,
+                               np.nan])).tolist() == [0, 0, 0, 128, 255, 255, 256]
+    with pytest.raises(ValueError, match="lo > 0"):
+        ColourTable("viridis", 0.0, 1.0, log=True)
+    with pytest.raises(ValueError, match="lo < hi"):
+        ColourTable("viridis", 1.0, 1.0)
+
+
+# ---------------------------------------------------------------- frames
+def test_frame_is_a_fresh_uint8_image_with_video_friendly_sides():
+    env = scout_rover_v0.parallel_env(SMALL, render_mode="rgb_array")
+    env.reset(seed=0)
+    a, b = env.render(), env.render()
+    assert a.dtype == np.uint8 and a.ndim == 3 and a.shape[2] == 3
+    assert a.shape[0] % 16 == 0 and a.shape[1] % 16 == 0
+    assert a.flags.c_contiguous and a is not b and np.array_equal(a, b)
+    a[:] = 0  # a caller's edit must not reach the next frame
+    assert not np.array_equal(env.render(), a)
+
+
+def test_one_panel_per_rover_and_every_layer():
+    env = scout_rover_v0.parallel_env(
+        WHITE_SANDS, overrides={"rovers": [{"type": "wheeled", "payload_kg": 20.0},
+                                           {"type": "rhex", "payload_kg": 40.0}]},
+        render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    lay = env._viewer.renderer.layout
+    assert [(p.key, p.rover) for p in lay.panels] == [
+        ("truth", None), ("mean", None), ("std", None), ("p_stuck", 0), ("p_stuck", 1),
+        ("science", None), ("fitness", None)]
+    assert "simulation only" in lay.panels[0].title
+    h, w = lay.panel_shape
+    for r0, c0 in lay.origins:  # panels inside the frame, not overlapping
+        assert r0 + h <= lay.height and c0 + w <= lay.width
+    rects = {(r0 // h, c0 // w) for r0, c0 in lay.origins}
+    assert len(rects) == len(lay.panels)
+
+
+def test_pixels_of_every_layer_are_its_colour_table_at_a_known_cell():
+    env = scout_rover_v0.parallel_env(WHITE_SANDS, render_mode="rgb_array")
+    env.reset(seed=3)
+    core = env.core
+    add_footsteps(core, n=60)
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    maps = map_layers(core)
+    assert np.isfinite(maps.mean).all()
+    for cell in (FAR_CELL_XY, (5.1, 9.9), (8.9, 0.9)):
+        iy, ix, x, y = cell_centre(core, *cell)
+        values = {"mean": maps.mean, "std": maps.std, "fitness": maps.fitness,
+                  "science": maps.science}
+        for i, panel in enumerate(lay.panels):
+            if panel.key == "truth":  # the field's own cell under the pixel centre
+                r, c = lay.pixel_of(i, x, y)
+                xmin, xmax, ymin, ymax = lay.extent
+                h, w = lay.panel_shape
+                centre = (xmin + (c - lay.origins[i][1] + 0.5) * (xmax - xmin) / w,
+                          ymax - (r - lay.origins[i][0] + 0.5) * (ymax - ymin) / h)
+                fy, fx = core.field.grid.cell_index(np.array(centre))
+                value = core.field.alpha_ncm3[fy, fx]
+            elif panel.key == "p_stuck":
+                value = maps.p_stuck[panel.rover][iy, ix]
+            else:
+                value = values[panel.key][iy, ix]
+            r, c = lay.pixel_of(i, x, y)
+            assert np.array_equal(frame[r, c], panel.table.colours(np.array([value]))[0]), (
+                panel.key, cell)
+    # The layers are the team's: the estimate differs from the truth somewhere.
+    mean_panel, truth_panel = (lay.panel_index(k) for k in ("mean", "truth"))
+    h, w = lay.panel_shape
+    (rm, cm), (rt, ct) = lay.origins[mean_panel], lay.origins[truth_panel]
+    assert not np.array_equal(frame[rm:rm + h, cm:cm + w], frame[rt:rt + h, ct:ct + w])
+
+
+@pytest.mark.parametrize("config", [WHITE_SANDS, "ames_lhs1", "ames_chrono", "procedural"])
+def test_render_right_after_reset_with_a_running_prior_shows_no_data(config):
+    env = scout_rover_v0.parallel_env(config, render_mode="rgb_array")
+    env.reset(seed=0)
+    core = env.core
+    assert core.cfg.map.prior_mean == "running" and core.mapper.n_measurements == 0
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    xmin, xmax, ymin, ymax = core.extent
+    # A cell away from every marker: the corner opposite the starts.
+    x, y = xmax - 0.3 * (xmax - xmin) / 8, ymax - 0.3 * (ymax - ymin) / 8
+    for key, rover in (("mean", None), ("science", None), ("p_stuck", 0)):
+        r, c = lay.pixel_of(lay.panel_index(key, rover), x, y)
+        assert tuple(frame[r, c]) == NO_DATA_RGB, key
+    std_panel = lay.panel_index("std")
+    r, c = lay.pixel_of(std_panel, x, y)
+    full = lay.panels[std_panel].table.colours(np.array([math.sqrt(core.cfg.map.signal_var)]))
+    assert np.array_equal(frame[r, c], full[0])  # the prior's std: the top of its scale
+
+
+def test_gym_views_render_right_after_reset():
+    for env_id in ("lsrc/ScoutCoverage-v0", "lsrc/RoverNav-v0"):
+        env = gym.make(env_id, config=SMALL, render_mode="rgb_array", max_episode_steps=5)
+        env.reset(seed=0)
+        frame = env.render()
+        assert frame.dtype == np.uint8 and frame.shape[2] == 3
+        env.step(env.action_space.sample())
+        assert env.render().shape == frame.shape
+        env.close()
+
+
+def test_trails_and_a_stuck_rover_are_drawn_in_every_panel():
+    env = scout_rover_v0.parallel_env(WHITE_SANDS, render_mode="rgb_array")
+    env.reset(seed=0)
+    core = env.core
+    for _ in range(12):  # rover north-east, the scout waits
+        env.step({"scout_0": np.zeros(2), "rover_0": np.array([0.3, 1.0])})
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    log = core.rover_log("rover_0").table()
+    # A point of the drive away from the marker (the current position).
+    k = len(log["x_m"]) // 3
+    x, y = float(log["x_m"][k]), float(log["y_m"][k])
+    assert math.dist((x, y), core.rovers[0].pos_m) > 0.6
+    for i in range(len(lay.panels)):
+        r, c = lay.pixel_of(i, x, y)
+        # The track is two pixels wide from the sampled line: one of the pixels next to it.
+        near = frame[r - 1:r + 2, c - 1:c + 2].reshape(-1, 3)
+        assert (near == COLOURS["rover"]).all(axis=1).any(), lay.panels[i].key
+    core.rovers[0].stuck = True
+    frame = env.render()
+    for i in range(len(lay.panels)):
+        r, c = lay.pixel_of(i, *core.rovers[0].pos_m)
+        assert tuple(frame[r, c]) == COLOURS["rover_stuck"], lay.panels[i].key
+
+
+def test_a_renderer_follows_a_new_episode_and_a_copy():
+    env = scout_rover_v0.parallel_env(SMALL, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step({a: env.action_space(a).sample() for a in env.agents})
+    first = env.render()
+    twin = copy.deepcopy(env)
+    assert np.array_equal(twin.render(), first)
+    env.reset(seed=1)  # another field texture, no trails
+    fresh = FrameRenderer().render(env.core)
+    assert np.array_equal(env.render(), fresh)
+    assert not np.array_equal(fresh, first)
+
+
+def test_frames_do_not_depend_on_which_frames_were_rendered_before():
+    """Layers and trails are cached and updated incrementally: the frame after 20 steps
+    rendered at every step equals the one rendered once at the end."""
+    env = scout_rover_v0.parallel_env(WHITE_SANDS, render_mode="rgb_array")
+    env.reset(seed=2)
+    every = FrameRenderer()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        step_frame = every.render(env.core)
+    assert np.array_equal(step_frame, FrameRenderer().render(env.core))
+
+
+# ---------------------------------------------------------------- modes, fps, warnings
+def test_render_fps_is_the_configs_sim_time():
+    env = scout_rover_v0.parallel_env(SMALL, overrides={"limits": {"dt_s": 0.25}})
+    assert env.metadata["render_fps"] == pytest.approx(4.0)
+    assert scout_rover_v0.env(SMALL).metadata["render_fps"] == pytest.approx(2.0)  # dt 0.5
+    assert scout_rover_v0.ScoutRoverParallelEnv.metadata["render_modes"] == ["rgb_array",
+                                                                              "human"]
+    view = gym.make("lsrc/ScoutCoverage-v0", config=SMALL, overrides={"limits": {"dt_s": 2.0}})
+    assert view.metadata["render_fps"] == pytest.approx(0.5)
+
+
+def test_render_without_a_mode_warns_and_returns_none():
+    envs = [scout_rover_v0.parallel_env(SMALL), scout_rover_v0.env(SMALL),
+            gym.make("lsrc/ScoutCoverage-v0", config=SMALL).unwrapped,
+            gym.make("lsrc/RoverNav-v0", config=SMALL).unwrapped]
+    for env in envs:
+        env.reset(seed=0)
+        with pytest.warns(UserWarning, match="without a render mode"):
+            assert env.render() is None
+
+
+def test_human_mode_without_a_display_warns_once_and_runs():
+    env = scout_rover_v0.parallel_env(SMALL, render_mode="human", max_cycles=3)
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="found no display"):
+        env.step({a: np.zeros(2) for a in env.agents})  # human mode renders in step
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        while env.agents:
+            env.step({a: np.zeros(2) for a in env.agents})
+        assert env.render() is None
+    env.close()
+
+
+def test_pettingzoo_render_test():
+    with pytest.warns(UserWarning, match="found no display"):
+        render_test(functools.partial(scout_rover_v0.env, SMALL))
