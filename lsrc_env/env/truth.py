@@ -57,6 +57,16 @@ def _contact_geometry(vehicle) -> tuple[list[float], float, float]:
             100.0 * hw.wheel_width_m)
 
 
+def _mean(values: np.ndarray) -> float:
+    """Mean of a few contacts' values, summed in order from 0 as numpy's ``mean`` does below
+    eight elements (the same bits), without its per-call overhead."""
+    total = 0.0
+    items = values.tolist()
+    for v in items:
+        total += v
+    return total / len(items)
+
+
 def truth_vehicle(rover_type: str, payload_kg: float):
     """The terramechanics vehicle of a configured rover type (``wheeled``, ``rhex``,
     ``rhex_lab``) with its payload [kg]."""
@@ -104,12 +114,12 @@ class TerramechanicsTruth:
                         crust_thickness_cm: np.ndarray) -> np.ndarray:
         """(c,) the strength rover ``i``'s contacts meet [N/cm³]: α, or under a crust that
         holds their pressure, at least the crust's σ_c / h_c (module docstring)."""
-        if not crust_strength_ncm2.any():
+        strengths = crust_strength_ncm2.tolist()
+        if not any(strengths):
             return alpha_ncm3
         load_n, radius_cm, width_cm = self._contacts[i]
         out = alpha_ncm3.copy()
-        for j, (sigma, h) in enumerate(zip(crust_strength_ncm2.tolist(),
-                                           crust_thickness_cm.tolist())):
+        for j, (sigma, h) in enumerate(zip(strengths, crust_thickness_cm.tolist())):
             if sigma > 0 and h > 0:
                 chord_cm = 2.0 * math.sqrt(h * max(2.0 * radius_cm - h, h))
                 if load_n[j] / (width_cm * chord_cm) < sigma:
@@ -131,6 +141,5 @@ class TerramechanicsTruth:
         if dist > 1e-9:
             rover.heading_rad = math.atan2(dy, dx)
         ratio = step.speed_mps / command if command > 0 else 0.0
-        torque = math.nan if step.torque_nm is None else float(step.torque_nm.mean())
-        return (px + dx * ratio, py + dy * ratio, step.slip,
-                (float(step.sinkage_m.mean()), torque))
+        torque = math.nan if step.torque_nm is None else _mean(step.torque_nm)
+        return (px + dx * ratio, py + dy * ratio, step.slip, (_mean(step.sinkage_m), torque))

@@ -403,9 +403,9 @@ class WheeledVehicle(_Vehicle):
         """
         # The common case (float64 arrays of the right shape) costs attribute checks only;
         # float() keeps the compiled kernel to one specialisation.
-        if not (type(state) is np.ndarray and state.dtype is _F64 and state.shape == (4,)):
+        if not (type(state) is np.ndarray and state.dtype == _F64 and state.shape == (4,)):
             state = self._as_array(state, "state")
-        if not (type(alpha_ncm3) is np.ndarray and alpha_ncm3.dtype is _F64
+        if not (type(alpha_ncm3) is np.ndarray and alpha_ncm3.dtype == _F64
                 and alpha_ncm3.shape == (4,)):
             alpha_ncm3 = self._as_array(alpha_ncm3, "alpha_ncm3")
         command = float(command_speed_mps)
@@ -536,9 +536,9 @@ class RHexVehicle(_Vehicle):
             ValueError: wrong shapes, a NaN strength, or a command, dt or grade out of
                 range.
         """
-        if not (type(state) is np.ndarray and state.dtype is _F64 and state.shape == (6,)):
+        if not (type(state) is np.ndarray and state.dtype == _F64 and state.shape == (6,)):
             state = self._as_array(state, "state")
-        if not (type(alpha_ncm3) is np.ndarray and alpha_ncm3.dtype is _F64
+        if not (type(alpha_ncm3) is np.ndarray and alpha_ncm3.dtype == _F64
                 and alpha_ncm3.shape == (6,)):
             alpha_ncm3 = self._as_array(alpha_ncm3, "alpha_ncm3")
         command = float(command_speed_mps)
