@@ -109,6 +109,17 @@ XY = Annotated[list[float], Field(min_length=2, max_length=2)]
 NonNeg = Annotated[float, Field(ge=0.0)]
 Pos = Annotated[float, Field(gt=0.0)]
 
+# Bounds past which the arithmetic of an episode overflows or divides by zero (a kernel
+# 1 / (2 l²), a deque of window / dt steps, exp of a log-strength): far outside every field
+# the environment models, and refused at load with the key's name.
+#: A length (GP or random-field length scale) [m]: a millimetre to a kilometre.
+LengthScale = Annotated[float, Field(ge=1e-3, le=1e3)]
+#: The env's time step [s]: a millisecond to a minute.
+TimeStep = Annotated[float, Field(ge=1e-3, le=60.0)]
+#: The most env steps an episode may have (``limits.max_cycles``): years of simulated time
+#: at the shipped 0.5 s step, and int-safe everywhere.
+MAX_CYCLES = 100_000_000
+
 
 class ProceduralConfig(_Strict):
     """Parameters of the procedural field generator (used when ``scenario.name: procedural``).
@@ -121,10 +132,11 @@ class ProceduralConfig(_Strict):
     width_m: Pos = 10.0
     height_m: Pos = 10.0
     kind: Literal["grf", "patchwork"] = "grf"
-    median_alpha_ncm3: Pos = 1.5
-    sigma_log: NonNeg = 0.7
-    length_scale_m: Pos = 0.5
-    cell_size_m: Pos = 1.0
+    median_alpha_ncm3: Annotated[float, Field(gt=0.0, le=1e4)] = 1.5
+    # exp(±5 sigma_log) around the median: 5 spans strengths 1e-11 to 1e11 times it.
+    sigma_log: Annotated[float, Field(ge=0.0, le=5.0)] = 0.7
+    length_scale_m: LengthScale = 0.5
+    cell_size_m: LengthScale = 1.0
     soft_pockets: Annotated[int, Field(ge=0, le=50)] = 3
     soft_alpha_ncm3: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [0.05, 0.3]
     soft_radius_m: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [0.3, 0.8]
@@ -152,10 +164,11 @@ class MapConfig(_Strict):
     """
 
     resolution_m: Pos = 0.25
-    length_scale_m: Pos = 0.5
-    signal_var: Pos = 5.0
-    noise_var: Pos = 0.2
-    prior_mean: Literal["scenario", "running"] | Pos = "scenario"
+    length_scale_m: LengthScale = 0.5
+    signal_var: Annotated[float, Field(gt=0.0, le=1e6)] = 5.0
+    noise_var: Annotated[float, Field(gt=0.0, le=1e6)] = 0.2
+    prior_mean: Literal["scenario", "running"] | Annotated[float, Field(gt=0.0, le=1e4)] = \
+        "scenario"
     fitness: bool = True
     noise_from_r2: bool = False
     fit_every: Annotated[int, Field(ge=0)] = 0
@@ -182,7 +195,8 @@ class ScoutConfig(_Strict):
     start_xy: XY | None = None
     budget_m: Pos = 150.0
     localisation: Literal["exact", "motion_capture", "gps"] = "motion_capture"
-    position_noise_m: NonNeg | None = None
+    # At most 10 m: a hundred times the GPS preset's 0.1 m.
+    position_noise_m: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
 
     @property
     def position_noise(self) -> tuple[float, float]:
@@ -259,9 +273,10 @@ class RewardConfig(_Strict):
 class LimitsConfig(_Strict):
     """Time step, episode length and the immobilisation detector."""
 
-    dt_s: Pos = 0.5
-    max_cycles: Annotated[int, Field(ge=1)] = 2000
-    stuck_window_s: Pos = 10.0
+    dt_s: TimeStep = 0.5
+    max_cycles: Annotated[int, Field(ge=1, le=MAX_CYCLES)] = 2000
+    # At most an hour: the detector holds window / dt_s steps.
+    stuck_window_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 10.0
     stuck_min_progress_m: NonNeg = 0.05
 
 

@@ -14,7 +14,8 @@ import math
 import os
 
 __all__ = ["DEFAULT_MEMORY_LIMIT_GIB", "MEMORY_LIMIT_ENV", "FileFormatError", "TooLargeError",
-           "check_memory", "clip_text", "format_bytes", "memory_limit_bytes"]
+           "check_memory", "clip_text", "format_bytes", "format_extent", "memory_limit_bytes",
+           "one_line", "shown"]
 
 #: Environment variable that sets the memory limit of one request, in GiB.
 MEMORY_LIMIT_ENV = "LSRC_MEMORY_LIMIT_GIB"
@@ -47,6 +48,34 @@ def clip_text(text: str, limit: int = 60) -> str:
     100,000-character one, say) stays one short line."""
     shown = repr(text)
     return shown if len(shown) <= limit else shown[: limit - 3] + "..."
+
+
+def shown(value) -> str:
+    """A value for a message as a user would write it: numpy scalars and arrays as plain
+    numbers and lists (``50.0``, ``[1.0, 2.0]``, not ``np.float64(50.0)`` or
+    ``array([1., 2.])``), anything else as its ``repr``, cut to 60 characters."""
+    if hasattr(value, "tolist") and type(value).__module__ == "numpy":
+        value = value.tolist()
+    return clip_text(value) if isinstance(value, str) else _clip(repr(value))
+
+
+def _clip(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def format_extent(extent) -> str:
+    """``[0, 10, 0, 15]``: an extent (or any short list of numbers) as a user writes it,
+    without the float dust of cell arithmetic (``10.000000000000002``) or numpy reprs."""
+    return "[" + ", ".join(f"{float(v):.6g}" for v in extent) + "]"
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: its lines joined by ``"; "`` (a config error lists one bad key
+    per line; the command line prints one line per error)."""
+    parts = [part.strip() for part in str(text).splitlines() if part.strip()]
+    if len(parts) > 1 and parts[0].endswith(":"):
+        return parts[0] + " " + "; ".join(parts[1:])
+    return "; ".join(parts)
 
 
 class TooLargeError(ValueError):

@@ -50,7 +50,7 @@ from lsrc_env.config import (
     load_sections,
     validate,
 )
-from lsrc_env.errors import check_memory
+from lsrc_env.errors import check_memory, format_extent
 from lsrc_env.fileio import atomic_write_text, check_distinct, staged_outputs
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 from lsrc_env.science import select_targets
@@ -94,14 +94,14 @@ class MissionConfig(StrictModel):
                              f"config has {len(env.rovers)}: 0..{len(env.rovers) - 1})")
         if extent is None:
             return
-        field = _extent_text(extent)
+        field = format_extent(extent)
         if self.scout_region is not None:
             xmin, xmax, ymin, ymax = self.scout_region
             # The extent comes from cell arithmetic (10.000000000000002): a micrometre of slack.
             tol = 1e-6
             if (xmin < extent[0] - tol or xmax > extent[1] + tol or ymin < extent[2] - tol
                     or ymax > extent[3] + tol):
-                raise ValueError(f"mission.scout_region {_extent_text(self.scout_region)} "
+                raise ValueError(f"mission.scout_region {format_extent(self.scout_region)} "
                                  f"must lie on the field {field} (the scout measures only "
                                  "there)")
         region = inset_region(extent, self.scout_region)
@@ -115,10 +115,6 @@ class MissionConfig(StrictModel):
 _LANE_BYTES = 256
 
 
-def _extent_text(extent) -> str:
-    """``[0, 10, 0, 15]``: an extent as a user writes it, without the float dust of cell
-    arithmetic (``10.000000000000002``) or numpy reprs (``np.float64(10.0)``)."""
-    return "[" + ", ".join(f"{float(v):.6g}" for v in extent) + "]"
 
 
 def mission_config_from_dict(data: dict | None, source: str = "<dict>") -> MissionConfig:

@@ -50,6 +50,7 @@ from gymnasium.vector.utils import batch_space
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.env.reward import SCOUT_TERMS
 from lsrc_env.gym_views import ScoutCoverageEnv
+from lsrc_env.scout_rover_v0 import check_reset_arguments
 
 __all__ = ["ScoutCoverageVectorEnv"]
 
@@ -148,11 +149,18 @@ class ScoutCoverageVectorEnv(VectorEnv):
         return infos
 
     def _check_actions(self, actions: Any) -> np.ndarray:
+        what = (f"a numeric ({self.num_envs}, 2) array of real numbers (normalised vx, vy per "
+                "field)")
         try:
-            acts = np.asarray(actions, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError(f"actions must be a numeric ({self.num_envs}, 2) array (normalised "
-                            f"vx, vy per field), got {type(actions).__name__}") from None
+            raw = np.asarray(actions)
+        except (TypeError, ValueError):  # ragged nested lists
+            raise TypeError(f"actions must be {what}, got {type(actions).__name__}") from None
+        # Real numbers only, as the single env: numpy would read "0.5" as 0.5, True as 1 and
+        # drop an imaginary part.
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(f"actions must be {what}, got {type(actions).__name__} of dtype "
+                            f"{raw.dtype}")
+        acts = raw.astype(float, copy=False)
         if acts.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2) (normalised vx, vy "
                              f"per field), got shape {acts.shape}")
@@ -180,12 +188,26 @@ class ScoutCoverageVectorEnv(VectorEnv):
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            check_reset_arguments(seed, None)
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
+            if not isinstance(seed, (list, tuple)):
+                raise TypeError(f"seed must be None, an int or a list of {self.num_envs} "
+                                f"seeds, got {type(seed).__name__}")
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be None, an int or a list of {self.num_envs} "
                                  f"seeds, got a list of {len(seeds)}")
+            for s in seeds:
+                check_reset_arguments(s, None)
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = sorted(map(str, set(options or ()) - {"reset_mask"}))
+        if unknown:
+            import warnings
+
+            warnings.warn(f"reset() takes only the option 'reset_mask'; ignoring {unknown}",
+                          UserWarning, stacklevel=2)
         mask = np.ones(self.num_envs, dtype=bool)
         if options and "reset_mask" in options:
             mask = options["reset_mask"]
@@ -205,9 +227,10 @@ class ScoutCoverageVectorEnv(VectorEnv):
         """Step every sub-env with its row of ``actions`` (num_envs, 2).
 
         Raises:
-            TypeError: non-numeric actions. ValueError: wrong shape or NaN/inf (naming the
-            sub-envs). RuntimeError: before :meth:`reset`, or with ``autoreset_mode``
-            DISABLED a sub-env that ended and was not reset.
+            TypeError: actions that are not real numbers (strings, bools, complex).
+            ValueError: wrong shape or NaN/inf (naming the sub-envs).
+            RuntimeError: before :meth:`reset`, or with ``autoreset_mode`` DISABLED a
+            sub-env that ended and was not reset.
         """
         if not self._reset_done:
             raise RuntimeError("step() called before reset()")
@@ -246,5 +269,7 @@ class ScoutCoverageVectorEnv(VectorEnv):
                 self._truncations.copy(), {**self._infos(rows), **finals})
 
     def close_extras(self, **kwargs: Any) -> None:
-        for env in self.envs:
+        # Also called from VectorEnv.__del__ after a constructor that raised before the
+        # sub-envs existed (a bad config): nothing to close then.
+        for env in getattr(self, "envs", ()):
             env.close()

@@ -26,9 +26,13 @@ import signal
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-__all__ = ["BACKENDS", "default_workers", "run_tasks"]
+__all__ = ["BACKENDS", "RayStartError", "default_workers", "run_tasks"]
 
 BACKENDS = ("local", "ray")
+
+
+class RayStartError(ValueError):
+    """Ray could not be started or joined (the message says which and Ray's reason)."""
 
 
 def default_workers() -> int:
@@ -59,6 +63,8 @@ def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], backend: str = "lo
     Raises:
         ValueError: unknown backend, workers < 1, an address without the Ray backend, or
             Ray requested but not installed.
+        RayStartError: Ray could not be started or its cluster joined (raised when the
+            first result is asked for).
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -96,8 +102,13 @@ def _ray(fn, tasks, workers, address) -> Iterator[Any]:
         raise ValueError("the ray backend needs Ray: pip install 'lsrc_env[ray]'") from None
     started = not ray.is_initialized()
     if started:
-        ray.init(address=address, num_cpus=None if address else workers,
-                 include_dashboard=False, logging_level=logging.WARNING)
+        try:
+            ray.init(address=address, num_cpus=None if address else workers,
+                     include_dashboard=False, logging_level=logging.WARNING)
+        except Exception as err:  # Ray raises ConnectionError, RuntimeError, ValueError...
+            where = f"join the Ray cluster at {address!r}" if address else "start a local Ray"
+            raise RayStartError(f"could not {where}: {type(err).__name__}: "
+                                f"{' '.join(str(err).split())[:300]}") from None
     try:
         remote = ray.remote(num_cpus=1)(fn)
         pending = [remote.remote(task) for task in tasks]

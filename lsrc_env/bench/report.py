@@ -3,12 +3,17 @@
 Rates (success, immobilised, stalled, out of time) carry **Wilson score** intervals, which
 stay inside [0, 1] and are sensible at 0/n and n/n, where the normal approximation collapses
 to a point.
-Means carry **Student-t** intervals (mean ± t₀.₉₇₅,ₙ₋₁ · s/√n; undefined for n < 2). A run
-that raised counts as a failure in the rates and is left out of the means; the time to the
+Means carry **Student-t** intervals (mean ± t₀.₉₇₅,ₙ₋₁ · s/√n; undefined for n < 2), clipped
+to the metric's range (:data:`METRIC_RANGES`: no negative path, no P(stuck) above 1, no more
+goals than there are), so a wide interval of few seeds never claims the impossible. A run
+that raised (its ``error`` column is set: a planner that failed, a cell without a target)
+is no outcome of the planner on the ground: it is counted in the ``errors`` metric and left
+out of every rate and mean (their ``n`` are the runs without an error). The time to the
 goals is averaged over the successful runs only (its ``n`` says how many).
 
 :func:`write_report` writes ``summary.csv`` (tidy: one row per group × metric),
-``summary.md`` (the table :func:`format_summary` prints) and ``summary.png``.
+``summary.md`` (the table :func:`format_summary` prints) and ``summary.png``, all three
+together or none.
 """
 
 from __future__ import annotations
@@ -22,11 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from lsrc_env.fileio import atomic_write, atomic_write_text
+from lsrc_env.fileio import atomic_write, staged_outputs
 from lsrc_env.stats import t_interval, wilson_interval
 
 __all__ = [
     "MEAN_METRICS",
+    "METRIC_RANGES",
     "RATE_METRICS",
     "SUMMARY_COLUMNS",
     "format_summary",
@@ -47,9 +53,25 @@ RATE_METRICS: dict[str, Any] = {
 #: Means over the runs where the column is defined (not NaN).
 MEAN_METRICS = ("goals_reached", "path_length_m", "time_s", "time_to_goals_s", "p_stuck_max",
                 "p_stuck_cum_s", "slip_max", "slip_cum_s", "science_reward", "planning_time_s")
+#: The range each mean metric can take, ``(lo, hi)`` (a string: the largest value of that
+#: column in the group): its interval is clipped to it.
+METRIC_RANGES: dict[str, tuple[float, float | str]] = {
+    "goals_reached": (0.0, "goals_total"), "path_length_m": (0.0, math.inf),
+    "time_s": (0.0, math.inf), "time_to_goals_s": (0.0, math.inf), "p_stuck_max": (0.0, 1.0),
+    "p_stuck_cum_s": (0.0, math.inf), "slip_max": (0.0, 1.0), "slip_cum_s": (0.0, math.inf),
+    "science_reward": (0.0, "science_available"), "planning_time_s": (0.0, math.inf)}
 SUMMARY_COLUMNS = ("scenario", "rover", "planner", "metric", "method", "n", "estimate",
                    "ci_lo", "ci_hi")
 GROUP = ("scenario", "rover", "planner")
+
+
+def _clipped(lo: float, hi: float, runs: Sequence[dict[str, Any]], metric: str
+             ) -> tuple[float, float]:
+    low, high = METRIC_RANGES[metric]
+    if isinstance(high, str):
+        high = max((float(r.get(high, math.inf)) for r in runs), default=math.inf)
+        high = high if math.isfinite(high) else math.inf
+    return (max(lo, low), min(hi, high)) if not math.isnan(lo) else (lo, hi)
 
 
 def summarise(rows: Sequence[dict[str, Any]], confidence: float = 0.95) -> list[dict[str, Any]]:
@@ -59,15 +81,21 @@ def summarise(rows: Sequence[dict[str, Any]], confidence: float = 0.95) -> list[
     for row in rows:
         groups.setdefault(tuple(row[g] for g in GROUP), []).append(row)
     out = []
-    for key, runs in groups.items():
+    for key, all_runs in groups.items():
         head = dict(zip(GROUP, key))
+        runs = [r for r in all_runs if not r.get("error")]
+        out.append(head | {"metric": "errors", "method": "count", "n": len(all_runs),
+                           "estimate": float(len(all_runs) - len(runs)), "ci_lo": math.nan,
+                           "ci_hi": math.nan})
         for metric, flag in RATE_METRICS.items():
             k = sum(flag(r) for r in runs)
             lo, hi = wilson_interval(k, len(runs), confidence)
             out.append(head | {"metric": metric, "method": "wilson", "n": len(runs),
-                               "estimate": k / len(runs), "ci_lo": lo, "ci_hi": hi})
+                               "estimate": k / len(runs) if runs else math.nan,
+                               "ci_lo": lo, "ci_hi": hi})
         for metric in MEAN_METRICS:
             mean, lo, hi, n = t_interval((r[metric] for r in runs), confidence)
+            lo, hi = _clipped(lo, hi, runs, metric)
             out.append(head | {"metric": metric, "method": "t", "n": n, "estimate": mean,
                                "ci_lo": lo, "ci_hi": hi})
     return out
@@ -81,23 +109,34 @@ def _by_group(summary: Sequence[dict[str, Any]]) -> dict[tuple, dict[str, dict[s
 
 
 def _mean_text(s: dict[str, Any], scale: float = 1.0, digits: int = 2) -> str:
+    """``mean ± half-width``; ``mean [lo, hi]`` where the range clipped the interval."""
     if math.isnan(s["estimate"]):
         return "–"
-    text = f"{scale * s['estimate']:.{digits}f}"
-    if not math.isnan(s["ci_lo"]):
-        text += f" ± {scale * (s['ci_hi'] - s['ci_lo']) / 2:.{digits}f}"
-    return text
+    est, lo, hi = (scale * s[k] for k in ("estimate", "ci_lo", "ci_hi"))
+    text = f"{est:.{digits}f}"
+    if math.isnan(lo):
+        return text
+    if math.isclose(est - lo, hi - est, rel_tol=1e-9, abs_tol=1e-12):
+        return text + f" ± {(hi - lo) / 2:.{digits}f}"
+    return text + f" [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _rate_text(s: dict[str, Any]) -> str:
+    if math.isnan(s["estimate"]):
+        return "–"
+    return f"{s['estimate']:.2f} [{s['ci_lo']:.2f}, {s['ci_hi']:.2f}]"
 
 
 def _count_text(s: dict[str, Any]) -> str:
-    return f"{round(s['estimate'] * s['n'])}/{s['n']}"
+    k = 0 if math.isnan(s["estimate"]) else round(s["estimate"] * s["n"])
+    return f"{k}/{s['n']}"
 
 
 #: The printed table: (header, cell text from a group's metrics).
 _TABLE = (
-    ("runs", lambda m: str(m["success"]["n"])),
-    ("success [95 % CI]", lambda m: f"{m['success']['estimate']:.2f} "
-                                    f"[{m['success']['ci_lo']:.2f}, {m['success']['ci_hi']:.2f}]"),
+    ("runs", lambda m: str(m["errors"]["n"])),
+    ("errors", lambda m: f"{m['errors']['estimate']:.0f}"),
+    ("success [95 % CI]", lambda m: _rate_text(m["success"])),
     ("goals", lambda m: _mean_text(m["goals_reached"])),
     ("path m", lambda m: _mean_text(m["path_length_m"])),
     ("time to goals s", lambda m: _mean_text(m["time_to_goals_s"], digits=1)),
@@ -174,9 +213,11 @@ def write_report(rows: Sequence[dict[str, Any]], out_dir: str | Path, plots: boo
     writer.writeheader()
     writer.writerows({k: (repr(v) if isinstance(v, float) else v) for k, v in s.items()}
                      for s in summary)
-    atomic_write_text(out_dir / "summary.csv", buf.getvalue())
     table = format_summary(summary)
-    atomic_write_text(out_dir / "summary.md", table + "\n")
-    if plots:
-        plot_summary(summary, out_dir / "summary.png")
+    names = ["summary.csv", "summary.md"] + (["summary.png"] if plots else [])
+    with staged_outputs(*(out_dir / name for name in names)) as staged:
+        staged[0].write_text(buf.getvalue(), encoding="utf-8")
+        staged[1].write_text(table + "\n", encoding="utf-8")
+        if plots:
+            plot_summary(summary, staged[2])
     return table

@@ -85,15 +85,21 @@ class Plugin:
             path = Path(spec).resolve()
             if not path.is_file():
                 raise ValueError(f"planner module file {spec!r} does not exist")
-            return cls(path.stem, str(path), path.read_text(encoding="utf-8"))
+            try:
+                source = path.read_text(encoding="utf-8")
+            except UnicodeDecodeError as err:
+                raise ValueError(f"planner module {spec}: not UTF-8 text (byte {err.start}: "
+                                 f"{err.reason})") from None
+            return cls(path.stem, str(path), source)
         return cls(spec.strip())
 
     def load(self) -> None:
         """Import the module here (once per process).
 
         Raises:
-            ValueError: the module cannot be imported, or another module of that name is
-                already loaded.
+            ValueError: the module cannot be imported (not found, a syntax error, an error
+                while it runs: one line naming the file and line), or another module of that
+                name is already loaded.
         """
         if self.source is None:
             try:
@@ -101,6 +107,9 @@ class Plugin:
             except ImportError as err:
                 raise ValueError(f"cannot import planner module {self.name!r}: {err} (a "
                                  "module name must be importable; or pass a .py file)") from None
+            except Exception as err:  # the module's own code failed: its file and line
+                raise ValueError(f"cannot import planner module {self.name!r}: "
+                                 f"{_code_error(err)}") from None
             return
         loaded = sys.modules.get(self.name)
         if loaded is not None:
@@ -113,9 +122,24 @@ class Plugin:
         sys.modules[self.name] = module  # before exec: dataclasses look their module up
         try:
             exec(compile(self.source, self.path, "exec"), module.__dict__)
+        except Exception as err:
+            del sys.modules[self.name]
+            raise ValueError(f"cannot load planner module {self.path}: {_code_error(err)}"
+                             ) from None
         except BaseException:
             del sys.modules[self.name]
             raise
+
+
+def _code_error(err: Exception) -> str:
+    """One line for an error raised by a plugin's code: where (file, line) and what."""
+    import traceback
+
+    if isinstance(err, SyntaxError):
+        return f"{err.filename}, line {err.lineno}: SyntaxError: {err.msg}"
+    frames = traceback.extract_tb(err.__traceback__)
+    where = f"{frames[-1].filename}, line {frames[-1].lineno}: " if frames else ""
+    return where + " ".join(f"{type(err).__name__}: {err}".split())
 
 
 @dataclass(frozen=True)
@@ -412,6 +436,9 @@ class SweepResult:
         csv_path: ``runs.csv`` (which may also hold rows of earlier, other sweeps).
         n_run: runs done now. n_resumed: runs found done in ``runs.csv``.
         dropped_torn_line: a torn last line (an interrupted write) was dropped.
+        all_rows: every row of ``runs.csv``, sorted by key: the spec's and those of earlier
+            sweeps into the same folder (a subset re-run keeps the others), what the
+            folder's summary is made of.
     """
 
     rows: list[dict[str, Any]]
@@ -419,6 +446,7 @@ class SweepResult:
     n_run: int
     n_resumed: int
     dropped_torn_line: bool
+    all_rows: list[dict[str, Any]]
 
     @property
     def n_errors(self) -> int:
@@ -478,4 +506,5 @@ def run_sweep(spec: SweepSpec, out_dir: str | os.PathLike, *, backend: str = "lo
         store.finish()
     keys = _spec_keys(spec)
     return SweepResult(rows=[rows[k] for k in keys], csv_path=store.path, n_run=n_todo,
-                       n_resumed=len(keys) - n_todo, dropped_torn_line=store.dropped_torn_line)
+                       n_resumed=len(keys) - n_todo, dropped_torn_line=store.dropped_torn_line,
+                       all_rows=[rows[k] for k in sorted(rows)])

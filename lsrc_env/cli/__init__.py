@@ -11,10 +11,12 @@ Sub-commands (``lsrc <command> --help`` for each):
 - ``evaluate``  scout policies (learned, boustrophedon, random) on held-out fields
 - ``bench``     ``lsrc bench planners``: planner x rover x scenario x seed sweeps (local or Ray)
 
-Errors in the input (malformed rows, unknown units, a missing toe area, bad keys or values)
-are reported on stderr as ``lsrc <command>: error: ...`` naming the file and line, with exit
-status 2. A command's output files appear together or not at all: they are written under
-temporary names beside their destinations and renamed only when every one is complete.
+Errors in the input (malformed rows, unknown units, a missing toe area, bad keys or values,
+a request too large for the memory limit) are reported on stderr in one line,
+``lsrc <command>: error: ...``, naming the file and line, with exit status 2 and no
+traceback; an interrupt (Ctrl-C) exits with 130. A command's output files appear together or
+not at all: they are written under temporary names beside their destinations and renamed
+only when every one is complete.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from collections.abc import Sequence
 from lsrc_env.cli import bench, estimate, evaluate, mission, record, risk, science, sweep
 from lsrc_env.cli import map as map_command
 from lsrc_env.cli._args import CLIError, Parser, integer_at_least
+from lsrc_env.errors import one_line
 
 __all__ = ["CLIError", "build_parser", "integer_at_least", "main"]
 
@@ -47,8 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``lsrc`` with ``argv`` (default: ``sys.argv[1:]``) and return the exit status.
 
-    Usage errors and input errors return 2 after printing ``lsrc <command>: error: ...`` on
-    stderr; ``--help`` returns 0.
+    Usage errors and input errors return 2 after printing one line
+    ``lsrc <command>: error: ...`` on stderr: the library's ``ValueError`` family
+    (``ConfigError``, ``FileFormatError``, ``TooLargeError``, ``MissionError``), ``TypeError``,
+    ``OSError`` (a file that cannot be read or written) and ``MemoryError``; ``--help``
+    returns 0, an interrupt 130.
     """
     parser = build_parser()
     try:
@@ -62,9 +68,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except FileNotFoundError as err:
         msg = f"no such file: {err.filename}" if err.filename else str(err)
-    except (CLIError, ValueError, OSError) as err:
-        msg = str(err)
-    print(f"lsrc {args.command}: error: {msg}", file=sys.stderr)
+    except (CLIError, ValueError, TypeError, OSError) as err:
+        msg = str(err) or type(err).__name__
+    except MemoryError:
+        msg = ("out of memory; lower the request (a coarser resolution, a smaller extent) or "
+               "the limit LSRC_MEMORY_LIMIT_GIB so that it is refused before it is made")
+    except KeyboardInterrupt:
+        print(f"lsrc {args.command}: interrupted", file=sys.stderr)
+        return 130
+    print(f"lsrc {args.command}: error: {one_line(msg)}", file=sys.stderr)
     return 2
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lsrc_env.errors import check_memory
+from lsrc_env.errors import check_memory, clip_text, one_line
 
 __all__ = ["GRID_COMMAND_BYTES_PER_CELL", "CLIError", "Parser", "cell_area_m2",
            "check_finite", "integer_at_least", "names", "non_negative", "number", "out_path",
@@ -31,17 +31,25 @@ class CLIError(Exception):
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse, reading every negative number as a value, not an option.
+    """argparse, reading every negative number as a value, not an option, and reporting a
+    usage error in one line.
 
     argparse takes ``-1e3`` (scientific notation) or ``-inf`` for an option because its
     negative-number pattern knows only ``-12`` and ``-1.5``: ``--extent -1e3 1e3 -1e3 1e3``
     would fail with "expected 4 arguments". No ``lsrc`` option looks like a number.
+
+    A usage error is ``lsrc <command>: error: <what> (lsrc <command> --help)`` on stderr with
+    exit status 2, like every other error of the command line (argparse would print the
+    usage block first).
     """
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(
             r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {one_line(message)} ({self.prog} --help)\n")
 
 
 def number(name: str, allowed: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
@@ -50,9 +58,10 @@ def number(name: str, allowed: str, ok: Callable[[float], bool]) -> Callable[[st
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got "
+                                             f"{clip_text(text)}") from None
         if not (math.isfinite(value) and ok(value)):
-            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {clip_text(text)}")
         return value
 
     return parse
@@ -74,16 +83,20 @@ def non_negative(name: str) -> Callable[[str], float]:
     return number(name, "a finite number >= 0", lambda v: v >= 0)
 
 
-def integer_at_least(name: str, minimum: int = 0) -> Callable[[str], int]:
-    """argparse type: an integer >= ``minimum``; the error names the option."""
+def integer_at_least(name: str, minimum: int = 0, maximum: int | None = None
+                     ) -> Callable[[str], int]:
+    """argparse type: an integer >= ``minimum`` (and <= ``maximum`` if given); the error
+    names the option."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got "
+                                             f"{clip_text(text)}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            allowed = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {clip_text(text)}")
         return value
 
     return parse
@@ -94,7 +107,8 @@ def out_path(suffix: str) -> Callable[[str], Path]:
     def parse(text: str) -> Path:
         path = Path(text)
         if path.suffix != suffix:
-            raise argparse.ArgumentTypeError(f"output must end in {suffix}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"output must end in {suffix}, got "
+                                             f"{clip_text(text)}")
         if not path.parent.is_dir():
             raise argparse.ArgumentTypeError(f"output folder {str(path.parent)!r} does not "
                                              "exist")
@@ -153,5 +167,6 @@ def names(text: str) -> list[str]:
     """argparse type: a non-empty comma-separated list."""
     items = [t.strip() for t in text.split(",") if t.strip()]
     if not items:
-        raise argparse.ArgumentTypeError(f"expected a comma-separated list, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list, got "
+                                         f"{clip_text(text)}")
     return items

@@ -76,15 +76,18 @@ def _cmd_planners(args) -> int:
         print(f"lsrc bench: interrupted; the finished runs are in {args.out}/runs.csv, the "
               "same command resumes", file=sys.stderr)
         return 130
-    print(write_report(result.rows, args.out, plots=not args.no_plots))
+    # The folder's summary covers every run of runs.csv, also those of earlier sweeps into it.
+    print(write_report(result.all_rows, args.out, plots=not args.no_plots))
     if result.dropped_torn_line:
         print("lsrc bench: dropped a torn last line of runs.csv (an interrupted write); "
               "that run was done again", file=sys.stderr)
     if result.n_errors:
-        print(f"lsrc bench: {result.n_errors} runs failed (see the error column of runs.csv)",
-              file=sys.stderr)
+        print(f"lsrc bench: {result.n_errors} runs raised an error (the errors column of the "
+              "summary; the error column of runs.csv says why)", file=sys.stderr)
     plots = "" if args.no_plots else ", summary.png"
+    earlier = len(result.all_rows) - len(result.rows)
+    others = f"; {earlier} runs of earlier sweeps also summarised" if earlier else ""
     print(f"wrote {args.out}/: runs.csv ({len(result.rows)} runs: {result.n_run} run now, "
-          f"{result.n_resumed} resumed), summary.csv, summary.md{plots} "
+          f"{result.n_resumed} resumed{others}), summary.csv, summary.md{plots} "
           f"({time.perf_counter() - t0:.1f} s)")
     return 0

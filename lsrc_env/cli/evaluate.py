@@ -3,22 +3,32 @@ success), with paired differences."""
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
+from lsrc_env.cli._args import integer_at_least, number, positive
 from lsrc_env.config import resolve_config
 from lsrc_env.fileio import staged_outputs
 from lsrc_env.training.evaluate import (
     SUMMARY_METRICS,
     EpisodeTrace,
     EvalSettings,
+    csv_text,
     evaluate,
     format_paired,
     format_summary,
+    policy_labels,
     summarise,
-    write_csv,
 )
 from lsrc_env.training.policies import load_policy
 from lsrc_env.training.seeds import Split, episode_seeds
+
+#: The longest rover run ``--rover-time-s`` may ask for [s]: a day of simulated driving (the
+#: paper's runs take minutes); the episode's step count must stay within
+#: ``limits.max_cycles``' bound.
+MAX_ROVER_TIME_S = 86_400.0
+#: The most episodes per policy (``--episodes``): the test split's seeds.
+MAX_EPISODES = 100_000
 
 
 def add_parser(sub) -> None:
@@ -29,33 +39,49 @@ def add_parser(sub) -> None:
                    help="MODEL.zip (trained by train.py), boustrophedon (the config's lanes), "
                         "boustrophedon:SPACING_M or random; several are compared on the same "
                         "fields")
-    p.add_argument("--episodes", type=int, required=True, help="episodes (fields) per policy")
+    p.add_argument("--episodes", type=integer_at_least("--episodes", 1, MAX_EPISODES),
+                   required=True, help="episodes (fields) per policy")
     p.add_argument("--config", default="procedural",
                    help="environment config: a YAML file or a shipped config's name (default "
                         "procedural)")
-    p.add_argument("--budgets", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0],
+    p.add_argument("--budgets", type=positive("--budgets"), nargs="+",
+                   default=[10.0, 20.0, 30.0, 40.0],
                    help="walked distances (m) at which the maps are scored (default 10 20 30 "
                         "40); the scout's budget is the largest")
     p.add_argument("--split", choices=["test", "validation"], default="test",
                    help="seed split (default test: never seen in training)")
     p.add_argument("--planner", default="potential_field",
                    help="the rover's planner, a registered planner (default potential_field)")
-    p.add_argument("--rover-time-s", type=float, default=120.0,
+    p.add_argument("--rover-time-s", default=120.0,
+                   type=number("--rover-time-s", f"a number of seconds in (0, "
+                               f"{MAX_ROVER_TIME_S:g}]", lambda v: 0 < v <= MAX_ROVER_TIME_S),
                    help="time the rover has to reach its goals (default 120)")
-    p.add_argument("--min-precision", type=float, default=0.9,
+    p.add_argument("--min-precision", default=0.9,
+                   type=number("--min-precision", "in (0, 1]", lambda v: 0 < v <= 1),
                    help="precision target of route_recall_at_p (default 0.9)")
     p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
 
 
+def _load(spec: str):
+    """:func:`load_policy`, a model file that is not one named in a ValueError."""
+    try:
+        return load_policy(spec)
+    except (zipfile.BadZipFile, EOFError, KeyError, RuntimeError) as err:
+        raise ValueError(f"{spec}: not a readable model file ({type(err).__name__}: "
+                         f"{err})") from None
+
+
 def cmd_evaluate(args) -> int:
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    """Evaluate the policies; write evaluation.csv and comparison.png together."""
     settings = EvalSettings(budgets_m=tuple(args.budgets), planner=args.planner,
                             rover_time_s=args.rover_time_s, min_precision=args.min_precision)
     env_cfg = resolve_config(args.config, None)
-    policies = [load_policy(spec) for spec in args.policy]
+    policies = [_load(spec) for spec in args.policy]
+    for policy, label in zip(policies, policy_labels(args.policy,
+                                                     [p.name for p in policies])):
+        policy.name = label
     split = Split.TEST if args.split == "test" else Split.VALIDATION
     seeds = episode_seeds(split, args.episodes)
     traces: list[EpisodeTrace] = []
@@ -63,11 +89,11 @@ def cmd_evaluate(args) -> int:
                     progress=not args.no_progress, traces=traces)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(rows, out / "evaluation.csv")
     from lsrc_env.training.plots import plot_comparison
 
-    with staged_outputs(out / "comparison.png") as (tmp,):
-        plot_comparison(summarise(rows), tmp, SUMMARY_METRICS, traces=traces)
+    with staged_outputs(out / "evaluation.csv", out / "comparison.png") as (csv_tmp, png_tmp):
+        csv_tmp.write_text(csv_text(rows), encoding="utf-8")
+        plot_comparison(summarise(rows), png_tmp, SUMMARY_METRICS, traces=traces)
     print(format_summary(rows))
     paired = format_paired(rows)
     if paired:

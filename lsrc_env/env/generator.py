@@ -17,6 +17,7 @@ import numpy as np
 
 from lsrc_env.config import EnvConfig, ProceduralConfig
 from lsrc_env.env.dynamics import clamp_xy
+from lsrc_env.errors import format_extent
 from lsrc_env.terrain.fields import RegolithField
 
 __all__ = ["EpisodeStart", "FieldGenerator", "ScenarioGenerator", "make_field",
@@ -128,7 +129,7 @@ class ScenarioGenerator:
             p = np.asarray(xy, dtype=float)
             if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
                 raise ValueError(f"start_xy {p.tolist()} lies outside the field extent "
-                                 f"{[round(v, 6) for v in extent]}")
+                                 f"{format_extent(extent)}")
             return p
         meta = field.meta.get(meta_key)
         if meta is not None:
@@ -150,7 +151,14 @@ class ScenarioGenerator:
         ``science.min_spacing_m`` from each other and from the rover starts."""
         sci = self.cfg.science
         if sci.targets_xy is not None:
-            return np.asarray(sci.targets_xy, dtype=float).reshape(-1, 2)
+            goals = np.asarray(sci.targets_xy, dtype=float).reshape(-1, 2)
+            xmin, xmax, ymin, ymax = field.extent
+            off = np.flatnonzero((goals[:, 0] < xmin) | (goals[:, 0] > xmax)
+                                 | (goals[:, 1] < ymin) | (goals[:, 1] > ymax))
+            if off.size:
+                raise ValueError(f"science.targets_xy {goals[off].tolist()} lie outside the "
+                                 f"field {format_extent(field.extent)}")
+            return goals
         meta = field.meta.get("crust_centres_xy")
         if meta is not None and len(meta) >= 1 and "start_xy" in field.meta:
             return np.asarray(meta, dtype=float).reshape(-1, 2)[: sci.n_targets]

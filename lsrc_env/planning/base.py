@@ -33,6 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from lsrc_env.errors import format_extent
 from lsrc_env.geometry import UniformGrid, coordinate_axis
 
 __all__ = [
@@ -245,11 +246,12 @@ def check_plan_inputs(start_xy: Any, goals_xy: Any,
     if not np.all(np.isfinite(goals)):
         raise ValueError("goals_xy must be finite")
     if not maps.contains(start):
-        raise ValueError(f"start_xy {start} lies outside the map extent {maps.extent}")
+        raise ValueError(f"start_xy {start.tolist()} lies outside the map extent "
+                         f"{format_extent(maps.extent)}")
     outside = ~maps.contains(goals)
     if np.any(outside):
         raise ValueError(f"goals_xy rows {np.flatnonzero(outside).tolist()} lie outside the "
-                         f"map extent {maps.extent}")
+                         f"map extent {format_extent(maps.extent)}")
     return start, goals
 
 

@@ -22,7 +22,8 @@ while the rovers wait; each time its walked distance reaches a budget the maps a
   (:func:`lsrc_env.mission.rover_run`); success is every goal reached without being stuck.
 
 The truth is read only for scoring. Writes ``evaluation.csv`` (one row per policy, episode
-and budget; atomic) and ``comparison.png``, and prints mean ± 95 % CI per policy and budget.
+and budget) and ``comparison.png`` (together: both or neither), and prints mean ± 95 % CI
+per policy and budget. Policies are told apart by name (:func:`policy_labels`).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from lsrc_env.config import EnvConfig, merge_overrides
-from lsrc_env.fileio import atomic_write_text
+from lsrc_env.errors import shown
 from lsrc_env.geometry import polyline_distance
 from lsrc_env.mission import rover_run
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
@@ -46,9 +47,9 @@ from lsrc_env.stats import t_interval, wilson_interval
 from lsrc_env.training.policies import ScoutPolicy
 from lsrc_env.training.seeds import core_seed
 
-__all__ = ["EpisodeTrace", "EvalSettings", "evaluate", "evaluate_episode", "format_summary",
-           "format_paired", "interval", "pooled", "recall_at_precision",
-           "summarise"]
+__all__ = ["EpisodeTrace", "EvalSettings", "csv_text", "evaluate", "evaluate_episode",
+           "format_summary", "format_paired", "interval", "policy_labels", "pooled",
+           "recall_at_precision", "summarise"]
 
 #: Columns of ``evaluation.csv``.
 FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
@@ -98,8 +99,10 @@ class EvalSettings:
             raise ValueError(f"budgets_m must be positive, finite and increasing, got "
                              f"{self.budgets_m}")
         for name in ("rover_time_s", "corridor_m", "max_scout_steps_factor"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, int | float | np.number)
+                                               and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {shown(value)}")
         if not 0 < self.min_precision <= 1:
             raise ValueError(f"min_precision must be in (0, 1], got {self.min_precision}")
         from lsrc_env.planning import available_planners
@@ -281,7 +284,16 @@ def evaluate(policies: list[ScoutPolicy], env_cfg: EnvConfig, seeds: list[int],
     """Every policy on every seed (the same fields for all); rows of :data:`FIELDS`.
 
     ``traces``, if given, receives the :class:`EpisodeTrace` of each policy's first episode.
+
+    Raises:
+        ValueError: two policies with the same name (their rows would be pooled as one; see
+            :func:`policy_labels`).
     """
+    names = [p.name for p in policies]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"policies must have distinct names (rows are labelled by them), got "
+                         f"{', '.join(map(repr, twice))} more than once")
     rows = []
     bar = tqdm(total=len(policies) * len(seeds), desc="evaluating", unit="episode",
                disable=not progress)
@@ -402,10 +414,48 @@ def format_paired(rows: list[dict], baseline: str = "boustrophedon",
                       fmt(head), fmt(["-" * w for w in widths]), *map(fmt, lines)])
 
 
-def write_csv(rows: list[dict], path: Path) -> None:
-    """``rows`` as CSV with the :data:`FIELDS` header (atomic)."""
+def policy_labels(specs: list[str], names: list[str]) -> list[str]:
+    """A distinct label per ``lsrc evaluate --policy`` spec, for the rows, tables and figure.
+
+    Args:
+        specs: the ``--policy`` arguments (``MODEL.zip`` paths, ``boustrophedon``, ...).
+        names: the names of the policies loaded from them (``ScoutPolicy.name``).
+
+    A model file is labelled by its name without ``.zip``; models that share a file name
+    (``a/final_model.zip b/final_model.zip``, the usual layout of training runs) by the
+    shortest tail of their paths that tells them apart (``a/final_model``,
+    ``b/final_model``). Other specs keep their policy's name.
+
+    Raises:
+        ValueError: the same policy given twice (the same model file, or two specs of the
+            same built-in policy).
+    """
+    if len(specs) != len(names):
+        raise ValueError(f"one name per spec: {len(specs)} specs, {len(names)} names")
+    paths = [Path(s).resolve() if s.endswith(".zip") else None for s in specs]
+    labels = [p.stem if p is not None else n for p, n in zip(paths, names)]
+    for label in set(labels):
+        group = [i for i, lab in enumerate(labels) if lab == label]
+        if len(group) == 1:
+            continue
+        files = [paths[i] for i in group if paths[i] is not None]
+        if len(group) - len(files) > 1 or len(set(files)) < len(files):
+            raise ValueError(f"policy {label!r} is given twice ("
+                             f"{' and '.join(specs[i] for i in group)})")
+        # A tail of two parts or more holds a '/', so it is no built-in policy's name.
+        stems = [f.with_suffix("").parts for f in files]
+        depth = next(k for k in range(2, max(map(len, stems)) + 1)
+                     if len({"/".join(parts[-k:]) for parts in stems}) == len(stems))
+        for i in group:
+            if paths[i] is not None:
+                labels[i] = "/".join(paths[i].with_suffix("").parts[-depth:])
+    return labels
+
+
+def csv_text(rows: list[dict]) -> str:
+    """``rows`` as the text of a CSV file with the :data:`FIELDS` header."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    atomic_write_text(path, buf.getvalue())
+    return buf.getvalue()
