@@ -114,8 +114,8 @@ Pos = Annotated[float, Field(gt=0.0)]
 # the environment models, and refused at load with the key's name.
 #: A length (GP or random-field length scale) [m]: a millimetre to a kilometre.
 LengthScale = Annotated[float, Field(ge=1e-3, le=1e3)]
-#: The env's time step [s]: a millisecond to a minute.
-TimeStep = Annotated[float, Field(ge=1e-3, le=60.0)]
+#: The immobilisation detector's window holds at most this many steps (stuck_window_s / dt_s).
+MAX_WINDOW_STEPS = 10_000_000
 #: The most env steps an episode may have (``limits.max_cycles``): years of simulated time
 #: at the shipped 0.5 s step, and int-safe everywhere.
 MAX_CYCLES = 100_000_000
@@ -273,11 +273,19 @@ class RewardConfig(_Strict):
 class LimitsConfig(_Strict):
     """Time step, episode length and the immobilisation detector."""
 
-    dt_s: TimeStep = 0.5
+    dt_s: Annotated[float, Field(gt=0.0, le=60.0)] = 0.5
     max_cycles: Annotated[int, Field(ge=1, le=MAX_CYCLES)] = 2000
-    # At most an hour: the detector holds window / dt_s steps.
     stuck_window_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 10.0
     stuck_min_progress_m: NonNeg = 0.05
+
+    @model_validator(mode="after")
+    def _window_steps(self) -> LimitsConfig:
+        # The detector holds stuck_window_s / dt_s steps (a deque of that length).
+        if self.stuck_window_s / self.dt_s > MAX_WINDOW_STEPS:
+            raise ValueError(f"stuck_window_s / dt_s = {self.stuck_window_s / self.dt_s:.3g} "
+                             f"steps in the immobilisation window; at most "
+                             f"{MAX_WINDOW_STEPS:.0e} (a larger dt_s or a shorter window)")
+        return self
 
 
 class ObservationConfig(_Strict):

@@ -39,6 +39,7 @@ from lsrc_env.bench.backends import run_tasks
 from lsrc_env.bench.metrics import failed_metrics, run_metrics
 from lsrc_env.bench.store import RunStore
 from lsrc_env.config import EnvConfig, merge_overrides
+from lsrc_env.errors import shown
 from lsrc_env.mission import MissionConfig, load_mission
 
 #: The built-in planners, the default of a sweep.
@@ -161,7 +162,8 @@ class RoverSpec:
             raise ValueError(f"rover type must be one of {list(ROVER_PRESETS)}, got "
                              f"{self.type!r}")
         if not (isinstance(self.payload_kg, int | float) and 0 <= self.payload_kg < np.inf):
-            raise ValueError(f"payload_kg must be a finite number >= 0, got {self.payload_kg!r}")
+            raise ValueError(f"payload_kg must be a finite number >= 0, got "
+                             f"{shown(self.payload_kg)}")
 
     @property
     def label(self) -> str:

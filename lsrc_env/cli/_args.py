@@ -94,9 +94,12 @@ def integer_at_least(name: str, minimum: int = 0, maximum: int | None = None
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be an integer, got "
                                              f"{clip_text(text)}") from None
-        if value < minimum or (maximum is not None and value > maximum):
-            allowed = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
-            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {clip_text(text)}")
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got "
+                                             f"{clip_text(text)}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"{name} must be <= {maximum}, got "
+                                             f"{clip_text(text)}")
         return value
 
     return parse

@@ -34,6 +34,10 @@ def cmd_estimate(args: argparse.Namespace) -> int:
         est = estimate_penetration(trace.depth_m, trace.force_n, toe_area_cm2=area)
     except ValueError as err:
         raise CLIError(f"{args.trace}: no penetration found: {err}") from None
+    if not (math.isfinite(est.alpha_ncm3) and est.alpha_ncm3 > 0):
+        raise CLIError(f"{args.trace}: the strength k / 100 / A is not a finite positive "
+                       f"number with a {area:g} cm^2 toe (k = {est.k_n_per_m:g} N/m); check "
+                       "--toe-area-cm2")
     out = {
         "trace": str(args.trace),
         "toe_area_cm2": area,

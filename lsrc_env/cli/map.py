@@ -80,11 +80,48 @@ def _map_extent(extent: list[float] | None, bbox: tuple[float, float, float, flo
     return out[0], out[1], out[2], out[3]
 
 
+def log_map_grid(log, log_path: Path, extent: list[float] | None, resolution_m: float,
+                 prior_mean: float | None):
+    """The map grid and GP prior mean of a measurement log (``lsrc map``, ``lsrc record
+    --from-log``), refused before anything is built if they would not fit in memory.
+
+    Args:
+        log: the :class:`~lsrc_env.sensing.logs.MeasurementLog`. log_path: its file.
+        extent: ``--extent`` (None: the data's bounding box). resolution_m: cell size [m].
+        prior_mean: ``--prior-mean`` [N/cm³] (None: the mean of the data).
+
+    Returns:
+        ``(MapGrid, (xmin, xmax, ymin, ymax) the extent asked for [m], prior mean [N/cm³])``.
+
+    Raises:
+        CLIError: a bad extent or a mean strength that overflows. TooLargeError: the grid
+            or its GP would not fit in the memory limit.
+    """
+    from lsrc_env.mapping.maps import MapGrid, mapper_bytes
+
+    xmin, xmax, ymin, ymax = _map_extent(extent, log.bounding_box(), resolution_m)
+    # Checked before the grid exists: building a too-large grid is already the problem. The
+    # cell counts in floats first: a tiny --resolution over a wide extent overflows an int.
+    cells_x, cells_y = ((xmax - xmin) / resolution_m, (ymax - ymin) / resolution_m)
+    check_memory(max(cells_x, 1.0) * max(cells_y, 1.0) * GRID_COMMAND_BYTES_PER_CELL,
+                 f"a map of {cells_x:.3g} x {cells_y:.3g} cells", _SIZE_KNOB)
+    nx, ny = max(1, round(cells_x)), max(1, round(cells_y))
+    check_memory(mapper_bytes(nx, ny, len(log)) + nx * ny * GRID_COMMAND_BYTES_PER_CELL,
+                 f"a {nx} x {ny}-cell map of {len(log)} measurements", _SIZE_KNOB)
+    grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, resolution_m)
+    with np.errstate(over="ignore"):  # an overflowing mean is refused just below
+        prior = float(np.mean(log.alpha_ncm3)) if prior_mean is None else prior_mean
+    if not math.isfinite(prior):  # finite strengths whose sum overflows
+        raise CLIError(f"the mean strength of {log_path} overflows (strengths up to "
+                       f"{np.max(log.alpha_ncm3):g} N/cm^3); give --prior-mean")
+    return grid, (xmin, xmax, ymin, ymax), prior
+
+
 def cmd_map(args: argparse.Namespace) -> int:
     """Krige a measurement log into MAP.npz (x, y, mean, std[, fitness], gp_* settings) and
     MAP.png; optionally with R²-weighted footstep noise and fitted GP hyperparameters."""
     from lsrc_env.mapping.hyperparameters import MAX_FIT_POINTS, fit_hyperparameters
-    from lsrc_env.mapping.maps import MapGrid, StrengthMapper, mapper_bytes, r2_noise_scale
+    from lsrc_env.mapping.maps import StrengthMapper, r2_noise_scale
     from lsrc_env.mapping.plots import save_map_figure
     from lsrc_env.sensing.logs import read_measurement_log
 
@@ -96,21 +133,8 @@ def cmd_map(args: argparse.Namespace) -> int:
     if args.fit_hyperparameters and len(log) < 2:
         raise CLIError(f"--fit-hyperparameters needs at least 2 measurements; {args.log} has "
                        f"{len(log)}")
-    xmin, xmax, ymin, ymax = _map_extent(args.extent, log.bounding_box(), args.resolution)
-    # Checked before the grid exists: building a too-large grid is already the problem. The
-    # cell counts in floats first: a tiny --resolution over a wide extent overflows an int.
-    cells_x, cells_y = ((xmax - xmin) / args.resolution, (ymax - ymin) / args.resolution)
-    check_memory(max(cells_x, 1.0) * max(cells_y, 1.0) * GRID_COMMAND_BYTES_PER_CELL,
-                 f"a map of {cells_x:.3g} x {cells_y:.3g} cells", _SIZE_KNOB)
-    nx, ny = max(1, round(cells_x)), max(1, round(cells_y))
-    check_memory(mapper_bytes(nx, ny, len(log)) + nx * ny * GRID_COMMAND_BYTES_PER_CELL,
-                 f"a {nx} x {ny}-cell map of {len(log)} measurements", _SIZE_KNOB)
-    grid = MapGrid.from_extent(xmin, xmax, ymin, ymax, args.resolution)
-    with np.errstate(over="ignore"):  # an overflowing mean is refused just below
-        prior = float(np.mean(log.alpha_ncm3)) if args.prior_mean is None else args.prior_mean
-    if not math.isfinite(prior):  # finite strengths whose sum overflows
-        raise CLIError(f"the mean strength of {args.log} overflows (strengths up to "
-                       f"{np.max(log.alpha_ncm3):g} N/cm^3); give --prior-mean")
+    grid, (xmin, xmax, ymin, ymax), prior = log_map_grid(log, args.log, args.extent,
+                                                         args.resolution, args.prior_mean)
     fit = None
     if args.fit_hyperparameters:
         # Fitted before the maps are built: StrengthMapper.fit_hyperparameters would build

@@ -132,15 +132,14 @@ def _record_episode(args: argparse.Namespace, tmp: dict[Path, Path]) -> list[str
 def _record_log(args: argparse.Namespace, tmp: Path) -> str:
     import numpy as np
 
-    from lsrc_env.cli.map import _map_extent
-    from lsrc_env.mapping.maps import MapGrid, StrengthMapper
+    from lsrc_env.cli.map import log_map_grid
+    from lsrc_env.mapping.maps import StrengthMapper
     from lsrc_env.record import record_measurement_log
     from lsrc_env.sensing.logs import read_measurement_log
 
     log = read_measurement_log(args.from_log, toe_area_cm2=args.toe_area_cm2)
-    extent = _map_extent(args.extent, log.bounding_box(), args.resolution)
-    grid = MapGrid.from_extent(*extent, args.resolution)
-    prior = float(np.mean(log.alpha_ncm3)) if args.prior_mean is None else args.prior_mean
+    grid, _, prior = log_map_grid(log, args.from_log, args.extent, args.resolution,
+                                  args.prior_mean)
     mapper = StrengthMapper(grid, prior_mean=prior)
     period = 60.0 if args.map_period_s is None else args.map_period_s
     with open(tmp, "wb") as fh:

@@ -228,7 +228,14 @@ class IncrementalGP:
         self.signal_var = _positive_float(signal_var, "signal_var")
         self.noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
         self._diag = diagonal_term(self.noise_var, self.signal_var)
-        self._exp_scale = -0.5 / self.length_scale_m**2  # kernel exponent per m²
+        try:
+            self._exp_scale = -0.5 / self.length_scale_m**2  # kernel exponent per m²
+        except (OverflowError, ZeroDivisionError):  # l² beyond a float either way
+            self._exp_scale = math.nan
+        if not (math.isfinite(self._exp_scale) and self._exp_scale < 0):
+            raise ValueError(f"length_scale_m = {self.length_scale_m:g} m is too "
+                             f"{'short' if self.length_scale_m < 1 else 'long'} for the kernel "
+                             "exp(-d² / (2 l²)) to be represented")
         if isinstance(prior_mean, str):
             if prior_mean != "running":
                 raise ValueError(f"prior_mean must be a float or 'running', got {prior_mean!r}")

@@ -51,7 +51,7 @@ from typing import Literal
 
 import numpy as np
 
-from lsrc_env.errors import check_memory
+from lsrc_env.errors import check_memory, shown
 from lsrc_env.fileio import atomic_write
 from lsrc_env.geometry import UniformGrid, coordinate_axis
 from lsrc_env.mapping.gp import (
@@ -330,8 +330,9 @@ class StrengthMapper:
         grid: the map grid.
         length_scale_m, signal_var, noise_var: α GP kernel (paper: 0.5 m, 5 (N/cm³)²,
             0.2 (N/cm³)²).
-        prior_mean: α prior mean in N/cm³ (e.g. ``RegolithField.prior_mean_ncm3``) or
-            ``"running"``; with ``"running"`` the mean map is NaN until the first measurement.
+        prior_mean: α prior mean in N/cm³, finite and > 0 (e.g.
+            ``RegolithField.prior_mean_ncm3``), or ``"running"``; with ``"running"`` the mean
+            map is NaN until the first measurement.
         fitness_length_scale_m: R² GP length scale; None uses ``length_scale_m`` (and follows
             the α length scale when :meth:`set_hyperparameters` changes it).
         fitness_signal_var, fitness_noise_var, fitness_prior_mean: R² GP (see module doc).
@@ -362,6 +363,13 @@ class StrengthMapper:
         if not isinstance(noise_from_r2, bool):
             raise TypeError(f"noise_from_r2 must be a bool, got {type(noise_from_r2).__name__}")
         r2_noise_scale(1.0, r2_noise_floor)  # validates the floor
+        if not (prior_mean == "running" or (
+                isinstance(prior_mean, int | float | np.integer | np.floating)
+                and not isinstance(prior_mean, bool) and math.isfinite(prior_mean)
+                and prior_mean > 0)):
+            # A strength: 0 or below would be mapped as a prior belief in no ground at all.
+            raise ValueError(f"prior_mean must be 'running' or a finite strength > 0 N/cm³, "
+                             f"got {shown(prior_mean)}")
         self.grid = grid
         self.noise_from_r2 = noise_from_r2
         self.r2_noise_floor = float(r2_noise_floor)

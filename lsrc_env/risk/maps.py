@@ -21,6 +21,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 from scipy.special import ndtr
 
+from lsrc_env.errors import shown
 from lsrc_env.risk.rft import (
     WheeledParams,
     slip_and_torque_ratio,
@@ -94,7 +95,7 @@ class TorqueRoverModel(RoverModel, Protocol):
 def _check_payload(payload_kg: float) -> None:
     if not (isinstance(payload_kg, (int, float)) and np.isfinite(payload_kg)
             and payload_kg >= 0):
-        raise ValueError(f"payload_kg must be a finite number >= 0, got {payload_kg!r}")
+        raise ValueError(f"payload_kg must be a finite number >= 0, got {shown(payload_kg)}")
 
 
 def _is_scalar(alpha_ncm3) -> bool:

@@ -43,6 +43,8 @@ from scipy.constants import g as G_MPS2
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import brentq
 
+from lsrc_env.errors import shown
+
 __all__ = [
     "RFT_GENERIC_COEFFS",
     "ZETA_PER_ALPHA",
@@ -480,7 +482,7 @@ class WheeledParams:
     def wheel_load_n(self, payload_kg: float = 0.0) -> float:
         """Load per wheel, ``(chassis + payload) g / n_wheels`` [N]."""
         if not (math.isfinite(payload_kg) and payload_kg >= 0):
-            raise ValueError(f"payload_kg must be a finite number >= 0, got {payload_kg!r}")
+            raise ValueError(f"payload_kg must be a finite number >= 0, got {shown(payload_kg)}")
         return (self.chassis_mass_kg + payload_kg) * G_MPS2 / self.n_wheels
 
     def w_tilde_times_alpha_ncm3(self, payload_kg: float = 0.0) -> float:

@@ -26,6 +26,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.constants import g as G_MPS2
 
+from lsrc_env.errors import shown
+
 __all__ = [
     "RHEX_MAX_SLIP",
     "RHexParams",
@@ -89,7 +91,7 @@ class RHexParams:
     def stance_load_n(self, payload_kg: float = 0.0) -> float:
         """Vertical load the stance legs must support, ``m (g + R ω / Δt)`` [N]."""
         if not (math.isfinite(payload_kg) and payload_kg >= 0):
-            raise ValueError(f"payload_kg must be a finite number >= 0, got {payload_kg!r}")
+            raise ValueError(f"payload_kg must be a finite number >= 0, got {shown(payload_kg)}")
         dynamic = self.leg_radius_m * self.omega_rad_s / self.response_time_s
         return (self.mass_kg + payload_kg) * (G_MPS2 + dynamic)
 
