@@ -266,9 +266,17 @@ class LimitsConfig(_Strict):
 
 
 class ObservationConfig(_Strict):
-    """Egocentric map windows in the observations."""
+    """The observations: egocentric map windows, and the layout of the header.
+
+    ``layout``: ``per_role`` (default) gives scouts ``x, y, vx, vy, budget_left`` and rovers
+    ``x, y, vx, vy, goal_dx, goal_dy, goals_left`` before the windows; ``shared`` gives every
+    agent one header (a role flag ``is_scout, is_rover``, then the union of both, 0 where a
+    role has no such value), so one policy can serve both roles
+    (:mod:`lsrc_env.env.observer`).
+    """
 
     window_cells: Annotated[int, Field(ge=3, le=63)] = 11
+    layout: Literal["per_role", "shared"] = "per_role"
 
     @field_validator("window_cells")
     @classmethod

@@ -8,6 +8,7 @@
 | Action space (every agent) | ``Box(-1, 1, (2,), float32)``: normalised (vx, vy) |
 | Scout observation | ``Box(-1, 1, (5 + 4·k²,), float32)`` |
 | Rover observation | ``Box(-1, 1, (7 + 4·k²,), float32)`` |
+| Shared observation | ``Box(-1, 1, (10 + 4·k²,), float32)``, every agent (``layout: shared``) |
 | State | ``Box(-1, 1, (5·(S+R) + 4·G,), float32)``, G = map cells |
 | Render modes | ``rgb_array`` (uint8 H×W×3), ``human``; ``render_fps`` = 1 / ``limits.dt_s`` |
 
@@ -27,6 +28,12 @@ windows with its own P(stuck) as the fourth channel. Positions are normalised by
 half-extent, velocities by the agent's top speed, goal vectors by the field diagonal. Outside
 the field the windows read the prior strength, full uncertainty, fitness 1 and P(stuck) 1.
 Every entry comes from the scout-built maps; none from the true field.
+
+**Shared layout** (``observation.layout: shared``, or ``obs_layout="shared"``): every agent's
+observation has one layout, for parameter-sharing policies (SuperSuit, RLlib, TorchRL):
+``[is_scout, is_rover, x, y, vx, vy, budget_left, goal_dx, goal_dy, goals_left]`` then the
+same four windows; a role's missing entries are 0 (``budget_left`` for rovers, the goal
+entries for scouts). ``env.observation_layout(agent)`` names the blocks in either layout.
 
 **Actions.** ``(vx, vy)`` in [-1, 1]², the norm clipped to 1, times the agent's top speed
 (scout: its gait's speed; rover: its model's zero-slip speed). A live agent without an
@@ -53,7 +60,8 @@ at ``max_cycles``.
 - ``max_cycles``: episode length in steps (overrides ``limits.max_cycles``; an int).
 - Flat keywords (MPE2 style) for the common changes, validated like the config:
   ``n_scouts``, ``n_rovers`` (new agents copy the first), ``rover`` (the type of every
-  rover), ``payload_kg`` (of every rover), ``width_m``, ``height_m`` (the procedural field).
+  rover), ``payload_kg`` (of every rover), ``width_m``, ``height_m`` (the procedural field),
+  ``obs_layout`` (``"per_role"`` or ``"shared"``: ``observation.layout``).
 - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 - ``overrides``: nested dict merged into the config, e.g.
   ``{"scenario": {"name": "ames_lhs1"}, "rovers": [{"type": "rhex", "payload_kg": 40}]}``.
@@ -93,16 +101,19 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
                  field_generator: Any = None, *, n_scouts: int | None = None,
                  n_rovers: int | None = None, rover: str | None = None,
                  payload_kg: float | None = None, width_m: float | None = None,
-                 height_m: float | None = None) -> None:
+                 height_m: float | None = None, obs_layout: str | None = None) -> None:
         keywords = dict(n_scouts=n_scouts, n_rovers=n_rovers, rover=rover,
                         payload_kg=payload_kg, width_m=width_m, height_m=height_m)
         EzPickle.__init__(self, config=config, max_cycles=max_cycles, render_mode=render_mode,
-                          overrides=overrides, field_generator=field_generator, **keywords)
+                          overrides=overrides, field_generator=field_generator,
+                          obs_layout=obs_layout, **keywords)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
         cfg = resolve_config(config, overrides)
         flat = keyword_overrides(cfg, max_cycles=max_cycles, **keywords)
+        if obs_layout is not None:  # validated by the config: one of observer.LAYOUTS
+            flat["observation"] = {"layout": obs_layout}
         self.core = ScoutRoverCore(merge(cfg, flat, source="<keyword arguments>")
                                    if flat else cfg, field_generator=field_generator)
         self.render_mode = render_mode
@@ -162,11 +173,24 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
     def state(self) -> np.ndarray:
         return self.core.state()
 
-    def render(self) -> np.ndarray | None:
+    def render(self, mode: str | None = None) -> np.ndarray | None:
         """``rgb_array``: the current frame, (H, W, 3) uint8 (:mod:`lsrc_env.render`).
         ``human``: show it in a window, at most ``metadata["render_fps"]`` frames per second
         (sim time; no window without a display: a warning, once), and return None. Without a
-        render mode: a UserWarning and None."""
+        render mode: a UserWarning and None.
+
+        Args:
+            mode: None, or the env's own ``render_mode`` (the old ``render(mode)`` call that
+                RLlib's ``ParallelPettingZooEnv.render()`` makes); the mode is chosen when
+                the env is made and cannot change here.
+
+        Raises:
+            ValueError: ``mode`` is another mode than the env's ``render_mode``.
+        """
+        if mode is not None and mode != self.render_mode:
+            raise ValueError(f"render(mode={mode!r}) differs from this env's render_mode "
+                             f"{self.render_mode!r}; the mode is set when the env is made "
+                             f"(render_mode={mode!r})")
         if self.render_mode is None:
             warn_no_render_mode(type(self).__name__)
             return None

@@ -168,7 +168,8 @@ class ScoutRoverCore:
                 rover_dynamics = RiskModelTruth(self.rover_models)
         self.rover_dynamics = rover_dynamics
         self.observer = observer or Observer(self.window, [g.speed_mps for g in self.gaits],
-                                             self._v_max, self._rover_alpha_index)
+                                             self._v_max, self._rover_alpha_index,
+                                             cfg.observation.layout)
         self.reward = reward or Reward(cfg.rewards, cfg.map.signal_var)
         s = cfg.science
         self._science_weights = ScienceWeights(discrepancy=s.w_discrepancy,

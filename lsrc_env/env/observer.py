@@ -8,6 +8,12 @@ the agents' own kinematics; none from the true field. Layouts (all float32 in [-
   P(stuck) in the fourth;
 - state: per agent ``x, y, vx, vy, alive``, then the four map channels at map resolution.
 
+With ``observation.layout: shared`` every agent has one layout instead, so that one policy
+can serve scouts and rovers (parameter sharing) and no index means two things:
+``is_scout, is_rover`` (a one-hot role flag), ``x, y, vx, vy, budget_left, goal_dx,
+goal_dy, goals_left`` (the union of the role headers, 0 where the agent's role has no such
+value: ``budget_left`` for rovers, the goal entries for scouts), then the same windows.
+
 Positions are normalised by the field half-extent, velocities by the agent's top speed, goal
 vectors by the field diagonal. Windows are channel-major (``mean``: log10 α over [-2, 2]
 onto [-1, 1]; ``std``: latent std / √C; ``fitness``: R²; ``p_stuck``), centred on the
@@ -26,10 +32,15 @@ from lsrc_env.env.belief import MAP_CHANNELS, N_MAP_CHANNELS, TeamBelief
 from lsrc_env.env.types import EpisodeState
 from lsrc_env.geometry import UniformGrid
 
-__all__ = ["ObsBlock", "ObservationLayout", "Observer"]
+__all__ = ["LAYOUTS", "ObsBlock", "ObservationLayout", "Observer"]
 
 SCOUT_HEAD = ("x", "y", "vx", "vy", "budget_left")
 ROVER_HEAD = ("x", "y", "vx", "vy", "goal_dx", "goal_dy", "goals_left")
+#: The shared layout's header: the role flag, then the union of the role headers.
+SHARED_HEAD = ("is_scout", "is_rover", "x", "y", "vx", "vy", "budget_left", "goal_dx",
+               "goal_dy", "goals_left")
+#: Observation layouts (``observation.layout`` of the config).
+LAYOUTS = ("per_role", "shared")
 _HEAD_DOC = {
     "x": "x position / field half-width (centred)",
     "y": "y position / field half-height (centred)",
@@ -39,7 +50,11 @@ _HEAD_DOC = {
     "goal_dy": "current goal y offset / field diagonal",
     "goals_left": "1 - goals reached / goals",
     "alive": "1 while the agent acts",
+    "is_scout": "1 for a scout, 0 for a rover", "is_rover": "1 for a rover, 0 for a scout",
 }
+#: What the shared layout holds where an agent's role has no such value.
+_SHARED_ONLY = {"budget_left": "rover: 0", "goal_dx": "scout: 0", "goal_dy": "scout: 0",
+                "goals_left": "scout: 0"}
 _MAP_DOC = {
     "mean": "estimated strength: log10 α over [-2, 2] onto [-1, 1]",
     "std": "latent std / sqrt(signal variance), clipped to 1",
@@ -120,10 +135,21 @@ class Observer:
         scout_speeds_mps: each scout's top speed; rover_speeds_mps: each rover's.
         rover_risk_index: per rover, the index of its critical strength among the distinct
             ones (:attr:`TeamBelief.critical_alpha`); scouts read the worst of them.
+        layout: ``"per_role"`` (scout and rover headers differ) or ``"shared"`` (one header
+            with a role flag for every agent; module docstring).
+
+    Raises:
+        ValueError: an unknown ``layout``.
     """
 
     def __init__(self, window_cells: int, scout_speeds_mps: list[float],
-                 rover_speeds_mps: list[float], rover_risk_index: list[int]) -> None:
+                 rover_speeds_mps: list[float], rover_risk_index: list[int],
+                 layout: str = "per_role") -> None:
+        if layout not in LAYOUTS:
+            raise ValueError(f"observation layout must be one of {list(LAYOUTS)}, got "
+                             f"{layout!r}")
+        self.layout_mode = layout
+        self.shared = layout == "shared"
         self.window = window_cells
         self.scout_speeds = scout_speeds_mps
         self.rover_speeds = rover_speeds_mps
@@ -141,12 +167,16 @@ class Observer:
 
     # ------------------------------------------------------------------ layouts
     def layout(self, scout: bool) -> ObservationLayout:
-        """The layout of a scout's (``scout``) or a rover's observation."""
+        """The layout of a scout's (``scout``) or a rover's observation (in the shared
+        layout the same for both)."""
         k = self.window
-        head = SCOUT_HEAD if scout else ROVER_HEAD
+        if self.shared:
+            head = [(h, (), _HEAD_DOC[h] + (f" ({_SHARED_ONLY[h]})" if h in _SHARED_ONLY
+                                            else "")) for h in SHARED_HEAD]
+        else:
+            head = [(h, (), _HEAD_DOC[h]) for h in (SCOUT_HEAD if scout else ROVER_HEAD)]
         return ObservationLayout.build(
-            [(h, (), _HEAD_DOC[h]) for h in head]
-            + [(f"map/{c}", (k, k), _MAP_DOC[c]) for c in MAP_CHANNELS])
+            head + [(f"map/{c}", (k, k), _MAP_DOC[c]) for c in MAP_CHANNELS])
 
     def state_layout(self, agents: list[str], grid_shape: tuple[int, int]
                      ) -> ObservationLayout:
@@ -157,7 +187,9 @@ class Observer:
             + [(f"map/{c}", grid_shape, _MAP_DOC[c]) for c in MAP_CHANNELS])
 
     def obs_size(self, scout: bool) -> int:
-        return (len(SCOUT_HEAD) if scout else len(ROVER_HEAD)) + N_MAP_CHANNELS * self.window**2
+        """Length of a scout's (``scout``) or a rover's observation vector."""
+        head = SHARED_HEAD if self.shared else SCOUT_HEAD if scout else ROVER_HEAD
+        return len(head) + N_MAP_CHANNELS * self.window**2
 
     # ------------------------------------------------------------------ vectors
     def observe(self, state: EpisodeState, belief: TeamBelief, scout: bool, i: int,
@@ -176,6 +208,8 @@ class Observer:
             vx, vy = s.vel_mps.tolist()
             head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax,
                     1.0 - s.walked_m / s.budget_m]
+            if self.shared:
+                head = [1.0, 0.0, *head, 0.0, 0.0, 0.0]
             risks = range(len(belief.critical_alpha))  # the worst rover's risk
         else:
             r = state.rovers[i]
@@ -188,6 +222,8 @@ class Observer:
                 gx, gy = (gx - px) / diag, (gy - py) / diag
             head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax, gx, gy,
                     1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
+            if self.shared:
+                head = [0.0, 1.0, *head[:4], 0.0, *head[4:]]
             risks = (self.rover_risk_index[i],)
         iy, ix = self.cells.cell_of(px, py)
         size = len(head) + N_MAP_CHANNELS * k * k
