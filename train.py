@@ -1,7 +1,13 @@
-"""Train a scout coverage policy with stable-baselines3 (PPO or SAC).
+"""Train a scout policy with stable-baselines3 (PPO or SAC), or the whole team with RLlib.
 
     python train.py [--config configs/train_scout.yaml] [--smoke] [--resume CHECKPOINT.zip]
                     [--total-steps N] [--out DIR] [--set KEY=VALUE ...] [--no-progress]
+    python train.py --backend rllib [lsrc train-rllib's options]
+
+``--backend rllib`` trains every agent of the parallel env with RLlib's multi-agent PPO,
+locally or on a Ray cluster; the options after it are those of ``lsrc train-rllib``
+(:mod:`lsrc_env.cli.rllib`, :mod:`lsrc_env.training.rllib`). The default backend, ``sb3``,
+is what follows.
 
 The config (``configs/train_scout.yaml``, validated: an unknown key is an error naming it)
 picks the algorithm, seeds, total steps, network, reward weights (passed into the env
@@ -153,7 +159,18 @@ def _deep_set(overrides: dict, item: str) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    backend = argparse.ArgumentParser(add_help=False)
+    backend.add_argument("--backend", choices=("sb3", "rllib"), default="sb3")
+    known, rest = backend.parse_known_args(argv)
+    if known.backend == "rllib":
+        from lsrc_env.cli import main as lsrc_main
+
+        return lsrc_main(["train-rllib", *rest])
     p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
+    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
+                   help="sb3 (default): the options below; rllib: multi-agent PPO on RLlib, "
+                        "with the options of 'lsrc train-rllib' (train.py --backend rllib -h)")
     p.add_argument("--config", default="configs/train_scout.yaml", help="training YAML")
     p.add_argument("--smoke", action="store_true", help="apply the config's smoke overrides")
     p.add_argument("--resume", type=Path, default=None, help="checkpoint .zip to continue")

@@ -23,13 +23,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from lsrc_env.cli import bench, estimate, evaluate, mission, record, risk, science, sweep
+from lsrc_env.cli import bench, estimate, evaluate, mission, record, risk, rllib, science, sweep
 from lsrc_env.cli import map as map_command
 from lsrc_env.cli._args import CLIError, Parser, integer_at_least
 
 __all__ = ["CLIError", "build_parser", "integer_at_least", "main"]
 
-COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, bench, record)
+COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, bench, record, rllib)
 
 
 def build_parser() -> argparse.ArgumentParser:
