@@ -131,6 +131,251 @@ def test_render_takes_its_own_mode_and_refuses_another():
         env.render("human")
 
 
+# ---------------------------------------------------------------- SuperSuit
+CLIENT_ENV = dict(REFERENCE_ENV, obs_layout="shared", max_cycles=30)
+SHARED_SIZE = 10 + 4 * 5 * 5
+
+
+def _random_actions(rng: np.random.Generator, n: int) -> np.ndarray:
+    return rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+
+
+def test_supersuit_vector_env_keeps_dead_agents_and_resets_at_the_episode_end():
+    import supersuit as ss
+
+    from lsrc_env.training.clients import black_death
+
+    venv = ss.pettingzoo_env_to_vec_env_v1(black_death(scout_rover_v0.parallel_env(
+        **CLIENT_ENV)))
+    ref = scout_rover_v0.parallel_env(**CLIENT_ENV)  # the same episode without wrappers
+    agents = ref.possible_agents
+    assert venv.num_envs == len(agents) == 3
+    assert venv.observation_space == ref.observation_space("rover_0")
+    obs, _ = venv.reset(seed=3)
+    ref_obs, _ = ref.reset(seed=3)
+    np.testing.assert_array_equal(obs, np.stack([ref_obs[a] for a in agents]))
+    rng = np.random.default_rng(0)
+    dead_seen = False
+    for t in range(1, 31):
+        acts = _random_actions(rng, 3)
+        live = list(ref.agents)
+        ref_obs, ref_rew, ref_term, ref_trunc, _ = ref.step(
+            {a: acts[i] for i, a in enumerate(agents) if a in live})
+        obs, rew, term, trunc, infos = venv.step(acts)
+        assert rew.dtype == np.float32 and np.isfinite(obs).all()
+        np.testing.assert_allclose(rew, [ref_rew.get(a, 0.0) for a in agents], rtol=1e-6)
+        if t < 30:
+            assert not (term.any() or trunc.any())
+            for i, a in enumerate(agents):
+                if a in ref_obs:
+                    np.testing.assert_array_equal(obs[i], ref_obs[a])
+                else:  # finished before this step: black death
+                    dead_seen = True
+                    assert not obs[i].any() and rew[i] == 0.0
+    # Step 30 is max_cycles: the live agents are truncated, the finished ones terminated,
+    # and the vector env has reset (the first observation of the next episode).
+    assert not ref.agents
+    finished_early = [a for a in agents if a not in ref_trunc]
+    assert dead_seen and finished_early == ["rover_1"]
+    assert list(trunc) == [a not in finished_early for a in agents]
+    assert list(term) == [a in finished_early for a in agents]
+    assert all("terminal_observation" in infos[i] for i, a in enumerate(agents)
+               if a not in finished_early)
+    nxt, _ = ref.reset()
+    np.testing.assert_array_equal(obs, np.stack([nxt[a] for a in agents]))
+
+
+def test_supersuit_black_death_v3_never_ends_an_episode_here():
+    # Why lsrc_env.training.clients.black_death exists: SuperSuit 3.11.0's black_death_v3
+    # ends an episode only when every agent is terminated AND truncated. If this test
+    # fails, SuperSuit has released the fix and black_death_v3 can be used directly.
+    import supersuit as ss
+
+    venv = ss.pettingzoo_env_to_vec_env_v1(ss.black_death_v3(scout_rover_v0.parallel_env(
+        **CLIENT_ENV)))
+    venv.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        _, _, term, trunc, _ = venv.step(_random_actions(rng, 3))
+        assert not (term.any() or trunc.any())
+    with pytest.raises(RuntimeError, match="finished episode"):
+        venv.step(_random_actions(rng, 3))
+
+
+def test_supersuit_sb3_ppo_shares_one_policy_over_every_agent():
+    import supersuit as ss
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+
+    from lsrc_env.training.clients import black_death
+
+    env = black_death(scout_rover_v0.parallel_env(**CLIENT_ENV))
+    venv = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 2, num_cpus=0,
+                                 base_class="stable_baselines3")
+    venv.venv.reset(seed=0)  # SuperSuit's SB3 wrapper cannot seed: ConcatVecEnv has no seed()
+    set_random_seed(0)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=96, n_epochs=2, device="cpu",
+                policy_kwargs={"net_arch": [32, 32]})
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(384)  # two rollouts of 32 steps x 6 agent slots (2 envs x 3 agents)
+    assert venv.num_envs == 6 and model.num_timesteps == 384
+    assert model.observation_space.shape == (SHARED_SIZE,)
+    after = list(model.policy.parameters())
+    assert all(torch.isfinite(p).all() for p in after)
+    assert any(not torch.equal(a, b) for a, b in zip(before, after))
+    # 64 steps per env copy: two 30-step episodes each, reset by the vector env.
+    actions, _ = model.predict(venv.reset(), deterministic=True)
+    assert actions.shape == (6, 2) and np.isfinite(actions).all()
+
+
+# ---------------------------------------------------------------- TorchRL
+def _torchrl_env(group_map=None, **kwargs):
+    from torchrl.envs import PettingZooWrapper
+
+    return PettingZooWrapper(env=scout_rover_v0.parallel_env(**{**CLIENT_ENV, **kwargs}),
+                             use_mask=True, done_on_any=False, seed=3, group_map=group_map)
+
+
+@pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested")
+def test_torchrl_wrapper_groups_by_role_and_rewards_are_the_envs():
+    import torch
+
+    env = _torchrl_env(obs_layout="per_role")  # groups from the names: scout_*, rover_*
+    assert env.group_map == {"scout": ["scout_0"], "rover": ["rover_0", "rover_1"]}
+    torch.manual_seed(0)
+    td = env.rollout(35, break_when_any_done=False)  # an episode end (30) and a reset
+    assert td["scout", "observation"].shape == (35, 1, 5 + 4 * 25)
+    assert td["rover", "observation"].shape == (35, 2, 7 + 4 * 25)
+    assert td["rover", "action"].shape == (35, 2, 2)
+    assert td["next", "rover", "reward"].shape == (35, 2, 1)
+    assert td["rover", "mask"].shape == (35, 2)
+    done = td["next", "done"].reshape(-1)
+    assert done.nonzero().reshape(-1).tolist() == [29]  # the whole episode, not one agent
+    # Replayed in the plain env (TorchRL seeds with reset(seed=3) and then resets again),
+    # the actions give the rollout's rewards and observations.
+    ref = scout_rover_v0.parallel_env(**{**CLIENT_ENV, "obs_layout": "per_role"})
+    ref.reset(seed=3)
+    obs, _ = ref.reset()
+    groups = env.group_map
+    for t in range(30):
+        for g, names in groups.items():
+            for j, a in enumerate(names):
+                if a in ref.agents:
+                    assert bool(td[g, "mask"][t, j])
+                    np.testing.assert_array_equal(td[g, "observation"][t, j].numpy(), obs[a])
+        acts = {a: td[g, "action"][t, j].numpy() for g, names in groups.items()
+                for j, a in enumerate(names) if a in ref.agents}
+        obs, rew, *_ = ref.step(acts)
+        for g, names in groups.items():
+            for j, a in enumerate(names):
+                if a in rew:
+                    assert float(td["next", g, "reward"][t, j, 0]) == pytest.approx(
+                        rew[a], rel=1e-6, abs=1e-7)
+    assert not ref.agents  # the replay ended where the rollout's episode did
+
+
+@pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested")
+def test_torchrl_one_group_on_the_shared_layout():
+    import torch
+    from torchrl.envs.libs.pettingzoo import MarlGroupMapType
+
+    env = _torchrl_env(group_map=MarlGroupMapType.ALL_IN_ONE_GROUP)
+    assert env.group_map == {"agents": ["scout_0", "rover_0", "rover_1"]}
+    torch.manual_seed(0)
+    td = env.rollout(10, break_when_any_done=False)
+    obs = td["agents", "observation"]
+    assert obs.shape == (10, 3, SHARED_SIZE) and torch.isfinite(obs).all()
+    assert (obs.abs() <= 1).all()
+    layout = scout_rover_v0.parallel_env(**CLIENT_ENV).observation_layout("rover_0")
+    role = obs[:, :, layout["is_scout"]].squeeze(-1), obs[:, :, layout["is_rover"]].squeeze(-1)
+    assert role[0].tolist() == [[1.0, 0.0, 0.0]] * 10 and role[1].tolist() == [[0.0, 1.0, 1.0]] * 10
+
+
+# ---------------------------------------------------------------- RLlib
+RLLIB_ENV = {"config": "ames_lhs1", "max_cycles": 30, "n_rovers": 2,
+             "overrides": {"observation": {"window_cells": 5}}}
+
+
+@pytest.mark.ray
+def test_rllib_wrapper_spaces_rewards_and_render():
+    pytest.importorskip("ray.rllib")
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    from lsrc_env.training.rllib import RLlibSettings, env_creator, resolved_env_config
+
+    for policies, size in (("per_role", {"scout_0": 105, "rover_0": 107}),
+                           ("shared", {"scout_0": SHARED_SIZE, "rover_0": SHARED_SIZE})):
+        settings = RLlibSettings(env=RLLIB_ENV, policies=policies)
+        env = env_creator(resolved_env_config(settings))
+        assert {a: env.observation_space[a].shape[0] for a in size} == size
+        ref = scout_rover_v0.parallel_env(**RLLIB_ENV,
+                                          obs_layout="shared" if policies == "shared" else None)
+        obs, _ = env.reset(seed=3)
+        ref_obs, _ = ref.reset(seed=3)
+        rng = np.random.default_rng(0)
+        for _ in range(30):
+            acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in ref.agents}
+            obs, rew, term, trunc, _ = env.step(acts)
+            ref_obs, ref_rew, ref_term, ref_trunc, _ = ref.step(acts)
+            assert rew == ref_rew and set(obs) == set(ref_obs)
+            assert all(np.array_equal(obs[a], ref_obs[a]) for a in obs)
+            assert all(env.observation_space[a].contains(o) for a, o in obs.items())
+        assert term["__all__"] or trunc["__all__"]  # the episode's end, for RLlib
+    # RLlib's render() calls render(self.render_mode), None on the wrapper: the env's own
+    # mode renders (a TypeError before render took a mode).
+    frames = ParallelPettingZooEnv(scout_rover_v0.parallel_env(**RLLIB_ENV,
+                                                               render_mode="rgb_array"))
+    frames.reset(seed=0)
+    frame = frames.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3
+    np.testing.assert_array_equal(frame, frames.par_env.render())
+
+
+@pytest.mark.ray
+def test_rllib_ppo_config_policies_and_runners():
+    pytest.importorskip("ray.rllib")
+    from lsrc_env.training.rllib import (
+        RLlibSettings,
+        policy_for_role,
+        ppo_config,
+        shared_policy,
+    )
+
+    assert [policy_for_role(a) for a in ("scout_0", "rover_0", "rover_12")] == [
+        "scout", "rover", "rover"]
+    with pytest.raises(ValueError, match="'drone_0' is neither scout_<i> nor rover_<i>"):
+        policy_for_role("drone_0")
+    per_role = ppo_config(RLlibSettings(env=RLLIB_ENV, num_env_runners=3,
+                                        train_batch_size=600, minibatch_size=100))
+    assert per_role.is_multi_agent and set(per_role.policies) == {"scout", "rover"}
+    assert per_role.policy_mapping_fn is policy_for_role
+    assert (per_role.num_env_runners, per_role.train_batch_size_per_learner,
+            per_role.minibatch_size) == (3, 600, 100)
+    assert per_role.env_config["config"]["observation"]["layout"] == "per_role"
+    shared = ppo_config(RLlibSettings(env=RLLIB_ENV, policies="shared"))
+    assert set(shared.policies) == {"shared"} and shared.policy_mapping_fn is shared_policy
+    assert shared.env_config["config"]["observation"]["layout"] == "shared"
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(policies="mixed"), r"policies must be one of \['per_role', 'shared'\], got 'mixed'"),
+    (dict(total_timesteps=0), r"total_timesteps must be an integer >= 1, got 0"),
+    (dict(num_env_runners=-1), r"num_env_runners must be an integer >= 0"),
+    (dict(minibatch_size=500, train_batch_size=100), r"minibatch_size \(500\) must be at most"),
+    (dict(lr=0.0), r"lr must be a number in \(0, 1\], got 0.0"),
+    (dict(gamma=float("nan")), r"gamma must be a number in \[0, 1\]"),
+    (dict(hiddens=(64, 0)), r"hiddens must be 1 to 6 layer sizes >= 1"),
+    (dict(env={"config": "ames_lhs1", "render_mode": "human"}), r"env\['render_mode'\] cannot"),
+    (dict(policies="shared", env={"obs_layout": "per_role"}), r"needs the shared observation"),
+])
+def test_rllib_settings_name_what_is_wrong(kwargs, message):
+    from lsrc_env.training.rllib import RLlibSettings
+
+    with pytest.raises(ValueError, match=message):
+        RLlibSettings(**kwargs)
+
+
 if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
     from lsrc_env.fileio import atomic_write
 
