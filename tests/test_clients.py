@@ -333,6 +333,31 @@ def test_rllib_wrapper_spaces_rewards_and_render():
 
 
 @pytest.mark.ray
+def test_rllib_episode_ends_when_the_last_step_terminates_one_agent_and_truncates_another():
+    pytest.importorskip("ray.rllib")
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    from lsrc_env.training.rllib_env import RLlibParallelEnv
+
+    # The scout's budget (0.25 m at 0.025 m per step) runs out on step 10 = max_cycles.
+    kwargs = dict(config="ames_lhs1", max_cycles=10, overrides={"scouts": [
+        {"gait": "crawl_n_sense", "start_xy": [0.25, 0.25], "budget_m": 0.25}]})
+    ends = {}
+    for wrapper in (ParallelPettingZooEnv, RLlibParallelEnv):
+        env = wrapper(scout_rover_v0.parallel_env(**kwargs))
+        env.reset(seed=0)
+        for _ in range(10):
+            _, _, term, trunc, _ = env.step({a: np.array([1.0, 0.0], np.float32)
+                                             for a in env.par_env.agents})
+        assert not env.par_env.agents
+        assert (term["scout_0"], trunc["scout_0"], term["rover_0"], trunc["rover_0"]) == (
+            True, False, False, True)
+        ends[wrapper.__name__] = term["__all__"], trunc["__all__"]
+    # RLlib's own wrapper would go on stepping the finished env; ours ends the episode.
+    assert ends == {"ParallelPettingZooEnv": (False, False), "RLlibParallelEnv": (False, True)}
+
+
+@pytest.mark.ray
 def test_rllib_ppo_config_policies_and_runners():
     pytest.importorskip("ray.rllib")
     from lsrc_env.training.rllib import (
@@ -374,6 +399,106 @@ def test_rllib_settings_name_what_is_wrong(kwargs, message):
 
     with pytest.raises(ValueError, match=message):
         RLlibSettings(**kwargs)
+
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("ray.rllib")
+    started = not ray.is_initialized()
+    if started:
+        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False,
+                 logging_level="ERROR")
+    yield ray
+    if started:
+        ray.shutdown()
+
+
+@pytest.mark.slow
+@pytest.mark.ray
+def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path):
+    # ~60 s on 2 shared cores, mostly RLlib's import and build; the default suite's short
+    # form is test_rllib_wrapper_spaces_rewards_and_render and the PPO config test.
+    from lsrc_env.cli import main as lsrc
+    from lsrc_env.training.rllib import (
+        RLlibSettings,
+        TeamPolicy,
+        module_weights,
+        ppo_config,
+        save_checkpoint,
+    )
+
+    settings = RLlibSettings(env=RLLIB_ENV, train_batch_size=150, minibatch_size=75,
+                             num_epochs=2, hiddens=(32, 32), seed=0)
+    algo = ppo_config(settings).build_algo()
+    try:
+        before = module_weights(algo)
+        steps = 0
+        while steps < 300:
+            steps = algo.train()["num_env_steps_sampled_lifetime"]
+        after = module_weights(algo)
+        assert set(after) == {"scout", "rover"}
+        for policy, weights in after.items():
+            assert all(np.isfinite(w).all() for w in weights.values())
+            assert any(not np.array_equal(w, before[policy][k]) for k, w in weights.items())
+        ckpt = save_checkpoint(algo, tmp_path / "ckpt", settings.policies)
+    finally:
+        algo.stop()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no leftovers
+    team = TeamPolicy.from_checkpoint(ckpt)
+    for policy, module in team.modules.items():
+        loaded = module.get_state()
+        for k, w in after[policy].items():
+            np.testing.assert_array_equal(np.asarray(loaded[k]), w)
+    env = scout_rover_v0.parallel_env(**RLLIB_ENV)
+    obs, _ = env.reset(seed=0)
+    acts = team.act(obs)
+    assert all(env.action_space(a).contains(acts[a]) for a in obs)
+    env.step(acts)
+
+    # The command line, shared policy, on the same Ray instance (left running).
+    out = tmp_path / "run"
+    assert lsrc(["train-rllib", "--config", "ames_lhs1", "--max-cycles", "30",
+                 "--policies", "shared", "--timesteps", "200", "--batch-size", "100",
+                 "--minibatch-size", "50", "--epochs", "1", "--hiddens", "16",
+                 "--checkpoint-every", "100", "--out", str(out), "--quiet"]) == 0
+    assert ray_local.is_initialized()
+    rows = (out / "progress.csv").read_text().splitlines()
+    assert rows[0].split(",")[-1] == "return_mean/shared" and len(rows) == 3
+    assert [int(r.split(",")[1]) for r in rows[1:]] == [100, 200]
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_100", "step_200"]
+    team = TeamPolicy.from_checkpoint(out / "final")
+    assert team.policies == "shared" and set(team.modules) == {"shared"}
+    shared_env = scout_rover_v0.parallel_env("ames_lhs1", max_cycles=30, obs_layout="shared")
+    obs, _ = shared_env.reset(seed=0)
+    assert all(shared_env.action_space(a).contains(x) for a, x in team.act(obs).items())
+
+
+def test_checkpoint_folder_is_replaced_only_when_complete(tmp_path):
+    from lsrc_env.training.rllib import save_checkpoint
+
+    class Algo:
+        def __init__(self, fail: bool) -> None:
+            self.fail = fail
+
+        def save_to_path(self, path: str) -> None:
+            (Path(path) / "state.pkl").write_text("new")
+            if self.fail:
+                raise OSError("disk full")
+
+    dest = tmp_path / "final"
+    save_checkpoint(Algo(False), dest, "per_role")
+    assert (dest / "state.pkl").read_text() == "new"
+    (dest / "state.pkl").write_text("old")
+    with pytest.raises(OSError, match="disk full"):
+        save_checkpoint(Algo(True), dest, "per_role")
+    assert (dest / "state.pkl").read_text() == "old"  # the previous checkpoint is intact
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["final"]
+    save_checkpoint(Algo(False), dest, "shared")
+    assert (dest / "state.pkl").read_text() == "new"
+    assert '"shared"' in (dest / "lsrc_policies.json").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["final"]
 
 
 if __name__ == "__main__" and sys.argv[1:] == ["--record"]:

@@ -2,8 +2,9 @@
 Ray cluster).
 
 The parallel env (:mod:`lsrc_env.scout_rover_v0`) is wrapped in RLlib's
-``ParallelPettingZooEnv`` by an env creator registered with ``ray.tune`` under
-:data:`ENV_NAME`. Policies (RLlib "modules"):
+``ParallelPettingZooEnv`` (:class:`~lsrc_env.training.rllib_env.RLlibParallelEnv`, which
+also ends an episode whose last step terminates some agents and truncates the others) by an
+env creator registered with ``ray.tune`` under :data:`ENV_NAME`. Policies (RLlib "modules"):
 
 - ``policies="per_role"``: one policy for the scouts (``scout``) and one for the rovers
   (``rover``), each with its role's observation space, mapped by agent name
@@ -206,18 +207,18 @@ def resolved_env_config(settings: RLlibSettings) -> dict:
 
 
 def env_creator(env_config: dict):
-    """RLlib env creator: ``ParallelPettingZooEnv(scout_rover_v0.parallel_env(**env_config))``.
+    """RLlib env creator: :class:`~lsrc_env.training.rllib_env.RLlibParallelEnv` (RLlib's
+    ``ParallelPettingZooEnv``) of ``scout_rover_v0.parallel_env(**env_config)``.
 
     ``env_config`` is what :func:`resolved_env_config` returns (RLlib passes it as an
     ``EnvContext``, a dict with the runner's index as attributes). BLAS is pinned to one
     thread in the runner's process.
     """
-    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
-
     from lsrc_env import limit_blas_threads, scout_rover_v0
+    from lsrc_env.training.rllib_env import RLlibParallelEnv
 
     limit_blas_threads(1)
-    return ParallelPettingZooEnv(scout_rover_v0.parallel_env(**dict(env_config)))
+    return RLlibParallelEnv(scout_rover_v0.parallel_env(**dict(env_config)))
 
 
 def register(name: str = ENV_NAME) -> str:
