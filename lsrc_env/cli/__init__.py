@@ -25,14 +25,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from lsrc_env.cli import bench, estimate, evaluate, mission, record, risk, science, sweep
+from lsrc_env.cli import bench, estimate, evaluate, mission, record, risk, rllib, science, sweep
 from lsrc_env.cli import map as map_command
 from lsrc_env.cli._args import CLIError, Parser, integer_at_least
 from lsrc_env.errors import one_line
 
 __all__ = ["CLIError", "build_parser", "integer_at_least", "main"]
 
-COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, bench, record)
+COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, bench, record, rllib)
 
 
 def build_parser() -> argparse.ArgumentParser:
