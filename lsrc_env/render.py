@@ -233,13 +233,22 @@ def _glyph_atlas(height_px: int) -> np.ndarray:
     return atlas
 
 
+@functools.cache
+def _glyph_atlas_rgb(height_px: int) -> np.ndarray:
+    """(95, height_px, w, 3) uint8: :func:`_glyph_atlas` as RGB (whole glyphs are copied)."""
+    rgb = np.ascontiguousarray(np.repeat(_glyph_atlas(height_px)[..., None], 3, axis=-1))
+    rgb.setflags(write=False)
+    return rgb
+
+
 def _text_pixels(text: str, atlas: np.ndarray) -> np.ndarray:
-    """(h, len(text)·w) uint8 grey image of ``text`` from ``atlas`` (unknown characters: ?)."""
+    """(h, len(text)·w, ...) image of ``text`` from ``atlas`` (95, h, w, ...), grey or RGB
+    (unknown characters: ?)."""
     codes = np.frombuffer(text.encode("ascii", "replace"), dtype=np.uint8).astype(np.intp)
     codes -= _FIRST_GLYPH
     codes[(codes < 0) | (codes >= len(atlas))] = ord("?") - _FIRST_GLYPH
-    glyphs = atlas[codes]  # (n, h, w)
-    return glyphs.transpose(1, 0, 2).reshape(atlas.shape[1], -1)
+    glyphs = atlas[codes]  # (n, h, w, ...)
+    return np.swapaxes(glyphs, 0, 1).reshape(atlas.shape[1], -1, *atlas.shape[3:])
 
 
 # ------------------------------------------------------------------------------ stamps
@@ -270,6 +279,8 @@ _STAMPS = {
 
 
 _PIXEL = np.dtype("V3")
+#: Above this fraction of changed cells a map panel is redrawn whole, not cell by cell.
+_DENSE_FRACTION = 0.25
 
 
 def _pixels(rgb: np.ndarray) -> np.ndarray:
@@ -281,6 +292,11 @@ def _pixels(rgb: np.ndarray) -> np.ndarray:
 def _pixel(colour: tuple[int, int, int]) -> np.ndarray:
     """One colour as a 3-byte pixel item."""
     return np.array(colour, dtype=np.uint8).view(_PIXEL)[0]
+
+
+#: The overlay colours as pixel items (read per frame).
+_PIXELS_OF = {c: _pixel(c) for c in COLOURS.values()}
+_OUTLINE, _ROVER_TRAIL = _PIXELS_OF[COLOURS["outline"]], _PIXELS_OF[COLOURS["rover"]]
 
 
 @dataclass(frozen=True)
@@ -367,15 +383,13 @@ class FrameRenderer:
         self._update_layout(core)
         if core.episode is not self._episode:
             self._start_episode(core)
-        key = (id(core.mapper), core.mapper.n_measurements)
         fresh = self._update_trails(core)
+        key = (id(core.mapper), core.mapper.n_measurements)
         if key != self._maps_key:
             self._update_layers(core)
             self._maps_key = key
-            self._repaint()
-        else:
-            for kind, local in fresh.items():
-                self._paint(kind, local)
+        if len(fresh):
+            self._paint_trails(fresh)
         return self._compose(core)
 
     # ---------------------------------------------------------------- layout and background
@@ -431,110 +445,170 @@ class FrameRenderer:
     def _start_episode(self, core) -> None:
         lay = self.layout
         h, w = lay.panel_shape
-        n = len(lay.panels)
-        # The panels' pixels: the layers alone, the layers lightened halfway to white (under
-        # the scouts' trails) and the composite of layers, obstacle boundaries and trails.
-        self._layers = np.empty((n, h, w, 3), dtype=np.uint8)
-        self._light = np.empty_like(self._layers)
-        self._panels = np.empty_like(self._layers)
-        self._stack = (np.arange(n) * (h * w))[:, None]  # panel p's pixel k: p·h·w + k
-        self._in_frame = np.array([r0 * lay.width + c0 for r0, c0 in lay.origins],
-                                  dtype=np.intp)[:, None]  # panel pixel (r, c): + r·W + c
-        # The truth at each pixel centre (nearest cell of the field's own grid), once.
+        ny, nx = lay.shape
+        s = lay.scale
+        # Index maps of a panel's flat pixel k = r·w + c: its map cell (rows from the top)
+        # and its offset in the frame from the panel's origin; a cell's s × s pixels.
+        r, c = np.divmod(np.arange(h * w), w)
+        self._cell_of_pixel = (r // s) * nx + c // s
+        self._frame_offset = r * lay.width + c
+        self._origin = np.array([r0 * lay.width + c0 for r0, c0 in lay.origins], dtype=np.intp)
+        block = (np.arange(s)[:, None] * w + np.arange(s)[None, :]).ravel()
+        cr, cc = np.divmod(np.arange(ny * nx), nx)
+        self._cell_pixels = (cr * s * w + cc * s)[:, None] + block  # (cells, s·s)
+        self._stamp_offsets = {}
+        for kind, parts in _STAMPS.items():
+            self._stamp_offsets[kind] = [
+                (dy, dx, (self._origin[:, None] + (dy * lay.width + dx)).ravel(),
+                 int(max(np.abs(dy).max(), np.abs(dx).max()))) for dy, dx in parts]
+        self._lut = [_pixels(p.table.lut) for p in lay.panels]
+        self._lut_light = [_pixels(np.ascontiguousarray((p.table.lut >> 1) + 128))
+                           for p in lay.panels]  # halfway to white, under the scouts' trails
+        # Per panel: the colour-table index of every cell (the truth: of every pixel, the
+        # field's nearest cell at the pixel centre, once); None until first drawn.
+        self._indices: list[np.ndarray | None] = [None] * len(lay.panels)
+        truth = lay.panel_index("truth")
         xmin, xmax, ymin, ymax = lay.extent
         x = xmin + (np.arange(w) + 0.5) * (xmax - xmin) / w
         y = ymax - (np.arange(h) + 0.5) * (ymax - ymin) / h
-        field = core.field
-        iy, ix = field.grid.cell_index(np.stack(np.broadcast_arrays(
+        iy, ix = core.field.grid.cell_index(np.stack(np.broadcast_arrays(
             x[None, :], y[:, None]), axis=-1))
-        truth = lay.panel_index("truth")
-        self._layers[truth] = lay.panels[truth].table.colours(field.alpha_ncm3[iy, ix])
+        self._truth = truth
+        self._indices[truth] = lay.panels[truth].table.indices(
+            core.field.alpha_ncm3[iy, ix]).ravel()
+        # Overlays as panel-pixel masks: each P(stuck) panel's obstacle boundary, the trails.
+        self._obstacle: dict[int, np.ndarray] = {}
+        self._boundary = [np.zeros(h * w, dtype=bool) if p.key == "p_stuck" else None
+                          for p in lay.panels]
         self._trails = {kind: np.zeros(h * w, dtype=bool) for kind in ("scout", "rover")}
         self._rows_drawn: dict[tuple[str, int], int] = {}
-        self._boundaries = np.empty(0, dtype=np.intp)
+        self._base = self._background.copy()  # the background with every panel painted
+        self._base_flat = _pixels(self._base).reshape(-1)
+        self._title: str | None = None
+        self._repaint(truth, np.arange(h * w))
         self._maps_key = None
         self._episode = core.episode
 
     # ---------------------------------------------------------------- layers
-    def _write_layer(self, panel: int, values: np.ndarray) -> None:
-        """Colour ``values`` (ny, nx) with the panel's table into its ``s × s`` blocks."""
+    def _update_layers(self, core) -> None:
+        """Recolour the cells whose colour changed and redraw the boundaries that moved."""
+        lay = self.layout
+        maps = map_layers(core)
+        for p, panel in enumerate(lay.panels):
+            if panel.key == "truth":
+                continue
+            values = maps.p_stuck[panel.rover] if panel.key == "p_stuck" else getattr(
+                maps, panel.key)
+            new = panel.table.indices(values[::-1]).ravel()  # row 0 is the top (y max)
+            old = self._indices[p]
+            changed = (np.arange(new.size) if old is None
+                       else np.flatnonzero(new != old))
+            self._indices[p] = new
+            pixels = [self._cell_pixels[changed].ravel()]
+            if panel.key == "p_stuck":
+                mask = maps.obstacle[panel.rover]
+                if not np.array_equal(mask, self._obstacle.get(p)):
+                    self._obstacle[p] = mask.copy()
+                    rows, cols = _boundary_pixels(mask, lay.scale)
+                    edge = np.zeros_like(self._boundary[p])
+                    edge[rows * lay.panel_shape[1] + cols] = True
+                    pixels.append(np.flatnonzero(edge ^ self._boundary[p]))
+                    self._boundary[p] = edge
+            if len(changed) > _DENSE_FRACTION * new.size:
+                self._write_panel(p)
+            else:
+                pixels = np.concatenate(pixels)
+                if len(pixels):
+                    self._repaint(p, pixels)
+
+    def _write_panel(self, p: int) -> None:
+        """Redraw all of map panel ``p``: its cells as ``s × s`` blocks (rows written by
+        broadcasting, cheaper than a gather when most cells changed), then the overlays."""
         lay = self.layout
         ny, nx = lay.shape
         s = lay.scale
-        table = lay.panels[panel].table
-        rgb = _pixels(table.lut)[table.indices(values[::-1])]  # row 0 is the top (y max)
-        # Columns by repeat, rows by broadcasting whole pixel rows (long inner loops).
-        _pixels(self._layers[panel]).reshape(ny, s, nx * s)[...] = rgb.repeat(s, axis=1)[:, None]
-
-    def _update_layers(self, core) -> None:
-        lay = self.layout
         h, w = lay.panel_shape
-        maps = map_layers(core)
-        boundaries = []
-        for i, panel in enumerate(lay.panels):
-            if panel.key == "p_stuck":
-                self._write_layer(i, maps.p_stuck[panel.rover])
-                rows, cols = _boundary_pixels(maps.obstacle[panel.rover], lay.scale)
-                boundaries.append(i * h * w + rows * w + cols)
-            elif panel.key != "truth":
-                self._write_layer(i, getattr(maps, panel.key))
-        self._boundaries = np.concatenate(boundaries) if boundaries else np.empty(0, np.intp)
-        np.right_shift(self._layers, 1, out=self._light)
-        self._light += 128  # halfway to white
+        r0, c0 = lay.origins[p]
+        rows = self._lut[p][self._indices[p]].reshape(ny, nx).repeat(s, axis=1)  # (ny, w)
+        region = _pixels(self._base)[r0:r0 + h, c0:c0 + w]
+        for k in range(s):
+            region[k::s] = rows
+        overlays = [np.flatnonzero(self._trails["scout"]), np.flatnonzero(self._trails["rover"])]
+        if self._boundary[p] is not None:
+            overlays.append(np.flatnonzero(self._boundary[p]))
+        self._repaint(p, np.concatenate(overlays))
+
+    def _layer_indices(self, p: int, local: np.ndarray) -> np.ndarray:
+        """Colour-table indices of panel ``p``'s layer at its pixels ``local``."""
+        idx = self._indices[p]
+        return idx[local] if p == self._truth else idx[self._cell_of_pixel[local]]
+
+    def _repaint(self, p: int, local: np.ndarray) -> None:
+        """Redraw panel ``p``'s pixels ``local`` (flat panel indices) in the base frame: the
+        layer's colour, then its obstacle boundary, the scouts' trail (the layer lightened
+        halfway to white) and the rovers' trail on top."""
+        idx = self._layer_indices(p, local)
+        colours = self._lut[p][idx]
+        boundary = self._boundary[p]
+        if boundary is not None:
+            colours[boundary[local]] = _OUTLINE
+        scout = self._trails["scout"][local]
+        colours[scout] = self._lut_light[p][idx[scout]]
+        colours[self._trails["rover"][local]] = _ROVER_TRAIL
+        self._base_flat[self._origin[p] + self._frame_offset[local]] = colours
+
+    def _paint_trails(self, local: np.ndarray) -> None:
+        """Paint new trail pixels ``local`` (flat panel indices) into every panel: a trail
+        covers the boundary, so only the layer's lightened colour (scouts) or the rovers'
+        colour is needed."""
+        on_rover = self._trails["rover"][local]
+        rover, scout = local[on_rover], local[~on_rover]
+        if len(rover):
+            self._base_flat[(self._origin[:, None] + self._frame_offset[rover]).ravel()] = (
+                _ROVER_TRAIL)
+        if len(scout):
+            offsets = self._frame_offset[scout]
+            for p in range(len(self._origin)):
+                self._base_flat[self._origin[p] + offsets] = self._lut_light[p][
+                    self._layer_indices(p, scout)]
 
     # ---------------------------------------------------------------- trails
-    def _update_trails(self, core) -> dict[str, np.ndarray]:
-        """Rasterise the log rows added since the last frame; returns the panel pixels (flat
-        ``r·w + c``) each kind's trail gained."""
+    def _update_trails(self, core) -> np.ndarray:
+        """Rasterise the log rows added since the last frame into the trail masks; returns
+        the panel pixels (flat ``r·w + c``) either trail gained."""
         lay = self.layout
         h, w = lay.panel_shape
-        fresh = {}
+        fresh = []
         for kind, agents in (("scout", core.scouts), ("rover", core.rovers)):
-            new = []
+            starts, ends = [], []
             for i, agent in enumerate(agents):
                 rows = agent.log.rows
                 done = self._rows_drawn.get((kind, i), 0)
                 if len(rows) == done:
                     continue
-                # From the last point drawn (if any) through the new rows.
-                xy = np.array([row[1:3] for row in rows[max(done - 1, 0):]], dtype=float)
-                pr, pc = _polyline_pixels(*lay.panel_pixels(xy[:, 0], xy[:, 1]), h, w)
-                new.append(pr * w + pc)
-                if kind == "rover":  # two pixels wide: the rovers' tracks stand out
-                    new.append(pr * w + np.minimum(pc + 1, w - 1))
+                # Segments from the last point drawn (if any) through the new rows; a lone
+                # first point is a segment to itself.
+                xy = [row[1:3] for row in rows[max(done - 1, 0):]]
+                starts += xy[:-1] if len(xy) > 1 else xy
+                ends += xy[1:] if len(xy) > 1 else xy
                 self._rows_drawn[(kind, i)] = len(rows)
-            if new:
-                local = np.unique(np.concatenate(new))
-                local = local[~self._trails[kind][local]]
-                self._trails[kind][local] = True
-                fresh[kind] = local
-        return fresh
-
-    def _paint(self, kind: str, local: np.ndarray) -> None:
-        """Paint trail pixels ``local`` (flat panel indices) of ``kind`` into every panel:
-        rovers' on top, scouts' (the layer lightened halfway to white) under them."""
-        if kind == "scout":
-            local = local[~self._trails["rover"][local]]
-            idx = (self._stack + local).ravel()
-            _pixels(self._panels).reshape(-1)[idx] = _pixels(self._light).reshape(-1)[idx]
-        else:
-            _pixels(self._panels).reshape(-1)[(self._stack + local).ravel()] = _pixel(
-                COLOURS["rover"])
-
-    def _repaint(self) -> None:
-        """The composite from the layers: obstacle boundaries, then every trail."""
-        np.copyto(self._panels, self._layers)
-        _pixels(self._panels).reshape(-1)[self._boundaries] = _pixel(COLOURS["outline"])
-        for kind in ("scout", "rover"):
-            self._paint(kind, np.flatnonzero(self._trails[kind]))
+            if not starts:
+                continue
+            a, b = np.array(starts, dtype=float), np.array(ends, dtype=float)
+            pr, pc = _segment_pixels(*lay.panel_pixels(a[:, 0], a[:, 1]),
+                                     *lay.panel_pixels(b[:, 0], b[:, 1]), h, w)
+            local = pr * w + pc
+            if kind == "rover":  # two pixels wide: the rovers' tracks stand out
+                local = np.concatenate([local, pr * w + np.minimum(pc + 1, w - 1)])
+            local = local[~self._trails[kind][local]]  # repeats are harmless
+            self._trails[kind][local] = True
+            fresh.append(local)
+        return np.concatenate(fresh) if fresh else np.empty(0, dtype=np.intp)
 
     # ---------------------------------------------------------------- composition
     def _compose(self, core) -> np.ndarray:
-        lay = self.layout
-        h, w = lay.panel_shape
-        frame = self._background.copy()
-        for p, (r0, c0) in enumerate(lay.origins):
-            frame[r0:r0 + h, c0:c0 + w] = self._panels[p]
+        self._draw_title(core)
+        frame = self._base.copy()
         flat = _pixels(frame).reshape(-1)
         goals, goal_colours = [], []
         for i, route in enumerate(core.routes_xy):  # routes of simulated and virtual rovers
@@ -548,58 +622,62 @@ class FrameRenderer:
         self._stamp(flat, "rover", [r.pos_m for r in core.rovers],
                     [COLOURS["rover_stuck" if r.stuck else "rover_done" if r.done else "rover"]
                      for r in core.rovers])
-        self._draw_title(frame, core)
         return frame
 
     def _stamp(self, flat: np.ndarray, kind: str, points: list, colours: list) -> None:
-        """Draw a marker of ``kind`` (outline, then fill) at each point [m] in every panel of
-        the frame's pixels ``flat``."""
+        """Draw a marker of ``kind`` (outlines, then fills) at each point [m] in every panel
+        of the frame's pixels ``flat``."""
         if not points:
             return
         lay = self.layout
         h, w = lay.panel_shape
-        xy = np.asarray(points, dtype=float).reshape(-1, 2)
-        rows, cols = lay.panel_pixels(xy[:, 0], xy[:, 1])
-        rows = np.floor(rows).astype(np.intp)[:, None]
-        cols = np.floor(cols).astype(np.intp)[:, None]
-        for (dy, dx), fill in zip(_STAMPS[kind], (False, True)):
-            r, c = rows + dy, cols + dx  # (points, stamp pixels)
-            keep = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-            idx = (self._in_frame + (r[keep] * lay.width + c[keep])).ravel()
-            if fill:
-                per_point = np.repeat(_pixels(np.asarray(colours, np.uint8)), keep.sum(axis=1))
-                flat[idx] = np.tile(per_point, len(lay.panels))
-            else:
-                flat[idx] = _pixel(COLOURS["outline"])
+        xmin, xmax, ymin, ymax = lay.extent
+        sy, sx = h / (ymax - ymin), w / (xmax - xmin)  # as Layout.panel_pixels
+        parts = self._stamp_offsets[kind]
+        outlines, fills = [], []
+        for (x, y), colour in zip(points, colours):
+            r, c = math.floor((ymax - float(y)) * sy), math.floor((float(x) - xmin) * sx)
+            for (dy, dx, offsets, reach), out in zip(parts, (outlines, fills)):
+                if reach <= r < h - reach and reach <= c < w - reach:  # wholly inside
+                    out.append((offsets + (r * lay.width + c), colour))
+                else:  # clipped at the panel's edge
+                    keep = (r + dy >= 0) & (r + dy < h) & (c + dx >= 0) & (c + dx < w)
+                    at = (r + dy[keep]) * lay.width + (c + dx[keep])
+                    out.append(((self._origin[:, None] + at).ravel(), colour))
+        flat[np.concatenate([i for i, _ in outlines])] = _OUTLINE
+        for idx, colour in fills:
+            flat[idx] = _PIXELS_OF[colour]
 
-    def _draw_title(self, frame: np.ndarray, core) -> None:
+    def _draw_title(self, core) -> None:
+        """Write the title line into the base frame when its text changed (the whole line:
+        the text padded with spaces to the frame's width)."""
         lay = self.layout
-        atlas = _glyph_atlas(14)
+        atlas = _glyph_atlas_rgb(14)
         states = []
         for name, r in zip(core.rover_names, core.rovers):
             state = "STUCK" if r.stuck else "done" if r.done else "driving"
             states.append(f"{name} {state} {r.goals_reached}/{len(r.goals_xy)} goals")
         text = (f"{core.field.name}   t = {core.t_s:.1f} s   step {core.cycle}   footsteps "
                 f"{core.mapper.n_measurements}   " + "   ".join(states))
+        if text == self._title:
+            return
+        self._title = text
         r0, c0 = lay.title_origin
         chars = max(0, (lay.width - c0) // atlas.shape[2])
-        pixels = _text_pixels(text[:chars], atlas)
-        frame[r0:r0 + pixels.shape[0], c0:c0 + pixels.shape[1]] = pixels[..., None]
+        rgb = _text_pixels(text[:chars].ljust(chars), atlas)
+        self._base[r0:r0 + rgb.shape[0], c0:c0 + rgb.shape[1]] = rgb
 
 
-def _polyline_pixels(rows: np.ndarray, cols: np.ndarray, h: int, w: int
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Integer pixels (inside ``h × w``) along the polyline through float pixel coordinates
-    ``(rows, cols)`` (k,), sampled at most half a pixel apart."""
-    if len(rows) == 1:
-        r, c = rows, cols
-    else:
-        dr, dc = np.diff(rows), np.diff(cols)
-        n = np.maximum(np.ceil(2.0 * np.maximum(np.abs(dr), np.abs(dc))), 1).astype(np.intp)
-        seg = np.repeat(np.arange(len(n)), n)
-        frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
-        r = np.append(rows[seg] + frac * dr[seg], rows[-1])
-        c = np.append(cols[seg] + frac * dc[seg], cols[-1])
+def _segment_pixels(r0: np.ndarray, c0: np.ndarray, r1: np.ndarray, c1: np.ndarray, h: int,
+                    w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Integer pixels (inside ``h × w``) along the segments from float pixel coordinates
+    ``(r0, c0)`` to ``(r1, c1)`` (k,), sampled at most half a pixel apart, ends included."""
+    dr, dc = r1 - r0, c1 - c0
+    n = np.maximum(np.ceil(2.0 * np.maximum(np.abs(dr), np.abs(dc))), 1).astype(np.intp)
+    seg = np.repeat(np.arange(len(n)), n)
+    frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+    r = np.concatenate([r0[seg] + frac * dr[seg], r1])
+    c = np.concatenate([c0[seg] + frac * dc[seg], c1])
     ri = np.clip(np.floor(r), 0, h - 1).astype(np.intp)
     ci = np.clip(np.floor(c), 0, w - 1).astype(np.intp)
     return ri, ci
@@ -617,8 +695,11 @@ def _boundary_pixels(mask: np.ndarray, scale: int) -> tuple[np.ndarray, np.ndarr
     return np.nonzero(up & ~inner)
 
 
+@functools.lru_cache(maxsize=8)
 def _draw_background(lay: Layout) -> np.ndarray:
-    """The static part of every frame: axes with metre ticks, titles, colour bars, legend."""
+    """The static part of every frame: axes with metre ticks, titles, colour bars, legend
+    (read-only; drawn once per layout in a process: another env of the same layout reuses
+    it)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.cm import ScalarMappable
     from matplotlib.figure import Figure
@@ -672,7 +753,9 @@ def _draw_background(lay: Layout) -> np.ndarray:
     buf = np.asarray(canvas.buffer_rgba())
     if buf.shape[:2] != (H, W):
         raise RuntimeError(f"background drawn at {buf.shape[:2]}, expected {(H, W)}")
-    return np.ascontiguousarray(buf[..., :3])
+    background = np.ascontiguousarray(buf[..., :3])
+    background.setflags(write=False)
+    return background
 
 
 # ------------------------------------------------------------------------------ env glue

@@ -13,7 +13,8 @@ import pytest
 from pettingzoo.test import render_test
 
 import lsrc_env  # noqa: F401  (registers the Gymnasium views)
-from lsrc_env import scout_rover_v0
+from lsrc_env import render, scout_rover_v0
+from lsrc_env.config import available_configs
 from lsrc_env.render import (
     COLOURS,
     NO_DATA_RGB,
@@ -137,7 +138,15 @@ def test_pixels_of_every_layer_are_its_colour_table_at_a_known_cell():
     assert not np.array_equal(frame[rm:rm + h, cm:cm + w], frame[rt:rt + h, ct:ct + w])
 
 
-@pytest.mark.parametrize("config", [WHITE_SANDS, "ames_lhs1", "ames_chrono", "procedural"])
+#: Every shipped environment config (the training config is not one).
+ENV_CONFIGS = [c for c in available_configs() if not c.startswith("train_")]
+
+
+def test_every_shipped_env_config_is_rendered_below():
+    assert {WHITE_SANDS, "ames_lhs1", "ames_chrono", "procedural"} <= set(ENV_CONFIGS)
+
+
+@pytest.mark.parametrize("config", ENV_CONFIGS)
 def test_render_right_after_reset_with_a_running_prior_shows_no_data(config):
     env = scout_rover_v0.parallel_env(config, render_mode="rgb_array")
     env.reset(seed=0)
@@ -207,17 +216,35 @@ def test_a_renderer_follows_a_new_episode_and_a_copy():
     assert not np.array_equal(fresh, first)
 
 
-def test_frames_do_not_depend_on_which_frames_were_rendered_before():
-    """Layers and trails are cached and updated incrementally: the frame after 20 steps
-    rendered at every step equals the one rendered once at the end."""
+def test_frames_do_not_depend_on_which_frames_were_rendered_before(monkeypatch):
+    """Layers and trails are cached and updated incrementally (the cells whose colour
+    changed, or a whole panel when most did; the boundaries that moved; new trail pixels):
+    a frame rendered at every step equals the one a fresh renderer draws once."""
+    calls = {"_write_panel": 0, "_repaint": 0}
+    for name in calls:
+        method = getattr(FrameRenderer, name)
+
+        def counted(self, *args, _method=method, _name=name):
+            calls[_name] += 1
+            return _method(self, *args)
+
+        monkeypatch.setattr(FrameRenderer, name, counted)
     env = scout_rover_v0.parallel_env(WHITE_SANDS, render_mode="rgb_array")
     env.reset(seed=2)
     every = FrameRenderer()
     rng = np.random.default_rng(0)
-    for _ in range(20):
+    boundaries = set()
+    for step in range(1, 41):
         env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        if step % 4 == 0:  # a soft footstep away from the scout: an obstacle grows there
+            xy = rng.uniform((2.0, 2.0), (8.0, 13.0), size=(1, 2))
+            env.core.mapper.add_measurements(xy, np.array([0.05]), np.array([0.9]))
+            env.core.belief.refresh()
         step_frame = every.render(env.core)
-    assert np.array_equal(step_frame, FrameRenderer().render(env.core))
+        boundaries.add(int(every._boundary[every.layout.panel_index("p_stuck", 0)].sum()))
+        assert np.array_equal(step_frame, FrameRenderer().render(env.core)), step
+    assert calls["_write_panel"] > 0 and calls["_repaint"] > calls["_write_panel"]
+    assert len(boundaries) > 2  # the obstacle boundary moved as the scout mapped
 
 
 # ---------------------------------------------------------------- modes, fps, warnings
@@ -253,6 +280,43 @@ def test_human_mode_without_a_display_warns_once_and_runs():
         while env.agents:
             env.step({a: np.zeros(2) for a in env.agents})
         assert env.render() is None
+    env.close()
+
+
+class _FakeWindow:
+    """A window that shows frames instantly on a fake clock (``human`` mode's pacing)."""
+
+    shown: list[float] = []
+    clock = [0.0]
+
+    def __init__(self, title: str) -> None:
+        self.kind = "fake"
+
+    def show(self, frame: np.ndarray, wait_s: float) -> None:
+        assert frame.dtype == np.uint8 and frame.ndim == 3
+        self.clock[0] += wait_s  # the window waits, then shows
+        self.shown.append(self.clock[0])
+
+    def close(self) -> None:
+        pass
+
+
+def test_human_mode_shows_frames_at_most_at_render_fps(monkeypatch):
+    monkeypatch.setattr(render, "_Window", _FakeWindow)
+    monkeypatch.setattr(render.time, "perf_counter", lambda: _FakeWindow.clock[0])
+    _FakeWindow.shown, _FakeWindow.clock[0] = [], 100.0
+    env = scout_rover_v0.parallel_env(SMALL, render_mode="human", max_cycles=12)
+    env.reset(seed=0)
+    fps = env.metadata["render_fps"]  # 2 frames per second of wall time (dt 0.5 s)
+    for _ in range(10):  # a fast loop: no time passes between steps
+        env.step({a: np.zeros(2) for a in env.agents})
+    gaps = np.diff(_FakeWindow.shown)
+    assert len(_FakeWindow.shown) == 10 and np.allclose(gaps, 1.0 / fps)
+    # A caller slower than render_fps is not held back further.
+    for _ in range(2):
+        _FakeWindow.clock[0] += 3.0
+        env.step({a: np.zeros(2) for a in env.agents})
+    assert _FakeWindow.shown[-1] - _FakeWindow.shown[-2] == pytest.approx(3.0)
     env.close()
 
 
