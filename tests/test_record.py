@@ -14,6 +14,7 @@ import pytest
 import lsrc_env  # noqa: F401  (registers the Gymnasium views)
 from lsrc_env import scout_rover_v0
 from lsrc_env.cli import main
+from lsrc_env.record.video import VideoWriter
 from lsrc_env.render import FrameRenderer, map_layers
 
 imageio = pytest.importorskip("imageio.v2")
@@ -119,6 +120,58 @@ def test_record_video_wrapper_on_scout_coverage(tmp_path):
     reader = imageio.get_reader(videos[0])
     assert reader.count_frames() == 9  # reset + 8 steps
     assert reader.get_meta_data()["fps"] == pytest.approx(2.0)  # sim time: 1 / 0.5 s
+
+
+class _ImageSequenceClip:
+    """moviepy's ``ImageSequenceClip`` as ``RecordVideo`` uses it (frames, fps, then
+    ``write_videofile``), writing through :class:`VideoWriter`: the wrapper runs where
+    moviepy is not installed (it is not a dependency of the package)."""
+
+    def __init__(self, frames: list, fps: float) -> None:
+        self.frames, self.fps = list(frames), fps
+
+    def write_videofile(self, path: str, logger=None) -> None:
+        with VideoWriter(path, self.fps) as video:
+            for frame in self.frames:
+                video.append(frame)
+
+
+def test_record_video_wrapper_with_every_frame_at_sim_time(tmp_path, monkeypatch):
+    """Gymnasium's RecordVideo over the env, moviepy's clip replaced by the project's
+    writer: what the wrapper gathers from ``render()`` (one frame at reset, one per step,
+    including right after reset with a running prior) plays at the env's sim time."""
+    import sys
+    import types
+
+    from gymnasium.wrappers import RecordVideo
+
+    clip = types.ModuleType("moviepy.video.io.ImageSequenceClip")
+    clip.ImageSequenceClip = _ImageSequenceClip
+    for name in ("moviepy", "moviepy.video", "moviepy.video.io"):
+        monkeypatch.setitem(sys.modules, name, types.ModuleType(name))
+    monkeypatch.setitem(sys.modules, "moviepy.video.io.ImageSequenceClip", clip)
+    env = gym.make("lsrc/ScoutCoverage-v0", config="white_sands", render_mode="rgb_array",
+                   max_episode_steps=6)
+    assert env.unwrapped.core.cfg.map.prior_mean == "running"
+    env = RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda e: True,
+                      disable_logger=True)
+    env.reset(seed=0)
+    frames = [env.render()]
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        frames.append(env.render())
+        done = terminated or truncated
+    env.close()
+    (video,) = sorted((tmp_path / "videos").glob("*.mp4"))
+    reader = imageio.get_reader(video)
+    assert reader.count_frames() == len(frames) == 7  # reset + 6 steps
+    assert reader.get_meta_data()["fps"] == pytest.approx(2.0)  # 1 / dt_s (0.5 s)
+    last = reader.get_data(6)
+    assert last.shape == frames[-1].shape
+    assert np.abs(last.astype(int) - frames[-1]).mean() < 4.0  # H.264 at crf 20
+    assert np.abs(last.astype(int) - frames[0]).mean() > np.abs(
+        last.astype(int) - frames[-1]).mean()  # the frames are the episode's, in order
 
 
 # ---------------------------------------------------------------- lsrc record

@@ -202,6 +202,82 @@ def test_trails_and_a_stuck_rover_are_drawn_in_every_panel():
         assert tuple(frame[r, c]) == COLOURS["rover_stuck"], lay.panels[i].key
 
 
+def test_every_rovers_risk_panel_shows_that_rovers_p_stuck():
+    env = scout_rover_v0.parallel_env(
+        WHITE_SANDS, overrides={"rovers": [{"type": "wheeled", "payload_kg": 20.0},
+                                           {"type": "rhex", "payload_kg": 40.0}]},
+        render_mode="rgb_array")
+    env.reset(seed=1)
+    add_footsteps(env.core, n=60, seed=1)
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    maps = map_layers(env.core)
+    assert not np.allclose(maps.p_stuck[0], maps.p_stuck[1])  # two models, two maps
+    h, w = lay.panel_shape
+    grid = env.core.grid
+    for rover, model in ((0, "wheeled 20 kg"), (1, "rhex 40 kg")):
+        i = lay.panel_index("p_stuck", rover)
+        assert model in lay.panels[i].title
+        for iy, ix in ((5, 5), (30, 20), (50, 35)):
+            r, c = lay.pixel_of(i, float(grid.x_m[ix]), float(grid.y_m[iy]))
+            expected = lay.panels[i].table.colours(maps.p_stuck[rover][iy:iy + 1, ix])[0]
+            assert np.array_equal(frame[r, c], expected), (rover, iy, ix)
+    (r0, c0), (r1, c1) = (lay.origins[lay.panel_index("p_stuck", k)] for k in (0, 1))
+    assert not np.array_equal(frame[r0:r0 + h, c0:c0 + w], frame[r1:r1 + h, c1:c1 + w])
+
+
+def _dark_runs(line: np.ndarray) -> np.ndarray:
+    """Centres of the runs of dark pixels (any channel < 128) along ``line`` (n, 3)."""
+    dark = np.flatnonzero(line.min(axis=-1) < 128)
+    if not len(dark):
+        return np.empty(0)
+    runs = np.split(dark, np.flatnonzero(np.diff(dark) > 1) + 1)
+    return np.array([run.mean() for run in runs])
+
+
+def test_axes_carry_ticks_at_whole_metres_spaced_evenly():
+    """The axis scale: tick marks outside every panel's frame at a nice metre step,
+    reaching across the field (x below the panel, y on its left)."""
+    env = scout_rover_v0.parallel_env(WHITE_SANDS, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    h, w = lay.panel_shape
+    xmin, xmax, ymin, ymax = lay.extent
+    for r0, c0 in lay.origins:
+        # Tick marks point out of the frame (one pixel outside the panel): 2-4 pixels out.
+        x_ticks = xmin + _dark_runs(frame[r0 + h + 3, c0:c0 + w + 1]) * (xmax - xmin) / w
+        y_ticks = ymax - _dark_runs(frame[r0:r0 + h + 1, c0 - 3]) * (ymax - ymin) / h
+        for ticks, lo, hi in ((x_ticks, xmin, xmax), (np.sort(y_ticks), ymin, ymax)):
+            assert len(ticks) >= 4
+            step = np.diff(ticks)
+            assert np.allclose(step, step[0], atol=0.1)  # even spacing (half a pixel)
+            assert min(abs(step[0] - s) for s in (1.0, 2.0, 2.5, 5.0)) < 0.1
+            assert np.allclose(ticks / step[0], np.round(ticks / step[0]), atol=0.1)
+            assert ticks[0] - lo < step[0] and hi - ticks[-1] < step[0]
+
+
+def test_legend_shows_every_marker_and_the_no_data_colour_in_order():
+    env = scout_rover_v0.parallel_env(SMALL, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    band = frame[max(r for r, _ in lay.origins) + lay.panel_shape[0] + 20:]  # below x labels
+    columns = {}
+    for key in ("rover", "rover_stuck", "goal", "rover_done", "outline"):
+        hit = (band == np.array(COLOURS[key], np.uint8)).all(axis=-1).any(axis=0)
+        columns[key] = np.flatnonzero(hit)
+    grey = (band == np.array(NO_DATA_RGB, np.uint8)).all(axis=-1).sum(axis=0)
+    columns["no data"] = np.flatnonzero(grey >= 3)  # a filled patch, not anti-aliasing
+    assert all(len(c) for c in columns.values()), {k: len(c) for k, c in columns.items()}
+    # rover done and goal reached share a colour: two marker groups, either side of the goal
+    done, goal = columns["rover_done"], columns["goal"]
+    assert done.min() < goal.min() and done.max() > goal.max()
+    assert (columns["rover"].min() < columns["rover_stuck"].min() < done.min()
+            < columns["no data"].min())
+    assert columns["outline"].max() > goal.max()  # the obstacle-boundary line's key
+
+
 def test_a_renderer_follows_a_new_episode_and_a_copy():
     env = scout_rover_v0.parallel_env(SMALL, render_mode="rgb_array")
     env.reset(seed=0)
