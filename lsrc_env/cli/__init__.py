@@ -10,6 +10,8 @@ Sub-commands (``lsrc <command> --help`` for each):
 - ``mission``   the main job: scout -> map -> risk -> plan -> rover, results table and figures
 - ``evaluate``  scout policies (learned, boustrophedon, random) on held-out fields
 - ``bench``     ``lsrc bench planners``: planner x rover x scenario x seed sweeps (local or Ray)
+- ``record``    an episode -> MP4/GIF video and/or Foxglove MCAP; a scout log -> MCAP
+- ``train-rllib``  multi-agent PPO (RLlib) over the parallel env, local or on a Ray cluster
 
 Errors in the input (malformed rows, unknown units, a missing toe area, bad keys or values,
 a request too large for the memory limit) are reported on stderr in one line,
