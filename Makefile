@@ -70,6 +70,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/env_stages.py
 	$(BIN)/python benchmarks/startup.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/render_speed.py $(QUICK_FLAG)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
