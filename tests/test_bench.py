@@ -330,9 +330,11 @@ def test_a_failing_planner_is_a_row_not_a_crash(tiny, tmp_path):
         "error", False, "RuntimeError: no path today")  # one CSV line
     assert math.isnan(bad["path_length_m"]) and bad["goals_total"] == naive["goals_total"] > 0
     assert naive["error"] == "" and result.n_errors == 1
-    success = next(s for s in summarise(result.rows) if s["metric"] == "success"
-                   and s["planner"] == "test_bench_raises")
-    assert success["estimate"] == 0.0 and success["n"] == 1
+    # An error is no outcome on the ground: counted in "errors", left out of the rates.
+    summary = {s["metric"]: s for s in summarise(result.rows)
+               if s["planner"] == "test_bench_raises"}
+    assert summary["errors"]["estimate"] == 1 and summary["errors"]["n"] == 1
+    assert summary["success"]["n"] == 0 and math.isnan(summary["success"]["estimate"])
 
 
 # ------------------------------------------------------------------ schema and metrics

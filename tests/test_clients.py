@@ -47,16 +47,25 @@ def record_episode(env, seed: int = 3, steps: int = 60) -> dict[str, np.ndarray]
 
 
 # ---------------------------------------------------------------- the shared layout
-def test_per_role_layout_is_the_recorded_episode_bit_for_bit():
+def test_per_role_layout_is_the_recorded_episode():
+    """The per-role layout is the layout of e922186: on the machine that recorded the
+    fixture the episode matches bit for bit; on another CPU the LAPACK/numba kernels round
+    differently and the fitness and std windows move by up to ~3e-4 (measured on an AMD EPYC
+    host, 2026-12-23), so the comparison allows 1e-3 on observations and state (a moved or
+    re-scaled block changes them by O(0.1-1)) and 1e-9 on rewards. The default and the
+    explicit option are the same episode bit for bit in one process."""
     with np.load(REFERENCE_EPISODE) as ref:
         recorded = {k: ref[k] for k in ref.files}
-    for layout in (None, "per_role"):  # the default and the explicit option
-        episode = record_episode(scout_rover_v0.parallel_env(**REFERENCE_ENV,
-                                                             obs_layout=layout))
-        assert sorted(episode) == sorted(recorded)
-        for key, value in recorded.items():
-            assert episode[key].dtype == value.dtype, key
-            np.testing.assert_array_equal(episode[key], value, err_msg=key)
+    episodes = [record_episode(scout_rover_v0.parallel_env(**REFERENCE_ENV, obs_layout=layout))
+                for layout in (None, "per_role")]  # the default and the explicit option
+    for key in recorded:
+        np.testing.assert_array_equal(episodes[0][key], episodes[1][key], err_msg=key)
+    episode = episodes[0]
+    assert sorted(episode) == sorted(recorded)
+    for key, value in recorded.items():
+        assert episode[key].dtype == value.dtype and episode[key].shape == value.shape, key
+        tol = dict(rtol=0, atol=1e-9) if key.startswith("reward/") else dict(rtol=0, atol=1e-3)
+        np.testing.assert_allclose(episode[key], value, err_msg=key, **tol)
     # The recording covers an agent's death and a changing map.
     assert len(recorded["reward/rover_1"]) < len(recorded["reward/rover_0"]) == 60
     assert np.ptp(recorded["obs/scout_0"][:, 5:30], axis=0).max() > 0
