@@ -42,6 +42,12 @@ def test_every_config_loads_and_runs_an_episode(path):
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=0)
     assert env.core.field.name.startswith(cfg.scenario.name.split("_")[0])
+    # Every shipped scenario moves its rovers on the terramechanics truth, not on the
+    # planners' own risk model.
+    from lsrc_env.env.truth import TerramechanicsTruth
+
+    assert cfg.truth.model == "terramechanics"
+    assert isinstance(env.core.rover_dynamics, TerramechanicsTruth)
     steps = 0
     while env.agents:
         obs, rewards, _, _, _ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
@@ -49,6 +55,14 @@ def test_every_config_loads_and_runs_an_episode(path):
         assert all(env.observation_space(a).contains(o) for a, o in obs.items())
         assert all(math.isfinite(r) for r in rewards.values())
     assert steps <= 25 and env.core.mapper.n_measurements > 0
+
+
+def test_white_sands_config_is_the_main_job():
+    """Outdoors: GPS-located footsteps (0.1 m, drifting), one wheeled rover at 20 kg."""
+    cfg = load_config(next(p for p in CONFIGS if p.stem == "white_sands"))
+    assert [(s.gait, s.localisation, s.position_noise) for s in cfg.scouts] == \
+        [("trot_walk", "gps", (0.1, 30.0))]
+    assert [(r.type, r.payload_kg) for r in cfg.rovers] == [("wheeled", 20.0)]
 
 
 def test_ames_lhs1_config_is_the_paper_setup():
