@@ -41,7 +41,7 @@ frequency) and predicted against realised slip in ``docs/img/reliability.png``.
 
 BLAS/OpenMP pinned to one thread. Seeds 0-7 by default (512 traverses, ~12,000 steps):
 77 s of CPU, 94 s wall on 2 shared, loaded cores (2026-12-23; 177 s of CPU and 9.4 min wall
-on 2026-12-18, before the truth's step was made cheaper); ``--quick``: seed 0
+on 2026-12-18); ``--quick``: seed 0
 only (54 s of CPU), to see that it runs, not for its figures (no figure drawn).
 ``--truth risk_model`` runs the same in a world where the risk model is the truth.
 
