@@ -1,8 +1,8 @@
 # A procedural field (SPEC §8): a 10 m x 10 m Gaussian random field of log strength from the
 # GP's own kernel family (so map error measures the estimator, not kernel mismatch), with
 # soft pockets, crust patches and relief. Every seed draws a new field. A trot-walking scout
-# and a wheeled rover with a 60 kg payload (critical strength 0.20 N/cm^3: the soft pockets,
-# 0.05-0.3 N/cm^3, trap it).
+# and an RHex with a 40 kg payload (critical strength 0.71 N/cm^3 on the terramechanics truth:
+# the soft pockets, 0.05-0.3 N/cm^3, trap it).
 scenario:
   name: procedural
   resolution_m: 0.1

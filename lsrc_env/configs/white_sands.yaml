@@ -17,7 +17,7 @@ map:
 scouts:
   - gait: trot_walk
     budget_m: 400.0
-    localisation: gps     # outdoors: footsteps located by GPS (configs/README: presets)
+    localisation: gps     # outdoors: footsteps located by GPS (presets: lsrc_env.config.LOCALISATION)
 rovers:
   - type: wheeled
     payload_kg: 20.0
