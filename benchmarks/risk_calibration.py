@@ -157,14 +157,16 @@ def payload_table(name: str, truths: dict) -> None:
 def rhex_ames(truths: dict) -> None:
     payload_table("rhex", truths)
     rover40 = get_rover("rhex", 40.0)
-    print(f"  40 kg: slip < 10 % on {np.mean(np.asarray(rover40.slip(AMES)) < 0.1):.0%} of "
-          "the cells (paper: most of the testbed)")
-    print("  Chrono-twin rows (paper Fig. 4C-D): first cell where the model is immobilised")
+    # The model on the scout's reading of each cell, as everywhere in this script.
+    print(f"  40 kg: slip < 10 % on {np.mean(np.asarray(rover40.slip(AMES_MAPPED)) < 0.1):.0%} "
+          "of the cells (paper: most of the testbed)")
+    print("  Chrono-twin rows (paper Fig. 4C-D): first cell where the model (on the scout's "
+          "reading) is immobilised")
     for y in (1, 0):
         row = AMES[y]
         label = " -> ".join(f"{v:.2f} {preparation_of(v).name}" for v in row)
         for payload in (40.0, 80.0):
-            stuck = np.asarray(get_rover("rhex", payload).speed_mps(row)) == 0
+            stuck = np.asarray(get_rover("rhex", payload).speed_mps(AMES_MAPPED[y])) == 0
             at = f"x {int(np.argmax(stuck))}-{int(np.argmax(stuck)) + 1} m, " \
                  f"{preparation_of(row[np.argmax(stuck)]).name}" if stuck.any() else "none"
             print(f"    y {y}-{y + 1} m ({label}), {payload:.0f} kg: {at}")
