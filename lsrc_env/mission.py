@@ -14,8 +14,8 @@
 4. a results table is printed and ``results.json``, figures and the scout's measurement log
    (scout export format) are written.
 
-``lsrc mission [--config white_sands] [--seed S] [--out DIR]`` runs it. The mission's own
-settings (scouting region and lanes, the planners compared, the mission rover) are the
+``lsrc mission [--config white_sands] [--seed S] [--out DIR] [--snapshots]`` runs it. The
+mission's own settings (scouting region and lanes, the planners compared, the mission rover) are the
 ``mission:`` section of a config file (:class:`MissionConfig`), not part of the environment's
 config.
 """
@@ -364,7 +364,8 @@ def format_table(results: list[RunResult]) -> str:
 
 def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
                 out_dir: str | Path | None = "out/mission", progress: bool = True,
-                figures: bool = True, mission: MissionConfig | dict | None = None) -> dict:
+                figures: bool = True, mission: MissionConfig | dict | None = None,
+                snapshots: bool = False) -> dict:
     """Run the whole mission; see the module docstring.
 
     Args:
@@ -375,6 +376,8 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
         out_dir: output folder (results.json, figures, measurement log); None writes nothing.
         progress: show progress bars.
         figures: write the PNG figures.
+        snapshots: also write ``snapshots.png``: the strength mean, its std and the fitness
+            map after 25, 50, 75 and 100 % of the scout's footsteps (the paper's Fig. 3).
 
     Returns:
         ``{"results": [RunResult...], "targets_xy": (k, 2), "seed", "env": scouted snapshot,
@@ -397,7 +400,7 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
            "wall_time_s": time.perf_counter() - t_start}
     if out_dir is not None:
         inputs = (find_config(config),) if isinstance(config, str | os.PathLike) else ()
-        write_outputs(out, Path(out_dir), figures=figures, inputs=inputs)
+        write_outputs(out, Path(out_dir), figures=figures, inputs=inputs, snapshots=snapshots)
     return out
 
 
@@ -416,8 +419,9 @@ def results_record(out: dict) -> dict:
 
 
 def write_outputs(out: dict, out_dir: Path, figures: bool = True,
-                  inputs: tuple[str | os.PathLike, ...] = ()) -> None:
-    """results.json, the scout measurement log and (optionally) the figures, all together or
+                  inputs: tuple[str | os.PathLike, ...] = (), snapshots: bool = False) -> None:
+    """results.json, the scout measurement log and (optionally) the figures and
+    ``snapshots.png`` (:func:`~lsrc_env.mission_plots.save_mission_snapshots`), all together or
     none: they are made in a work folder inside ``out_dir`` and renamed into place only when
     every one is complete (an existing earlier result stays as it was on a failure).
 
@@ -439,6 +443,10 @@ def write_outputs(out: dict, out_dir: Path, figures: bool = True,
             from lsrc_env.mission_plots import save_mission_figures
 
             names += [p.name for p in save_mission_figures(out, work)]
+        if snapshots:
+            from lsrc_env.mission_plots import save_mission_snapshots
+
+            names.append(save_mission_snapshots(out, work).name)
         dests = [out_dir / name for name in names]
         check_distinct(dests, inputs)
         with staged_outputs(*dests) as staged:

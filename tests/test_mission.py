@@ -88,3 +88,55 @@ def test_order_nearest_first():
     targets = np.array([[5.0, 0.0], [1.0, 0.0], [3.0, 0.0]])
     np.testing.assert_array_equal(order_nearest_first(np.zeros(2), targets),
                                   [[1.0, 0.0], [3.0, 0.0], [5.0, 0.0]])
+
+
+def test_snapshots_show_the_map_growing_and_its_std_shrinking(mission, tmp_path):
+    # Paper Fig. 3: the map, its uncertainty and the fitness over the scout's walk.
+    from lsrc_env.mission import write_outputs
+    from lsrc_env.mission_plots import SNAPSHOT_FRACTIONS, map_snapshots
+
+    out, _ = mission
+    mapper = out["env"].core.mapper
+    n = mapper.n_measurements
+    snaps = map_snapshots(mapper)
+    assert mapper.n_measurements == n  # the scout's own mapper is not touched
+    assert [s.fraction for s in snaps] == list(SNAPSHOT_FRACTIONS)
+    assert [s.n_footsteps for s in snaps] == [int(np.ceil(f * n)) for f in SNAPSHOT_FRACTIONS]
+    # Each snapshot maps the footsteps walked so far, in walking order.
+    for s in snaps:
+        np.testing.assert_array_equal(s.points_xy, mapper.measurements[: s.n_footsteps, :2])
+    # The last one is the scout's final map.
+    np.testing.assert_allclose(snaps[-1].mean_ncm3, mapper.mean_map(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(snaps[-1].std_ncm3, mapper.std_map(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(snaps[-1].fitness, mapper.fitness_map(), atol=1e-9)
+    # More footsteps never add uncertainty anywhere, and the map's mean std falls sharply:
+    # at 25 % three quarters of the field are unwalked.
+    for early, late in zip(snaps, snaps[1:]):
+        assert np.all(late.std_ncm3 <= early.std_ncm3 + 1e-9)
+        assert late.std_ncm3.mean() < 0.9 * early.std_ncm3.mean()
+    assert snaps[-1].std_ncm3.mean() < 0.5 * snaps[0].std_ncm3.mean()
+    # The figure is written with the mission's outputs.
+    write_outputs(out, tmp_path, figures=False, snapshots=True)
+    assert (tmp_path / "snapshots.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not (tmp_path / "maps.png").exists()
+
+
+@pytest.mark.parametrize("fractions, match", [
+    ((), "at least one"), ((0.5, 0.25), "increasing"), ((0.0, 1.0), r"\(0, 1\]"),
+    ((0.5, 1.5), r"\(0, 1\]")])
+def test_snapshot_fractions_are_checked(fractions, match):
+    from lsrc_env.mapping.maps import MapGrid, StrengthMapper
+    from lsrc_env.mission_plots import map_snapshots
+
+    mapper = StrengthMapper(MapGrid.from_extent(0, 2, 0, 2, 0.5))
+    mapper.add_measurement(np.array([1.0, 1.0]), 2.0, 0.9)
+    with pytest.raises(ValueError, match=match):
+        map_snapshots(mapper, fractions)
+
+
+def test_snapshots_need_footsteps():
+    from lsrc_env.mapping.maps import MapGrid, StrengthMapper
+    from lsrc_env.mission_plots import map_snapshots
+
+    with pytest.raises(ValueError, match="no footsteps"):
+        map_snapshots(StrengthMapper(MapGrid.from_extent(0, 2, 0, 2, 0.5)))

@@ -15,15 +15,19 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     p.add_argument("--out", default="out/mission", help="output folder (default out/mission)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--snapshots", action="store_true",
+                   help="also write snapshots.png: the map, its std and the fitness after 25, "
+                        "50, 75 and 100 %% of the scout's footsteps (paper Fig. 3)")
     p.set_defaults(func=cmd_mission)
 
 
 def cmd_mission(args) -> int:
     out = run_mission(args.config, seed=args.seed, out_dir=args.out,
-                      figures=not args.no_figures)
+                      figures=not args.no_figures, snapshots=args.snapshots)
     print(format_table(out["results"]))
     print(f"targets (m): {np.round(out['targets_xy'], 2).tolist()}")
     figs = "" if args.no_figures else ", maps.png, risk.png, paths.png, speed.png"
+    figs += ", snapshots.png" if args.snapshots else ""
     print(f"wrote {args.out}/: results.json, measurements.csv{figs} "
           f"({out['wall_time_s']:.1f} s)")
     return 0

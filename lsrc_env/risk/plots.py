@@ -8,12 +8,17 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
 from lsrc_env.fileio import atomic_write
 from lsrc_env.risk.maps import RiskMaps
 
-__all__ = ["save_payload_sweep_figure", "save_risk_figure"]
+__all__ = ["OBSTACLE_COLOURS", "save_payload_sweep_figure", "save_risk_figure"]
+
+#: Colours of the binary obstacle map: free ground, obstacle.
+OBSTACLE_COLOURS = ("#f2f2f2", "#222222")
 
 
 def _edges(centres: np.ndarray, name: str) -> tuple[float, float]:
@@ -26,7 +31,8 @@ def _edges(centres: np.ndarray, name: str) -> tuple[float, float]:
 
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
     FigureCanvasAgg(fig)
-    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=120))
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=120,
+                                                     bbox_inches="tight", pad_inches=0.05))
 
 
 def save_risk_figure(path: str | os.PathLike, x_m, y_m, risk: RiskMaps,
@@ -54,21 +60,35 @@ def save_risk_figure(path: str | os.PathLike, x_m, y_m, risk: RiskMaps,
         ("slip", risk.slip, "magma", (0.0, 1.0)),
         ("speed [m/s]", risk.speed_mps, "viridis", (0.0, None)),
         ("P(stuck)", risk.p_stuck, "RdYlGn_r", (0.0, 1.0)),
-        (f"obstacle (P > {risk.threshold:g})", risk.obstacle.astype(float), "Greys", (0, 1)),
+        (f"obstacle\n(P(stuck) > {risk.threshold:g})", risk.obstacle, None, None),
     ]
     if risk.torque_nm is not None:
         panels.append(("axle torque [N m]", risk.torque_nm, "cividis", (0.0, None)))
-    fig = Figure(figsize=(3.6 * len(panels), 3.8), layout="constrained")
-    for k, (label, values, cmap, (vmin, vmax)) in enumerate(panels):
-        ax = fig.add_subplot(1, len(panels), k + 1)
-        im = ax.imshow(values, origin="lower", extent=extent, cmap=cmap, vmin=vmin,
-                       vmax=vmax, interpolation="nearest", aspect="equal")
-        ax.set_title(label)
+    fig = Figure(figsize=(3.3 * len(panels), 4.4), layout="constrained")
+    fig.get_layout_engine().set(h_pad=0.08, hspace=0.05)
+    axes = fig.subplots(1, len(panels), sharey=True)
+    for k, (ax, (label, values, cmap, limits)) in enumerate(zip(axes, panels)):
+        if cmap is None:  # the binary obstacle map: two colours and their key, no colour bar
+            colours = ListedColormap(OBSTACLE_COLOURS)
+            ax.imshow(values.astype(int), origin="lower", extent=extent, cmap=colours,
+                      vmin=0, vmax=1, interpolation="nearest", aspect="equal")
+            ax.legend(handles=[Patch(facecolor=OBSTACLE_COLOURS[0], edgecolor="0.4",
+                                     label="free"),
+                               Patch(facecolor=OBSTACLE_COLOURS[1], edgecolor="0.4",
+                                     label="obstacle")],
+                      loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=2,
+                      fontsize=9, frameon=False)
+        else:
+            vmin, vmax = limits
+            im = ax.imshow(values, origin="lower", extent=extent, cmap=cmap, vmin=vmin,
+                           vmax=vmax, interpolation="nearest", aspect="equal")
+            fig.colorbar(im, ax=ax, shrink=0.8)
+        ax.set_title(label, fontsize=10)
         ax.set_xlabel("x [m]")
         if k == 0:
             ax.set_ylabel("y [m]")
-        fig.colorbar(im, ax=ax, shrink=0.8)
-    fig.suptitle(title or f"{risk.rover_name}: α* = {risk.critical_alpha_ncm3:.3g} N/cm³")
+    fig.suptitle(title or f"{risk.rover_name}: α* = {risk.critical_alpha_ncm3:.3g} N/cm³",
+                 fontsize=11)
     return _save(fig, path)
 
 
