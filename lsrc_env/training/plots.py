@@ -7,9 +7,17 @@ import json
 from pathlib import Path
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+
+from lsrc_env.fileio import atomic_write
 
 __all__ = ["plot_comparison", "plot_learning_curve", "read_monitor"]
+
+#: Overlay colours of the true obstacles in ``comparison.png``: found by the scout's map, missed.
+DETECTED_RGBA = (1.0, 0.1, 0.1, 0.8)
+MISSED_RGBA = (1.0, 1.0, 1.0, 0.6)
 
 
 def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -36,15 +44,25 @@ def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(steps), np.concatenate(rets)
 
 
-def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> None:
-    """Training returns (rolling mean of ``window`` episodes), validation returns (± std)
-    and the boustrophedon / random baselines on the validation seeds, against env steps.
+def _save(fig: Figure, path: str | Path) -> None:
+    FigureCanvasAgg(fig)
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png"))
+
+
+def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> Figure:
+    """Training returns (each episode, and their rolling mean over ``window`` episodes, or a
+    quarter of the episodes when there are fewer, so a short run still shows a curve),
+    validation returns (± std) and the boustrophedon / random baselines on the validation
+    seeds, against env steps.
 
     Args:
         run_dirs: a ``train.py`` output folder, or several (e.g. a run and its resumed
             continuation in another folder), drawn in order, labelled by folder name.
-        path: output PNG.
+        path: output PNG (written atomically).
         window: episodes in the rolling mean of the training returns.
+
+    Returns:
+        The figure (its legend names only what is drawn).
     """
     dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
     fig = Figure(figsize=(7.0, 4.0), dpi=120)
@@ -53,9 +71,13 @@ def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> None:
         tag = f" ({run_dir.name})" if len(dirs) > 1 else ""
         steps, rets = read_monitor(run_dir)
         if len(rets):
-            k = min(window, len(rets))
+            grey = f"{0.45 + 0.2 * j:.2f}"
+            ax.plot(steps, rets, ".", ms=2, color=grey, alpha=0.35)
+            # A full window over a short run would leave one point: no line in the plot.
+            k = max(1, min(window, len(rets) // 4))
             smooth = np.convolve(rets, np.ones(k) / k, mode="valid")
-            ax.plot(steps[k - 1:], smooth, color=f"{0.45 + 0.2 * j:.2f}", lw=1,
+            ax.plot(steps[k - 1:], smooth, color=grey, lw=1,
+                    marker="o" if len(smooth) < 2 else None, ms=3,
                     label=f"training episodes, mean of {k}{tag}")
         eval_csv = run_dir / "eval.csv"
         if eval_csv.exists():
@@ -78,7 +100,8 @@ def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path)
+    _save(fig, path)
+    return fig
 
 
 def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str],
@@ -88,7 +111,7 @@ def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str],
 
     Args:
         summary: ``{policy: {metric: (budgets (B,), mean (B,), low (B,), high (B,))}}``.
-        path: output PNG.
+        path: output PNG (written atomically).
         metrics: ``{metric: axis label}``, in panel order.
         traces: optional :class:`~lsrc_env.training.evaluate.EpisodeTrace` per policy (one
             field): a last row shows each scout's walk over the true strength, the rover
@@ -98,23 +121,39 @@ def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str],
     cols = min(n, 3)
     rows = int(np.ceil(n / cols))
     extra = int(np.ceil(len(traces) / cols)) if traces else 0
-    fig = Figure(figsize=(4.0 * cols, 3.2 * rows + 3.6 * extra), dpi=110)
+    fig = Figure(figsize=(4.0 * cols + 0.8, 3.2 * rows + 3.9 * extra), dpi=110,
+                 layout="constrained")
     grid = fig.add_gridspec(rows + extra, cols)
+    trace_axes, image = [], None
     for k, tr in enumerate(traces or []):
         ax = fig.add_subplot(grid[rows + k // cols, k % cols])
-        ax.imshow(tr.log10_alpha, origin="lower", extent=tr.extent, cmap="viridis",
-                  vmin=-1.5, vmax=1.0)
+        trace_axes.append(ax)
+        image = ax.imshow(tr.log10_alpha, origin="lower", extent=tr.extent, cmap="viridis",
+                          vmin=-1.5, vmax=1.0)
         overlay = np.zeros((*tr.true_obstacle.shape, 4))
-        overlay[tr.true_obstacle & tr.detected] = (1.0, 0.1, 0.1, 0.8)
-        overlay[tr.true_obstacle & ~tr.detected] = (1.0, 1.0, 1.0, 0.6)
+        overlay[tr.true_obstacle & tr.detected] = DETECTED_RGBA
+        overlay[tr.true_obstacle & ~tr.detected] = MISSED_RGBA
         ax.imshow(overlay, origin="lower", extent=tr.extent, interpolation="nearest")
-        ax.plot(*tr.trail_xy.T, color="k", lw=1.0)
-        ax.plot(*tr.route_xy.T, "--", color="C1", lw=1.5)
-        ax.set_title(f"{tr.policy}: walk (black), rover route (orange)", fontsize=8)
-        ax.set_xticks([])
-        ax.set_yticks([])
+        ax.plot(*tr.trail_xy.T, color="k", lw=1.0, label="scout's walk")
+        ax.plot(*tr.route_xy.T, "--", color="C1", lw=1.5, label="rover route")
+        ax.set_title(f"{tr.policy}", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)", fontsize=7)
+        ax.set_ylabel("y (m)", fontsize=7)
+        ax.tick_params(labelsize=6)
+    if trace_axes:
+        fig.colorbar(image, ax=trace_axes, location="bottom", shrink=0.6, aspect=40).set_label(
+            "true log₁₀ α (α in N/cm³)", fontsize=8)
+        handles, _ = trace_axes[0].get_legend_handles_labels()
+        handles += [Patch(facecolor=DETECTED_RGBA, label="true obstacle, detected"),
+                    Patch(facecolor=MISSED_RGBA[:3], edgecolor="0.5",
+                          label="true obstacle, missed")]
+        trace_axes[0].legend(handles=handles, fontsize=6, loc="lower left",
+                             framealpha=0.85)
     for k, (metric, label) in enumerate(metrics.items()):
         ax = fig.add_subplot(grid[k // cols, k % cols])
+        if k == 0:
+            first_metric = ax
         for j, (policy, by_metric) in enumerate(summary.items()):
             b, m, lo, hi = by_metric[metric]
             err = np.nan_to_num(np.vstack([m - lo, hi - m]), nan=0.0)
@@ -123,6 +162,5 @@ def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str],
         ax.set_xlabel("distance walked (m)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    fig.axes[len(traces or [])].legend(fontsize=8)  # the first metric panel
-    fig.tight_layout()
-    fig.savefig(path)
+    first_metric.legend(fontsize=8)
+    _save(fig, path)
