@@ -140,3 +140,14 @@ def test_snapshots_need_footsteps():
 
     with pytest.raises(ValueError, match="no footsteps"):
         map_snapshots(StrengthMapper(MapGrid.from_extent(0, 2, 0, 2, 0.5)))
+
+
+def test_cli_snapshots_flag_writes_the_figure_with_the_other_outputs(tmp_path, capsys):
+    from lsrc_env.cli import main as lsrc
+
+    out = tmp_path / "m"
+    assert lsrc(["mission", "--config", "white_sands", "--out", str(out), "--no-figures",
+                 "--snapshots"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["measurements.csv", "results.json",
+                                                     "snapshots.png"]
+    assert "snapshots.png" in capsys.readouterr().out
