@@ -42,6 +42,7 @@ from lsrc_env.baselines.planned_rover import PlannedRover
 from lsrc_env.config import (
     ConfigError,
     EnvConfig,
+    NonNeg,
     PlannerName,
     Pos,
     StrictModel,
@@ -60,20 +61,76 @@ from lsrc_env.sensing.footstep import SPIRIT_TOE
 from lsrc_env.sensing.logs import write_scout_log
 
 
+class ClosedLoopConfig(StrictModel):
+    """How a rover drives while the scouts are still mapping (``--mode closed-loop``).
+
+    Attributes:
+        replan_risk_change_m: re-plan when the estimated ∫P(stuck) ds along the rest of the
+            route [m] differs from its value on the maps of the last plan by more than this.
+        replan_period_s: re-plan at least this often while the maps change [s].
+        lookahead_m: the stretch of the route ahead that must be known ground [m].
+        unknown_std_fraction: ground is unknown where the estimated strength std exceeds
+            this fraction of √map.signal_var (the prior std); the rover holds before it.
+    """
+
+    replan_risk_change_m: NonNeg = 0.25
+    replan_period_s: Pos = 30.0
+    lookahead_m: Pos = 1.0
+    unknown_std_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+
+
+class TeamConfig(StrictModel):
+    """A team mission: every configured rover drives, the targets and the payload are
+    allocated among them on the scouted maps (:mod:`lsrc_env.teams`).
+
+    Attributes:
+        payload_total_kg: the science payload the team carries [kg], split among the rovers
+            (their configured ``payload_kg`` is replaced).
+        payload_step_kg: the split search's step [kg].
+        payload_bounds_kg: per rover, [min, max] payload [kg]; None: [0, total] each.
+        w_risk: weight of P(stuck) in the path cost (metres per metre at P(stuck) = 1).
+    """
+
+    payload_total_kg: NonNeg = 0.0
+    payload_step_kg: Pos = 5.0
+    payload_bounds_kg: list[Annotated[list[NonNeg], Field(min_length=2, max_length=2)]] | None \
+        = None
+    w_risk: NonNeg = 10.0
+
+    @field_validator("payload_bounds_kg")
+    @classmethod
+    def _bounds_ordered(cls, v: list[list[float]] | None) -> list[list[float]] | None:
+        if v is not None and any(lo > hi for lo, hi in v):
+            raise ValueError("each rover's bounds must be [min, max] with min <= max")
+        return v
+
+    def bounds(self, n_rovers: int) -> list[tuple[float, float]]:
+        """Per rover (min, max) payload [kg]."""
+        if self.payload_bounds_kg is None:
+            return [(0.0, self.payload_total_kg)] * n_rovers
+        return [(float(lo), float(hi)) for lo, hi in self.payload_bounds_kg]
+
+
 class MissionConfig(StrictModel):
     """The mission runner's settings (the ``mission:`` section of a config file).
 
     Attributes:
         scout_region: [xmin, xmax, ymin, ymax] to scout [m]; None: the field inset by 0.25 m.
+            Several scouts split it into strips of equal width across x, one each.
         lane_spacing_m: boustrophedon lane spacing [m].
         planners: registered planner names, run in this order from the same scouted state.
-        rover_index: which configured rover the mission drives.
+        rover_index: which configured rover the mission drives (the single-rover mission,
+            the planner benchmark, and a team mission's one-rover comparison).
+        closed_loop: the rover's settings in closed loop (:class:`ClosedLoopConfig`).
+        team: a team mission's settings (:class:`TeamConfig`); None: one rover.
     """
 
     scout_region: Annotated[list[float], Field(min_length=4, max_length=4)] | None = None
     lane_spacing_m: Pos = DEFAULT_LANE_SPACING_M
     planners: Annotated[list[PlannerName], Field(min_length=1)] = ["naive", "potential_field"]
     rover_index: Annotated[int, Field(ge=0)] = 0
+    closed_loop: ClosedLoopConfig = ClosedLoopConfig()
+    team: TeamConfig | None = None
 
     @field_validator("scout_region")
     @classmethod
@@ -92,6 +149,17 @@ class MissionConfig(StrictModel):
         if self.rover_index >= len(env.rovers):
             raise ValueError(f"mission.rover_index {self.rover_index} names no rover (the "
                              f"config has {len(env.rovers)}: 0..{len(env.rovers) - 1})")
+        team = self.team
+        if team is not None:
+            if team.payload_bounds_kg is not None and len(team.payload_bounds_kg) != len(
+                    env.rovers):
+                raise ValueError(f"mission.team.payload_bounds_kg has "
+                                 f"{len(team.payload_bounds_kg)} [min, max] pairs for "
+                                 f"{len(env.rovers)} rovers (one pair per rover)")
+            from lsrc_env.teams import payload_splits
+
+            payload_splits(team.payload_total_kg, team.payload_step_kg,
+                           team.bounds(len(env.rovers)))
         if extent is None:
             return
         field = format_extent(extent)
@@ -212,24 +280,49 @@ def _zero_actions(env) -> dict:
     return {a: np.zeros(2, dtype=np.float32) for a in env.agents}
 
 
+def scout_strips(core, mission: MissionConfig) -> list[BoustrophedonScout]:
+    """One boustrophedon per scout: the scouting region (default: the field inset by 0.25 m)
+    cut into strips of equal width across x, scout ``i`` on strip ``i``."""
+    names = core.scout_names
+    if len(names) == 1:
+        return [boustrophedon_scout(core, names[0], mission.lane_spacing_m,
+                                    mission.scout_region)]
+    xmin, xmax, ymin, ymax = inset_region(core.extent, mission.scout_region)
+    edges = np.linspace(xmin, xmax, len(names) + 1)
+    # Neighbouring strips share no lane: each starts half a lane inside the cut.
+    half = 0.5 * mission.lane_spacing_m
+    out = []
+    for i in range(len(names)):
+        lo = edges[i] + (half if i else 0.0)
+        hi = edges[i + 1] - (half if i < len(names) - 1 else 0.0)
+        step_m = core.gaits[i].speed_mps * core.cfg.limits.dt_s
+        out.append(BoustrophedonScout((lo, hi, ymin, ymax), mission.lane_spacing_m,
+                                      max_step_m=step_m))
+    return out
+
+
 def scout_phase(env: ScoutRoverParallelEnv, mission: MissionConfig,
                 progress: bool = True) -> BoustrophedonScout:
-    """Walk the boustrophedon until its lanes or the scout's budget are done."""
+    """Walk the boustrophedon until its lanes or the scout's budget are done (several
+    scouts: each its strip, :func:`scout_strips`, at the same time); returns the first
+    scout's walk."""
     core = env.core
-    scout_name = core.scout_names[0]
-    agent = boustrophedon_scout(core, scout_name, mission.lane_spacing_m, mission.scout_region)
-    total = int(math.ceil(agent.length_m / agent.max_step_m)) + 50
+    names = core.scout_names
+    agents = scout_strips(core, mission)
+    total = int(math.ceil(max(a.length_m / a.max_step_m for a in agents))) + 50
     obs = {a: core.observe(a) for a in env.agents}
     bar = tqdm(total=total, desc="scouting", unit="step", disable=not progress, leave=False)
-    while scout_name in env.agents and not agent.finished:
+    while any(n in env.agents and not a.finished for n, a in zip(names, agents)):
         acts = _zero_actions(env)
-        acts[scout_name] = agent.act(obs[scout_name], core.estimated_maps(scout_name))
+        for name, agent in zip(names, agents):
+            if name in env.agents:
+                acts[name] = agent.act(obs[name], core.estimated_maps(name))
         obs, *_ = env.step(acts)
         bar.update(1)
         if not env.agents:
             break
     bar.close()
-    return agent
+    return agents[0]
 
 
 class MissionError(ValueError):

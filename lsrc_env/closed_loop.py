@@ -1,0 +1,287 @@
+"""Closed-loop missions: the scouts keep mapping while the rover drives (the paper's future work).
+
+In the paper's workflow (``scout-first``, :func:`lsrc_env.mission.run_mission`) the scout
+maps the whole region, then the rover plans once and drives. In closed loop the scouts and
+the rover move in the same env at the same time, from the first step:
+
+- the scouts walk their boustrophedon strips (:func:`lsrc_env.mission.scout_strips`);
+- the rover (:class:`ClosedLoopRover`) plans on the live ESTIMATED maps and re-plans when
+  the estimated ∫P(stuck) ds along the rest of its route has changed by more than
+  ``replan_risk_change_m`` since its last plan, or every ``replan_period_s`` while the
+  scouts are still mapping;
+- it holds (a zero command) while any ground within ``lookahead_m`` ahead on its route, or
+  on the step it would drive, is unknown (estimated strength std above
+  ``unknown_std_fraction`` · √signal_var); once no scout is left mapping it detours: a plan
+  with the unknown cells as obstacles.
+
+The rover's real progress comes from the env's truth model (the terramechanics truth of the
+shipped configs); the rover and the scouts only ever read the estimated maps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from lsrc_env.baselines.planned_rover import PlannedRover, planning_maps
+from lsrc_env.planning.base import PlanningMaps
+
+__all__ = ["ClosedLoopResult", "ClosedLoopRover", "closed_loop_run"]
+
+
+def route_risk_m(maps: PlanningMaps, xy: np.ndarray) -> np.ndarray:
+    """P(stuck) ds of each segment of the polyline ``xy`` (k, 2) on ``maps`` [m], (k - 1,):
+    the segment length times P(stuck) at its end point."""
+    if len(xy) < 2:
+        return np.zeros(0)
+    ds = np.hypot(*np.diff(xy, axis=0).T)
+    return ds * maps.sample(maps.p_stuck, xy[1:])
+
+
+def _segment_points(a: np.ndarray, b: np.ndarray, spacing_m: float) -> np.ndarray:
+    n = max(2, int(math.ceil(math.dist(a, b) / spacing_m)) + 1)
+    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+@dataclass
+class StepRecord:
+    """One closed-loop decision of the rover (a row of :attr:`ClosedLoopRover.log`).
+
+    Attributes:
+        t_s: env time of the decision. x_m, y_m: where the rover was. command: |command|.
+        held: it held before unknown ground. replanned: it planned at this step.
+        std_ahead_ncm3: the largest estimated std on the route within the look-ahead and on
+            the step it would drive, on the maps of the decision.
+        std_arrived_ncm3: the estimated std (same maps) where the step actually took it
+            (filled in after the step).
+    """
+
+    t_s: float
+    x_m: float
+    y_m: float
+    command: float
+    held: bool
+    replanned: bool
+    std_ahead_ncm3: float
+    std_arrived_ncm3: float = math.nan
+
+
+class ClosedLoopRover:
+    """A planned rover that re-plans on the live map and holds before unknown ground.
+
+    Args:
+        planner: a registered planner name (or Planner).
+        goals_xy: (k, 2) goals in visiting order [m].
+        nominal_speed_mps: the rover's top speed. max_step_m: its distance per env step at
+            full command [m].
+        std_threshold_ncm3: estimated std above which ground is unknown [N/cm³].
+        lookahead_m: the known stretch of route needed ahead [m].
+        replan_risk_change_m: the ∫P(stuck) ds change along the rest of the route that makes
+            it re-plan [m].
+        replan_period_s: re-plan at least this often while the scouts map [s].
+    """
+
+    def __init__(self, planner, goals_xy, nominal_speed_mps: float, max_step_m: float,
+                 std_threshold_ncm3: float, lookahead_m: float = 1.0,
+                 replan_risk_change_m: float = 0.25, replan_period_s: float = 30.0) -> None:
+        for name, v in (("std_threshold_ncm3", std_threshold_ncm3), ("lookahead_m",
+                        lookahead_m), ("replan_period_s", replan_period_s),
+                        ("max_step_m", max_step_m)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        if not (math.isfinite(replan_risk_change_m) and replan_risk_change_m >= 0):
+            raise ValueError(f"replan_risk_change_m must be a finite number >= 0, got "
+                             f"{replan_risk_change_m!r}")
+        self.follower = PlannedRover(planner, goals_xy, nominal_speed_mps,
+                                     max_step_m=max_step_m)
+        self.max_step_m = float(max_step_m)
+        self.std_threshold_ncm3 = float(std_threshold_ncm3)
+        self.lookahead_m = float(lookahead_m)
+        self.replan_risk_change_m = float(replan_risk_change_m)
+        self.replan_period_s = float(replan_period_s)
+        self.log: list[StepRecord] = []
+        self.replans = 0  # plans after the first
+        self.detours = 0
+        self._risk_at_plan: np.ndarray | None = None
+        self._t_plan = -math.inf
+        self._detour = False
+        self._detour_failed = False
+
+    @property
+    def name(self) -> str:
+        return self.follower.name
+
+    @property
+    def plans(self):
+        return self.follower.plans
+
+    def notify_goal_reached(self, goals_reached: int) -> None:
+        self.follower.notify_goal_reached(goals_reached)
+
+    def _plan(self, pos: np.ndarray, maps: PlanningMaps, t_s: float) -> None:
+        f = self.follower
+        f._plan(pos, maps)
+        self._risk_at_plan = route_risk_m(maps, f.path.xy)
+        self._t_plan = t_s
+        if len(f.plans) > 1:
+            self.replans += 1
+
+    def _unknown(self, maps, pos: np.ndarray, cmd: np.ndarray) -> tuple[bool, float]:
+        """Whether unknown ground lies ahead, and the largest std there."""
+        f = self.follower
+        pm_std = maps.std_ncm3
+        grid = PlanningMaps(x_m=maps.x_m, y_m=maps.y_m, obstacle=np.zeros(pm_std.shape, bool))
+        dx = float(min(grid.resolution_m))
+        nxt = pos + cmd * self.max_step_m
+        pts = [_segment_points(pos, nxt, 0.5 * dx)]
+        xy = f.path.xy[f._progress:]
+        if len(xy) > 1:
+            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+            pts.append(xy[s <= self.lookahead_m])
+        std = float(grid.sample(pm_std, np.vstack(pts)).max())
+        return std > self.std_threshold_ncm3, std
+
+    def act(self, obs: np.ndarray, maps, t_s: float, mapping: bool) -> np.ndarray:
+        """The command for this step.
+
+        Args:
+            obs: the rover's observation. maps: its :class:`~lsrc_env.env.belief.EstimatedMaps`.
+            t_s: env time [s]. mapping: whether a scout is still mapping.
+        """
+        from lsrc_env.baselines.base import position_from_obs
+
+        pos = position_from_obs(obs, maps)
+        pm = planning_maps(maps)
+        f = self.follower
+        replanned = False
+        if not mapping and not self._detour:
+            self._detour = True  # the map is final: plan once on it, then keep to the plan
+            if f.path is not None:
+                self._plan(pos, pm, t_s)
+                replanned = True
+        if f.path is None:
+            self._plan(pos, pm, t_s)
+            replanned = True
+        elif mapping:
+            rest = slice(f._progress, None)
+            then = float(self._risk_at_plan[rest].sum())
+            now = float(route_risk_m(pm, f.path.xy)[rest].sum())
+            if (abs(now - then) > self.replan_risk_change_m
+                    or t_s - self._t_plan >= self.replan_period_s):
+                self._plan(pos, pm, t_s)
+                replanned = True
+        cmd = np.asarray(f.act(obs, maps), dtype=float)
+        unknown, std = self._unknown(maps, pos, cmd)
+        if unknown and not mapping and not replanned and not self._detour_failed:
+            # Nobody will map it: a detour on known ground (unknown cells as obstacles).
+            blocked = replace(pm, obstacle=pm.obstacle | (maps.std_ncm3 > self.std_threshold_ncm3))
+            self._plan(pos, blocked, t_s)
+            self.detours += 1
+            replanned = True
+            cmd = np.asarray(f.act(obs, maps), dtype=float)
+            unknown, std = self._unknown(maps, pos, cmd)
+            self._detour_failed = unknown  # no way on known ground: it holds from here on
+        if unknown:
+            cmd = np.zeros(2)
+        self.log.append(StepRecord(t_s, float(pos[0]), float(pos[1]), float(np.hypot(*cmd)),
+                                   unknown, replanned, std))
+        self._maps_of_step = (maps, pos)
+        return cmd
+
+    def record_arrival(self, pos_xy: np.ndarray) -> None:
+        """After the env step: the std (on the decision's maps) where the rover arrived."""
+        maps, _ = self._maps_of_step
+        grid = PlanningMaps(x_m=maps.x_m, y_m=maps.y_m,
+                            obstacle=np.zeros(maps.std_ncm3.shape, bool))
+        self.log[-1].std_arrived_ncm3 = float(grid.sample(maps.std_ncm3,
+                                                          np.asarray(pos_xy, float)))
+
+
+@dataclass
+class ClosedLoopResult:
+    """One closed-loop mission run (one row of ``results.json``'s ``closed_loop``).
+
+    Attributes:
+        planner, rover: names. goals_reached, goals_total: the rover's goals. stuck: it was
+            immobilised. mission_time_s: from the first step to the last goal (or to the
+            end of the run). scout_distance_m: what the scouts walked meanwhile.
+        replans: plans after the first. detours: plans around unknown ground. held_s: time
+            the rover held before unknown ground [s]. path_length_m, max_slip: the rover's.
+    """
+
+    planner: str
+    rover: str
+    goals_reached: int
+    goals_total: int
+    stuck: bool
+    mission_time_s: float
+    scout_distance_m: float
+    replans: int
+    detours: int
+    held_s: float
+    path_length_m: float
+    max_slip: float
+    footsteps: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, mission,
+                    progress: bool = False) -> tuple[ClosedLoopResult, ClosedLoopRover]:
+    """Run one closed-loop mission in a freshly reset ``env`` (a ScoutRoverParallelEnv).
+
+    The scouts walk their strips and ``rover`` drives to ``goals_xy`` at the same time,
+    until the rover is done (all goals, or immobilised) or the episode ends.
+
+    Raises:
+        ValueError: unknown rover, or ``env`` not at the start of an episode.
+    """
+    from tqdm.auto import tqdm
+
+    from lsrc_env.mission import _zero_actions, scout_strips
+
+    core = env.core
+    if rover not in core.rover_names:
+        raise ValueError(f"unknown rover {rover!r}; rovers are {core.rover_names}")
+    if core.cycle != 0 or not env.agents:
+        raise ValueError(f"closed_loop_run needs a freshly reset env (cycle {core.cycle})")
+    cfg, cl = core.cfg, mission.closed_loop
+    core.set_goals(rover, goals_xy)
+    i = core.rover_names.index(rover)
+    model = core.rover_models[i]
+    dt = cfg.limits.dt_s
+    agent = ClosedLoopRover(planner, goals_xy, model.nominal_speed_mps,
+                            max_step_m=model.nominal_speed_mps * dt,
+                            std_threshold_ncm3=cl.unknown_std_fraction
+                            * math.sqrt(cfg.map.signal_var),
+                            lookahead_m=cl.lookahead_m,
+                            replan_risk_change_m=cl.replan_risk_change_m,
+                            replan_period_s=cl.replan_period_s)
+    scouts = scout_strips(core, mission)
+    names = core.scout_names
+    obs = {a: core.observe(a) for a in env.agents}
+    bar = tqdm(total=cfg.limits.max_cycles, desc=f"closed loop ({planner})", unit="step",
+               disable=not progress, leave=False)
+    while rover in env.agents:
+        acts = _zero_actions(env)
+        mapping = False
+        for name, s in zip(names, scouts):
+            if name in env.agents and not s.finished:
+                acts[name] = s.act(obs[name], core.estimated_maps(name))
+                mapping = True
+        acts[rover] = agent.act(obs[rover], core.estimated_maps(rover), core.t_s, mapping)
+        obs, _, _, _, infos = env.step(acts)
+        agent.record_arrival(core.rover_state(rover).pos_m)
+        agent.notify_goal_reached(infos[rover]["goals_reached"])
+        bar.update(1)
+    bar.close()
+    r = core.rover_state(rover)
+    end = r.goal_times_s[-1] if (r.done and not r.stuck) else core.t_s
+    held = sum(rec.held for rec in agent.log) * dt
+    return ClosedLoopResult(
+        planner=agent.name, rover=model.name, goals_reached=r.goals_reached,
+        goals_total=len(r.goals_xy), stuck=r.stuck, mission_time_s=float(end),
+        scout_distance_m=float(sum(s.walked_m for s in core.scouts)), replans=agent.replans,
+        detours=agent.detours, held_s=float(held), path_length_m=float(r.path_length_m),
+        max_slip=float(r.max_slip), footsteps=core.mapper.n_measurements), agent
