@@ -455,10 +455,14 @@ def format_table(results: list[RunResult]) -> str:
     return "\n".join([line(head), line(["-" * w for w in widths]), *map(line, rows)])
 
 
+#: The mission modes of :func:`run_mission` (``lsrc mission --mode``).
+MODES = ("scout-first", "closed-loop", "both")
+
+
 def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
                 out_dir: str | Path | None = "out/mission", progress: bool = True,
                 figures: bool = True, mission: MissionConfig | dict | None = None,
-                snapshots: bool = False) -> dict:
+                snapshots: bool = False, mode: str = "scout-first") -> dict:
     """Run the whole mission; see the module docstring.
 
     Args:
@@ -468,47 +472,314 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
         seed: episode seed (field texture, sensor noise).
         out_dir: output folder (results.json, figures, measurement log); None writes nothing.
         progress: show progress bars.
-        figures: write the PNG figures.
+        figures: write the PNG figures (of the scout-first runs).
         snapshots: also write ``snapshots.png``: the strength mean, its std and the fitness
             map after 25, 50, 75 and 100 % of the scout's footsteps (the paper's Fig. 3).
+        mode: ``scout-first`` (the paper's workflow), ``closed-loop`` (scouts and rover at
+            the same time, :mod:`lsrc_env.closed_loop`) or ``both`` (from the same seed).
+            Closed loop drives to the targets the scout-first scouting chose, so that both
+            modes do the same task. A config with a ``mission.team`` section runs the team
+            mission (:func:`run_team_mission`, scout-first only).
 
     Returns:
         ``{"results": [RunResult...], "targets_xy": (k, 2), "seed", "env": scouted snapshot,
         "rover": the mission rover's name, "mission": MissionConfig, "runs": {planner: env
-        after the run}, "agents": {planner: PlannedRover}}``.
+        after the run}, "agents": {planner: PlannedRover}, "mode", "closed_loop":
+        [ClosedLoopResult...], "comparison": rows of :func:`comparison_rows`}``; a team
+        mission also has ``"team"`` (:func:`run_team_mission`).
+
+    Raises:
+        ValueError: an unknown mode, or closed loop asked of a team mission.
     """
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     t_start = time.perf_counter()
     env_cfg, mission = load_mission(config, mission)
+    if mission.team is not None:
+        if mode != "scout-first":
+            raise MissionError(f"a team mission (mission.team) runs scout-first only; "
+                               f"--mode {mode} drives one rover: remove the team section")
+        out = run_team_mission(env_cfg, seed, mission, progress=progress)
+        figures = False  # the mission figures draw one rover
+    else:
+        out = _single_mission(env_cfg, seed, mission, progress, mode)
+    out["wall_time_s"] = time.perf_counter() - t_start
+    if out_dir is not None:
+        inputs = (find_config(config),) if isinstance(config, str | os.PathLike) else ()
+        write_outputs(out, Path(out_dir), figures=figures and bool(out["results"]),
+                      inputs=inputs, snapshots=snapshots)
+    return out
+
+
+def _single_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig, progress: bool,
+                    mode: str) -> dict:
     snapshot, rover, targets, time_limit = scouted_episode(env_cfg, seed, progress=progress,
                                                            mission=mission)
     results, runs, agents = [], {}, {}
+    if mode in ("scout-first", "both"):
+        for planner in mission.planners:
+            run_env = copy.deepcopy(snapshot)
+            res, agent = rover_run(run_env, rover, planner, targets, time_limit,
+                                   progress=progress)
+            results.append(res)
+            runs[planner] = run_env
+            agents[planner] = agent
+    closed, closed_agents = [], {}
+    if mode in ("closed-loop", "both"):
+        from lsrc_env.closed_loop import closed_loop_run
+
+        for planner in mission.planners:
+            env = ScoutRoverParallelEnv(config=env_cfg)
+            env.reset(seed=seed)
+            res, agent = closed_loop_run(env, rover, planner, targets, mission,
+                                         progress=progress)
+            closed.append(res)
+            closed_agents[planner] = agent
+    out = {"results": results, "targets_xy": targets, "seed": seed, "env": snapshot,
+           "rover": rover, "mission": mission, "runs": runs, "agents": agents, "mode": mode,
+           "closed_loop": closed, "closed_loop_agents": closed_agents}
+    out["comparison"] = comparison_rows(out)
+    return out
+
+
+def comparison_rows(out: dict) -> list[dict]:
+    """One row per mode and planner: goals reached and total, immobilised, mission time [s]
+    (scout-first: the scouting time plus the drive time), scout distance [m], replans."""
+    core = out["env"].core
+    scouting_s = float(core.t_s)
+    walked = float(sum(s.walked_m for s in core.scouts))
+    rows = [{"mode": "scout-first", "planner": r.planner, "rover": r.rover,
+             "goals_reached": r.goals_reached, "goals_total": r.goals_total,
+             "immobilised": r.stuck, "mission_time_s": scouting_s + r.time_s,
+             "scout_distance_m": walked, "replans": 0} for r in out["results"]]
+    rows += [{"mode": "closed-loop", "planner": r.planner, "rover": r.rover,
+              "goals_reached": r.goals_reached, "goals_total": r.goals_total,
+              "immobilised": r.stuck, "mission_time_s": r.mission_time_s,
+              "scout_distance_m": r.scout_distance_m, "replans": r.replans}
+             for r in out.get("closed_loop", [])]
+    return rows
+
+
+def format_comparison(rows: list[dict]) -> str:
+    """The mode comparison as an aligned text table."""
+    head = ["mode", "planner", "rover", "goals", "immobilised", "mission_s", "scout_m",
+            "replans"]
+    cells = [[r["mode"], r["planner"], r["rover"], f"{r['goals_reached']}/{r['goals_total']}",
+              "yes" if r["immobilised"] else "no", f"{r['mission_time_s']:.1f}",
+              f"{r['scout_distance_m']:.1f}", str(r["replans"])] for r in rows]
+    return _align(head, cells)
+
+
+def _align(head: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(row[c]) for row in rows)) for c, h in enumerate(head)]
+    line = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
+    return "\n".join([line(head), line(["-" * w for w in widths]), *map(line, rows)])
+
+
+@dataclass
+class TeamRun:
+    """One planner's team run (one row of ``results.json``'s ``team.runs``).
+
+    Attributes:
+        planner: the planner every rover used. goals_reached, goals_total: summed over the
+            rovers. immobilised: rovers immobilised. time_s: until the last rover finished
+            (or the time limit) [s]. per_rover: each rover's ``{rover, type, payload_kg,
+            targets, goals_reached, stuck, path_length_m}``. single: the one-rover
+            comparison (the mission rover carrying the whole payload to every target in
+            the same time limit): ``{rover, payload_kg, goals_reached, goals_total, stuck,
+            time_s}``.
+    """
+
+    planner: str
+    goals_reached: int
+    goals_total: int
+    immobilised: int
+    time_s: float
+    per_rover: list[dict]
+    single: dict
+
+
+def _with_payloads(env_cfg: EnvConfig, payloads: list[float]) -> EnvConfig:
+    from lsrc_env.config import merge_overrides
+
+    rovers = env_cfg.model_dump()["rovers"]
+    for r, p in zip(rovers, payloads):
+        r["payload_kg"] = float(p)
+    return merge_overrides(env_cfg, {"rovers": rovers})
+
+
+def _scouted(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
+             progress: bool) -> ScoutRoverParallelEnv:
+    env = ScoutRoverParallelEnv(config=env_cfg)
+    env.reset(seed=seed)
+    mission.check_against(env.core.cfg, env.core.extent)
+    scout_phase(env, mission, progress=progress)
+    return env
+
+
+def team_drive(env: ScoutRoverParallelEnv, planner: str, goals: dict[str, np.ndarray],
+               time_limit_s: float) -> dict[str, PlannedRover]:
+    """Drive every rover of ``goals`` on its own plan at the same time (the others wait)
+    until each is done or the time is up; returns the followers."""
+    core = env.core
+    agents = {}
+    for name, g in goals.items():
+        core.set_goals(name, g)
+        model = core.rover_models[core.rover_names.index(name)]
+        agents[name] = PlannedRover(planner, g, model.nominal_speed_mps,
+                                    max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s)
+    obs = {a: core.observe(a) for a in env.agents}
+    for _ in range(int(math.ceil(time_limit_s / core.cfg.limits.dt_s))):
+        active = [n for n in agents if n in env.agents and not agents[n].finished]
+        if not active:
+            break
+        acts = _zero_actions(env)
+        for name in active:
+            acts[name] = agents[name].act(obs[name], core.estimated_maps(name))
+        obs, _, _, _, infos = env.step(acts)
+        for name in active:
+            if name in infos:
+                agents[name].notify_goal_reached(infos[name]["goals_reached"])
+    return agents
+
+
+def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
+                     progress: bool = True) -> dict:
+    """The team mission: scouts map, the payload and the targets are allocated among the
+    rovers on the scouted maps, then all rovers drive at the same time, once per planner.
+
+    1. the scouts walk their strips (:func:`scout_phase`); the science targets are chosen on
+       the mission rover's maps (:func:`choose_targets`);
+    2. the payload split (:func:`lsrc_env.teams.allocate_payload`) is searched on the
+       estimated mean and std; the env is rebuilt with it and scouted again from the same
+       seed (the same footsteps: the rovers wait while the scouts map);
+    3. the targets are assigned (:func:`lsrc_env.teams.assign_targets`) on each loaded
+       rover's estimated risk maps; each planner's run drives every assigned rover at once;
+    4. the comparison: the mission rover alone, carrying the whole payload, to every target
+       (nearest first) in the same time limit.
+
+    Returns:
+        The :func:`run_mission` dict with ``results`` empty and ``"team"``: ``{"payload_kg",
+        "assignment" {rover: [target index...]}, "unassigned", "candidates", "runs":
+        [TeamRun...]}``.
+    """
+    from lsrc_env.planning.base import PlanningMaps
+    from lsrc_env.teams import allocate_payload, assign_targets, path_costs
+
+    team = mission.team
+    assert team is not None
+    first = _scouted(env_cfg, seed, mission, progress)
+    core = first.core
+    lead = core.rover_names[mission.rover_index]
+    targets = choose_targets(first, lead)
+    if len(targets) == 0:
+        raise NoTargetError("no science target could be chosen on ground the mission rover "
+                            "may enter; give the scouts a larger budget_m")
+    maps = core.estimated_maps(lead)
+    starts = np.array([r.pos_m for r in core.rovers])
+    types = [r.type for r in core.cfg.rovers]
+    split = allocate_payload(maps.mean_ncm3, maps.std_ncm3, maps.x_m, maps.y_m, types, starts,
+                             targets, team.payload_total_kg, team.payload_step_kg,
+                             team.bounds(len(types)), threshold=core.cfg.risk.threshold,
+                             w_risk=team.w_risk, steep=core.belief.steep)
+    loaded_cfg = _with_payloads(env_cfg, list(split.payload_kg))
+    snapshot = _scouted(loaded_cfg, seed, mission, progress=False)
+    snap = snapshot.core
+    if snap.mapper.n_measurements != core.mapper.n_measurements:
+        raise MissionError("the second scouting pass measured another number of footsteps "
+                           f"({snap.mapper.n_measurements}, first {core.mapper.n_measurements})")
+    rmaps = {n: PlanningMaps(x_m=m.x_m, y_m=m.y_m, obstacle=m.obstacle, p_stuck=m.p_stuck,
+                             slip=m.slip, speed_mps=m.speed_mps)
+             for n, m in ((n, snap.estimated_maps(n)) for n in snap.rover_names)}
+    names = snap.rover_names
+    assignment = assign_targets(
+        lambda i, p, t: path_costs(rmaps[names[i]], p, t, team.w_risk), starts, targets)
+    left_s = (snap.cfg.limits.max_cycles - snap.cycle) * snap.cfg.limits.dt_s
+    if left_s <= 0:
+        raise MissionError("scouting used the whole episode: raise limits.max_cycles")
+    goals = {names[i]: targets[idx] for i, idx in enumerate(assignment.targets) if idx}
+    single_cfg = _with_payloads(env_cfg, [team.payload_total_kg if i == mission.rover_index
+                                          else 0.0 for i in range(len(names))])
+    single_env = _scouted(single_cfg, seed, mission, progress=False)
+    single_targets = order_nearest_first(starts[mission.rover_index], targets)
+    runs = []
     for planner in mission.planners:
         run_env = copy.deepcopy(snapshot)
-        res, agent = rover_run(run_env, rover, planner, targets, time_limit, progress=progress)
-        results.append(res)
-        runs[planner] = run_env
-        agents[planner] = agent
-    out = {"results": results, "targets_xy": targets, "seed": seed, "env": snapshot,
-           "rover": rover, "mission": mission, "runs": runs, "agents": agents,
-           "wall_time_s": time.perf_counter() - t_start}
-    if out_dir is not None:
-        inputs = (find_config(config),) if isinstance(config, str | os.PathLike) else ()
-        write_outputs(out, Path(out_dir), figures=figures, inputs=inputs, snapshots=snapshots)
-    return out
+        t0 = run_env.core.t_s
+        team_drive(run_env, planner, goals, left_s)
+        rc = run_env.core
+        per = []
+        ends = []
+        for i, name in enumerate(names):
+            r = rc.rover_state(name)
+            assigned = name in goals
+            per.append({"rover": name, "type": types[i], "payload_kg": split.payload_kg[i],
+                        "targets": assignment.targets[i],
+                        "goals_reached": r.goals_reached if assigned else 0,
+                        "stuck": bool(r.stuck), "path_length_m": float(r.path_length_m)})
+            if assigned:
+                ends.append((r.goal_times_s[-1] if r.done and not r.stuck else rc.t_s) - t0)
+        s_env = copy.deepcopy(single_env)
+        s_env.core.set_goals(lead, single_targets)
+        s_res, _ = rover_run(s_env, lead, planner, single_targets, left_s, progress=False)
+        runs.append(TeamRun(
+            planner=planner, goals_reached=sum(p["goals_reached"] for p in per),
+            goals_total=len(targets), immobilised=sum(p["stuck"] for p in per),
+            time_s=float(max(ends, default=0.0)), per_rover=per,
+            single={"rover": lead, "payload_kg": team.payload_total_kg,
+                    "goals_reached": s_res.goals_reached, "goals_total": s_res.goals_total,
+                    "stuck": s_res.stuck, "time_s": s_res.time_s}))
+    team_out = {"payload_kg": list(split.payload_kg),
+                "assignment": {names[i]: t for i, t in enumerate(assignment.targets)},
+                "unassigned": assignment.unassigned,
+                "candidates": [{"payload_kg": list(c[0]), "targets_reachable": c[1],
+                                "cost": c[2]} for c in split.candidates],
+                "runs": runs}
+    return {"results": [], "targets_xy": targets, "seed": seed, "env": snapshot,
+            "rover": lead, "mission": mission, "runs": {}, "agents": {},
+            "mode": "scout-first", "closed_loop": [], "comparison": [], "team": team_out}
+
+
+def format_team(team: dict) -> str:
+    """The team runs as an aligned text table (the one-rover comparison beside)."""
+    head = ["planner", "payload_kg", "team_goals", "immobilised", "team_time_s",
+            "one_rover_goals", "one_rover_time_s"]
+    rows = [[r.planner, "/".join(f"{p:g}" for p in team["payload_kg"]),
+             f"{r.goals_reached}/{r.goals_total}", str(r.immobilised), f"{r.time_s:.1f}",
+             f"{r.single['goals_reached']}/{r.single['goals_total']}"
+             + (" (stuck)" if r.single["stuck"] else ""), f"{r.single['time_s']:.1f}"]
+            for r in team["runs"]]
+    return _align(head, rows)
 
 
 def results_record(out: dict) -> dict:
     """What ``results.json`` holds: enough to rerun and to compare runs. The seed, the
     resolved environment and mission configs, the mission rover, the targets in visiting
-    order [m], and one object per planner run (:class:`RunResult`)."""
+    order [m], and one object per planner run (:class:`RunResult`). A closed-loop or
+    ``both`` run adds ``mode``, ``closed_loop`` (:class:`~lsrc_env.closed_loop.ClosedLoopResult`
+    per planner) and ``comparison`` (:func:`comparison_rows`); a team mission adds ``team``."""
     import lsrc_env
 
     core = out["env"].core
-    return {"lsrc_env_version": lsrc_env.__version__, "seed": int(out["seed"]),
-            "rover": out["rover"], "targets_xy": np.asarray(out["targets_xy"]).tolist(),
-            "config": core.cfg.model_dump(mode="json"),
-            "mission": out["mission"].model_dump(mode="json"),
-            "runs": [asdict(r) for r in out["results"]]}
+    mission = out["mission"]
+    # The closed-loop and team settings are written only when set (a scout-first record
+    # reads as before they existed).
+    skip = {k for k in ("closed_loop", "team")
+            if getattr(mission, k) == MissionConfig.model_fields[k].default}
+    record = {"lsrc_env_version": lsrc_env.__version__, "seed": int(out["seed"]),
+              "rover": out["rover"], "targets_xy": np.asarray(out["targets_xy"]).tolist(),
+              "config": core.cfg.model_dump(mode="json"),
+              "mission": mission.model_dump(mode="json", exclude=skip),
+              "runs": [asdict(r) for r in out["results"]]}
+    if out.get("mode", "scout-first") != "scout-first":
+        record |= {"mode": out["mode"],
+                   "closed_loop": [asdict(r) for r in out["closed_loop"]],
+                   "comparison": out["comparison"]}
+    if "team" in out:
+        team = dict(out["team"])
+        team["runs"] = [asdict(r) for r in team["runs"]]
+        record["team"] = team
+    return record
 
 
 def write_outputs(out: dict, out_dir: Path, figures: bool = True,
