@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).parents[1]
-SHIPPED = {"white_sands", "ames_lhs1", "ames_chrono", "procedural", "train_scout"}
+SHIPPED = {"white_sands", "ames_lhs1", "ames_chrono", "procedural", "train_scout", "team"}
 
 
 @pytest.fixture(scope="module")

@@ -258,10 +258,12 @@ class Scenario:
 
 def config_sha(config: EnvConfig, mission: MissionConfig | None = None) -> str:
     """First 12 hex digits of the SHA-256 of the config and the mission's scouting settings
-    (sorted JSON; the planner list is not part of it: each row names its planner)."""
+    (sorted JSON; the planner list is not part of it: each row names its planner; nor are
+    the closed-loop and team settings, which the benchmark's scout-first runs do not read)."""
     data = config.model_dump(mode="json")
     if mission is not None:
-        data["mission"] = mission.model_dump(mode="json", exclude={"planners"})
+        data["mission"] = mission.model_dump(mode="json",
+                                           exclude={"planners", "closed_loop", "team"})
     text = json.dumps(data, sort_keys=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
 
