@@ -1,0 +1,112 @@
+"""Closed-loop missions: scouts and rover at the same time, re-planning on the live map and
+holding before unknown ground; ``--mode both`` compares them with the scout-first workflow."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from lsrc_env.closed_loop import ClosedLoopRover, closed_loop_run
+from lsrc_env.mission import MissionError, load_mission, run_mission, scouted_episode
+from lsrc_env.planning.base import PlanningMaps
+from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
+
+
+@pytest.fixture(scope="module")
+def both(tmp_path_factory):
+    out_dir = tmp_path_factory.mktemp("both")
+    out = run_mission("white_sands", seed=0, out_dir=out_dir, progress=False, figures=False,
+                      mode="both")
+    return out, json.loads((out_dir / "results.json").read_text())
+
+
+def test_results_json_holds_both_modes_for_every_planner(both):
+    out, record = both
+    assert record["mode"] == "both"
+    modes = {(r["mode"], r["planner"]) for r in record["comparison"]}
+    planners = out["mission"].planners
+    assert modes == {(m, p) for m in ("scout-first", "closed-loop") for p in planners}
+    keys = {"goals_reached", "goals_total", "immobilised", "mission_time_s",
+            "scout_distance_m", "replans"}
+    assert all(keys <= set(r) for r in record["comparison"])
+    assert [r["planner"] for r in record["closed_loop"]] == planners
+    # The scout-first rows are the scout-first runs, whose mission time adds the scouting.
+    scouting_s = out["env"].core.t_s
+    for run, row in zip(record["runs"], record["comparison"]):
+        assert row["mode"] == "scout-first" and row["planner"] == run["planner"]
+        assert row["mission_time_s"] == pytest.approx(scouting_s + run["time_s"])
+
+
+def test_closed_loop_replans_and_finishes_before_scout_first(both):
+    out, _ = both
+    rows = {(r["mode"], r["planner"]): r for r in out["comparison"]}
+    for planner in out["mission"].planners:
+        assert rows["closed-loop", planner]["replans"] >= 1
+    # Measured 2026-12-23 on White Sands seed 0: the safe rover reaches both targets in
+    # 573 s in closed loop, against 760 s of scouting + 43 s of driving scout-first.
+    cl, sf = rows["closed-loop", "potential_field"], rows["scout-first", "potential_field"]
+    assert cl["goals_reached"] == cl["goals_total"] == 2 and not cl["immobilised"]
+    assert cl["mission_time_s"] < sf["mission_time_s"]
+    assert cl["scout_distance_m"] < sf["scout_distance_m"]
+
+
+def test_scout_first_record_is_unchanged_by_the_new_modes(tmp_path):
+    out = run_mission("white_sands", seed=0, out_dir=tmp_path, progress=False, figures=False)
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert "mode" not in record and "closed_loop" not in record
+    assert not {"closed_loop", "team"} & set(record["mission"])
+    assert out["closed_loop"] == []
+
+
+def test_rover_never_drives_onto_unknown_ground(monkeypatch):
+    """Every step the rover drives, the ground where it arrives was known (std at most the
+    threshold) on the map it decided on, and it holds (does not move) otherwise."""
+    env_cfg, mission = load_mission("white_sands")
+    _, rover, targets, _ = scouted_episode(env_cfg, 0, progress=False, mission=mission)
+    seen = []
+    act = ClosedLoopRover.act
+
+    def spy(self, obs, maps, t_s, mapping):
+        cmd = act(self, obs, maps, t_s, mapping)
+        seen.append((maps.x_m, maps.y_m, maps.std_ncm3.copy(), np.array(cmd)))
+        return cmd
+
+    monkeypatch.setattr(ClosedLoopRover, "act", spy)
+    env = ScoutRoverParallelEnv(config=env_cfg)
+    env.reset(seed=0)
+    res, agent = closed_loop_run(env, rover, "potential_field", targets, mission)
+    log = env.core.rover_log(rover).table()
+    xy = np.column_stack([log["x_m"], log["y_m"]])
+    assert len(xy) == len(seen) + 1  # the start, then one row per step
+    thr = agent.std_threshold_ncm3
+    moved = held = 0
+    for k, (x_m, y_m, std, cmd) in enumerate(seen):
+        grid = PlanningMaps(x_m=x_m, y_m=y_m, obstacle=np.zeros(std.shape, bool))
+        step = math.dist(xy[k], xy[k + 1])
+        if np.hypot(*cmd) == 0:
+            assert step == 0.0
+            held += agent.log[k].held
+            continue
+        moved += 1
+        assert grid.sample(std, xy[k + 1]) <= thr, k
+        assert agent.log[k].std_ahead_ncm3 <= thr
+    assert moved > 50 and held > 10  # it both drove and waited for the scout
+    assert res.held_s == pytest.approx(held * env.core.cfg.limits.dt_s)
+
+
+def test_bad_modes_and_settings_are_named():
+    with pytest.raises(ValueError, match="mode must be one of scout-first, closed-loop, both"):
+        run_mission("white_sands", out_dir=None, progress=False, mode="loop")
+    with pytest.raises(MissionError, match="team mission .* scout-first only"):
+        run_mission("team", out_dir=None, progress=False, mode="closed-loop")
+    with pytest.raises(ValueError, match="lookahead_m must be a finite number > 0"):
+        ClosedLoopRover("naive", [[1.0, 1.0]], 0.5, 0.25, 1.0, lookahead_m=0.0)
+    env = ScoutRoverParallelEnv(config="white_sands")
+    env.reset(seed=0)
+    env.step({a: np.zeros(2) for a in env.agents})
+    with pytest.raises(ValueError, match="freshly reset env"):
+        closed_loop_run(env, "rover_0", "naive", np.array([[1.0, 1.0]]),
+                        load_mission("white_sands")[1])
