@@ -108,6 +108,7 @@ class ClosedLoopRover:
         self._t_plan = -math.inf
         self._detour = False
         self._detour_failed = False
+        self._maps_of_step = None  # the maps of the last decision (record_arrival reads them)
 
     @property
     def name(self) -> str:
@@ -192,6 +193,8 @@ class ClosedLoopRover:
 
     def record_arrival(self, pos_xy: np.ndarray) -> None:
         """After the env step: the std (on the decision's maps) where the rover arrived."""
+        if self._maps_of_step is None:
+            raise RuntimeError("record_arrival() before act(): no decision to record")
         maps, _ = self._maps_of_step
         grid = PlanningMaps(x_m=maps.x_m, y_m=maps.y_m,
                             obstacle=np.zeros(maps.std_ncm3.shape, bool))
@@ -227,26 +230,38 @@ class ClosedLoopResult:
     extra: dict = field(default_factory=dict)
 
 
-def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, mission,
-                    progress: bool = False) -> tuple[ClosedLoopResult, ClosedLoopRover]:
+def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, settings,
+                    scouts: list, progress: bool = False
+                    ) -> tuple[ClosedLoopResult, ClosedLoopRover]:
     """Run one closed-loop mission in a freshly reset ``env`` (a ScoutRoverParallelEnv).
 
-    The scouts walk their strips and ``rover`` drives to ``goals_xy`` at the same time,
-    until the rover is done (all goals, or immobilised) or the episode ends.
+    The scouts walk and ``rover`` drives to ``goals_xy`` at the same time, until the rover
+    is done (all goals, or immobilised) or the episode ends.
+
+    Args:
+        env: a ScoutRoverParallelEnv just reset.
+        rover: the rover's agent name. planner: a registered planner name.
+        goals_xy: (k, 2) goals in visiting order [m].
+        settings: a :class:`~lsrc_env.mission.ClosedLoopConfig`.
+        scouts: one walking agent per scout (``act(obs, maps)``, ``finished``), e.g.
+            :func:`lsrc_env.mission.scout_strips`.
+        progress: show a progress bar.
 
     Raises:
-        ValueError: unknown rover, or ``env`` not at the start of an episode.
+        ValueError: unknown rover, a scout list of the wrong length, or ``env`` not at the
+            start of an episode.
     """
     from tqdm.auto import tqdm
 
-    from lsrc_env.mission import _zero_actions, scout_strips
-
     core = env.core
+    if len(scouts) != len(core.scout_names):
+        raise ValueError(f"scouts must hold one agent per scout ({len(core.scout_names)}), "
+                         f"got {len(scouts)}")
     if rover not in core.rover_names:
         raise ValueError(f"unknown rover {rover!r}; rovers are {core.rover_names}")
     if core.cycle != 0 or not env.agents:
         raise ValueError(f"closed_loop_run needs a freshly reset env (cycle {core.cycle})")
-    cfg, cl = core.cfg, mission.closed_loop
+    cfg, cl = core.cfg, settings
     core.set_goals(rover, goals_xy)
     i = core.rover_names.index(rover)
     model = core.rover_models[i]
@@ -258,13 +273,12 @@ def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, mission
                             lookahead_m=cl.lookahead_m,
                             replan_risk_change_m=cl.replan_risk_change_m,
                             replan_period_s=cl.replan_period_s)
-    scouts = scout_strips(core, mission)
     names = core.scout_names
     obs = {a: core.observe(a) for a in env.agents}
     bar = tqdm(total=cfg.limits.max_cycles, desc=f"closed loop ({planner})", unit="step",
                disable=not progress, leave=False)
     while rover in env.agents:
-        acts = _zero_actions(env)
+        acts = {a: np.zeros(2, dtype=np.float32) for a in env.agents}
         mapping = False
         for name, s in zip(names, scouts):
             if name in env.agents and not s.finished:

@@ -14,6 +14,12 @@
 4. a results table is printed and ``results.json``, figures and the scout's measurement log
    (scout export format) are written.
 
+``lsrc mission --mode closed-loop`` runs the scouts and the rover at the same time instead
+(:mod:`lsrc_env.closed_loop`), ``--mode both`` runs the two from the same seed and compares
+them; a config with a ``mission.team`` section (``configs/team.yaml``) runs the team mission
+(:func:`run_team_mission`: targets and payload allocated among several rovers,
+:mod:`lsrc_env.teams`).
+
 ``lsrc mission [--config white_sands] [--seed S] [--out DIR] [--snapshots]`` runs it. The
 mission's own settings (scouting region and lanes, the planners compared, the mission rover) are the
 ``mission:`` section of a config file (:class:`MissionConfig`), not part of the environment's
@@ -531,8 +537,8 @@ def _single_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig, progr
         for planner in mission.planners:
             env = ScoutRoverParallelEnv(config=env_cfg)
             env.reset(seed=seed)
-            res, agent = closed_loop_run(env, rover, planner, targets, mission,
-                                         progress=progress)
+            res, agent = closed_loop_run(env, rover, planner, targets, mission.closed_loop,
+                                         scout_strips(env.core, mission), progress=progress)
             closed.append(res)
             closed_agents[planner] = agent
     out = {"results": results, "targets_xy": targets, "seed": seed, "env": snapshot,

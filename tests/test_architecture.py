@@ -29,7 +29,7 @@ LAYERS = {
     "config": 7, "env": 7, "scout_rover_v0": 7, "gym_views": 7, "vector": 7,
     "baselines": 8,
     "mission": 9, "mission_plots": 9, "bench": 9, "training": 9, "cli": 9, "record": 9,
-    "warmup": 9,
+    "warmup": 9, "teams": 9, "closed_loop": 9,
     "render": 7,
 }
 # Parts of one layer that must not import each other.

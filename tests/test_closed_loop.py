@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 from lsrc_env.closed_loop import ClosedLoopRover, closed_loop_run
-from lsrc_env.mission import MissionError, load_mission, run_mission, scouted_episode
+from lsrc_env.mission import (
+    MissionError,
+    load_mission,
+    run_mission,
+    scout_strips,
+    scouted_episode,
+)
 from lsrc_env.planning.base import PlanningMaps
 from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
 
@@ -77,7 +83,8 @@ def test_rover_never_drives_onto_unknown_ground(monkeypatch):
     monkeypatch.setattr(ClosedLoopRover, "act", spy)
     env = ScoutRoverParallelEnv(config=env_cfg)
     env.reset(seed=0)
-    res, agent = closed_loop_run(env, rover, "potential_field", targets, mission)
+    res, agent = closed_loop_run(env, rover, "potential_field", targets, mission.closed_loop,
+                                 scout_strips(env.core, mission))
     log = env.core.rover_log(rover).table()
     xy = np.column_stack([log["x_m"], log["y_m"]])
     assert len(xy) == len(seen) + 1  # the start, then one row per step
@@ -107,6 +114,10 @@ def test_bad_modes_and_settings_are_named():
     env = ScoutRoverParallelEnv(config="white_sands")
     env.reset(seed=0)
     env.step({a: np.zeros(2) for a in env.agents})
+    mission = load_mission("white_sands")[1]
+    with pytest.raises(ValueError, match="one agent per scout"):
+        closed_loop_run(env, "rover_0", "naive", np.array([[1.0, 1.0]]), mission.closed_loop,
+                        [])
     with pytest.raises(ValueError, match="freshly reset env"):
-        closed_loop_run(env, "rover_0", "naive", np.array([[1.0, 1.0]]),
-                        load_mission("white_sands")[1])
+        closed_loop_run(env, "rover_0", "naive", np.array([[1.0, 1.0]]), mission.closed_loop,
+                        scout_strips(env.core, mission))
