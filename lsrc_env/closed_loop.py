@@ -12,7 +12,8 @@ the rover move in the same env at the same time, from the first step:
 - it holds (a zero command) while any ground within ``lookahead_m`` ahead on its route, or
   on the step it would drive, is unknown (estimated strength std above
   ``unknown_std_fraction`` · √signal_var); once no scout is left mapping it detours: a plan
-  with the unknown cells as obstacles.
+  with the unknown cells as obstacles; if there is none, it drives the final map's plan as
+  the scout-first rover would (those steps are logged ``blind``).
 
 The rover's real progress comes from the env's truth model (the terramechanics truth of the
 shipped configs); the rover and the scouts only ever read the estimated maps.
@@ -21,7 +22,7 @@ shipped configs); the rover and the scouts only ever read the estimated maps.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -56,6 +57,8 @@ class StepRecord:
             the step it would drive, on the maps of the decision.
         std_arrived_ncm3: the estimated std (same maps) where the step actually took it
             (filled in after the step).
+        blind: it drove although the ground ahead was unknown (the scouts were done and no
+            detour on known ground existed).
     """
 
     t_s: float
@@ -66,6 +69,7 @@ class StepRecord:
     replanned: bool
     std_ahead_ncm3: float
     std_arrived_ncm3: float = math.nan
+    blind: bool = False
 
 
 class ClosedLoopRover:
@@ -107,7 +111,7 @@ class ClosedLoopRover:
         self._risk_at_plan: np.ndarray | None = None
         self._t_plan = -math.inf
         self._detour = False
-        self._detour_failed = False
+        self._final = False  # driving the final map's plan over unknown ground
         self._maps_of_step = None  # the maps of the last decision (record_arrival reads them)
 
     @property
@@ -175,7 +179,7 @@ class ClosedLoopRover:
                 replanned = True
         cmd = np.asarray(f.act(obs, maps), dtype=float)
         unknown, std = self._unknown(maps, pos, cmd)
-        if unknown and not mapping and not replanned and not self._detour_failed:
+        if unknown and not mapping and not replanned and not self._final:
             # Nobody will map it: a detour on known ground (unknown cells as obstacles).
             blocked = replace(pm, obstacle=pm.obstacle | (maps.std_ncm3 > self.std_threshold_ncm3))
             self._plan(pos, blocked, t_s)
@@ -183,11 +187,18 @@ class ClosedLoopRover:
             replanned = True
             cmd = np.asarray(f.act(obs, maps), dtype=float)
             unknown, std = self._unknown(maps, pos, cmd)
-            self._detour_failed = unknown  # no way on known ground: it holds from here on
-        if unknown:
+            if unknown:
+                # No way on known ground: the final map's own plan, driven as scout-first
+                # drives it (holding longer would wait for a map that no longer changes).
+                self._final = True
+                self._plan(pos, pm, t_s)
+                cmd = np.asarray(f.act(obs, maps), dtype=float)
+                unknown, std = self._unknown(maps, pos, cmd)
+        held = unknown and not self._final
+        if held:
             cmd = np.zeros(2)
         self.log.append(StepRecord(t_s, float(pos[0]), float(pos[1]), float(np.hypot(*cmd)),
-                                   unknown, replanned, std))
+                                   held, replanned, std, blind=unknown and self._final))
         self._maps_of_step = (maps, pos)
         return cmd
 
@@ -211,7 +222,9 @@ class ClosedLoopResult:
             immobilised. mission_time_s: from the first step to the last goal (or to the
             end of the run). scout_distance_m: what the scouts walked meanwhile.
         replans: plans after the first. detours: plans around unknown ground. held_s: time
-            the rover held before unknown ground [s]. path_length_m, max_slip: the rover's.
+            the rover held before unknown ground [s]. blind_s: time it drove over unknown
+            ground once the scouts were done and no detour existed [s]. path_length_m,
+            max_slip: the rover's. footsteps: mapped by the end.
     """
 
     planner: str
@@ -224,10 +237,10 @@ class ClosedLoopResult:
     replans: int
     detours: int
     held_s: float
+    blind_s: float
     path_length_m: float
     max_slip: float
     footsteps: int = 0
-    extra: dict = field(default_factory=dict)
 
 
 def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, settings,
@@ -297,5 +310,7 @@ def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, setting
         planner=agent.name, rover=model.name, goals_reached=r.goals_reached,
         goals_total=len(r.goals_xy), stuck=r.stuck, mission_time_s=float(end),
         scout_distance_m=float(sum(s.walked_m for s in core.scouts)), replans=agent.replans,
-        detours=agent.detours, held_s=float(held), path_length_m=float(r.path_length_m),
+        detours=agent.detours, held_s=float(held),
+        blind_s=float(sum(rec.blind for rec in agent.log) * dt),
+        path_length_m=float(r.path_length_m),
         max_slip=float(r.max_slip), footsteps=core.mapper.n_measurements), agent

@@ -50,3 +50,8 @@ limits:
 mission:
   lane_spacing_m: 1.0
   planners: [naive, potential_field, grid]
+  closed_loop:
+    # Midway between 1 m lanes the std of a 0.5 m length scale stays above half the prior
+    # std: at the default 0.5 the closed-loop rover would wait for the whole walk (seeds 0-2,
+    # 2026-12-23); at 0.75 it reaches what the scout-first rover reaches, sooner.
+    unknown_std_fraction: 0.75
