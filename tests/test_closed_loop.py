@@ -101,6 +101,7 @@ def test_rover_never_drives_onto_unknown_ground(monkeypatch):
         assert grid.sample(std, xy[k + 1]) <= thr, k
         assert agent.log[k].std_ahead_ncm3 <= thr
     assert moved > 50 and held > 10  # it both drove and waited for the scout
+    assert res.blind_s == 0.0 and not any(r.blind for r in agent.log)
     assert res.held_s == pytest.approx(held * env.core.cfg.limits.dt_s)
 
 
