@@ -122,3 +122,10 @@ def test_bad_modes_and_settings_are_named():
     with pytest.raises(ValueError, match="freshly reset env"):
         closed_loop_run(env, "rover_0", "naive", np.array([[1.0, 1.0]]), mission.closed_loop,
                         scout_strips(env.core, mission))
+
+
+def test_cli_names_the_modes(capsys):
+    from lsrc_env.cli import main as lsrc
+
+    assert lsrc(["mission", "--mode", "loop", "--out", "o"]) == 2
+    assert "invalid choice: 'loop'" in capsys.readouterr().err

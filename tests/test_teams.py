@@ -137,3 +137,21 @@ def test_team_mission_allocates_and_reaches_more_targets_than_one_rover(team_out
     for r in runs.values():
         assert r.goals_reached == sum(p["goals_reached"] for p in r.per_rover)
         assert all(p["goals_reached"] <= len(p["targets"]) for p in r.per_rover)
+
+
+def test_two_scouts_walk_disjoint_strips_that_cover_the_region(team_out):
+    from lsrc_env.mission import scout_strips
+    from lsrc_env.planning.coverage import inset_region
+
+    core = team_out["env"].core
+    strips = scout_strips(core, team_out["mission"])
+    xs = [(s.waypoints[:, 0].min(), s.waypoints[:, 0].max()) for s in strips]
+    region = inset_region(core.extent, team_out["mission"].scout_region)
+    assert len(strips) == 2 and xs[0][1] < xs[1][0]
+    assert xs[0][0] == pytest.approx(region[0]) and xs[1][1] == pytest.approx(region[1])
+    # Both scouts measured (their footsteps are in the team's log), each on its own strip.
+    steps = core.footstep_log().table()
+    for i, (lo, hi) in enumerate(xs):
+        mine = steps["x_m"][steps["scout"] == i]
+        assert len(mine) > 100
+        assert np.median(mine) == pytest.approx(0.5 * (lo + hi), abs=1.0)
