@@ -296,10 +296,20 @@ class ObservationConfig(_Strict):
     agent one header (a role flag ``is_scout, is_rover``, then the union of both, 0 where a
     role has no such value), so one policy can serve both roles
     (:mod:`lsrc_env.env.observer`).
+
+    ``route_aware`` (default off: the observations above, bit for bit) adds to a scout's
+    observation what the rovers will need: ``route_dx, route_dy`` (the offset to the nearest
+    unmapped stretch of a rover route), the offsets to the nearest other scout and rover,
+    and a route window ``map/route`` (the estimated std in a corridor of half-width
+    ``route_corridor_m`` around each rover's current route, 0 elsewhere). A route cell is
+    unmapped while its std / √C exceeds ``route_unmapped_std``.
     """
 
     window_cells: Annotated[int, Field(ge=3, le=63)] = 11
     layout: Literal["per_role", "shared"] = "per_role"
+    route_aware: bool = False
+    route_corridor_m: Annotated[float, Field(gt=0.0, le=100.0)] = 1.0
+    route_unmapped_std: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.5
 
     @field_validator("window_cells")
     @classmethod
@@ -700,7 +710,8 @@ def _count(name: str, value) -> int:
 def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
                       n_rovers: int | None = None, rover: str | None = None,
                       payload_kg: float | None = None, width_m: float | None = None,
-                      height_m: float | None = None, max_cycles: int | None = None) -> dict:
+                      height_m: float | None = None, max_cycles: int | None = None,
+                      route_aware: bool | None = None) -> dict:
     """Nested overrides of ``cfg`` from the environments' flat keyword arguments (MPE2 style).
 
     Args:
@@ -712,6 +723,7 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
         width_m, height_m: the field's size [m] (the procedural scenario only: the paper's
             scenarios have their testbeds' size).
         max_cycles: the episode length in steps (``limits.max_cycles``).
+        route_aware: route-aware scout observations (``observation.route_aware``).
 
     Returns:
         The nested overrides (validated when merged into ``cfg``).
@@ -721,6 +733,8 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
         ValueError: a negative count, or a size for a scenario that cannot be resized.
     """
     ov: dict = {}
+    if route_aware is not None:  # validated by the config: a bool
+        ov["observation"] = {"route_aware": route_aware}
     if max_cycles is not None:
         ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles)}
     if n_scouts is not None:

@@ -29,7 +29,9 @@ rover is immobilised or has reached every goal; truncated at ``max_episode_steps
 
 **Arguments** (also through ``gymnasium.make(id, ...)``): ``config`` (EnvConfig, dict, YAML
 path, a shipped config's name, or None: ``white_sands``), ``overrides`` (nested dict), the
-flat keywords ``rover``, ``payload_kg``, ``width_m``, ``height_m`` (as ``scout_rover_v0``),
+flat keywords ``rover``, ``payload_kg``, ``width_m``, ``height_m`` (as ``scout_rover_v0``;
+ScoutCoverage also ``route_aware``: the route-aware scout observation, its virtual rovers'
+start→goal lines the routes),
 ``max_episode_steps`` (overrides ``limits.max_cycles``; ``gymnasium.make`` consumes this
 keyword itself and adds a ``TimeLimit``), ``render_mode`` (None or ``"rgb_array"``; the
 views' ``render_fps`` is their sim time, 1 / ``limits.dt_s``), ``field_generator`` (a
@@ -188,8 +190,9 @@ class ScoutCoverageEnv(_CoreView):
                  max_episode_steps: int | None = None, render_mode: str | None = None,
                  field_generator: Any = None, *, rover: str | None = None,
                  payload_kg: float | None = None, width_m: float | None = None,
-                 height_m: float | None = None) -> None:
-        keywords = dict(rover=rover, payload_kg=payload_kg, width_m=width_m, height_m=height_m)
+                 height_m: float | None = None, route_aware: bool | None = None) -> None:
+        keywords = dict(rover=rover, payload_kg=payload_kg, width_m=width_m, height_m=height_m,
+                        route_aware=route_aware)
         core = self._pickled_core(config, overrides, max_episode_steps, render_mode,
                                   field_generator, False, keywords, simulate_rovers=False)
         super().__init__(core, core.scout_names[0], render_mode)

@@ -35,6 +35,15 @@ observation has one layout, for parameter-sharing policies (SuperSuit, RLlib, To
 same four windows; a role's missing entries are 0 (``budget_left`` for rovers, the goal
 entries for scouts). ``env.observation_layout(agent)`` names the blocks in either layout.
 
+**Route-aware scouts** (``observation.route_aware: true``, or ``route_aware=True``; off by
+default): a scout's header gains ``route_dx, route_dy, scout_dx, scout_dy, rover_dx,
+rover_dy`` (the offsets to the nearest unmapped stretch of a rover route, the nearest other
+scout and the nearest rover, by the field diagonal; 0 when there is none) and its windows a
+fifth, ``map/route`` (the std channel inside a corridor around each rover's current route, 0
+elsewhere). A rover's route is the plan it follows (``env.core.set_plan``) from its nearest
+vertex on, or else the straight line from the rover through its remaining goals. In the
+shared layout every agent carries these blocks, 0 for rovers.
+
 **Actions.** ``(vx, vy)`` in [-1, 1]², the norm clipped to 1, times the agent's top speed
 (scout: its gait's speed; rover: its model's zero-slip speed). A live agent without an
 action, an action of another shape, or a NaN/inf action raises ``ValueError``.
@@ -61,7 +70,8 @@ at ``max_cycles``.
 - Flat keywords (MPE2 style) for the common changes, validated like the config:
   ``n_scouts``, ``n_rovers`` (new agents copy the first), ``rover`` (the type of every
   rover), ``payload_kg`` (of every rover), ``width_m``, ``height_m`` (the procedural field),
-  ``obs_layout`` (``"per_role"`` or ``"shared"``: ``observation.layout``).
+  ``obs_layout`` (``"per_role"`` or ``"shared"``: ``observation.layout``), ``route_aware``
+  (a bool: ``observation.route_aware``).
 - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 - ``overrides``: nested dict merged into the config, e.g.
   ``{"scenario": {"name": "ames_lhs1"}, "rovers": [{"type": "rhex", "payload_kg": 40}]}``.
@@ -101,9 +111,11 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
                  field_generator: Any = None, *, n_scouts: int | None = None,
                  n_rovers: int | None = None, rover: str | None = None,
                  payload_kg: float | None = None, width_m: float | None = None,
-                 height_m: float | None = None, obs_layout: str | None = None) -> None:
+                 height_m: float | None = None, obs_layout: str | None = None,
+                 route_aware: bool | None = None) -> None:
         keywords = dict(n_scouts=n_scouts, n_rovers=n_rovers, rover=rover,
-                        payload_kg=payload_kg, width_m=width_m, height_m=height_m)
+                        payload_kg=payload_kg, width_m=width_m, height_m=height_m,
+                        route_aware=route_aware)
         EzPickle.__init__(self, config=config, max_cycles=max_cycles, render_mode=render_mode,
                           overrides=overrides, field_generator=field_generator,
                           obs_layout=obs_layout, **keywords)
@@ -113,7 +125,7 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
         cfg = resolve_config(config, overrides)
         flat = keyword_overrides(cfg, max_cycles=max_cycles, **keywords)
         if obs_layout is not None:  # validated by the config: one of observer.LAYOUTS
-            flat["observation"] = {"layout": obs_layout}
+            flat.setdefault("observation", {})["layout"] = obs_layout
         self.core = ScoutRoverCore(merge(cfg, flat, source="<keyword arguments>")
                                    if flat else cfg, field_generator=field_generator)
         self.render_mode = render_mode

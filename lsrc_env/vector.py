@@ -88,6 +88,7 @@ class ScoutCoverageVectorEnv(VectorEnv):
             :class:`~lsrc_env.gym_views.ScoutCoverageEnv` (every sub-env gets the same).
         autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its value
             (``"NextStep"``, ``"SameStep"``, ``"Disabled"``).
+        route_aware: route-aware scout observations (``observation.route_aware``).
 
     Raises:
         ValueError: ``num_envs`` < 1 or an unknown autoreset mode.
@@ -98,7 +99,8 @@ class ScoutCoverageVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, field_generator: Any = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP) -> None:
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 route_aware: bool | None = None) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
         if num_envs < 1:
@@ -111,7 +113,8 @@ class ScoutCoverageVectorEnv(VectorEnv):
                              ) from None
         self.envs = [ScoutCoverageEnv(config=config, overrides=overrides,
                                       max_episode_steps=max_episode_steps,
-                                      field_generator=field_generator)
+                                      field_generator=field_generator,
+                                      route_aware=route_aware)
                      for _ in range(int(num_envs))]
         self.num_envs = len(self.envs)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}

@@ -110,6 +110,7 @@ class TeamBelief:
         self._state_risk_stale = True
         self._border_prior: float | None = None  # the prior the border of channel 0 holds
         self._std_positive = False
+        self.version = 0  # refreshes so far (layers derived from the maps key on it)
 
     @property
     def mean_ncm3(self) -> np.ndarray:
@@ -143,6 +144,7 @@ class TeamBelief:
             self.var, log_mean, self.padded, pad)
         np.log10(log_mean, out=log_mean)
         write_log_channel(log_mean, *LOG_ALPHA_RANGE, self.padded, pad)
+        self.version += 1
         self._risk = None
         self._risk_windows.clear()
         self._state_risk_stale = True

@@ -169,7 +169,10 @@ class ScoutRoverCore:
         self.rover_dynamics = rover_dynamics
         self.observer = observer or Observer(self.window, [g.speed_mps for g in self.gaits],
                                              self._v_max, self._rover_alpha_index,
-                                             cfg.observation.layout)
+                                             cfg.observation.layout,
+                                             route_aware=cfg.observation.route_aware,
+                                             route_corridor_m=cfg.observation.route_corridor_m,
+                                             route_unmapped_std=cfg.observation.route_unmapped_std)
         self.reward = reward or Reward(cfg.rewards, cfg.map.signal_var)
         s = cfg.science
         self._science_weights = ScienceWeights(discrepancy=s.w_discrepancy,
@@ -264,7 +267,7 @@ class ScoutRoverCore:
             field=field, grid=grid, mapper=mapper, scouts=scouts, rovers=rovers,
             routes_xy=[np.vstack([p, goals]) for p in start.rover_starts],
             rng_sensor=rng_sensor, rng_position=np.random.default_rng(position_ss),
-            slope_deg=slope, footsteps=FootstepLog())
+            slope_deg=slope, footsteps=FootstepLog(), plans_xy=[None] * len(start.rover_starts))
         for s in scouts:
             s.log.append(0.0, *s.pos_m.tolist(), 0.0, 0)
         nan = math.nan
@@ -299,7 +302,30 @@ class ScoutRoverCore:
         r.goal_times_s.clear()
         self.episode.routes_xy[i] = np.vstack([r.pos_m, goals])
         self.reward.set_routes(self.episode)
+        self.episode.plans_xy[i] = None  # a plan to the old goals is void
         r.prev_goal_dist_m = goal_distance(r)
+
+    def set_plan(self, rover: str, path_xy) -> None:
+        """Tell the team the path ``rover`` is following ((m >= 2, 2) metres), or None to
+        clear it; route-aware scouts see it as the rover's route (:mod:`lsrc_env.env.routes`).
+        A virtual rover (``simulate_rovers=False``) is named ``rover_<i>`` too.
+
+        Raises:
+            KeyError: unknown rover. ValueError: not a finite (m >= 2, 2) array.
+        """
+        names = [f"rover_{i}" for i in range(len(self.episode.routes_xy))]
+        if rover not in names:
+            raise KeyError(f"unknown rover {rover!r}; rovers are {names}")
+        i = names.index(rover)
+        if path_xy is None:
+            self.episode.plans_xy[i] = None
+            return
+        path = np.asarray(path_xy, dtype=float)
+        if path.ndim != 2 or path.shape[1] != 2 or len(path) < 2 or not np.isfinite(
+                path).all():
+            raise ValueError(f"path_xy of {rover} must be a finite (m >= 2, 2) array in "
+                             f"metres, got shape {path.shape}")
+        self.episode.plans_xy[i] = path.copy()
 
     # ------------------------------------------------------------------ what agents know
     @property

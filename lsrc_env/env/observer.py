@@ -14,6 +14,14 @@ can serve scouts and rovers (parameter sharing) and no index means two things:
 goal_dy, goals_left`` (the union of the role headers, 0 where the agent's role has no such
 value: ``budget_left`` for rovers, the goal entries for scouts), then the same windows.
 
+With ``observation.route_aware`` a scout's header gains :data:`ROUTE_HEAD` (``route_dx,
+route_dy``: the offset to the nearest unmapped cell of a rover route; ``scout_dx, scout_dy``
+and ``rover_dx, rover_dy``: to the nearest other scout and the nearest rover, a virtual
+rover at its start; each by the field diagonal, 0 when there is none) after its own, and its
+windows a fifth, ``map/route`` (:mod:`lsrc_env.env.routes`: the std channel inside the
+corridor of the rovers' current routes, 0 elsewhere and outside the field). In the shared
+layout every agent has these blocks, 0 for a rover. Rovers' per-role layout is unchanged.
+
 Positions are normalised by the field half-extent, velocities by the agent's top speed, goal
 vectors by the field diagonal. Windows are channel-major (``mean``: log10 α over [-2, 2]
 onto [-1, 1]; ``std``: latent std / √C; ``fitness``: R²; ``p_stuck``), centred on the
@@ -29,16 +37,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from lsrc_env.env.belief import MAP_CHANNELS, N_MAP_CHANNELS, TeamBelief
+from lsrc_env.env.routes import RouteLayer
 from lsrc_env.env.types import EpisodeState
 from lsrc_env.geometry import UniformGrid
 
-__all__ = ["LAYOUTS", "ObsBlock", "ObservationLayout", "Observer"]
+__all__ = ["LAYOUTS", "ROUTE_HEAD", "ObsBlock", "ObservationLayout", "Observer"]
 
 SCOUT_HEAD = ("x", "y", "vx", "vy", "budget_left")
 ROVER_HEAD = ("x", "y", "vx", "vy", "goal_dx", "goal_dy", "goals_left")
 #: The shared layout's header: the role flag, then the union of the role headers.
 SHARED_HEAD = ("is_scout", "is_rover", "x", "y", "vx", "vy", "budget_left", "goal_dx",
                "goal_dy", "goals_left")
+#: What ``observation.route_aware`` adds to a scout's header.
+ROUTE_HEAD = ("route_dx", "route_dy", "scout_dx", "scout_dy", "rover_dx", "rover_dy")
 #: Observation layouts (``observation.layout`` of the config).
 LAYOUTS = ("per_role", "shared")
 _HEAD_DOC = {
@@ -51,7 +62,14 @@ _HEAD_DOC = {
     "goals_left": "1 - goals reached / goals",
     "alive": "1 while the agent acts",
     "is_scout": "1 for a scout, 0 for a rover", "is_rover": "1 for a rover, 0 for a scout",
+    "route_dx": "nearest unmapped route cell x offset / field diagonal (0: none)",
+    "route_dy": "nearest unmapped route cell y offset / field diagonal (0: none)",
+    "scout_dx": "nearest other scout x offset / field diagonal (0: none)",
+    "scout_dy": "nearest other scout y offset / field diagonal (0: none)",
+    "rover_dx": "nearest rover x offset / field diagonal (0: none)",
+    "rover_dy": "nearest rover y offset / field diagonal (0: none)",
 }
+_ROUTE_DOC = "estimated std / sqrt(signal variance) in the rovers' route corridor, else 0"
 #: What the shared layout holds where an agent's role has no such value.
 _SHARED_ONLY = {"budget_left": "rover: 0", "goal_dx": "scout: 0", "goal_dy": "scout: 0",
                 "goals_left": "scout: 0"}
@@ -137,17 +155,24 @@ class Observer:
             ones (:attr:`TeamBelief.critical_alpha`); scouts read the worst of them.
         layout: ``"per_role"`` (scout and rover headers differ) or ``"shared"`` (one header
             with a role flag for every agent; module docstring).
+        route_aware: add the route blocks to the scouts' observations (module docstring).
+        route_corridor_m, route_unmapped_std: the route layer's corridor half-width [m] and
+            unmapped threshold (:class:`~lsrc_env.env.routes.RouteLayer`).
 
     Raises:
-        ValueError: an unknown ``layout``.
+        ValueError: an unknown ``layout``, or a route corridor or threshold out of range.
     """
 
     def __init__(self, window_cells: int, scout_speeds_mps: list[float],
                  rover_speeds_mps: list[float], rover_risk_index: list[int],
-                 layout: str = "per_role") -> None:
+                 layout: str = "per_role", route_aware: bool = False,
+                 route_corridor_m: float = 1.0, route_unmapped_std: float = 0.5) -> None:
         if layout not in LAYOUTS:
             raise ValueError(f"observation layout must be one of {list(LAYOUTS)}, got "
                              f"{layout!r}")
+        self.route_aware = bool(route_aware)
+        self.routes = (RouteLayer(window_cells, route_corridor_m, route_unmapped_std)
+                       if self.route_aware else None)
         self.layout_mode = layout
         self.shared = layout == "shared"
         self.window = window_cells
@@ -164,6 +189,8 @@ class Observer:
         xmin, xmax, ymin, ymax = state.field.extent
         self._norm = (0.5 * (xmin + xmax), 0.5 * (xmax - xmin), 0.5 * (ymin + ymax),
                       0.5 * (ymax - ymin), math.hypot(xmax - xmin, ymax - ymin))
+        if self.routes is not None:
+            self.routes.reset(state)
 
     # ------------------------------------------------------------------ layouts
     def layout(self, scout: bool) -> ObservationLayout:
@@ -175,8 +202,19 @@ class Observer:
                                             else "")) for h in SHARED_HEAD]
         else:
             head = [(h, (), _HEAD_DOC[h]) for h in (SCOUT_HEAD if scout else ROVER_HEAD)]
-        return ObservationLayout.build(
-            head + [(f"map/{c}", (k, k), _MAP_DOC[c]) for c in MAP_CHANNELS])
+        routed = self._routed(scout)
+        if routed:
+            note = " (rover: 0)" if self.shared else ""
+            head += [(h, (), _HEAD_DOC[h] + note) for h in ROUTE_HEAD]
+        windows = [(f"map/{c}", (k, k), _MAP_DOC[c]) for c in MAP_CHANNELS]
+        if routed:
+            windows.append(("map/route", (k, k), _ROUTE_DOC
+                            + (" (rover: 0)" if self.shared else "")))
+        return ObservationLayout.build(head + windows)
+
+    def _routed(self, scout: bool) -> bool:
+        """Whether a scout's (``scout``) or a rover's observation has the route blocks."""
+        return self.route_aware and (scout or self.shared)
 
     def state_layout(self, agents: list[str], grid_shape: tuple[int, int]
                      ) -> ObservationLayout:
@@ -189,6 +227,8 @@ class Observer:
     def obs_size(self, scout: bool) -> int:
         """Length of a scout's (``scout``) or a rover's observation vector."""
         head = SHARED_HEAD if self.shared else SCOUT_HEAD if scout else ROVER_HEAD
+        if self._routed(scout):
+            return len(head) + len(ROUTE_HEAD) + (N_MAP_CHANNELS + 1) * self.window**2
         return len(head) + N_MAP_CHANNELS * self.window**2
 
     # ------------------------------------------------------------------ vectors
@@ -225,8 +265,12 @@ class Observer:
             if self.shared:
                 head = [0.0, 1.0, *head[:4], 0.0, *head[4:]]
             risks = (self.rover_risk_index[i],)
+        routed = self._routed(scout)
+        if routed:
+            head += (self._route_head(state, belief, i, px, py, diag) if scout
+                     else [0.0] * len(ROUTE_HEAD))
         iy, ix = self.cells.cell_of(px, py)
-        size = len(head) + N_MAP_CHANNELS * k * k
+        size = len(head) + (N_MAP_CHANNELS + routed) * k * k
         if out is None:
             out = np.empty(size, dtype=np.float32)
         elif out.shape != (size,) or out.dtype != np.float32:
@@ -236,13 +280,32 @@ class Observer:
         # are float32 numbers), so the list is clipped in Python.
         out[:len(head)] = [min(max(h, -1.0), 1.0) for h in head]
         # Window k×k centred on the agent's cell: the layers are padded by k // 2.
-        win = out[len(head):].reshape(N_MAP_CHANNELS, k, k)
+        win = out[len(head):len(head) + N_MAP_CHANNELS * k * k].reshape(N_MAP_CHANNELS, k, k)
         win[:] = belief.padded[:, iy:iy + k, ix:ix + k]
+        if routed:
+            route = out[len(head) + N_MAP_CHANNELS * k * k:].reshape(k, k)
+            route[:] = self.routes.window_at(iy, ix) if scout else 0.0
         if len(risks) == 1:
             win[3] = belief.risk_window(risks[0], iy, ix)
         elif risks:  # rounding to float32 commutes with max
             win[3] = np.max([belief.risk_window(u, iy, ix) for u in risks], axis=0)
         return out
+
+    def _route_head(self, state: EpisodeState, belief: TeamBelief, i: int, px: float,
+                    py: float, diag: float) -> list[float]:
+        """Scout ``i``'s :data:`ROUTE_HEAD` entries at ``(px, py)`` (unclipped)."""
+        self.routes.update(state, belief)
+        head = list(self.routes.nearest_unmapped(px, py) or (0.0, 0.0))
+        for others in ([s.pos_m for j, s in enumerate(state.scouts) if j != i],
+                       [r.pos_m for r in state.rovers] if state.rovers
+                       else [route[0] for route in state.routes_xy]):
+            if others:
+                d = np.asarray(others, dtype=float) - (px, py)
+                j = int(np.argmin(np.einsum("ij,ij->i", d, d)))
+                head += [float(d[j, 0]), float(d[j, 1])]
+            else:
+                head += [0.0, 0.0]
+        return [v / diag for v in head]
 
     def state(self, state: EpisodeState, belief: TeamBelief) -> np.ndarray:
         """Global view for centralised critics (:meth:`state_layout`)."""

@@ -217,6 +217,8 @@ class EpisodeState:
         rovers: one :class:`RoverState` per simulated rover (none for virtual rovers).
         routes_xy: per configured rover (simulated or virtual) its route, (k + 1, 2): start,
             then its goals.
+        plans_xy: per configured rover the plan it follows, (m, 2), or None (the scouts'
+            route layer reads it: :mod:`lsrc_env.env.routes`).
         rng_sensor: the sensor-noise stream (drawn in footstep order).
         rng_position: the footstep-localisation stream.
         footsteps: the team's :class:`FootstepLog`.
@@ -235,5 +237,6 @@ class EpisodeState:
     rng_position: np.random.Generator
     slope_deg: np.ndarray
     footsteps: FootstepLog = field(default_factory=FootstepLog)
+    plans_xy: list = field(default_factory=list)
     t_s: float = 0.0
     cycle: int = 0

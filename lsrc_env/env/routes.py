@@ -1,0 +1,114 @@
+"""The rovers' current routes and what is still unmapped along them (route-aware scouts).
+
+A rover's *route* is the plan it is following (:meth:`ScoutRoverCore.set_plan`), from the
+plan vertex nearest the rover on, or, without a plan, the straight line from the rover
+through its remaining goals; a virtual rover (ScoutCoverage) never moves, so its route is
+its plan or its start→goals line. A rover that is done (immobilised, or every goal reached)
+has no route.
+
+:class:`RouteLayer` turns the routes and the team's std layer into the route channel of the
+scouts' windows: inside a corridor of half-width ``corridor_m`` around any route the
+observation's std channel (std / √C, clipped to 1), 0 elsewhere and outside the field; and
+finds the nearest *unmapped* route cell (std / √C above ``unmapped_std``) to a point.
+Everything is read from the estimated maps and the rovers' kinematics, never the truth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lsrc_env.env.belief import TeamBelief
+from lsrc_env.env.types import EpisodeState
+from lsrc_env.geometry import polyline_distance
+
+__all__ = ["RouteLayer", "current_routes"]
+
+
+def current_routes(state: EpisodeState) -> list[np.ndarray]:
+    """Every configured rover's current route (module docstring), each (m >= 2, 2) [m];
+    rovers without one are left out."""
+    routes = []
+    plans = state.plans_xy or [None] * len(state.routes_xy)
+    for i, planned in enumerate(plans):
+        if i < len(state.rovers):
+            r = state.rovers[i]
+            if r.done:
+                continue
+            pos = r.pos_m
+            if planned is not None:
+                j = int(np.argmin(np.hypot(*(planned - pos).T)))
+                route = planned[j:]
+            else:
+                route = np.vstack([pos, r.goals_xy[r.goal_idx:]])
+        else:  # a virtual rover
+            route = planned if planned is not None else state.routes_xy[i]
+        if len(route) >= 2:
+            routes.append(route)
+    return routes
+
+
+class RouteLayer:
+    """The route channel and the nearest unmapped route cell (module docstring).
+
+    Args:
+        window_cells: k, the side of the observation windows (the layer is padded by k // 2).
+        corridor_m: half-width of the corridor around a route [m], > 0.
+        unmapped_std: std / √C above which a route cell counts as unmapped, in (0, 1).
+
+    Raises:
+        ValueError: a corridor or threshold out of range.
+    """
+
+    def __init__(self, window_cells: int, corridor_m: float, unmapped_std: float) -> None:
+        if not corridor_m > 0:
+            raise ValueError(f"route corridor_m must be > 0, got {corridor_m}")
+        if not 0 < unmapped_std < 1:
+            raise ValueError(f"route unmapped_std must be in (0, 1), got {unmapped_std}")
+        self.window = window_cells
+        self.corridor_m = float(corridor_m)
+        self.unmapped_std = float(unmapped_std)
+        self._key: tuple | None = None
+        self.padded = np.zeros((window_cells, window_cells), dtype=np.float32)
+        self._xy = np.zeros((0, 2))
+        self._unmapped_xy = np.zeros((0, 2))
+
+    def reset(self, state: EpisodeState) -> None:
+        """Take the episode's map grid (the layer is rebuilt on the next :meth:`update`)."""
+        grid = state.grid
+        p = self.window // 2
+        ny, nx = grid.shape
+        self._xy = np.array(grid.xy)
+        self._interior = (slice(p, p + ny), slice(p, p + nx))
+        self.padded = np.zeros((ny + 2 * p, nx + 2 * p), dtype=np.float32)
+        self._key = None
+
+    def update(self, state: EpisodeState, belief: TeamBelief) -> None:
+        """Rebuild the layer if the routes or the maps changed since the last call."""
+        routes = current_routes(state)
+        key = (belief.version, tuple(r.tobytes() for r in routes))
+        if key == self._key:
+            return
+        self._key = key
+        ny, nx = state.grid.shape
+        inside = np.zeros(ny * nx, dtype=bool)
+        for route in routes:
+            inside |= polyline_distance(self._xy, route) <= self.corridor_m
+        std = belief.padded[1][self._interior].ravel()  # std / √C, clipped to 1 (float32)
+        layer = np.where(inside, std, np.float32(0.0)).astype(np.float32)
+        self.padded[self._interior] = layer.reshape(ny, nx)
+        self._unmapped_xy = self._xy[inside & (std > self.unmapped_std)]
+
+    def window_at(self, iy: int, ix: int) -> np.ndarray:
+        """(k, k) route channel centred on cell ``(iy, ix)`` (a view)."""
+        k = self.window
+        return self.padded[iy:iy + k, ix:ix + k]
+
+    def nearest_unmapped(self, x: float, y: float) -> tuple[float, float] | None:
+        """Offset [m] from ``(x, y)`` to the nearest unmapped route cell's centre, or None when
+        every route cell is mapped (or there is no route)."""
+        pts = self._unmapped_xy
+        if not len(pts):
+            return None
+        d = pts - (x, y)
+        j = int(np.argmin(np.einsum("ij,ij->i", d, d)))
+        return float(d[j, 0]), float(d[j, 1])
