@@ -36,6 +36,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    StrictBool,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -307,7 +308,7 @@ class ObservationConfig(_Strict):
 
     window_cells: Annotated[int, Field(ge=3, le=63)] = 11
     layout: Literal["per_role", "shared"] = "per_role"
-    route_aware: bool = False
+    route_aware: StrictBool = False  # "yes" or 1 is a mistake, not True
     route_corridor_m: Annotated[float, Field(gt=0.0, le=100.0)] = 1.0
     route_unmapped_std: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.5
 
