@@ -5,6 +5,7 @@ The user-facing home of the baselines. The implementations live in
 the library never imports this top-level package); each module here re-exports its part.
 
 - :mod:`agents.boustrophedon`: the paper's zig-zag scout;
+- :mod:`agents.greedy_ig`: the greedy information-gain scout along the rovers' routes;
 - :mod:`agents.planned_rover`: rovers that plan on the estimated maps (potential field, naive,
   grid) and track the plan;
 - :mod:`agents.random_agent`: uniform random commands;
@@ -13,6 +14,7 @@ the library never imports this top-level package); each module here re-exports i
 
 from lsrc_env.baselines import (
     BoustrophedonScout,
+    GreedyIGScout,
     PlannedRover,
     RandomAgent,
     boustrophedon_scout,
@@ -25,6 +27,7 @@ from lsrc_env.baselines import (
 
 __all__ = [
     "BoustrophedonScout",
+    "GreedyIGScout",
     "PlannedRover",
     "RandomAgent",
     "boustrophedon_scout",

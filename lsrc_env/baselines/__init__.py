@@ -9,6 +9,7 @@ from lsrc_env.baselines.boustrophedon import (
     boustrophedon_scout,
     boustrophedon_waypoints,
 )
+from lsrc_env.baselines.greedy_ig import GreedyIGScout, route_weights
 from lsrc_env.baselines.planned_rover import (
     PlannedRover,
     grid_rover,
@@ -20,6 +21,7 @@ from lsrc_env.baselines.random_agent import RandomAgent
 
 __all__ = [
     "BoustrophedonScout",
+    "GreedyIGScout",
     "PlannedRover",
     "RandomAgent",
     "boustrophedon_scout",
@@ -28,4 +30,5 @@ __all__ = [
     "naive_rover",
     "planning_maps",
     "potential_field_rover",
+    "route_weights",
 ]

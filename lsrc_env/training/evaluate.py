@@ -1,6 +1,6 @@
 """Scout evaluation on held-out fields: map quality, hazard detection and rover success.
 
-``lsrc evaluate --policy MODEL.zip|boustrophedon|random [...] --episodes N [--config C]
+``lsrc evaluate --policy MODEL.zip|boustrophedon|random|greedy_ig [...] --episodes N [--config C]
 [--budgets 10 20 30 40] [--out DIR]``
 
 Each episode runs ``scout_rover_v0`` on the field of one test-split seed
@@ -255,6 +255,9 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
             "rover_time_s": run.time_s,
         }
 
+    set_routes = getattr(policy, "set_routes", None)
+    if set_routes is not None:  # a scout that plans along the routes (the task, not the ground)
+        set_routes([r.copy() for r in core.routes_xy])
     policy.reset(core.cfg, core.estimated_maps(scout), seed)
     step_m = core.gaits[0].speed_mps * cfg.limits.dt_s
     max_steps = math.ceil(settings.max_scout_steps_factor * settings.budgets_m[-1] / step_m)

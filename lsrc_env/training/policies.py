@@ -15,13 +15,14 @@ import numpy as np
 
 from lsrc_env.baselines.base import extent_of
 from lsrc_env.baselines.boustrophedon import BoustrophedonScout
+from lsrc_env.baselines.greedy_ig import GreedyIGScout
 from lsrc_env.baselines.random_agent import RandomAgent
 from lsrc_env.config import EnvConfig
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 from lsrc_env.sensing.footstep import GAITS
 
-__all__ = ["BoustrophedonPolicy", "ModelPolicy", "RandomPolicy", "ScoutPolicy", "load_model",
-           "load_policy"]
+__all__ = ["BoustrophedonPolicy", "GreedyIGPolicy", "ModelPolicy", "RandomPolicy",
+           "ScoutPolicy", "load_model", "load_policy"]
 
 
 class ScoutPolicy(Protocol):
@@ -71,6 +72,34 @@ class RandomPolicy:
         return self._agent.act(obs, maps)
 
 
+class GreedyIGPolicy:
+    """The greedy information-gain scout along the rovers' routes
+    (:class:`~lsrc_env.baselines.greedy_ig.GreedyIGScout`) with the config's map
+    hyperparameters and route weight.
+
+    The routes (the rovers' starts and goals of the episode: the mission's task, not the
+    ground) are handed over by :meth:`set_routes` before :meth:`reset`; without them the
+    scout reduces plain variance.
+    """
+
+    name = "greedy_ig"
+
+    def __init__(self) -> None:
+        self.routes_xy: list[np.ndarray] = []
+
+    def set_routes(self, routes_xy) -> None:
+        self.routes_xy = [np.array(r, dtype=float) for r in routes_xy]
+
+    def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
+        step_m = GAITS[env_cfg.scouts[0].gait].speed_mps * env_cfg.limits.dt_s
+        m = env_cfg.map
+        self._agent = GreedyIGScout(self.routes_xy, m.length_scale_m, m.noise_var,
+                                    w_route=env_cfg.rewards.scout.w_route, max_step_m=step_m)
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        return self._agent.act(obs, maps)
+
+
 class ModelPolicy:
     """A trained stable-baselines3 model acting deterministically on the observation.
 
@@ -114,7 +143,7 @@ def load_model(path: str | Path):
 
 def load_policy(spec: str) -> ScoutPolicy:
     """``"boustrophedon"`` (the config's lanes), ``"boustrophedon:SPACING_M"``,
-    ``"random"`` or the path of a trained ``MODEL.zip``.
+    ``"random"``, ``"greedy_ig"`` or the path of a trained ``MODEL.zip``.
 
     Raises:
         ValueError: anything else (names what is allowed).
@@ -130,7 +159,9 @@ def load_policy(spec: str) -> ScoutPolicy:
         return BoustrophedonPolicy(spacing)
     if spec == "random":
         return RandomPolicy()
+    if spec == "greedy_ig":
+        return GreedyIGPolicy()
     if spec.endswith(".zip"):
         return ModelPolicy(load_model(spec), name=Path(spec).stem)
-    raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random' or "
-                     f"a MODEL.zip path, got {spec!r}")
+    raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random', "
+                     f"'greedy_ig' or a MODEL.zip path, got {spec!r}")
