@@ -85,14 +85,18 @@ class RouteLayer:
     def update(self, state: EpisodeState, belief: TeamBelief) -> None:
         """Rebuild the layer if the routes or the maps changed since the last call."""
         routes = current_routes(state)
-        key = (belief.version, tuple(r.tobytes() for r in routes))
+        route_key = tuple(r.tobytes() for r in routes)
+        key = (belief.version, route_key)
         if key == self._key:
             return
-        self._key = key
         ny, nx = state.grid.shape
-        inside = np.zeros(ny * nx, dtype=bool)
-        for route in routes:
-            inside |= polyline_distance(self._xy, route) <= self.corridor_m
+        if self._key is None or self._key[1] != route_key:  # the corridor moved
+            inside = np.zeros(ny * nx, dtype=bool)
+            for route in routes:
+                inside |= polyline_distance(self._xy, route) <= self.corridor_m
+            self._inside = inside
+        self._key = key
+        inside = self._inside
         std = belief.padded[1][self._interior].ravel()  # std / √C, clipped to 1 (float32)
         layer = np.where(inside, std, np.float32(0.0)).astype(np.float32)
         self.padded[self._interior] = layer.reshape(ny, nx)
