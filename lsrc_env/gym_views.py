@@ -2,8 +2,10 @@
 
 | Id | Agent | Observation (float32) |
 |---|---|---|
-| ``lsrc/ScoutCoverage-v0`` | one scout, virtual rovers | ``Box(-1, 1, (5 + 4·k²,))`` |
+| ``lsrc/ScoutCoverage-v0`` | one scout, virtual rovers | ``Box(-1, 1, (5 + 4·k²,))`` (†) |
 | ``lsrc/RoverNav-v0`` | one rover on a scouted map | ``Box(-1, 1, (7 + 4·k²,))`` |
+
+(†) ``(11 + 5·k²,)`` with ``route_aware=True`` (the route-aware scout observation).
 
 Actions of both: ``Box(-1, 1, (2,), float32)``, normalised (vx, vy).
 

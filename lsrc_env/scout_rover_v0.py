@@ -9,6 +9,7 @@
 | Scout observation | ``Box(-1, 1, (5 + 4·k²,), float32)`` |
 | Rover observation | ``Box(-1, 1, (7 + 4·k²,), float32)`` |
 | Shared observation | ``Box(-1, 1, (10 + 4·k²,), float32)``, every agent (``layout: shared``) |
+| Route-aware | scout ``(11 + 5·k²,)``, shared ``(16 + 5·k²,)`` (``route_aware=True``) |
 | State | ``Box(-1, 1, (5·(S+R) + 4·G,), float32)``, G = map cells |
 | Render modes | ``rgb_array`` (uint8 H×W×3), ``human``; ``render_fps`` = 1 / ``limits.dt_s`` |
 
