@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lsrc_env.cli._args import integer_at_least
 from lsrc_env.mission import format_table, run_mission
 
 
@@ -12,7 +13,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("mission", help="the main job: scout -> map -> risk -> plan -> rover")
     p.add_argument("--config", default="white_sands",
                    help="a config file or a shipped config's name (default white_sands)")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--seed", type=integer_at_least("--seed", 0), default=0,
+                   help="episode seed (default 0)")
     p.add_argument("--out", default="out/mission", help="output folder (default out/mission)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=cmd_mission)

@@ -36,7 +36,8 @@ def add_parser(sub) -> None:
                     "not at all.")
     p.add_argument("--config", default="white_sands",
                    help="a config file or a shipped config's name (default white_sands)")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--seed", type=integer_at_least("--seed", 0), default=0,
+                   help="episode seed (default 0)")
     p.add_argument("--agents", choices=("scripted", "random"), default="scripted",
                    help="scripted: the mission's boustrophedon scout, then the rover on a "
                         "planner's plan to the science targets; random: uniform commands "
