@@ -80,10 +80,12 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from lsrc_env.config import LimitsConfig, keyword_overrides, merge, resolve_config
 from lsrc_env.env.core import ScoutRoverCore
+from lsrc_env.errors import shown
 from lsrc_env.render import SimTimeMetadata, Viewer, warn_no_render_mode
 
 __all__ = ["ScoutRoverParallelEnv", "env", "parallel_env", "raw_env"]
@@ -251,9 +253,26 @@ def parallel_env(config: Any = None, **kwargs) -> ScoutRoverParallelEnv:
     return ScoutRoverParallelEnv(config, **kwargs)
 
 
+class _CheckedAEC(parallel_to_aec_wrapper):
+    """PettingZoo's AEC view of the parallel env, checking each action when it is given
+    (the plain wrapper holds the actions until the last agent of the cycle has acted, so a
+    bad first action would only be refused, under another agent's turn, at the end)."""
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            self.env.core.check_action(agent, action)
+        elif action is not None:
+            raise ValueError(f"{agent} has finished: its action must be None, got "
+                             f"{shown(action)}")
+        super().step(action)
+
+
 def raw_env(config: Any = None, **kwargs):
-    """The AEC environment (agents act in turn; steps once all live agents have acted)."""
-    return parallel_to_aec(ScoutRoverParallelEnv(config, **kwargs))
+    """The AEC environment (agents act in turn; steps once all live agents have acted).
+    Each action is checked when it is given (TypeError / ValueError as the parallel env's
+    ``step``)."""
+    return OrderEnforcingWrapper(_CheckedAEC(ScoutRoverParallelEnv(config, **kwargs)))
 
 
 env = raw_env

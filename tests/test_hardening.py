@@ -555,3 +555,132 @@ def test_logs_name_their_file_and_line(tmp_path):
     log.write_text("x,y,alpha_ncm3\n0,0,1\n0,0," + "9" * 200_000 + "\n")
     with pytest.raises(LogFormatError, match=r"log.csv, line 3: not a CSV row"):
         read_measurement_log(log)
+
+
+# ------------------------------------------------------------------ actions, every API
+BAD_ACTIONS = [("0.5", TypeError), (["0.5", "0.1"], TypeError), ([1 + 2j, 0.0], TypeError),
+               ([True, False], TypeError), ([[0.1], [0.2, 0.3]], TypeError), (None, TypeError),
+               (10**400, TypeError), ([0.1, 0.2, 0.3], ValueError), ([math.inf, 0.0], ValueError),
+               ([math.nan, 0.0], ValueError)]
+SMALL = {"map": {"resolution_m": 0.5}}
+
+
+@pytest.mark.parametrize("api", ["parallel", "aec", "scout_view", "rover_view"])
+def test_bad_actions_are_refused_on_every_api(api):
+    """A ragged list was numpy's ValueError naming no agent; the AEC env took a string from
+    the first agent and refused it only at the last agent's turn, under that agent."""
+    from lsrc_env import scout_rover_v0
+    from lsrc_env.gym_views import RoverNavEnv, ScoutCoverageEnv
+
+    if api == "parallel":
+        env = scout_rover_v0.parallel_env(overrides=SMALL)
+        env.reset(seed=0)
+        ok = {a: np.zeros(2, np.float32) for a in env.agents}
+        step = lambda bad: env.step({**ok, "scout_0": bad})  # noqa: E731
+    elif api == "aec":
+        env = scout_rover_v0.env(overrides=SMALL)
+        env.reset(seed=0)
+        assert env.agent_selection == "scout_0"
+        step = env.step
+    else:
+        env = (ScoutCoverageEnv if api == "scout_view" else RoverNavEnv)(overrides=SMALL)
+        env.reset(seed=0)
+        step = env.step
+    for bad, kind in BAD_ACTIONS:
+        with pytest.raises(kind, match=r"action for (scout|rover)_0 must") as err:
+            step(bad)
+        assert len(str(err.value)) < 200 and "\n" not in str(err.value)
+    if api == "aec":  # nothing was buffered: the turn is still scout_0's
+        assert env.agent_selection == "scout_0"
+
+
+def test_aec_refuses_an_action_for_a_finished_agent():
+    from lsrc_env import scout_rover_v0
+
+    env = scout_rover_v0.env(overrides=SMALL, max_cycles=1)
+    env.reset(seed=0)
+    for _ in env.agents[:]:
+        env.step(np.zeros(2, np.float32))
+    assert env.truncations[env.agent_selection]
+    with pytest.raises(ValueError, match="has finished: its action must be None"):
+        env.step(np.zeros(2, np.float32))
+    env.step(None)
+
+
+@pytest.mark.parametrize("where", ["keyword", "yaml", "gym"])
+def test_max_cycles_must_be_a_whole_number(tmp_path, where):
+    from lsrc_env import scout_rover_v0
+    from lsrc_env.gym_views import ScoutCoverageEnv
+
+    if where == "keyword":
+        with pytest.raises(TypeError, match="max_cycles must be an int, got float 1.5"):
+            scout_rover_v0.parallel_env(overrides=SMALL, max_cycles=1.5)
+    elif where == "gym":
+        with pytest.raises(TypeError, match="max_cycles must be an int, got float 1.5"):
+            ScoutCoverageEnv(overrides=SMALL, max_episode_steps=1.5)
+    else:
+        cfg = tmp_path / "c.yaml"
+        cfg.write_text("limits:\n  max_cycles: 1.5\n")
+        with pytest.raises(ConfigError, match="limits.max_cycles"):
+            load_config(cfg)
+
+
+def test_unknown_reset_options_are_named_on_every_api():
+    """PettingZoo's and Gymnasium's own checkers pass options, so they are warned about by
+    name (not ignored in silence, not an error)."""
+    from lsrc_env import scout_rover_v0
+    from lsrc_env.gym_views import ScoutCoverageEnv
+
+    for env in (scout_rover_v0.parallel_env(overrides=SMALL), scout_rover_v0.env(overrides=SMALL),
+                ScoutCoverageEnv(overrides=SMALL)):
+        with pytest.warns(UserWarning, match=r"reset\(\) takes no options; ignoring "
+                                             r"\['colour'\]"):
+            env.reset(seed=0, options={"colour": "red"})
+
+
+def _numeric_leaves(node, path=()):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _numeric_leaves(v, (*path, k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _numeric_leaves(v, (*path, i))
+    elif isinstance(node, (int, float)) and not isinstance(node, bool):
+        yield path
+
+
+@pytest.mark.parametrize("name", ["white_sands", "ames_lhs1", "ames_chrono", "procedural"])
+def test_every_config_number_refuses_inf_and_nan(name):
+    """+-inf was accepted in any number (NaN was refused) and gave inf rewards later."""
+    import copy
+
+    base = load_config(name).model_dump(mode="python")
+    paths = list(_numeric_leaves(base))
+    assert len(paths) > 40
+    for path in paths:
+        for bad in (math.inf, -math.inf, math.nan):
+            data = copy.deepcopy(base)
+            node = data
+            for key in path[:-1]:
+                node = node[key]
+            node[path[-1]] = bad
+            with pytest.raises(ConfigError) as err:
+                config_from_dict(data)
+            dotted = ".".join(map(str, path))
+            assert dotted in str(err.value) or dotted.rsplit(".", 1)[0] in str(err.value), \
+                (dotted, str(err.value))
+
+
+def test_non_utf8_config_names_the_file_on_one_line(capsys, tmp_path):
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes("limits:\n  dt_s: 0.5  # d\xe9j\xe0\n".encode("latin-1"))
+    assert_one_line_error(lsrc(capsys, "mission", "--config", latin, "--out", tmp_path / "o"),
+                          "mission", str(latin), "not UTF-8 text")
+
+
+def test_yaml_syntax_error_is_one_line_naming_file_and_line(capsys, tmp_path):
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("limits:\n  dt_s: 0.5\n   max_cycles: [3\n")
+    line = assert_one_line_error(lsrc(capsys, "mission", "--config", broken, "--out",
+                                      tmp_path / "o"), "mission", str(broken), "not valid YAML")
+    assert "line 3" in line

@@ -66,6 +66,7 @@ from lsrc_env.env.types import (
     ScoutLog,
     ScoutState,
 )
+from lsrc_env.errors import shown
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
 from lsrc_env.risk.maps import RiskMaps, get_rover
 from lsrc_env.science import ScienceWeights
@@ -570,22 +571,33 @@ class ScoutRoverCore:
         missing = [a for a in live if a not in actions]
         if missing:
             raise ValueError(f"no action for live agent(s) {missing}")
-        out = {}
-        for a in live:
-            raw = np.asarray(actions[a])
-            # Real numbers only: numpy would turn "0.5" into 0.5 and drop an imaginary part.
-            if raw.dtype.kind not in "iuf":
-                raise TypeError(f"action for {a} must be a numeric (2,) array of real numbers "
-                                f"(normalised vx, vy), got {actions[a]!r}")
-            act = raw.astype(float, copy=False)
-            if act.shape != (2,):
-                raise ValueError(f"action for {a} must have shape (2,) (normalised vx, vy), "
-                                 f"got shape {act.shape}")
-            x, y = act.tolist()
-            if not (math.isfinite(x) and math.isfinite(y)):
-                raise ValueError(f"action for {a} must be finite, got {[x, y]}")
-            out[a] = np.array(_unit_disc(x, y))
-        return out
+        return {a: self.check_action(a, actions[a]) for a in live}
+
+    def check_action(self, agent: str, action: Any) -> np.ndarray:
+        """``action`` of ``agent`` as a float (2,) command inside the unit disc.
+
+        Raises:
+            TypeError: not an array of real numbers (strings, bools, complex, objects, a
+                ragged list).
+            ValueError: not of shape (2,), or not finite.
+        """
+        what = "a numeric (2,) array of real numbers (normalised vx, vy)"
+        try:
+            raw = np.asarray(action)
+        except (TypeError, ValueError):  # ragged nested lists
+            raise TypeError(f"action for {agent} must be {what}, got {shown(action)}") \
+                from None
+        # Real numbers only: numpy would turn "0.5" into 0.5 and drop an imaginary part.
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(f"action for {agent} must be {what}, got {shown(action)}")
+        act = raw.astype(float, copy=False)
+        if act.shape != (2,):
+            raise ValueError(f"action for {agent} must have shape (2,) (normalised vx, vy), "
+                             f"got shape {act.shape}")
+        x, y = act.tolist()
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"action for {agent} must be finite, got {[x, y]}")
+        return np.array(_unit_disc(x, y))
 
     # ------------------------------------------------------------------ scripted survey
     def survey(self, scout: str, waypoints_xy) -> int:
