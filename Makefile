@@ -22,7 +22,7 @@ export MPLBACKEND ?= Agg
 QUICK ?=
 QUICK_FLAG := $(if $(QUICK),--quick,)
 
-.PHONY: install lock run test lint bench clean
+.PHONY: install lock run test fuzz lint bench clean
 
 install: $(STAMP)
 
@@ -51,6 +51,11 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/pytest -n 2 -q
+
+# The long profile of the property-based fuzz suite (tests/test_fuzz.py; `make test` runs its
+# short profile): a few thousand cases over configs, actions, file readers and the commands.
+fuzz: $(STAMP)
+	HYPOTHESIS_PROFILE=long LSRC_FUZZ_STATS=1 $(BIN)/pytest -q tests/test_fuzz.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

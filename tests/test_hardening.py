@@ -684,3 +684,14 @@ def test_yaml_syntax_error_is_one_line_naming_file_and_line(capsys, tmp_path):
     line = assert_one_line_error(lsrc(capsys, "mission", "--config", broken, "--out",
                                       tmp_path / "o"), "mission", str(broken), "not valid YAML")
     assert "line 3" in line
+
+
+def test_unrecognized_arguments_name_the_command(capsys):
+    """argparse reported a stray argument from the top-level parser: "lsrc: error: ...",
+    without the command or its --help (found by tests/test_fuzz.py)."""
+    line = assert_one_line_error(lsrc(capsys, "bench", "planners", "stray", "--out", "b"),
+                                 "bench planners", "unrecognized arguments: 'stray'")
+    assert line.endswith("(lsrc bench planners --help)")
+    assert_one_line_error(lsrc(capsys, "estimate", "--trace", TRACE, "x" * 500), "estimate",
+                          "unrecognized arguments: 'xxx")
+    assert len(capsys.readouterr().err) == 0

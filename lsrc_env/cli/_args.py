@@ -51,6 +51,21 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {one_line(message)} ({self.prog} --help)\n")
 
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        # The deepest (sub-)parser that ran: its name in an "unrecognized arguments" error,
+        # which argparse reports from the top-level parser ("lsrc: error: ...").
+        if getattr(namespace, "_command_parser", None) is None:
+            namespace._command_parser = self
+        return namespace, extras
+
+    def parse_args(self, args=None, namespace=None):
+        namespace, extras = self.parse_known_args(args, namespace)
+        parser = vars(namespace).pop("_command_parser", None) or self
+        if extras:
+            parser.error(f"unrecognized arguments: {' '.join(clip_text(a, 40) for a in extras)}")
+        return namespace
+
 
 def number(name: str, allowed: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
     """argparse type: a finite float for which ``ok`` holds (``allowed`` says which)."""
