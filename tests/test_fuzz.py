@@ -58,7 +58,7 @@ TRACE = DATA / "traveler_penetration" / "GB_V0625_1_Mon_Feb_19_19_58_21_2024.csv
 _COMMON = dict(deadline=None, database=None, print_blob=True,
                suppress_health_check=list(HealthCheck))
 settings.register_profile("short", max_examples=30, derandomize=True, **_COMMON)
-settings.register_profile("long", max_examples=400, derandomize=False, **_COMMON)
+settings.register_profile("long", max_examples=1000, derandomize=False, **_COMMON)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "short")
 if PROFILE not in ("short", "long"):
     raise ValueError(f"HYPOTHESIS_PROFILE must be 'short' or 'long', got {PROFILE!r}")
@@ -528,7 +528,7 @@ def corrupt_npz(draw, good: bytes) -> bytes:
         a = np.zeros((0,) * max(1, a.ndim))
     elif op == "scale":
         a = a * draw(st.sampled_from([0.0, 1e-300, 1e300, 1e30]))
-    else:
+    elif a.ndim:
         a = a[::-1]
     if a is not None:
         arrays[key] = a
@@ -657,6 +657,28 @@ SLOW_VALUES = {"1e3", "1e308", "9" * 400}
 SLOW_COMMANDS = {"mission", "evaluate", "bench", "record"}
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def value_like(old: str, i: Path):
+    """A value of the kind of ``old``: a number for a number (mostly valid, small enough
+    that no run gets long), an input file for a path, a name for a name."""
+    if _is_number(old):
+        return st.one_of(st.sampled_from(["0", "-1", "nan", "inf", "1e-9", "-1e3", "1e-320"]),
+                         st.floats(0.01, 50.0).map(lambda v: f"{v:.3g}"),
+                         st.integers(0, 4).map(str))
+    if "/" in old:
+        return st.sampled_from([str(p) for p in sorted(i.iterdir())] + [f"{i}/missing.npz"])
+    return st.sampled_from(["naive", "grid", "potential_field", "naive,grid", "wheeled", "rhex",
+                            "rhex_lab", "random", "boustrophedon", "m.npz", "o.csv", "out",
+                            "white_sands", "x.mcap", "v.gif"])
+
+
 @st.composite
 def mutated_argv(draw, i: Path) -> list[str]:
     command = draw(st.sampled_from(sorted(base_argvs(i))))
@@ -665,9 +687,12 @@ def mutated_argv(draw, i: Path) -> list[str]:
     first = 2 if command == "bench" else 1  # keep the command itself
     # No mutation at all is a case too (the command must then succeed with whole outputs).
     for _ in range(draw(st.integers(0, 3))):
-        op = draw(st.sampled_from(["replace", "replace", "drop", "insert", "duplicate"]))
+        op = draw(st.sampled_from(["value", "value", "value", "replace", "drop", "insert",
+                                   "duplicate"]))
         j = draw(st.integers(first, max(first, len(argv) - 1)))
-        if op == "replace" and j < len(argv):
+        if op == "value" and j < len(argv) and not argv[j].startswith("--"):
+            argv[j] = draw(value_like(argv[j], i))
+        elif op == "replace" and j < len(argv):
             argv[j] = draw(st.sampled_from(pool))
         elif op == "drop" and j < len(argv):
             del argv[j]
