@@ -244,7 +244,8 @@ class ScienceConfig(_Strict):
     w_information: NonNeg = 0.2
     goal_tolerance_m: Pos = 0.5
     clearance_m: NonNeg = 1.0
-    targets_xy: list[XY] | None = None
+    # At least one: an empty list would give the rovers nothing to do (None: generated).
+    targets_xy: Annotated[list[XY], Field(min_length=1)] | None = None
 
 
 class ScoutRewardConfig(_Strict):

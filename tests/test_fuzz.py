@@ -352,11 +352,14 @@ def test_fuzz_actions(api, actions):
     (TypeError/ValueError naming the action) and the episode has not moved."""
     env = env_of(api)
     for action in actions:
+        # A finished episode starts again first (its cycle is then 0).
+        if api in ("parallel", "aec") and not env.agents:
+            env.reset(seed=_cycle(env, api))
+        elif api in ("scout_view", "rover_view") and not env.core.alive(env.agent):
+            env.reset(seed=_cycle(env, api))
         before = _cycle(env, api)
         try:
             if api == "parallel":
-                if not env.agents:
-                    env.reset(seed=before)
                 acts = {a: action if a == env.agents[0] else np.zeros(2, np.float32)
                         for a in env.agents}
                 obs, rewards, terms, truncs, infos = env.step(acts)
@@ -365,8 +368,6 @@ def test_fuzz_actions(api, actions):
                     assert math.isfinite(rewards[a])
                     check_finite_info(infos[a], a)
             elif api == "aec":
-                if not env.agents:
-                    env.reset(seed=before)
                 agent = env.agent_selection
                 if env.terminations[agent] or env.truncations[agent]:
                     env.step(None)
@@ -382,8 +383,6 @@ def test_fuzz_actions(api, actions):
                 check_box(env.observation_space, obs, "vector obs")
                 assert np.isfinite(rewards).all()
             else:
-                if not env.core.alive(env.agent):
-                    env.reset(seed=before)
                 obs, reward, term, trunc, info = env.step(action)
                 check_box(env.observation_space, obs, api)
                 assert math.isfinite(reward)

@@ -695,3 +695,11 @@ def test_unrecognized_arguments_name_the_command(capsys):
     assert_one_line_error(lsrc(capsys, "estimate", "--trace", TRACE, "x" * 500), "estimate",
                           "unrecognized arguments: 'xxx")
     assert len(capsys.readouterr().err) == 0
+
+
+def test_an_empty_target_list_is_refused():
+    """``science.targets_xy: []`` gave the rovers no goal: the first step failed with a
+    KeyError in the parallel env (found by tests/test_fuzz.py)."""
+    with pytest.raises(ConfigError, match=r"science\.targets_xy: List should have at least 1"):
+        config_from_dict({"science": {"targets_xy": []}})
+    assert config_from_dict({"science": {"targets_xy": None}}).science.targets_xy is None
