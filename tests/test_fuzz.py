@@ -74,6 +74,8 @@ def fuzz(scale: float = 1.0):
 #: Outcomes per surface ("config: refused", "cli map: 0", ...), printed at the end of the
 #: module when LSRC_FUZZ_STATS is set (``make fuzz`` sets it).
 OUTCOMES: collections.Counter = collections.Counter()
+#: The command line's errors by their first words (what the mutations ran into).
+CLI_ERRORS: collections.Counter = collections.Counter()
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -87,6 +89,9 @@ def outcome_report(request):
             for key, n in sorted(OUTCOMES.items()):
                 reporter.write_line(f"  {key}: {n}")
             reporter.write_line(f"  total: {sum(OUTCOMES.values())}")
+            reporter.write_line("most frequent command-line errors:")
+            for key, n in CLI_ERRORS.most_common(25):
+                reporter.write_line(f"  {n:5d}  {key}")
 
 
 # ------------------------------------------------------------------ memory cap
@@ -613,7 +618,7 @@ def cli_inputs(good_files, tmp_path_factory) -> Path:
     (d / "bad.yaml").write_text("limits:\n  dt_s: [\n")
     tiny = merge_overrides(load_config(ROOT / "configs/procedural.yaml"),
                            {"scenario": {"procedural": {"width_m": 6.0, "height_m": 6.0}},
-                            "map": {"resolution_m": 0.5}, "limits": {"max_cycles": 200}})
+                            "map": {"resolution_m": 0.5}})
     (d / "tiny.yaml").write_text(yaml.safe_dump(tiny.model_dump(mode="json")))
     return d
 
@@ -686,12 +691,16 @@ def mutated_argv(draw, i: Path) -> list[str]:
     first = 2 if command == "bench" else 1  # keep the command itself
     # No mutation at all is a case too (the command must then succeed with whole outputs).
     for _ in range(draw(st.integers(0, 3))):
-        op = draw(st.sampled_from(["value", "value", "value", "replace", "drop", "insert",
-                                   "duplicate"]))
+        op = draw(st.sampled_from(["value", "value", "value", "value", "replace", "drop",
+                                   "insert", "duplicate"]))
+        values = [k for k in range(first, len(argv)) if not argv[k].startswith("--")]
+        if op == "value":
+            if values:
+                k = draw(st.sampled_from(values))
+                argv[k] = draw(value_like(argv[k], i))
+            continue
         j = draw(st.integers(first, max(first, len(argv) - 1)))
-        if op == "value" and j < len(argv) and not argv[j].startswith("--"):
-            argv[j] = draw(value_like(argv[j], i))
-        elif op == "replace" and j < len(argv):
+        if op == "replace" and j < len(argv):
             argv[j] = draw(st.sampled_from(pool))
         elif op == "drop" and j < len(argv):
             del argv[j]
@@ -752,6 +761,8 @@ def test_fuzz_command_line(cli_inputs, tmp_path_factory, monkeypatch, data):
         assert lines and re.match(r"^lsrc( [a-z-]+)*: error: ", lines[-1]), (argv, stderr)
         assert len([line for line in lines if ": error: " in line]) == 1, (argv, stderr)
         assert not RAW_MESSAGES.search(lines[-1]), (argv, lines[-1])
+        what = lines[-1].split(": error: ", 1)[1]
+        CLI_ERRORS[re.sub(r"/\S+/", ".../", what)[:70]] += 1
         left = {p for p in files_in(cwd) if p.name != "runs.csv"}
         assert not left, (argv, sorted(map(str, left)))
     else:

@@ -4,6 +4,11 @@ One test per failure the issue lists (and its class on the other surfaces): the 
 raises a ``ValueError`` subclass (``ConfigError``, ``FileFormatError``, ``TooLargeError``,
 ``MissionError``) or a ``TypeError``; the command line exits 2 with one line
 ``lsrc <command>: error: ...`` on stderr, no traceback, and leaves no output behind.
+
+Classes tested next to their module instead: a deepcopy of a Gymnasium view mid-episode and
+``state()`` against ``state_space`` when a ``field_generator`` changes the field's size
+(tests/test_env.py), duplicate YAML keys and non-UTF-8 configs in the loader
+(tests/test_config.py). The property-based cases over every surface: tests/test_fuzz.py.
 """
 
 from __future__ import annotations
