@@ -22,7 +22,8 @@ uses now plus 3 GiB, so an allocation the guard missed fails the case (an "out o
 message is a failure too: the guard must refuse first).
 
 Profiles (``HYPOTHESIS_PROFILE``): ``short`` (default, ``make test``; derandomised, the file in
-under a minute on one core) and ``long`` (``make fuzz``: random, about 20x the cases).
+under a minute on one core) and ``long`` (``make fuzz``: random, 2,000 cases per test, 1,000 for the
+cheaper YAML-text and reset tests).
 """
 
 from __future__ import annotations
@@ -57,8 +58,8 @@ TRACE = DATA / "traveler_penetration" / "GB_V0625_1_Mon_Feb_19_19_58_21_2024.csv
 # ------------------------------------------------------------------ profiles
 _COMMON = dict(deadline=None, database=None, print_blob=True,
                suppress_health_check=list(HealthCheck))
-settings.register_profile("short", max_examples=30, derandomize=True, **_COMMON)
-settings.register_profile("long", max_examples=1000, derandomize=False, **_COMMON)
+settings.register_profile("short", max_examples=60, derandomize=True, **_COMMON)
+settings.register_profile("long", max_examples=2000, derandomize=False, **_COMMON)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "short")
 if PROFILE not in ("short", "long"):
     raise ValueError(f"HYPOTHESIS_PROFILE must be 'short' or 'long', got {PROFILE!r}")
