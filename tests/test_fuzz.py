@@ -225,8 +225,8 @@ def mutated_config(draw) -> dict:
             del parent[path[-1]]
         elif op == "unknown" and isinstance(parent, dict):
             parent[draw(st.sampled_from(["colour", "dt", "Resolution_m", "x"]))] = 1
-        else:
-            parent[path[-1]] = draw(ODD_VALUES)
+        else:  # a copy: sampled lists are shared objects (one put inside itself recurses)
+            parent[path[-1]] = copy.deepcopy(draw(ODD_VALUES))
     return data
 
 
