@@ -708,3 +708,40 @@ def test_an_empty_target_list_is_refused():
     with pytest.raises(ConfigError, match=r"science\.targets_xy: List should have at least 1"):
         config_from_dict({"science": {"targets_xy": []}})
     assert config_from_dict({"science": {"targets_xy": None}}).science.targets_xy is None
+
+
+@pytest.mark.parametrize("command", ["map", "risk", "sweep", "science", "mission"])
+def test_a_failed_figure_leaves_every_output_as_it_was(capsys, tmp_path, small_map,
+                                                       monkeypatch, command):
+    """The data file and its figure land together: a figure that cannot be written (the
+    last step) leaves no new data file and the previous outputs untouched."""
+    import matplotlib.figure
+
+    out = tmp_path / "out"
+    argv = {"map": ["map", "--log", small_map.parent / "log.csv", "--resolution", "0.5",
+                    "--out", out / "m.npz"],
+            "risk": ["risk", "--map", small_map, "--rover", "wheeled", "--out", out / "r.npz"],
+            "sweep": ["sweep", "--map", small_map, "--out", out / "s.csv"],
+            "science": ["science", "--map", small_map, "--out", out / "c.npz"],
+            "mission": ["mission", "--config", tmp_path / "tiny.yaml", "--out", out]}[command]
+    out.mkdir()
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(_small_procedural().model_dump(
+        mode="json")))
+    code, _, err = lsrc(capsys, *argv)
+    assert code == 0, err  # a first, complete run
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert len(before) >= 2
+
+    def full(self, *args, **kwargs):
+        raise OSError("disk full while drawing")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", full)
+    # Other settings, so that an overwrite would show.
+    argv += {"map": ["--prior-mean", "2.5"], "risk": ["--payload-kg", "55"],
+             "sweep": ["--payload-kg", "0", "77"], "science": ["--n-targets", "1"],
+             "mission": ["--seed", "3"]}[command]
+    code, printed, err = lsrc(capsys, *argv)
+    if command == "mission":  # its progress bars go to stderr before the error line
+        err = err.splitlines()[-1]
+    assert_one_line_error((code, printed, err), command, "disk full")
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
