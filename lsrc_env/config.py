@@ -114,6 +114,9 @@ Pos = Annotated[float, Field(gt=0.0)]
 # the environment models, and refused at load with the key's name.
 #: A length (GP or random-field length scale) [m]: a millimetre to a kilometre.
 LengthScale = Annotated[float, Field(ge=1e-3, le=1e3)]
+#: A weight of a reward or science term: 0 to 1e6 (the terms are of order 1; two weights of
+#: 1e308 multiplied overflow to inf, and inf - inf gives a NaN reward).
+Weight = Annotated[float, Field(ge=0.0, le=1e6)]
 #: The immobilisation detector's window holds at most this many steps (stuck_window_s / dt_s).
 MAX_WINDOW_STEPS = 10_000_000
 #: The most env steps an episode may have (``limits.max_cycles``): years of simulated time
@@ -239,9 +242,9 @@ class ScienceConfig(_Strict):
 
     n_targets: Annotated[int, Field(ge=1, le=20)] = 2
     min_spacing_m: Pos = 3.0
-    w_discrepancy: NonNeg = 1.0
-    w_fitness: NonNeg = 1.0
-    w_information: NonNeg = 0.2
+    w_discrepancy: Weight = 1.0
+    w_fitness: Weight = 1.0
+    w_information: Weight = 0.2
     goal_tolerance_m: Pos = 0.5
     clearance_m: NonNeg = 1.0
     # At least one: an empty list would give the rovers nothing to do (None: generated).
@@ -251,19 +254,19 @@ class ScienceConfig(_Strict):
 class ScoutRewardConfig(_Strict):
     """Scout reward = w_info * (uncertainty removed, weighted toward rover routes) - effort."""
 
-    w_info: NonNeg = 1.0
-    w_route: NonNeg = 2.0
-    w_effort: NonNeg = 0.01
-    w_out_of_bounds: NonNeg = 0.1
+    w_info: Weight = 1.0
+    w_route: Weight = 2.0
+    w_effort: Weight = 0.01
+    w_out_of_bounds: Weight = 0.1
 
 
 class RoverRewardConfig(_Strict):
     """Rover reward = progress + science - risk - immobilisation."""
 
-    w_progress: NonNeg = 1.0
-    w_science: NonNeg = 10.0
-    w_risk: NonNeg = 0.1
-    w_stuck: NonNeg = 10.0
+    w_progress: Weight = 1.0
+    w_science: Weight = 10.0
+    w_risk: Weight = 0.1
+    w_stuck: Weight = 10.0
 
 
 class RewardConfig(_Strict):

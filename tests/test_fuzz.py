@@ -203,7 +203,7 @@ ODD_VALUES = st.one_of(
                      "risk_model", "terramechanics"]),
     st.text(max_size=4),
 )
-SCALES = st.sampled_from([0.0, -1.0, 1e-6, 0.1, 0.5, 2.0, 10.0, 1e3, 1e6, 1e12])
+SCALES = st.sampled_from([0.0, -1.0, 1e-300, 1e-6, 0.1, 0.5, 2.0, 10.0, 1e3, 1e6, 1e12, 1e300])
 
 
 @st.composite

@@ -745,3 +745,24 @@ def test_a_failed_figure_leaves_every_output_as_it_was(capsys, tmp_path, small_m
         err = err.splitlines()[-1]
     assert_one_line_error((code, printed, err), command, "disk full")
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_reward_weights_are_bounded():
+    """Weights of 1e308 were accepted: their product overflowed to inf and the scout's
+    reward was NaN from the first step."""
+    for section, key in [("scout", "w_info"), ("scout", "w_route"), ("rover", "w_progress"),
+                         ("rover", "w_stuck")]:
+        with pytest.raises(ConfigError, match=rf"rewards\.{section}\.{key}: Input should be "
+                                              r"less than or equal to 1000000"):
+            config_from_dict({"rewards": {section: {key: 1e308}}})
+    with pytest.raises(ConfigError, match=r"science\.w_information"):
+        config_from_dict({"science": {"w_information": 1e7}})
+    top = config_from_dict({"rewards": {"scout": {"w_info": 1e6, "w_route": 1e6}}})
+    from lsrc_env import scout_rover_v0
+
+    env = scout_rover_v0.parallel_env(top, overrides={"map": {"resolution_m": 0.5}})
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        rewards = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})[1]
+        assert all(math.isfinite(r) for r in rewards.values()), rewards
