@@ -95,6 +95,8 @@ def format_bytes(nbytes: float) -> str:
     """A size for a message: ``'11.2 GiB'``, ``'3.0 TiB'``, ``'640 MiB'``."""
     if not math.isfinite(nbytes):
         return "an unbounded amount"
+    if nbytes >= 1e4 * 1024**5:  # 1.1e+290 PiB, not 290 digits
+        return f"{nbytes / 1024**5:.2g} PiB"
     for unit, size in (("PiB", 1024**5), ("TiB", 1024**4), ("GiB", _GIB)):
         if nbytes >= size:
             return f"{nbytes / size:.1f} {unit}"

@@ -60,6 +60,7 @@ from lsrc_env.config import (
     resolve_config,
 )
 from lsrc_env.env.core import ScoutRoverCore, StepPlan
+from lsrc_env.errors import format_extent
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, boustrophedon_waypoints, inset_region
 from lsrc_env.render import SimTimeMetadata, Viewer, warn_no_render_mode
 from lsrc_env.scout_rover_v0 import check_reset_arguments
@@ -221,6 +222,12 @@ class RoverNavEnv(_CoreView):
     def start_episode(self, seed: int | None) -> None:
         super().start_episode(seed)
         region = inset_region(self.core.extent, self.survey_region)
+        xmin, xmax, ymin, ymax = self.core.extent
+        if self.survey_region is not None and not (
+                xmin <= region[0] and region[1] <= xmax and ymin <= region[2]
+                and region[3] <= ymax):
+            raise ValueError(f"survey_region {format_extent(region)} must lie on the field "
+                             f"{format_extent(self.core.extent)}")
         self.core.survey(self._scout, boustrophedon_waypoints(region, self.survey_lane_spacing_m))
 
     def _actions(self, action: Any) -> dict[str, Any]:

@@ -766,3 +766,26 @@ def test_reward_weights_are_bounded():
     for _ in range(5):
         rewards = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})[1]
         assert all(math.isfinite(r) for r in rewards.values()), rewards
+
+
+def test_rover_nav_survey_arguments_are_checked(monkeypatch):
+    """A survey region of 1e300 m or a lane spacing of 1e-9 m asked for a list of 1e300 lanes
+    (MemoryError); a region off the field sent the scout off it; a string region failed in
+    float()."""
+    from lsrc_env.gym_views import RoverNavEnv
+
+    with pytest.raises(TooLargeError, match=r"boustrophedon of 1e\+300 lanes .* 2\.7e\+287 PiB"
+                                            r".*wider lane spacing"):
+        RoverNavEnv(overrides=SMALL, survey_region=[0, 1e300, 0, 1])
+    with pytest.raises(TooLargeError, match="boustrophedon of 5e.08 lanes"):
+        RoverNavEnv(overrides=SMALL, survey_lane_spacing_m=1e-9)
+    for bad in ("abc", [0, 1, 2], [0, math.nan, 0, 1]):
+        with pytest.raises(ValueError, match=r"region must be 4 finite numbers"):
+            RoverNavEnv(overrides=SMALL, survey_region=bad)
+    env = RoverNavEnv(overrides=SMALL, survey_region=[1, 50, 1, 5])
+    with pytest.raises(ValueError, match=r"survey_region \[1, 50, 1, 5\] must lie on the field "
+                                         r"\[0, 10, 0, 15\]"):
+        env.reset(seed=0)
+    env = RoverNavEnv(overrides=SMALL, survey_region=[1, 4, 1, 5])
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from lsrc_env.errors import check_memory, shown
+
 __all__ = ["DEFAULT_LANE_SPACING_M", "boustrophedon_length_m", "boustrophedon_waypoints",
            "inset_region"]
 
@@ -18,7 +20,14 @@ def inset_region(extent: tuple[float, float, float, float], region=None,
     """The rectangle to scout: ``region`` (xmin, xmax, ymin, ymax) if given, else
     ``extent`` inset by ``margin_m`` so the footsteps stay off the field edge [m]."""
     if region is not None:
-        return tuple(float(v) for v in region)
+        try:
+            values = tuple(float(v) for v in region)
+        except (TypeError, ValueError):
+            values = ()
+        if len(values) != 4 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f"region must be 4 finite numbers (xmin, xmax, ymin, ymax), got "
+                             f"{shown(region)}")
+        return values
     xmin, xmax, ymin, ymax = extent
     return (xmin + margin_m, xmax - margin_m, ymin + margin_m, ymax - margin_m)
 
@@ -46,6 +55,11 @@ def boustrophedon_waypoints(region: tuple[float, float, float, float], lane_spac
         raise ValueError(f"along must be 'x' or 'y', got {along!r}")
     lo, hi = (xmin, xmax) if along == "y" else (ymin, ymax)
     # Enough lanes that neighbours are at most lane_spacing_m apart (the sensor footprint).
+    lanes = (hi - lo) / lane_spacing_m - 1e-9 + 1  # a float: inf for a region of 1e308 m
+    # Two points a lane, as Python tuples while the list is built (~150 bytes each).
+    check_memory(300.0 * lanes, f"the boustrophedon of {lanes:.3g} lanes "
+                 f"({hi - lo:g} m at {lane_spacing_m:g} m)",
+                 "use a wider lane spacing or a smaller region")
     n = max(1, int(math.ceil((hi - lo) / lane_spacing_m - 1e-9)) + 1)
     offsets = np.linspace(lo, hi, n) if n > 1 else np.array([0.5 * (lo + hi)])
     pts = []
