@@ -117,6 +117,8 @@ LengthScale = Annotated[float, Field(ge=1e-3, le=1e3)]
 #: A weight of a reward or science term: 0 to 1e6 (the terms are of order 1; two weights of
 #: 1e308 multiplied overflow to inf, and inf - inf gives a NaN reward).
 Weight = Annotated[float, Field(ge=0.0, le=1e6)]
+#: At most this many scouts and this many rovers.
+MAX_TEAM = 8
 #: The immobilisation detector's window holds at most this many steps (stuck_window_s / dt_s).
 MAX_WINDOW_STEPS = 10_000_000
 #: The most env steps an episode may have (``limits.max_cycles``): years of simulated time
@@ -360,6 +362,17 @@ def _field_resolution_m(scenario: ScenarioConfig) -> float:
     return scenario.resolution_m or SCENARIOS[scenario.name].default_resolution_m
 
 
+def episode_bytes(cfg: EnvConfig) -> float:
+    """The memory estimate of one episode of ``cfg`` [bytes]: its true field and its map
+    grid (the per-cell margins above the measured peaks), for a batch of many episodes
+    (``lsrc_env.vector``) to check before it builds them."""
+    width, height = _field_size_m(cfg.scenario)
+    res = _field_resolution_m(cfg.scenario)
+    field = (width / res) * (height / res) * _FIELD_CELL_BYTES
+    grid = max(width / cfg.map.resolution_m, 1.0) * max(height / cfg.map.resolution_m, 1.0)
+    return field + grid * _MAP_CELL_BYTES
+
+
 def _check_field_memory(scenario: ScenarioConfig) -> None:
     """Refuse a true field (and, for the procedural generator, its FFT tori) that would not
     fit in the memory limit, before anything is built."""
@@ -399,8 +412,10 @@ class EnvConfig(_Strict):
 
     scenario: ScenarioConfig = ScenarioConfig()
     map: MapConfig = MapConfig()
-    scouts: Annotated[list[ScoutConfig], Field(min_length=0, max_length=8)] = [ScoutConfig()]
-    rovers: Annotated[list[RoverConfig], Field(min_length=0, max_length=8)] = [RoverConfig()]
+    scouts: Annotated[list[ScoutConfig], Field(min_length=0, max_length=MAX_TEAM)] = [
+        ScoutConfig()]
+    rovers: Annotated[list[RoverConfig], Field(min_length=0, max_length=MAX_TEAM)] = [
+        RoverConfig()]
     risk: RiskConfig = RiskConfig()
     science: ScienceConfig = ScienceConfig()
     rewards: RewardConfig = RewardConfig()
@@ -687,8 +702,9 @@ def resolve_config(config: EnvConfig | dict | str | os.PathLike | None,
     return merge_overrides(cfg, overrides) if overrides else cfg
 
 
-def _count(name: str, value) -> int:
-    """``value`` as an int >= 0 (an int-like, not a float or a bool), naming ``name``."""
+def _count(name: str, value, most: int | None = None) -> int:
+    """``value`` as an int >= 0 (an int-like, not a float or a bool) and at most ``most``,
+    naming ``name`` (checked before a list of that many is made)."""
     try:
         if isinstance(value, bool):
             raise TypeError
@@ -698,6 +714,8 @@ def _count(name: str, value) -> int:
                         f"{_short_repr(value)}") from None
     if value < 0:
         raise ValueError(f"{name} must be >= 0, got {value}")
+    if most is not None and value > most:
+        raise ValueError(f"{name} must be at most {most}, got {_short_repr(value)}")
     return value
 
 
@@ -722,18 +740,19 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
 
     Raises:
         TypeError: a count that is not an int (``max_cycles=1.5``, ``n_rovers=True``).
-        ValueError: a negative count, or a size for a scenario that cannot be resized.
+        ValueError: a negative count, more than MAX_TEAM scouts or rovers, or a size for a
+            scenario that cannot be resized.
     """
     ov: dict = {}
     if max_cycles is not None:
         ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles)}
     if n_scouts is not None:
-        n = _count("n_scouts", n_scouts)
+        n = _count("n_scouts", n_scouts, MAX_TEAM)
         first = (cfg.scouts[0] if cfg.scouts else ScoutConfig()).model_dump()
         ov["scouts"] = [first if i == 0 else {**first, "start_xy": None} for i in range(n)]
     rovers = None
     if n_rovers is not None:
-        n = _count("n_rovers", n_rovers)
+        n = _count("n_rovers", n_rovers, MAX_TEAM)
         first = (cfg.rovers[0] if cfg.rovers else RoverConfig()).model_dump()
         rovers = [first if i == 0 else {**first, "start_xy": None} for i in range(n)]
     if rover is not None or payload_kg is not None:

@@ -47,8 +47,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from lsrc_env.config import episode_bytes
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.env.reward import SCOUT_TERMS
+from lsrc_env.errors import check_memory
 from lsrc_env.gym_views import ScoutCoverageEnv
 from lsrc_env.scout_rover_v0 import check_reset_arguments
 
@@ -109,10 +111,17 @@ class ScoutCoverageVectorEnv(VectorEnv):
             raise ValueError(f"autoreset_mode must be one of "
                              f"{[m.value for m in AutoresetMode]}, got {autoreset_mode!r}"
                              ) from None
-        self.envs = [ScoutCoverageEnv(config=config, overrides=overrides,
-                                      max_episode_steps=max_episode_steps,
-                                      field_generator=field_generator)
-                     for _ in range(int(num_envs))]
+        def make() -> ScoutCoverageEnv:
+            return ScoutCoverageEnv(config=config, overrides=overrides,
+                                    max_episode_steps=max_episode_steps,
+                                    field_generator=field_generator)
+
+        first = make()
+        check_memory(float(num_envs) * episode_bytes(first.core.cfg),
+                     f"{num_envs if num_envs < 10**6 else float(num_envs):.6g} sub-envs",
+                     "use fewer num_envs (or a coarser "
+                     "map.resolution_m or scenario.resolution_m)")
+        self.envs = [first] + [make() for _ in range(int(num_envs) - 1)]
         self.num_envs = len(self.envs)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.single_observation_space = self.envs[0].observation_space

@@ -432,6 +432,57 @@ def test_fuzz_reset_arguments(api, seed, options):
         assert any("ignoring" in str(w.message) for w in caught), options
 
 
+KEYWORD_VALUES = st.one_of(st.none(), st.integers(-3, 12), st.floats(), st.booleans(),
+                           st.sampled_from(["rhex", "wheeled", "tank", "", "shared",
+                                            "per_role", [0, 1e300, 0, 1], [1, 4, 1, 5],
+                                            [0, 1, 2], "abc", 1e-9, 1e9, 10**30]))
+KEYWORDS = {
+    "parallel": ["max_cycles", "n_scouts", "n_rovers", "rover", "payload_kg", "width_m",
+                 "height_m", "obs_layout"],
+    "rover_view": ["max_episode_steps", "rover", "payload_kg", "width_m", "height_m",
+                   "survey_lane_spacing_m", "survey_region"],
+    "vector": ["num_envs", "max_episode_steps", "autoreset_mode"],
+}
+
+
+@fuzz(0.3)
+@given(st.sampled_from(sorted(KEYWORDS)), st.sampled_from(["procedural", "white_sands"]),
+       st.data())
+def test_fuzz_constructor_keywords(api, config, data):
+    """The envs' flat keywords: a working env whose first observation is in its space, or a
+    documented refusal naming the keyword's setting."""
+    from lsrc_env import scout_rover_v0
+    from lsrc_env.gym_views import RoverNavEnv
+    from lsrc_env.vector import ScoutCoverageVectorEnv
+
+    names = data.draw(st.lists(st.sampled_from(KEYWORDS[api]), min_size=1, max_size=3,
+                               unique=True))
+    kwargs = {name: copy.deepcopy(data.draw(KEYWORD_VALUES)) for name in names}
+    if api == "vector":
+        kwargs.setdefault("num_envs", 2)
+        if isinstance(kwargs["num_envs"], int) and kwargs["num_envs"] > 4:
+            kwargs["num_envs"] = 4  # a valid count, only slower
+    small = {"map": {"resolution_m": 0.5}}
+    make = {"parallel": scout_rover_v0.parallel_env, "rover_view": RoverNavEnv,
+            "vector": ScoutCoverageVectorEnv}[api]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = (make(config=config, overrides=small, **kwargs) if api == "vector"
+                   else make(config, overrides=small, **kwargs))
+            out = env.reset(seed=0)
+    except DOCUMENTED as err:
+        check_refusal(err)
+        OUTCOMES[f"keywords {api}: refused"] += 1
+        return
+    if api == "parallel":
+        for a, o in out[0].items():
+            check_box(env.observation_space(a), o, a)
+    else:
+        check_box(env.observation_space, out[0], api)
+    OUTCOMES[f"keywords {api}: built"] += 1
+
+
 # ------------------------------------------------------------------ file readers
 @pytest.fixture(scope="module")
 def good_files(tmp_path_factory) -> dict[str, bytes]:

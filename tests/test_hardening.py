@@ -789,3 +789,25 @@ def test_rover_nav_survey_arguments_are_checked(monkeypatch):
     env = RoverNavEnv(overrides=SMALL, survey_region=[1, 4, 1, 5])
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
+
+
+def test_team_and_batch_sizes_are_refused_before_they_are_built(monkeypatch):
+    """``n_scouts=10**30`` built a list of 1e30 scout configs before the config's limit of 8
+    was checked (MemoryError; found by tests/test_fuzz.py); ``ScoutCoverageVectorEnv(10**30)``
+    built sub-envs until memory ran out."""
+    from lsrc_env import scout_rover_v0
+    from lsrc_env.config import MAX_TEAM, episode_bytes
+    from lsrc_env.vector import ScoutCoverageVectorEnv
+
+    for name in ("n_scouts", "n_rovers"):
+        with pytest.raises(ValueError, match=rf"{name} must be at most {MAX_TEAM}, got 1000"):
+            scout_rover_v0.parallel_env(**{name: 10**30})
+    assert len(scout_rover_v0.parallel_env(n_rovers=MAX_TEAM).core.rover_names) == MAX_TEAM
+    with pytest.raises(TooLargeError, match=r"1e\+30 sub-envs is too large.*num_envs"):
+        ScoutCoverageVectorEnv(10**30)
+    per_env = episode_bytes(load_config("white_sands"))
+    assert 1e6 < per_env < 1e7  # a field of 100 x 150 cells and a map of 40 x 60
+    monkeypatch.setenv(MEMORY_LIMIT_ENV, str(3.5 * per_env / 1024**3))
+    with pytest.raises(TooLargeError, match="4 sub-envs"):
+        ScoutCoverageVectorEnv(4)
+    ScoutCoverageVectorEnv(3).close()
