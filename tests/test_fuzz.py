@@ -460,8 +460,6 @@ def test_fuzz_constructor_keywords(api, config, data):
     kwargs = {name: copy.deepcopy(data.draw(KEYWORD_VALUES)) for name in names}
     if api == "vector":
         kwargs.setdefault("num_envs", 2)
-        if isinstance(kwargs["num_envs"], int) and kwargs["num_envs"] > 4:
-            kwargs["num_envs"] = 4  # a valid count, only slower
     small = {"map": {"resolution_m": 0.5}}
     make = {"parallel": scout_rover_v0.parallel_env, "rover_view": RoverNavEnv,
             "vector": ScoutCoverageVectorEnv}[api]
