@@ -13,7 +13,8 @@ import pytest
 from pettingzoo.test import render_test
 
 import lsrc_env  # noqa: F401  (registers the Gymnasium views)
-from lsrc_env import scout_rover_v0
+from lsrc_env import render, scout_rover_v0
+from lsrc_env.config import available_configs
 from lsrc_env.render import (
     COLOURS,
     NO_DATA_RGB,
@@ -137,7 +138,15 @@ def test_pixels_of_every_layer_are_its_colour_table_at_a_known_cell():
     assert not np.array_equal(frame[rm:rm + h, cm:cm + w], frame[rt:rt + h, ct:ct + w])
 
 
-@pytest.mark.parametrize("config", [WHITE_SANDS, "ames_lhs1", "ames_chrono", "procedural"])
+#: Every shipped environment config (the training config is not one).
+ENV_CONFIGS = [c for c in available_configs() if not c.startswith("train_")]
+
+
+def test_every_shipped_env_config_is_rendered_below():
+    assert {WHITE_SANDS, "ames_lhs1", "ames_chrono", "procedural"} <= set(ENV_CONFIGS)
+
+
+@pytest.mark.parametrize("config", ENV_CONFIGS)
 def test_render_right_after_reset_with_a_running_prior_shows_no_data(config):
     env = scout_rover_v0.parallel_env(config, render_mode="rgb_array")
     env.reset(seed=0)
@@ -193,6 +202,82 @@ def test_trails_and_a_stuck_rover_are_drawn_in_every_panel():
         assert tuple(frame[r, c]) == COLOURS["rover_stuck"], lay.panels[i].key
 
 
+def test_every_rovers_risk_panel_shows_that_rovers_p_stuck():
+    env = scout_rover_v0.parallel_env(
+        WHITE_SANDS, overrides={"rovers": [{"type": "wheeled", "payload_kg": 20.0},
+                                           {"type": "rhex", "payload_kg": 40.0}]},
+        render_mode="rgb_array")
+    env.reset(seed=1)
+    add_footsteps(env.core, n=60, seed=1)
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    maps = map_layers(env.core)
+    assert not np.allclose(maps.p_stuck[0], maps.p_stuck[1])  # two models, two maps
+    h, w = lay.panel_shape
+    grid = env.core.grid
+    for rover, model in ((0, "wheeled 20 kg"), (1, "rhex 40 kg")):
+        i = lay.panel_index("p_stuck", rover)
+        assert model in lay.panels[i].title
+        for iy, ix in ((5, 5), (30, 20), (50, 35)):
+            r, c = lay.pixel_of(i, float(grid.x_m[ix]), float(grid.y_m[iy]))
+            expected = lay.panels[i].table.colours(maps.p_stuck[rover][iy:iy + 1, ix])[0]
+            assert np.array_equal(frame[r, c], expected), (rover, iy, ix)
+    (r0, c0), (r1, c1) = (lay.origins[lay.panel_index("p_stuck", k)] for k in (0, 1))
+    assert not np.array_equal(frame[r0:r0 + h, c0:c0 + w], frame[r1:r1 + h, c1:c1 + w])
+
+
+def _dark_runs(line: np.ndarray) -> np.ndarray:
+    """Centres of the runs of dark pixels (any channel < 128) along ``line`` (n, 3)."""
+    dark = np.flatnonzero(line.min(axis=-1) < 128)
+    if not len(dark):
+        return np.empty(0)
+    runs = np.split(dark, np.flatnonzero(np.diff(dark) > 1) + 1)
+    return np.array([run.mean() for run in runs])
+
+
+def test_axes_carry_ticks_at_whole_metres_spaced_evenly():
+    """The axis scale: tick marks outside every panel's frame at a nice metre step,
+    reaching across the field (x below the panel, y on its left)."""
+    env = scout_rover_v0.parallel_env(WHITE_SANDS, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    h, w = lay.panel_shape
+    xmin, xmax, ymin, ymax = lay.extent
+    for r0, c0 in lay.origins:
+        # Tick marks point out of the frame (one pixel outside the panel): 2-4 pixels out.
+        x_ticks = xmin + _dark_runs(frame[r0 + h + 3, c0:c0 + w + 1]) * (xmax - xmin) / w
+        y_ticks = ymax - _dark_runs(frame[r0:r0 + h + 1, c0 - 3]) * (ymax - ymin) / h
+        for ticks, lo, hi in ((x_ticks, xmin, xmax), (np.sort(y_ticks), ymin, ymax)):
+            assert len(ticks) >= 4
+            step = np.diff(ticks)
+            assert np.allclose(step, step[0], atol=0.1)  # even spacing (half a pixel)
+            assert min(abs(step[0] - s) for s in (1.0, 2.0, 2.5, 5.0)) < 0.1
+            assert np.allclose(ticks / step[0], np.round(ticks / step[0]), atol=0.1)
+            assert ticks[0] - lo < step[0] and hi - ticks[-1] < step[0]
+
+
+def test_legend_shows_every_marker_and_the_no_data_colour_in_order():
+    env = scout_rover_v0.parallel_env(SMALL, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    lay = env._viewer.renderer.layout
+    band = frame[max(r for r, _ in lay.origins) + lay.panel_shape[0] + 20:]  # below x labels
+    columns = {}
+    for key in ("rover", "rover_stuck", "goal", "rover_done", "outline"):
+        hit = (band == np.array(COLOURS[key], np.uint8)).all(axis=-1).any(axis=0)
+        columns[key] = np.flatnonzero(hit)
+    grey = (band == np.array(NO_DATA_RGB, np.uint8)).all(axis=-1).sum(axis=0)
+    columns["no data"] = np.flatnonzero(grey >= 3)  # a filled patch, not anti-aliasing
+    assert all(len(c) for c in columns.values()), {k: len(c) for k, c in columns.items()}
+    # rover done and goal reached share a colour: two marker groups, either side of the goal
+    done, goal = columns["rover_done"], columns["goal"]
+    assert done.min() < goal.min() and done.max() > goal.max()
+    assert (columns["rover"].min() < columns["rover_stuck"].min() < done.min()
+            < columns["no data"].min())
+    assert columns["outline"].max() > goal.max()  # the obstacle-boundary line's key
+
+
 def test_a_renderer_follows_a_new_episode_and_a_copy():
     env = scout_rover_v0.parallel_env(SMALL, render_mode="rgb_array")
     env.reset(seed=0)
@@ -207,17 +292,35 @@ def test_a_renderer_follows_a_new_episode_and_a_copy():
     assert not np.array_equal(fresh, first)
 
 
-def test_frames_do_not_depend_on_which_frames_were_rendered_before():
-    """Layers and trails are cached and updated incrementally: the frame after 20 steps
-    rendered at every step equals the one rendered once at the end."""
+def test_frames_do_not_depend_on_which_frames_were_rendered_before(monkeypatch):
+    """Layers and trails are cached and updated incrementally (the cells whose colour
+    changed, or a whole panel when most did; the boundaries that moved; new trail pixels):
+    a frame rendered at every step equals the one a fresh renderer draws once."""
+    calls = {"_write_panel": 0, "_repaint": 0}
+    for name in calls:
+        method = getattr(FrameRenderer, name)
+
+        def counted(self, *args, _method=method, _name=name):
+            calls[_name] += 1
+            return _method(self, *args)
+
+        monkeypatch.setattr(FrameRenderer, name, counted)
     env = scout_rover_v0.parallel_env(WHITE_SANDS, render_mode="rgb_array")
     env.reset(seed=2)
     every = FrameRenderer()
     rng = np.random.default_rng(0)
-    for _ in range(20):
+    boundaries = set()
+    for step in range(1, 41):
         env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        if step % 4 == 0:  # a soft footstep away from the scout: an obstacle grows there
+            xy = rng.uniform((2.0, 2.0), (8.0, 13.0), size=(1, 2))
+            env.core.mapper.add_measurements(xy, np.array([0.05]), np.array([0.9]))
+            env.core.belief.refresh()
         step_frame = every.render(env.core)
-    assert np.array_equal(step_frame, FrameRenderer().render(env.core))
+        boundaries.add(int(every._boundary[every.layout.panel_index("p_stuck", 0)].sum()))
+        assert np.array_equal(step_frame, FrameRenderer().render(env.core)), step
+    assert calls["_write_panel"] > 0 and calls["_repaint"] > calls["_write_panel"]
+    assert len(boundaries) > 2  # the obstacle boundary moved as the scout mapped
 
 
 # ---------------------------------------------------------------- modes, fps, warnings
@@ -253,6 +356,43 @@ def test_human_mode_without_a_display_warns_once_and_runs():
         while env.agents:
             env.step({a: np.zeros(2) for a in env.agents})
         assert env.render() is None
+    env.close()
+
+
+class _FakeWindow:
+    """A window that shows frames instantly on a fake clock (``human`` mode's pacing)."""
+
+    shown: list[float] = []
+    clock = [0.0]
+
+    def __init__(self, title: str) -> None:
+        self.kind = "fake"
+
+    def show(self, frame: np.ndarray, wait_s: float) -> None:
+        assert frame.dtype == np.uint8 and frame.ndim == 3
+        self.clock[0] += wait_s  # the window waits, then shows
+        self.shown.append(self.clock[0])
+
+    def close(self) -> None:
+        pass
+
+
+def test_human_mode_shows_frames_at_most_at_render_fps(monkeypatch):
+    monkeypatch.setattr(render, "_Window", _FakeWindow)
+    monkeypatch.setattr(render.time, "perf_counter", lambda: _FakeWindow.clock[0])
+    _FakeWindow.shown, _FakeWindow.clock[0] = [], 100.0
+    env = scout_rover_v0.parallel_env(SMALL, render_mode="human", max_cycles=12)
+    env.reset(seed=0)
+    fps = env.metadata["render_fps"]  # 2 frames per second of wall time (dt 0.5 s)
+    for _ in range(10):  # a fast loop: no time passes between steps
+        env.step({a: np.zeros(2) for a in env.agents})
+    gaps = np.diff(_FakeWindow.shown)
+    assert len(_FakeWindow.shown) == 10 and np.allclose(gaps, 1.0 / fps)
+    # A caller slower than render_fps is not held back further.
+    for _ in range(2):
+        _FakeWindow.clock[0] += 3.0
+        env.step({a: np.zeros(2) for a in env.agents})
+    assert _FakeWindow.shown[-1] - _FakeWindow.shown[-2] == pytest.approx(3.0)
     env.close()
 
 
