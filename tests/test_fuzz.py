@@ -702,7 +702,8 @@ def token_pool(i: Path) -> list[str]:
             "--out", "--map", "--help-me", "-x", "m.npz", "r.npz", "out.png", "s.csv",
             f"{i}/bad.npz", f"{i}/bad.csv", f"{i}/bad.yaml", f"{i}/log.csv", f"{i}/map.npz",
             f"{i}/hyp.npz", f"{i}/trace.csv", f"{i}/plugin.py", f"{i}/missing.npz", str(i),
-            "white_sands", "\u00e9", "9" * 400]
+            "white_sands", "\u00e9", "9" * 400, "--snapshots", "--noise-from-r2",
+            "--fit-hyperparameters", "--no-plots", "--no-progress", "--help"]
 
 
 #: Values the mutation must not give an option of a slow command: they are valid and only
