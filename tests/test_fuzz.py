@@ -720,6 +720,13 @@ def _is_number(text: str) -> bool:
     return True
 
 
+INPUT_NAMES = ("bad.csv", "bad.npz", "bad.yaml", "hyp.npz", "log.csv", "map.npz", "plugin.py",
+               "tiny.yaml", "trace.csv", "missing.npz")
+#: Options whose value a command reads (never writes).
+INPUT_OPTIONS = {"--trace", "--log", "--map", "--hypothesis", "--risk", "--config",
+                 "--from-log", "--import"}
+
+
 def value_like(old: str, i: Path):
     """A value of the kind of ``old``: a number for a number (mostly valid, small enough
     that no run gets long), an input file for a path, a name for a name."""
@@ -727,8 +734,8 @@ def value_like(old: str, i: Path):
         return st.one_of(st.sampled_from(["0", "-1", "nan", "inf", "1e-9", "-1e3", "1e-320"]),
                          st.floats(0.01, 50.0).map(lambda v: f"{v:.3g}"),
                          st.integers(0, 4).map(str))
-    if "/" in old:
-        return st.sampled_from([str(p) for p in sorted(i.iterdir())] + [f"{i}/missing.npz"])
+    if "/" in old:  # a fixed list: the folder may hold a case's outputs for a moment
+        return st.sampled_from([f"{i}/{name}" for name in INPUT_NAMES])
     return st.sampled_from(["naive", "grid", "potential_field", "naive,grid", "wheeled", "rhex",
                             "rhex_lab", "random", "boustrophedon", "m.npz", "o.csv", "out",
                             "white_sands", "x.mcap", "v.gif"])
@@ -805,7 +812,17 @@ def test_fuzz_command_line(cli_inputs, tmp_path_factory, monkeypatch, data):
     assert code in (0, 2), (argv, code, stderr)
     OUTCOMES[f"cli {argv[0] if argv else '-'}: exit {code}"] += 1
     assert not staged_files(cwd) and not staged_files(cli_inputs), argv
-    assert {p: p.read_bytes() for p in files_in(cli_inputs)} == inputs_before, argv
+    inputs_after = {p: p.read_bytes() for p in files_in(cli_inputs)}
+    # An output may be named into the inputs folder (--out .../hyp.npz): allowed, but never
+    # over a file the command reads, and put back for the next case.
+    read = {Path(b) for a, b in zip(argv, argv[1:]) if a in INPUT_OPTIONS}
+    for p in read:
+        assert inputs_after.get(p) == inputs_before.get(p), (argv, p)
+    for p in set(inputs_after) - set(inputs_before):
+        p.unlink()
+    for p, blob in inputs_before.items():
+        if inputs_after.get(p) != blob:
+            p.write_bytes(blob)
     if code == 2:
         lines = [line for line in stderr.splitlines() if line.strip()]
         # tqdm progress lines on stderr end in \r; the error is the last line.
@@ -815,6 +832,7 @@ def test_fuzz_command_line(cli_inputs, tmp_path_factory, monkeypatch, data):
         what = lines[-1].split(": error: ", 1)[1]
         CLI_ERRORS[re.sub(r"/\S+/", ".../", what)[:70]] += 1
         left = {p for p in files_in(cwd) if p.name != "runs.csv"}
+        left |= set(inputs_after) - set(inputs_before)
         assert not left, (argv, sorted(map(str, left)))
     else:
         check_outputs(cwd)
