@@ -811,3 +811,20 @@ def test_team_and_batch_sizes_are_refused_before_they_are_built(monkeypatch):
     with pytest.raises(TooLargeError, match="4 sub-envs"):
         ScoutCoverageVectorEnv(4)
     ScoutCoverageVectorEnv(3).close()
+
+
+def test_refitting_after_every_footstep_waits_for_two():
+    """``map.fit_every: 1`` asked for a kernel fit after the first footstep and the step
+    raised "fitting hyperparameters needs at least 2 measurements" (found by
+    tests/test_fuzz.py)."""
+    from lsrc_env import scout_rover_v0
+
+    env = scout_rover_v0.parallel_env(overrides={"map": {"resolution_m": 0.5, "fit_every": 1},
+                                                 "rovers": []})
+    env.reset(seed=1)
+    fits = []
+    while env.core.mapper.n_measurements < 3:
+        env.step({"scout_0": np.array([0.6, 0.4], np.float32)})
+        fits.append((env.core.mapper.n_measurements,
+                     env.core.mapper.hyperparameter_fit is not None))
+    assert fits[-1][1] and all(fitted == (n >= 2) for n, fitted in fits), fits

@@ -514,7 +514,9 @@ class ScoutRoverCore:
             mapper.add_measurements(np.array(believed), np.array(steps.alpha_ncm3),
                                     np.array(steps.r2))
         every = self.cfg.map.fit_every
-        if every and mapper.n_measurements // every > before // every:
+        # A fit needs two footsteps (fit_every: 1 is due at the first).
+        if (every and mapper.n_measurements >= 2
+                and mapper.n_measurements // every > before // every):
             # Deterministic: one start from the current values, a seeded subset above the
             # fit's size limit.
             mapper.fit_hyperparameters(n_restarts=0, rng=np.random.default_rng(0),
