@@ -115,6 +115,11 @@ Pos = Annotated[float, Field(gt=0.0)]
 # the environment models, and refused at load with the key's name.
 #: A length (GP or random-field length scale) [m]: a millimetre to a kilometre.
 LengthScale = Annotated[float, Field(ge=1e-3, le=1e3)]
+#: A weight of a reward or science term: 0 to 1e6 (the terms are of order 1; two weights of
+#: 1e308 multiplied overflow to inf, and inf - inf gives a NaN reward).
+Weight = Annotated[float, Field(ge=0.0, le=1e6)]
+#: At most this many scouts and this many rovers.
+MAX_TEAM = 8
 #: The immobilisation detector's window holds at most this many steps (stuck_window_s / dt_s).
 MAX_WINDOW_STEPS = 10_000_000
 #: The most env steps an episode may have (``limits.max_cycles``): years of simulated time
@@ -240,30 +245,31 @@ class ScienceConfig(_Strict):
 
     n_targets: Annotated[int, Field(ge=1, le=20)] = 2
     min_spacing_m: Pos = 3.0
-    w_discrepancy: NonNeg = 1.0
-    w_fitness: NonNeg = 1.0
-    w_information: NonNeg = 0.2
+    w_discrepancy: Weight = 1.0
+    w_fitness: Weight = 1.0
+    w_information: Weight = 0.2
     goal_tolerance_m: Pos = 0.5
     clearance_m: NonNeg = 1.0
-    targets_xy: list[XY] | None = None
+    # At least one: an empty list would give the rovers nothing to do (None: generated).
+    targets_xy: Annotated[list[XY], Field(min_length=1)] | None = None
 
 
 class ScoutRewardConfig(_Strict):
     """Scout reward = w_info * (uncertainty removed, weighted toward rover routes) - effort."""
 
-    w_info: NonNeg = 1.0
-    w_route: NonNeg = 2.0
-    w_effort: NonNeg = 0.01
-    w_out_of_bounds: NonNeg = 0.1
+    w_info: Weight = 1.0
+    w_route: Weight = 2.0
+    w_effort: Weight = 0.01
+    w_out_of_bounds: Weight = 0.1
 
 
 class RoverRewardConfig(_Strict):
     """Rover reward = progress + science - risk - immobilisation."""
 
-    w_progress: NonNeg = 1.0
-    w_science: NonNeg = 10.0
-    w_risk: NonNeg = 0.1
-    w_stuck: NonNeg = 10.0
+    w_progress: Weight = 1.0
+    w_science: Weight = 10.0
+    w_risk: Weight = 0.1
+    w_stuck: Weight = 10.0
 
 
 class RewardConfig(_Strict):
@@ -367,6 +373,17 @@ def _field_resolution_m(scenario: ScenarioConfig) -> float:
     return scenario.resolution_m or SCENARIOS[scenario.name].default_resolution_m
 
 
+def episode_bytes(cfg: EnvConfig) -> float:
+    """The memory estimate of one episode of ``cfg`` [bytes]: its true field and its map
+    grid (the per-cell margins above the measured peaks), for a batch of many episodes
+    (``lsrc_env.vector``) to check before it builds them."""
+    width, height = _field_size_m(cfg.scenario)
+    res = _field_resolution_m(cfg.scenario)
+    field = (width / res) * (height / res) * _FIELD_CELL_BYTES
+    grid = max(width / cfg.map.resolution_m, 1.0) * max(height / cfg.map.resolution_m, 1.0)
+    return field + grid * _MAP_CELL_BYTES
+
+
 def _check_field_memory(scenario: ScenarioConfig) -> None:
     """Refuse a true field (and, for the procedural generator, its FFT tori) that would not
     fit in the memory limit, before anything is built."""
@@ -406,8 +423,10 @@ class EnvConfig(_Strict):
 
     scenario: ScenarioConfig = ScenarioConfig()
     map: MapConfig = MapConfig()
-    scouts: Annotated[list[ScoutConfig], Field(min_length=0, max_length=8)] = [ScoutConfig()]
-    rovers: Annotated[list[RoverConfig], Field(min_length=0, max_length=8)] = [RoverConfig()]
+    scouts: Annotated[list[ScoutConfig], Field(min_length=0, max_length=MAX_TEAM)] = [
+        ScoutConfig()]
+    rovers: Annotated[list[RoverConfig], Field(min_length=0, max_length=MAX_TEAM)] = [
+        RoverConfig()]
     risk: RiskConfig = RiskConfig()
     science: ScienceConfig = ScienceConfig()
     rewards: RewardConfig = RewardConfig()
@@ -694,8 +713,9 @@ def resolve_config(config: EnvConfig | dict | str | os.PathLike | None,
     return merge_overrides(cfg, overrides) if overrides else cfg
 
 
-def _count(name: str, value) -> int:
-    """``value`` as an int >= 0 (an int-like, not a float or a bool), naming ``name``."""
+def _count(name: str, value, most: int | None = None) -> int:
+    """``value`` as an int >= 0 (an int-like, not a float or a bool) and at most ``most``,
+    naming ``name`` (checked before a list of that many is made)."""
     try:
         if isinstance(value, bool):
             raise TypeError
@@ -705,6 +725,8 @@ def _count(name: str, value) -> int:
                         f"{_short_repr(value)}") from None
     if value < 0:
         raise ValueError(f"{name} must be >= 0, got {value}")
+    if most is not None and value > most:
+        raise ValueError(f"{name} must be at most {most}, got {_short_repr(value)}")
     return value
 
 
@@ -731,7 +753,8 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
 
     Raises:
         TypeError: a count that is not an int (``max_cycles=1.5``, ``n_rovers=True``).
-        ValueError: a negative count, or a size for a scenario that cannot be resized.
+        ValueError: a negative count, more than MAX_TEAM scouts or rovers, or a size for a
+            scenario that cannot be resized.
     """
     ov: dict = {}
     if route_aware is not None:  # validated by the config: a bool
@@ -739,12 +762,12 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
     if max_cycles is not None:
         ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles)}
     if n_scouts is not None:
-        n = _count("n_scouts", n_scouts)
+        n = _count("n_scouts", n_scouts, MAX_TEAM)
         first = (cfg.scouts[0] if cfg.scouts else ScoutConfig()).model_dump()
         ov["scouts"] = [first if i == 0 else {**first, "start_xy": None} for i in range(n)]
     rovers = None
     if n_rovers is not None:
-        n = _count("n_rovers", n_rovers)
+        n = _count("n_rovers", n_rovers, MAX_TEAM)
         first = (cfg.rovers[0] if cfg.rovers else RoverConfig()).model_dump()
         rovers = [first if i == 0 else {**first, "start_xy": None} for i in range(n)]
     if rover is not None or payload_kg is not None:

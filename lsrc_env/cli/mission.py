@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lsrc_env.cli._args import integer_at_least
 from lsrc_env.mission import MODES, format_comparison, format_table, format_team, run_mission
 
 
@@ -13,7 +14,8 @@ def add_parser(sub) -> None:
     p.add_argument("--config", default="white_sands",
                    help="a config file or a shipped config's name (default white_sands; "
                         "team: two scouts and two rovers sharing the targets and the payload)")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--seed", type=integer_at_least("--seed", 0), default=0,
+                   help="episode seed (default 0)")
     p.add_argument("--out", default="out/mission", help="output folder (default out/mission)")
     p.add_argument("--mode", choices=MODES, default="scout-first",
                    help="scout-first: the scout maps, then the rover drives (the paper's "
