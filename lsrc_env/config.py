@@ -713,9 +713,9 @@ def resolve_config(config: EnvConfig | dict | str | os.PathLike | None,
     return merge_overrides(cfg, overrides) if overrides else cfg
 
 
-def _count(name: str, value, most: int | None = None) -> int:
-    """``value`` as an int >= 0 (an int-like, not a float or a bool) and at most ``most``,
-    naming ``name`` (checked before a list of that many is made)."""
+def _count(name: str, value, most: int | None = None, least: int = 0) -> int:
+    """``value`` as an int >= ``least`` (an int-like, not a float or a bool) and at most
+    ``most``, naming ``name`` (checked before a list of that many is made)."""
     try:
         if isinstance(value, bool):
             raise TypeError
@@ -723,8 +723,8 @@ def _count(name: str, value, most: int | None = None) -> int:
     except TypeError:
         raise TypeError(f"{name} must be an int, got {type(value).__name__} "
                         f"{_short_repr(value)}") from None
-    if value < 0:
-        raise ValueError(f"{name} must be >= 0, got {value}")
+    if value < least:
+        raise ValueError(f"{name} must be >= {least}, got {_short_repr(value)}")
     if most is not None and value > most:
         raise ValueError(f"{name} must be at most {most}, got {_short_repr(value)}")
     return value
@@ -760,7 +760,7 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
     if route_aware is not None:  # validated by the config: a bool
         ov["observation"] = {"route_aware": route_aware}
     if max_cycles is not None:
-        ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles)}
+        ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles, least=1)}
     if n_scouts is not None:
         n = _count("n_scouts", n_scouts, MAX_TEAM)
         first = (cfg.scouts[0] if cfg.scouts else ScoutConfig()).model_dump()

@@ -587,6 +587,9 @@ def test_flat_keywords_change_the_common_things_and_are_validated():
     for kw, err, match in ((dict(max_cycles=1.5), TypeError, "max_cycles must be an int"),
                            (dict(n_rovers=True), TypeError, "n_rovers must be an int"),
                            (dict(n_scouts=-1), ValueError, "n_scouts must be >= 0"),
+                           # one bound, in the keyword's own words (was ">= 0", then ">= 1")
+                           (dict(max_cycles=-1), ValueError, "max_cycles must be >= 1, got -1"),
+                           (dict(max_cycles=0), ValueError, "max_cycles must be >= 1, got 0"),
                            (dict(rover="tank"), ConfigError, "unknown rover type 'tank'"),
                            (dict(payload_kg=float("inf")), ConfigError, "payload_kg"),
                            (dict(width_m=5.0), ValueError, "procedural scenario only")):
