@@ -85,11 +85,15 @@ class ClosedLoopRover:
         replan_risk_change_m: the ∫P(stuck) ds change along the rest of the route that makes
             it re-plan [m].
         replan_period_s: re-plan at least this often while the scouts map [s].
+        publish: called with every new plan's path ((m, 2) metres, or None for a plan of
+            fewer than 2 points), e.g. ``lambda xy: core.set_plan(rover, xy)`` so that the
+            route-aware scouts see the plan the rover follows; None: plans stay private.
     """
 
     def __init__(self, planner, goals_xy, nominal_speed_mps: float, max_step_m: float,
                  std_threshold_ncm3: float, lookahead_m: float = 1.0,
-                 replan_risk_change_m: float = 0.25, replan_period_s: float = 30.0) -> None:
+                 replan_risk_change_m: float = 0.25, replan_period_s: float = 30.0,
+                 publish=None) -> None:
         for name, v in (("std_threshold_ncm3", std_threshold_ncm3), ("lookahead_m",
                         lookahead_m), ("replan_period_s", replan_period_s),
                         ("max_step_m", max_step_m)):
@@ -105,6 +109,7 @@ class ClosedLoopRover:
         self.lookahead_m = float(lookahead_m)
         self.replan_risk_change_m = float(replan_risk_change_m)
         self.replan_period_s = float(replan_period_s)
+        self.publish = publish
         self.log: list[StepRecord] = []
         self.replans = 0  # plans after the first
         self.detours = 0
@@ -132,6 +137,9 @@ class ClosedLoopRover:
         self._t_plan = t_s
         if len(f.plans) > 1:
             self.replans += 1
+        if self.publish is not None:
+            xy = f.path.xy
+            self.publish(xy if len(xy) >= 2 else None)
 
     def _unknown(self, maps, pos: np.ndarray, cmd: np.ndarray) -> tuple[bool, float]:
         """Whether unknown ground lies ahead, and the largest std there."""
@@ -285,7 +293,8 @@ def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, setting
                             * math.sqrt(cfg.map.signal_var),
                             lookahead_m=cl.lookahead_m,
                             replan_risk_change_m=cl.replan_risk_change_m,
-                            replan_period_s=cl.replan_period_s)
+                            replan_period_s=cl.replan_period_s,
+                            publish=lambda xy: core.set_plan(rover, xy))
     names = core.scout_names
     obs = {a: core.observe(a) for a in env.agents}
     bar = tqdm(total=cfg.limits.max_cycles, desc=f"closed loop ({planner})", unit="step",
@@ -301,6 +310,8 @@ def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, setting
         obs, _, _, _, infos = env.step(acts)
         agent.record_arrival(core.rover_state(rover).pos_m)
         agent.notify_goal_reached(infos[rover]["goals_reached"])
+        if core.rover_state(rover).done:
+            core.set_plan(rover, None)  # a done rover has no route
         bar.update(1)
     bar.close()
     r = core.rover_state(rover)

@@ -129,3 +129,44 @@ def test_cli_names_the_modes(capsys):
 
     assert lsrc(["mission", "--mode", "loop", "--out", "o"]) == 2
     assert "invalid choice: 'loop'" in capsys.readouterr().err
+
+
+def test_every_closed_loop_plan_is_the_route_the_env_shows():
+    """Each (re-)plan reaches ``core.set_plan``: the env's route (what the route-aware scouts
+    see) is the rest of that plan, not the straight start->goal line, which it leaves by
+    more than 0.5 m on a detour; a plan of fewer than 2 points and the done rover clear it."""
+    from lsrc_env.env.routes import current_routes
+    from lsrc_env.geometry import polyline_distance
+
+    env_cfg, mission = load_mission("white_sands")
+    _, rover, targets, _ = scouted_episode(env_cfg, 0, progress=False, mission=mission)
+    env = ScoutRoverParallelEnv(config=env_cfg)
+    env.reset(seed=0)
+    core = env.core
+    set_plan, seen = core.set_plan, []
+
+    def spy(name, xy):
+        set_plan(name, xy)
+        r = core.rover_state(name)
+        straight = np.vstack([r.pos_m, r.goals_xy[r.goal_idx:]])
+        seen.append((None if xy is None else np.array(xy), current_routes(core.episode),
+                     straight, r.done))
+
+    core.set_plan = spy
+    res, agent = closed_loop_run(env, rover, "grid", targets, mission.closed_loop,
+                                 scout_strips(core, mission))
+    assert res.replans >= 1
+    published = [s for s in seen if not s[3]]  # before the rover was done
+    assert len(published) == len(agent.plans)
+    detour = 0.0
+    for (xy, routes, straight, _), plan in zip(published, agent.plans):
+        if len(plan.xy) < 2:
+            assert xy is None and np.allclose(routes[0], straight)  # no plan: the line
+            continue
+        assert xy is not None and np.array_equal(xy, plan.xy)
+        (route,) = routes
+        assert np.array_equal(route, plan.xy[-len(route):])  # the rest of the plan
+        detour = max(detour, float(polyline_distance(route, straight).max()))
+    # Measured 2026-12-23: the grid plans leave the straight line by up to 1.8 m.
+    assert detour > 0.5
+    assert seen[-1][3] and seen[-1][0] is None and current_routes(core.episode) == []
