@@ -4,7 +4,11 @@ In the paper's workflow (``scout-first``, :func:`lsrc_env.mission.run_mission`) 
 maps the whole region, then the rover plans once and drives. In closed loop the scouts and
 the rover move in the same env at the same time, from the first step:
 
-- the scouts walk their boustrophedon strips (:func:`lsrc_env.mission.scout_strips`);
+- the scouts walk their boustrophedon strips (:func:`lsrc_env.mission.scout_strips`), or,
+  route-led (:class:`RouteLedScout`, ``--scout greedy_ig``), pick greedy information-gain
+  targets weighted by the rovers' current plans;
+- every plan a rover makes is published with ``core.set_plan``, so the route-aware
+  observations and the route-led scouts see the plan it follows, and cleared when it is done;
 - the rover (:class:`ClosedLoopRover`) plans on the live ESTIMATED maps and re-plans when
   the estimated ∫P(stuck) ds along the rest of its route has changed by more than
   ``replan_risk_change_m`` since its last plan, or every ``replan_period_s`` while the
@@ -26,10 +30,65 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from lsrc_env.baselines.greedy_ig import GreedyIGScout
 from lsrc_env.baselines.planned_rover import PlannedRover, planning_maps
+from lsrc_env.env.routes import current_routes
 from lsrc_env.planning.base import PlanningMaps
 
-__all__ = ["ClosedLoopResult", "ClosedLoopRover", "closed_loop_run"]
+__all__ = ["SCOUTS", "ClosedLoopResult", "ClosedLoopRover", "RouteLedScout",
+           "closed_loop_run"]
+
+#: The closed-loop scouts (``lsrc mission --scout``).
+SCOUTS = ("boustrophedon", "greedy_ig")
+
+
+def thin_polyline(xy: np.ndarray, spacing_m: float) -> np.ndarray:
+    """The vertices of ``xy`` (k, 2) kept when at least ``spacing_m`` from the last kept one,
+    and always the first and the last."""
+    keep = [0]
+    for j in range(1, len(xy) - 1):
+        if math.dist(xy[j], xy[keep[-1]]) >= spacing_m:
+            keep.append(j)
+    if len(xy) > 1:
+        keep.append(len(xy) - 1)
+    return xy[keep]
+
+
+class RouteLedScout:
+    """The greedy information-gain scout (:class:`~lsrc_env.baselines.greedy_ig.GreedyIGScout`)
+    weighted by the rovers' current routes, re-read at every pick of a target: the plans the
+    closed-loop rovers publish (:meth:`ScoutRoverCore.set_plan`), from each rover on, or its
+    straight line to its goals before it has a plan (:func:`lsrc_env.env.routes.current_routes`).
+
+    It reads the estimated maps, its position, the rovers' positions and plans and the map
+    model's hyperparameters (config); never the true field. It walks until its budget is
+    spent, and is ``finished`` once no rover has a route left (every rover done).
+
+    Args:
+        core: the env's :class:`~lsrc_env.env.core.ScoutRoverCore`. scout: the scout's index.
+    """
+
+    def __init__(self, core, scout: int) -> None:
+        cfg = core.cfg
+        self._core = core
+        self._spacing_m = 0.5 * cfg.map.resolution_m
+        self.agent = GreedyIGScout([], cfg.map.length_scale_m, cfg.map.noise_var,
+                                   w_route=cfg.rewards.scout.w_route,
+                                   max_step_m=core.gaits[scout].speed_mps * cfg.limits.dt_s,
+                                   routes_fn=self.routes)
+
+    def routes(self) -> list[np.ndarray]:
+        """The current routes, each thinned to vertices at least half a map cell apart
+        (the weights' distances change by less than that; a planner's path has a vertex
+        every few centimetres)."""
+        return [thin_polyline(r, self._spacing_m) for r in current_routes(self._core.episode)]
+
+    @property
+    def finished(self) -> bool:
+        return not self.routes()
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        return self.agent.act(obs, maps)
 
 
 def route_risk_m(maps: PlanningMaps, xy: np.ndarray) -> np.ndarray:
@@ -249,10 +308,11 @@ class ClosedLoopResult:
     path_length_m: float
     max_slip: float
     footsteps: int = 0
+    scout: str = "boustrophedon"
 
 
 def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, settings,
-                    scouts: list, progress: bool = False
+                    scouts: list, progress: bool = False, scout: str = "boustrophedon"
                     ) -> tuple[ClosedLoopResult, ClosedLoopRover]:
     """Run one closed-loop mission in a freshly reset ``env`` (a ScoutRoverParallelEnv).
 
@@ -265,63 +325,91 @@ def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, setting
         goals_xy: (k, 2) goals in visiting order [m].
         settings: a :class:`~lsrc_env.mission.ClosedLoopConfig`.
         scouts: one walking agent per scout (``act(obs, maps)``, ``finished``), e.g.
-            :func:`lsrc_env.mission.scout_strips`.
+            :func:`lsrc_env.mission.scout_strips` or :class:`RouteLedScout`.
         progress: show a progress bar.
+        scout: the scouts' kind, recorded in the result (one of :data:`SCOUTS`).
 
     Raises:
         ValueError: unknown rover, a scout list of the wrong length, or ``env`` not at the
             start of an episode.
     """
+    results, agents = closed_loop_team_run(env, planner, {rover: goals_xy}, settings, scouts,
+                                           progress=progress, scout=scout)
+    return results[rover], agents[rover]
+
+
+def closed_loop_team_run(env, planner: str, goals: dict, settings, scouts: list,
+                         progress: bool = False, scout: str = "boustrophedon"
+                         ) -> tuple[dict[str, ClosedLoopResult], dict[str, ClosedLoopRover]]:
+    """Closed loop for several rovers: every rover of ``goals`` ({name: (k, 2) goals in
+    visiting order [m]}) is a :class:`ClosedLoopRover` (each publishing its plans), all
+    drive at the same time while the scouts walk, until each is done or the episode ends.
+    The other configured rovers stand still. Arguments and errors as
+    :func:`closed_loop_run` (also: an empty ``goals``); returns the per-rover results and
+    agents."""
     from tqdm.auto import tqdm
 
     core = env.core
     if len(scouts) != len(core.scout_names):
         raise ValueError(f"scouts must hold one agent per scout ({len(core.scout_names)}), "
                          f"got {len(scouts)}")
-    if rover not in core.rover_names:
-        raise ValueError(f"unknown rover {rover!r}; rovers are {core.rover_names}")
+    if not goals:
+        raise ValueError("goals must name at least one rover")
+    for rover in goals:
+        if rover not in core.rover_names:
+            raise ValueError(f"unknown rover {rover!r}; rovers are {core.rover_names}")
+    if scout not in SCOUTS:
+        raise ValueError(f"scout must be one of {', '.join(SCOUTS)}, got {scout!r}")
     if core.cycle != 0 or not env.agents:
         raise ValueError(f"closed_loop_run needs a freshly reset env (cycle {core.cycle})")
     cfg, cl = core.cfg, settings
-    core.set_goals(rover, goals_xy)
-    i = core.rover_names.index(rover)
-    model = core.rover_models[i]
     dt = cfg.limits.dt_s
-    agent = ClosedLoopRover(planner, goals_xy, model.nominal_speed_mps,
-                            max_step_m=model.nominal_speed_mps * dt,
-                            std_threshold_ncm3=cl.unknown_std_fraction
-                            * math.sqrt(cfg.map.signal_var),
-                            lookahead_m=cl.lookahead_m,
-                            replan_risk_change_m=cl.replan_risk_change_m,
-                            replan_period_s=cl.replan_period_s,
-                            publish=lambda xy: core.set_plan(rover, xy))
+    agents: dict[str, ClosedLoopRover] = {}
+    for rover, goals_xy in goals.items():
+        core.set_goals(rover, goals_xy)
+        model = core.rover_models[core.rover_names.index(rover)]
+        agents[rover] = ClosedLoopRover(
+            planner, goals_xy, model.nominal_speed_mps, max_step_m=model.nominal_speed_mps * dt,
+            std_threshold_ncm3=cl.unknown_std_fraction * math.sqrt(cfg.map.signal_var),
+            lookahead_m=cl.lookahead_m, replan_risk_change_m=cl.replan_risk_change_m,
+            replan_period_s=cl.replan_period_s,
+            publish=lambda xy, rover=rover: core.set_plan(rover, xy))
     names = core.scout_names
     obs = {a: core.observe(a) for a in env.agents}
     bar = tqdm(total=cfg.limits.max_cycles, desc=f"closed loop ({planner})", unit="step",
                disable=not progress, leave=False)
-    while rover in env.agents:
+    while any(rover in env.agents for rover in agents):
         acts = {a: np.zeros(2, dtype=np.float32) for a in env.agents}
         mapping = False
         for name, s in zip(names, scouts):
             if name in env.agents and not s.finished:
                 acts[name] = s.act(obs[name], core.estimated_maps(name))
                 mapping = True
-        acts[rover] = agent.act(obs[rover], core.estimated_maps(rover), core.t_s, mapping)
+        driving = [r for r in agents if r in env.agents]
+        for rover in driving:
+            acts[rover] = agents[rover].act(obs[rover], core.estimated_maps(rover), core.t_s,
+                                            mapping)
         obs, _, _, _, infos = env.step(acts)
-        agent.record_arrival(core.rover_state(rover).pos_m)
-        agent.notify_goal_reached(infos[rover]["goals_reached"])
-        if core.rover_state(rover).done:
-            core.set_plan(rover, None)  # a done rover has no route
+        for rover in driving:
+            agent = agents[rover]
+            agent.record_arrival(core.rover_state(rover).pos_m)
+            agent.notify_goal_reached(infos[rover]["goals_reached"])
+            if core.rover_state(rover).done:
+                core.set_plan(rover, None)  # a done rover has no route
         bar.update(1)
     bar.close()
-    r = core.rover_state(rover)
-    end = r.goal_times_s[-1] if (r.done and not r.stuck) else core.t_s
-    held = sum(rec.held for rec in agent.log) * dt
-    return ClosedLoopResult(
-        planner=agent.name, rover=model.name, goals_reached=r.goals_reached,
-        goals_total=len(r.goals_xy), stuck=r.stuck, mission_time_s=float(end),
-        scout_distance_m=float(sum(s.walked_m for s in core.scouts)), replans=agent.replans,
-        detours=agent.detours, held_s=float(held),
-        blind_s=float(sum(rec.blind for rec in agent.log) * dt),
-        path_length_m=float(r.path_length_m),
-        max_slip=float(r.max_slip), footsteps=core.mapper.n_measurements), agent
+    walked = float(sum(s.walked_m for s in core.scouts))
+    results = {}
+    for rover, agent in agents.items():
+        r = core.rover_state(rover)
+        model = core.rover_models[core.rover_names.index(rover)]
+        end = r.goal_times_s[-1] if (r.done and not r.stuck) else core.t_s
+        results[rover] = ClosedLoopResult(
+            planner=agent.name, rover=model.name, goals_reached=r.goals_reached,
+            goals_total=len(r.goals_xy), stuck=r.stuck, mission_time_s=float(end),
+            scout_distance_m=walked, replans=agent.replans, detours=agent.detours,
+            held_s=float(sum(rec.held for rec in agent.log) * dt),
+            blind_s=float(sum(rec.blind for rec in agent.log) * dt),
+            path_length_m=float(r.path_length_m), max_slip=float(r.max_slip),
+            footsteps=core.mapper.n_measurements, scout=scout)
+    return results, agents

@@ -468,7 +468,8 @@ MODES = ("scout-first", "closed-loop", "both")
 def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
                 out_dir: str | Path | None = "out/mission", progress: bool = True,
                 figures: bool = True, mission: MissionConfig | dict | None = None,
-                snapshots: bool = False, mode: str = "scout-first") -> dict:
+                snapshots: bool = False, mode: str = "scout-first",
+                scout: str = "boustrophedon") -> dict:
     """Run the whole mission; see the module docstring.
 
     Args:
@@ -485,7 +486,12 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
             the same time, :mod:`lsrc_env.closed_loop`) or ``both`` (from the same seed).
             Closed loop drives to the targets the scout-first scouting chose, so that both
             modes do the same task. A config with a ``mission.team`` section runs the team
-            mission (:func:`run_team_mission`, scout-first only).
+            mission (:func:`run_team_mission`).
+        scout: the closed-loop scouts' walk (:data:`lsrc_env.closed_loop.SCOUTS`):
+            ``boustrophedon`` (their strips, :func:`scout_strips`, default) or ``greedy_ig``
+            (greedy information gain along the rovers' current plans,
+            :class:`~lsrc_env.closed_loop.RouteLedScout`); scout-first always walks the
+            boustrophedon.
 
     Returns:
         ``{"results": [RunResult...], "targets_xy": (k, 2), "seed", "env": scouted snapshot,
@@ -495,10 +501,18 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
         mission also has ``"team"`` (:func:`run_team_mission`).
 
     Raises:
-        ValueError: an unknown mode, or closed loop asked of a team mission.
+        ValueError: an unknown mode or scout, or a route-led scout without closed loop.
     """
+    from lsrc_env.closed_loop import SCOUTS
+
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if scout not in SCOUTS:
+        raise ValueError(f"scout must be one of {', '.join(SCOUTS)}, got {scout!r}")
+    if scout != "boustrophedon" and mode == "scout-first":
+        raise MissionError(f"scout {scout} walks along the rovers' plans while they drive: "
+                           f"it needs --mode closed-loop or both (scout-first scouts walk "
+                           f"the boustrophedon)")
     t_start = time.perf_counter()
     env_cfg, mission = load_mission(config, mission)
     if mission.team is not None:
@@ -508,7 +522,7 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
         out = run_team_mission(env_cfg, seed, mission, progress=progress)
         figures = False  # the mission figures draw one rover
     else:
-        out = _single_mission(env_cfg, seed, mission, progress, mode)
+        out = _single_mission(env_cfg, seed, mission, progress, mode, scout)
     out["wall_time_s"] = time.perf_counter() - t_start
     if out_dir is not None:
         inputs = (find_config(config),) if isinstance(config, str | os.PathLike) else ()
@@ -517,8 +531,20 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
     return out
 
 
+def closed_loop_scouts(core, mission: MissionConfig, scout: str) -> list:
+    """The closed-loop scouts of kind ``scout``: :func:`scout_strips` (``boustrophedon``) or
+    one :class:`~lsrc_env.closed_loop.RouteLedScout` per scout (``greedy_ig``)."""
+    from lsrc_env.closed_loop import RouteLedScout
+
+    if scout == "boustrophedon":
+        return scout_strips(core, mission)
+    if scout == "greedy_ig":
+        return [RouteLedScout(core, i) for i in range(len(core.scout_names))]
+    raise ValueError(f"scout must be boustrophedon or greedy_ig, got {scout!r}")
+
+
 def _single_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig, progress: bool,
-                    mode: str) -> dict:
+                    mode: str, scout: str = "boustrophedon") -> dict:
     snapshot, rover, targets, time_limit = scouted_episode(env_cfg, seed, progress=progress,
                                                            mission=mission)
     results, runs, agents = [], {}, {}
@@ -538,28 +564,30 @@ def _single_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig, progr
             env = ScoutRoverParallelEnv(config=env_cfg)
             env.reset(seed=seed)
             res, agent = closed_loop_run(env, rover, planner, targets, mission.closed_loop,
-                                         scout_strips(env.core, mission), progress=progress)
+                                         closed_loop_scouts(env.core, mission, scout),
+                                         progress=progress, scout=scout)
             closed.append(res)
             closed_agents[planner] = agent
     out = {"results": results, "targets_xy": targets, "seed": seed, "env": snapshot,
            "rover": rover, "mission": mission, "runs": runs, "agents": agents, "mode": mode,
-           "closed_loop": closed, "closed_loop_agents": closed_agents}
+           "closed_loop": closed, "closed_loop_agents": closed_agents, "scout": scout}
     out["comparison"] = comparison_rows(out)
     return out
 
 
 def comparison_rows(out: dict) -> list[dict]:
-    """One row per mode and planner: goals reached and total, immobilised, mission time [s]
-    (scout-first: the scouting time plus the drive time), scout distance [m], replans."""
+    """One row per mode and planner: the scouts' kind, goals reached and total, immobilised,
+    mission time [s] (scout-first: the scouting time plus the drive time), scout distance
+    [m], replans."""
     core = out["env"].core
     scouting_s = float(core.t_s)
     walked = float(sum(s.walked_m for s in core.scouts))
-    rows = [{"mode": "scout-first", "planner": r.planner, "rover": r.rover,
-             "goals_reached": r.goals_reached, "goals_total": r.goals_total,
+    rows = [{"mode": "scout-first", "scout": "boustrophedon", "planner": r.planner,
+             "rover": r.rover, "goals_reached": r.goals_reached, "goals_total": r.goals_total,
              "immobilised": r.stuck, "mission_time_s": scouting_s + r.time_s,
              "scout_distance_m": walked, "replans": 0} for r in out["results"]]
-    rows += [{"mode": "closed-loop", "planner": r.planner, "rover": r.rover,
-              "goals_reached": r.goals_reached, "goals_total": r.goals_total,
+    rows += [{"mode": "closed-loop", "scout": r.scout, "planner": r.planner,
+              "rover": r.rover, "goals_reached": r.goals_reached, "goals_total": r.goals_total,
               "immobilised": r.stuck, "mission_time_s": r.mission_time_s,
               "scout_distance_m": r.scout_distance_m, "replans": r.replans}
              for r in out.get("closed_loop", [])]
@@ -568,9 +596,10 @@ def comparison_rows(out: dict) -> list[dict]:
 
 def format_comparison(rows: list[dict]) -> str:
     """The mode comparison as an aligned text table."""
-    head = ["mode", "planner", "rover", "goals", "immobilised", "mission_s", "scout_m",
-            "replans"]
-    cells = [[r["mode"], r["planner"], r["rover"], f"{r['goals_reached']}/{r['goals_total']}",
+    head = ["mode", "scout", "planner", "rover", "goals", "immobilised", "mission_s",
+            "scout_m", "replans"]
+    cells = [[r["mode"], r["scout"], r["planner"], r["rover"],
+              f"{r['goals_reached']}/{r['goals_total']}",
               "yes" if r["immobilised"] else "no", f"{r['mission_time_s']:.1f}",
               f"{r['scout_distance_m']:.1f}", str(r["replans"])] for r in rows]
     return _align(head, cells)
@@ -778,7 +807,7 @@ def results_record(out: dict) -> dict:
               "mission": mission.model_dump(mode="json", exclude=skip),
               "runs": [asdict(r) for r in out["results"]]}
     if out.get("mode", "scout-first") != "scout-first":
-        record |= {"mode": out["mode"],
+        record |= {"mode": out["mode"], "scout": out.get("scout", "boustrophedon"),
                    "closed_loop": [asdict(r) for r in out["closed_loop"]],
                    "comparison": out["comparison"]}
     if "team" in out:

@@ -170,3 +170,48 @@ def test_every_closed_loop_plan_is_the_route_the_env_shows():
     # Measured 2026-12-23: the grid plans leave the straight line by up to 1.8 m.
     assert detour > 0.5
     assert seen[-1][3] and seen[-1][0] is None and current_routes(core.episode) == []
+
+
+def _plan_distances(kind: str):
+    """White Sands seed 0, grid rover in closed loop with ``kind`` scouts: each footstep's
+    distance to the nearest of the rover's plans (until the mission ended), and the result."""
+    from lsrc_env.geometry import polyline_distance
+    from lsrc_env.mission import closed_loop_scouts
+
+    env_cfg, mission = load_mission("white_sands")
+    _, rover, targets, _ = scouted_episode(env_cfg, 0, progress=False, mission=mission)
+    env = ScoutRoverParallelEnv(config=env_cfg)
+    env.reset(seed=0)
+    res, agent = closed_loop_run(env, rover, "grid", targets, mission.closed_loop,
+                                 closed_loop_scouts(env.core, mission, kind), scout=kind)
+    steps = env.core.footstep_log().table()
+    during = steps["t_s"] <= res.mission_time_s
+    xy = np.column_stack([steps["x_m"], steps["y_m"]])[during]
+    plans = [p.xy for p in agent.plans if len(p.xy) >= 2]
+    return np.min([polyline_distance(xy, p) for p in plans], axis=0), res
+
+
+def test_greedy_scout_walks_closer_to_the_rover_plans_than_the_boustrophedon():
+    d_greedy, res_greedy = _plan_distances("greedy_ig")
+    d_boustro, res_boustro = _plan_distances("boustrophedon")
+    assert res_greedy.scout == "greedy_ig" and res_boustro.scout == "boustrophedon"
+    assert len(d_greedy) > 100 and len(d_boustro) > 100
+    # Measured 2026-12-23: mean 2.46 m (731 footsteps) against 3.39 m (888 footsteps).
+    assert d_greedy.mean() < d_boustro.mean() - 0.5
+
+
+def test_route_led_scout_in_results_and_its_errors(tmp_path):
+    env_cfg, mission = load_mission("white_sands")
+    grid_only = mission.model_copy(update={"planners": ["grid"]})
+    out = run_mission(env_cfg, seed=0, out_dir=tmp_path, progress=False, figures=False,
+                      mission=grid_only, mode="closed-loop", scout="greedy_ig")
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert record["scout"] == "greedy_ig"
+    assert [r["scout"] for r in record["closed_loop"]] == ["greedy_ig"]
+    assert [r["scout"] for r in record["comparison"]] == ["greedy_ig"]
+    assert out["closed_loop"][0].goals_total == len(out["targets_xy"])
+    with pytest.raises(MissionError, match="needs --mode closed-loop or both"):
+        run_mission("white_sands", out_dir=None, progress=False, scout="greedy_ig")
+    with pytest.raises(ValueError, match="scout must be one of boustrophedon, greedy_ig"):
+        run_mission("white_sands", out_dir=None, progress=False, mode="closed-loop",
+                    scout="random")

@@ -59,6 +59,9 @@ class GreedyIGScout:
         max_step_m: distance of one env step at full command (the command slows so as not
             to overshoot the target).
         tolerance_m: distance at which the target counts as reached.
+        routes_fn: None (``routes_xy`` stay as given), or a callable returning the current
+            routes (a list of (k, 2) metres), read at every pick of a target (closed loop:
+            the rovers' current plans, :func:`lsrc_env.env.routes.current_routes`).
 
     Raises:
         ValueError: a non-positive length scale, hop or width, or min_hop_m > max_hop_m.
@@ -67,7 +70,8 @@ class GreedyIGScout:
     def __init__(self, routes_xy, length_scale_m: float, noise_var: float,
                  w_route: float = 2.0, route_width_m: float = 1.0, max_hop_m: float = 1.5,
                  min_hop_m: float = 0.3, margin_m: float = 0.25,
-                 max_step_m: float | None = None, tolerance_m: float = 0.05) -> None:
+                 max_step_m: float | None = None, tolerance_m: float = 0.05,
+                 routes_fn=None) -> None:
         for name, v in (("length_scale_m", length_scale_m), ("route_width_m", route_width_m),
                         ("max_hop_m", max_hop_m), ("min_hop_m", min_hop_m)):
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -76,8 +80,8 @@ class GreedyIGScout:
             raise ValueError(f"min_hop_m ({min_hop_m}) must not exceed max_hop_m ({max_hop_m})")
         if not (math.isfinite(noise_var) and noise_var >= 0):
             raise ValueError(f"noise_var must be finite and >= 0, got {noise_var!r}")
-        routes = [np.asarray(r, dtype=float).reshape(-1, 2) for r in routes_xy]
-        self.routes_xy = routes
+        self.routes_xy = [np.asarray(r, dtype=float).reshape(-1, 2) for r in routes_xy]
+        self.routes_fn = routes_fn
         self.length_scale_m = float(length_scale_m)
         self.noise_var = float(noise_var)
         self.w_route = float(w_route)
@@ -89,6 +93,11 @@ class GreedyIGScout:
         self.tolerance_m = float(tolerance_m)
         self._grid_key: tuple | None = None
         self.reset()
+
+    def set_routes(self, routes_xy) -> None:
+        """Weight by these routes from the next pick on (each (k, 2) metres)."""
+        self.routes_xy = [np.asarray(r, dtype=float).reshape(-1, 2) for r in routes_xy]
+        self._grid_key = None  # the weights are rebuilt
 
     def reset(self) -> None:
         self.target: np.ndarray | None = None
@@ -131,6 +140,8 @@ class GreedyIGScout:
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         pos = position_from_obs(obs, maps)
         if self.target is None or math.dist(pos, self.target) < self.tolerance_m:
+            if self.routes_fn is not None:
+                self.set_routes(self.routes_fn())
             cand, score = self.scores(pos, maps)
             self.target = cand[int(np.argmax(score))].copy()
             self.targets.append(self.target)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lsrc_env.cli._args import integer_at_least
+from lsrc_env.closed_loop import SCOUTS
 from lsrc_env.mission import MODES, format_comparison, format_table, format_team, run_mission
 
 
@@ -22,6 +23,10 @@ def add_parser(sub) -> None:
                         "workflow, default); closed-loop: scouts and rover move at the same "
                         "time, the rover re-plans on the live map and holds before unknown "
                         "ground; both: the two from the same seed, compared")
+    p.add_argument("--scout", choices=SCOUTS, default="boustrophedon",
+                   help="the closed-loop scouts' walk: boustrophedon (their strips, default) "
+                        "or greedy_ig (greedy information gain along the rovers' current "
+                        "plans); needs --mode closed-loop or both")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--snapshots", action="store_true",
                    help="also write snapshots.png: the map, its std and the fitness after 25, "
@@ -31,7 +36,8 @@ def add_parser(sub) -> None:
 
 def cmd_mission(args) -> int:
     out = run_mission(args.config, seed=args.seed, out_dir=args.out,
-                      figures=not args.no_figures, snapshots=args.snapshots, mode=args.mode)
+                      figures=not args.no_figures, snapshots=args.snapshots, mode=args.mode,
+                      scout=args.scout)
     figures = not args.no_figures and bool(out["results"])
     if "team" in out:
         team = out["team"]
