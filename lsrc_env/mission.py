@@ -486,7 +486,7 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
             the same time, :mod:`lsrc_env.closed_loop`) or ``both`` (from the same seed).
             Closed loop drives to the targets the scout-first scouting chose, so that both
             modes do the same task. A config with a ``mission.team`` section runs the team
-            mission (:func:`run_team_mission`).
+            mission (:func:`run_team_mission`, in the same modes).
         scout: the closed-loop scouts' walk (:data:`lsrc_env.closed_loop.SCOUTS`):
             ``boustrophedon`` (their strips, :func:`scout_strips`, default) or ``greedy_ig``
             (greedy information gain along the rovers' current plans,
@@ -516,10 +516,8 @@ def run_mission(config: EnvConfig | str | dict | None = None, seed: int = 0,
     t_start = time.perf_counter()
     env_cfg, mission = load_mission(config, mission)
     if mission.team is not None:
-        if mode != "scout-first":
-            raise MissionError(f"a team mission (mission.team) runs scout-first only; "
-                               f"--mode {mode} drives one rover: remove the team section")
-        out = run_team_mission(env_cfg, seed, mission, progress=progress)
+        out = run_team_mission(env_cfg, seed, mission, progress=progress, mode=mode,
+                               scout=scout)
         figures = False  # the mission figures draw one rover
     else:
         out = _single_mission(env_cfg, seed, mission, progress, mode, scout)
@@ -623,6 +621,10 @@ class TeamRun:
             comparison (the mission rover carrying the whole payload to every target in
             the same time limit): ``{rover, payload_kg, goals_reached, goals_total, stuck,
             time_s}``.
+        mode: ``scout-first`` (the scouts map, then the rovers drive; ``time_s`` counts the
+            drive) or ``closed-loop`` (every rover a ClosedLoopRover while the scouts map,
+            the one-rover comparison in closed loop too; ``time_s`` counts from the start).
+        scout: the closed-loop scouts' kind (scout-first: the boustrophedon).
     """
 
     planner: str
@@ -632,6 +634,8 @@ class TeamRun:
     time_s: float
     per_rover: list[dict]
     single: dict
+    mode: str = "scout-first"
+    scout: str = "boustrophedon"
 
 
 def _with_payloads(env_cfg: EnvConfig, payloads: list[float]) -> EnvConfig:
@@ -679,7 +683,8 @@ def team_drive(env: ScoutRoverParallelEnv, planner: str, goals: dict[str, np.nda
 
 
 def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
-                     progress: bool = True) -> dict:
+                     progress: bool = True, mode: str = "scout-first",
+                     scout: str = "boustrophedon") -> dict:
     """The team mission: scouts map, the payload and the targets are allocated among the
     rovers on the scouted maps, then all rovers drive at the same time, once per planner.
 
@@ -692,6 +697,14 @@ def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
        rover's estimated risk maps; each planner's run drives every assigned rover at once;
     4. the comparison: the mission rover alone, carrying the whole payload, to every target
        (nearest first) in the same time limit.
+
+    In ``mode`` ``closed-loop`` (or ``both``: the scout-first runs, then these) the
+    allocation of steps 1-3 is kept (the same task), and each planner's run starts a fresh
+    episode of the loaded config from ``seed``: the scouts (``scout``, as
+    :func:`closed_loop_scouts`) map while every assigned rover drives at once as a
+    :class:`~lsrc_env.closed_loop.ClosedLoopRover`
+    (:func:`~lsrc_env.closed_loop.closed_loop_team_run`) until each is done or the episode
+    ends; the one-rover comparison is the closed loop of the mission rover alone.
 
     Returns:
         The :func:`run_mission` dict with ``results`` empty and ``"team"``: ``{"payload_kg",
@@ -738,7 +751,7 @@ def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
     single_env = _scouted(single_cfg, seed, mission, progress=False)
     single_targets = order_nearest_first(starts[mission.rover_index], targets)
     runs = []
-    for planner in mission.planners:
+    for planner in mission.planners if mode in ("scout-first", "both") else []:
         run_env = copy.deepcopy(snapshot)
         t0 = run_env.core.t_s
         team_drive(run_env, planner, goals, left_s)
@@ -764,6 +777,10 @@ def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
             single={"rover": lead, "payload_kg": team.payload_total_kg,
                     "goals_reached": s_res.goals_reached, "goals_total": s_res.goals_total,
                     "stuck": s_res.stuck, "time_s": s_res.time_s}))
+    if mode in ("closed-loop", "both"):
+        runs += _team_closed_loop(loaded_cfg, single_cfg, seed, mission, goals, split,
+                                  assignment, types, lead, single_targets, len(targets), scout,
+                                  progress)
     team_out = {"payload_kg": list(split.payload_kg),
                 "assignment": {names[i]: t for i, t in enumerate(assignment.targets)},
                 "unassigned": assignment.unassigned,
@@ -772,14 +789,59 @@ def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
                 "runs": runs}
     return {"results": [], "targets_xy": targets, "seed": seed, "env": snapshot,
             "rover": lead, "mission": mission, "runs": {}, "agents": {},
-            "mode": "scout-first", "closed_loop": [], "comparison": [], "team": team_out}
+            "mode": mode, "scout": scout, "closed_loop": [], "comparison": [],
+            "team": team_out}
+
+
+def _team_closed_loop(loaded_cfg: EnvConfig, single_cfg: EnvConfig, seed: int,
+                      mission: MissionConfig, goals: dict, split, assignment, types: list,
+                      lead: str, single_targets: np.ndarray, n_targets: int, scout: str,
+                      progress: bool) -> list[TeamRun]:
+    """The closed-loop team runs of :func:`run_team_mission`, one per planner."""
+    from lsrc_env.closed_loop import closed_loop_run, closed_loop_team_run
+
+    runs = []
+    for planner in mission.planners:
+        env = ScoutRoverParallelEnv(config=loaded_cfg)
+        env.reset(seed=seed)
+        res, _ = closed_loop_team_run(env, planner, goals, mission.closed_loop,
+                                      closed_loop_scouts(env.core, mission, scout),
+                                      progress=progress, scout=scout)
+        core = env.core
+        per = []
+        for i, name in enumerate(core.rover_names):
+            r = core.rover_state(name)
+            assigned = name in goals
+            per.append({"rover": name, "type": types[i], "payload_kg": split.payload_kg[i],
+                        "targets": assignment.targets[i],
+                        "goals_reached": r.goals_reached if assigned else 0,
+                        "stuck": bool(r.stuck), "path_length_m": float(r.path_length_m),
+                        "replans": res[name].replans if assigned else 0})
+        s_env = ScoutRoverParallelEnv(config=single_cfg)
+        s_env.reset(seed=seed)
+        s_res, _ = closed_loop_run(s_env, lead, planner, single_targets, mission.closed_loop,
+                                   closed_loop_scouts(s_env.core, mission, scout),
+                                   progress=progress, scout=scout)
+        runs.append(TeamRun(
+            planner=planner, goals_reached=sum(p["goals_reached"] for p in per),
+            goals_total=n_targets, immobilised=sum(p["stuck"] for p in per),
+            time_s=float(max(r.mission_time_s for r in res.values())), per_rover=per,
+            single={"rover": lead, "payload_kg": mission.team.payload_total_kg,
+                    "goals_reached": s_res.goals_reached, "goals_total": s_res.goals_total,
+                    "stuck": s_res.stuck, "time_s": s_res.mission_time_s},
+            mode="closed-loop", scout=scout))
+    return runs
 
 
 def format_team(team: dict) -> str:
     """The team runs as an aligned text table (the one-rover comparison beside)."""
     head = ["planner", "payload_kg", "team_goals", "immobilised", "team_time_s",
             "one_rover_goals", "one_rover_time_s"]
-    rows = [[r.planner, "/".join(f"{p:g}" for p in team["payload_kg"]),
+    closed = any(r.mode != "scout-first" for r in team["runs"])
+    if closed:  # the mode and scout columns (a scout-first table reads as before)
+        head = ["mode", "scout", *head]
+    rows = [([r.mode, r.scout] if closed else [])
+            + [r.planner, "/".join(f"{p:g}" for p in team["payload_kg"]),
              f"{r.goals_reached}/{r.goals_total}", str(r.immobilised), f"{r.time_s:.1f}",
              f"{r.single['goals_reached']}/{r.single['goals_total']}"
              + (" (stuck)" if r.single["stuck"] else ""), f"{r.single['time_s']:.1f}"]

@@ -108,8 +108,6 @@ def test_rover_never_drives_onto_unknown_ground(monkeypatch):
 def test_bad_modes_and_settings_are_named():
     with pytest.raises(ValueError, match="mode must be one of scout-first, closed-loop, both"):
         run_mission("white_sands", out_dir=None, progress=False, mode="loop")
-    with pytest.raises(MissionError, match="team mission .* scout-first only"):
-        run_mission("team", out_dir=None, progress=False, mode="closed-loop")
     with pytest.raises(ValueError, match="lookahead_m must be a finite number > 0"):
         ClosedLoopRover("naive", [[1.0, 1.0]], 0.5, 0.25, 1.0, lookahead_m=0.0)
     env = ScoutRoverParallelEnv(config="white_sands")

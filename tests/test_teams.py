@@ -4,6 +4,7 @@ the team mission against one rover."""
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -155,3 +156,57 @@ def test_two_scouts_walk_disjoint_strips_that_cover_the_region(team_out):
         mine = steps["x_m"][steps["scout"] == i]
         assert len(mine) > 100
         assert np.median(mine) == pytest.approx(0.5 * (lo + hi), abs=1.0)
+
+
+def test_team_closed_loop_rovers_replan_and_never_drive_onto_unknown_ground(monkeypatch):
+    """``lsrc mission --config team --mode closed-loop``: both rovers drive at once as
+    ClosedLoopRovers while the scouts map; each re-plans, and every step it drives arrives
+    on ground known (std at most the threshold) on the maps it decided on; it holds (does
+    not move) otherwise."""
+    import lsrc_env.closed_loop as cl
+    from lsrc_env.mission import MissionConfig, run_mission
+
+    seen, calls = {}, []
+    act, team_run = cl.ClosedLoopRover.act, cl.closed_loop_team_run
+
+    def spy_act(self, obs, maps, t_s, mapping):
+        cmd = act(self, obs, maps, t_s, mapping)
+        seen.setdefault(id(self), []).append((maps.x_m, maps.y_m, maps.std_ncm3.copy(),
+                                              np.array(cmd)))
+        return cmd
+
+    def spy_run(env, planner, goals, *a, **kw):
+        res, agents = team_run(env, planner, goals, *a, **kw)
+        calls.append((env, goals, res, agents))
+        return res, agents
+
+    monkeypatch.setattr(cl.ClosedLoopRover, "act", spy_act)
+    monkeypatch.setattr(cl, "closed_loop_team_run", spy_run)
+    mission = load_mission("team")[1]
+    mission = MissionConfig.model_validate(mission.model_dump() | {"planners": ["grid"]})
+    out = run_mission("team", seed=0, out_dir=None, progress=False, mission=mission,
+                      mode="closed-loop")
+    (run,) = out["team"]["runs"]
+    assert run.mode == "closed-loop" and run.scout == "boustrophedon"
+    env, goals, res, agents = next(c for c in calls if len(c[1]) == 2)  # the team's run
+    assert run.goals_reached == sum(r.goals_reached for r in res.values())
+    for name, agent in agents.items():
+        assert res[name].replans >= 1, name
+        log = env.core.rover_log(name).table()
+        xy = np.column_stack([log["x_m"], log["y_m"]])
+        decisions = seen[id(agent)]
+        assert len(xy) >= len(decisions) + 1
+        thr = agent.std_threshold_ncm3
+        moved = held = 0
+        for k, (x_m, y_m, std, cmd) in enumerate(decisions):
+            grid = PlanningMaps(x_m=x_m, y_m=y_m, obstacle=np.zeros(std.shape, bool))
+            step = math.dist(xy[k], xy[k + 1])
+            if np.hypot(*cmd) == 0:
+                assert step == 0.0, (name, k)
+                held += agent.log[k].held
+                continue
+            moved += 1
+            assert grid.sample(std, xy[k + 1]) <= thr, (name, k)
+            assert agent.log[k].std_ahead_ncm3 <= thr, (name, k)
+        assert moved > 10 and held > 10, (name, moved, held)
+        assert not any(r.blind for r in agent.log), name
