@@ -62,7 +62,7 @@ class RouteLedScout:
 
     It reads the estimated maps, its position, the rovers' positions and plans and the map
     model's hyperparameters (config); never the true field. It walks until its budget is
-    spent, and is ``finished`` once no rover has a route left (every rover done).
+    spent, and is ``finished`` once every rover is done.
 
     Args:
         core: the env's :class:`~lsrc_env.env.core.ScoutRoverCore`. scout: the scout's index.
@@ -85,7 +85,7 @@ class RouteLedScout:
 
     @property
     def finished(self) -> bool:
-        return not self.routes()
+        return all(r.done for r in self._core.rovers)
 
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         return self.agent.act(obs, maps)

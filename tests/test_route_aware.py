@@ -15,6 +15,7 @@ from lsrc_env import scout_rover_v0
 from lsrc_env.config import ConfigError
 from lsrc_env.env.core import ScoutRoverCore
 from lsrc_env.env.observer import ROUTE_HEAD
+from lsrc_env.env.routes import current_routes
 from lsrc_env.geometry import point_segment_distance
 from lsrc_env.vector import ScoutCoverageVectorEnv
 
@@ -148,6 +149,11 @@ def test_a_moving_rover_s_route_starts_where_it_is_and_a_plan_replaces_it():
     core.set_plan("rover_0", None)
     np.testing.assert_array_equal(_grid_windows(core)["map/route"] > 0,
                                   _expected_corridor(core, route))
+    # A plan that stopped short of the goal, with the rover at its end: the straight line
+    # again (the rest of the plan is one point, no route).
+    core.set_plan("rover_0", np.array([r.pos_m - [0.5, 0.0], r.pos_m]))
+    (shown,) = current_routes(core.episode)
+    np.testing.assert_array_equal(shown, route)
 
 
 # ---------------------------------------------------------------- the default is untouched

@@ -3,7 +3,8 @@
 A rover's *route* is the plan it is following (:meth:`ScoutRoverCore.set_plan`), from the
 plan vertex nearest the rover on, or, without a plan, the straight line from the rover
 through its remaining goals; a virtual rover (ScoutCoverage) never moves, so its route is
-its plan or its start→goals line. A rover that is done (immobilised, or every goal reached)
+its plan or its start→goals line; a rover at the end of a plan that stopped short of its
+goals is back on the straight line. A rover that is done (immobilised, or every goal reached)
 has no route.
 
 :class:`RouteLayer` turns the routes and the team's std layer into the route channel of the
@@ -35,10 +36,11 @@ def current_routes(state: EpisodeState) -> list[np.ndarray]:
             if r.done:
                 continue
             pos = r.pos_m
+            route = None
             if planned is not None:
                 j = int(np.argmin(np.hypot(*(planned - pos).T)))
                 route = planned[j:]
-            else:
+            if route is None or len(route) < 2:  # no plan, or at the end of one short of a goal
                 route = np.vstack([pos, r.goals_xy[r.goal_idx:]])
         else:  # a virtual rover
             route = planned if planned is not None else state.routes_xy[i]
