@@ -18,7 +18,9 @@
 (:mod:`lsrc_env.closed_loop`), ``--mode both`` runs the two from the same seed and compares
 them; a config with a ``mission.team`` section (``configs/team.yaml``) runs the team mission
 (:func:`run_team_mission`: targets and payload allocated among several rovers,
-:mod:`lsrc_env.teams`).
+:mod:`lsrc_env.teams`; in closed loop every assigned rover drives while the scouts map).
+``--scout greedy_ig`` makes the closed-loop scouts walk along the rovers' current plans
+(:class:`~lsrc_env.closed_loop.RouteLedScout`).
 
 ``lsrc mission [--config white_sands] [--seed S] [--out DIR] [--snapshots]`` runs it. The
 mission's own settings (scouting region and lanes, the planners compared, the mission rover) are the
