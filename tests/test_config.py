@@ -190,6 +190,13 @@ def test_yaml_errors_name_the_file(tmp_path):
     twice.write_text("limits:\n  dt_s: 0.5\n  dt_s: 0.25\n")
     with pytest.raises(ConfigError, match=r"twice.yaml.*key 'dt_s' given twice \(lines 2 and 3\)"):
         load_config(twice)
+    # A complex key (YAML's "? " or a flow mapping as a key) was a TypeError (unhashable
+    # dict) from the duplicate-key check: found by the long fuzz profile.
+    for text in ("? {limits: 1}\n: 2\n", "limits:\n  ? [dt_s]\n  : 0.5\n"):
+        complex_key = tmp_path / "complex.yaml"
+        complex_key.write_text(text)
+        with pytest.raises(ConfigError, match=r"complex.yaml.*a key must be a plain value"):
+            load_config(complex_key)
     latin1 = tmp_path / "latin1.yaml"
     latin1.write_bytes("# Größe\nlimits: {dt_s: 0.5}\n".encode("latin-1"))
     with pytest.raises(ConfigError, match="latin1.yaml: not UTF-8 text"):
