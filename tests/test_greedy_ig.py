@@ -8,11 +8,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from test_evaluate import CFG  # the evaluation task: a 6 m procedural field
 
 from agents import GreedyIGScout as ExportedGreedy
 from lsrc_env import scout_rover_v0
 from lsrc_env.baselines import GreedyIGScout, RandomAgent, route_weights
-from lsrc_env.config import config_from_dict
 from lsrc_env.env.belief import EstimatedMaps
 from lsrc_env.env.reward import ROUTE_WIDTH_M
 from lsrc_env.geometry import point_segment_distance
@@ -121,16 +121,6 @@ def test_greedy_rejects_bad_arguments():
         GreedyIGScout([], 0.5, float("nan"))
 
 
-# The evaluation task of tests/test_evaluate.py: a 6 m procedural field.
-CFG = config_from_dict({
-    "scenario": {"name": "procedural", "resolution_m": 0.1,
-                 "procedural": {"width_m": 6.0, "height_m": 6.0, "soft_pockets": 3,
-                                "soft_radius_m": [0.6, 1.0]}},
-    "map": {"prior_mean": "running"},
-    "scouts": [{"gait": "trot_walk"}],
-    "rovers": [{"type": "wheeled", "payload_kg": 60.0}],
-    "science": {"n_targets": 1},
-})
 
 
 def test_evaluate_runs_greedy_ig_and_random_for_two_episodes():
