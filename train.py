@@ -20,7 +20,8 @@ from the validation split; ``lsrc evaluate`` uses the test split.
 Outputs in ``out_dir``: ``config.yaml`` (resolved), ``tb/`` (TensorBoard),
 ``checkpoints/<algo>_<N>_steps.zip`` (and the SAC replay buffer), ``monitor_<start>.monitor.csv``
 (training episodes), ``eval.csv`` + ``eval_baselines.json`` (validation),
-``final_model.zip`` (written atomically) and ``learning_curve.png``.
+``final_model.zip`` (written atomically) with ``final_model.env.yaml`` (the resolved env
+config it learned in, which ``lsrc evaluate`` reads) and ``learning_curve.png``.
 
 ``--resume PATH`` loads a checkpoint (and its replay buffer for SAC, if saved) and trains
 on to ``total_timesteps``, continuing the step count (``reset_num_timesteps=False``).
@@ -37,7 +38,7 @@ from pathlib import Path
 import yaml
 
 from lsrc_env.config import ConfigError
-from lsrc_env.fileio import staged_outputs
+from lsrc_env.fileio import atomic_write_text, staged_outputs
 from lsrc_env.training.config import (
     TrainConfig,
     env_config,
@@ -45,6 +46,7 @@ from lsrc_env.training.config import (
     merge_train_overrides,
 )
 from lsrc_env.training.envs import limit_threads
+from lsrc_env.training.policies import model_env_path
 from lsrc_env.training.seeds import Split, episode_seeds
 
 
@@ -135,6 +137,11 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
                         tb_log_name=cfg.algo, progress_bar=False)
         final = out / "final_model.zip"
         save_atomic(model, final, replay_buffer=cfg.checkpoint.save_replay_buffer)
+        # The environment the model learned in, beside it: `lsrc evaluate` runs on it (and
+        # takes its observation settings for another --config).
+        atomic_write_text(model_env_path(final),
+                          yaml.safe_dump(env_config(cfg).model_dump(mode="json"),
+                                         sort_keys=False))
     finally:
         venv.close()
     plot_learning_curve(out, out / "learning_curve.png")

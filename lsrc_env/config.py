@@ -234,10 +234,16 @@ class RoverConfig(_Strict):
 
 class RiskConfig(_Strict):
     """Traversal risk: a cell is an obstacle where P(stuck) exceeds ``threshold`` or where the
-    (LiDAR-known) slope exceeds ``max_slope_deg``."""
+    (LiDAR-known) slope exceeds ``max_slope_deg``; the obstacles are grown by ``clearance_m``
+    [m] (cells within that distance of one are obstacles too), so that a planner treating
+    the rover as a point keeps its body, not only its centre, off them. 0 (the default):
+    not grown. About half the rover's width plus a map cell is the usual choice (0.5 m for
+    the RHex on 0.25 m cells: under the terramechanics truth, legs beside a soft pocket
+    sink and strand it although its centre never enters one)."""
 
     threshold: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.5
     max_slope_deg: Annotated[float, Field(gt=0.0, le=90.0)] = 15.0
+    clearance_m: Annotated[float, Field(ge=0.0, le=10.0)] = 0.0
 
 
 class ScienceConfig(_Strict):

@@ -21,10 +21,12 @@ from lsrc_env.env.observer import Observer
 FIXTURES = Path(__file__).parent / "fixtures"
 REFERENCE_EPISODE = FIXTURES / "per_role_episode.npz"
 #: The recorded episode: Ames LHS-1 (one crawling scout, two RHex rovers), 5 × 5 windows,
-#: seed 3, 60 steps of uniform random actions from ``default_rng(0)``; rover_1 is
-#: immobilised at step 20.
+#: seed 3, 150 steps of uniform random actions from ``default_rng(0)``; rover_1 is
+#: immobilised at step 135. Re-recorded (``python tests/test_clients.py --record``) when
+#: random rover starts moved onto firm ground (2026-12-23: the same layout, other starts).
 REFERENCE_ENV = dict(config="ames_lhs1", n_rovers=2,
                      overrides={"observation": {"window_cells": 5}})
+REFERENCE_STEPS = 150
 
 
 def record_episode(env, seed: int = 3, steps: int = 60) -> dict[str, np.ndarray]:
@@ -48,15 +50,17 @@ def record_episode(env, seed: int = 3, steps: int = 60) -> dict[str, np.ndarray]
 
 # ---------------------------------------------------------------- the shared layout
 def test_per_role_layout_is_the_recorded_episode():
-    """The per-role layout is the layout of e922186: on the machine that recorded the
-    fixture the episode matches bit for bit; on another CPU the LAPACK/numba kernels round
-    differently and the fitness and std windows move by up to ~3e-4 (measured on an AMD EPYC
-    host, 2026-12-23), so the comparison allows 1e-3 on observations and state (a moved or
-    re-scaled block changes them by O(0.1-1)) and 1e-9 on rewards. The default and the
-    explicit option are the same episode bit for bit in one process."""
+    """The per-role layout is the layout of e922186 (the fixture re-recorded 2026-12-23 when
+    random rover starts moved to firm ground; the layout code unchanged): on the machine that
+    recorded the fixture the episode matches bit for bit; on another CPU the LAPACK/numba
+    kernels round differently and the fitness and std windows move by up to ~3e-4 (measured
+    on an AMD EPYC host, 2026-12-23), so the comparison allows 1e-3 on observations and
+    state (a moved or re-scaled block changes them by O(0.1-1)) and 1e-9 on rewards. The
+    default and the explicit option are the same episode bit for bit in one process."""
     with np.load(REFERENCE_EPISODE) as ref:
         recorded = {k: ref[k] for k in ref.files}
-    episodes = [record_episode(scout_rover_v0.parallel_env(**REFERENCE_ENV, obs_layout=layout))
+    episodes = [record_episode(scout_rover_v0.parallel_env(**REFERENCE_ENV, obs_layout=layout),
+                               steps=REFERENCE_STEPS)
                 for layout in (None, "per_role")]  # the default and the explicit option
     for key in recorded:
         np.testing.assert_array_equal(episodes[0][key], episodes[1][key], err_msg=key)
@@ -67,7 +71,7 @@ def test_per_role_layout_is_the_recorded_episode():
         tol = dict(rtol=0, atol=1e-9) if key.startswith("reward/") else dict(rtol=0, atol=1e-3)
         np.testing.assert_allclose(episode[key], value, err_msg=key, **tol)
     # The recording covers an agent's death and a changing map.
-    assert len(recorded["reward/rover_1"]) < len(recorded["reward/rover_0"]) == 60
+    assert len(recorded["reward/rover_1"]) < len(recorded["reward/rover_0"]) == REFERENCE_STEPS
     assert np.ptp(recorded["obs/scout_0"][:, 5:30], axis=0).max() > 0
 
 
@@ -141,7 +145,12 @@ def test_render_takes_its_own_mode_and_refuses_another():
 
 
 # ---------------------------------------------------------------- SuperSuit
-CLIENT_ENV = dict(REFERENCE_ENV, obs_layout="shared", max_cycles=30)
+#: The clients' episode: the reference env with rover_1 set down on the softest Ames cell
+#: (0.02 N/cm³ at (2.875, 1.625) m), so that it is immobilised within the 30 steps.
+CLIENT_ENV = dict(config="ames_lhs1", obs_layout="shared", max_cycles=30, overrides={
+    "observation": {"window_cells": 5},
+    "rovers": [{"type": "rhex", "payload_kg": 40.0, "start_xy": [0.5, 0.5]},
+               {"type": "rhex", "payload_kg": 40.0, "start_xy": [2.875, 1.625]}]})
 SHARED_SIZE = 10 + 4 * 5 * 5
 
 
@@ -513,6 +522,6 @@ def test_checkpoint_folder_is_replaced_only_when_complete(tmp_path):
 if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
     from lsrc_env.fileio import atomic_write
 
-    episode = record_episode(scout_rover_v0.parallel_env(**REFERENCE_ENV))
+    episode = record_episode(scout_rover_v0.parallel_env(**REFERENCE_ENV), steps=REFERENCE_STEPS)
     atomic_write(REFERENCE_EPISODE, lambda fh: np.savez_compressed(fh, **episode))
     print(f"wrote {REFERENCE_EPISODE}: {sorted(episode)}")

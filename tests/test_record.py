@@ -236,14 +236,22 @@ def test_scripted_episode_scouts_then_drives_to_the_targets():
     rec = Plans()
     config = {**SMALL, "mission": {"scout_region": [0.25, 3.75, 0.25, 5.75],
                                    "lane_spacing_m": 1.0}}
-    summary = run_episode(config, seed=0, agents="scripted", recorders=(rec,))
-    assert summary.ended == "finished"
-    assert rec.states == summary.steps + 2  # reset, every step, the goals assigned
-    assert [p[0] for p in rec.plans[:2]] == ["scout_0", "rover_0"]
-    assert rec.plans[1][2] > rec.plans[0][2]  # the rover planned after the scouting
-    rover = summary.rovers["rover_0"]
-    assert rover["stuck"] or rover["goals_reached"] == rover["goals_total"]
-    assert summary.footsteps == rec.core.mapper.n_measurements > 0
+    endings = []
+    for seed in (0, 1):
+        rec = Plans()
+        summary = run_episode(config, seed=seed, agents="scripted", recorders=(rec,))
+        assert summary.ended in ("finished", "stalled")
+        assert rec.states == summary.steps + 2  # reset, every step, the goals assigned
+        assert [p[0] for p in rec.plans[:2]] == ["scout_0", "rover_0"]
+        assert rec.plans[1][2] > rec.plans[0][2]  # the rover planned after the scouting
+        rover = summary.rovers["rover_0"]
+        done = rover["stuck"] or rover["goals_reached"] == rover["goals_total"]
+        # A rover that is neither done nor immobilised was left by its plan: said so.
+        assert done == (summary.ended == "finished")
+        assert summary.footsteps == rec.core.mapper.n_measurements > 0
+        endings.append(summary.ended)
+    # Both endings occur (the potential field stalls on seed 0's Ames cells).
+    assert sorted(endings) == ["finished", "stalled"]
 
 
 # ---------------------------------------------------------------- MCAP from an episode

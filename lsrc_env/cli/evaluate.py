@@ -3,22 +3,27 @@ success), with paired differences."""
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
+from lsrc_env import __version__
 from lsrc_env.cli._args import integer_at_least, number, positive
-from lsrc_env.config import resolve_config
 from lsrc_env.fileio import staged_outputs
 from lsrc_env.training.evaluate import (
     SUMMARY_METRICS,
     EpisodeTrace,
     EvalSettings,
+    check_observations,
     csv_text,
+    episode_config,
     evaluate,
+    evaluation_config,
     format_paired,
     format_summary,
     policy_labels,
     summarise,
+    summary_json,
 )
 from lsrc_env.training.policies import load_policy
 from lsrc_env.training.seeds import Split, episode_seeds
@@ -41,9 +46,11 @@ def add_parser(sub) -> None:
                         "along the rovers' routes); several are compared on the same fields")
     p.add_argument("--episodes", type=integer_at_least("--episodes", 1, MAX_EPISODES),
                    required=True, help="episodes (fields) per policy")
-    p.add_argument("--config", default="procedural",
-                   help="environment config: a YAML file or a shipped config's name (default "
-                        "procedural)")
+    p.add_argument("--config", default=None,
+                   help="environment config: a YAML file or a shipped config's name (default: "
+                        "the environment the models were trained in, from NAME.env.yaml "
+                        "beside NAME.zip, else procedural); a model's observation settings "
+                        "are kept on any config")
     p.add_argument("--budgets", type=positive("--budgets"), nargs="+",
                    default=[10.0, 20.0, 30.0, 40.0],
                    help="walked distances (m) at which the maps are scored (default 10 20 30 "
@@ -74,14 +81,15 @@ def _load(spec: str):
 
 
 def cmd_evaluate(args) -> int:
-    """Evaluate the policies; write evaluation.csv and comparison.png together."""
+    """Evaluate the policies; write evaluation.csv, comparison.png and summary.json together."""
     settings = EvalSettings(budgets_m=tuple(args.budgets), planner=args.planner,
                             rover_time_s=args.rover_time_s, min_precision=args.min_precision)
-    env_cfg = resolve_config(args.config, None)
     policies = [_load(spec) for spec in args.policy]
     for policy, label in zip(policies, policy_labels(args.policy,
                                                      [p.name for p in policies])):
         policy.name = label
+    env_cfg, config_label = evaluation_config(args.config, policies)
+    check_observations(policies, episode_config(env_cfg, settings))
     split = Split.TEST if args.split == "test" else Split.VALIDATION
     seeds = episode_seeds(split, args.episodes)
     traces: list[EpisodeTrace] = []
@@ -91,14 +99,21 @@ def cmd_evaluate(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     from lsrc_env.training.plots import plot_comparison
 
-    with staged_outputs(out / "evaluation.csv", out / "comparison.png") as (csv_tmp, png_tmp):
+    meta = {"config": config_label, "split": args.split, "episodes": args.episodes,
+            "planner": args.planner, "rover_time_s": args.rover_time_s,
+            "policies_given": list(args.policy), "version": __version__}
+    summary = summary_json(rows, meta)
+    with staged_outputs(out / "evaluation.csv", out / "comparison.png",
+                        out / "summary.json") as (csv_tmp, png_tmp, json_tmp):
         csv_tmp.write_text(csv_text(rows), encoding="utf-8")
         plot_comparison(summarise(rows), png_tmp, SUMMARY_METRICS, traces=traces)
+        json_tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
+                            encoding="utf-8")
     print(format_summary(rows))
     paired = format_paired(rows)
     if paired:
         print(paired)
-    print(f"{args.episodes} {args.split} fields from {args.config}; 95 % intervals over "
+    print(f"{args.episodes} {args.split} fields from {config_label}; 95 % intervals over "
           f"episodes (Wilson for rover success, t otherwise; (n): episodes where the metric "
-          f"is defined); wrote {out}/evaluation.csv, comparison.png")
+          f"is defined); wrote {out}/evaluation.csv, comparison.png, summary.json")
     return 0

@@ -65,6 +65,29 @@ class EstimatedMaps:
     n_measurements: int
 
 
+def clearance_footprint(clearance_m: float, resolution_m: float) -> np.ndarray | None:
+    """The disc of map cells (spacing ``resolution_m`` [m]) within ``clearance_m`` [m] of a
+    cell: a bool structuring element (2r+1, 2r+1), or None for no clearance (or less than
+    one cell)."""
+    if not clearance_m > 0 or not math.isfinite(resolution_m):
+        return None
+    res = float(resolution_m)
+    r = int(math.floor(clearance_m / res + 1e-9))
+    if r < 1:
+        return None
+    dy, dx = np.mgrid[-r:r + 1, -r:r + 1]
+    return np.hypot(dx, dy) * res <= clearance_m + 1e-9
+
+
+def grow(obstacle: np.ndarray, footprint: np.ndarray | None) -> np.ndarray:
+    """``obstacle`` (ny, nx) bool with every cell within the ``footprint`` of an obstacle set."""
+    if footprint is None or not obstacle.any():
+        return obstacle
+    from scipy.ndimage import binary_dilation
+
+    return binary_dilation(obstacle, structure=footprint)
+
+
 class TeamBelief:
     """Derived layers of one episode's maps (module docstring).
 
@@ -86,7 +109,7 @@ class TeamBelief:
     def __init__(self, grid: MapGrid, mapper: StrengthMapper, window_cells: int,
                  signal_var: float, critical_alpha_ncm3: np.ndarray,
                  rover_models: list[RoverModel], risk_threshold: float, steep: np.ndarray,
-                 science_weights: ScienceWeights) -> None:
+                 science_weights: ScienceWeights, clearance_m: float = 0.0) -> None:
         self.grid = grid
         self.mapper = mapper
         self.window = k = window_cells
@@ -96,6 +119,8 @@ class TeamBelief:
         self.risk_threshold = risk_threshold
         self.steep = steep
         self.science_weights = science_weights
+        steps = [float(a[1] - a[0]) for a in (grid.x_m, grid.y_m) if len(a) > 1]
+        self.clearance = clearance_footprint(clearance_m, min(steps, default=math.inf))
         p = k // 2
         ny, nx = grid.shape
         self.interior = (slice(p, p + ny), slice(p, p + nx))
@@ -179,10 +204,12 @@ class TeamBelief:
 
         Computed on the first read after the maps change. Obstacles: P(stuck) above the
         threshold, or slopes above the rovers' limit (LiDAR, known before scouting; the
-        paper's rover corridors are where slope < 15°).
+        paper's rover corridors are where slope < 15°), grown by ``risk.clearance_m`` (a
+        rover's body must clear them, not only its centre).
         """
         if self._risk is None:
-            self._risk = [dataclasses.replace(r, obstacle=r.obstacle | self.steep)
+            self._risk = [dataclasses.replace(r, obstacle=grow(r.obstacle | self.steep,
+                                                              self.clearance))
                           for r in (risk_maps(self.mean_ncm3, self.std_ncm3, m,
                                               threshold=self.risk_threshold)
                                     for m in self.rover_models)]

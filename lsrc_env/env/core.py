@@ -276,7 +276,8 @@ class ScoutRoverCore:
             r.log.append(0.0, *r.pos_m.tolist(), 0.0, 0.0, nan, nan)
         self.belief = TeamBelief(grid, mapper, self.window, m.signal_var, self._critical_alpha,
                                  self.rover_models, cfg.risk.threshold,
-                                 slope > cfg.risk.max_slope_deg, self._science_weights)
+                                 slope > cfg.risk.max_slope_deg, self._science_weights,
+                                 clearance_m=cfg.risk.clearance_m)
         self.observer.reset(st)
         self.reward.set_routes(st)
         self.rover_dynamics.reset(st)

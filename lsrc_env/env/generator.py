@@ -71,6 +71,22 @@ class EpisodeStart:
     goals_xy: np.ndarray
 
 
+#: Half-width of the firm square around a random rover start [m] (about a rover's half length).
+START_CLEARANCE_M = 0.3
+
+
+def _firm_cells(field: RegolithField, firm_alpha_ncm3: float, clearance_m: float) -> np.ndarray:
+    """(n, 2) centres [m] of the field cells whose square of half-width ``clearance_m`` holds
+    no strength below ``firm_alpha_ncm3`` [N/cm³]."""
+    from scipy.ndimage import minimum_filter
+
+    dx = float(abs(field.x_m[1] - field.x_m[0])) if len(field.x_m) > 1 else 1.0
+    size = 2 * int(round(clearance_m / dx)) + 1
+    ok = minimum_filter(field.alpha_ncm3, size=size, mode="nearest") >= firm_alpha_ncm3
+    yy, xx = np.meshgrid(field.y_m, field.x_m, indexing="ij")
+    return np.column_stack([xx[ok], yy[ok]])
+
+
 class ScenarioGenerator:
     """The configured scenario, its starts and its goals.
 
@@ -81,7 +97,8 @@ class ScenarioGenerator:
         firm_alpha_ncm3: random goals are drawn where the true strength is at least this
             [N/cm³] (the env passes twice the largest critical strength of its rovers: the
             task generator makes sure a goal is worth reaching; the agents only ever learn
-            the goal positions).
+            the goal positions), and random rover starts where the ground within
+            :data:`START_CLEARANCE_M` is that firm.
     """
 
     def __init__(self, cfg: EnvConfig, field_generator: FieldGenerator | None = None,
@@ -112,18 +129,19 @@ class ScenarioGenerator:
     def starts(self, field: RegolithField, rng: np.random.Generator
                ) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """Scout and rover starts: configured, else the scenario's intended start
-        (``field.meta``), else scouts along the southern edge and rovers at random interior
+        (``field.meta``), else scouts along the southern edge and rovers at random firm interior
         points of the southern third."""
         cfg = self.cfg
         scouts = [self._spawn(field, s.start_xy, "scout_start_xy", i, len(cfg.scouts), rng)
                   for i, s in enumerate(cfg.scouts)]
-        rovers = [self._spawn(field, r.start_xy, "start_xy", i, len(cfg.scouts), rng)
+        rovers = [self._spawn(field, r.start_xy, "start_xy", i, len(cfg.scouts), rng,
+                              firm_alpha_ncm3=self.firm_alpha_ncm3)
                   for i, r in enumerate(cfg.rovers)]
         return scouts, rovers
 
     @staticmethod
     def _spawn(field: RegolithField, xy, meta_key: str, i: int, n_scouts: int,
-               rng: np.random.Generator) -> np.ndarray:
+               rng: np.random.Generator, firm_alpha_ncm3: float = 0.0) -> np.ndarray:
         xmin, xmax, ymin, ymax = extent = field.extent
         if xy is not None:
             p = np.asarray(xy, dtype=float)
@@ -141,8 +159,17 @@ class ScenarioGenerator:
                                float(ymin + 0.5))
             return np.array([x, y])
         margin = 0.1 * min(xmax - xmin, ymax - ymin)
-        return np.array([rng.uniform(xmin + margin, xmax - margin),
-                         rng.uniform(ymin + margin, ymin + 0.3 * (ymax - ymin))])
+        lo = np.array([xmin + margin, ymin + margin])
+        hi = np.array([xmax - margin, ymin + 0.3 * (ymax - ymin)])
+        if firm_alpha_ncm3 > 0:
+            # A rover is deployed on firm ground: every cell within START_CLEARANCE_M at
+            # least ``firm_alpha_ncm3`` (a rover set down in a soft pocket is stranded before
+            # any plan, whatever the scouts map). Without such a cell, anywhere in the box.
+            cand = _firm_cells(field, firm_alpha_ncm3, START_CLEARANCE_M)
+            cand = cand[np.all((cand >= lo) & (cand <= hi), axis=1)]
+            if len(cand):
+                return cand[rng.integers(len(cand))].copy()
+        return np.array([rng.uniform(lo[0], hi[0]), rng.uniform(lo[1], hi[1])])
 
     def goals(self, field: RegolithField, starts: list[np.ndarray],
               rng: np.random.Generator) -> np.ndarray:

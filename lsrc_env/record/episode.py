@@ -73,7 +73,8 @@ class FrameRecorder:
 class EpisodeSummary:
     """What an episode did: ``steps`` taken, simulated ``t_s`` [s], ``footsteps`` mapped,
     per rover ``rovers[name] = {"goals_reached", "goals_total", "stuck"}`` and why it
-    ended (``ended``: ``"finished"``, ``"steps"`` (the step limit) or ``"no target"``)."""
+    ended (``ended``: ``"finished"``, ``"steps"`` (the step limit), ``"no target"``, or
+    ``"stalled"``: the rover's plan ended short of its goals and it waits)."""
 
     steps: int
     t_s: float
@@ -170,7 +171,8 @@ def run_episode(config: Any = None, seed: int = 0, agents: str = "scripted",
                     obs, infos = step(acts)
                     driver.notify_goal_reached(infos[rover]["goals_reached"])
                     if driver.finished and rover in env.agents:
-                        break  # the plan ended short of the goals (a planner stall)
+                        ended = "stalled"  # the plan ended short of the goals
+                        break
     if budget[0] <= 0 and env.agents:
         ended = "steps"
     for r in recorders:

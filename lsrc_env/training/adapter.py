@@ -20,6 +20,7 @@ Episode seeds come from one :mod:`~lsrc_env.training.seeds` split (stream ``i`` 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -30,7 +31,8 @@ from lsrc_env.baselines.boustrophedon import boustrophedon_scout
 from lsrc_env.baselines.planned_rover import PlannedRover
 from lsrc_env.training.seeds import Split, episode_seed
 
-__all__ = ["ScoutRoleVecEnv", "WaitingRover", "default_scripted_agent"]
+__all__ = ["ROVER_AGENTS", "LiveRover", "ScoutRoleVecEnv", "WaitingRover",
+           "default_scripted_agent"]
 
 
 class WaitingRover:
@@ -58,12 +60,60 @@ class WaitingRover:
         self.inner.notify_goal_reached(goals_reached)
 
 
+class LiveRover:
+    """A :class:`~lsrc_env.closed_loop.ClosedLoopRover` driving from the first step while the
+    learner maps (the env's own closed loop): it plans on the live estimated maps, publishes
+    every plan with ``core.set_plan`` (so a route-aware scout sees the route it follows),
+    re-plans when the risk along its route changes, and holds before unknown ground.
+
+    Args:
+        core: the env's core. name: the rover's agent name. planner: a registered planner.
+        unknown_std_fraction: ground is unknown where the estimated std exceeds this
+            fraction of √map.signal_var.
+    """
+
+    def __init__(self, core, name: str, planner: str, unknown_std_fraction: float) -> None:
+        from lsrc_env.closed_loop import ClosedLoopRover
+        from lsrc_env.mission import ClosedLoopConfig
+
+        cl = ClosedLoopConfig(unknown_std_fraction=unknown_std_fraction)
+        model = core.rover_models[core.rover_names.index(name)]
+        self._core, self._name = core, name
+        speed = model.nominal_speed_mps
+        self.inner = ClosedLoopRover(
+            planner, core.rover_state(name).goals_xy, speed,
+            max_step_m=speed * core.cfg.limits.dt_s,
+            std_threshold_ncm3=unknown_std_fraction * math.sqrt(core.cfg.map.signal_var),
+            lookahead_m=cl.lookahead_m, replan_risk_change_m=cl.replan_risk_change_m,
+            replan_period_s=cl.replan_period_s,
+            publish=lambda xy: core.set_plan(name, xy))
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        return self.inner.act(obs, maps, self._core.t_s, mapping=True)
+
+    def notify_goal_reached(self, goals_reached: int) -> None:
+        self.inner.notify_goal_reached(goals_reached)
+        if self._core.rover_state(self._name).done:
+            self._core.set_plan(self._name, None)  # a done rover has no route
+
+
+#: The scripted rovers of cooperative training (``env.cooperative.rover_agent``).
+ROVER_AGENTS = ("waiting", "closed_loop")
+
+
 def default_scripted_agent(env, name: str, rover_planner: str = "grid",
-                           rover_wait_steps: int = 100, replan_every: int = 40):
-    """The scripted agent for a non-learning ``name`` of a freshly reset ``env``: a waiting
-    planned rover for rovers, a boustrophedon for extra scouts."""
+                           rover_wait_steps: int = 100, replan_every: int = 40,
+                           rover_agent: str = "waiting", unknown_std_fraction: float = 0.75):
+    """The scripted agent for a non-learning ``name`` of a freshly reset ``env``: for rovers
+    a waiting planned rover (``rover_agent="waiting"``) or a :class:`LiveRover`
+    (``"closed_loop"``), a boustrophedon for extra scouts."""
     core = env.core
     if name in core.rover_names:
+        if rover_agent == "closed_loop":
+            return LiveRover(core, name, rover_planner, unknown_std_fraction)
+        if rover_agent != "waiting":
+            raise ValueError(f"rover_agent must be one of {', '.join(ROVER_AGENTS)}, got "
+                             f"{rover_agent!r}")
         speed = core.rover_models[core.rover_names.index(name)].nominal_speed_mps
         rover = PlannedRover(rover_planner, core.rover_state(name).goals_xy, speed,
                              max_step_m=speed * core.cfg.limits.dt_s, replan_every=replan_every)
@@ -77,8 +127,8 @@ class ScoutRoleVecEnv(VecEnv):
     Args:
         env_fns: callables building :class:`~lsrc_env.scout_rover_v0.ScoutRoverParallelEnv`
             copies (one per VecEnv slot).
-        rover_planner, rover_wait_steps, replan_every: the scripted rovers (see
-            :func:`default_scripted_agent`).
+        rover_planner, rover_wait_steps, replan_every, rover_agent, unknown_std_fraction:
+            the scripted rovers (see :func:`default_scripted_agent`).
         w_team: weight of the rovers' summed step reward in the learner's reward (>= 0).
         split: seed split of the episodes; run_seed: its run key.
         learner: the agent the policy drives (a scout of the config).
@@ -92,7 +142,8 @@ class ScoutRoleVecEnv(VecEnv):
     def __init__(self, env_fns: Sequence[Callable[[], Any]], rover_planner: str = "grid",
                  rover_wait_steps: int = 100, replan_every: int = 40, w_team: float = 0.0,
                  split: Split | int = Split.TRAIN, run_seed: int = 0, learner: str = "scout_0",
-                 scripted_agent: Callable[[Any, str], Any] | None = None) -> None:
+                 scripted_agent: Callable[[Any, str], Any] | None = None,
+                 rover_agent: str = "waiting", unknown_std_fraction: float = 0.75) -> None:
         if not env_fns:
             raise ValueError("env_fns must hold at least one env constructor")
         if not w_team >= 0:
@@ -106,9 +157,13 @@ class ScoutRoleVecEnv(VecEnv):
         self.learner = learner
         self.w_team = float(w_team)
         self.split = Split(split)
+        if rover_agent not in ROVER_AGENTS:
+            raise ValueError(f"rover_agent must be one of {', '.join(ROVER_AGENTS)}, got "
+                             f"{rover_agent!r}")
         self._scripted_factory = scripted_agent or (
             lambda env, name: default_scripted_agent(env, name, rover_planner,
-                                                     rover_wait_steps, replan_every))
+                                                     rover_wait_steps, replan_every,
+                                                     rover_agent, unknown_std_fraction))
         n = len(self.envs)
         self._run_seeds = [int(run_seed)] * n
         self._episodes = [0] * n

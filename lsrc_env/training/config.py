@@ -39,14 +39,19 @@ _Strict = StrictModel
 class CooperativeConfig(_Strict):
     """Scripted rovers inside the PettingZoo env (``env.mode: cooperative``).
 
-    The rovers wait ``rover_wait_steps`` while the scout maps, then plan on the live maps
-    with ``rover_planner`` and re-plan every ``replan_every`` steps. The scout's reward is
-    its own plus ``w_team`` times the rovers' rewards of the step.
+    ``rover_agent: waiting``: the rovers wait ``rover_wait_steps`` while the scout maps, then
+    plan on the live maps with ``rover_planner`` and re-plan every ``replan_every`` steps.
+    ``closed_loop``: they drive from the first step as in a closed-loop mission (plans
+    published to the scout's route channel, re-planned when the map along the route changes,
+    holding where the estimated std exceeds ``unknown_std_fraction`` · √signal_var). The
+    scout's reward is its own plus ``w_team`` times the rovers' rewards of the step.
     """
 
     rover_planner: PlannerName = "grid"
+    rover_agent: Literal["waiting", "closed_loop"] = "waiting"
     rover_wait_steps: Annotated[int, Field(ge=0)] = 100
     replan_every: Annotated[int, Field(ge=0)] = 40
+    unknown_std_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.75
     w_team: Annotated[float, Field(ge=0.0)] = 0.1
 
 

@@ -60,6 +60,8 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
                                rover_planner=co.rover_planner,
                                rover_wait_steps=co.rover_wait_steps,
                                replan_every=co.replan_every, w_team=co.w_team,
+                               rover_agent=co.rover_agent,
+                               unknown_std_fraction=co.unknown_std_fraction,
                                split=Split.TRAIN, run_seed=cfg.seed)
     return VecMonitor(venv, filename=None if monitor_path is None else str(monitor_path))
 

@@ -47,9 +47,10 @@ from lsrc_env.stats import t_interval, wilson_interval
 from lsrc_env.training.policies import ScoutPolicy
 from lsrc_env.training.seeds import core_seed
 
-__all__ = ["EpisodeTrace", "EvalSettings", "csv_text", "evaluate", "evaluate_episode",
-           "format_summary", "format_paired", "interval", "policy_labels", "pooled",
-           "recall_at_precision", "summarise"]
+__all__ = ["EpisodeTrace", "EvalSettings", "check_observations", "csv_text", "evaluate",
+           "evaluate_episode", "evaluation_config", "format_summary", "format_paired",
+           "interval", "paired", "policy_labels", "pooled", "recall_at_precision", "summarise",
+           "summary_json"]
 
 #: Columns of ``evaluation.csv``.
 FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
@@ -462,3 +463,107 @@ def csv_text(rows: list[dict]) -> str:
     w.writeheader()
     w.writerows(rows)
     return buf.getvalue()
+
+
+def evaluation_config(config: str | None, policies: list) -> tuple[EnvConfig, str]:
+    """The env config an evaluation runs on, and its label.
+
+    A trained model carries the environment it learned in (``ModelPolicy.env_config``, from
+    ``NAME.env.yaml`` beside ``NAME.zip``). Without ``config`` the models' environment is
+    used (they must agree), or ``procedural`` when no model carries one; with ``config``
+    (a YAML path or a shipped name: the world and the task) the models' ``observation``
+    section replaces the config's, since what a policy observes belongs to the policy.
+
+    Raises:
+        ValueError: models trained in different environments (without ``config``) or with
+            different observation settings.
+    """
+    from lsrc_env.config import resolve_config
+
+    carried = [(p.name, p.env_config) for p in policies
+               if getattr(p, "env_config", None) is not None]
+    if config is None:
+        if not carried:
+            return resolve_config("procedural", None), "procedural"
+        first = carried[0][1]
+        other = [n for n, c in carried if c != first]
+        if other:
+            raise ValueError(f"models {carried[0][0]!r} and {other[0]!r} were trained in "
+                             f"different environments: pass --config to evaluate them on one")
+        return first, f"{carried[0][0]}'s training environment"
+    cfg = resolve_config(config, None)
+    if carried:
+        obs = carried[0][1].observation
+        other = [n for n, c in carried if c.observation != obs]
+        if other:
+            raise ValueError(f"models {carried[0][0]!r} and {other[0]!r} observe differently "
+                             f"(observation settings); evaluate them separately")
+        cfg = merge_overrides(cfg, {"observation": obs.model_dump()})
+    return cfg, config
+
+
+def check_observations(policies: list, env_cfg: EnvConfig) -> None:
+    """Raise ValueError naming a model whose observation shape is not the scout's in
+    ``env_cfg`` (a model trained with other observation settings)."""
+    models = [p for p in policies if getattr(p, "model", None) is not None]
+    if not models:
+        return
+    env = ScoutRoverParallelEnv(config=env_cfg)
+    want = env.observation_space(env.possible_agents[0]).shape
+    for p in models:
+        have = tuple(p.model.observation_space.shape)
+        if have != tuple(want):
+            raise ValueError(f"model {p.name!r} observes {have} values, the scout of this "
+                             f"config {tuple(want)}: it was trained with other observation "
+                             f"settings (observation.route_aware, window_cells, layout); "
+                             f"evaluate it on its own config or with its NAME.env.yaml beside it")
+
+
+def paired(rows: list[dict], policy: str, metric: str, budget: float,
+           baseline: str = "boustrophedon") -> dict:
+    """Paired difference ``policy − baseline`` of ``metric`` at ``budget`` on the same
+    fields: ``{diff, ci_low, ci_high, n}`` (95 % t interval over episodes; NaN bounds for
+    n < 2)."""
+    base = {r["seed"]: r[metric] for r in rows
+            if r["policy"] == baseline and r["budget_m"] == budget}
+    d = [r[metric] - base[r["seed"]] for r in rows
+         if r["policy"] == policy and r["budget_m"] == budget and r["seed"] in base]
+    mean, lo, hi, n = t_interval(d)
+    return {"diff": mean, "ci_low": lo, "ci_high": hi, "n": n}
+
+
+def summary_json(rows: list[dict], meta: dict, baseline: str = "boustrophedon") -> dict:
+    """``summary.json`` of an evaluation: per policy and budget the rover success rate
+    with its Wilson 95 % CI, the other summary metrics with t CIs, the distance walked, and
+    (for every policy but the baseline, when it was evaluated) ``paired_vs_boustrophedon:
+    {diff, ci_low, ci_high, n}`` of rover success on the same fields. The top-level
+    ``policies`` entry holds the largest budget's figures; ``by_budget`` every budget's."""
+    def nan_none(x):
+        return None if isinstance(x, float) and not math.isfinite(x) else x
+
+    names = list(dict.fromkeys(r["policy"] for r in rows))
+    has_base = baseline in names
+    by_budget: dict = {}
+    for b in sorted({r["budget_m"] for r in rows}):
+        entry = {}
+        for name in names:
+            at = [r for r in rows if r["policy"] == name and r["budget_m"] == b]
+            if not at:
+                continue
+            out: dict = {"episodes": len(at),
+                         "walked_m": float(np.mean([r["walked_m"] for r in at]))}
+            for m in (*SUMMARY_METRICS, "rover_stuck"):
+                mean, lo, hi, n = interval([r[m] for r in at], m)
+                out[m] = {"mean": nan_none(mean), "ci_low": nan_none(lo),
+                          "ci_high": nan_none(hi), "n": n}
+            if has_base and name != baseline:
+                out[f"paired_vs_{baseline}"] = {k: nan_none(v) for k, v in
+                                                paired(rows, name, "rover_success", b,
+                                                       baseline).items()}
+            entry[name] = out
+        by_budget[f"{b:g}"] = entry
+    last = list(by_budget)[-1] if by_budget else None
+    return {**meta, "baseline": baseline if has_base else None,
+            "budget_m": float(last) if last is not None else None,
+            "policies": by_budget[last] if last is not None else {},
+            "by_budget": by_budget}

@@ -22,7 +22,7 @@ from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 from lsrc_env.sensing.footstep import GAITS
 
 __all__ = ["BoustrophedonPolicy", "GreedyIGPolicy", "ModelPolicy", "RandomPolicy",
-           "ScoutPolicy", "load_model", "load_policy"]
+           "ScoutPolicy", "load_model", "load_policy", "model_env_config", "model_env_path"]
 
 
 class ScoutPolicy(Protocol):
@@ -106,11 +106,16 @@ class ModelPolicy:
     Args:
         model: a loaded SB3 model (``predict(obs, deterministic=True)``).
         name: label in tables and plots.
+        env_config: the environment the model was trained in (its observation settings
+            above all), if known (:func:`model_env_config`); ``lsrc evaluate`` runs on it
+            unless told otherwise.
     """
 
-    def __init__(self, model, name: str = "learned") -> None:
+    def __init__(self, model, name: str = "learned", env_config: EnvConfig | None = None
+                 ) -> None:
         self.model = model
         self.name = name
+        self.env_config = env_config
 
     def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
         return None
@@ -141,6 +146,29 @@ def load_model(path: str | Path):
     return cls.load(path, device="cpu")
 
 
+#: The file beside ``MODEL.zip`` holding the environment it was trained in.
+ENV_SUFFIX = ".env.yaml"
+
+
+def model_env_path(model_path: str | Path) -> Path:
+    """``models/NAME.zip`` -> ``models/NAME.env.yaml``."""
+    p = Path(model_path)
+    return p.with_name(p.stem + ENV_SUFFIX)
+
+
+def model_env_config(model_path: str | Path) -> EnvConfig | None:
+    """The environment a model was trained in: ``NAME.env.yaml`` beside ``NAME.zip``
+    (written by ``train.py`` next to ``final_model.zip``), else None.
+
+    Raises:
+        ConfigError: the file exists but is not a valid env config.
+    """
+    from lsrc_env.config import resolve_config
+
+    path = model_env_path(model_path)
+    return resolve_config(str(path), None) if path.is_file() else None
+
+
 def load_policy(spec: str) -> ScoutPolicy:
     """``"boustrophedon"`` (the config's lanes), ``"boustrophedon:SPACING_M"``,
     ``"random"``, ``"greedy_ig"`` or the path of a trained ``MODEL.zip``.
@@ -162,6 +190,7 @@ def load_policy(spec: str) -> ScoutPolicy:
     if spec == "greedy_ig":
         return GreedyIGPolicy()
     if spec.endswith(".zip"):
-        return ModelPolicy(load_model(spec), name=Path(spec).stem)
+        return ModelPolicy(load_model(spec), name=Path(spec).stem,
+                           env_config=model_env_config(spec))
     raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random', "
                      f"'greedy_ig' or a MODEL.zip path, got {spec!r}")
