@@ -147,12 +147,14 @@ class ClosedLoopRover:
         publish: called with every new plan's path ((m, 2) metres, or None for a plan of
             fewer than 2 points), e.g. ``lambda xy: core.set_plan(rover, xy)`` so that the
             route-aware scouts see the plan the rover follows; None: plans stay private.
+        goal_tolerance_m: the env's goal tolerance (see
+            :class:`~lsrc_env.baselines.planned_rover.PlannedRover`).
     """
 
     def __init__(self, planner, goals_xy, nominal_speed_mps: float, max_step_m: float,
                  std_threshold_ncm3: float, lookahead_m: float = 1.0,
                  replan_risk_change_m: float = 0.25, replan_period_s: float = 30.0,
-                 publish=None) -> None:
+                 publish=None, goal_tolerance_m: float = 0.0) -> None:
         for name, v in (("std_threshold_ncm3", std_threshold_ncm3), ("lookahead_m",
                         lookahead_m), ("replan_period_s", replan_period_s),
                         ("max_step_m", max_step_m)):
@@ -162,7 +164,7 @@ class ClosedLoopRover:
             raise ValueError(f"replan_risk_change_m must be a finite number >= 0, got "
                              f"{replan_risk_change_m!r}")
         self.follower = PlannedRover(planner, goals_xy, nominal_speed_mps,
-                                     max_step_m=max_step_m)
+                                     max_step_m=max_step_m, goal_tolerance_m=goal_tolerance_m)
         self.max_step_m = float(max_step_m)
         self.std_threshold_ncm3 = float(std_threshold_ncm3)
         self.lookahead_m = float(lookahead_m)
@@ -373,7 +375,8 @@ def closed_loop_team_run(env, planner: str, goals: dict, settings, scouts: list,
             std_threshold_ncm3=cl.unknown_std_fraction * math.sqrt(cfg.map.signal_var),
             lookahead_m=cl.lookahead_m, replan_risk_change_m=cl.replan_risk_change_m,
             replan_period_s=cl.replan_period_s,
-            publish=lambda xy, rover=rover: core.set_plan(rover, xy))
+            publish=lambda xy, rover=rover: core.set_plan(rover, xy),
+            goal_tolerance_m=cfg.science.goal_tolerance_m)
     names = core.scout_names
     obs = {a: core.observe(a) for a in env.agents}
     bar = tqdm(total=cfg.limits.max_cycles, desc=f"closed loop ({planner})", unit="step",

@@ -373,7 +373,8 @@ def rover_run(env: ScoutRoverParallelEnv, rover: str, planner: str, goals: np.nd
     i = core.rover_names.index(rover)
     model = core.rover_models[i]
     agent = PlannedRover(planner, goals, model.nominal_speed_mps,
-                         max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s)
+                         max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s,
+                         goal_tolerance_m=core.cfg.science.goal_tolerance_m)
     obs = {a: core.observe(a) for a in env.agents}
     t0 = core.t_s
     bar = tqdm(total=steps, desc=f"rover ({planner})", unit="step", disable=not progress,
@@ -668,7 +669,8 @@ def team_drive(env: ScoutRoverParallelEnv, planner: str, goals: dict[str, np.nda
         core.set_goals(name, g)
         model = core.rover_models[core.rover_names.index(name)]
         agents[name] = PlannedRover(planner, g, model.nominal_speed_mps,
-                                    max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s)
+                                    max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s,
+                                    goal_tolerance_m=core.cfg.science.goal_tolerance_m)
     obs = {a: core.observe(a) for a in env.agents}
     for _ in range(int(math.ceil(time_limit_s / core.cfg.limits.dt_s))):
         active = [n for n in agents if n in env.agents and not agents[n].finished]

@@ -25,6 +25,34 @@ def planning_maps(maps) -> PlanningMaps:
                         p_stuck=maps.p_stuck, slip=maps.slip, speed_mps=maps.speed_mps)
 
 
+#: A goal on an obstacle cell is approached at a free cell within this fraction of the goal
+#: tolerance (the rest is the path follower's tracking margin).
+GOAL_APPROACH_FRACTION = 0.8
+
+
+def approach_points(goals_xy: np.ndarray, maps: PlanningMaps, radius_m: float) -> np.ndarray:
+    """``goals_xy`` (k, 2) with each goal on an obstacle cell moved to the nearest free cell
+    centre within ``radius_m`` [m] (a goal counts as reached within the env's tolerance, and
+    an obstacle grown by the rover's clearance can cover a firm goal); goals without such a
+    cell are kept (the planner reports them unreachable)."""
+    goals = np.array(goals_xy, dtype=float).reshape(-1, 2)
+    if radius_m <= 0 or not maps.obstacle.any():
+        return goals
+    for k, g in enumerate(goals):
+        if not maps.obstacle[maps.cell_index(g)]:
+            continue
+        near_x = np.abs(maps.x_m - g[0]) <= radius_m
+        near_y = np.abs(maps.y_m - g[1]) <= radius_m
+        yy, xx = np.meshgrid(maps.y_m[near_y], maps.x_m[near_x], indexing="ij")
+        free = ~maps.obstacle[np.ix_(near_y, near_x)]
+        d = np.hypot(xx - g[0], yy - g[1])
+        ok = free & (d <= radius_m)
+        if ok.any():
+            j = np.argmin(np.where(ok, d, np.inf))
+            goals[k] = [xx.flat[j], yy.flat[j]]
+    return goals
+
+
 class PlannedRover:
     """Plan once (or periodically) on the estimated maps, then track the path.
 
@@ -35,10 +63,18 @@ class PlannedRover:
         lookahead_m: pure-pursuit look-ahead distance along the path.
         max_step_m: distance covered in one env step at full command (slows at the end).
         replan_every: re-plan after this many ``act`` calls (0: plan once).
+        goal_tolerance_m: the env's goal tolerance [m] (``science.goal_tolerance_m``): a
+            goal on an obstacle cell is planned to at the nearest free cell within
+            :data:`GOAL_APPROACH_FRACTION` of it (:func:`approach_points`); 0: goals as given.
     """
 
     def __init__(self, planner, goals_xy, nominal_speed_mps: float, lookahead_m: float = 0.4,
-                 max_step_m: float | None = None, replan_every: int = 0) -> None:
+                 max_step_m: float | None = None, replan_every: int = 0,
+                 goal_tolerance_m: float = 0.0) -> None:
+        if not (math.isfinite(goal_tolerance_m) and goal_tolerance_m >= 0):
+            raise ValueError(f"goal_tolerance_m must be a finite number >= 0, got "
+                             f"{goal_tolerance_m!r}")
+        self.goal_tolerance_m = float(goal_tolerance_m)
         self.planner = get_planner(planner) if isinstance(planner, str) else planner
         self.goals_xy = np.asarray(goals_xy, dtype=float).reshape(-1, 2)
         if nominal_speed_mps <= 0:
@@ -61,8 +97,10 @@ class PlannedRover:
         self._goal_done = 0
 
     def _plan(self, pos: np.ndarray, maps) -> None:
-        remaining = self.goals_xy[self._goal_done:]
-        self.path = self.planner.plan(pos, remaining, planning_maps(maps))
+        pm = planning_maps(maps) if not isinstance(maps, PlanningMaps) else maps
+        remaining = approach_points(self.goals_xy[self._goal_done:], pm,
+                                    GOAL_APPROACH_FRACTION * self.goal_tolerance_m)
+        self.path = self.planner.plan(pos, remaining, pm)
         self.plans.append(self.path)
         self._progress = 0
 

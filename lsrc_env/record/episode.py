@@ -159,7 +159,8 @@ def run_episode(config: Any = None, seed: int = 0, agents: str = "scripted",
                 record()  # the new goals
                 model = core.rover_models[mission.rover_index]
                 driver = PlannedRover(planner, targets, model.nominal_speed_mps,
-                                      max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s)
+                                      max_step_m=model.nominal_speed_mps * core.cfg.limits.dt_s,
+                                      goal_tolerance_m=core.cfg.science.goal_tolerance_m)
                 obs = {a: core.observe(a) for a in env.agents}
                 plans = 0
                 while rover in env.agents and budget[0] > 0:

@@ -86,7 +86,8 @@ class LiveRover:
             std_threshold_ncm3=unknown_std_fraction * math.sqrt(core.cfg.map.signal_var),
             lookahead_m=cl.lookahead_m, replan_risk_change_m=cl.replan_risk_change_m,
             replan_period_s=cl.replan_period_s,
-            publish=lambda xy: core.set_plan(name, xy))
+            publish=lambda xy: core.set_plan(name, xy),
+            goal_tolerance_m=core.cfg.science.goal_tolerance_m)
 
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         return self.inner.act(obs, maps, self._core.t_s, mapping=True)
@@ -116,7 +117,8 @@ def default_scripted_agent(env, name: str, rover_planner: str = "grid",
                              f"{rover_agent!r}")
         speed = core.rover_models[core.rover_names.index(name)].nominal_speed_mps
         rover = PlannedRover(rover_planner, core.rover_state(name).goals_xy, speed,
-                             max_step_m=speed * core.cfg.limits.dt_s, replan_every=replan_every)
+                             max_step_m=speed * core.cfg.limits.dt_s, replan_every=replan_every,
+                             goal_tolerance_m=core.cfg.science.goal_tolerance_m)
         return WaitingRover(rover, rover_wait_steps)
     return boustrophedon_scout(core, name)
 
