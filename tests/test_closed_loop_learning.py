@@ -259,6 +259,7 @@ def test_closed_loop_smoke_model_carries_its_environment(closed_loop_smoke, tmp_
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert "training environment" in summary["config"]
+    assert summary["planner"] == "grid"  # the rovers' planner of its training config
     assert set(summary["policies"]) == {"final_model", "boustrophedon"}
     # Without its env file the model meets the procedural default's observation: named.
     env_file.rename(tmp_path / "moved.yaml")
@@ -266,3 +267,15 @@ def test_closed_loop_smoke_model_carries_its_environment(closed_loop_smoke, tmp_
                  "--out", str(tmp_path / "ev2"), "--no-progress"]) == 2
     assert "observes" in capsys.readouterr().err
     (tmp_path / "moved.yaml").rename(env_file)
+
+
+def test_evaluation_planner_is_the_models_training_rovers_planner():
+    from lsrc_env.training.evaluate import evaluation_planner
+
+    grid = ModelPolicy(FakeModel(3), "a", rover_planner="grid")
+    assert evaluation_planner(None, [grid, load_policy("boustrophedon")]) == "grid"
+    assert evaluation_planner("naive", [grid]) == "naive"
+    assert evaluation_planner(None, [load_policy("boustrophedon")]) == "potential_field"
+    pf = ModelPolicy(FakeModel(3), "b", rover_planner="potential_field")
+    with pytest.raises(ValueError, match="different rover planners"):
+        evaluation_planner(None, [grid, pf])

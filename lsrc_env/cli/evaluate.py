@@ -19,6 +19,7 @@ from lsrc_env.training.evaluate import (
     episode_config,
     evaluate,
     evaluation_config,
+    evaluation_planner,
     format_paired,
     format_summary,
     policy_labels,
@@ -57,8 +58,10 @@ def add_parser(sub) -> None:
                         "40); the scout's budget is the largest")
     p.add_argument("--split", choices=["test", "validation"], default="test",
                    help="seed split (default test: never seen in training)")
-    p.add_argument("--planner", default="potential_field",
-                   help="the rover's planner, a registered planner (default potential_field)")
+    p.add_argument("--planner", default=None,
+                   help="the rover's planner, a registered planner (default: the planner of "
+                        "the rovers the models trained with, from their training config, "
+                        "else potential_field)")
     p.add_argument("--rover-time-s", default=120.0,
                    type=number("--rover-time-s", f"a number of seconds in (0, "
                                f"{MAX_ROVER_TIME_S:g}]", lambda v: 0 < v <= MAX_ROVER_TIME_S),
@@ -82,12 +85,13 @@ def _load(spec: str):
 
 def cmd_evaluate(args) -> int:
     """Evaluate the policies; write evaluation.csv, comparison.png and summary.json together."""
-    settings = EvalSettings(budgets_m=tuple(args.budgets), planner=args.planner,
-                            rover_time_s=args.rover_time_s, min_precision=args.min_precision)
     policies = [_load(spec) for spec in args.policy]
     for policy, label in zip(policies, policy_labels(args.policy,
                                                      [p.name for p in policies])):
         policy.name = label
+    planner = evaluation_planner(args.planner, policies)
+    settings = EvalSettings(budgets_m=tuple(args.budgets), planner=planner,
+                            rover_time_s=args.rover_time_s, min_precision=args.min_precision)
     env_cfg, config_label = evaluation_config(args.config, policies)
     check_observations(policies, episode_config(env_cfg, settings))
     split = Split.TEST if args.split == "test" else Split.VALIDATION
@@ -100,7 +104,7 @@ def cmd_evaluate(args) -> int:
     from lsrc_env.training.plots import plot_comparison
 
     meta = {"config": config_label, "split": args.split, "episodes": args.episodes,
-            "planner": args.planner, "rover_time_s": args.rover_time_s,
+            "planner": planner, "rover_time_s": args.rover_time_s,
             "policies_given": list(args.policy), "version": __version__}
     summary = summary_json(rows, meta)
     with staged_outputs(out / "evaluation.csv", out / "comparison.png",

@@ -48,9 +48,9 @@ from lsrc_env.training.policies import ScoutPolicy
 from lsrc_env.training.seeds import core_seed
 
 __all__ = ["EpisodeTrace", "EvalSettings", "check_observations", "csv_text", "evaluate",
-           "evaluate_episode", "evaluation_config", "format_summary", "format_paired",
-           "interval", "paired", "policy_labels", "pooled", "recall_at_precision", "summarise",
-           "summary_json"]
+           "evaluate_episode", "evaluation_config", "evaluation_planner", "format_summary",
+           "format_paired", "interval", "paired", "policy_labels", "pooled",
+           "recall_at_precision", "summarise", "summary_json"]
 
 #: Columns of ``evaluation.csv``.
 FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
@@ -500,6 +500,23 @@ def evaluation_config(config: str | None, policies: list) -> tuple[EnvConfig, st
                              f"(observation settings); evaluate them separately")
         cfg = merge_overrides(cfg, {"observation": obs.model_dump()})
     return cfg, config
+
+
+def evaluation_planner(planner: str | None, policies: list) -> str:
+    """The rover's planner: ``planner`` if given, else the planner the models' rovers
+    trained with (they must agree), else the paper's ``potential_field``.
+
+    Raises:
+        ValueError: models trained with different rover planners (without ``planner``).
+    """
+    if planner is not None:
+        return planner
+    used = {p.name: p.rover_planner for p in policies
+            if getattr(p, "rover_planner", None) is not None}
+    if len(set(used.values())) > 1:
+        raise ValueError(f"the models trained with different rover planners "
+                         f"({', '.join(f'{n}: {v}' for n, v in used.items())}): pass --planner")
+    return next(iter(used.values()), "potential_field")
 
 
 def check_observations(policies: list, env_cfg: EnvConfig) -> None:

@@ -22,7 +22,8 @@ from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 from lsrc_env.sensing.footstep import GAITS
 
 __all__ = ["BoustrophedonPolicy", "GreedyIGPolicy", "ModelPolicy", "RandomPolicy",
-           "ScoutPolicy", "load_model", "load_policy", "model_env_config", "model_env_path"]
+           "ScoutPolicy", "load_model", "load_policy", "model_env_config", "model_env_path",
+           "model_rover_planner", "model_train_path"]
 
 
 class ScoutPolicy(Protocol):
@@ -109,13 +110,16 @@ class ModelPolicy:
         env_config: the environment the model was trained in (its observation settings
             above all), if known (:func:`model_env_config`); ``lsrc evaluate`` runs on it
             unless told otherwise.
+        rover_planner: the planner of the rovers it was trained with (cooperative training,
+            :func:`model_rover_planner`); ``lsrc evaluate``'s default planner for it.
     """
 
-    def __init__(self, model, name: str = "learned", env_config: EnvConfig | None = None
-                 ) -> None:
+    def __init__(self, model, name: str = "learned", env_config: EnvConfig | None = None,
+                 rover_planner: str | None = None) -> None:
         self.model = model
         self.name = name
         self.env_config = env_config
+        self.rover_planner = rover_planner
 
     def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
         return None
@@ -169,6 +173,34 @@ def model_env_config(model_path: str | Path) -> EnvConfig | None:
     return resolve_config(str(path), None) if path.is_file() else None
 
 
+def model_train_path(model_path: str | Path) -> Path | None:
+    """The training config of a model: ``NAME.train.yaml`` beside ``NAME.zip`` (the shipped
+    models' layout), else ``config.yaml`` in its folder (``train.py``'s output layout), else
+    None."""
+    p = Path(model_path)
+    for cand in (p.with_name(p.stem + ".train.yaml"), p.with_name("config.yaml")):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def model_rover_planner(model_path: str | Path) -> str | None:
+    """The planner of the scripted rovers a model was trained with (cooperative training),
+    from its training config (:func:`model_train_path`); None for coverage training or
+    without a config.
+
+    Raises:
+        ConfigError: the training config exists but is not valid.
+    """
+    from lsrc_env.training.config import load_train_config
+
+    path = model_train_path(model_path)
+    if path is None:
+        return None
+    cfg = load_train_config(path)
+    return cfg.env.cooperative.rover_planner if cfg.env.mode == "cooperative" else None
+
+
 def load_policy(spec: str) -> ScoutPolicy:
     """``"boustrophedon"`` (the config's lanes), ``"boustrophedon:SPACING_M"``,
     ``"random"``, ``"greedy_ig"`` or the path of a trained ``MODEL.zip``.
@@ -191,6 +223,7 @@ def load_policy(spec: str) -> ScoutPolicy:
         return GreedyIGPolicy()
     if spec.endswith(".zip"):
         return ModelPolicy(load_model(spec), name=Path(spec).stem,
-                           env_config=model_env_config(spec))
+                           env_config=model_env_config(spec),
+                           rover_planner=model_rover_planner(spec))
     raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random', "
                      f"'greedy_ig' or a MODEL.zip path, got {spec!r}")
