@@ -98,6 +98,32 @@ def save_atomic(model, path: Path, replay_buffer: bool) -> None:
             model.save_replay_buffer(tmps[1])
 
 
+def warm_start(cfg: TrainConfig, model, out: Path, progress: bool = True) -> dict:
+    """The ``pretrain`` section: collect the expert in a copy of the training env, fit the
+    policy to it (:mod:`lsrc_env.training.imitation`); writes ``out/pretrain.json``."""
+    import json
+
+    from lsrc_env.training.envs import make_train_vec_env
+    from lsrc_env.training.imitation import collect_expert, pretrain_policy
+
+    t0 = time.perf_counter()
+    pre = cfg.pretrain
+    data_env = make_train_vec_env(cfg).venv  # the ScoutRoleVecEnv under the monitor
+    try:
+        obs, act, ret = collect_expert(data_env, pre.expert, pre.steps, cfg.ppo.gamma,
+                                       progress=progress)
+    finally:
+        data_env.close()
+    t1 = time.perf_counter()
+    losses = pretrain_policy(model, obs, act, ret, pre.epochs, pre.learning_rate,
+                             pre.log_std, seed=cfg.seed, progress=progress)
+    report = {"expert": pre.expert, "steps": int(len(obs)), "collect_s": t1 - t0,
+              "fit_s": time.perf_counter() - t1, **losses,
+              "mean_return_of_expert_steps": float(ret.mean())}
+    atomic_write_text(out / "pretrain.json", json.dumps(report, indent=2) + "\n")
+    return report
+
+
 def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -> Path:
     """Train (or resume) according to ``cfg``; returns the final model's path."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
@@ -122,6 +148,8 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
     try:
         model = (load_for_resume(cfg, resume, venv, out / "tb") if resume is not None
                  else build_model(cfg, venv, out / "tb"))
+        if resume is None and cfg.pretrain.expert != "none":
+            warm_start(cfg, model, out, progress)
         remaining = cfg.total_timesteps - model.num_timesteps
         callbacks = CallbackList([
             TqdmProgress(cfg.total_timesteps, disable=not progress),

@@ -279,3 +279,27 @@ def test_evaluation_planner_is_the_models_training_rovers_planner():
     pf = ModelPolicy(FakeModel(3), "b", rover_planner="potential_field")
     with pytest.raises(ValueError, match="different rover planners"):
         evaluation_planner(None, [grid, pf])
+
+
+# ------------------------------------------------------------------ the shipped models
+MODELS = sorted((ROOT / "models").glob("*.zip"))
+
+
+def test_shipped_models_carry_their_environment_and_are_on_the_card():
+    """Every model in models/ has its env and training config beside it, is named on the
+    card, observes what its environment's scout observes, and its environment is still
+    the one the shipped training config builds (a changed pockets.yaml or training config
+    without retrained models fails here)."""
+    assert len(MODELS) >= 3
+    card = (ROOT / "models" / "README.md").read_text(encoding="utf-8")
+    shipped = env_config(load_train_config(TRAIN_CONFIG))
+    for path in MODELS:
+        assert path.stem in card, path.name
+        policy = load_policy(str(path))
+        assert policy.rover_planner == "grid"
+        assert policy.env_config == shipped, path.name
+        check_observations([policy], policy.env_config)
+        env = scout_rover_v0.ScoutRoverParallelEnv(config=policy.env_config)
+        obs, _ = env.reset(seed=0)
+        act = policy.act(obs["scout_0"], env.core.estimated_maps("scout_0"))
+        assert act.shape == (2,) and np.all(np.abs(act) <= 1 + 1e-6)

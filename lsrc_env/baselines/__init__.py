@@ -18,12 +18,14 @@ from lsrc_env.baselines.planned_rover import (
     potential_field_rover,
 )
 from lsrc_env.baselines.random_agent import RandomAgent
+from lsrc_env.baselines.route_leader import RouteLeaderScout
 
 __all__ = [
     "BoustrophedonScout",
     "GreedyIGScout",
     "PlannedRover",
     "RandomAgent",
+    "RouteLeaderScout",
     "boustrophedon_scout",
     "boustrophedon_waypoints",
     "grid_rover",

@@ -1,12 +1,13 @@
-# Cooperative scout training in the closed loop (issue 14): PPO on the scout of
-# scout_rover_v0 over the pockets task, the rover driving at the same time (it plans on the
-# live estimated maps, publishes its plan into the scout's route channel, re-plans and holds
-# before unknown ground). The scout is paid for information along the routes and for the
-# rover's progress (w_team). `python train.py --config configs/train_closed_loop.yaml
+# Cooperative scout training in the closed loop: PPO on the scout of scout_rover_v0 over
+# the pockets task, the rover driving at the same time (it plans on the live estimated maps,
+# publishes its plan into the scout's route channel, re-plans and holds before unknown
+# ground). The scout is paid for information along the routes and for the rover's progress
+# (w_team). The policy starts from an imitation of the route-leading scout (pretrain), and
+# PPO trains on in the closed loop. `python train.py --config configs/train_closed_loop.yaml
 # --set seed=1` trains one seed; models/README.md holds the shipped seeds' card.
 algo: ppo
 seed: 0
-total_timesteps: 150000
+total_timesteps: 60000
 n_envs: 2                 # cooperative: copies stepped in this process
 env:
   mode: cooperative
@@ -28,7 +29,7 @@ policy:
   net_arch: [64, 64]
   activation: tanh
 ppo:
-  learning_rate: 3.0e-4
+  learning_rate: 1.0e-4
   n_steps: 512            # per env: 1024 steps per update
   batch_size: 256
   n_epochs: 10
@@ -37,11 +38,17 @@ ppo:
   clip_range: 0.2
   ent_coef: 0.0
 eval:
-  every_steps: 25000
+  every_steps: 20000
   episodes: 4
 checkpoint:
-  every_steps: 25000
+  every_steps: 20000
   save_replay_buffer: false
+pretrain:
+  expert: route_leader    # the route-leading scout (lsrc_env/baselines/route_leader.py)
+  steps: 10000            # expert steps collected in the closed loop (before PPO's steps)
+  epochs: 20
+  learning_rate: 1.0e-3
+  log_std: -1.0           # action std 0.37 after the warm start
 out_dir: out/train_closed_loop
 smoke:
   total_timesteps: 1024
@@ -58,3 +65,6 @@ smoke:
     episodes: 1
   checkpoint:
     every_steps: 512
+  pretrain:
+    steps: 256
+    epochs: 2

@@ -108,6 +108,20 @@ class CheckpointSection(_Strict):
     save_replay_buffer: bool = True
 
 
+class PretrainSection(_Strict):
+    """Imitation warm start (``expert: route_leader``, cooperative mode, PPO only): before
+    PPO, ``steps`` env steps of the expert scout are collected in the training env and the
+    policy's mean action is fitted to the expert's (and its value to the discounted returns)
+    for ``epochs`` passes at ``learning_rate``; the policy's log std is then set to
+    ``log_std``. ``expert: none`` (default): PPO from scratch."""
+
+    expert: Literal["none", "route_leader"] = "none"
+    steps: Annotated[int, Field(ge=0, le=10_000_000)] = 10_000
+    epochs: Annotated[int, Field(ge=1, le=1000)] = 20
+    learning_rate: Annotated[float, Field(gt=0.0, le=1.0)] = 1e-3
+    log_std: Annotated[float, Field(ge=-5.0, le=2.0)] = -1.0
+
+
 class TrainConfig(_Strict):
     """Everything ``train.py`` needs."""
 
@@ -121,6 +135,7 @@ class TrainConfig(_Strict):
     sac: SACSection = SACSection()
     eval: EvalSection = EvalSection()
     checkpoint: CheckpointSection = CheckpointSection()
+    pretrain: PretrainSection = PretrainSection()
     out_dir: str = "out/train_scout"
     smoke: dict[str, Any] = {}
 
@@ -129,6 +144,10 @@ class TrainConfig(_Strict):
         if self.algo == "ppo" and self.ppo.batch_size > self.ppo.n_steps * self.n_envs:
             raise ValueError(f"ppo.batch_size ({self.ppo.batch_size}) must be at most "
                              f"ppo.n_steps * n_envs ({self.ppo.n_steps * self.n_envs})")
+        if self.pretrain.expert != "none" and (self.algo != "ppo"
+                                               or self.env.mode != "cooperative"):
+            raise ValueError(f"pretrain.expert {self.pretrain.expert!r} needs algo: ppo and "
+                             f"env.mode: cooperative (got {self.algo}, {self.env.mode})")
         return self
 
     def with_smoke(self) -> TrainConfig:

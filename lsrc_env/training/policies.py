@@ -8,6 +8,7 @@ policy is ever handed the true field.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Protocol
 
@@ -17,11 +18,13 @@ from lsrc_env.baselines.base import extent_of
 from lsrc_env.baselines.boustrophedon import BoustrophedonScout
 from lsrc_env.baselines.greedy_ig import GreedyIGScout
 from lsrc_env.baselines.random_agent import RandomAgent
+from lsrc_env.baselines.route_leader import RouteLeaderScout
 from lsrc_env.config import EnvConfig
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 from lsrc_env.sensing.footstep import GAITS
 
 __all__ = ["BoustrophedonPolicy", "GreedyIGPolicy", "ModelPolicy", "RandomPolicy",
+           "RouteLeaderPolicy",
            "ScoutPolicy", "load_model", "load_policy", "model_env_config", "model_env_path",
            "model_rover_planner", "model_train_path"]
 
@@ -96,6 +99,31 @@ class GreedyIGPolicy:
         m = env_cfg.map
         self._agent = GreedyIGScout(self.routes_xy, m.length_scale_m, m.noise_var,
                                     w_route=env_cfg.rewards.scout.w_route, max_step_m=step_m)
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        return self._agent.act(obs, maps)
+
+
+class RouteLeaderPolicy:
+    """The route-leading scout (:class:`~lsrc_env.baselines.route_leader.RouteLeaderScout`):
+    to the rover, then along the nearest unmapped stretch of its route. Needs the
+    route-aware observation (``observation.route_aware: true``)."""
+
+    name = "route_leader"
+
+    def __init__(self) -> None:
+        self._layouts: dict = {}
+
+    def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
+        key = env_cfg.observation.model_dump_json()
+        if key not in self._layouts:
+            from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
+
+            env = ScoutRoverParallelEnv(config=env_cfg)
+            env.reset(seed=0)
+            self._layouts[key] = env.observation_layout(env.core.scout_names[0])
+        x0, x1, y0, y1 = extent_of(maps)
+        self._agent = RouteLeaderScout(self._layouts[key], math.hypot(x1 - x0, y1 - y0))
 
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         return self._agent.act(obs, maps)
@@ -221,9 +249,11 @@ def load_policy(spec: str) -> ScoutPolicy:
         return RandomPolicy()
     if spec == "greedy_ig":
         return GreedyIGPolicy()
+    if spec == "route_leader":
+        return RouteLeaderPolicy()
     if spec.endswith(".zip"):
         return ModelPolicy(load_model(spec), name=Path(spec).stem,
                            env_config=model_env_config(spec),
                            rover_planner=model_rover_planner(spec))
     raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random', "
-                     f"'greedy_ig' or a MODEL.zip path, got {spec!r}")
+                     f"'greedy_ig', 'route_leader' or a MODEL.zip path, got {spec!r}")

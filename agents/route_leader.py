@@ -1,0 +1,5 @@
+"""The route-leading scout (:mod:`lsrc_env.baselines.route_leader`)."""
+
+from lsrc_env.baselines.route_leader import RouteLeaderScout
+
+__all__ = ["RouteLeaderScout"]
