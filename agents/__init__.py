@@ -9,6 +9,7 @@ the library never imports this top-level package); each module here re-exports i
 - :mod:`agents.planned_rover`: rovers that plan on the estimated maps (potential field, naive,
   grid) and track the plan;
 - :mod:`agents.random_agent`: uniform random commands;
+- :mod:`agents.route_leader`: to the rover, then along the unmapped stretch of its route;
 - :mod:`agents.base`: the agent interface and observation helpers.
 """
 
@@ -17,6 +18,7 @@ from lsrc_env.baselines import (
     GreedyIGScout,
     PlannedRover,
     RandomAgent,
+    RouteLeaderScout,
     boustrophedon_scout,
     boustrophedon_waypoints,
     grid_rover,
@@ -30,6 +32,7 @@ __all__ = [
     "GreedyIGScout",
     "PlannedRover",
     "RandomAgent",
+    "RouteLeaderScout",
     "boustrophedon_scout",
     "boustrophedon_waypoints",
     "grid_rover",

@@ -303,3 +303,75 @@ def test_shipped_models_carry_their_environment_and_are_on_the_card():
         obs, _ = env.reset(seed=0)
         act = policy.act(obs["scout_0"], env.core.estimated_maps("scout_0"))
         assert act.shape == (2,) and np.all(np.abs(act) <= 1 + 1e-6)
+
+
+# ------------------------------------------------------------------ route leader, imitation
+def test_route_leader_heads_for_the_rover_then_along_the_unmapped_route():
+    from lsrc_env.baselines.route_leader import RouteLeaderScout
+
+    env = scout_rover_v0.parallel_env("pockets")
+    obs, _ = env.reset(seed=2)
+    layout = env.observation_layout("scout_0")
+    leader = RouteLeaderScout(layout, diagonal_m=10 * np.sqrt(2))
+    head = layout.split(obs["scout_0"])
+    to_rover = np.array([float(head["rover_dx"]), float(head["rover_dy"])])
+    act = leader.act(obs["scout_0"])
+    np.testing.assert_allclose(act, to_rover / np.hypot(*to_rover))
+    assert not leader.joined
+    # Beside the rover it follows route_dx, route_dy from then on.
+    o = obs["scout_0"].copy()
+    o[layout["rover_dx"]] = 0.01
+    o[layout["rover_dy"]] = 0.0
+    o[layout["route_dx"]] = 0.0
+    o[layout["route_dy"]] = -0.2
+    np.testing.assert_allclose(leader.act(o), [0.0, -1.0])
+    assert leader.joined
+    plain = scout_rover_v0.parallel_env("procedural")
+    plain.reset(seed=0)
+    with pytest.raises(ValueError, match="route-aware"):
+        RouteLeaderScout(plain.observation_layout("scout_0"), 10.0)
+
+
+def test_imitation_fits_the_policy_to_the_expert(tmp_path):
+    """After the warm start the PPO policy's mean action is close to the route leader's on
+    steps it was not fitted on (an untrained policy is not), and its std is the configured
+    one."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from lsrc_env.training.imitation import collect_expert, pretrain_policy
+
+    venv = make_closed_loop_vecenv()
+    obs, act, ret = collect_expert(venv, "route_leader", 600, 0.99, progress=False)
+    assert obs.shape == (600, venv.observation_space.shape[0]) and act.shape == (600, 2)
+    np.testing.assert_allclose(np.hypot(*act[np.hypot(*act.T) > 0].T), 1.0, atol=1e-5)
+    assert np.isfinite(ret).all()
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [64, 64]})
+
+    def mse(o, a):
+        with torch.no_grad():
+            mean = model.policy.get_distribution(torch.as_tensor(o)).distribution.mean
+        return float(((mean.numpy() - a) ** 2).mean())
+
+    moving = np.flatnonzero(np.hypot(*act.T) > 0)  # it stands still once the rover is done
+    assert len(moving) > 100
+    idx = np.random.default_rng(0).permutation(moving)
+    fit, held = idx[:-50], idx[-50:]
+    before = mse(obs[held], act[held])
+    losses = pretrain_policy(model, obs[fit], act[fit], ret[fit], epochs=60,
+                             learning_rate=1e-3, log_std=-1.0, progress=False)
+    after = mse(obs[held], act[held])
+    assert after < 0.5 * before and losses["action_mse"] < after + 0.2
+    np.testing.assert_allclose(model.policy.log_std.detach().numpy(), -1.0)
+
+
+def test_pretrain_needs_cooperative_ppo():
+    from lsrc_env.config import ConfigError
+    from lsrc_env.training.config import train_config_from_dict
+
+    data = yaml.safe_load(TRAIN_CONFIG.read_text())
+    assert data["pretrain"]["expert"] == "route_leader"
+    data["env"]["mode"] = "coverage"
+    with pytest.raises(ConfigError, match="pretrain.expert"):
+        train_config_from_dict(data)

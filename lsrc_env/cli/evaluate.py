@@ -43,7 +43,8 @@ def add_parser(sub) -> None:
                                         "hazard recall/precision, rover success")
     p.add_argument("--policy", nargs="+", required=True,
                    help="MODEL.zip (trained by train.py), boustrophedon (the config's lanes), "
-                        "boustrophedon:SPACING_M, random or greedy_ig (greedy information gain "
+                        "boustrophedon:SPACING_M, random, route_leader (to the rover, then "
+                        "along its unmapped route) or greedy_ig (greedy information gain "
                         "along the rovers' routes); several are compared on the same fields")
     p.add_argument("--episodes", type=integer_at_least("--episodes", 1, MAX_EPISODES),
                    required=True, help="episodes (fields) per policy")
