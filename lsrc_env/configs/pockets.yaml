@@ -3,8 +3,8 @@
 # 40 kg payload (stranded below 0.71 N/cm^3 on the terramechanics truth) starts on firm
 # ground in the southern third and visits two firm targets. Its planner keeps the body
 # 0.5 m clear of estimated obstacles (risk.clearance_m): without it the legs beside a pocket
-# sink and strand the rover even on the true map (31 % success planning on the true
-# obstacles with the grid planner, 94 % with the clearance; 16 test fields, 2026-12-23).
+# sink and strand the rover even on the true map (planning on the true obstacles with the
+# grid planner: 4 of 10 test fields without the clearance, 15 of 16 with it; 2026-12-23).
 # With a 40 m scouting budget most of the field stays unmapped: where the scout walks
 # decides whether the rover's route is known.
 scenario:
