@@ -44,6 +44,16 @@ def test_short_run_learning_curve_draws_every_legend_entry(tmp_path):
     assert len(lines[train].get_xdata()) == 34 - k + 1
 
 
+def test_cooperative_run_says_its_training_returns_include_the_rovers(tmp_path):
+    from lsrc_env.training.plots import plot_learning_curve
+
+    (tmp_path / "monitor_0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n1.5,60,1.0\n')
+    coverage = plot_learning_curve(tmp_path, tmp_path / "a.png").axes[0].get_title()
+    (tmp_path / "config.yaml").write_text("env:\n  mode: cooperative\n")
+    cooperative = plot_learning_curve(tmp_path, tmp_path / "b.png").axes[0].get_title()
+    assert "rover reward" in cooperative and "rover" not in coverage
+
+
 def test_one_episode_learning_curve_marks_its_point(tmp_path):
     from lsrc_env.training.plots import plot_learning_curve
 

@@ -49,6 +49,22 @@ def _save(fig: Figure, path: str | Path) -> None:
     atomic_write(path, lambda fh: fig.savefig(fh, format="png"))
 
 
+def _curve_title(run_dir: Path) -> str:
+    """What the returns of a run are: cooperative training adds the rovers' reward to the
+    training episodes (the validation episodes are ScoutCoverage's scout reward)."""
+    import yaml
+
+    cfg = run_dir / "config.yaml"
+    mode = None
+    if cfg.is_file():
+        data = yaml.safe_load(cfg.read_text(encoding="utf-8"))
+        mode = (data.get("env") or {}).get("mode") if isinstance(data, dict) else None
+    if mode == "cooperative":
+        return ("training: scout reward + w_team × rover reward (with the rovers); "
+                "validation: scout reward")
+    return "scout reward: % of route-weighted map variance removed − effort"
+
+
 def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> Figure:
     """Training returns (each episode, and their rolling mean over ``window`` episodes, or a
     quarter of the episodes when there are fewer, so a short run still shows a curve),
@@ -95,8 +111,7 @@ def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> Figure
             ax.axhline(b["mean_return"], color=c, ls="--", lw=1.2, label=f"{name}, validation")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("episode return")
-    ax.set_title("scout reward: % of route-weighted map variance removed − effort",
-                 fontsize=9)
+    ax.set_title(_curve_title(dirs[0]), fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
