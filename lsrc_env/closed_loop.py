@@ -36,7 +36,7 @@ from lsrc_env.env.routes import current_routes
 from lsrc_env.planning.base import PlanningMaps
 
 __all__ = ["SCOUTS", "ClosedLoopResult", "ClosedLoopRover", "RouteLedScout",
-           "closed_loop_run"]
+           "closed_loop_rover", "closed_loop_run"]
 
 #: The closed-loop scouts (``lsrc mission --scout``).
 SCOUTS = ("boustrophedon", "greedy_ig")
@@ -313,6 +313,23 @@ class ClosedLoopResult:
     scout: str = "boustrophedon"
 
 
+def closed_loop_rover(core, rover: str, planner: str, settings) -> ClosedLoopRover:
+    """The :class:`ClosedLoopRover` of ``rover`` in ``core`` (a ScoutRoverCore) for its
+    current goals: its model's speed, the env's step and goal tolerance, the ``settings``
+    (a :class:`~lsrc_env.mission.ClosedLoopConfig`), and every plan published with
+    ``core.set_plan``."""
+    cfg = core.cfg
+    model = core.rover_models[core.rover_names.index(rover)]
+    speed = model.nominal_speed_mps
+    return ClosedLoopRover(
+        planner, core.rover_state(rover).goals_xy, speed, max_step_m=speed * cfg.limits.dt_s,
+        std_threshold_ncm3=settings.unknown_std_fraction * math.sqrt(cfg.map.signal_var),
+        lookahead_m=settings.lookahead_m, replan_risk_change_m=settings.replan_risk_change_m,
+        replan_period_s=settings.replan_period_s,
+        publish=lambda xy: core.set_plan(rover, xy),
+        goal_tolerance_m=cfg.science.goal_tolerance_m)
+
+
 def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, settings,
                     scouts: list, progress: bool = False, scout: str = "boustrophedon"
                     ) -> tuple[ClosedLoopResult, ClosedLoopRover]:
@@ -364,19 +381,12 @@ def closed_loop_team_run(env, planner: str, goals: dict, settings, scouts: list,
         raise ValueError(f"scout must be one of {', '.join(SCOUTS)}, got {scout!r}")
     if core.cycle != 0 or not env.agents:
         raise ValueError(f"closed_loop_run needs a freshly reset env (cycle {core.cycle})")
-    cfg, cl = core.cfg, settings
+    cfg = core.cfg
     dt = cfg.limits.dt_s
     agents: dict[str, ClosedLoopRover] = {}
     for rover, goals_xy in goals.items():
         core.set_goals(rover, goals_xy)
-        model = core.rover_models[core.rover_names.index(rover)]
-        agents[rover] = ClosedLoopRover(
-            planner, goals_xy, model.nominal_speed_mps, max_step_m=model.nominal_speed_mps * dt,
-            std_threshold_ncm3=cl.unknown_std_fraction * math.sqrt(cfg.map.signal_var),
-            lookahead_m=cl.lookahead_m, replan_risk_change_m=cl.replan_risk_change_m,
-            replan_period_s=cl.replan_period_s,
-            publish=lambda xy, rover=rover: core.set_plan(rover, xy),
-            goal_tolerance_m=cfg.science.goal_tolerance_m)
+        agents[rover] = closed_loop_rover(core, rover, planner, settings)
     names = core.scout_names
     obs = {a: core.observe(a) for a in env.agents}
     bar = tqdm(total=cfg.limits.max_cycles, desc=f"closed loop ({planner})", unit="step",

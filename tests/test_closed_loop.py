@@ -67,6 +67,26 @@ def test_scout_first_record_is_unchanged_by_the_new_modes(tmp_path):
     assert out["closed_loop"] == []
 
 
+def drives_only_onto_known_ground(xy: np.ndarray, decisions: list, agent, label) -> tuple:
+    """Check a closed-loop rover's steps: every step it drove from ``xy[k]`` to ``xy[k + 1]``
+    ends on ground known (std at most its threshold) on the maps of decision ``k``
+    (``(x_m, y_m, std, cmd)``), and a zero command did not move it. Returns ``(moved, held)``:
+    the steps driven, and the zero commands logged as holds."""
+    thr = agent.std_threshold_ncm3
+    moved = held = 0
+    for k, (x_m, y_m, std, cmd) in enumerate(decisions):
+        grid = PlanningMaps(x_m=x_m, y_m=y_m, obstacle=np.zeros(std.shape, bool))
+        step = math.dist(xy[k], xy[k + 1])
+        if np.hypot(*cmd) == 0:
+            assert step == 0.0, (label, k)
+            held += agent.log[k].held
+            continue
+        moved += 1
+        assert grid.sample(std, xy[k + 1]) <= thr, (label, k)
+        assert agent.log[k].std_ahead_ncm3 <= thr, (label, k)
+    return moved, held
+
+
 def test_rover_never_drives_onto_unknown_ground(monkeypatch):
     """Every step the rover drives, the ground where it arrives was known (std at most the
     threshold) on the map it decided on, and it holds (does not move) otherwise."""
@@ -88,18 +108,7 @@ def test_rover_never_drives_onto_unknown_ground(monkeypatch):
     log = env.core.rover_log(rover).table()
     xy = np.column_stack([log["x_m"], log["y_m"]])
     assert len(xy) == len(seen) + 1  # the start, then one row per step
-    thr = agent.std_threshold_ncm3
-    moved = held = 0
-    for k, (x_m, y_m, std, cmd) in enumerate(seen):
-        grid = PlanningMaps(x_m=x_m, y_m=y_m, obstacle=np.zeros(std.shape, bool))
-        step = math.dist(xy[k], xy[k + 1])
-        if np.hypot(*cmd) == 0:
-            assert step == 0.0
-            held += agent.log[k].held
-            continue
-        moved += 1
-        assert grid.sample(std, xy[k + 1]) <= thr, k
-        assert agent.log[k].std_ahead_ncm3 <= thr
+    moved, held = drives_only_onto_known_ground(xy, seen, agent, rover)
     assert moved > 50 and held > 10  # it both drove and waited for the scout
     assert res.blind_s == 0.0 and not any(r.blind for r in agent.log)
     assert res.held_s == pytest.approx(held * env.core.cfg.limits.dt_s)

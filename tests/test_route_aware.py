@@ -10,6 +10,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from test_clients import record_episode  # seeded random actions, every agent's obs and rewards
 
 from lsrc_env import scout_rover_v0
 from lsrc_env.config import ConfigError
@@ -157,36 +158,21 @@ def test_a_moving_rover_s_route_starts_where_it_is_and_a_plan_replaces_it():
 
 
 # ---------------------------------------------------------------- the default is untouched
-def _episode(env, steps: int = 40) -> dict:
-    rng = np.random.default_rng(0)
-    obs, _ = env.reset(seed=3)
-    rec = {a: [o] for a, o in obs.items()}
-    rew = {a: [] for a in obs}
-    for _ in range(steps):
-        if not env.agents:
-            break
-        obs, r, *_ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
-        for a in obs:
-            rec[a].append(obs[a])
-            rew[a].append(r[a])
-    return {"obs": {a: np.array(v) for a, v in rec.items()}, "rew": rew}
-
-
 @pytest.mark.parametrize("layout", ["per_role", "shared"])
 def test_the_option_only_adds_blocks(layout):
     """Route on and off: the same episode, every block of the default layout equal to the
     bit, the route blocks added (scouts; in the shared layout 0 for rovers)."""
     envs = {on: scout_rover_v0.parallel_env(**TEAM, obs_layout=layout, route_aware=on)
             for on in (False, True)}
-    off, on = (_episode(envs[v]) for v in (False, True))
+    off, on = (record_episode(envs[v], steps=40) for v in (False, True))
     for a in envs[False].possible_agents:
         plain, routed = envs[False].observation_layout(a), envs[True].observation_layout(a)
         scout = a.startswith("scout")
         added = [n for n in routed.names if n not in plain.names]
         assert added == ([*ROUTE_HEAD, "map/route"] if scout or layout == "shared" else [])
-        assert off["rew"][a] == on["rew"][a]
+        np.testing.assert_array_equal(off[f"reward/{a}"], on[f"reward/{a}"])
         assert envs[True].observation_space(a).shape == (routed.size,)
-        for o_off, o_on in zip(off["obs"][a], on["obs"][a], strict=True):
+        for o_off, o_on in zip(off[f"obs/{a}"], on[f"obs/{a}"], strict=True):
             assert envs[True].observation_space(a).contains(o_on)
             s_off, s_on = plain.split(o_off), routed.split(o_on)
             for name in plain.names:
@@ -195,7 +181,7 @@ def test_the_option_only_adds_blocks(layout):
                 assert all(not np.any(s_on[n]) for n in added)
     # Not vacuous: the route blocks of the scout move during the episode.
     lay = envs[True].observation_layout("scout_0")
-    scout = on["obs"]["scout_0"]
+    scout = on["obs/scout_0"]
     assert np.ptp(scout[:, lay["route_dx"]]) > 0 and scout[:, lay["map/route"]].max() > 0
 
 

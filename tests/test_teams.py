@@ -4,10 +4,10 @@ the team mission against one rover."""
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 import pytest
+from test_closed_loop import drives_only_onto_known_ground
 
 from lsrc_env.config import ConfigError, available_configs
 from lsrc_env.mission import load_mission, run_team_mission
@@ -196,17 +196,6 @@ def test_team_closed_loop_rovers_replan_and_never_drive_onto_unknown_ground(monk
         xy = np.column_stack([log["x_m"], log["y_m"]])
         decisions = seen[id(agent)]
         assert len(xy) >= len(decisions) + 1
-        thr = agent.std_threshold_ncm3
-        moved = held = 0
-        for k, (x_m, y_m, std, cmd) in enumerate(decisions):
-            grid = PlanningMaps(x_m=x_m, y_m=y_m, obstacle=np.zeros(std.shape, bool))
-            step = math.dist(xy[k], xy[k + 1])
-            if np.hypot(*cmd) == 0:
-                assert step == 0.0, (name, k)
-                held += agent.log[k].held
-                continue
-            moved += 1
-            assert grid.sample(std, xy[k + 1]) <= thr, (name, k)
-            assert agent.log[k].std_ahead_ncm3 <= thr, (name, k)
+        moved, held = drives_only_onto_known_ground(xy, decisions, agent, name)
         assert moved > 10 and held > 10, (name, moved, held)
         assert not any(r.blind for r in agent.log), name

@@ -10,6 +10,7 @@ field for a test, a procedural curriculum, or a subclass that overrides :meth:`s
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -77,12 +78,14 @@ START_CLEARANCE_M = 0.3
 
 def _firm_cells(field: RegolithField, firm_alpha_ncm3: float, clearance_m: float) -> np.ndarray:
     """(n, 2) centres [m] of the field cells whose square of half-width ``clearance_m`` holds
-    no strength below ``firm_alpha_ncm3`` [N/cm³]."""
+    no strength below ``firm_alpha_ncm3`` [N/cm³] (clearance 0: the cells themselves)."""
     from scipy.ndimage import minimum_filter
 
     dx = float(abs(field.x_m[1] - field.x_m[0])) if len(field.x_m) > 1 else 1.0
     size = 2 * int(round(clearance_m / dx)) + 1
-    ok = minimum_filter(field.alpha_ncm3, size=size, mode="nearest") >= firm_alpha_ncm3
+    alpha = field.alpha_ncm3
+    ok = (minimum_filter(alpha, size=size, mode="nearest") if size > 1 else alpha) \
+        >= firm_alpha_ncm3
     yy, xx = np.meshgrid(field.y_m, field.x_m, indexing="ij")
     return np.column_stack([xx[ok], yy[ok]])
 
@@ -134,14 +137,19 @@ class ScenarioGenerator:
         cfg = self.cfg
         scouts = [self._spawn(field, s.start_xy, "scout_start_xy", i, len(cfg.scouts), rng)
                   for i, s in enumerate(cfg.scouts)]
+        # The firm start cells, found once per field and only if a rover needs them.
+        firm = (functools.cache(lambda: _firm_cells(field, self.firm_alpha_ncm3,
+                                                    START_CLEARANCE_M))
+                if self.firm_alpha_ncm3 > 0 else None)
         rovers = [self._spawn(field, r.start_xy, "start_xy", i, len(cfg.scouts), rng,
-                              firm_alpha_ncm3=self.firm_alpha_ncm3)
+                              firm_cells=firm)
                   for i, r in enumerate(cfg.rovers)]
         return scouts, rovers
 
     @staticmethod
     def _spawn(field: RegolithField, xy, meta_key: str, i: int, n_scouts: int,
-               rng: np.random.Generator, firm_alpha_ncm3: float = 0.0) -> np.ndarray:
+               rng: np.random.Generator,
+               firm_cells: Callable[[], np.ndarray] | None = None) -> np.ndarray:
         xmin, xmax, ymin, ymax = extent = field.extent
         if xy is not None:
             p = np.asarray(xy, dtype=float)
@@ -161,11 +169,12 @@ class ScenarioGenerator:
         margin = 0.1 * min(xmax - xmin, ymax - ymin)
         lo = np.array([xmin + margin, ymin + margin])
         hi = np.array([xmax - margin, ymin + 0.3 * (ymax - ymin)])
-        if firm_alpha_ncm3 > 0:
-            # A rover is deployed on firm ground: every cell within START_CLEARANCE_M at
-            # least ``firm_alpha_ncm3`` (a rover set down in a soft pocket is stranded before
-            # any plan, whatever the scouts map). Without such a cell, anywhere in the box.
-            cand = _firm_cells(field, firm_alpha_ncm3, START_CLEARANCE_M)
+        if firm_cells is not None:
+            # A rover is deployed on firm ground: ``firm_cells()`` gives the cells with every
+            # cell within START_CLEARANCE_M firm (a rover set down in a soft pocket is
+            # stranded before any plan, whatever the scouts map). Without one in the box,
+            # anywhere in it.
+            cand = firm_cells()
             cand = cand[np.all((cand >= lo) & (cand <= hi), axis=1)]
             if len(cand):
                 return cand[rng.integers(len(cand))].copy()
@@ -189,11 +198,9 @@ class ScenarioGenerator:
         meta = field.meta.get("crust_centres_xy")
         if meta is not None and len(meta) >= 1 and "start_xy" in field.meta:
             return np.asarray(meta, dtype=float).reshape(-1, 2)[: sci.n_targets]
-        yy, xx = np.meshgrid(field.y_m, field.x_m, indexing="ij")
-        ok = field.alpha_ncm3 >= self.firm_alpha_ncm3
-        cand = np.column_stack([xx[ok], yy[ok]])
+        cand = _firm_cells(field, self.firm_alpha_ncm3, 0.0)
         if len(cand) == 0:
-            cand = np.column_stack([xx.ravel(), yy.ravel()])
+            cand = _firm_cells(field, 0.0, 0.0)  # every cell (α > 0)
         goals: list[np.ndarray] = []
         for _ in range(sci.n_targets):
             away = np.ones(len(cand), dtype=bool)

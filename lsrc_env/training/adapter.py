@@ -20,7 +20,6 @@ Episode seeds come from one :mod:`~lsrc_env.training.seeds` split (stream ``i`` 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -73,21 +72,12 @@ class LiveRover:
     """
 
     def __init__(self, core, name: str, planner: str, unknown_std_fraction: float) -> None:
-        from lsrc_env.closed_loop import ClosedLoopRover
+        from lsrc_env.closed_loop import closed_loop_rover
         from lsrc_env.mission import ClosedLoopConfig
 
-        cl = ClosedLoopConfig(unknown_std_fraction=unknown_std_fraction)
-        model = core.rover_models[core.rover_names.index(name)]
         self._core, self._name = core, name
-        speed = model.nominal_speed_mps
-        self.inner = ClosedLoopRover(
-            planner, core.rover_state(name).goals_xy, speed,
-            max_step_m=speed * core.cfg.limits.dt_s,
-            std_threshold_ncm3=unknown_std_fraction * math.sqrt(core.cfg.map.signal_var),
-            lookahead_m=cl.lookahead_m, replan_risk_change_m=cl.replan_risk_change_m,
-            replan_period_s=cl.replan_period_s,
-            publish=lambda xy: core.set_plan(name, xy),
-            goal_tolerance_m=core.cfg.science.goal_tolerance_m)
+        self.inner = closed_loop_rover(
+            core, name, planner, ClosedLoopConfig(unknown_std_fraction=unknown_std_fraction))
 
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         return self.inner.act(obs, maps, self._core.t_s, mapping=True)

@@ -403,14 +403,14 @@ def format_paired(rows: list[dict], baseline: str = "boustrophedon",
     for policy in others:
         mine = [r for r in rows if r["policy"] == policy and (r["seed"], r["budget_m"]) in base]
         for b in sorted({r["budget_m"] for r in mine}):
-            at = [r for r in mine if r["budget_m"] == b]
             cells = [policy, f"{b:g}"]
             for m in metrics:
-                mean, lo, hi, n = t_interval(r[m] - base[(r["seed"], b)][m] for r in at)
-                if n < 2:
+                d = paired(rows, policy, m, b, baseline)
+                if d["n"] < 2:
                     cells.append("n/a")
                     continue
-                cells.append(f"{mean:+.3f} [{lo:+.2f}, {hi:+.2f}] ({n})")
+                cells.append(f"{d['diff']:+.3f} [{d['ci_low']:+.2f}, {d['ci_high']:+.2f}] "
+                             f"({d['n']})")
             lines.append(cells)
     widths = [max(len(h), *(len(c[j]) for c in lines)) for j, h in enumerate(head)]
     fmt = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
