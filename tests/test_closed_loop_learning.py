@@ -16,6 +16,7 @@ from lsrc_env.cli import main
 from lsrc_env.config import resolve_config
 from lsrc_env.env.belief import clearance_footprint, grow
 from lsrc_env.env.generator import START_CLEARANCE_M, _firm_cells
+from lsrc_env.geometry import polyline_distance
 from lsrc_env.training.config import env_config, load_train_config
 from lsrc_env.training.evaluate import (
     check_observations,
@@ -279,6 +280,106 @@ def test_evaluation_planner_is_the_models_training_rovers_planner():
     pf = ModelPolicy(FakeModel(3), "b", rover_planner="potential_field")
     with pytest.raises(ValueError, match="different rover planners"):
         evaluation_planner(None, [grid, pf])
+
+
+class _RouteRecorder:
+    """The route leader (it follows the route channel), recording what the channel shows."""
+
+    def __init__(self) -> None:
+        from lsrc_env.training.policies import RouteLeaderPolicy
+
+        self.inner = RouteLeaderPolicy()
+        self.name = "recorder"
+        self.routes: list[np.ndarray] = []
+
+    def reset(self, env_cfg, maps, seed) -> None:
+        self.inner.reset(env_cfg, maps, seed)
+        self._slice = self.inner._layouts[env_cfg.observation.model_dump_json()]["map/route"]
+        self.routes = []
+
+    def act(self, obs, maps):
+        self.routes.append(np.asarray(obs)[self._slice] > 0)  # the corridor in the window
+        return self.inner.act(obs, maps)
+
+
+#: A pockets field whose start->goals line crosses soft pockets (10 truly stranding cells
+#: within 0.25 m of it).
+CROSSED_SEED = 3
+
+
+def test_live_rover_plans_change_what_a_route_following_scout_does():
+    """``rover_plans="live"``: while the scout walks, the route channel is the corridor of
+    the plans a closed-loop rover at its start makes on the live map (as in closed-loop
+    training); ``"line"``: the start->goals corridor. A scout that follows the channel walks
+    another path once the rover re-plans round a mapped pocket; a scout that does not read
+    it (the boustrophedon) is scored exactly as before."""
+    from lsrc_env.training.evaluate import EvalSettings, evaluate_episode
+
+    cfg = resolve_config("pockets", None)
+    seen, rows = {}, {}
+    for mode in ("line", "live"):
+        rec = _RouteRecorder()
+        settings = EvalSettings(budgets_m=(12.0,), planner="grid", rover_time_s=5.0,
+                                rover_plans=mode)
+        rows[mode] = evaluate_episode(cfg, rec, CROSSED_SEED, settings)
+        seen[mode] = rec.routes
+    n = min(map(len, seen.values()))
+    assert n > 20
+    same = [np.array_equal(a, b) for a, b in zip(seen["line"][:n], seen["live"][:n])]
+    assert same[0] and not all(same)  # the first plan is the line here; a re-plan is not
+    base = [evaluate_episode(cfg, load_policy("boustrophedon"), CROSSED_SEED,
+                             EvalSettings(budgets_m=(8.0,), planner="grid", rover_time_s=5.0,
+                                          rover_plans=m)) for m in ("line", "live")]
+    assert base[0] == base[1]
+    with pytest.raises(ValueError, match="rover_plans must be one of line, live"):
+        EvalSettings(rover_plans="plans")
+
+
+def test_live_plans_are_published_and_replanned_round_mapped_pockets():
+    """The live planner publishes a plan at its first call, and once the scout has mapped
+    the line (crossing pockets) its next plan keeps clear of the pockets it mapped; the
+    rover does not move."""
+    from lsrc_env.training.evaluate import EvalSettings, _live_planner, true_critical_alpha_ncm3
+
+    env = scout_rover_v0.ScoutRoverParallelEnv(config=resolve_config("pockets", None))
+    obs, _ = env.reset(seed=CROSSED_SEED)
+    core = env.core
+    assert _live_planner(core, "rover_0", EvalSettings(planner="grid")) is None
+    plan = _live_planner(core, "rover_0", EvalSettings(planner="grid", rover_plans="live"))
+    plan(obs)
+    first = core.episode.plans_xy[0].copy()
+    route = core.routes_xy[0]
+    xy = np.array(core.grid.xy)
+    on_line = polyline_distance(xy, route) <= 0.25
+    bad = xy[on_line & (core.field.alpha_at(xy) < true_critical_alpha_ncm3(core, 0))]
+    assert len(bad) >= 5  # scoring only: the stranding cells on the line
+
+    def closest(path):  # metres from the path to the nearest of those cells
+        return float(np.min(np.hypot(*(path[:, None, :] - bad[None, :, :]).T)))
+
+    assert closest(first) < 0.25  # on unmapped ground the plan runs through a pocket
+    pts = np.vstack([np.linspace(a, b, int(np.hypot(*(b - a)) / 0.3) + 2)
+                     for a, b in zip(route[:-1], route[1:])])
+    start = core.rover_state("rover_0").pos_m.copy()
+    core.survey("scout_0", pts)  # the scout maps the line
+    plan({a: core.observe(a) for a in env.agents})
+    second = core.episode.plans_xy[0]
+    assert closest(second) > 0.25 + closest(first)
+    assert np.array_equal(core.rover_state("rover_0").pos_m, start)
+
+
+def test_evaluation_rover_plans_default_to_what_the_models_trained_with():
+    from lsrc_env.training.evaluate import evaluation_rover_plans
+
+    live = ModelPolicy(FakeModel(3), "a", rover_plans="live")
+    line = ModelPolicy(FakeModel(3), "b", rover_plans="line")
+    assert evaluation_rover_plans(None, [live, load_policy("boustrophedon")]) == "live"
+    assert evaluation_rover_plans("line", [live]) == "line"
+    assert evaluation_rover_plans(None, [load_policy("greedy_ig")]) == "line"
+    with pytest.raises(ValueError, match="different route channels"):
+        evaluation_rover_plans(None, [live, line])
+    for path in sorted((ROOT / "models").glob("*.zip")):  # closed-loop training: live plans
+        assert load_policy(str(path)).rover_plans == "live", path.name
 
 
 # ------------------------------------------------------------------ the shipped models

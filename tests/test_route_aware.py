@@ -157,6 +157,30 @@ def test_a_moving_rover_s_route_starts_where_it_is_and_a_plan_replaces_it():
     np.testing.assert_array_equal(shown, route)
 
 
+def test_the_state_holds_the_route_channel_over_the_whole_map():
+    """A centralised critic sees the routes too: ``state()`` gains ``map/route``, the scouts'
+    route channel over the whole grid (equal to the window that covers the map), and the
+    default state is unchanged."""
+    core = _virtual_core()
+    core.set_plan("rover_0", [[3.5, 0.5], [3.5, 5.5], [0.5, 5.5]])
+    core.survey("scout_0", [[0.5, 2.0], [2.0, 2.0], [3.5, 2.0]])
+    layout = core.state_layout()
+    state = core.state()
+    assert state.shape == (core.state_size(),) == (layout.size,)
+    route = layout.split(state)["map/route"]
+    assert route.shape == core.grid.shape
+    np.testing.assert_array_equal(route, _grid_windows(core)["map/route"])
+    along = _expected_corridor(core, np.array([[3.5, 0.5], [3.5, 5.5], [0.5, 5.5]]))
+    np.testing.assert_array_equal(route > 0, along)
+    assert route[along].min() < 0.5  # the footstep on the plan mapped part of it
+    plain = ScoutRoverCore("ames_lhs1", overrides={"observation": {"window_cells": 49}},
+                           simulate_rovers=False)
+    plain.survey("scout_0", [[0.5, 2.0], [2.0, 2.0], [3.5, 2.0]])
+    assert "map/route" not in plain.state_layout().names
+    assert plain.state_size() == core.state_size() - route.size
+    np.testing.assert_array_equal(plain.state(), state[:plain.state_size()])
+
+
 # ---------------------------------------------------------------- the default is untouched
 @pytest.mark.parametrize("layout", ["per_role", "shared"])
 def test_the_option_only_adds_blocks(layout):

@@ -13,6 +13,7 @@ from lsrc_env.fileio import staged_outputs
 from lsrc_env.training.evaluate import (
     SUMMARY_METRICS,
     EpisodeTrace,
+    ROVER_PLANS,
     EvalSettings,
     check_observations,
     csv_text,
@@ -20,6 +21,7 @@ from lsrc_env.training.evaluate import (
     evaluate,
     evaluation_config,
     evaluation_planner,
+    evaluation_rover_plans,
     format_paired,
     format_summary,
     policy_labels,
@@ -70,6 +72,11 @@ def add_parser(sub) -> None:
     p.add_argument("--min-precision", default=0.9,
                    type=number("--min-precision", "in (0, 1]", lambda v: 0 < v <= 1),
                    help="precision target of route_recall_at_p (default 0.9)")
+    p.add_argument("--rover-plans", choices=list(ROVER_PLANS), default=None,
+                   help="what the scouts' route channel shows while the scout walks: line (the "
+                        "rover's start-to-goals line) or live (the plans of a closed-loop rover "
+                        "at its start, re-planned on the live map, as in closed-loop training); "
+                        "default: what the models saw in training, else line")
     p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
@@ -92,7 +99,8 @@ def cmd_evaluate(args) -> int:
         policy.name = label
     planner = evaluation_planner(args.planner, policies)
     settings = EvalSettings(budgets_m=tuple(args.budgets), planner=planner,
-                            rover_time_s=args.rover_time_s, min_precision=args.min_precision)
+                            rover_time_s=args.rover_time_s, min_precision=args.min_precision,
+                            rover_plans=evaluation_rover_plans(args.rover_plans, policies))
     env_cfg, config_label = evaluation_config(args.config, policies)
     check_observations(policies, episode_config(env_cfg, settings))
     split = Split.TEST if args.split == "test" else Split.VALIDATION
@@ -106,6 +114,7 @@ def cmd_evaluate(args) -> int:
 
     meta = {"config": config_label, "split": args.split, "episodes": args.episodes,
             "planner": planner, "rover_time_s": args.rover_time_s,
+            "rover_plans": settings.rover_plans,
             "policies_given": list(args.policy), "version": __version__}
     summary = summary_json(rows, meta)
     with staged_outputs(out / "evaluation.csv", out / "comparison.png",

@@ -408,8 +408,7 @@ class ScoutRoverCore:
         return self.observer.state(self.episode, self.belief)
 
     def state_size(self) -> int:
-        ny, nx = self._state_grid_shape
-        return 5 * len(self.agent_names) + N_MAP_CHANNELS * ny * nx
+        return self.observer.state_size(len(self.agent_names), self._state_grid_shape)
 
     def agent_info(self, agent: str) -> dict:
         """Diagnostics of ``agent`` and its last step's reward terms (``reward/<term>``).

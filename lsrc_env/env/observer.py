@@ -220,9 +220,15 @@ class Observer:
                      ) -> ObservationLayout:
         """The layout of the global state for ``agents`` (scouts first, then rovers)."""
         per_agent = ("x", "y", "vx", "vy", "alive")
+        route = [("map/route", grid_shape, _ROUTE_DOC)] if self.route_aware else []
         return ObservationLayout.build(
             [(f"{a}/{h}", (), _HEAD_DOC[h]) for a in agents for h in per_agent]
-            + [(f"map/{c}", grid_shape, _MAP_DOC[c]) for c in MAP_CHANNELS])
+            + [(f"map/{c}", grid_shape, _MAP_DOC[c]) for c in MAP_CHANNELS] + route)
+
+    def state_size(self, n_agents: int, grid_shape: tuple[int, int]) -> int:
+        """Length of the global state (:meth:`state_layout`)."""
+        ny, nx = grid_shape
+        return 5 * n_agents + (N_MAP_CHANNELS + self.route_aware) * ny * nx
 
     def obs_size(self, scout: bool) -> int:
         """Length of a scout's (``scout``) or a rover's observation vector."""
@@ -319,5 +325,8 @@ class Observer:
             v = self.rover_speeds[i]
             rows += [(r.pos_m[0] - cx) / sx, (r.pos_m[1] - cy) / sy, r.vel_mps[0] / v,
                      r.vel_mps[1] / v, float(not r.done)]
-        return np.concatenate([np.clip(np.asarray(rows, dtype=np.float32), -1, 1),
-                               belief.state_maps().ravel()]).astype(np.float32)
+        parts = [np.clip(np.asarray(rows, dtype=np.float32), -1, 1), belief.state_maps().ravel()]
+        if self.routes is not None:  # the route channel over the whole map
+            self.routes.update(state, belief)
+            parts.append(self.routes.grid().ravel())
+        return np.concatenate(parts).astype(np.float32)

@@ -104,6 +104,10 @@ class RouteLayer:
         self.padded[self._interior] = layer.reshape(ny, nx)
         self._unmapped_xy = self._xy[inside & (std > self.unmapped_std)]
 
+    def grid(self) -> np.ndarray:
+        """(ny, nx) route channel over the whole map (a view; as of the last update)."""
+        return self.padded[self._interior]
+
     def window_at(self, iy: int, ix: int) -> np.ndarray:
         """(k, k) route channel centred on cell ``(iy, ix)`` (a view)."""
         k = self.window

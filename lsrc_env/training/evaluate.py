@@ -69,6 +69,10 @@ SUMMARY_METRICS = {
 }
 
 
+#: What the scouts' route channel shows during an evaluation episode (:class:`EvalSettings`).
+ROVER_PLANS = ("line", "live")
+
+
 @dataclass(frozen=True)
 class EvalSettings:
     """How episodes are scored.
@@ -83,6 +87,13 @@ class EvalSettings:
         max_scout_steps_factor: a policy gets this many times the full-speed step count
             of the largest budget before the remaining budgets are scored as reached.
         rover_index: which configured rover plans on the scout's map.
+        rover_plans: what the scouts' route channel shows while the scout walks: ``"line"``,
+            the rover's start→goals line; ``"live"``, the plans of a closed-loop rover
+            standing at its start (:func:`~lsrc_env.closed_loop.closed_loop_rover`, default
+            :class:`~lsrc_env.mission.ClosedLoopConfig`): it plans on the scout's live map
+            and re-plans when the risk along its route changes, publishing every plan
+            (``core.set_plan``), as the rover of closed-loop training
+            (``rover_agent: closed_loop``) does.
     """
 
     budgets_m: tuple[float, ...] = (10.0, 20.0, 30.0, 40.0)
@@ -92,6 +103,7 @@ class EvalSettings:
     min_precision: float = 0.9
     max_scout_steps_factor: float = 3.0
     rover_index: int = 0
+    rover_plans: str = "line"
 
     def __post_init__(self) -> None:
         b = np.asarray(self.budgets_m, dtype=float)
@@ -104,6 +116,9 @@ class EvalSettings:
             if isinstance(value, bool) or not (isinstance(value, int | float | np.number)
                                                and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {shown(value)}")
+        if self.rover_plans not in ROVER_PLANS:
+            raise ValueError(f"rover_plans must be one of {', '.join(ROVER_PLANS)}, got "
+                             f"{shown(self.rover_plans)}")
         if not 0 < self.min_precision <= 1:
             raise ValueError(f"min_precision must be in (0, 1], got {self.min_precision}")
         from lsrc_env.planning import available_planners
@@ -188,6 +203,23 @@ class EpisodeTrace:
     detected: np.ndarray
 
 
+def _live_planner(core, rover: str, settings: EvalSettings):
+    """With ``settings.rover_plans == "live"``: a callable (of the step's observations) that
+    lets a closed-loop rover standing at its start plan on the live maps and publish its
+    plans (its command is dropped: the rover drives after the scout); else None."""
+    if settings.rover_plans != "live":
+        return None
+    from lsrc_env.closed_loop import closed_loop_rover
+    from lsrc_env.mission import ClosedLoopConfig
+
+    agent = closed_loop_rover(core, rover, settings.planner, ClosedLoopConfig())
+
+    def plan(obs) -> None:
+        agent.act(obs[rover], core.estimated_maps(rover), core.t_s, True)
+
+    return plan
+
+
 def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
                      settings: EvalSettings = EvalSettings(),
                      traces: list[EpisodeTrace] | None = None) -> list[dict]:
@@ -264,7 +296,11 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
     max_steps = math.ceil(settings.max_scout_steps_factor * settings.budgets_m[-1] / step_m)
     pending = list(settings.budgets_m)
     rows: list[dict] = []
+    planning = _live_planner(core, rover, settings)
     for _ in range(max_steps + 1):
+        if planning is not None and rover in env.agents:
+            planning(obs)  # a new plan shows in the scout's route channel at once
+            obs[scout] = core.observe(scout)
         while pending and core.scouts[0].walked_m >= pending[0] - 1e-6:
             rows.append(score(pending.pop(0)))
         if not pending or scout not in env.agents:
@@ -517,6 +553,25 @@ def evaluation_planner(planner: str | None, policies: list) -> str:
         raise ValueError(f"the models trained with different rover planners "
                          f"({', '.join(f'{n}: {v}' for n, v in used.items())}): pass --planner")
     return next(iter(used.values()), "potential_field")
+
+
+def evaluation_rover_plans(rover_plans: str | None, policies: list) -> str:
+    """The route channel's content (:attr:`EvalSettings.rover_plans`): ``rover_plans`` if
+    given, else what the models' route channel showed in training (they must agree), else
+    ``"line"``.
+
+    Raises:
+        ValueError: models trained with different route channels (without ``rover_plans``).
+    """
+    if rover_plans is not None:
+        return rover_plans
+    used = {p.name: p.rover_plans for p in policies
+            if getattr(p, "rover_plans", None) is not None}
+    if len(set(used.values())) > 1:
+        raise ValueError(f"the models trained with different route channels "
+                         f"({', '.join(f'{n}: {v}' for n, v in used.items())}): pass "
+                         f"--rover-plans")
+    return next(iter(used.values()), "line")
 
 
 def check_observations(policies: list, env_cfg: EnvConfig) -> None:

@@ -26,7 +26,7 @@ from lsrc_env.sensing.footstep import GAITS
 __all__ = ["BoustrophedonPolicy", "GreedyIGPolicy", "ModelPolicy", "RandomPolicy",
            "RouteLeaderPolicy",
            "ScoutPolicy", "load_model", "load_policy", "model_env_config", "model_env_path",
-           "model_rover_planner", "model_train_path"]
+           "model_rover_planner", "model_rover_plans", "model_train_path"]
 
 
 class ScoutPolicy(Protocol):
@@ -140,14 +140,18 @@ class ModelPolicy:
             unless told otherwise.
         rover_planner: the planner of the rovers it was trained with (cooperative training,
             :func:`model_rover_planner`); ``lsrc evaluate``'s default planner for it.
+        rover_plans: what its route channel showed in training (:func:`model_rover_plans`):
+            ``"live"`` (a closed-loop rover's plans), ``"line"``, or None if not known;
+            ``lsrc evaluate``'s default ``--rover-plans`` for it.
     """
 
     def __init__(self, model, name: str = "learned", env_config: EnvConfig | None = None,
-                 rover_planner: str | None = None) -> None:
+                 rover_planner: str | None = None, rover_plans: str | None = None) -> None:
         self.model = model
         self.name = name
         self.env_config = env_config
         self.rover_planner = rover_planner
+        self.rover_plans = rover_plans
 
     def reset(self, env_cfg: EnvConfig, maps, seed: int) -> None:
         return None
@@ -229,6 +233,25 @@ def model_rover_planner(model_path: str | Path) -> str | None:
     return cfg.env.cooperative.rover_planner if cfg.env.mode == "cooperative" else None
 
 
+def model_rover_plans(model_path: str | Path) -> str | None:
+    """What a model's route channel showed in training, from its training config
+    (:func:`model_train_path`): ``"live"`` for cooperative training with the closed-loop
+    rover (``rover_agent: closed_loop``: the rover's live plans), ``"line"`` otherwise (the
+    start→goals line of waiting rovers and of coverage training), None without a config.
+
+    Raises:
+        ConfigError: the training config exists but is not valid.
+    """
+    from lsrc_env.training.config import load_train_config
+
+    path = model_train_path(model_path)
+    if path is None:
+        return None
+    cfg = load_train_config(path)
+    live = cfg.env.mode == "cooperative" and cfg.env.cooperative.rover_agent == "closed_loop"
+    return "live" if live else "line"
+
+
 def load_policy(spec: str) -> ScoutPolicy:
     """``"boustrophedon"`` (the config's lanes), ``"boustrophedon:SPACING_M"``,
     ``"random"``, ``"greedy_ig"`` or the path of a trained ``MODEL.zip``.
@@ -254,6 +277,7 @@ def load_policy(spec: str) -> ScoutPolicy:
     if spec.endswith(".zip"):
         return ModelPolicy(load_model(spec), name=Path(spec).stem,
                            env_config=model_env_config(spec),
-                           rover_planner=model_rover_planner(spec))
+                           rover_planner=model_rover_planner(spec),
+                           rover_plans=model_rover_plans(spec))
     raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random', "
                      f"'greedy_ig', 'route_leader' or a MODEL.zip path, got {spec!r}")
