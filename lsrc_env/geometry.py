@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["UniformGrid", "axis_spacing", "cell_edges", "coordinate_axis", "point_segment_distance",
-           "polyline_distance", "segment_distance"]
+__all__ = ["UniformGrid", "axis_spacing", "cell_edges", "coordinate_axis", "drop_collinear",
+           "point_segment_distance", "polyline_distance", "segment_distance"]
 
 _SPACING_RTOL = 1e-6
 
@@ -198,10 +198,44 @@ def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
     return np.hypot(*(points - (a + t[:, None] * ab)).T)
 
 
+def drop_collinear(vertices: np.ndarray, tol_m: float = 1e-9) -> np.ndarray:
+    """The polyline ``vertices`` (k, 2) without the vertices that lie within ``tol_m`` of the
+    segment joining their neighbours (straight runs of a densely sampled plan, repeated
+    points), first and last kept.
+
+    Vertices are dropped in passes, never two neighbours in one pass, so each pass moves the
+    polyline by at most ``tol_m`` (a dense plan of a thousand points needs about ten passes):
+    distances to the result differ from distances to ``vertices`` by at most ``tol_m`` per
+    pass. Returns (k' <= k, 2).
+    """
+    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    while len(v) > 2:
+        a, b, c = v[:-2], v[1:-1], v[2:]
+        ac, ab = c - a, b - a
+        den = np.einsum("ij,ij->i", ac, ac)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(den > 0, np.einsum("ij,ij->i", ab, ac) / den, 0.0)
+        np.clip(t, 0.0, 1.0, out=t)
+        off = ab - t[:, None] * ac
+        cand = np.flatnonzero(np.einsum("ij,ij->i", off, off) <= tol_m * tol_m)
+        if not len(cand):
+            break
+        # In every run of consecutive candidates drop the 1st, 3rd, ... (no two neighbours).
+        starts = np.r_[True, np.diff(cand) > 1]
+        run_start = cand[starts][np.cumsum(starts) - 1]
+        drop = cand[(cand - run_start) % 2 == 0] + 1  # +1: index into v
+        v = np.delete(v, drop, axis=0)
+    return v
+
+
 def polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Distance [m] from points (G, 2) to the polyline through ``vertices`` (k, 2)."""
-    points = np.asarray(points, dtype=float)
-    vertices = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    """Distance [m] from points (G, 2) to the polyline through ``vertices`` (k, 2).
+
+    The polyline's straight runs are merged first (:func:`drop_collinear`, 1 nm tolerance:
+    a dense plan of a thousand points along a few straight legs costs a few segments).
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    vertices = drop_collinear(vertices)
     if len(vertices) == 1:
         return np.hypot(*(points - vertices[0]).T)
     d = np.full(len(points), np.inf)
