@@ -233,6 +233,7 @@ def test_evaluate_writes_summary_json_beside_the_csv(tmp_path, capsys):
     got = summary["policies"]["greedy_ig"]["paired_vs_boustrophedon"]
     assert got["diff"] == pytest.approx(np.mean(diffs)) and got["n"] == 2
     assert summary["config"] == "pockets" and summary["episodes"] == 2
+    assert summary["rover_plans"] == "line"  # no model: the start->goals line
     assert summary["policies"]["boustrophedon"]["walked_m"] == pytest.approx(6.0, abs=0.3)
 
 
@@ -261,6 +262,7 @@ def test_closed_loop_smoke_model_carries_its_environment(closed_loop_smoke, tmp_
     summary = json.loads((out / "summary.json").read_text())
     assert "training environment" in summary["config"]
     assert summary["planner"] == "grid"  # the rovers' planner of its training config
+    assert summary["rover_plans"] == "live"  # and its route channel: the closed-loop rover's
     assert set(summary["policies"]) == {"final_model", "boustrophedon"}
     # Without its env file the model meets the procedural default's observation: named.
     env_file.rename(tmp_path / "moved.yaml")

@@ -11,9 +11,9 @@ from lsrc_env import __version__
 from lsrc_env.cli._args import integer_at_least, number, positive
 from lsrc_env.fileio import staged_outputs
 from lsrc_env.training.evaluate import (
+    ROVER_PLANS,
     SUMMARY_METRICS,
     EpisodeTrace,
-    ROVER_PLANS,
     EvalSettings,
     check_observations,
     csv_text,
