@@ -370,6 +370,13 @@ def test_live_plans_are_published_and_replanned_round_mapped_pockets():
     assert np.array_equal(core.rover_state("rover_0").pos_m, start)
 
 
+def test_a_bad_rover_plans_option_is_named(capsys):
+    rc = main(["evaluate", "--policy", "boustrophedon", "--episodes", "1", "--rover-plans",
+               "plans", "--no-progress"])
+    assert rc == 2
+    assert "--rover-plans: invalid choice: 'plans'" in capsys.readouterr().err
+
+
 def test_evaluation_rover_plans_default_to_what_the_models_trained_with():
     from lsrc_env.training.evaluate import evaluation_rover_plans
 
