@@ -1,6 +1,6 @@
 algo: ppo
 seed: 2
-total_timesteps: 40000
+total_timesteps: 100000
 n_envs: 2
 env:
   mode: cooperative

@@ -7,7 +7,7 @@
 # --set seed=1` trains one seed; models/README.md holds the shipped seeds' card.
 algo: ppo
 seed: 0
-total_timesteps: 40000       # PPO steps after the warm start (7.6 min a seed with the warm start, 2 cores)
+total_timesteps: 100000      # PPO steps after the warm start (22-23 min a seed, three at once on 2 cores)
 n_envs: 2                 # cooperative: copies stepped in this process
 env:
   mode: cooperative
