@@ -216,9 +216,9 @@ def model_train_path(model_path: str | Path) -> Path | None:
     return None
 
 
-def model_rover_planner(model_path: str | Path) -> str | None:
-    """The planner of the scripted rovers a model was trained with (cooperative training),
-    from its training config (:func:`model_train_path`); None for coverage training or
+def _cooperative_training(model_path: str | Path):
+    """The cooperative env section of a model's training config (:func:`model_train_path`):
+    its ``env.cooperative`` for cooperative training, False for coverage training, None
     without a config.
 
     Raises:
@@ -230,7 +230,28 @@ def model_rover_planner(model_path: str | Path) -> str | None:
     if path is None:
         return None
     cfg = load_train_config(path)
-    return cfg.env.cooperative.rover_planner if cfg.env.mode == "cooperative" else None
+    return cfg.env.cooperative if cfg.env.mode == "cooperative" else False
+
+
+def _planner_of(coop) -> str | None:
+    return coop.rover_planner if coop else None
+
+
+def _plans_of(coop) -> str | None:
+    if coop is None:
+        return None
+    return "live" if coop and coop.rover_agent == "closed_loop" else "line"
+
+
+def model_rover_planner(model_path: str | Path) -> str | None:
+    """The planner of the scripted rovers a model was trained with (cooperative training),
+    from its training config (:func:`model_train_path`); None for coverage training or
+    without a config.
+
+    Raises:
+        ConfigError: the training config exists but is not valid.
+    """
+    return _planner_of(_cooperative_training(model_path))
 
 
 def model_rover_plans(model_path: str | Path) -> str | None:
@@ -242,14 +263,7 @@ def model_rover_plans(model_path: str | Path) -> str | None:
     Raises:
         ConfigError: the training config exists but is not valid.
     """
-    from lsrc_env.training.config import load_train_config
-
-    path = model_train_path(model_path)
-    if path is None:
-        return None
-    cfg = load_train_config(path)
-    live = cfg.env.mode == "cooperative" and cfg.env.cooperative.rover_agent == "closed_loop"
-    return "live" if live else "line"
+    return _plans_of(_cooperative_training(model_path))
 
 
 def load_policy(spec: str) -> ScoutPolicy:
@@ -275,9 +289,9 @@ def load_policy(spec: str) -> ScoutPolicy:
     if spec == "route_leader":
         return RouteLeaderPolicy()
     if spec.endswith(".zip"):
+        coop = _cooperative_training(spec)  # the training config, read once
         return ModelPolicy(load_model(spec), name=Path(spec).stem,
                            env_config=model_env_config(spec),
-                           rover_planner=model_rover_planner(spec),
-                           rover_plans=model_rover_plans(spec))
+                           rover_planner=_planner_of(coop), rover_plans=_plans_of(coop))
     raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random', "
                      f"'greedy_ig', 'route_leader' or a MODEL.zip path, got {spec!r}")
