@@ -545,14 +545,8 @@ def evaluation_planner(planner: str | None, policies: list) -> str:
     Raises:
         ValueError: models trained with different rover planners (without ``planner``).
     """
-    if planner is not None:
-        return planner
-    used = {p.name: p.rover_planner for p in policies
-            if getattr(p, "rover_planner", None) is not None}
-    if len(set(used.values())) > 1:
-        raise ValueError(f"the models trained with different rover planners "
-                         f"({', '.join(f'{n}: {v}' for n, v in used.items())}): pass --planner")
-    return next(iter(used.values()), "potential_field")
+    return _from_models(planner, policies, "rover_planner", "potential_field",
+                        "rover planners", "--planner")
 
 
 def evaluation_rover_plans(rover_plans: str | None, policies: list) -> str:
@@ -563,15 +557,20 @@ def evaluation_rover_plans(rover_plans: str | None, policies: list) -> str:
     Raises:
         ValueError: models trained with different route channels (without ``rover_plans``).
     """
-    if rover_plans is not None:
-        return rover_plans
-    used = {p.name: p.rover_plans for p in policies
-            if getattr(p, "rover_plans", None) is not None}
+    return _from_models(rover_plans, policies, "rover_plans", "line", "route channels",
+                        "--rover-plans")
+
+
+def _from_models(given, policies: list, attr: str, default: str, what: str, option: str):
+    """``given`` if not None, else the models' ``attr`` (they must agree: a ValueError
+    naming each model's ``what`` and the ``option`` to pass), else ``default``."""
+    if given is not None:
+        return given
+    used = {p.name: getattr(p, attr) for p in policies if getattr(p, attr, None) is not None}
     if len(set(used.values())) > 1:
-        raise ValueError(f"the models trained with different route channels "
-                         f"({', '.join(f'{n}: {v}' for n, v in used.items())}): pass "
-                         f"--rover-plans")
-    return next(iter(used.values()), "line")
+        raise ValueError(f"the models trained with different {what} "
+                         f"({', '.join(f'{n}: {v}' for n, v in used.items())}): pass {option}")
+    return next(iter(used.values()), default)
 
 
 def check_observations(policies: list, env_cfg: EnvConfig) -> None:
