@@ -4,8 +4,9 @@ distances computed two ways in one run:
 
 - **merged** (the package): :func:`lsrc_env.geometry.polyline_distance`, which merges a
   plan's straight runs first (:func:`~lsrc_env.geometry.drop_collinear`);
-- **per segment** (the baseline): the same distances from every segment of the plan as
-  the planner returns it (about a thousand 1 cm segments for a 10 m plan).
+- **per segment** (the baseline): :func:`~lsrc_env.geometry.segments_distance`, the same
+  distances from every segment of the plan as the planner returns it (about a thousand 1 cm
+  segments for a 10 m plan).
 
 The scout is the route leader (the imitation expert of ``configs/train_closed_loop.yaml``),
 so the rover re-plans as in training. Each round resets both variants with the same seed
@@ -28,20 +29,6 @@ import time
 import numpy as np
 
 from _harness import median, parse_args, pin_threads, result, speedup
-
-
-def per_segment_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Distance from points (G, 2) to every segment of ``vertices`` (k, 2), the smallest."""
-    from lsrc_env.geometry import segment_distance
-
-    points = np.asarray(points, dtype=float)
-    vertices = np.asarray(vertices, dtype=float).reshape(-1, 2)
-    if len(vertices) == 1:
-        return np.hypot(*(points - vertices[0]).T)
-    d = np.full(len(points), np.inf)
-    for a, b in zip(vertices[:-1], vertices[1:]):
-        d = np.minimum(d, segment_distance(points, a, b))
-    return d
 
 
 def run(steps: int, seed: int, distance) -> float:
@@ -81,9 +68,9 @@ def main(argv=None) -> None:
     p.add_argument("--repeats", type=int, default=5, help="rounds (default 5)")
     args = parse_args(p, argv, quick={"steps": 60, "repeats": 2})
     pin_threads(1)
-    from lsrc_env.geometry import polyline_distance
+    from lsrc_env.geometry import polyline_distance, segments_distance
 
-    variants = {"merged": polyline_distance, "per segment": per_segment_distance}
+    variants = {"merged": polyline_distance, "per segment": segments_distance}
     times = {name: [] for name in variants}
     for r in range(args.repeats):
         for name, fn in variants.items():

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["UniformGrid", "axis_spacing", "cell_edges", "coordinate_axis", "drop_collinear",
-           "point_segment_distance", "polyline_distance", "segment_distance"]
+           "point_segment_distance", "polyline_distance", "segment_distance",
+           "segments_distance"]
 
 _SPACING_RTOL = 1e-6
 
@@ -234,8 +235,14 @@ def polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     The polyline's straight runs are merged first (:func:`drop_collinear`, 1 nm tolerance:
     a dense plan of a thousand points along a few straight legs costs a few segments).
     """
+    return segments_distance(points, drop_collinear(vertices))
+
+
+def segments_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance [m] from points (G, 2) to the nearest segment of ``vertices`` (k, 2), every
+    segment as given (no merging; :func:`polyline_distance` merges straight runs first)."""
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    vertices = drop_collinear(vertices)
+    vertices = np.asarray(vertices, dtype=float).reshape(-1, 2)
     if len(vertices) == 1:
         return np.hypot(*(points - vertices[0]).T)
     d = np.full(len(points), np.inf)

@@ -7,7 +7,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lsrc_env.geometry import drop_collinear, point_segment_distance, polyline_distance
+from lsrc_env.geometry import (
+    drop_collinear,
+    point_segment_distance,
+    polyline_distance,
+    segments_distance,
+)
 
 
 def _brute(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
@@ -35,8 +40,9 @@ def test_polyline_distance_is_the_nearest_segment_of_the_dense_plan(corners, per
     corners = np.array(corners, dtype=float)
     plan = _dense(corners, per_leg) if len(corners) > 1 else corners
     points = np.random.default_rng(seed).uniform(-6.0, 16.0, (40, 2))
-    np.testing.assert_allclose(polyline_distance(points, plan), _brute(points, plan),
-                               atol=1e-7)
+    brute = _brute(points, plan)
+    np.testing.assert_allclose(polyline_distance(points, plan), brute, atol=1e-7)
+    np.testing.assert_allclose(segments_distance(points, plan), brute, atol=1e-12)
 
 
 def test_straight_runs_merge_to_their_corners_and_turns_stay():
