@@ -206,7 +206,8 @@ class EpisodeTrace:
 def _live_planner(core, rover: str, settings: EvalSettings):
     """With ``settings.rover_plans == "live"``: a callable (of the step's observations) that
     lets a closed-loop rover standing at its start plan on the live maps and publish its
-    plans (its command is dropped: the rover drives after the scout); else None."""
+    plans (its command is dropped: the rover drives after the scout), returning whether it
+    published a new plan; else None."""
     if settings.rover_plans != "live":
         return None
     from lsrc_env.closed_loop import closed_loop_rover
@@ -214,8 +215,10 @@ def _live_planner(core, rover: str, settings: EvalSettings):
 
     agent = closed_loop_rover(core, rover, settings.planner, ClosedLoopConfig())
 
-    def plan(obs) -> None:
+    def plan(obs) -> bool:
+        before = len(agent.plans)
         agent.act(obs[rover], core.estimated_maps(rover), core.t_s, True)
+        return len(agent.plans) != before
 
     return plan
 
@@ -298,9 +301,8 @@ def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,
     rows: list[dict] = []
     planning = _live_planner(core, rover, settings)
     for _ in range(max_steps + 1):
-        if planning is not None and rover in env.agents:
-            planning(obs)  # a new plan shows in the scout's route channel at once
-            obs[scout] = core.observe(scout)
+        if planning is not None and rover in env.agents and planning(obs):
+            obs[scout] = core.observe(scout)  # a new plan shows in the route channel at once
         while pending and core.scouts[0].walked_m >= pending[0] - 1e-6:
             rows.append(score(pending.pop(0)))
         if not pending or scout not in env.agents:
