@@ -79,7 +79,8 @@ def measure(calls: int, repeats: int) -> dict[str, float]:
     # The stages by their name in this tree or in the tree before the rovers' bookkeeping
     # moved into the dynamics (``--src`` may point at either).
     refresh = core.belief.refresh
-    rng_sensor = core.episode.rng_sensor
+    # The episode's own generator in trees before the counter-based noise (lsrc_env.random).
+    rng_sensor = getattr(core.episode, "rng_sensor", None) or np.random.default_rng(0)
     under = core.read_ground(np.array(core.rover_dynamics.contact_points(core.episode.rovers[0],
                                                                          0)))
     if callable(core._drive):  # the core kept the rovers' bookkeeping

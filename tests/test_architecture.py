@@ -20,14 +20,14 @@ PKG = ROOT / "lsrc_env"
 
 # Layer of each top-level part of the package (lower layers never import higher ones).
 LAYERS = {
-    "lsrc_env": 0, "errors": 0, "geometry": 0, "fileio": 0, "stats": 0,
+    "lsrc_env": 0, "errors": 0, "geometry": 0, "fileio": 0, "stats": 0, "random": 0,
     "terrain": 1,
     "sensing": 2,
     "mapping": 3,
     "risk": 4, "terramechanics": 4,
     "science": 5,
     "planning": 6, "robots": 6, "scenarios": 6, "schema": 0, "plugins": 0, "registry": 0,
-    "config": 7, "env": 7, "views": 7, "scout_rover_v0": 7,
+    "config": 7, "env": 7, "batched": 7, "views": 7, "scout_rover_v0": 7,
     "agents": 8,
     "missions": 9, "record": 9, "warmup": 9,
     "training": 10, "bench": 10,

@@ -31,8 +31,9 @@ One step of length ``dt_s`` (:meth:`ScoutRoverCore.step`):
 6. the reward terms, terminations and infos.
 
 Randomness: one ``numpy.random.SeedSequence`` per ``reset(seed=...)``, spawned into child
-generators for the field, the sensor noise, the spawns/goals and the footstep localisation,
-so episodes are reproducible to the bit.
+generators for the field and the spawns/goals and the key of the counter-based footstep
+noise (:func:`~lsrc_env.env.generator.episode_streams`), so episodes are reproducible to the
+bit.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ from lsrc_env.env.dynamics import (
     clamp_xy,
     goal_distance,
 )
-from lsrc_env.env.generator import FieldGenerator, ScenarioGenerator
+from lsrc_env.env.generator import FieldGenerator, ScenarioGenerator, episode_streams
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.env.observer import ObservationLayout, Observer
 from lsrc_env.env.reward import Reward, StepOutcome
@@ -196,11 +197,8 @@ class ScoutRoverCore:
         """
         if seed is not None or self._master is None:
             self._master = np.random.default_rng(seed)
-        ss = np.random.SeedSequence(self._master.integers(2**63))
-        # Spawned in this order, the first three streams do not depend on the fourth.
-        field_ss, sensor_ss, spawn_ss, position_ss = ss.spawn(4)
-        start = self.generator(np.random.default_rng(field_ss),
-                               np.random.default_rng(spawn_ss))
+        field_rng, sensor_key, spawn_rng = episode_streams(self._master)
+        start = self.generator(field_rng, spawn_rng)
         field, cfg, m = start.field, self.cfg, self.cfg.map
         grid = MapGrid.from_extent(*field.extent, m.resolution_m)
         # The state's size follows the map grid of the first episode (its space is fixed).
@@ -223,8 +221,7 @@ class ScoutRoverCore:
         self.episode = st = EpisodeState(
             field=field, grid=grid, mapper=mapper, scouts=scouts, rovers=rovers,
             routes_xy=[np.vstack([p, goals]) for p in start.rover_starts],
-            rng_sensor=np.random.default_rng(sensor_ss),
-            rng_position=np.random.default_rng(position_ss), slope_deg=slope,
+            sensor_key=sensor_key, slope_deg=slope,
             footsteps=FootstepLog(), plans_xy=[None] * len(start.rover_starts))
         for s in scouts:
             s.log.append(0.0, *s.pos_m.tolist(), 0.0, 0)

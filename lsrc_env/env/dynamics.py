@@ -3,10 +3,15 @@
 **Scouts** (:class:`ScoutDynamics`): a scout walks its command times its gait's speed,
 straight, inside the field; it measures at every footstep it passes (a footstep every step
 length): a simulated force–depth press at the TRUE ground there, then the estimator
-(:func:`lsrc_env.sensing.footstep.measure_ground`), the sensor noise drawn in footstep order.
-Where the field has a nugget (``meta["nugget_sigma_log"]``: ground varying at the toe's scale,
-below the field's cells), each press meets the field's strength times a log-normal factor of
-that spread.
+(:func:`lsrc_env.sensing.batched.press_and_fit`, the kernels of
+:func:`~lsrc_env.sensing.footstep.measure_ground`). Where the field has a nugget
+(``meta["nugget_sigma_log"]``: ground varying at the toe's scale, below the field's cells),
+each press meets the field's strength times a log-normal factor of that spread. The walk and
+the localisation are the compiled kernels of :mod:`lsrc_env.env._scout_kernels`, shared with
+the batched engine (:mod:`lsrc_env.batched`). Every random number of a footstep (nugget,
+packing factor, trace noise, localisation) is a counter-based normal
+(:mod:`lsrc_env.random`) at (the episode's key, the scout, its footstep index, the stream):
+a footstep's reading does not depend on how many numbers were drawn before it.
 
 **Rovers** (:class:`RoverDynamics`): what a rover really does on the TRUE ground under it is
 the environment's ground truth, one swappable part. A model names where it reads the ground
@@ -31,16 +36,18 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from lsrc_env.env import _scout_kernels
+from lsrc_env.env._scout_kernels import EDGE_M
 from lsrc_env.env.types import EpisodeState, RoverState
 from lsrc_env.geometry import point_segment_distance
+from lsrc_env.random import split_key
 from lsrc_env.risk.maps import RoverModel
-from lsrc_env.sensing.footstep import SPIRIT_TOE, Gait, measure_ground
+from lsrc_env.sensing.batched import press_and_fit, press_parameters
+from lsrc_env.sensing.footstep import SPIRIT_TOE, Gait
 
 __all__ = ["EDGE_M", "Footsteps", "RiskModelTruth", "RoverDrive", "RoverDynamics",
            "ScoutDynamics", "advance_goals", "clamp_xy", "goal_distance", "immobilised"]
 
-#: Agents stay this far inside the field edge [m].
-EDGE_M = 1e-6
 #: Smallest strength a footstep reports [N/cm³]: on very soft ground the press's forces are
 #: a few newtons, and the noise can tilt the fitted slope to zero or below; the scout then
 #: reports "no measurable resistance" at this floor (the observations' log-α floor).
@@ -66,6 +73,7 @@ class Footsteps:
     alpha_ncm3: list = field(default_factory=list)
     r2: list = field(default_factory=list)
     walked_m: list = field(default_factory=list)  # scout odometer at each footstep
+    index: list = field(default_factory=list)  # the scout's footsteps before each one
 
 
 class ScoutDynamics:
@@ -83,6 +91,10 @@ class ScoutDynamics:
                  position_noise: list[tuple[float, float]] | None = None) -> None:
         self.gaits = gaits
         self.position_noise = position_noise or [(0.0, 0.0)] * len(gaits)
+        self._press = [press_parameters(g, SPIRIT_TOE) for g in gaits]
+        self._sigma = np.array([float(s) for s, _ in self.position_noise])
+        self._tau = np.array([float(t) for _, t in self.position_noise])
+        self._speed = np.array([g.speed_mps for g in gaits])
 
     def speed_mps(self, i: int) -> float:
         """Scout ``i``'s top speed (its gait's) [m/s]."""
@@ -91,86 +103,102 @@ class ScoutDynamics:
     def walk(self, state: EpisodeState, i: int, tx: float, ty: float,
              steps: Footsteps) -> None:
         """Walk scout ``i`` straight toward ``(tx, ty)`` (inside the field) until it is reached
-        or the budget is spent, noting a footstep every step length on the way."""
+        or the budget is spent, noting a footstep every step length on the way
+        (:func:`lsrc_env.env._scout_kernels.walk`)."""
         s = state.scouts[i]
         px, py = s.pos_m.tolist()
-        sx, sy = tx - px, ty - py
-        length = math.hypot(sx, sy)
-        dist = min(length, s.budget_m - s.walked_m)
-        if dist <= 0:
-            return
-        ux, uy = sx / length, sy / length
-        walked = 0.0
-        while s.to_next_step_m <= dist - walked:
-            walked += s.to_next_step_m
-            steps.xy.append((px + ux * walked, py + uy * walked))
-            steps.scout.append(i)
-            steps.walked_m.append(s.walked_m + walked)
-            s.footsteps += 1
-            s.to_next_step_m = s.step_length_m
-        s.to_next_step_m -= dist - walked
-        s.pos_m = np.array([px + ux * dist, py + uy * dist])
-        s.walked_m += dist
-        if s.walked_m >= s.budget_m - 1e-9:
+        buf = self._buffer(s, abs(tx - px) + abs(ty - py))
+        self._walked(s, i, steps, buf, _scout_kernels.walk(
+            px, py, tx, ty, s.budget_m, s.walked_m, s.to_next_step_m, s.step_length_m, *buf, 0))
+
+    @staticmethod
+    def _buffer(s, reach_m: float) -> np.ndarray:
+        """(3, n) footstep outputs of a walk of at most ``reach_m`` [m] by scout ``s``: room
+        for every footstep of the shorter of that and its budget left."""
+        left = min(reach_m, max(s.budget_m - s.walked_m, 0.0))
+        return np.empty((3, int(left / s.step_length_m) + 2))
+
+    @staticmethod
+    def _walked(s, i: int, steps: Footsteps, buf: np.ndarray, out: tuple) -> None:
+        """Take the kernel's walk ``out`` into scout ``s`` and its footsteps into ``steps``."""
+        qx, qy, s.walked_m, s.to_next_step_m, n, spent = out[:6]
+        if n:
+            xs, ys, ws = buf[:, :n].tolist()
+            steps.xy += zip(xs, ys)
+            steps.scout += [i] * n
+            steps.walked_m += ws
+            steps.index += range(s.footsteps, s.footsteps + n)
+            s.footsteps += n
+        s.pos_m = np.array([qx, qy])
+        if spent:
             s.done = True
 
     def move(self, state: EpisodeState, i: int, act: np.ndarray, dt: float,
              extent: tuple[float, float, float, float], steps: Footsteps) -> bool:
         """One step of scout ``i`` at ``act`` (unit disc) × gait speed for ``dt`` [s], its
-        footsteps noted in ``steps``; True if the command left the field."""
+        footsteps noted in ``steps``; True if the command left the field
+        (:func:`lsrc_env.env._scout_kernels.move`)."""
         s = state.scouts[i]
         ax, ay = act.tolist()
         v = self.gaits[i].speed_mps
         px, py = s.pos_m.tolist()
-        tx, ty, off_field = clamp_xy(extent, px + ax * v * dt, py + ay * v * dt)
-        self.walk(state, i, tx, ty, steps)
-        qx, qy = s.pos_m.tolist()
+        buf = self._buffer(s, (abs(ax) + abs(ay)) * v * dt)
+        out = _scout_kernels.move(ax, ay, px, py, v, dt, *extent, s.budget_m, s.walked_m,
+                                  s.to_next_step_m, s.step_length_m, *buf, 0)
+        self._walked(s, i, steps, buf, out)
+        qx, qy = out[0], out[1]
         s.vel_mps = np.array([(qx - px) / dt, (qy - py) / dt])
         s.log.append(state.t_s + dt, qx, qy, s.walked_m, s.footsteps)
-        return off_field
+        return out[6]
 
     def localise(self, state: EpisodeState, steps: Footsteps) -> list[tuple[float, float]]:
         """Where the scouts believe the noted footsteps are: the true positions plus each
-        scout's localisation error, updated footstep by footstep in order."""
-        out = []
-        for (x, y), i, walked in zip(steps.xy, steps.scout, steps.walked_m):
-            sigma, tau = self.position_noise[i]
-            if sigma == 0.0:
-                out.append((x, y))
-                continue
+        scout's localisation error, updated footstep by footstep in order
+        (:func:`lsrc_env.env._scout_kernels.localise`)."""
+        feet = len(steps.xy)
+        if not feet or not self._sigma.any():
+            return list(steps.xy)
+        xy = np.array(steps.xy)
+        owner = np.array(steps.scout, dtype=np.int64)
+        k0, k1 = split_key(state.sensor_key)
+        error = np.array([s.position_error_m for s in state.scouts], dtype=float)
+        error_walked = np.array([s.error_walked_m for s in state.scouts], dtype=float)
+        out = np.empty((feet, 2))
+        _scout_kernels.localise(xy[:, 0].copy(), xy[:, 1].copy(),
+                                np.array(steps.walked_m, dtype=float),
+                                np.array(steps.index, dtype=np.int64), owner, owner,
+                                np.full(feet, k0), np.full(feet, k1), self._sigma, self._tau,
+                                self._speed, error, error_walked, out)
+        for i in set(steps.scout):
             s = state.scouts[i]
-            dt = (walked - s.error_walked_m) / self.gaits[i].speed_mps
-            rho = math.exp(-dt / tau) if tau > 0 else 0.0
-            e = s.position_error_m * rho + (sigma * math.sqrt(1.0 - rho * rho)
-                                            * state.rng_position.standard_normal(2))
-            s.position_error_m, s.error_walked_m = e, walked
-            out.append((x + float(e[0]), y + float(e[1])))
-        return out
+            s.position_error_m, s.error_walked_m = error[i], float(error_walked[i])
+        return list(zip(*out.T.tolist()))
 
     def measure(self, state: EpisodeState, steps: Footsteps, alpha: np.ndarray,
                 strength: np.ndarray, thickness: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Measure the TRUE ground (strength [N/cm³], crust strength [N/cm²] and thickness
-        [cm], each (k,)) at the noted footsteps: one simulated press and fit each, the
-        sensor noise drawn in footstep order. The arrays may go on past the footsteps (the
-        rovers' contact points); that rest is returned."""
+        [cm], each (k,)) at the noted footsteps: one simulated press and fit each, its noise
+        at the footstep's counter (module docstring). The arrays may go on past the
+        footsteps (the rovers' contact points); that rest is returned."""
         feet = len(steps.xy)
-        nugget = state.field.meta.get("nugget_sigma_log", 0.0)
-        if feet and nugget > 0:
-            # The ground under the toe: the field's value times the nugget's log-normal
-            # factor (mean 1), one per footstep, drawn before the presses.
-            s = float(nugget)
-            alpha = alpha.copy()
-            alpha[:feet] *= np.exp(s * state.rng_sensor.standard_normal(feet) - 0.5 * s * s)
         if feet:
+            nugget = float(state.field.meta.get("nugget_sigma_log", 0.0))
+            k0, k1 = split_key(state.sensor_key)
             start = 0
             for i, run in itertools.groupby(steps.scout):
                 stop = start + len(list(run))
-                for est in measure_ground(alpha[start:stop], strength[start:stop],
-                                          thickness[start:stop], state.rng_sensor,
-                                          gait=self.gaits[i], toe=SPIRIT_TOE):
-                    steps.alpha_ncm3.append(max(est.alpha_ncm3, MIN_READING_NCM3))
-                    steps.r2.append(est.r2)
+                m = stop - start
+                a, r2 = press_and_fit(
+                    np.ascontiguousarray(alpha[start:stop], dtype=float),
+                    np.ascontiguousarray(strength[start:stop], dtype=float),
+                    np.ascontiguousarray(thickness[start:stop], dtype=float),
+                    np.full(m, k0), np.full(m, k1),
+                    np.array(steps.index[start:stop], dtype=np.int64),
+                    np.full(m, i, dtype=np.int64), np.full(m, nugget), self._press[i],
+                    MIN_READING_NCM3)
+                steps.alpha_ncm3 += a.tolist()
+                steps.r2 += r2.tolist()
                 start = stop
         return alpha[feet:], strength[feet:], thickness[feet:]
 

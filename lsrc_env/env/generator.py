@@ -19,10 +19,12 @@ import numpy as np
 
 from lsrc_env.config import EnvConfig
 from lsrc_env.errors import format_extent
+from lsrc_env.random import episode_key
 from lsrc_env.scenarios.base import START_CLEARANCE_M, Scenario, firm_cells
 from lsrc_env.terrain.fields import RegolithField
 
-__all__ = ["START_CLEARANCE_M", "EpisodeStart", "FieldGenerator", "ScenarioGenerator"]
+__all__ = ["START_CLEARANCE_M", "EpisodeStart", "FieldGenerator", "ScenarioGenerator",
+           "episode_streams"]
 
 FieldGenerator = Callable[[np.random.Generator], RegolithField]
 
@@ -41,6 +43,19 @@ class EpisodeStart:
     scout_starts: list[np.ndarray]
     rover_starts: list[np.ndarray]
     goals_xy: np.ndarray
+
+
+def episode_streams(master: np.random.Generator
+                    ) -> tuple[np.random.Generator, int, np.random.Generator]:
+    """An episode's randomness from the env's master generator: one SeedSequence drawn from
+    it, spawned into the field's generator, the 64-bit key of the counter-based footstep
+    noise (:func:`lsrc_env.random.episode_key`) and the spawns' and goals' generator, in that
+    order (the first and third are the streams of the earlier four-way spawn, so fields,
+    starts and goals of a seed are unchanged)."""
+    ss = np.random.SeedSequence(master.integers(2**63))
+    field_ss, sensor_ss, spawn_ss = ss.spawn(3)
+    return (np.random.default_rng(field_ss), episode_key(sensor_ss),
+            np.random.default_rng(spawn_ss))
 
 
 class ScenarioGenerator:

@@ -220,8 +220,8 @@ class EpisodeState:
             then its goals.
         plans_xy: per configured rover the plan it follows, (m, 2), or None (the scouts'
             route layer reads it: :mod:`lsrc_env.env.routes`).
-        rng_sensor: the sensor-noise stream (drawn in footstep order).
-        rng_position: the footstep-localisation stream.
+        sensor_key: the 64-bit key of the episode's counter-based footstep noise (nugget,
+            packing, trace noise, localisation: :mod:`lsrc_env.random`).
         footsteps: the team's :class:`FootstepLog`.
         slope_deg: (ny, nx) surface inclination at the map cells (LiDAR, known before
             scouting).
@@ -237,8 +237,7 @@ class EpisodeState:
     scouts: list[ScoutState]
     rovers: list[RoverState]
     routes_xy: list[np.ndarray]
-    rng_sensor: np.random.Generator
-    rng_position: np.random.Generator
+    sensor_key: int
     slope_deg: np.ndarray
     footsteps: FootstepLog = field(default_factory=FootstepLog)
     plans_xy: list = field(default_factory=list)

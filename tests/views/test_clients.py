@@ -25,6 +25,9 @@ REFERENCE_EPISODE = FIXTURES / "per_role_episode.npz"
 #: seed 3, 150 steps of uniform random actions from ``default_rng(0)``; rover_1 is
 #: immobilised at step 135. Re-recorded (``python tests/test_clients.py --record``) when
 #: random rover starts moved onto firm ground (2026-12-23: the same layout, other starts).
+#: Re-recorded 2026-12-24 when the footstep sensor noise became counter-based
+#: (lsrc_env.random): other noise numbers, so other readings and maps; same layout, starts,
+#: shapes and the same immobilisation of rover_1 at step 135.
 REFERENCE_ENV = dict(config="ames_lhs1", n_rovers=2,
                      overrides={"observation": {"window_cells": 5}})
 REFERENCE_STEPS = 150

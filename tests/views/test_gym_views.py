@@ -162,7 +162,9 @@ def test_rover_nav_scouted_map_warns_of_soft_ground_that_then_traps_the_rover():
     survey = {"survey_region": [0.25, 6.0, 2.0, 8.0], "survey_lane_spacing_m": 0.5}
     firm = RoverNavEnv(overrides=ov, field_generator=UniformField(3.0), **survey)
     k2 = firm.core.window**2
-    assert firm.reset(seed=0)[0][-k2:].max() < 0.05  # P(stuck) around the rover
+    # P(stuck) around the rover: low. Its largest cell is 0.02-0.10 over seeds 0-7 (with
+    # the counter-based sensor noise as with the earlier stream), so the bound is 0.15.
+    assert firm.reset(seed=0)[0][-k2:].max() < 0.15
     env = RoverNavEnv(overrides=ov, field_generator=UniformField(0.5 * crit), **survey)
     obs, _ = env.reset(seed=0)
     # Every cell in view is above the obstacle threshold. (With the paper's noise variance,
