@@ -640,8 +640,10 @@ class BatchedGP:
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the arrays the model holds (cf. :func:`batched_gp_bytes`)."""
-        return self._engine.nbytes() + self._n.nbytes
+        """Bytes of the arrays the model holds: state, buffers and settings (cf.
+        :func:`batched_gp_bytes`)."""
+        return self._engine.nbytes() + sum(a.nbytes for a in vars(self).values()
+                                           if isinstance(a, np.ndarray))
 
     def _field(self, field: int | None) -> slice:
         if field is None:
