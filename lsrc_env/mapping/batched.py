@@ -991,9 +991,12 @@ class _TorchEngine:
             d2 = ((self.pos[sel, :width] - p[:, None, :]) ** 2).sum(-1)
             e = torch.where(valid, torch.exp(gp._scale * d2), 0.0).to(dt)
             factor = self.factor[sel, :, :width, :width]
-            u = torch.matmul(factor, e[:, None, :, None]).squeeze(-1)
+            # Row vector times matrix (uᵀ = eᵀ L⁻ᵀ, βᵀ = uᵀ L⁻¹), not matrix times column: a
+            # batched (w × w) @ (w × 1) matmul is 4-5× slower on the CPU (MKL's batched GEMM
+            # with one column; measured at w = 400, benchmarks/batched_gp.py).
+            u = torch.matmul(e[:, None, None, :], factor.transpose(-1, -2)).squeeze(-2)
             u = torch.where(valid[:, None, :], u, 0.0)  # rows past the data may be stale
-            beta = torch.matmul(factor.transpose(-1, -2), u[..., None]).squeeze(-1)
+            beta = torch.matmul(u[..., None, :], factor).squeeze(-2)
             l22sq = (1.0 + ratio[at]).to(dt) - (u * u).sum(-1)  # (c, S)
             l22 = torch.sqrt(l22sq)
             new = torch.where((cols[None, :] == n_b[:, None])[:, None, :],
@@ -1023,7 +1026,10 @@ class _TorchEngine:
             self.ey[idx, n_b] = ey
             self.pos[idx, n_b] = p
             table = new[:, :, None, :] * self.ey[sel, :width].transpose(1, 2)[:, None]
-            v = torch.matmul(table, self.ex[sel, :width][:, None]).reshape(c, gp.n_factors, -1)
+            # One 3-D bmm over the S·ny rows: broadcasting Ex over the factors (a 4-D matmul)
+            # expands and copies it first (20 % slower on the CPU).
+            v = torch.bmm(table.reshape(c, -1, width), self.ex[sel, :width]).reshape(
+                c, gp.n_factors, -1)
             dw = a[..., None] * v[:, self.row_factor]
             dvar = self.signal[None, :, None] * v[:, self.map_factor] ** 2
             if isinstance(sel, slice):
