@@ -62,8 +62,9 @@ PRIOR = ("running", FITNESS_PRIOR_MEAN)
 STEP_M, LANE_M, JITTER_M = 0.1, 1.0, 0.02
 MEMORY_N_MAX = 1600
 #: N -> sequence lengths n; sized for about 3 minutes on one thread of the 2-core EPYC.
-PLAN = "1:100,400,800;16:100,400,800;64:100,200"
+PLAN = "1:100,400,800;16:100,400,600;64:100,200"
 HEADLINE_N = 16
+PASS_BYTES = 128 * 1024**2  # factors per pass measurement: far beyond the caches
 
 
 def lane_walk(n: int, seed: int) -> np.ndarray:
@@ -173,6 +174,37 @@ class Floors:
             np.matmul(self.weighted[:w].T, self.ex[:w], out=self.gemm_out)
 
 
+def pass_rates(n: int, rounds: int) -> dict[str, float]:
+    """GB/s of the numpy backend's fused pass (``u = L⁻¹e``, ``β = L⁻ᵀu`` over a row-packed
+    n × n triangle, read once) against two BLAS matrix-vector products over the full square,
+    and ``ndarray.sum`` over the square (the memory bandwidth); bytes = the factor's. Each
+    call visits PASS_BYTES of distinct factors, as a batch of fields does: from memory, not
+    from cache."""
+    rng = np.random.default_rng(n)
+    copies = max(1, PASS_BYTES // (8 * n * n))
+    square = np.tril(rng.random((copies, n, n))) / n
+    rows, cols = np.tril_indices(n)
+    packed = np.ascontiguousarray(square[:, rows, cols])  # row by row (the index is strided)
+    e, u, beta = rng.random(n), np.empty(n), np.empty(n)
+
+    def fused() -> None:
+        for p in packed:
+            batched._cross_pass(p, e, n, u, beta)
+
+    def blas() -> None:
+        for q in square:
+            np.dot(q.T, np.dot(q, e), out=beta)
+
+    def total() -> None:
+        for q in square:
+            q.sum()
+
+    fused()  # compiled already: this warms the page tables
+    t = timed_rounds({"packed": fused, "blas": blas, "sum": total}, rounds)
+    nbytes = {"packed": packed.nbytes, "blas": 2 * square.nbytes, "sum": square.nbytes}
+    return {k: nbytes[k] / median(v) / 1e9 for k, v in t.items()}
+
+
 def timed_rounds(fns: dict, rounds: int) -> dict[str, list[float]]:
     """Seconds of each call, one per round, the functions in turn within a round."""
     times: dict[str, list[float]] = {name: [] for name in fns}
@@ -230,6 +262,15 @@ def main(argv: list[str] | None = None) -> None:
         f = Floors(n)
         t = timed_rounds({"row": f.row, "gemm": f.gemm}, args.rounds)
         floors[n] = {k: median(v) for k, v in t.items()}
+
+    print("\nthe pass over one factor (GB/s of the bytes each reads; time = bytes / rate):")
+    print(f"{'n':>5} {'packed fused':>13} {'2 BLAS gemv':>12} {'ndarray.sum':>12} "
+          f"{'packed time / BLAS time':>24}")
+    for n in (400, 800):
+        rate = pass_rates(n, args.rounds)
+        t_packed, t_blas = n * (n + 1) / 2 * 8 / rate["packed"], 2 * n * n * 8 / rate["blas"]
+        print(f"{n:>5} {rate['packed']:>13.1f} {rate['blas']:>12.1f} {rate['sum']:>12.1f} "
+              f"{t_packed / t_blas:>24.2f}")
 
     names = ("pairs", "numpy", "torch64", "torch32")
     print(f"\nseconds per sequence (median of {args.rounds} interleaved rounds); speed-up = "
