@@ -85,6 +85,7 @@ nav:
   - Command line: cli.md
   - Watching: watching.md
   - Performance: performance.md
+  - Batched GP: batched_gp.md
   - Reliability: reliability.md
   - Development:
       - development.md

@@ -3,6 +3,9 @@
 - :class:`IncrementalGP` — exact incremental GP regression on a fixed grid (paper kernel
   C·RBF(l) + White(n), l = 0.5 m, n = 0.2, C = 5), latent std, explicit prior mean, optional
   noise variance per measurement.
+- :class:`BatchedGP` — the same kriging for N independent fields × M maps in one call (the
+  map update of a batched engine; numpy or torch backend), :func:`batched_gp_bytes` its
+  memory (:mod:`lsrc_env.mapping.batched`).
 - :class:`MapGrid`, :class:`StrengthMapper` — the α strength/uncertainty maps and the R² model
   fitness map, with atomic npz output (:func:`load_map_npz` reads it back); optional
   R²-weighted footstep noise (:func:`r2_noise_scale`) and hyperparameter fitting.
@@ -13,6 +16,7 @@
   not imported here).
 """
 
+from lsrc_env.mapping.batched import BatchedGP, batched_gp_bytes
 from lsrc_env.mapping.gp import IncrementalGP
 from lsrc_env.mapping.hyperparameters import (
     PAPER_HYPERPARAMETERS,
@@ -32,7 +36,8 @@ from lsrc_env.mapping.maps import (
     r2_noise_scale,
 )
 
-__all__ = ["PAPER_HYPERPARAMETERS", "CrossValidation", "HyperparameterFit", "Hyperparameters",
-           "IncrementalGP", "MapData", "MapFileError", "MapGrid", "StrengthMapper",
-           "cross_validate_hyperparameters", "fit_hyperparameters", "load_map_npz",
-           "log_marginal_likelihood", "r2_noise_scale"]
+__all__ = ["PAPER_HYPERPARAMETERS", "BatchedGP", "CrossValidation", "HyperparameterFit",
+           "Hyperparameters", "IncrementalGP", "MapData", "MapFileError", "MapGrid",
+           "StrengthMapper", "batched_gp_bytes", "cross_validate_hyperparameters",
+           "fit_hyperparameters", "load_map_npz", "log_marginal_likelihood",
+           "r2_noise_scale"]

@@ -51,10 +51,10 @@ first n rows a contiguous prefix) and read by compiled loops (numba) over the fi
 GEMM as ``np.matmul`` of a stack of fields. ``"torch"``: full square n_max × n_max factors
 (``torch.matmul``-friendly, on any ``device``), u and β as two batched matrix-vector
 products over the used (bucket × bucket) corner. Measured on this repository's 2-core AMD
-EPYC (one thread, n = 400, 2 maps): the packed fused pass runs at the memory bandwidth
-(11 GB/s, the speed of ``ndarray.sum``), 2.5× faster than two BLAS matrix-vector
-products over the full square, and packed storage halves the memory; full square is kept
-for torch only (``benchmarks/batched_gp.py``).
+EPYC (one thread, factors from memory, n = 400 and 800; ``benchmarks/batched_gp.py``,
+2026-12-24): the packed fused pass reads 12 GB/s, near the memory bandwidth (``ndarray.sum``
+15–16 GB/s), and takes 0.45–0.49 of the time of two BLAS matrix-vector products over the
+full square; packed storage halves the memory. Full square is kept for torch only.
 
 The bit rule (numpy backend). A field's results are bit-identical whether it is alone (N =
 1) or in any batch, next to any other fields, masked or not. The compiled loops treat each
@@ -991,9 +991,10 @@ class _TorchEngine:
             d2 = ((self.pos[sel, :width] - p[:, None, :]) ** 2).sum(-1)
             e = torch.where(valid, torch.exp(gp._scale * d2), 0.0).to(dt)
             factor = self.factor[sel, :, :width, :width]
-            # Row vector times matrix (uᵀ = eᵀ L⁻ᵀ, βᵀ = uᵀ L⁻¹), not matrix times column: a
-            # batched (w × w) @ (w × 1) matmul is 4-5× slower on the CPU (MKL's batched GEMM
-            # with one column; measured at w = 400, benchmarks/batched_gp.py).
+            # Row vector times matrix (uᵀ = eᵀ L⁻ᵀ, βᵀ = uᵀ L⁻¹), not matrix times column: on
+            # the CPU (MKL) a batched (w × w) @ (w × 1) matmul is 4× slower (4 fields × 2
+            # factors at w = 400: 1.96 against 0.47 ms; 800 footsteps of 4 fields: 6.7–9.4 s
+            # against 3.5 s, 2026-12-24, 2-core EPYC, one thread).
             u = torch.matmul(e[:, None, None, :], factor.transpose(-1, -2)).squeeze(-2)
             u = torch.where(valid[:, None, :], u, 0.0)  # rows past the data may be stale
             beta = torch.matmul(u[..., None, :], factor).squeeze(-2)
