@@ -403,7 +403,9 @@ ACTION = st.one_of(VALID, VALID, VALID, ARRAYS, SCALARS,
 
 
 def _cycle(env, api: str) -> int:
-    if api == "vector":
+    if api == "vector":  # the batched engine's state, or the per-env fallback's first env
+        if hasattr(env, "engine"):
+            return int(env.engine.state.cycle[0])
         return env.envs[0].core.episode.cycle
     if api == "aec":  # OrderEnforcingWrapper(_CheckedAEC(parallel env))
         return env.env.env.core.episode.cycle

@@ -53,7 +53,7 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from lsrc_env.batched import kernels
-from lsrc_env.batched.maps import LoopMaps, MapBackend
+from lsrc_env.batched.maps import BatchedMaps, LoopMaps, MapBackend, make_maps
 from lsrc_env.batched.state import FieldState
 from lsrc_env.config import EnvConfig, ScoutConfig, keyword_overrides, merge, merge_overrides
 from lsrc_env.config import resolve_config as _resolve
@@ -124,7 +124,10 @@ class BatchedScoutCoverage:
         num_fields: N, >= 1.
         config, overrides, max_episode_steps, field_generator, route_aware: as for
             :class:`~lsrc_env.views.gymnasium.ScoutCoverageEnv` (every field gets the same).
-        maps: the map backend, or None: :class:`~lsrc_env.batched.maps.LoopMaps`.
+        maps: the map backend: ``"batched"`` (default,
+            :class:`~lsrc_env.batched.maps.BatchedMaps`, one BatchedGP call per step) or
+            ``"loop"`` (:class:`~lsrc_env.batched.maps.LoopMaps`, one StrengthMapper per
+            field: the single env's maps to the bit, a Python loop over fields).
         noun: how errors name a field (``"field"``; the vector env says ``"sub-env"``).
 
     Attributes:
@@ -142,7 +145,7 @@ class BatchedScoutCoverage:
 
     def __init__(self, num_fields: int, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, field_generator: Any = None,
-                 route_aware: bool | None = None, *, maps: MapBackend | None = None,
+                 route_aware: bool | None = None, *, maps: str = "batched",
                  noun: str = "field") -> None:
         if isinstance(num_fields, bool) or not isinstance(num_fields, (int, np.integer)):
             raise TypeError(f"num_fields must be an int, got {type(num_fields).__name__}")
@@ -184,11 +187,14 @@ class BatchedScoutCoverage:
         self.grid = MapGrid.from_extent(*probe.extent, m.resolution_m)
         self._field_shape = (probe.y_m.size, probe.x_m.size)
         self.capacity = int(scout.budget_m / gait.step_length_m) + 2
+        if maps not in ("batched", "loop"):
+            raise ValueError(f"maps must be 'batched' or 'loop', got {maps!r}")
+        self.maps_kind = maps
         check_memory(self.estimate_bytes(), f"{n if n < 10**6 else float(n):.6g} {noun}s",
                      f"use fewer {noun}s (num_fields, num_envs), or a coarser "
                      f"map.resolution_m or scenario.resolution_m, or a shorter budget_m")
         self.state = FieldState.allocate(n, self.grid.shape, k, len(self.term_names))
-        self.maps: MapBackend = maps or LoopMaps(n, self.grid, m, self.capacity)
+        self.maps: MapBackend = make_maps(maps, n, self.grid, m, self.capacity)
         self.ground = GroundStack(n)
         self.observations = np.zeros((n, self.obs_size), dtype=np.float32)
         self._np_random: list[np.random.Generator | None] = [None] * n
@@ -208,22 +214,29 @@ class BatchedScoutCoverage:
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
-    def _check_supported(cfg: EnvConfig) -> None:
+    def unsupported(cfg: EnvConfig) -> str | None:
+        """Why the engine does not step ``cfg`` (a message naming the option), or None."""
         if cfg.map.fit_every:
-            raise ValueError(f"map.fit_every = {cfg.map.fit_every}: the batched engine keeps "
-                             f"the configured kernel (map.fit_every: 0); refitting per field is "
-                             f"ScoutCoverageEnv's")
+            return (f"map.fit_every = {cfg.map.fit_every}: the batched engine keeps the "
+                    f"configured kernel (map.fit_every: 0); refitting per field is "
+                    f"ScoutCoverageEnv's")
         if cfg.observation.route_aware:
-            raise ValueError("observation.route_aware: the batched engine has no route "
-                             "observation yet; use ScoutCoverageEnv for route-aware scouts")
+            return ("observation.route_aware: the batched engine has no route observation "
+                    "yet; use ScoutCoverageEnv (or the vector env's backend='loop')")
         extra = [name for name in REWARD_TERMS["scout"] if name not in BUILT_IN_TERMS]
         if extra:
-            raise ValueError(f"the scout reward terms {extra} are registered, and the batched "
-                             f"engine computes only the built-in {list(BUILT_IN_TERMS)} (a "
-                             f"term is a function of one episode's state); use "
-                             f"ScoutCoverageEnv")
+            return (f"the scout reward terms {extra} are registered, and the batched engine "
+                    f"computes only the built-in {list(BUILT_IN_TERMS)} (a term is a "
+                    f"function of one episode's state); use ScoutCoverageEnv")
         if not cfg.scouts:
-            raise ValueError("ScoutCoverage needs a scout in the config")
+            return "ScoutCoverage needs a scout in the config"
+        return None
+
+    @classmethod
+    def _check_supported(cls, cfg: EnvConfig) -> None:
+        why = cls.unsupported(cfg)
+        if why:
+            raise ValueError(why)
 
     def _buffers(self, cap: int) -> None:
         """Flat footstep arrays of one step for up to ``cap`` footsteps."""
@@ -239,8 +252,9 @@ class BatchedScoutCoverage:
         ny, nx = self._field_shape
         est = FieldState.estimate_bytes(n, self.grid.shape, self.window, len(self.term_names))
         est += 24.0 * n * ny * nx
-        est += LoopMaps.estimate_bytes(n, self.grid, self.cfg.map.prior_mean == "running",
-                                       self.capacity)
+        backend = BatchedMaps if self.maps_kind == "batched" else LoopMaps
+        est += backend.estimate_bytes(n, self.grid, self.cfg.map.prior_mean == "running",
+                                      self.capacity)
         est += n * (4.0 * self.obs_size + 16.0 * self.window**2 + 16.0)
         return est
 

@@ -14,7 +14,12 @@ single env value for value (``tests/views/test_vector.py``), and a sub-env's val
 depend on the others in its batch (``tests/batched/``).
 
 The fields of one batch share one grid (a ``field_generator`` must draw fields of one size
-and resolution; another grid is an error naming the sub-env). Actions ``(num_envs, 2)`` are
+and resolution; another grid is an error naming the sub-env). What the engine does not step
+(route-aware observations, ``map.fit_every`` refits, registered reward terms beyond the
+built-in ones) runs on the per-env fallback
+(:class:`~lsrc_env.views.vector_loop.LoopScoutCoverageVectorEnv`, a loop over single envs):
+``backend="auto"`` (the default) picks it for those configs, ``backend="loop"`` asks for it
+(e.g. fields of different grids), ``backend="batched"`` refuses them. Actions ``(num_envs, 2)`` are
 checked once for the batch (a NaN names the sub-envs); observations are one
 ``(num_envs, obs)`` float32 array, infos are arrays with ``_key`` masks, and autoreset
 bookkeeping is array masks.
@@ -44,10 +49,25 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from lsrc_env.batched.engine import BatchedScoutCoverage, check_seeds
+from lsrc_env.batched.engine import BatchedScoutCoverage, check_seeds, scout_coverage_config
 from lsrc_env.views.pettingzoo import check_reset_arguments
 
-__all__ = ["ScoutCoverageVectorEnv"]
+__all__ = ["BACKENDS", "ScoutCoverageVectorEnv"]
+
+#: The vector env's backends (:class:`ScoutCoverageVectorEnv`'s ``backend``).
+BACKENDS = ("auto", "batched", "loop", "batched-loop-maps")
+
+
+def _engine_supports(num_envs: Any = None, config: Any = None, overrides: dict | None = None,
+                     max_episode_steps: int | None = None, field_generator: Any = None,
+                     autoreset_mode: Any = None, route_aware: bool | None = None) -> bool:
+    """Whether the batched engine steps this config (a bad config is left to the engine's
+    constructor to name)."""
+    try:
+        cfg = scout_coverage_config(config, overrides, max_episode_steps, route_aware)
+    except Exception:  # noqa: BLE001 - the engine's constructor raises it with its message
+        return True
+    return BatchedScoutCoverage.unsupported(cfg) is None
 
 
 class ScoutCoverageVectorEnv(VectorEnv):
@@ -60,6 +80,11 @@ class ScoutCoverageVectorEnv(VectorEnv):
         autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its value
             (``"NextStep"``, ``"SameStep"``, ``"Disabled"``).
         route_aware: route-aware scout observations (``observation.route_aware``).
+        backend: ``"auto"`` (the batched engine where it supports the config, else the
+            per-env loop), ``"batched"``, ``"loop"``
+            (:class:`~lsrc_env.views.vector_loop.LoopScoutCoverageVectorEnv`) or
+            ``"batched-loop-maps"`` (the batched engine with one StrengthMapper per field,
+            the single env's maps to the bit: a reference, a loop over fields).
 
     Attributes:
         engine: the :class:`~lsrc_env.batched.BatchedScoutCoverage` it views.
@@ -73,10 +98,20 @@ class ScoutCoverageVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
+    def __new__(cls, *args: Any, backend: str = "auto", **kwargs: Any):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+        if cls is ScoutCoverageVectorEnv and (backend == "loop" or (
+                backend == "auto" and not _engine_supports(*args, **kwargs))):
+            from lsrc_env.views.vector_loop import LoopScoutCoverageVectorEnv
+
+            cls = LoopScoutCoverageVectorEnv
+        return super().__new__(cls)
+
     def __init__(self, num_envs: int, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, field_generator: Any = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 route_aware: bool | None = None) -> None:
+                 route_aware: bool | None = None, backend: str = "auto") -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
         if num_envs < 1:
@@ -87,8 +122,10 @@ class ScoutCoverageVectorEnv(VectorEnv):
             raise ValueError(f"autoreset_mode must be one of "
                              f"{[m.value for m in AutoresetMode]}, got {autoreset_mode!r}"
                              ) from None
-        self.engine = BatchedScoutCoverage(num_envs, config, overrides, max_episode_steps,
-                                           field_generator, route_aware, noun="sub-env")
+        self.backend = "batched" if backend == "auto" else backend
+        self.engine = BatchedScoutCoverage(
+            num_envs, config, overrides, max_episode_steps, field_generator, route_aware,
+            maps="loop" if backend == "batched-loop-maps" else "batched", noun="sub-env")
         self.num_envs = self.engine.num_fields
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.single_observation_space = spaces.Box(-1.0, 1.0, (self.engine.obs_size,),

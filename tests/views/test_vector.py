@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.terrain.fields import RegolithField
 from lsrc_env.views.gymnasium import ScoutCoverageEnv
-from lsrc_env.views.vector import ScoutCoverageVectorEnv, _read_grounds
+from lsrc_env.views.vector import ScoutCoverageVectorEnv
+from lsrc_env.views.vector_loop import read_grounds as _read_grounds
 
 # A short budget (1 m: spent after 5-10 random trot steps) and a short time limit, so that
 # both kinds of episode end, and autoresets, happen early.
@@ -60,14 +61,22 @@ def _single_next_step(envs, seed, actions):
     return records
 
 
-@pytest.mark.parametrize("kwargs", [
-    dict(overrides=SHORT, max_episode_steps=12),
-    dict(config="configs/ames_lhs1.yaml", max_episode_steps=9),
-    dict(field_generator=PatchyField(), max_episode_steps=10),
-], ids=["white_sands", "ames_lhs1", "patchy_grids"])
-def test_vector_env_equals_single_envs_step_for_step(kwargs):
+@pytest.mark.parametrize("kwargs, backend", [
+    (dict(overrides=SHORT, max_episode_steps=12), "batched-loop-maps"),
+    (dict(config="configs/ames_lhs1.yaml", max_episode_steps=9), "batched-loop-maps"),
+    (dict(overrides=SHORT, max_episode_steps=12), "batched"),
+    (dict(config="configs/ames_lhs1.yaml", max_episode_steps=9), "batched"),
+    (dict(overrides=SHORT, max_episode_steps=12), "loop"),
+    (dict(field_generator=PatchyField(), max_episode_steps=10), "loop"),
+], ids=["white_sands-loop_maps", "ames_lhs1-loop_maps", "white_sands", "ames_lhs1",
+        "white_sands-loop", "patchy_grids-loop"])
+def test_vector_env_equals_single_envs_step_for_step(kwargs, backend):
+    """Every backend equals N single envs bit for bit on these short episodes (the batched
+    engine's BatchedGP maps round differently from the single env's IncrementalGP in long
+    episodes: tests/batched/test_engine.py bounds that)."""
     n, steps = 3, 40
-    vec = ScoutCoverageVectorEnv(n, **kwargs)
+    vec = ScoutCoverageVectorEnv(n, **kwargs, backend=backend)
+    ground = vec.engine.ground if hasattr(vec, "engine") else vec._ground
     singles = [ScoutCoverageEnv(**kwargs) for _ in range(n)]
     actions = np.random.default_rng(7).uniform(-1, 1, (steps, n, 2)).astype(np.float32)
     actions[:, 1] *= 0.05  # sub-env 1 barely walks: truncated, where the others terminate
@@ -77,7 +86,7 @@ def test_vector_env_equals_single_envs_step_for_step(kwargs):
     ends, stacked = 0, set()
     for t, act in enumerate(actions, start=1):
         obs, rewards, terminations, truncations, _ = vec.step(act)
-        stacked.update(vec._ground._stacked.tolist())
+        stacked.update(ground._stacked.tolist())
         e_obs, e_rew, e_term, e_trunc = expected[t]
         np.testing.assert_array_equal(obs, e_obs, err_msg=f"step {t}")
         np.testing.assert_array_equal(rewards, e_rew, err_msg=f"step {t}")
