@@ -64,7 +64,7 @@ from lsrc_env.env.generator import ScenarioGenerator, episode_streams
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.env.observer import ObservationLayout, Observer
 from lsrc_env.env.reward import REWARD_TERMS, Reward, route_weights
-from lsrc_env.errors import check_memory
+from lsrc_env.errors import check_memory, format_bytes
 from lsrc_env.mapping.maps import MapGrid
 from lsrc_env.random import split_key
 from lsrc_env.risk.maps import stuck_probability
@@ -190,9 +190,17 @@ class BatchedScoutCoverage:
         if maps not in ("batched", "loop"):
             raise ValueError(f"maps must be 'batched' or 'loop', got {maps!r}")
         self.maps_kind = maps
-        check_memory(self.estimate_bytes(), f"{n if n < 10**6 else float(n):.6g} {noun}s",
-                     f"use fewer {noun}s (num_fields, num_envs), or a coarser "
-                     f"map.resolution_m or scenario.resolution_m, or a shorter budget_m")
+        parts = self.estimate_parts()
+        per_field = sum(parts.values()) / n
+        factors = 2 * 8.0 * self.capacity * (self.capacity + 1) / 2  # BatchedGP's packed
+        check_memory(sum(parts.values()),
+                     f"{n if n < 10**6 else float(n):.6g} {noun}s "
+                     f"({format_bytes(per_field)} per {noun}, of which the exact maps' two "
+                     f"Cholesky factors for n_max = {self.capacity} footsteps (budget_m / "
+                     f"step length) are {format_bytes(factors)})",
+                     f"use fewer {noun}s (num_fields, num_envs), or a shorter budget_m "
+                     f"(fewer footsteps per episode), or a coarser map.resolution_m or "
+                     f"scenario.resolution_m")
         self.state = FieldState.allocate(n, self.grid.shape, k, len(self.term_names))
         self.maps: MapBackend = make_maps(maps, n, self.grid, m, self.capacity)
         self.ground = GroundStack(n)
@@ -244,19 +252,30 @@ class BatchedScoutCoverage:
         self._f_x, self._f_y, self._f_walked = np.empty(cap), np.empty(cap), np.empty(cap)
         self._f_index = np.empty(cap, dtype=np.int64)
 
-    def estimate_bytes(self) -> float:
-        """Memory the engine's arrays need with every field's maps full [bytes]: the state,
-        the stacked true fields (3 float64 per field cell), the map backend (its
-        ``estimate_bytes``, or :class:`LoopMaps`'), the observations and step buffers."""
+    def estimate_parts(self) -> dict[str, float]:
+        """Memory the engine's arrays need with every field's maps full, by part [bytes]:
+        ``state`` (:class:`FieldState`), ``ground`` (the stacked true fields, 3 float64 per
+        field cell), ``maps`` (the map backend's ``estimate_bytes``: BatchedGP's factors,
+        tables and grid state), ``buffers`` (observations, windows, step footsteps)."""
         n = self.num_fields
         ny, nx = self._field_shape
-        est = FieldState.estimate_bytes(n, self.grid.shape, self.window, len(self.term_names))
-        est += 24.0 * n * ny * nx
         backend = BatchedMaps if self.maps_kind == "batched" else LoopMaps
-        est += backend.estimate_bytes(n, self.grid, self.cfg.map.prior_mean == "running",
-                                      self.capacity)
-        est += n * (4.0 * self.obs_size + 16.0 * self.window**2 + 16.0)
-        return est
+        per_step = int(self.gait.speed_mps * self.cfg.limits.dt_s / self.gait.step_length_m) + 2
+        return {
+            "state": FieldState.estimate_bytes(n, self.grid.shape, self.window,
+                                               len(self.term_names)),
+            "ground": 24.0 * n * ny * nx,
+            "maps": backend.estimate_bytes(n, self.grid, self.cfg.map.prior_mean == "running",
+                                           self.capacity),
+            "buffers": n * (4.0 * self.obs_size + 16.0 * self.window**2 + 16.0
+                            + 40.0 * per_step),
+        }
+
+    def estimate_bytes(self) -> float:
+        """Memory the engine's arrays need with every field's maps full [bytes] (the sum of
+        :meth:`estimate_parts`; checked against :func:`lsrc_env.errors.check_memory` before
+        anything is allocated)."""
+        return float(sum(self.estimate_parts().values()))
 
     def nbytes(self) -> int:
         """Bytes the engine's arrays hold now (state, ground stack, maps, buffers)."""
