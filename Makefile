@@ -74,6 +74,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/gp_update.py
 	$(BIN)/python benchmarks/batched_gp.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/vector_scale.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/risk_map.py
 	$(BIN)/python benchmarks/sensing_calibration.py
 	$(BIN)/python benchmarks/risk_calibration.py

@@ -86,6 +86,7 @@ nav:
   - Watching: watching.md
   - Performance: performance.md
   - Batched GP: batched_gp.md
+  - Batched engine: batched.md
   - Reliability: reliability.md
   - Development:
       - development.md
