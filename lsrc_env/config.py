@@ -200,7 +200,11 @@ class MapConfig(StrictModel):
     this many footsteps the strength GP's length scale, signal and noise variance are fitted
     to the footsteps so far by maximum marginal likelihood and the maps rebuilt with them
     (0: the configured values throughout). The std channel of the observations stays
-    normalised by the configured ``signal_var``.
+    normalised by the configured ``signal_var``. ``gp``: the kriging's arithmetic,
+    ``"incremental"`` (:class:`~lsrc_env.mapping.gp.IncrementalGP` pairs) or ``"batched"``
+    (:class:`~lsrc_env.mapping.batched.BatchedGP` of one field, the batched engine's: a
+    single env then equals a field of :mod:`lsrc_env.batched` to the bit; the same maps to
+    round-off; no ``fit_every``).
     """
 
     resolution_m: Pos = 0.25
@@ -212,6 +216,14 @@ class MapConfig(StrictModel):
     fitness: bool = True
     noise_from_r2: bool = False
     fit_every: Annotated[int, Field(ge=0)] = 0
+    gp: Literal["incremental", "batched"] = "incremental"
+
+    @model_validator(mode="after")
+    def _batched_keeps_the_kernel(self) -> MapConfig:
+        if self.gp == "batched" and self.fit_every:
+            raise ValueError("gp 'batched' keeps the configured kernel; fit_every > 0 needs "
+                             "gp 'incremental'")
+        return self
 
 
 #: Footstep localisation presets: (σ [m], correlation time τ [s]) of the error between where

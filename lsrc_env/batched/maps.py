@@ -17,12 +17,14 @@ footsteps of one field in one step are added as the single env adds them (one me
 the shared row append of both maps; several: one exact block update), so a field's maps are
 the single env's (:class:`LoopMaps`) or its kriging to round-off (:class:`BatchedMaps`).
 
-- :class:`BatchedMaps` (the default): one :class:`~lsrc_env.mapping.batched.BatchedGP` of N
-  fields × 2 maps, numpy backend; a step's footsteps go in by one ``add_many`` (a loop over
-  the k ≤ 2 footsteps a field makes in a step, never over fields). Its stacked weight arrays
-  are views of the GP's state (no copy). A field's maps are bit-identical whatever its batch
-  (BatchedGP's bit rule); they equal the single env's ``IncrementalGP`` pair to round-off
-  (~1e-13 measured, ≤ 1e-10 tested in BatchedGP's tests), not to the bit.
+- :class:`~lsrc_env.mapping.batched_maps.BatchedMaps` (the default): one
+  :class:`~lsrc_env.mapping.batched.BatchedGP` of N fields × 2 maps, numpy backend; a
+  step's footsteps go in by one ``add_many`` (a loop over the k ≤ 2 footsteps a field makes
+  in a step, never over fields). Its stacked weight arrays are views of the GP's state (no
+  copy). A field's maps are bit-identical whatever its batch (BatchedGP's bit rule), and
+  the single env's with ``map.gp: batched``
+  (:class:`~lsrc_env.mapping.batched_maps.BatchedStrengthMapper`); they equal the single
+  env's default ``IncrementalGP`` pair to round-off (~1e-13 measured), not to the bit.
 - :class:`LoopMaps`, the reference: one :class:`~lsrc_env.mapping.maps.StrengthMapper` per
   field (the single env's mapper), its weights copied into the stacked arrays after each
   update — a Python loop over the fields that stepped, bit-identical to the single env.
@@ -34,17 +36,9 @@ from typing import Protocol
 
 import numpy as np
 
-from lsrc_env.mapping.batched import BatchedGP, batched_gp_bytes
+from lsrc_env.mapping.batched_maps import BatchedMaps
 from lsrc_env.mapping.gp import storage_bytes
-from lsrc_env.mapping.maps import (
-    FITNESS_NOISE_VAR,
-    FITNESS_PRIOR_MEAN,
-    FITNESS_SIGNAL_VAR,
-    R2_NOISE_FLOOR,
-    MapGrid,
-    StrengthMapper,
-    r2_noise_scale,
-)
+from lsrc_env.mapping.maps import MapGrid, StrengthMapper
 
 __all__ = ["BatchedMaps", "LoopMaps", "MapBackend", "make_maps"]
 
@@ -150,104 +144,11 @@ class LoopMaps:
         return int(total)
 
 
-class BatchedMaps:
-    """N fields' strength and fitness maps in one :class:`~lsrc_env.mapping.batched.BatchedGP`
-    (module docstring).
-
-    The strength map is kept with two weight rows ``[w_y, w_1]`` (BatchedGP's running-prior
-    layout) whatever the configured prior, so each field may have its own prior mean: the
-    data mean (``"running"``: ``sum / n``, BatchedGP's own formula) or the field's fixed
-    prior (``"scenario"`` or a number), mean = (m + w_y) − m·w_1. The fitness map has the
-    fixed prior :data:`~lsrc_env.mapping.maps.FITNESS_PRIOR_MEAN` (one row).
-
-    Args:
-        num_fields: N. grid: the fields' map grid. map_config: the config's ``map``
-            section. capacity: footsteps an episode can map.
-    """
-
-    def __init__(self, num_fields: int, grid: MapGrid, map_config, capacity: int) -> None:
-        m = map_config
-        self.grid = grid
-        self.config = m
-        self.capacity = max(int(capacity), 1)
-        self.num_fields = n = int(num_fields)
-        self.gp = BatchedGP(grid.x_m, grid.y_m, n, length_scale_m=m.length_scale_m,
-                            signal_var=(m.signal_var, FITNESS_SIGNAL_VAR),
-                            noise_var=(m.noise_var, FITNESS_NOISE_VAR),
-                            prior_mean=("running", FITNESS_PRIOR_MEAN),
-                            capacity=self.capacity, backend="numpy", share_factor=False)
-        eng = self.gp._engine
-        # Views of the GP's state: rows 0-1 the strength map's [w_y, w_1], row 2 fitness.
-        self.w_alpha = eng.w[:, 0:2]
-        self.var_alpha = eng.latent[:, 0]
-        self.w_fitness = eng.w[:, 2:3]
-        self.prior_alpha = np.full(n, np.nan)
-        self.prior_fitness = np.full(n, float(FITNESS_PRIOR_MEAN))
-        self._fixed = np.full(n, np.nan)  # each field's fixed prior (NaN: running)
-        self._all = np.arange(n)
-
-    @staticmethod
-    def estimate_bytes(num_fields: int, grid: MapGrid, running_prior: bool,
-                       capacity: int) -> float:
-        """Bytes :class:`BatchedMaps` holds for N fields [bytes]: the BatchedGP
-        (:func:`~lsrc_env.mapping.batched.batched_gp_bytes`, three weight rows) and the
-        per-field priors; plus the inputs of one step (N × 2 footsteps)."""
-        ny, nx = grid.shape
-        gp = batched_gp_bytes(num_fields, max(int(capacity), 1), nx, ny, 2,
-                              running_maps=1)
-        return gp + float(num_fields) * (3 * 8.0 + 2 * (2 + 2 + 2) * 8.0 + 2.0)
-
-    def reset(self, i: int, prior_mean: float | str) -> None:
-        mask = np.zeros(self.num_fields, dtype=bool)
-        mask[i] = True
-        self.gp.reset(mask)
-        self._fixed[i] = np.nan if prior_mean == "running" else float(prior_mean)
-        self.prior_alpha[i] = self._fixed[i]
-
-    def reset_many(self, fields: np.ndarray, priors: np.ndarray) -> None:
-        """:meth:`reset` of ``fields`` with ``priors`` (NaN: running) in one call."""
-        mask = np.zeros(self.num_fields, dtype=bool)
-        mask[fields] = True
-        self.gp.reset(mask)
-        self._fixed[fields] = priors
-        self.prior_alpha[fields] = priors
-
-    def update(self, field: np.ndarray, xy: np.ndarray, alpha_ncm3: np.ndarray,
-               r2: np.ndarray) -> np.ndarray:
-        n = self.num_fields
-        changed, starts, counts = np.unique(field, return_index=True, return_counts=True)
-        k = int(counts.max())
-        # Column of each footstep within its field's run (footsteps come grouped by field).
-        col = np.arange(field.size) - np.repeat(starts, counts)
-        mask = np.zeros((n, k), dtype=bool)
-        mask[field, col] = True
-        pos = np.zeros((n, k, 2))
-        pos[field, col] = xy
-        values = np.zeros((n, k, 2))
-        values[field, col, 0] = alpha_ncm3
-        values[field, col, 1] = np.maximum(r2, 0.0)
-        noise = None
-        if self.config.noise_from_r2:
-            noise = np.zeros((n, k, 2))
-            noise[field, col, 0] = self.config.noise_var * r2_noise_scale(r2, R2_NOISE_FLOOR)
-            noise[field, col, 1] = FITNESS_NOISE_VAR
-        self.gp.add_many(mask, pos, values, noise)
-        eng = self.gp._engine
-        running = np.isnan(self._fixed[changed])
-        # BatchedGP.mean's data mean: sum / n (float64).
-        data_mean = eng.sum[changed, 0] / self.gp._n[changed].astype(float)
-        self.prior_alpha[changed] = np.where(running, data_mean, self._fixed[changed])
-        return changed
-
-    def nbytes(self) -> int:
-        return int(self.gp.nbytes + sum(a.nbytes for a in (self.prior_alpha,
-                                                           self.prior_fitness, self._fixed)))
-
-
 def make_maps(kind: str, num_fields: int, grid: MapGrid, map_config, capacity: int):
     """The map backend ``kind`` (``"batched"``: :class:`BatchedMaps`, ``"loop"``:
     :class:`LoopMaps`)."""
-    backends = {"batched": BatchedMaps, "loop": LoopMaps}
-    if kind not in backends:
-        raise ValueError(f"maps must be one of {sorted(backends)}, got {kind!r}")
-    return backends[kind](num_fields, grid, map_config, capacity)
+    if kind == "batched":
+        return BatchedMaps.from_config(num_fields, grid, map_config, capacity)
+    if kind == "loop":
+        return LoopMaps(num_fields, grid, map_config, capacity)
+    raise ValueError(f"maps must be one of ['batched', 'loop'], got {kind!r}")

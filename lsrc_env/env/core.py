@@ -69,6 +69,7 @@ from lsrc_env.env.types import (
     ScoutState,
 )
 from lsrc_env.geometry import points_xy
+from lsrc_env.mapping.batched_maps import BatchedStrengthMapper
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
 from lsrc_env.robots import get_robot
 from lsrc_env.science import ScienceWeights
@@ -206,9 +207,16 @@ class ScoutRoverCore:
         self._ground.load(0, field)
         self._extent = field.extent
         prior_mean = field.prior_mean_ncm3 if m.prior_mean == "scenario" else m.prior_mean
-        mapper = StrengthMapper(grid, length_scale_m=m.length_scale_m, signal_var=m.signal_var,
-                                noise_var=m.noise_var, prior_mean=prior_mean,
-                                noise_from_r2=m.noise_from_r2)
+        if m.gp == "batched":
+            # The batched engine's arithmetic; room for every scout's footsteps.
+            capacity = sum(int(s.budget_m / g.step_length_m) + 2
+                           for s, g in zip(cfg.scouts, self.gaits))
+            mapper = BatchedStrengthMapper(grid, m.length_scale_m, m.signal_var, m.noise_var,
+                                           prior_mean, m.noise_from_r2, max(capacity, 1))
+        else:
+            mapper = StrengthMapper(grid, length_scale_m=m.length_scale_m,
+                                    signal_var=m.signal_var, noise_var=m.noise_var,
+                                    prior_mean=prior_mean, noise_from_r2=m.noise_from_r2)
         scouts = [ScoutState(pos_m=p, budget_m=s.budget_m,
                              step_length_m=self.gaits[i].step_length_m)
                   for i, (p, s) in enumerate(zip(start.scout_starts, cfg.scouts))]

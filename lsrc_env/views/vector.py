@@ -51,6 +51,7 @@ from gymnasium.vector.utils import batch_space
 
 from lsrc_env.batched.engine import BatchedScoutCoverage, check_seeds, scout_coverage_config
 from lsrc_env.views.pettingzoo import check_reset_arguments
+from lsrc_env.views.vector_loop import LoopScoutCoverageVectorEnv
 
 __all__ = ["BACKENDS", "ScoutCoverageVectorEnv"]
 
@@ -103,9 +104,10 @@ class ScoutCoverageVectorEnv(VectorEnv):
             raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
         if cls is ScoutCoverageVectorEnv and (backend == "loop" or (
                 backend == "auto" and not _engine_supports(*args, **kwargs))):
-            from lsrc_env.views.vector_loop import LoopScoutCoverageVectorEnv
-
-            cls = LoopScoutCoverageVectorEnv
+            # Not an instance of cls, so Python does not call __init__ again.
+            loop = object.__new__(LoopScoutCoverageVectorEnv)
+            loop.__init__(*args, **kwargs)
+            return loop
         return super().__new__(cls)
 
     def __init__(self, num_envs: int, config: Any = None, overrides: dict | None = None,

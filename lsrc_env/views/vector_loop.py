@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium.vector import AutoresetMode
+from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from lsrc_env.config import episode_bytes
@@ -20,7 +20,6 @@ from lsrc_env.env.ground import GroundStack
 from lsrc_env.errors import check_memory
 from lsrc_env.views.gymnasium import ScoutCoverageEnv
 from lsrc_env.views.pettingzoo import check_reset_arguments
-from lsrc_env.views.vector import ScoutCoverageVectorEnv
 
 __all__ = ["LoopScoutCoverageVectorEnv", "read_grounds"]
 
@@ -48,9 +47,11 @@ def read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tuple
     return out
 
 
-class LoopScoutCoverageVectorEnv(ScoutCoverageVectorEnv):
+class LoopScoutCoverageVectorEnv(VectorEnv):
     """``num_envs`` :class:`~lsrc_env.views.gymnasium.ScoutCoverageEnv` instances stepped one
     by one (module docstring): the vector env for what the batched engine does not step.
+    ``ScoutCoverageVectorEnv(...)`` returns one of these when its ``backend`` asks for the
+    loop (the arguments are ScoutCoverageVectorEnv's).
 
     Args:
         num_envs: number of fields, >= 1.

@@ -34,11 +34,16 @@ def _maps(engine: BatchedScoutCoverage, i: int):
     return st_.mean_p[i][inner], st_.std_p[i][inner], st_.layers[i]
 
 
-def _run_against_singles(kwargs, maps, n=3, seed=21):
-    """Step the engine and n single envs over whole episodes with the same actions; yield
-    per step (engine results, single results, engine, singles)."""
+def _with_gp(kwargs, gp: str) -> dict:
+    """``kwargs`` with ``map.gp`` set in its overrides."""
+    return {**kwargs, "overrides": {**kwargs.get("overrides", {}), "map": {"gp": gp}}}
+
+
+def _run_against_singles(kwargs, maps, n=3, seed=21, single_gp="incremental"):
+    """Step the engine and n single envs (``map.gp: single_gp``) over whole episodes with
+    the same actions; yield per step (engine results, single results, engine, singles)."""
     engine = BatchedScoutCoverage(n, maps=maps, **kwargs)
-    singles = [ScoutCoverageEnv(**kwargs) for _ in range(n)]
+    singles = [ScoutCoverageEnv(**_with_gp(kwargs, single_gp)) for _ in range(n)]
     obs, _ = engine.reset(seed=seed)
     s_obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)])
     yield (obs, None, None, None), (s_obs, None, None, None), engine, singles
@@ -57,15 +62,19 @@ def _run_against_singles(kwargs, maps, n=3, seed=21):
         finished |= term | trunc
 
 
-@pytest.mark.parametrize("name", sorted(CONFIGS))
-def test_engine_with_the_single_env_maps_equals_single_envs_bit_for_bit(name):
-    """maps='loop' (one StrengthMapper per field, the single env's kriging): every other
-    stage is the batched one (walk, ground read, press and fit, localisation, layers,
-    rewards, windows), and the results are the single envs' to the bit over whole episodes:
-    observations, rewards, terminations, truncations, the float64 maps and the layers."""
+@pytest.mark.parametrize("name, maps, single_gp", [
+    ("white_sands", "batched", "batched"), ("ames_lhs1", "batched", "batched"),
+    ("white_sands", "loop", "incremental"), ("ames_lhs1", "loop", "incremental"),
+], ids=["white_sands", "ames_lhs1", "white_sands-loop_maps", "ames_lhs1-loop_maps"])
+def test_engine_equals_single_envs_bit_for_bit(name, maps, single_gp):
+    """The engine (default maps: BatchedGP) equals N single envs with ``map.gp: batched``
+    (a BatchedGP of one field) to the bit over whole episodes — observations, rewards,
+    terminations, truncations, the float64 maps and the float32 layers; and with
+    maps='loop' (one StrengthMapper per field) it equals the default single env
+    (``map.gp: incremental``) to the bit: every other stage is the batched one in both."""
     steps = 0
     for (obs, rew, term, trunc), single, engine, singles in _run_against_singles(
-            CONFIGS[name], "loop"):
+            CONFIGS[name], maps, single_gp=single_gp):
         np.testing.assert_array_equal(obs, single[0])
         if rew is not None:
             steps += 1
@@ -83,11 +92,11 @@ def test_engine_with_the_single_env_maps_equals_single_envs_bit_for_bit(name):
 
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
-def test_engine_with_batched_gp_equals_single_envs_to_round_off(name):
-    """maps='batched' (the default, one BatchedGP call per step): the kriging is
-    BatchedGP's, which equals the single env's IncrementalGP pair to round-off, not to the
-    bit; terminations and truncations are equal, maps within 1e-10, rewards within 1e-10
-    (measured: 2e-14 over 150 steps of the shipped field), observations within 1e-6."""
+def test_engine_equals_default_single_envs_to_round_off(name):
+    """Against the default single env (``map.gp: incremental``, IncrementalGP pairs) the
+    engine's BatchedGP kriging agrees to round-off, not to the bit: terminations and
+    truncations are equal, maps and rewards within 1e-10 (measured: 2e-14 over 150 steps
+    of the shipped field), observations within 1e-6."""
     for (obs, rew, term, trunc), single, engine, singles in _run_against_singles(
             CONFIGS[name], "batched"):
         np.testing.assert_allclose(obs, single[0], rtol=0, atol=1e-6)
@@ -99,6 +108,32 @@ def test_engine_with_batched_gp_equals_single_envs_to_round_off(name):
             mean, std, _ = _maps(engine, i)
             np.testing.assert_allclose(mean, env.core.belief.mean_ncm3, rtol=0, atol=1e-10)
             np.testing.assert_allclose(std, env.core.belief.std_ncm3, rtol=0, atol=1e-10)
+
+
+def test_vector_env_of_one_is_the_single_env():
+    """N = 1: ScoutCoverageVectorEnv(1) is ScoutCoverageEnv with ``map.gp: batched`` to the
+    bit, over an episode and the autoreset after it."""
+    kwargs = CONFIGS["white_sands"]
+    vec = ScoutCoverageVectorEnv(1, **kwargs)
+    env = ScoutCoverageEnv(**_with_gp(kwargs, "batched"))
+    obs, _ = vec.reset(seed=4)
+    np.testing.assert_array_equal(obs[0], env.reset(seed=4)[0])
+    ends = 0
+    for act in np.random.default_rng(1).uniform(-1, 1, (40, 1, 2)):
+        obs, rew, term, trunc, _ = vec.step(act)
+        if ends == 0:
+            e_obs, e_rew, e_term, e_trunc, _ = env.step(act[0])
+            np.testing.assert_array_equal(obs[0], e_obs)
+            assert (rew[0], term[0], trunc[0]) == (e_rew, e_term, e_trunc)
+        ends += int(term[0] or trunc[0])
+    assert ends >= 1
+
+
+def test_single_env_with_batched_gp_refuses_refits():
+    from lsrc_env.config import ConfigError
+
+    with pytest.raises((ConfigError, ValueError), match="fit_every"):
+        ScoutCoverageEnv(overrides={"map": {"gp": "batched", "fit_every": 5}})
 
 
 # ------------------------------------------------------------ batch independence
