@@ -277,3 +277,44 @@ def test_memory_guard_names_the_limit_and_the_factors(monkeypatch):
     monkeypatch.setenv("LSRC_MEMORY_LIMIT_GIB", "0.1")
     with pytest.raises(TooLargeError, match=r"8 sub-envs \(2\d MiB per sub-env.*limit 102 MiB"):
         ScoutCoverageVectorEnv(8)
+
+
+# ------------------------------------------------------------ no Python loop over fields
+def _python_calls_per_step(n: int, steps: int = 6) -> list[int]:
+    """Python function calls (sys.setprofile 'call' events) of each engine.step of n fields
+    with the same seed and actions (so the fields take the same branches)."""
+    import sys
+
+    engine = BatchedScoutCoverage(n, **KW)
+    engine.reset(seed=[7] * n)
+    acts = np.random.default_rng(2).uniform(-1, 1, (steps, 2))
+    calls = [0]
+
+    def count(frame, event, arg):
+        if event == "call":
+            calls[0] += 1
+
+    counts = []
+    for a in acts:
+        batch = np.repeat(a[None], n, axis=0)
+        calls[0] = 0
+        sys.setprofile(count)
+        try:
+            engine.step(batch)
+        finally:
+            sys.setprofile(None)
+        counts.append(calls[0])
+    return counts
+
+
+def test_the_step_path_has_no_python_loop_over_fields():
+    """One engine.step makes as many Python calls for 16 and 64 fields as for one (128 with
+    a footstep, 19 without): every stage is one compiled or array call over the fields.
+    Past a few dozen fields BatchedGP runs its GEMM in cache-sized blocks of fields, a loop
+    over blocks, not fields."""
+    _python_calls_per_step(1, steps=2)  # numba's dispatch of the first calls
+    one = _python_calls_per_step(1)
+    assert _python_calls_per_step(16) == _python_calls_per_step(64) == one
+    assert max(one) < 200
+    # 256 fields: BatchedGP's GEMM runs in a few more blocks (measured: 137 calls vs 128).
+    assert max(np.subtract(_python_calls_per_step(256), one)) <= 20
