@@ -351,7 +351,8 @@ class BatchedScoutCoverage:
                 f"{self.noun} {i}'s field is {field.x_m.size} x {field.y_m.size} cells over "
                 f"{field.extent}, the batch's {self._field_shape[1]} x {self._field_shape[0]} "
                 f"over {self._extent}: the batched engine steps fields of one grid (a "
-                f"field_generator must draw fields of one size and resolution)")
+                f"field_generator must draw fields of one size and resolution; "
+                f"ScoutCoverageVectorEnv(..., backend='loop') steps fields of any grid)")
         m = cfg.map
         self.maps.reset(i, field.prior_mean_ncm3 if m.prior_mean == "scenario"
                         else m.prior_mean)

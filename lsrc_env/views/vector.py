@@ -61,7 +61,8 @@ BACKENDS = ("auto", "batched", "loop", "batched-loop-maps")
 
 def _engine_supports(num_envs: Any = None, config: Any = None, overrides: dict | None = None,
                      max_episode_steps: int | None = None, field_generator: Any = None,
-                     autoreset_mode: Any = None, route_aware: bool | None = None) -> bool:
+                     autoreset_mode: Any = None, route_aware: bool | None = None,
+                     **_: Any) -> bool:
     """Whether the batched engine steps this config (a bad config is left to the engine's
     constructor to name)."""
     try:
@@ -113,7 +114,7 @@ class ScoutCoverageVectorEnv(VectorEnv):
     def __init__(self, num_envs: int, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, field_generator: Any = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 route_aware: bool | None = None, backend: str = "auto") -> None:
+                 route_aware: bool | None = None, *, backend: str = "auto") -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
         if num_envs < 1:

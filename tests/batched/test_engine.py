@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from lsrc_env.batched import BatchedScoutCoverage
 from lsrc_env.errors import TooLargeError, memory_limit_bytes
+from lsrc_env.terrain.fields import RegolithField
 from lsrc_env.views.gymnasium import ScoutCoverageEnv
 from lsrc_env.views.vector import ScoutCoverageVectorEnv
 
@@ -232,6 +233,19 @@ def test_bad_actions_raise_clear_errors_naming_what_is_wrong():
         ScoutCoverageVectorEnv(2, backend="gpu")
     with pytest.raises(ValueError, match="observation.route_aware"):
         BatchedScoutCoverage(2, route_aware=True)
+
+
+def _two_widths(rng: np.random.Generator) -> RegolithField:
+    """A uniform field 6 or 8 m wide (drawn): fields of two grids."""
+    x = np.arange(0.05, float(rng.choice([6.0, 8.0])), 0.1)
+    y = np.arange(0.05, 5.0, 0.1)
+    return RegolithField("two_widths", x, y, np.full((y.size, x.size), 2.0))
+
+
+def test_fields_of_another_grid_are_refused_naming_the_field_and_the_loop_backend():
+    engine = BatchedScoutCoverage(6, field_generator=_two_widths, max_episode_steps=5)
+    with pytest.raises(ValueError, match=r"field \d's field is \d+ x 50 cells.*backend='loop'"):
+        engine.reset(seed=0)
 
 
 # ------------------------------------------------------------ memory
