@@ -437,7 +437,7 @@ _MAP_CELL_BYTES = 512
 def episode_bytes(cfg: EnvConfig) -> float:
     """The memory estimate of one episode of ``cfg`` [bytes]: its true field and its map
     grid (the per-cell margins above the measured peaks), for a batch of many episodes
-    (``lsrc_env.views.vector``) to check before it builds them."""
+    (``lsrc_env.views.vector_loop``) to check before it builds them."""
     from lsrc_env.scenarios.base import FIELD_CELL_BYTES
 
     sc = cfg.scenario

@@ -406,7 +406,7 @@ class ScoutRoverCore:
         """First half of :meth:`step`: validate, walk the scouts (their footsteps noted, not
         measured), collect the moving rovers' contact points. :meth:`read_ground` at
         ``plan.points_xy`` and :meth:`end_step` finish it; a batch of episodes
-        (:mod:`lsrc_env.views.vector`) reads the ground of all of them at once."""
+        (:mod:`lsrc_env.views.vector_loop`) reads the ground of all of them at once."""
         live = [a for a in self.agent_names if self.alive(a)]
         acts = check_actions(actions, live, self._index)
         st, dt = self.episode, self.cfg.limits.dt_s

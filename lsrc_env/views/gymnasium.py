@@ -155,8 +155,8 @@ class _CoreView(gym.Env, EzPickle):
 
     def begin_step(self, action) -> StepPlan:
         """The first half of :meth:`step` (:meth:`ScoutRoverCore.begin_step` of this agent's
-        action); a batch of views (``lsrc_env.views.vector``) reads the ground of every field at
-        once between this and :meth:`end_step`."""
+        action); a batch of views (``lsrc_env.views.vector_loop``) reads the ground of every field
+        at once between this and :meth:`end_step`."""
         if not self.core.alive(self.agent):
             raise RuntimeError("step() called on a finished episode; call reset() first")
         return self.core.begin_step(self._actions(action))
