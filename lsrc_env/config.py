@@ -408,13 +408,20 @@ class ObservationConfig(StrictModel):
 class TruthConfig(StrictModel):
     """What really moves the rovers: the environment's ground truth.
 
-    ``terramechanics`` (default): Bekker/Wong–Reece wheels and C-legs on the true ground
-    under every contact (:mod:`lsrc_env.env.truth`), physics the planners' risk models only
-    approximate. ``risk_model``: each rover moves at the slip its own risk model gives at
-    the true strength under its centre (the truth is the model: only the map can be wrong).
+    ``model``: ``terramechanics`` (default): Bekker wheels and rotary-walking C-legs on the
+    true ground under every contact (:mod:`lsrc_env.env.truth`), physics the planners' risk
+    models only approximate. ``risk_model``: each rover moves at the slip its own risk model
+    gives at the true strength under its centre (the truth is the model: only the map can be
+    wrong).
+
+    ``soil``: the terramechanics truth's soil (:data:`lsrc_env.terramechanics.SOILS`):
+    ``bekker`` (default), the consistent reading of the paper's App. A.2 (k_c = 0);
+    ``chrono_twin``, the lab's SCM twin verbatim (k_c = −100 kN/m², c = 1.6 kPa, a 3 cm node
+    grid), a named sensitivity case. Ignored by ``model: risk_model``.
     """
 
     model: Literal["terramechanics", "risk_model"] = "terramechanics"
+    soil: Literal["bekker", "chrono_twin"] = "bekker"
 
 
 #: Memory of an episode per map cell [bytes], with a margin over the measured peak (reset

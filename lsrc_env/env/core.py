@@ -155,7 +155,8 @@ class ScoutRoverCore:
                 from lsrc_env.env.truth import TerramechanicsTruth
 
                 rover_dynamics = TerramechanicsTruth(
-                    [b.truth_vehicle(r.payload_kg) for b, r in zip(robots, cfg.rovers)])
+                    [b.truth_vehicle(r.payload_kg, cfg.truth.soil)
+                     for b, r in zip(robots, cfg.rovers)])
             else:
                 rover_dynamics = RiskModelTruth(self.rover_models)
         self.rover_dynamics = rover_dynamics

@@ -2,16 +2,17 @@
 
 :class:`TerramechanicsTruth` is a :class:`~lsrc_env.env.dynamics.RoverDynamics`
 (``truth.model: terramechanics``). Each rover is a :mod:`lsrc_env.terramechanics` vehicle: a
-wheeled rover on Bekker/Wong–Reece rigid wheels, an RHex on C-legs, both on the paper's
-App. A.2 soil at the TRUE strength under each contact. Per step:
+wheeled rover on Bekker rigid wheels (and its chassis belly once they sink past its ground
+clearance), an RHex on rotary-walking C-legs, both on one soil law (``truth.soil``:
+``bekker`` or ``chrono_twin``) at the TRUE strength under each contact. Per step:
 
 1. the contacts (four wheels, or six legs) sit at their body-frame offsets, rotated by the
    rover's heading, around its position before the step: the ground is read under each;
 2. the vehicle advances at the commanded speed over ``dt`` on those strengths: per-contact
    sinkage carries over from the last step (a rover that drove into soft ground is still in
    its ruts) and the realised speed is the command reduced by the truth's slip, zero where no
-   progress is possible (a wheel at its axle, no drawbar balance, the motor torque limit, a
-   high-centred RHex);
+   progress is possible (slip at the paper's 95 %: a wheel at its axle, no drawbar balance,
+   drives stalled at their torque limit, an RHex whose legs no longer lift its body);
 3. the rover moves along its command by the realised distance and turns to the command's
    heading (point-mass steering).
 
@@ -27,8 +28,9 @@ through the weaker ones. The sensor sees the same crust with its own toe
 
 Immobilisation is then decided as for every truth model (no progress over the stuck
 window). The risk models (:mod:`lsrc_env.risk`) the planners use are different physics (RFT,
-rotary walking) fitted to the same hardware; they approximate this truth, so a plan can be
-wrong because the model is wrong, not only because the map is.
+rotary walking with its own constants) of the same hardware, fitted to nothing here; they
+approximate this truth, so a plan can be wrong because the model is wrong, not only because
+the map is.
 """
 
 from __future__ import annotations

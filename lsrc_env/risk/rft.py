@@ -25,10 +25,10 @@ Everything is dimensionless: forces in units of ``ζ R² ℓ``, torque in ``ζ R
 steady state depends only on ``W̃ = m g / (ζ R² ℓ)``. Maps use a table in W̃ built once
 (:func:`wheel_steady_state`); :func:`wheel_steady_state_direct` solves the equations.
 
-The scout's strength sets the material scaling in proportion, ``ζ = c α_z`` (paper:
-"ζ ∝ α_z"; :data:`ZETA_PER_ALPHA`), and a rover is immobilised where its wheels sink to the
-axle (W̃ above the no-solution limit) or where the steady axle torque exceeds its motor
-limit (:meth:`WheeledParams.critical_w_tilde`).
+The scout's strength sets the material scaling, ``ζ = c α_z`` with c = 1 (paper:
+"ζ ∝ α_z"; the generic flat-plate stress is 1 per unit ζ: :data:`ZETA_PER_ALPHA`), and a
+rover is immobilised where its wheels sink to the axle (W̃ above the no-solution limit) or
+where the steady axle torque exceeds its motor limit (:meth:`WheeledParams.critical_w_tilde`).
 """
 
 from __future__ import annotations
@@ -71,14 +71,10 @@ RFT_GENERIC_COEFFS = {
 _C = RFT_GENERIC_COEFFS
 
 #: ζ / α_z: the RFT material scaling per unit scout strength (paper: "ζ ∝ α_z"). The generic
-#: coefficients were fitted to dry, cohesionless beads and seeds, for which the flat-plate
-#: α_z(0, π/2) = 1 makes c = 1; on the Ames LHS-1 ground a wheel meets far less resistance
-#: than that reading of the scout's toe predicts (the twin soil's negative k_c weakens wide
-#: footprints; cohesion and bulldozing eat the thrust). The model takes the scout's map, so
-#: c is fitted in the scout's units: the 60 kg ``wheeled`` preset's α* is the terramechanics
-#: truth's (2.495 N/cm³) as the crawling scout reads it, 1.524 N/cm³ (its toe reads stiff
-#: ground low): 0.2019 / 1.524 = 0.1325. Calibration and residuals: docs/notes/risk.md.
-ZETA_PER_ALPHA = 0.1325
+#: coefficients are normalised so that a flat plate pushed straight down meets
+#: α_z(0, π/2) = 1.000 per unit ζ (Li, Zhang & Goldman 2013; SPEC §5.2), and that is what the
+#: scout's toe measures: ζ = α_z, c = 1. Nothing here is fitted (docs/physics/calibration.md).
+ZETA_PER_ALPHA = 1.0
 
 # Gauss-Legendre order of the rim integral: with 128 nodes forces and torque agree with
 # adaptive quadrature to < 1e-6 of F_z over 0 < θ0 ≤ π/2, 0 ≤ s ≤ 1 (tested); 64 nodes

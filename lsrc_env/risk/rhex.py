@@ -13,8 +13,9 @@ The root's argument reaches 0 at ``z = 2R - h`` (no forward progress). On stiff 
 i.e. slip would *rise* with strength. There the leg does not intrude deep enough to enter
 the rotary-walking regime at all: it walks as on hard ground with a full stride, so we use
 ``v = v_max`` (depth clamped to ``R - h`` in the speed formula). Slip is then monotone
-non-increasing in strength. Calibration of h and Δt (lab; full scale against the
-terramechanics truth): see the presets below and ``docs/notes/risk.md``.
+non-increasing in strength. The lab prototype's h and Δt are calibrated to the paper's lab
+numbers; the full-scale rover carries them over (``lsrc_env.robots``,
+``docs/physics/calibration.md``).
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ known to configs, the env, the command line and the benchmarks.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -40,9 +41,10 @@ class Robot:
             :class:`~lsrc_env.risk.maps.RoverModel`.
         hardware: the truth vehicle's hardware (a frozen dataclass, e.g.
             :class:`~lsrc_env.terramechanics.vehicles.RHexHardware`), from the same facts.
-        vehicle_class: ``(hardware, payload_kg) ->`` a terramechanics vehicle
+        vehicle_class: ``(hardware, payload_kg, soil=...) ->`` a terramechanics vehicle
+            (``soil`` optional: a vehicle without it has its own soil)
             (``contact_offsets_m``, ``initial_state``, ``advance``, ``steady_state``,
-            ``contact_patches``).
+            ``critical_alpha_ncm3``, ``crust_pressure_ncm2``).
     """
 
     name: str
@@ -63,16 +65,34 @@ class Robot:
         params = _replaced(self.risk_params, overrides, f"rover {self.name!r}", "parameter")
         return self.risk_model_class(params=params, payload_kg=payload_kg, name=self.name)
 
-    def truth_vehicle(self, payload_kg: float = 0.0, **overrides):
-        """The ground truth of this robot carrying ``payload_kg`` [kg], with optional
+    def truth_vehicle(self, payload_kg: float = 0.0, soil: str = "bekker", **overrides):
+        """The ground truth of this robot carrying ``payload_kg`` [kg] on the soil model
+        ``soil`` (``truth.soil``: ``"bekker"`` or ``"chrono_twin"``), with optional
         overrides of :attr:`hardware` fields.
 
         Raises:
-            ValueError: a bad payload, or an unknown field (the allowed ones are named).
+            ValueError: a bad payload or soil, or an unknown field (the allowed ones are
+                named).
         """
         check_payload_kg(payload_kg)
         hardware = _replaced(self.hardware, overrides, repr(self.name), "hardware field")
+        if _takes_soil(self.vehicle_class):
+            return self.vehicle_class(hardware, payload_kg, soil=soil)
+        # A plugin's vehicle may predate the soil models: it has its own soil.
+        if soil != "bekker":
+            raise ValueError(f"rover {self.name!r}: its truth vehicle "
+                             f"{getattr(self.vehicle_class, '__name__', self.vehicle_class)!r} "
+                             f"takes no soil model; truth.soil {soil!r} needs one")
         return self.vehicle_class(hardware, payload_kg)
+
+
+def _takes_soil(factory) -> bool:
+    """Whether a vehicle factory accepts a ``soil`` keyword."""
+    try:
+        params = inspect.signature(factory).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.name == "soil" or p.kind is p.VAR_KEYWORD for p in params)
 
 
 def _replaced(params, overrides: dict, owner: str, what: str):
@@ -128,7 +148,7 @@ def get_rover(name: str, payload_kg: float = 0.0, **overrides):
     return get_robot(name).risk_model(payload_kg, **overrides)
 
 
-def make_vehicle(name: str, payload_kg: float = 0.0, **overrides):
-    """The truth vehicle of robot ``name`` with a payload [kg] (and hardware overrides):
-    ``get_robot(name).truth_vehicle(payload_kg, **overrides)``."""
-    return get_robot(name).truth_vehicle(payload_kg, **overrides)
+def make_vehicle(name: str, payload_kg: float = 0.0, soil: str = "bekker", **overrides):
+    """The truth vehicle of robot ``name`` with a payload [kg] on a soil model (and hardware
+    overrides): ``get_robot(name).truth_vehicle(payload_kg, soil, **overrides)``."""
+    return get_robot(name).truth_vehicle(payload_kg, soil, **overrides)

@@ -3,7 +3,8 @@ diameter and 1.1 cm wide, 1 Hz; about 0.16 m/s on compact sand, failing near
 α* ≈ 0.05 N/cm³.
 
 - risk model: rotary walking with h = 1 cm and Δt = 0.144 s, calibrated to the paper's lab
-  numbers (no forward progress at α* = 0.050 N/cm³, v ≥ 0.1587 m/s for α ≥ 0.1 N/cm³);
+  numbers (no forward progress at α* = 0.050 N/cm³, v ≥ 0.1587 m/s for α ≥ 0.1 N/cm³;
+  ``docs/physics/calibration.md``);
 - truth: the RHex C-leg vehicle at this size; the body thickness (5 cm) is not in the paper.
 """
 
@@ -23,10 +24,13 @@ BODY_LENGTH_M = 0.205
 BODY_WIDTH_M = 0.105
 BODY_THICKNESS_M = 0.05
 GAIT_FREQUENCY_HZ = 1.0
+#: The risk model's calibrated constants (fitted to the paper's lab numbers).
+HIP_HEIGHT_M = 0.01
+RESPONSE_TIME_S = 0.144
 
 RISK_PARAMS = RHexParams(mass_kg=MASS_KG, leg_radius_m=LEG_RADIUS_M, leg_width_m=LEG_WIDTH_M,
                          gait_frequency_hz=GAIT_FREQUENCY_HZ, n_stance_legs=3,
-                         hip_height_m=0.01, response_time_s=0.144)
+                         hip_height_m=HIP_HEIGHT_M, response_time_s=RESPONSE_TIME_S)
 HARDWARE = RHexHardware(mass_kg=MASS_KG, leg_radius_m=LEG_RADIUS_M, leg_width_m=LEG_WIDTH_M,
                         body_length_m=BODY_LENGTH_M, body_width_m=BODY_WIDTH_M,
                         body_thickness_m=BODY_THICKNESS_M,

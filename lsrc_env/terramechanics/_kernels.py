@@ -32,41 +32,55 @@ HALF_PI = 0.5 * math.pi
 
 # Reasons of immobilisation returned by the step kernels.
 MOBILE = 0
-BEARING = 1  # a wheel sunk to its axle: no bearing within the rim
-DRAWBAR = 2  # no slip in [0, s_max] at which the drawbar pull balances the resistance
-TORQUE = 3  # the balancing slip needs more than the motor torque
-HIGH_CENTRED = 4  # a stance leg sank past the belly clearance
+BEARING = 1  # a wheel and its belly share sunk to the axle without carrying the load
+DRAWBAR = 2  # no slip below IMMOBILISED_SLIP at which the drawbar pull balances the resistance
+TORQUE = 3  # the power-limited drives turn the rims at under 5 % of the command
+HIGH_CENTRED = 4  # the strides no longer lift the body off its belly
 THRUST = 5  # the stance legs cannot shear enough soil to overcome the resistance
 
 
+#: The paper's immobilisation threshold (l.272-273): a rover whose slip reaches 95 % of its
+#: command makes no progress. Slip is ``1 − v / v_command`` for both rovers.
+IMMOBILISED_SLIP = 0.95
+#: SCM drops the Bekker width term of a patch whose node hull is under this area [m²].
+SCM_MIN_HULL_AREA_M2 = 1e-4
+
+
 @_njit
-def plate_modulus(k_phi: float, k_c: float, b: float) -> float:
-    """``max(k_c / b + k_φ, 0)``; b = 0 bears nothing unless k_c = 0."""
-    if k_c == 0.0:
-        return k_phi
-    if b <= 0.0:
+def inv_bekker_width(width: float, length: float, grid: float) -> float:
+    """SCM's ``1/b = P / (2A)`` of a ``width`` × ``length`` patch's node hull on a grid of
+    spacing ``grid`` (0: the continuous patch); 0 for a hull under 1 cm² (no width term)."""
+    w = width - grid
+    ell = length - grid
+    if w <= 0.0 or ell <= 0.0 or w * ell < SCM_MIN_HULL_AREA_M2:
         return 0.0
-    m = k_c / b + k_phi
+    return (w + ell) / (w * ell)
+
+
+@_njit
+def plate_modulus(k_phi: float, k_c: float, oob: float) -> float:
+    """``max(k_c / b + k_φ, 0)`` with ``oob = 1/b`` (0: no width term)."""
+    m = k_c * oob + k_phi
     return m if m > 0.0 else 0.0
 
 
 @_njit
 def rim_forces(k_phi: float, k_c: float, n: float, c: float, tan_phi: float, janosi_k: float,
-               radius: float, width: float, b_fixed: float, theta1: float, slip: float,
-               c1: float, c2: float) -> tuple[float, float, float]:
+               radius: float, width: float, b_fixed: float, grid: float, theta1: float,
+               slip: float, c1: float, c2: float) -> tuple[float, float, float]:
     """Wong–Reece stresses integrated over a rigid rim's contact arc 0 <= θ <= θ1.
 
     Returns ``(vertical load [N], rim drawbar pull [N], driving torque [N m])``. The Bekker
-    width is ``b_fixed`` if > 0, else the footprint's ``2A/P`` with length ``R sin θ1``.
+    width is ``b_fixed`` if > 0, else SCM's of the footprint ``width`` × ``R sin θ1`` on a
+    node grid of spacing ``grid``.
     """
     if theta1 <= 0.0:
         return 0.0, 0.0, 0.0
     if b_fixed > 0.0:
-        b = b_fixed
+        oob = 1.0 / b_fixed
     else:
-        length = radius * math.sin(theta1)
-        b = length * width / (length + width)
-    k = plate_modulus(k_phi, k_c, b)
+        oob = inv_bekker_width(width, radius * math.sin(theta1), grid)
+    k = plate_modulus(k_phi, k_c, oob)
     theta_m = (c1 + c2 * slip) * theta1
     cos1 = math.cos(theta1)
     sin1 = math.sin(theta1)
@@ -106,63 +120,102 @@ def rim_forces(k_phi: float, k_c: float, n: float, c: float, tan_phi: float, jan
 
 
 @_njit
-def bulldozing(c: float, tan_phi: float, unit_weight: float, width: float,
+def belly_load(belly_k: float, belly_area: float, belly_clearance: float,
                sinkage: float) -> float:
-    """Rankine passive resistance of the soil ahead of a rim sunk by ``sinkage`` [N]."""
+    """Vertical force [N] on a flat belly of ``belly_area`` that clears a firm surface by
+    ``belly_clearance`` when the wheels sink by ``sinkage`` (n = 1 plate, modulus
+    ``belly_k``)."""
+    d = sinkage - belly_clearance
+    return belly_k * belly_area * d if d > 0.0 else 0.0
+
+
+@_njit
+def segment_integral(n: float, radius: float, sinkage: float) -> float:
+    """``∫ d(x)ⁿ dx`` [m^(n+1)] over the chord of a circle of ``radius`` whose bottom is sunk
+    to ``sinkage``, ``d(x) = z − R + √(R² − x²)`` (both halves: the lower segment)."""
     if sinkage <= 0.0:
         return 0.0
-    phi = math.atan(tan_phi)
-    kp = math.tan(0.25 * math.pi + 0.5 * phi) ** 2
-    return width * (0.5 * unit_weight * sinkage * sinkage * kp
-                    + 2.0 * c * sinkage * math.sqrt(kp))
+    t0 = math.acos(1.0 - sinkage / radius) if sinkage < radius else HALF_PI
+    total = 0.0
+    for q in range(_N_LEG):
+        t = t0 * LEG_X[q]
+        d = radius * math.cos(t) - radius + sinkage
+        if d > 0.0:
+            total += LEG_W[q] * d ** n * math.cos(t)
+    return radius * t0 * total
 
 
 @_njit
-def rim_sinkage_angle(load: float, k_phi: float, k_c: float, n: float, c_coh: float,
-                      tan_phi: float, janosi_k: float, radius: float, width: float,
-                      b_fixed: float, slip: float, c1: float, c2: float) -> float:
-    """Entry angle θ1 at which the rim carries ``load`` at ``slip``; -1 if even θ1 = π/2
-    (sunk to the axle) carries less."""
-    fz_max = rim_forces(k_phi, k_c, n, c_coh, tan_phi, janosi_k, radius, width, b_fixed,
-                        HALF_PI, slip, c1, c2)[0]
-    if fz_max < load:
+def wheel_front_length(radius: float, sinkage: float) -> float:
+    """Contact length of a rigid rim from the bottom to the entry point,
+    ``√(2Rz − z²)`` (R at the axle) [m]."""
+    return 0.5 * leg_contact_length(radius, sinkage)
+
+
+@_njit
+def wheel_bearing(k_phi: float, k_c: float, n: float, radius: float, width: float,
+                  grid: float, sinkage: float) -> float:
+    """Bekker's rigid-wheel bearing [N]: the pressure ``k dⁿ`` under the front half of the
+    rim's lower segment (no rebound behind the bottom), ``W k ∫₀^L d(x)ⁿ dx``, k the modulus
+    of the W × L footprint."""
+    length = wheel_front_length(radius, sinkage)
+    k = plate_modulus(k_phi, k_c, inv_bekker_width(width, length, grid))
+    return 0.5 * width * k * segment_integral(n, radius, sinkage)
+
+
+@_njit
+def wheel_sinkage(load: float, k_phi: float, k_c: float, n: float, radius: float,
+                  width: float, grid: float, belly_k: float, belly_area: float,
+                  belly_clearance: float) -> float:
+    """Sinkage [m] at which a rim and the belly share it carries once sunk past the belly's
+    clearance carry ``load``; -1 if even sunk to the axle they carry less."""
+    if (wheel_bearing(k_phi, k_c, n, radius, width, grid, radius)
+            + belly_load(belly_k, belly_area, belly_clearance, radius)) < load:
         return -1.0
-    # Illinois (bracketed regula falsi): F_z rises from 0 (possibly flat while the footprint
-    # is too narrow to bear) to fz_max; ~10 evaluations instead of bisection's ~45.
-    a, fa = 0.0, -load
-    b, fb = HALF_PI, fz_max - load
-    side = 0
+    lo = 0.0
+    hi = radius
     for _ in range(200):
-        c = (a * fb - b * fa) / (fb - fa)
-        if not a < c < b:
-            c = 0.5 * (a + b)
-        fc = rim_forces(k_phi, k_c, n, c_coh, tan_phi, janosi_k, radius, width, b_fixed, c,
-                        slip, c1, c2)[0] - load
-        if fc >= 0.0:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
+        mid = 0.5 * (lo + hi)
+        if (wheel_bearing(k_phi, k_c, n, radius, width, grid, mid)
+                + belly_load(belly_k, belly_area, belly_clearance, mid)) >= load:
+            hi = mid
         else:
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        if fb <= 1e-12 * load or b - a < 1e-13:
+            lo = mid
+        if hi - lo < 1e-12 * radius:
             break
-    return b
+    return hi
 
 
 @_njit
-def wheel_table(k_phi: np.ndarray, k_c: float, n: float, c: float, tan_phi: float,
-                janosi_k: float, unit_weight: float, radius: float, width: float,
-                b_fixed: float, load: float, slips: np.ndarray, c1: float,
-                c2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Steady rim states on a (soil, slip) grid at one load.
+def wheel_forces(k_phi: float, k_c: float, n: float, c: float, tan_phi: float,
+                 janosi_k: float, radius: float, width: float, grid: float, sinkage: float,
+                 rim_load: float, slip: float) -> tuple[float, float, float]:
+    """Bekker's method for a driven rigid wheel at ``sinkage`` carrying ``rim_load``:
+    ``(thrust H [N], compaction resistance R_c [N], driving torque R·H [N m])``.
 
-    Returns ``(sinkage [m], drawbar pull net of bulldozing [N], torque [N m], bearing)``,
-    each (len(k_phi), len(slips)). Where the rim cannot carry the load (``bearing`` False)
-    the values are those of the rim sunk to its axle, the chassis carrying the rest.
+    ``H = (c W L + W_r tan φ)(1 − (1 − e^(−x))/x)``, ``x = s L / K`` (Janosi–Hanamoto over the
+    footprint of length L, each point sheared by s·L on average), ``R_c = W k z^(n+1)/(n+1)``
+    (the work of making the rut per unit length).
+    """
+    length = wheel_front_length(radius, sinkage)
+    k = plate_modulus(k_phi, k_c, inv_bekker_width(width, length, grid))
+    r_c = width * k * sinkage ** (n + 1.0) / (n + 1.0)
+    x = slip * length / janosi_k
+    h = (c * width * length + rim_load * tan_phi) * janosi_mobilisation(x)
+    return h, r_c, radius * h
+
+
+@_njit
+def wheel_table(k_phi: np.ndarray, belly_k: np.ndarray, k_c: float, n: float, c: float,
+                tan_phi: float, janosi_k: float, radius: float, width: float, grid: float,
+                belly_area: float, belly_clearance: float, load: float, slips: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Steady states of a wheel and its share of the belly on a (soil, slip) grid at one load.
+
+    Returns ``(sinkage [m], drawbar pull net of compaction and of the belly's sliding
+    friction [N], torque [N m], bearing)``, each (len(k_phi), len(slips)). Where the unit
+    cannot carry the load (``bearing`` False) the values are those of the rim sunk to its
+    axle.
     """
     nu = k_phi.size
     ns = slips.size
@@ -171,18 +224,20 @@ def wheel_table(k_phi: np.ndarray, k_c: float, n: float, c: float, tan_phi: floa
     tq = np.empty((nu, ns))
     bearing = np.empty((nu, ns), dtype=np.bool_)
     for i in range(nu):
+        z = wheel_sinkage(load, k_phi[i], k_c, n, radius, width, grid, belly_k[i],
+                          belly_area, belly_clearance)
+        ok = z >= 0.0
+        if not ok:
+            z = radius
+        nb = belly_load(belly_k[i], belly_area, belly_clearance, z)
+        rim = max(load - nb, 0.0)
         for j in range(ns):
-            th = rim_sinkage_angle(load, k_phi[i], k_c, n, c, tan_phi, janosi_k, radius,
-                                   width, b_fixed, slips[j], c1, c2)
-            bearing[i, j] = th >= 0.0
-            if th < 0.0:
-                th = HALF_PI
-            _, fx, t = rim_forces(k_phi[i], k_c, n, c, tan_phi, janosi_k, radius, width,
-                                  b_fixed, th, slips[j], c1, c2)
-            z = radius * (1.0 - math.cos(th))
+            h, r_c, t = wheel_forces(k_phi[i], k_c, n, c, tan_phi, janosi_k, radius, width,
+                                     grid, z, rim, slips[j])
             sink[i, j] = z
-            dp[i, j] = fx - bulldozing(c, tan_phi, unit_weight, width, z)
+            dp[i, j] = h - r_c - tan_phi * nb
             tq[i, j] = t
+            bearing[i, j] = ok
     return sink, dp, tq, bearing
 
 
@@ -208,33 +263,40 @@ def first_balance(dp_row: np.ndarray, slip_step: float, resistance: float) -> fl
 
 
 @_njit
-def leg_bearing(k_phi: float, n: float, radius: float, width: float, sinkage: float) -> float:
-    """Vertical force [N] the soil exerts on a C-leg's semicircular profile (radius R,
-    width W) pressed to ``sinkage``: ``W k_φ ∫ d(x)ⁿ dx`` over the submerged profile."""
+def leg_contact_length(radius: float, sinkage: float) -> float:
+    """Surface chord of a C-leg circle's lower segment at ``sinkage``, ``2√(2Rz − z²)`` up to
+    2R [m]."""
     if sinkage <= 0.0:
         return 0.0
-    t0 = math.acos(1.0 - sinkage / radius) if sinkage < radius else HALF_PI
-    total = 0.0
-    for q in range(_N_LEG):
-        t = t0 * LEG_X[q]
-        d = radius * math.cos(t) - radius + sinkage
-        if d > 0.0:
-            total += LEG_W[q] * d ** n * math.cos(t)
-    return width * k_phi * radius * t0 * total
+    if sinkage >= radius:
+        return 2.0 * radius
+    return 2.0 * math.sqrt(sinkage * (2.0 * radius - sinkage))
 
 
 @_njit
-def leg_sinkage(load: float, k_phi: float, n: float, radius: float, width: float) -> float:
-    """Sinkage [m] at which a C-leg's profile carries ``load``."""
+def leg_bearing(k_phi: float, k_c: float, n: float, radius: float, width: float,
+                grid: float, sinkage: float) -> float:
+    """Vertical force [N] the soil exerts on the lower segment of a C-leg's circle (radius
+    R, width W) sunk to ``sinkage``: ``W k ∫ d(x)ⁿ dx`` over the submerged profile, k the
+    modulus of the W × chord patch."""
+    k = plate_modulus(k_phi, k_c, inv_bekker_width(width, leg_contact_length(radius, sinkage),
+                                                   grid))
+    return width * k * segment_integral(n, radius, sinkage)
+
+
+@_njit
+def leg_sinkage(load: float, k_phi: float, k_c: float, n: float, radius: float, width: float,
+                grid: float) -> float:
+    """Sinkage [m] at which a C-leg's circle carries ``load`` (inf if no depth does)."""
     hi = radius
-    while leg_bearing(k_phi, n, radius, width, hi) < load:
+    while leg_bearing(k_phi, k_c, n, radius, width, grid, hi) < load:
         hi *= 2.0
         if hi > 1e4:
             return math.inf
     lo = 0.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if leg_bearing(k_phi, n, radius, width, mid) >= load:
+        if leg_bearing(k_phi, k_c, n, radius, width, grid, mid) >= load:
             hi = mid
         else:
             lo = mid
@@ -244,13 +306,16 @@ def leg_sinkage(load: float, k_phi: float, n: float, radius: float, width: float
 
 
 @_njit
-def leg_contact_length(radius: float, sinkage: float) -> float:
-    """Surface chord of a C-leg's profile at ``sinkage``, ``2√(2Rz − z²)`` up to 2R [m]."""
-    if sinkage <= 0.0:
+def stride_fraction(sinkage: float, radius: float, hip_height: float) -> float:
+    """Rotary walking's stride over its firm-ground 2R: the chord of the leg's circle
+    (centre R above its bottom, sunk by ``sinkage``) at the resting hip height,
+    ``√(1 − u²)``, ``u = (h + z − R)/R``; the full stride where u <= 0."""
+    u = (hip_height + sinkage - radius) / radius
+    if u <= 0.0:
+        return 1.0
+    if u >= 1.0:
         return 0.0
-    if sinkage >= radius:
-        return 2.0 * radius
-    return 2.0 * math.sqrt(sinkage * (2.0 * radius - sinkage))
+    return math.sqrt(1.0 - u * u)
 
 
 @_njit
@@ -352,7 +417,7 @@ P_WIDTH = 6  # leg width [m] (legs reuse the wheel-only slots)
 P_COHESION = 7  # soil cohesion [Pa]
 P_TAN_PHI = 8  # tan of the friction angle
 P_JANOSI = 9  # Janosi shear modulus K [m]
-P_CLEARANCE = 10  # belly clearance [m]
+P_HIP_HEIGHT = 10  # RHex: resting hip height [m]
 N_PARAMS = 11
 
 # Step errors (the caller raises).
@@ -386,7 +451,9 @@ def wheel_balance(f_eff: np.ndarray, resistance: float, tables: np.ndarray, ns: 
     ``tables`` rows: 0 the reference sinkage, 1..ns the drawbar pull at slips
     ``j · slip_step``, ns+1..2ns the torque. Writes each wheel's driving torque into
     ``torque`` (at the balance, else at the largest slip; capped at the limit) and returns
-    ``(slip, reason)``.
+    ``(slip against the command, reason)``. The drives are power-limited: where a wheel
+    needs a torque T above the limit the common rim speed falls to ``limit / T`` of the
+    command.
     """
     nc = f_eff.size
     slip = -1.0
@@ -400,7 +467,7 @@ def wheel_balance(f_eff: np.ndarray, resistance: float, tables: np.ndarray, ns: 
             break
         prev = total
     js, ts = slip_index(slip if slip >= 0.0 else (ns - 1) * slip_step, ns, slip_step)
-    over = False
+    rim_speed = 1.0
     buried = False
     for i in range(nc):
         if f_eff[i] <= f_bearing:
@@ -408,14 +475,16 @@ def wheel_balance(f_eff: np.ndarray, resistance: float, tables: np.ndarray, ns: 
         t0 = lerp(tables[1 + ns + js], f_eff[i])
         t = t0 + ts * (lerp(tables[2 + ns + js], f_eff[i]) - t0)
         if t > torque_limit:
-            over = True
+            if torque_limit / t < rim_speed:
+                rim_speed = torque_limit / t
             t = torque_limit
         torque[i] = t
     if buried:
         return 1.0, BEARING
     if slip < 0.0:
         return 1.0, DRAWBAR
-    if over:
+    slip = 1.0 - (1.0 - slip) * rim_speed
+    if slip >= IMMOBILISED_SLIP:
         return 1.0, TORQUE
     return slip, MOBILE
 
@@ -505,9 +574,10 @@ def wheeled_steady(alpha: np.ndarray, n_wheels: int, grade: float, tables: np.nd
 @_njit
 def stance(sinkage: np.ndarray, loads: np.ndarray, tripod: np.ndarray, which: int,
            resistance: float, radius: float, width: float, cohesion: float, tan_phi: float,
-           janosi_k: float, clearance: float) -> tuple[float, float, int]:
-    """One tripod's stance (legs with ``tripod == which``): ``(stride fraction of the
-    firm-ground 2R, shear slip, reason)``."""
+           janosi_k: float, hip_height: float) -> tuple[float, float, float]:
+    """One tripod's stance (legs with ``tripod == which``): ``(advance over the firm-ground
+    2R, stride fraction, shear slip)``; a shear slip of 1 where the legs cannot shear enough
+    soil to overcome the resistance."""
     deepest = 0.0
     thrust = 0.0
     for i in range(sinkage.size):
@@ -517,30 +587,31 @@ def stance(sinkage: np.ndarray, loads: np.ndarray, tripod: np.ndarray, which: in
         if z > deepest:
             deepest = z
         thrust += cohesion * width * leg_contact_length(radius, z) + loads[i] * tan_phi
-    if deepest >= clearance:
-        return 0.0, 1.0, HIGH_CENTRED
+    stride = stride_fraction(deepest, radius, hip_height)
     i_shear = shear_slip(resistance, thrust, 2.0 * radius, janosi_k)
     if i_shear < 0.0:
-        return 0.0, 1.0, THRUST
-    stride = 1.0 - deepest / (math.pi * radius)
-    return (stride if stride > 0.0 else 0.0) * (1.0 - i_shear), i_shear, MOBILE
+        return 0.0, stride, 1.0
+    return stride * (1.0 - i_shear), stride, i_shear
 
 
 @_njit
 def tripod_advance(sinkage: np.ndarray, loads: np.ndarray, tripod: np.ndarray,
                    resistance: float, params: np.ndarray) -> tuple[float, int]:
     """Advance per leg cycle as a fraction of the firm-ground advance, and the reason of
-    immobilisation, of legs at ``sinkage`` in two alternating tripods (0 and 1): each
-    stance is half the cycle; a tripod that cannot progress strands the rover (high-centred
-    on it, or slipping in place every other half-cycle)."""
+    immobilisation, of legs at ``sinkage`` in two alternating tripods (0 and 1), each in
+    stance for half the cycle. Immobilised where the slip ``1 − advance`` reaches
+    :data:`IMMOBILISED_SLIP`: "high_centred" if the strides (the body no longer lifted off
+    its belly) did it, "thrust" if the shear slip on a grade did."""
     advance = 0.0
+    stride = 0.0
     for t in range(2):
-        fraction, _, reason = stance(sinkage, loads, tripod, t, resistance, params[P_RADIUS],
-                                     params[P_WIDTH], params[P_COHESION], params[P_TAN_PHI],
-                                     params[P_JANOSI], params[P_CLEARANCE])
-        if reason != MOBILE:
-            return 0.0, reason
-        advance += 0.5 * fraction
+        a, f, _ = stance(sinkage, loads, tripod, t, resistance, params[P_RADIUS],
+                         params[P_WIDTH], params[P_COHESION], params[P_TAN_PHI],
+                         params[P_JANOSI], params[P_HIP_HEIGHT])
+        advance += 0.5 * a
+        stride += 0.5 * f
+    if 1.0 - advance >= IMMOBILISED_SLIP:
+        return 0.0, HIGH_CENTRED if 1.0 - stride >= IMMOBILISED_SLIP else THRUST
     return advance, MOBILE
 
 

@@ -1,44 +1,45 @@
-"""RHex-class C-legs on Bekker soil: intrusion to a bearing sinkage, then a shortened stride.
+"""RHex-class C-legs on Bekker soil: rotary walking in one geometry, the leg's circle.
 
-**Contact geometry.** In mid-stance a C-leg presents the soil its lower half: a semicircle
-of radius R (the leg's radius, 8.75 cm on the full-scale rover) and width W (2.75 cm). Pressed
-to sinkage z the submerged profile has depth ``d(x) = z − R + √(R² − x²)`` over the surface
-chord (contact length) ``L = 2√(2Rz − z²)`` for z <= R and ``L = 2R`` deeper; contact
-width W. The soil bears it with the penetration modulus (soil module: legs are narrow
-intruders, Bekker's width term does not apply):
+**The geometry** (rotary walking: Li, Umbanhowar, Komsuoglu, Koditschek & Goldman 2009,
+PNAS 106:3029; Qian et al. 2015; the paper's Eq. 4, validated on its lab RHex). A C-leg is
+a half circle of radius R (8.75 cm on the full-scale rover) and width W, the hip at one end.
+In a stance the leg sinks until the soil carries its share of the weight, the sand under it
+solidifies, and the leg pivots about the centre C of its circle: the hip, which lies on that
+circle, swings over C from behind to ahead of it. Every quantity of the stance comes from
+that one circle, sunk so that its bottom is at depth z (C at height R − z):
 
-    F(z) = W k_φ ∫ d(x)ⁿ dx,      for n = 1:  F = k_φ W A(z),
+- **bearing**: pivoting, the arc sweeps the circle's lower segment, so the sand that must
+  solidify, and bears it, is that segment: ``F(z) = W k ∫ d(x)ⁿ dx``,
+  ``d(x) = z − R + √(R² − x²)`` over the surface chord ``L = 2√(2Rz − z²)`` (2R deeper);
+  for n = 1, ``F = k W A(z)``, A the submerged area (a circular segment, then half a disc
+  plus a rectangle 2R (z − R)); k the soil's modulus of the W × L patch
+  (:mod:`~lsrc_env.terramechanics.soil`, b as SCM computes it, as for a wheel's footprint).
+  The stance sinkage solves ``F(z) = load``.
+- **stride**: between stances the body rests on its belly, the hips at mid-thickness, so
+  the resting hip height is ``h = t/2`` (t the body thickness: 12 cm, h = 6 cm on the
+  full-scale rover; the hips sit at mid-body on RHex-class robots). The pivot lifts the body
+  while the hip is above h and advances it by the chord of the circle at that height,
+  ``2R √(1 − u²)``, ``u = (h + z − R)/R``; the full stride 2R where u <= 0 (the hip rests
+  below C: the leg walks as on firm ground). The nominal speed is two strides per cycle,
+  ``4 R f``.
+- **immobilisation**: as the ground softens u → 1: the circle's top sinks to the resting
+  hip height, the legs no longer lift the body off its belly ("high_centred"). Slip
+  ``1 − √(1 − u²)`` reaches the paper's 95 % (l.272–273) continuously on the way.
 
-A(z) the submerged area of the profile (a circular segment, then a half disc plus a
-rectangle 2R (z − R)). The stance sinkage solves ``F(z) = load`` (statically, the leg
-pressed vertically: Li et al.'s intrusion phase, after which the sand under the leg
-solidifies and the leg rotates).
+This is the rotary-walking model's kinematics with nothing fitted: where the risk model
+(SPEC §5.1) has the intrusion ``m (g + Rω/Δt) / (n α R W)`` of an equivalent flat plate
+R × W loaded by a fitted dynamic factor and a hip height fitted to the lab robot, the truth
+has the segment's bearing under each leg's own load share and the body's geometry.
 
-**Stride.** On firm ground a stance advances the body 2R (the preset's ``v = 2Rω/π``: two
-stances of a half turn per cycle). The leg's rim moves at Rω; before it bears it must
-intrude the sinkage z, which takes a rotation of ``z / R`` of the stance's half turn π, so
-
-    stride = 2R (1 − z / (π R)) (1 − i),
-
-where the tripod's deepest leg sets z (the body is carried once all three bear) and i is
-the shear slip below. This is not the rotary-walking formula of the risk model (SPEC §5.1):
-there the chord of the hip's circle shrinks with depth and vanishes at 2R − h; here the
-loss is linear in the intrusion and the rover fails by high-centring instead.
-
-**Thrust and shear slip.** A stance leg's foothold is sheared over ``i · 2R``; with
-Janosi–Hanamoto over the footprint the tripod's thrust is
+**Thrust and shear slip** (on grades). A stance leg's foothold is sheared over ``i · 2R``;
+with Janosi–Hanamoto over the footprint the tripod's thrust is
 ``H(i) = Σ (c W L_k + W_k tan φ) · (1 − (1 − e^(−x))/x)``, ``x = 2R i / K``. It must
 overcome the external resistance (a grade); on level ground i = 0. If even i = 1 gives
 less: immobilised ("thrust").
 
-**Immobilisation by high-centring.** The hips sit at mid-thickness of the body and a C-leg
-reaches a diameter 2R below its hip, so the belly clears the ground by ``2R − t/2``
-(t the body thickness: 11.5 cm on the full-scale rover). A stance leg sunk deeper rests the
-body on the soil: the legs cannot lift it out and the rover is immobilised.
-
 Load sharing: a tripod (front and rear leg on one side, middle leg on the other) under a
 centred body is statically determinate: the middle leg carries half the weight, the others
-a quarter each.
+a quarter each; the deepest leg (the middle one on uniform ground) sets the tripod's stride.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ import numpy as np
 
 from lsrc_env.terramechanics import _kernels as K
 from lsrc_env.terramechanics.soil import BekkerSoil, soil_from_alpha
-from lsrc_env.terramechanics.wheel import REASONS
+from lsrc_env.terramechanics.wheel import MAX_SLIP
 
 __all__ = [
     "TRIPOD_LOAD_SHARES",
@@ -58,6 +59,7 @@ __all__ = [
     "c_leg_bearing_n",
     "c_leg_contact_length_m",
     "c_leg_sinkage_m",
+    "stride_fraction",
     "tripod_stance",
 ]
 
@@ -75,10 +77,11 @@ def _geometry(radius_m, width_m) -> tuple[float, float]:
 
 
 def c_leg_bearing_n(soil: BekkerSoil, radius_m: float, width_m: float, sinkage_m):
-    """Vertical force the soil exerts on a C-leg pressed to ``sinkage_m`` (vectorised).
+    """Vertical force the soil exerts on a C-leg's circle sunk to ``sinkage_m`` (vectorised).
 
     Args:
-        soil: the soil (k_φ and n are used; fields broadcast against the sinkage).
+        soil: the soil (k_φ, k_c, n and the grid are used; fields broadcast against the
+            sinkage).
         radius_m: leg radius R [m].
         width_m: leg width W [m].
         sinkage_m: sinkage z [m], >= 0, any shape.
@@ -87,18 +90,21 @@ def c_leg_bearing_n(soil: BekkerSoil, radius_m: float, width_m: float, sinkage_m
         Force [N] of the broadcast shape (float for scalar input).
     """
     r, w = _geometry(radius_m, width_m)
-    z, kphi, n = np.broadcast_arrays(np.asarray(sinkage_m, dtype=float),
-                                     np.asarray(soil.k_phi_npm_n2, dtype=float),
-                                     np.asarray(soil.n, dtype=float))
+    z, kphi, kc, n = np.broadcast_arrays(np.asarray(sinkage_m, dtype=float),
+                                         np.asarray(soil.k_phi_npm_n2, dtype=float),
+                                         np.asarray(soil.k_c_npm_n1, dtype=float),
+                                         np.asarray(soil.n, dtype=float))
     if not np.all(np.isfinite(z) & (z >= 0)):
         raise ValueError("sinkage_m must be finite and >= 0")
-    out = np.array([K.leg_bearing(float(k), float(e), r, w, float(d))
-                    for d, k, e in zip(z.ravel(), kphi.ravel(), n.ravel())]).reshape(z.shape)
+    grid = float(np.max(soil.grid_m))
+    out = np.array([K.leg_bearing(float(k), float(c), float(e), r, w, grid, float(d))
+                    for d, k, c, e in zip(z.ravel(), kphi.ravel(), kc.ravel(), n.ravel())]
+                   ).reshape(z.shape)
     return float(out) if out.ndim == 0 else out
 
 
 def c_leg_sinkage_m(load_n, soil: BekkerSoil, radius_m: float, width_m: float):
-    """Sinkage at which a C-leg's profile carries ``load_n`` (vectorised).
+    """Sinkage at which a C-leg's circle carries ``load_n`` (vectorised).
 
     Args:
         load_n: leg load [N], >= 0, any shape.
@@ -110,19 +116,23 @@ def c_leg_sinkage_m(load_n, soil: BekkerSoil, radius_m: float, width_m: float):
         Sinkage [m] of the broadcast shape (float for scalar input).
     """
     r, w = _geometry(radius_m, width_m)
-    load, kphi, n = np.broadcast_arrays(np.asarray(load_n, dtype=float),
-                                        np.asarray(soil.k_phi_npm_n2, dtype=float),
-                                        np.asarray(soil.n, dtype=float))
+    load, kphi, kc, n = np.broadcast_arrays(np.asarray(load_n, dtype=float),
+                                            np.asarray(soil.k_phi_npm_n2, dtype=float),
+                                            np.asarray(soil.k_c_npm_n1, dtype=float),
+                                            np.asarray(soil.n, dtype=float))
     if not np.all(np.isfinite(load) & (load >= 0)):
         raise ValueError("load_n must be finite and >= 0")
-    out = np.array([K.leg_sinkage(float(f), float(k), float(e), r, w) if f > 0 else 0.0
-                    for f, k, e in zip(load.ravel(), kphi.ravel(), n.ravel())])
+    grid = float(np.max(soil.grid_m))
+    out = np.array([K.leg_sinkage(float(f), float(k), float(c), float(e), r, w, grid)
+                    if f > 0 else 0.0
+                    for f, k, c, e in zip(load.ravel(), kphi.ravel(), kc.ravel(), n.ravel())])
     out = out.reshape(load.shape)
     return float(out) if out.ndim == 0 else out
 
 
 def c_leg_contact_length_m(radius_m: float, sinkage_m):
-    """Surface chord of a C-leg's profile, ``2√(2Rz − z²)`` up to 2R [m] (vectorised)."""
+    """Surface chord of a C-leg circle's lower segment, ``2√(2Rz − z²)`` up to 2R [m]
+    (vectorised)."""
     r = float(radius_m)
     if not (math.isfinite(r) and r > 0):
         raise ValueError(f"radius_m must be a finite number > 0, got {radius_m!r}")
@@ -134,37 +144,60 @@ def c_leg_contact_length_m(radius_m: float, sinkage_m):
     return float(out) if out.ndim == 0 else out
 
 
+def stride_fraction(sinkage_m, radius_m: float, hip_height_m: float):
+    """Rotary walking's stride over its firm-ground 2R (module docstring), vectorised:
+    ``√(1 − u²)``, ``u = (h + z − R)/R``, 1 where u <= 0, 0 where u >= 1.
+
+    Args:
+        sinkage_m: depth z of the leg circle's bottom [m], >= 0, any shape.
+        radius_m: leg radius R [m].
+        hip_height_m: resting hip height h [m], in [0, 2R).
+    """
+    r, h = float(radius_m), float(hip_height_m)
+    if not (math.isfinite(r) and r > 0):
+        raise ValueError(f"radius_m must be a finite number > 0, got {radius_m!r}")
+    if not (math.isfinite(h) and 0 <= h < 2 * r):
+        raise ValueError(f"hip_height_m must be in [0, 2 radius_m), got {hip_height_m!r}")
+    z = np.asarray(sinkage_m, dtype=float)
+    if not np.all(np.isfinite(z) & (z >= 0)):
+        raise ValueError("sinkage_m must be finite and >= 0")
+    out = np.vectorize(K.stride_fraction, otypes=[float])(z, r, h)
+    return float(out) if out.ndim == 0 else out
+
+
 class TripodStance(NamedTuple):
     """One tripod's stance (:func:`tripod_stance`).
 
     Attributes:
         sinkage_m: (3,) sinkage of the front, middle and rear leg [m].
-        stride_fraction: the stance's advance over the firm-ground stride 2R, in [0, 1]
-            (0 where immobilised).
-        shear_slip: the shear slip i in [0, 1] (1 where immobilised).
-        immobilised: True where the stance makes no progress.
+        stride_fraction: the stance's stride over the firm-ground 2R, in [0, 1].
+        shear_slip: the shear slip i in [0, 1] (1 where the legs cannot shear enough).
+        slip: ``1 − stride_fraction · (1 − shear_slip)``, 1 where immobilised.
+        immobilised: True where the slip reaches :data:`~lsrc_env.terramechanics.wheel.MAX_SLIP`.
         reason: "" if mobile, else "high_centred" or "thrust".
     """
 
     sinkage_m: np.ndarray
     stride_fraction: float
     shear_slip: float
+    slip: float
     immobilised: bool
     reason: str
 
 
 def tripod_stance(alpha_ncm3, body_weight_n: float, *, leg_radius_m: float,
-                  leg_width_m: float, belly_clearance_m: float,
-                  resistance_n: float = 0.0) -> TripodStance:
-    """A tripod's stance on the ground under each of its legs, in the twin's soil.
+                  leg_width_m: float, hip_height_m: float, resistance_n: float = 0.0,
+                  soil: str = "bekker") -> TripodStance:
+    """A tripod's stance on the ground under each of its legs.
 
     Args:
         alpha_ncm3: (3,) field strength under the front, middle and rear leg [N/cm³].
         body_weight_n: weight of the rover with payload [N], shared 1/4, 1/2, 1/4.
         leg_radius_m: C-leg radius R [m].
         leg_width_m: C-leg width W [m].
-        belly_clearance_m: sinkage at which the body rests on the soil [m].
+        hip_height_m: resting hip height h [m] (half the body thickness).
         resistance_n: external resistance (grade) the stance must overcome [N].
+        soil: the soil model (``"bekker"`` or ``"chrono_twin"``).
 
     Returns:
         :class:`TripodStance`.
@@ -180,16 +213,18 @@ def tripod_stance(alpha_ncm3, body_weight_n: float, *, leg_radius_m: float,
     weight = float(body_weight_n)
     if not (math.isfinite(weight) and weight > 0):
         raise ValueError(f"body_weight_n must be a finite number > 0, got {body_weight_n!r}")
-    clearance = float(belly_clearance_m)
-    if not (math.isfinite(clearance) and clearance > 0):
-        raise ValueError(f"belly_clearance_m must be > 0, got {belly_clearance_m!r}")
-    soil = soil_from_alpha(alpha)
+    h = float(hip_height_m)
+    if not (math.isfinite(h) and 0 <= h < 2 * r):
+        raise ValueError(f"hip_height_m must be in [0, 2 leg_radius_m), got {hip_height_m!r}")
+    s = soil_from_alpha(alpha, soil)
     loads = weight * np.asarray(TRIPOD_LOAD_SHARES)
-    sinkage = np.asarray(c_leg_sinkage_m(loads, soil, r, w), dtype=float)
-    tan_phi = float(np.tan(np.radians(soil.friction_angle_deg)))
-    fraction, i_shear, reason = K.stance(sinkage, loads, np.zeros(3, dtype=np.int64), 0,
-                                         float(resistance_n), r, w, float(soil.cohesion_pa),
-                                         tan_phi, float(soil.janosi_k_m), clearance)
-    if reason != K.MOBILE:
-        return TripodStance(sinkage, 0.0, 1.0, True, REASONS[reason])
-    return TripodStance(sinkage, fraction, i_shear, False, "")
+    sinkage = np.asarray(c_leg_sinkage_m(loads, s, r, w), dtype=float)
+    tan_phi = float(np.tan(np.radians(s.friction_angle_deg)))
+    advance, stride, i_shear = K.stance(sinkage, loads, np.zeros(3, dtype=np.int64), 0,
+                                        float(resistance_n), r, w, float(s.cohesion_pa),
+                                        tan_phi, float(s.janosi_k_m), h)
+    slip = 1.0 - advance
+    if slip >= MAX_SLIP:
+        reason = "high_centred" if 1.0 - stride >= MAX_SLIP else "thrust"
+        return TripodStance(sinkage, stride, i_shear, 1.0, True, reason)
+    return TripodStance(sinkage, stride, i_shear, slip, False, "")

@@ -12,28 +12,35 @@ wheel spinning in place digs in, a parked rover keeps its ruts) and ℓ the dist
 which the contact meets new soil: a wheel's contact length at its current sinkage,
 ``√(z (2R − z))`` (at least 5 mm), or a leg's foothold spacing, one cycle's stride 4R.
 
-**Wheeled** (fixed axles, four driven wheels at one rim speed, each carrying a quarter
-of the weight). A wheel's forces are those of its steady state at the strength that would
-hold it at its current sinkage (the *effective* strength: a wheel still in the deep rut of
-soft ground meets firm ground with the resistance of its rut). The four wheels share one
-slip s: the smallest slip at which their summed net drawbar pull (Wong–Reece minus
-bulldozing, :mod:`~lsrc_env.terramechanics.wheel`) reaches the grade resistance
-``M g sin(grade)``. Immobilised ("no progress"): a wheel sunk to its axle ("bearing"), no
-slip up to 0.98 balances ("drawbar"), or a wheel needs more than the motor torque
-("torque"). Realised speed ``command · (1 − s)``.
+Both vehicles stand on one soil law (:mod:`~lsrc_env.terramechanics.soil`, the
+``soil`` argument: ``"bekker"`` or ``"chrono_twin"``) at the field strength under each
+contact; slip is ``1 − v / v_command`` for both, and a rover is immobilised where it reaches
+the paper's 95 % (:data:`~lsrc_env.terramechanics.wheel.MAX_SLIP`), which it approaches
+continuously as the ground softens.
 
-**RHex** (six C-legs in two alternating tripods, :mod:`~lsrc_env.terramechanics.legs`).
-Each leg's sinkage relaxes toward the stance sinkage under its own load share (middle legs
-1/2, front and rear 1/4 of the weight); each tripod's stride is shortened by its deepest
-leg's intrusion and by shear slip on a grade; speed ``command · (stride_A + stride_B)/2``
-as a fraction of the firm-ground stride, slip ``1 −`` that fraction. Immobilised: a stance
-leg sank past the belly clearance ("high_centred") or a tripod cannot shear enough soil
+**Wheeled** (fixed axles, four driven wheels at one rim speed, each carrying a quarter of
+the weight and a quarter of the chassis belly). A wheel's forces are those of its steady
+state at the strength that would hold it at its current sinkage (the *effective* strength: a
+wheel still in the deep rut of soft ground meets firm ground with the resistance of its rut).
+The four wheels share one slip s: the smallest at which their summed net drawbar pull
+(Wong–Reece minus the belly's sliding friction, :mod:`~lsrc_env.terramechanics.wheel`)
+reaches the grade resistance ``M g sin(grade)``. Immobilised: a wheel and its belly share
+sunk to the axle without carrying the load ("bearing"), no slip below 95 % balances
+("drawbar"), or a wheel needs more than the motor torque ("torque"). Realised speed
+``command · (1 − s)``.
+
+**RHex** (six C-legs in two alternating tripods, :mod:`~lsrc_env.terramechanics.legs`:
+rotary walking in the geometry of the leg's circle). Each leg's sinkage relaxes toward the
+stance sinkage under its own load share (middle legs 1/2, front and rear 1/4 of the weight);
+each tripod's stride is the chord of its deepest leg's circle at the resting hip height, and
+shear slip on a grade shortens it; speed ``command · (stride_A + stride_B)/2`` as a fraction
+of the firm-ground stride, slip ``1 −`` that fraction. Immobilised: the strides no longer
+lift the body off its belly ("high_centred") or the tripods cannot shear enough soil
 ("thrust").
 
 Both vehicles precompute their steady states on a log-α grid at construction (cached per
-hardware and payload), so one step is a few table look-ups in a compiled kernel.
-Quasi-static: slip does not depend on the commanded speed. The soil is the paper's App.
-A.2 twin soil at the field strength under each contact.
+hardware, payload and soil), so one step is a few table look-ups in a compiled kernel.
+Quasi-static: slip does not depend on the commanded speed.
 """
 
 from __future__ import annotations
@@ -49,8 +56,8 @@ from scipy.constants import g as G_MPS2
 from lsrc_env.errors import check_payload_kg
 from lsrc_env.terramechanics import _kernels as K
 from lsrc_env.terramechanics.legs import TRIPOD_LOAD_SHARES
-from lsrc_env.terramechanics.soil import LHS1_DENSITY_KGPM3, soil_from_alpha
-from lsrc_env.terramechanics.wheel import MAX_SLIP, REASONS, WONG_REECE_C1, WONG_REECE_C2
+from lsrc_env.terramechanics.soil import get_soil_model
+from lsrc_env.terramechanics.wheel import MAX_SLIP, REASONS, Belly
 
 __all__ = [
     "ALPHA_TABLE_NCM3",
@@ -99,6 +106,10 @@ class WheeledHardware:
         chassis_width_m: outer width (y) of the rover, wheels included [m].
         nominal_speed_mps: rim speed ωR at full command [m/s].
         torque_limit_nm: motor torque limit per wheel [N m].
+        belly_length_m: length of the chassis' flat bottom [m].
+        belly_width_m: width of the chassis' flat bottom [m].
+        belly_clearance_m: its height above a firm surface (the ground clearance) [m],
+            below the wheel radius.
     """
 
     chassis_mass_kg: float
@@ -108,6 +119,9 @@ class WheeledHardware:
     chassis_width_m: float
     nominal_speed_mps: float
     torque_limit_nm: float
+    belly_length_m: float
+    belly_width_m: float
+    belly_clearance_m: float
 
     def __post_init__(self) -> None:
         _check_fields(self, tuple(f.name for f in fields(self)))
@@ -115,6 +129,13 @@ class WheeledHardware:
             raise ValueError("chassis_length_m must exceed the wheel diameter")
         if self.chassis_width_m <= 2 * self.wheel_width_m:
             raise ValueError("chassis_width_m must exceed twice the wheel width")
+        if self.belly_clearance_m >= self.wheel_radius_m:
+            raise ValueError("belly_clearance_m must be below the wheel radius")
+
+    def belly(self, n_wheels: int = 4) -> Belly:
+        """The belly share one of ``n_wheels`` wheels carries."""
+        return Belly(self.belly_length_m, self.belly_width_m, self.belly_clearance_m,
+                     1.0 / n_wheels)
 
 
 @dataclass(frozen=True)
@@ -142,7 +163,8 @@ class RHexHardware:
     def __post_init__(self) -> None:
         _check_fields(self, tuple(f.name for f in fields(self)))
         if self.body_thickness_m >= 4 * self.leg_radius_m:
-            raise ValueError("body_thickness_m must be below twice the leg diameter")
+            raise ValueError("body_thickness_m must be below twice the leg diameter (the "
+                             "resting hip height below the leg's reach)")
         if self.body_length_m <= 2 * self.leg_radius_m:
             raise ValueError("body_length_m must exceed the leg diameter")
 
@@ -152,9 +174,9 @@ class RHexHardware:
         return 4.0 * self.leg_radius_m * self.gait_frequency_hz
 
     @property
-    def belly_clearance_m(self) -> float:
-        """Belly height above a firm surface, ``2R − thickness/2`` [m]."""
-        return 2.0 * self.leg_radius_m - 0.5 * self.body_thickness_m
+    def resting_hip_height_m(self) -> float:
+        """Hip height when the body rests on its belly, ``thickness/2`` [m]."""
+        return 0.5 * self.body_thickness_m
 
 
 class AdvanceResult(NamedTuple):
@@ -280,7 +302,8 @@ class _Vehicle:
         raise NotImplementedError
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(hardware={self.hardware!r}, payload_kg={self.payload_kg!r})"
+        return (f"{type(self).__name__}(hardware={self.hardware!r}, "
+                f"payload_kg={self.payload_kg!r}, soil={self.soil!r})")
 
 
 class _WheelTables(NamedTuple):
@@ -288,19 +311,20 @@ class _WheelTables(NamedTuple):
     f_bearing: float  # largest grid index without bearing (-1: none)
 
 
-@functools.lru_cache(maxsize=32)
-def _wheel_tables(hardware: WheeledHardware, payload_kg: float) -> _WheelTables:
+@functools.lru_cache(maxsize=64)
+def _wheel_tables(hardware: WheeledHardware, payload_kg: float, soil: str) -> _WheelTables:
     """Per-wheel steady states on the (log α, slip) grid: net drawbar pull, torque and
     sinkage at each slip, and the self-propelled sinkage on uniform ground (the target of
     the relaxation and the key of the effective strength)."""
     alpha = _alpha_grid()
-    soil = soil_from_alpha(alpha)
+    model = get_soil_model(soil)
+    ground = model.soil(alpha)
+    belly = hardware.belly()
     load = (hardware.chassis_mass_kg + payload_kg) * G_MPS2 / 4.0
     sink, dp, tq, bearing = K.wheel_table(
-        soil.k_phi_npm_n2, soil.k_c_npm_n1, soil.n, soil.cohesion_pa,
-        math.tan(math.radians(soil.friction_angle_deg)), soil.janosi_k_m,
-        LHS1_DENSITY_KGPM3 * G_MPS2, hardware.wheel_radius_m, hardware.wheel_width_m, 0.0,
-        load, _SLIPS, WONG_REECE_C1, WONG_REECE_C2)
+        ground.k_phi_npm_n2, np.asarray(belly.modulus_npm3(ground), dtype=float), model.k_c_npm_n1,
+        model.n, model.cohesion_pa, model.tan_phi, model.janosi_k_m, hardware.wheel_radius_m,
+        hardware.wheel_width_m, model.grid_m, belly.area_m2, belly.clearance_m, load, _SLIPS)
     sink_ref = np.empty(alpha.size)
     no_bearing = np.zeros(alpha.size, dtype=bool)
     for u in range(alpha.size):
@@ -323,14 +347,17 @@ class WheeledVehicle(_Vehicle):
     Args:
         hardware: the rover (the robots' numbers: :mod:`lsrc_env.robots.wheeled`).
         payload_kg: payload [kg], >= 0.
+        soil: the soil model, ``"bekker"`` (default) or ``"chrono_twin"``.
     """
 
     name = "wheeled"
 
-    def __init__(self, hardware: WheeledHardware, payload_kg: float = 0.0):
+    def __init__(self, hardware: WheeledHardware, payload_kg: float = 0.0,
+                 soil: str = "bekker"):
         self.hardware = hardware
         self.payload_kg = check_payload_kg(payload_kg)
-        self._tables = _wheel_tables(hardware, self.payload_kg)
+        self.soil = get_soil_model(soil).name
+        self._tables = _wheel_tables(hardware, self.payload_kg, self.soil)
         self._packed = self._tables.packed
         x = 0.5 * hardware.chassis_length_m - hardware.wheel_radius_m
         y = 0.5 * (hardware.chassis_width_m - hardware.wheel_width_m)
@@ -433,15 +460,15 @@ class WheeledVehicle(_Vehicle):
                            reason != K.MOBILE, np.asarray(REASONS)[reason])
 
 
-@functools.lru_cache(maxsize=32)
-def _leg_tables(hardware: RHexHardware, payload_kg: float) -> np.ndarray:
-    alpha = _alpha_grid()
-    soil = soil_from_alpha(alpha)
+@functools.lru_cache(maxsize=64)
+def _leg_tables(hardware: RHexHardware, payload_kg: float, soil: str) -> np.ndarray:
+    model = get_soil_model(soil)
+    ground = model.soil(_alpha_grid())
     weight = (hardware.mass_kg + payload_kg) * G_MPS2
     loads = (weight * TRIPOD_LOAD_SHARES[0], weight * TRIPOD_LOAD_SHARES[1])
-    table = np.array([[K.leg_sinkage(load, float(kphi), soil.n, hardware.leg_radius_m,
-                                     hardware.leg_width_m) for kphi in soil.k_phi_npm_n2]
-                      for load in loads])
+    table = np.array([[K.leg_sinkage(load, float(kphi), model.k_c_npm_n1, model.n,
+                                     hardware.leg_radius_m, hardware.leg_width_m, model.grid_m)
+                       for kphi in ground.k_phi_npm_n2] for load in loads])
     table.setflags(write=False)
     return table
 
@@ -452,6 +479,7 @@ class RHexVehicle(_Vehicle):
     Args:
         hardware: the rover (the robots' numbers: :mod:`lsrc_env.robots.rhex`).
         payload_kg: payload [kg], >= 0.
+        soil: the soil model, ``"bekker"`` (default) or ``"chrono_twin"``.
     """
 
     name = "rhex"
@@ -462,10 +490,12 @@ class RHexVehicle(_Vehicle):
     _TRIPOD = np.array([0, 1, 0, 1, 0, 1], dtype=np.int64)
     _LOAD_CLASS = np.array([0, 1, 0, 0, 1, 0], dtype=np.int64)  # 0: front/rear, 1: middle
 
-    def __init__(self, hardware: RHexHardware, payload_kg: float = 0.0):
+    def __init__(self, hardware: RHexHardware, payload_kg: float = 0.0,
+                 soil: str = "bekker"):
         self.hardware = hardware
         self.payload_kg = check_payload_kg(payload_kg)
-        self._sink = _leg_tables(hardware, self.payload_kg)
+        self.soil = get_soil_model(soil).name
+        self._sink = _leg_tables(hardware, self.payload_kg, self.soil)
         x = 0.5 * hardware.body_length_m - hardware.leg_radius_m
         y = 0.5 * (hardware.body_width_m + hardware.leg_width_m)
         #: (6, 2) leg footprints in the body frame (x forward, y left) [m]: under each hip.
@@ -478,14 +508,13 @@ class RHexVehicle(_Vehicle):
         self._legs = np.vstack([weight * np.asarray(TRIPOD_LOAD_SHARES)[[0, 1, 2, 0, 1, 2]],
                                 self._LOAD_CLASS, self._TRIPOD]).astype(np.float64)
         self._legs.setflags(write=False)
-        soil = soil_from_alpha(1.0)
+        model = get_soil_model(self.soil)
         self._params = _params(
             log_alpha0=_LOG_ALPHA0, dlog_alpha=_DLOG_ALPHA,
             max_command=hardware.nominal_speed_mps, weight=weight,
             radius=hardware.leg_radius_m, relax=4.0 * hardware.leg_radius_m,
-            width=hardware.leg_width_m, cohesion=soil.cohesion_pa,
-            tan_phi=math.tan(math.radians(soil.friction_angle_deg)), janosi=soil.janosi_k_m,
-            clearance=hardware.belly_clearance_m)
+            width=hardware.leg_width_m, cohesion=model.cohesion_pa, tan_phi=model.tan_phi,
+            janosi=model.janosi_k_m, hip_height=hardware.resting_hip_height_m)
 
     @property
     def total_mass_kg(self) -> float:

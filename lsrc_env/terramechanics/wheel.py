@@ -1,37 +1,44 @@
-"""Rigid wheel on Bekker soil: Wong–Reece stresses, Bekker's closed form, the steady state.
+"""Rigid wheel on Bekker soil: Bekker's method (the truth's wheel), Wong–Reece rim stresses
+(the reference integral), Bekker's closed form.
 
-A rim of radius R and width W sunk to the entry angle θ1 (sinkage ``z = R (1 − cos θ1)``)
-turns at ω and advances at ``v = ω R (1 − s)``. Over the contact arc 0 <= θ <= θ1
-(θ from the bottom, positive ahead; no rebound behind the bottom, the rear angle is 0):
+**Bekker's method** (Bekker 1969, *Introduction to Terrain-Vehicle Systems*; Wong, *Theory
+of Ground Vehicles*, Ch. 2 and 4), the wheel of the truth. A rigid rim of radius R and width
+W carries its load on the pressure ``k dⁿ`` under the front half of its lower segment (the
+rim sunk so that its bottom is at depth z; no rebound behind the bottom):
+``F(z) = W k ∫₀^L d(x)ⁿ dx``, ``d(x) = z − R + √(R² − x²)``, ``L = √(2Rz − z²)`` the
+contact length, k the soil's modulus of the W × L footprint
+(:mod:`~lsrc_env.terramechanics.soil`: the one law of every contact, b as SCM computes it).
+It is the C-leg's bearing (:mod:`~lsrc_env.terramechanics.legs`) on one half of the
+segment. Driven at slip s it develops the Janosi–Hanamoto thrust of a footprint of length L,
+``H(s) = (c W L + W_r tan φ)(1 − (1 − e^(−x))/x)``, ``x = s L / K``, and pays the compaction
+resistance of the rut it makes, ``R_c = W k z^(n+1)/(n+1)``; the drawbar pull is
+``H − R_c`` and the driving torque ``R H``. H rises with slip, so the balancing slip rises
+continuously as the ground softens, and the rover is immobilised where it reaches
+:data:`MAX_SLIP`, the paper's 95 % (l.272–273). Bekker's method has no slip sinkage and no
+bulldozing term is added: Bekker's bulldozing (a Rankine wall ahead of the rim) is a
+correction for large sinkage that no measurement here constrains.
 
-- normal stress (Wong & Reece 1967), with the maximum at ``θm = (c1 + c2 s) θ1``:
-  ``σ(θ) = k (R (cos θ − cos θ1))ⁿ`` for θm <= θ <= θ1, and for 0 <= θ < θm the front
-  profile mapped onto the rear region,
-  ``σ(θ) = k (R (cos(θ1 − (θ/θm)(θ1 − θm)) − cos θ1))ⁿ``;
-  ``c1 = 0.43, c2 = 0.32`` (Wong & Reece's values for sand; Wong, *Theory of Ground
-  Vehicles*); k is the contact's bearing modulus (:mod:`~lsrc_env.terramechanics.soil`:
-  ``max(k_c / b + k_φ, 0)`` with SCM's footprint width ``b = W L / (W + L)``,
-  ``L = R sin θ1``, unless a fixed b is given);
-- shear stress (Janosi–Hanamoto) with the shear displacement accumulated along the arc,
-  ``j(θ) = R [(θ1 − θ) − (1 − s)(sin θ1 − sin θ)]``,
-  ``τ(θ) = (c + σ tan φ)(1 − e^(−j/K))``;
-- vertical load ``F_z = R W ∫ (σ cos θ + τ sin θ) dθ``, rim drawbar pull
-  ``F_x = R W ∫ (τ cos θ − σ sin θ) dθ``, driving torque ``T = R² W ∫ τ dθ``.
+**The chassis belly** (:class:`Belly`). A wheel that sinks past the chassis' ground
+clearance rests the belly on the soil: the belly is a flat plate bearing
+``k_b · A · (z − clearance)`` (n = 1; k_b the soil's modulus of the belly's patch) and
+sliding with the soil's friction, a drag ``tan φ`` times what it bears. A smooth plate on dry
+granular soil has no adhesion (Wong, *Theory of Ground Vehicles*, Ch. 2: the interface
+strength is ``c_a + σ tan δ``; c_a = 0, δ = φ taken as its upper bound), so the drag grows
+from zero as the belly takes load off the wheel, whose thrust falls with it.
 
-Deep sinkage pushes soil ahead of the rim: the bulldozing resistance is the Rankine
-passive force on the submerged front, ``R_b = W (½ γ z² K_p + 2 c z √K_p)``,
-``K_p = tan²(45° + φ/2)``. Without it Wong–Reece rims sunk past ~0.3 R self-propel at zero
-slip (the geometric part of j alone mobilises the shear), i.e. slip would *fall* as the
-ground softens until the rim suddenly fails; with it slip rises toward immobilisation.
+**Wong–Reece** (:func:`rim_forces`, a reference: the benchmark and tests compare Bekker's
+closed form with it). Over the contact arc 0 <= θ <= θ1 (θ from the bottom, positive ahead):
+normal stress with its maximum at ``θm = (c1 + c2 s) θ1``, ``σ(θ) = k (R (cos θ − cos θ1))ⁿ``
+ahead of θm and the front profile mapped onto the rear region behind it (``c1 = 0.43,
+c2 = 0.32``, Wong & Reece's values for sand); shear ``τ = (c + σ tan φ)(1 − e^(−j/K))`` with
+``j(θ) = R [(θ1 − θ) − (1 − s)(sin θ1 − sin θ)]``; ``F_z = R W ∫ (σ cos θ + τ sin θ) dθ``,
+``F_x = R W ∫ (τ cos θ − σ sin θ) dθ``, ``T = R² W ∫ τ dθ``. Sunk past ~0.3 R its drawbar
+pull peaks at a slip of 0.2–0.4 and falls beyond (the stress maximum moves forward with
+slip): its steady slip cannot approach the 95 % threshold, it jumps from that peak to a
+spin-out, which is why the truth uses Bekker's method.
 
-Steady state at a load: for each slip s the entry angle with ``F_z(θ1, s) = load``
-(bisection; no solution below the axle means no bearing), then the smallest slip in
-[0, :data:`MAX_SLIP`] at which ``F_x − R_b`` reaches the external resistance (a grade,
-a towed load). No such slip, or a driving torque above the motor's limit there, means
-immobilised.
-
-Bekker's closed form for the sinkage of a rigid wheel of diameter D (small sinkage, the
-rim taken as a parabola, only normal stresses on the front arc, b the wheel width):
+Bekker's closed form for the sinkage of a rigid wheel of diameter D (small sinkage, the rim
+taken as a parabola, only normal stresses on the front arc, b the wheel width):
 ``z = (3 W / ((3 − n)(k_c + b k_φ) √D))^(2/(2n+1))``.
 """
 
@@ -44,15 +51,15 @@ import numpy as np
 from scipy.optimize import brentq
 
 from lsrc_env.terramechanics import _kernels as K
-from lsrc_env.terramechanics.soil import BekkerSoil
+from lsrc_env.terramechanics.soil import BekkerSoil, bekker_width_m, plate_modulus_npm3
 
 __all__ = [
     "MAX_SLIP",
     "WONG_REECE_C1",
     "WONG_REECE_C2",
+    "Belly",
     "RimForces",
     "WheelSteadyState",
-    "bulldozing_resistance_n",
     "rim_forces",
     "wheel_static_sinkage_m",
     "wheel_steady_state",
@@ -61,8 +68,8 @@ __all__ = [
 #: Wong & Reece (1967), sand: θm / θ1 = c1 + c2 s.
 WONG_REECE_C1 = 0.43
 WONG_REECE_C2 = 0.32
-#: Largest slip at which a balance counts as progress: beyond it the rover digs in place.
-MAX_SLIP = 0.98
+#: Slip at which a rover is immobilised (the paper's 95 %): a balance needs less.
+MAX_SLIP = K.IMMOBILISED_SLIP
 
 #: Names of the immobilisation reasons (index = the kernels' reason code).
 REASONS = ("", "bearing", "drawbar", "torque", "high_centred", "thrust")
@@ -129,8 +136,7 @@ class RimForces(NamedTuple):
 
     Attributes:
         vertical_n: vertical load carried by the soil [N].
-        drawbar_n: horizontal resultant of the rim stresses, forward positive [N]
-            (bulldozing not included).
+        drawbar_n: horizontal resultant of the rim stresses, forward positive [N].
         torque_nm: driving torque the soil resists [N m].
     """
 
@@ -142,6 +148,32 @@ class RimForces(NamedTuple):
 def _soil_args(soil: BekkerSoil) -> tuple[float, float, float, float, float, float]:
     s = soil.scalar()
     return (s.k_phi_npm_n2, s.k_c_npm_n1, s.n, s.cohesion_pa, float(s.tan_phi), s.janosi_k_m)
+
+
+class Belly(NamedTuple):
+    """The flat bottom of a wheeled chassis (module docstring), SI units.
+
+    Attributes:
+        length_m: belly length L_b [m], > 0.
+        width_m: belly width W_b [m], > 0.
+        clearance_m: its height above a firm surface [m], > 0.
+        share: the fraction of it one wheel carries, in (0, 1] (a quarter on four wheels).
+    """
+
+    length_m: float
+    width_m: float
+    clearance_m: float
+    share: float = 1.0
+
+    @property
+    def area_m2(self) -> float:
+        """The area this wheel's share covers [m²]."""
+        return self.length_m * self.width_m * self.share
+
+    def modulus_npm3(self, soil: BekkerSoil):
+        """The soil's modulus of the whole belly's patch [N/m³] (vectorised over the soil)."""
+        return plate_modulus_npm3(soil, bekker_width_m(self.width_m, self.length_m,
+                                                        float(np.max(soil.grid_m))))
 
 
 def rim_forces(soil: BekkerSoil, radius_m: float, width_m: float, sinkage_m: float,
@@ -172,72 +204,62 @@ def rim_forces(soil: BekkerSoil, radius_m: float, width_m: float, sinkage_m: flo
         raise ValueError(f"sinkage_m must be in [0, radius_m], got {sinkage_m!r}")
     b = 0.0 if bekker_b_m is None else _positive("bekker_b_m", bekker_b_m)
     theta1 = math.acos(1.0 - z / r)
-    fz, fx, tq = K.rim_forces(*_soil_args(soil), r, w, b, theta1, _slip(slip), float(c1),
-                              float(c2))
-    return RimForces(fz, fx, tq)
-
-
-def bulldozing_resistance_n(soil: BekkerSoil, width_m: float, sinkage_m: float) -> float:
-    """Rankine passive resistance of the soil ahead of a rim, ``W (½γz²K_p + 2cz√K_p)`` [N].
-
-    Args:
-        soil: a scalar soil.
-        width_m: rim width W [m], > 0.
-        sinkage_m: sinkage z [m], >= 0.
-
-    Returns:
-        The resistance [N].
-    """
     s = soil.scalar()
-    z = float(sinkage_m)
-    if not (math.isfinite(z) and z >= 0):
-        raise ValueError(f"sinkage_m must be a finite number >= 0, got {sinkage_m!r}")
-    return K.bulldozing(s.cohesion_pa, float(s.tan_phi), float(s.unit_weight_npm3),
-                        _positive("width_m", width_m), z)
+    fz, fx, tq = K.rim_forces(*_soil_args(s), r, w, b, s.grid_m, theta1, _slip(slip),
+                              float(c1), float(c2))
+    return RimForces(fz, fx, tq)
 
 
 class WheelSteadyState(NamedTuple):
     """Steady state of one driven rigid wheel (:func:`wheel_steady_state`).
 
     Attributes:
-        slip: slip in [0, 1]; 1 where immobilised.
-        sinkage_m: sinkage [m] (at the balancing slip; at :data:`MAX_SLIP` where
-            immobilised by the drawbar balance; the radius where it has no bearing).
-        torque_nm: driving torque [N m] at that state.
-        drawbar_n: net drawbar pull (rim stresses minus bulldozing) at that state [N].
+        slip: ``1 − v / (ω R)`` in [0, 1]; 1 where immobilised.
+        sinkage_m: sinkage [m] (the radius where the wheel has no bearing).
+        torque_nm: driving torque [N m] at that state (capped at the motor limit).
+        drawbar_n: net drawbar pull (thrust minus compaction and the belly's sliding
+            friction) at that state [N].
+        belly_n: the load the belly share carries [N] (0 without a belly).
         immobilised: True where the wheel makes no progress.
         reason: "" if mobile, else "bearing" (no sinkage within the rim carries the
-            load), "drawbar" (no slip in [0, MAX_SLIP] balances the resistance) or
-            "torque" (the balance needs more than the torque limit).
+            load), "drawbar" (no slip below MAX_SLIP balances the resistance) or
+            "torque" (the drive's power at the motor's torque limit leaves less than 5 %
+            of the command).
     """
 
     slip: float
     sinkage_m: float
     torque_nm: float
     drawbar_n: float
+    belly_n: float
     immobilised: bool
     reason: str
 
 
 def wheel_steady_state(soil: BekkerSoil, radius_m: float, width_m: float, load_n: float, *,
                        resistance_n: float = 0.0, torque_limit_nm: float = math.inf,
-                       c1: float = WONG_REECE_C1, c2: float = WONG_REECE_C2,
-                       bekker_b_m: float | None = None) -> WheelSteadyState:
-    """Steady state of a driven rigid wheel: sinkage carrying the load, balancing slip.
+                       belly: Belly | None = None) -> WheelSteadyState:
+    """Steady state of a driven rigid wheel by Bekker's method (module docstring).
 
-    Solved directly (bisection in the entry angle, a scan and Brent's method in slip);
-    milliseconds per call: the reference for the vehicles' tables.
+    The sinkage carries the load (bisection), then the smallest slip in [0, MAX_SLIP] at
+    which the drawbar pull reaches the resistance (a scan and Brent's method): the
+    reference for the vehicles' tables.
+
+    **Torque limit.** The drive is power-limited (a ~400 W per side drive gives the torque
+    limit at the nominal rim speed): where the balance needs a torque T above the limit, the
+    rim turns at ``limit / T`` of its command, and the wheel's slip against its command is
+    ``1 − (1 − s) · limit / T``; immobilised ("torque") where that reaches MAX_SLIP.
 
     Args:
         soil: a scalar soil.
         radius_m: wheel radius R [m].
         width_m: wheel width W [m].
-        load_n: vertical wheel load [N], > 0.
+        load_n: vertical load on the wheel and its belly share [N], > 0.
         resistance_n: external resistance the wheel must overcome (grade, towed load) [N];
             negative values (downhill) give slip 0.
         torque_limit_nm: motor torque limit [N m], > 0.
-        c1, c2: maximum-stress angle coefficients.
-        bekker_b_m: fixed Bekker width [m]; None uses the footprint's 2A/P.
+        belly: the chassis belly share this wheel carries once sunk past its clearance
+            (None: no belly).
 
     Returns:
         :class:`WheelSteadyState`.
@@ -252,35 +274,40 @@ def wheel_steady_state(soil: BekkerSoil, radius_m: float, width_m: float, load_n
     if not limit > 0:
         raise ValueError(f"torque_limit_nm must be > 0, got {torque_limit_nm!r}")
     s = soil.scalar()
-    args = _soil_args(s)
-    gamma = float(s.unit_weight_npm3)
-    b = 0.0 if bekker_b_m is None else _positive("bekker_b_m", bekker_b_m)
+    kphi, kc, n, c, tan_phi, janosi = _soil_args(s)
+    if belly is None:
+        belly_k, area, clearance = 0.0, 0.0, r
+    else:
+        belly_k, area, clearance = float(belly.modulus_npm3(s)), belly.area_m2, belly.clearance_m
+    z = K.wheel_sinkage(load, kphi, kc, n, r, w, s.grid_m, belly_k, area, clearance)
+    bearing = z >= 0
+    z = z if bearing else r
+    nb = K.belly_load(belly_k, area, clearance, z)
+    rim = max(load - nb, 0.0)
 
-    def state(slip: float) -> tuple[float, float, float, bool]:
-        theta1 = K.rim_sinkage_angle(load, *args, r, w, b, slip, c1, c2)
-        bearing = theta1 >= 0
-        theta1 = theta1 if bearing else K.HALF_PI
-        _, fx, tq = K.rim_forces(*args, r, w, b, theta1, slip, c1, c2)
-        z = r * (1.0 - math.cos(theta1))
-        return z, fx - K.bulldozing(s.cohesion_pa, args[4], gamma, w, z), tq, bearing
+    def state(slip: float) -> tuple[float, float]:
+        h, r_c, tq = K.wheel_forces(kphi, kc, n, c, tan_phi, janosi, r, w, s.grid_m, z, rim,
+                                    slip)
+        return h - r_c - tan_phi * nb, tq
 
-    z0, dp0, tq0, bearing0 = state(0.0)
-    if not bearing0:
-        return WheelSteadyState(1.0, z0, min(tq0, limit), dp0, True, "bearing")
-    slips = np.linspace(0.0, MAX_SLIP, 197)
-    excess = [dp0 - resistance]
-    root = 0.0 if excess[0] >= 0 else None
+    if not bearing:
+        dp, tq = state(MAX_SLIP)
+        return WheelSteadyState(1.0, z, min(tq, limit), dp, nb, True, "bearing")
+    slips = np.linspace(0.0, MAX_SLIP, 191)
+    root = 0.0 if state(0.0)[0] >= resistance else None
     for k in range(1, slips.size):
         if root is not None:
             break
-        excess.append(state(float(slips[k]))[1] - resistance)
-        if excess[-1] >= 0:
-            root = brentq(lambda x: state(x)[1] - resistance, float(slips[k - 1]),
+        if state(float(slips[k]))[0] >= resistance:
+            root = brentq(lambda x: state(x)[0] - resistance, float(slips[k - 1]),
                           float(slips[k]), xtol=1e-12)
     if root is None:
-        z, dp, tq, _ = state(MAX_SLIP)
-        return WheelSteadyState(1.0, z, min(tq, limit), dp, True, "drawbar")
-    z, dp, tq, _ = state(root)
+        dp, tq = state(MAX_SLIP)
+        return WheelSteadyState(1.0, z, min(tq, limit), dp, nb, True, "drawbar")
+    dp, tq = state(root)
     if tq > limit:
-        return WheelSteadyState(1.0, z, limit, dp, True, "torque")
-    return WheelSteadyState(float(root), z, tq, dp, False, "")
+        slip = 1.0 - (1.0 - root) * limit / tq
+        if slip >= MAX_SLIP:
+            return WheelSteadyState(1.0, z, limit, dp, nb, True, "torque")
+        return WheelSteadyState(slip, z, limit, dp, nb, False, "")
+    return WheelSteadyState(float(root), z, tq, dp, nb, False, "")
