@@ -126,8 +126,9 @@ def register_robot(robot: Robot) -> Robot:
 
 
 def available_robots() -> list[str]:
-    """The registered robots' names."""
-    return list(ROBOTS)
+    """The registered robots' names, sorted (a robot's module may import another's facts,
+    which registers that one first)."""
+    return sorted(ROBOTS)
 
 
 def get_robot(name: str) -> Robot:
@@ -139,7 +140,8 @@ def get_robot(name: str) -> Robot:
     try:
         return ROBOTS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown rover {name!r}; allowed: {', '.join(ROBOTS)}") from None
+        raise ValueError(f"unknown rover {name!r}; allowed: {', '.join(available_robots())}"
+                         ) from None
 
 
 def get_rover(name: str, payload_kg: float = 0.0, **overrides):

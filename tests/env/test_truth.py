@@ -61,13 +61,13 @@ def test_chrono_twin_rhex_40kg_straight_crosses_raked_and_is_immobilised_in_sift
 
 @pytest.fixture(scope="module")
 def chrono_planned(request):
-    """Fig. 4E: the scouted twin (seed ``request.param``), then the potential-field and the
-    naive plan of the RHex with 80 kg from the same state: {planner: (result, agent, env,
-    rover agent name)}."""
+    """Fig. 4E: the scouted twin (seed ``request.param``), then the potential-field, the grid
+    and the naive plan of the RHex with 80 kg from the same state: {planner: (result, agent,
+    env, rover agent name)}."""
     snapshot, rover, targets, left_s = scouted_episode("ames_chrono", request.param,
                                                        progress=False)
     out = {}
-    for planner in ("potential_field", "naive"):
+    for planner in ("potential_field", "grid", "naive"):
         env = copy.deepcopy(snapshot)
         res, agent = rover_run(env, rover, planner, targets, left_s, progress=False)
         out[planner] = (res, agent, env, rover)
@@ -80,17 +80,19 @@ def _check_chrono_planned(runs) -> None:
     assert naive.stuck and naive.goals_reached == 0
     stop = naive_env.core.rover_state(rover).pos_m
     assert preparation_of(float(naive_env.core.episode.field.alpha_at(stop))).name == "raked"
-    safe, agent, _, _ = runs["potential_field"]
-    assert not safe.stuck and safe.max_slip < 0.5
-    # Every goal, unless the potential field itself stalled (its documented local minima).
-    assert safe.goals_reached == safe.goals_total or (safe.plan_stalled
-                                                       and agent.plans[-1].stalled)
+    for planner in ("potential_field", "grid"):
+        safe, agent, _, _ = runs[planner]
+        assert not safe.stuck and safe.max_slip < 0.5
+        # Every goal, unless the potential field itself stalled (its documented local
+        # minima: the tamped cells read close to this model's α*, so its obstacles crowd).
+        assert safe.goals_reached == safe.goals_total or (
+            planner == "potential_field" and safe.plan_stalled and agent.plans[-1].stalled)
 
 
 @pytest.mark.parametrize("chrono_planned", [0], indirect=True)
-def test_chrono_twin_rhex_80kg_on_the_potential_field_plan_reaches_its_goals(chrono_planned):
+def test_chrono_twin_rhex_80kg_on_a_risk_aware_plan_reaches_its_goals(chrono_planned):
     _check_chrono_planned(chrono_planned)
-    safe = chrono_planned["potential_field"][0]
+    safe = chrono_planned["grid"][0]
     assert safe.goals_reached == safe.goals_total == 2
 
 
@@ -101,21 +103,23 @@ def test_chrono_twin_planned_runs_on_more_seeds(chrono_planned):
 
 
 # ------------------------------------------------------------------ the truth is not the model
-# Ames LHS-1 (textured 1 m cells) along the row y = 2-3 m: tamped 4.46, 5.75, then raked
-# 1.41, 1.65. The wheeled truth (alpha* ~2.5 N/cm^3) is stranded by the raked cell; the RHex
-# (40 kg, alpha* 0.71) crosses it.
-@pytest.mark.parametrize(("rover_type", "payload_kg"), [("wheeled", 60.0), ("rhex", 40.0)])
+# Ames LHS-1 (textured 1 m cells). Wheeled, 60 kg, along the row y = 1-2 m (tamped 4.93,
+# raked 1.04, sifted 0.30, 0.28): the truth carries it at slip 0.1-0.3 where RFT predicts
+# 0.4-0.7. RHex, 80 kg, along y = 2-3 m (tamped 4.46, 5.75, raked 1.41): the truth crosses the
+# raked cell slowly (α* 1.30), the model, on the true strength or its reading, strands it.
+@pytest.mark.parametrize(("rover_type", "payload_kg", "row_y_m"), [("wheeled", 60.0, 1.5),
+                                                                   ("rhex", 80.0, 2.5)])
 def test_realised_motion_is_not_the_risk_models_on_heterogeneous_ground(rover_type,
-                                                                        payload_kg):
+                                                                        payload_kg, row_y_m):
     model = get_rover(rover_type, payload_kg)
     speeds = {}
     for truth in ("risk_model", "terramechanics"):
-        env, log = drive_east("ames_lhs1", rover_type, payload_kg, (0.6, 2.5), 3.6, truth)
+        env, log = drive_east("ames_lhs1", rover_type, payload_kg, (0.6, row_y_m), 3.6, truth)
         before = np.column_stack([log["x_m"][:-1], log["y_m"][:-1]])
         alpha = env.core.episode.field.alpha_at(before)
         realised = log["speed_mps"][1:] / model.nominal_speed_mps
         # The model at the true strength under the centre (what truth.model: risk_model
-        # plays) and at the scout's noise-free reading of it (the units it is fitted in).
+        # plays) and at the scout's noise-free reading of it (what a perfect scout maps).
         at_true = np.asarray(model.speed_mps(alpha)) / model.nominal_speed_mps
         at_read = np.asarray(model.speed_mps(apparent_alpha_ncm3(
             alpha, gait="crawl_n_sense"))) / model.nominal_speed_mps
@@ -128,12 +132,7 @@ def test_realised_motion_is_not_the_risk_models_on_heterogeneous_ground(rover_ty
         # Not one rounding off: a tenth of the nominal speed on average, a fifth at worst.
         assert np.abs(realised - predicted).max() > 0.2
         assert np.abs(realised - predicted).mean() > 0.1
-    if rover_type == "wheeled":
-        # Stranded with its centre on tamped ground that the model, even on a perfect map,
-        # calls passable: the front wheels are on the raked cell, below the truth's alpha*.
-        rover = env.core.rover_state("rover_0")
-        assert rover.stuck and at_read[-1] > 0.1 and rover.pos_m[0] < 2.0
-        contacts = np.array(env.core.rover_dynamics.contact_points(rover, 0))
-        below = env.core.episode.field.alpha_at(contacts) < make_vehicle(
-            rover_type, payload_kg).critical_alpha_ncm3()
-        assert below.any() and not below.all()
+    rover = env.core.rover_state("rover_0")
+    assert not rover.stuck and rover.pos_m[0] > 3.0  # the truth carries it through
+    if rover_type == "rhex":
+        assert (at_read == 0).any() and (at_true == 0).any()

@@ -1,6 +1,6 @@
-"""Tests of lsrc_env.terramechanics: the App. A.2 soil, negative bearing, Wong–Reece and
-Bekker, the C-legs, the vehicles, the paper's checks (Ames shares, Chrono-twin runs) and
-properties."""
+"""Tests of lsrc_env.terramechanics: the two soils and the width term, Bekker's wheel and the
+Wong–Reece reference, the rotary-walking C-legs, the vehicles, payload, the paper's checks
+(Chrono-twin runs, the lab prototype) and properties."""
 
 from __future__ import annotations
 
@@ -24,21 +24,24 @@ from lsrc_env.robots.wheeled import HARDWARE as WHEELED
 from lsrc_env.scenarios import make_scenario
 from lsrc_env.scenarios.ames_lhs1 import AMES_LHS1_TABLE_NCM3
 from lsrc_env.terramechanics import (
+    MAX_SLIP,
+    SOILS,
     BekkerSoil,
     bearing_limit_alpha_ncm3,
-    bulldozing_resistance_n,
+    bekker_width_m,
     c_leg_bearing_n,
     c_leg_contact_length_m,
     c_leg_sinkage_m,
     drive_straight,
-    footprint_width_m,
     plate_modulus_npm3,
     rim_forces,
     soil_from_alpha,
+    stride_fraction,
     tripod_stance,
     wheel_static_sinkage_m,
     wheel_steady_state,
 )
+from lsrc_env.terramechanics import _kernels as K
 from lsrc_env.terramechanics.wheel import WONG_REECE_C1, WONG_REECE_C2
 
 AMES = np.asarray(AMES_LHS1_TABLE_NCM3, dtype=float)
@@ -52,19 +55,37 @@ def wheel_load(payload_kg: float) -> float:
     return (WHEELED.chassis_mass_kg + payload_kg) * G_MPS2 / 4.0
 
 
-# ------------------------------------------------------------------ soil: App. A.2
+# ------------------------------------------------------------------ soil
 
 
-def test_app_a2_mapping_values():
-    soil = soil_from_alpha(np.array([0.28, 1.0, 8.38]))
-    np.testing.assert_allclose(soil.k_phi_npm_n2, [0.28e6, 1.0e6, 8.38e6], rtol=1e-15)
-    assert soil.k_c_npm_n1 == -100e3
-    assert soil.n == 1.0
-    assert soil.cohesion_pa == 1.3e3
-    assert soil.friction_angle_deg == 31.1
-    assert soil.janosi_k_m == 1.2e-2
+def test_soil_models_values():
+    bekker = soil_from_alpha(np.array([0.28, 1.0, 8.38]))
+    np.testing.assert_allclose(bekker.k_phi_npm_n2, [0.28e6, 1.0e6, 8.38e6], rtol=1e-15)
+    assert (bekker.k_c_npm_n1, bekker.n, bekker.cohesion_pa, bekker.friction_angle_deg,
+            bekker.janosi_k_m, bekker.grid_m) == (0.0, 1.0, 1.3e3, 31.1, 1.2e-2, 0.0)
+    twin = soil_from_alpha(2.0, "chrono_twin")
+    assert (twin.k_phi_npm_n2, twin.k_c_npm_n1, twin.n, twin.cohesion_pa,
+            twin.friction_angle_deg, twin.janosi_k_m, twin.grid_m) == (
+        2.0e6, -100e3, 1.0, 1.6e3, 31.1, 1.2e-2, 0.03)
     scalar = soil_from_alpha(4.17)
     assert isinstance(scalar.k_phi_npm_n2, float) and scalar.k_phi_npm_n2 == 4.17e6
+    assert set(SOILS) == {"bekker", "chrono_twin"}
+    with pytest.raises(ValueError, match="unknown soil 'clay'; allowed: bekker, chrono_twin"):
+        soil_from_alpha(1.0, "clay")
+
+
+def test_the_two_toes_bound_the_width_term():
+    # A toe of Bekker width b reads k_c/b + k_phi. The paper's Traveler (12.7 mm disc:
+    # b = its radius) and Spirit (8.6 cm²) toes read the sifted and raked classes within
+    # 0.13 N/cm³ of each other (l.118, l.128): |k_c| <= 0.13e6 / (1/b_T - 1/b_S).
+    b_t, b_s = 0.00635, math.sqrt(8.6e-4 / math.pi)
+    gap = max(abs(0.51 - 0.60), abs(1.34 - 1.21)) * 1e6
+    bound = gap / (1 / b_t - 1 / b_s)
+    assert 1.0e3 < bound < 1.5e3
+    # The twin's k_c would make the Traveler read ~10 N/cm³ below the scout ...
+    assert -SOILS["chrono_twin"].k_c_npm_n1 * (1 / b_t - 1 / b_s) / 1e6 > 9.0
+    # ... while at the bound a wheel's footprint (b ~ 5-10 cm) moves by < 0.03 N/cm³.
+    assert bound / 0.05 / 1e6 < 0.03
 
 
 @pytest.mark.parametrize("alpha", [0.0, -1.0, np.nan, np.inf])
@@ -76,7 +97,7 @@ def test_soil_from_alpha_rejects_non_positive_strength(alpha):
 @pytest.mark.parametrize(("field", "value"), [("k_phi_npm_n2", 0.0), ("n", -1.0),
                                                ("cohesion_pa", -1.0),
                                                ("friction_angle_deg", 90.0),
-                                               ("janosi_k_m", 0.0)])
+                                               ("janosi_k_m", 0.0), ("grid_m", -0.01)])
 def test_bekker_soil_rejects_bad_fields(field, value):
     good = dict(k_c_npm_n1=0.0, k_phi_npm_n2=1e6, n=1.0, cohesion_pa=0.0,
                 friction_angle_deg=30.0, janosi_k_m=0.01)
@@ -84,48 +105,44 @@ def test_bekker_soil_rejects_bad_fields(field, value):
         BekkerSoil(**{**good, field: value})
 
 
-def test_footprint_width_is_bekkers_b_in_the_limits():
-    assert footprint_width_m(0.1, 0.1) == pytest.approx(0.05)  # square: half the side
-    assert footprint_width_m(0.1, 1e6) == pytest.approx(0.1, rel=1e-6)  # strip: its width
-    assert footprint_width_m(0.116, 0.0) == 0.0
+def test_bekker_width_as_scm_computes_it():
+    assert bekker_width_m(0.1, 0.1) == pytest.approx(0.05)  # square: half the side
+    assert bekker_width_m(0.1, 1e6) == pytest.approx(0.1, rel=1e-6)  # strip: its width
+    assert bekker_width_m(0.116, 0.0) == 0.0
+    assert bekker_width_m(0.005, 0.01) == 0.0  # a hull under 1 cm²: no width term
+    # On the twin's 3 cm node grid: a patch spans (W - 3 cm) x (L - 3 cm) between nodes; a
+    # C-leg narrower than the grid covers one row of nodes, whose hull has no area.
+    assert bekker_width_m(W_W, 0.10, 0.03) == pytest.approx(
+        (W_W - 0.03) * 0.07 / (W_W - 0.03 + 0.07))
+    assert bekker_width_m(RHEX.leg_width_m, 0.17, 0.03) == 0.0
 
 
 def test_negative_bekker_modulus_bears_nothing():
-    soil = soil_from_alpha(2.0)
+    soil = soil_from_alpha(2.0, "chrono_twin")
     b0 = -soil.k_c_npm_n1 / soil.k_phi_npm_n2  # 5 cm at 2 N/cm³
     assert b0 == pytest.approx(0.1 / 2.0)
     assert bearing_limit_alpha_ncm3(b0) == pytest.approx(2.0)
+    assert bearing_limit_alpha_ncm3(b0, "bekker") == 0.0
     assert plate_modulus_npm3(soil, 0.9 * b0) == 0.0
-    assert plate_modulus_npm3(soil, 0.0) == 0.0
+    assert plate_modulus_npm3(soil, 0.0) == soil.k_phi_npm_n2  # SCM's 1/b = 0
     assert plate_modulus_npm3(soil, 2 * b0) == pytest.approx(soil.k_phi_npm_n2 / 2)
 
 
-def test_wheel_without_bearing_sinks_to_its_axle_whatever_the_payload():
-    # The widest footprint a rim has (sunk to its axle: L = R) sets the strength below
-    # which the twin's soil gives it no normal stress; the cohesive shear alone carries
-    # far less than a wheel load.
-    limit = bearing_limit_alpha_ncm3(footprint_width_m(W_W, R_W))
-    assert 1.4 < limit < 1.5
-    for payload in (0.0, 60.0):
-        below = wheel_steady_state(soil_from_alpha(0.97 * limit), R_W, W_W,
-                                   wheel_load(payload))
-        assert below.immobilised and below.reason == "bearing"
-        assert below.sinkage_m == pytest.approx(R_W)
-    above = wheel_steady_state(soil_from_alpha(1.2 * limit), R_W, W_W, wheel_load(0.0))
-    assert above.reason != "bearing" and above.sinkage_m < R_W
-
-
-def test_legs_bear_where_a_plate_of_their_width_would_not():
-    alpha = 0.5
-    soil = soil_from_alpha(alpha)
-    assert plate_modulus_npm3(soil, RHEX.leg_width_m) == 0.0
-    load = 200.0
-    z = c_leg_sinkage_m(load, soil, RHEX.leg_radius_m, RHEX.leg_width_m)
-    r = RHEX.leg_radius_m
-    # n = 1: F = k_φ W A(z), A the submerged part of the semicircle (z > R here).
-    area = 0.5 * math.pi * r * r + 2 * r * (z - r) if z > r else (
-        r * r * math.acos(1 - z / r) - (r - z) * math.sqrt(2 * r * z - z * z))
-    assert soil.k_phi_npm_n2 * RHEX.leg_width_m * area == pytest.approx(load, rel=1e-9)
+def test_one_soil_law_for_wheels_and_legs():
+    # The wheel bears on the front half of its circle's lower segment, the pivoting C-leg on
+    # both halves: the same pressure law and width handling, so a wheel and a leg of one
+    # radius and width, sunk alike on the default soil, bear in the ratio 1 : 2.
+    soil = soil_from_alpha(1.5)
+    z = 0.03
+    wheel = K.wheel_bearing(soil.k_phi_npm_n2, 0.0, 1.0, R_W, W_W, 0.0, z)
+    leg = c_leg_bearing_n(soil, R_W, W_W, z)
+    assert wheel == pytest.approx(0.5 * leg, rel=1e-12)
+    # On the twin's soil both go through SCM's width: the leg, narrower than its 3 cm grid,
+    # bears with k_phi; the wheel's footprint loses k_c/b.
+    twin = soil_from_alpha(1.5, "chrono_twin")
+    assert c_leg_bearing_n(twin, RHEX.leg_radius_m, RHEX.leg_width_m, z) == pytest.approx(
+        c_leg_bearing_n(soil, RHEX.leg_radius_m, RHEX.leg_width_m, z), rel=1e-12)
+    assert K.wheel_bearing(twin.k_phi_npm_n2, twin.k_c_npm_n1, 1.0, R_W, W_W, 0.03, z) == 0.0
 
 
 # ------------------------------------------------------------------ wheel
@@ -133,7 +150,7 @@ def test_legs_bear_where_a_plate_of_their_width_would_not():
 
 def _reference_rim(soil, radius, width, theta1, slip):
     """Wong–Reece resultants by adaptive quadrature (the stresses written out again)."""
-    b = footprint_width_m(width, radius * math.sin(theta1))
+    b = bekker_width_m(width, radius * math.sin(theta1), soil.grid_m)
     k = plate_modulus_npm3(soil, b)
     theta_m = (WONG_REECE_C1 + WONG_REECE_C2 * slip) * theta1
 
@@ -154,15 +171,28 @@ def _reference_rim(soil, radius, width, theta1, slip):
     return fz, fx, radius * radius * width * integral(tau)
 
 
-@pytest.mark.parametrize(("alpha", "z_over_r", "slip"), [
-    (5.0, 0.05, 0.1), (2.6, 0.3, 0.3), (20.0, 0.01, 0.9), (1.6, 0.9, 0.5)])
-def test_rim_forces_match_adaptive_quadrature(alpha, z_over_r, slip):
-    soil = soil_from_alpha(alpha)
-    got = rim_forces(soil, R_W, W_W, z_over_r * R_W, slip)
-    ref = _reference_rim(soil, R_W, W_W, math.acos(1 - z_over_r), slip)
+@pytest.mark.parametrize(("alpha", "z_over_r", "slip", "soil"), [
+    (5.0, 0.05, 0.1, "bekker"), (2.6, 0.3, 0.3, "chrono_twin"), (20.0, 0.01, 0.9, "bekker"),
+    (1.6, 0.9, 0.5, "chrono_twin")])
+def test_wong_reece_rim_forces_match_adaptive_quadrature(alpha, z_over_r, slip, soil):
+    ground = soil_from_alpha(alpha, soil)
+    got = rim_forces(ground, R_W, W_W, z_over_r * R_W, slip)
+    ref = _reference_rim(ground, R_W, W_W, math.acos(1 - z_over_r), slip)
     scale = max(abs(ref[0]), 1.0)
     for value, expected in zip(got, ref):
         assert value == pytest.approx(expected, abs=1e-6 * scale)
+
+
+def test_wong_reece_drawbar_peaks_below_the_threshold_on_deep_sinkage():
+    # Why the truth's wheel is Bekker's method: sunk to z/R = 0.5, Wong–Reece's drawbar
+    # pull peaks at a moderate slip and falls beyond, so its steady slip jumps from that
+    # peak to a spin-out instead of approaching 95 %.
+    soil = soil_from_alpha(0.3)
+    slips = np.linspace(0.0, 0.95, 20)
+    pull = [rim_forces(soil, R_W, W_W, 0.5 * R_W, s).drawbar_n for s in slips]
+    peak = int(np.argmax(pull))
+    assert 0 < peak < len(slips) - 1 and slips[peak] < 0.5
+    assert pull[-1] < pull[peak]
 
 
 def _towed_sinkage(k_c, n, load):
@@ -187,6 +217,18 @@ def test_closed_form_matches_full_integral_at_small_sinkage(k_c, z_over_d):
     assert closed == pytest.approx(z_over_d * d, rel=1e-12)
     full = _towed_sinkage(k_c, 1.0, load)
     assert abs(closed / full - 1) <= 0.25 * z_over_d
+
+
+@pytest.mark.parametrize("z_over_d", [0.002, 0.01, 0.05])
+def test_bekker_method_bearing_is_the_closed_form_at_small_sinkage(z_over_d):
+    # The truth's wheel carries its load on the front half of the circle's segment:
+    # Bekker's own integral, so his closed form holds to the same z/(4D).
+    d = 2 * R_W
+    soil = soil_from_alpha(3.0)
+    load = (2.0 / 3.0) * soil.k_phi_npm_n2 * W_W * math.sqrt(d) * (z_over_d * d) ** 1.5
+    z = brentq(lambda x: K.wheel_bearing(soil.k_phi_npm_n2, 0.0, 1.0, R_W, W_W, 0.0, x)
+               - load, 1e-9, R_W, xtol=1e-15)
+    assert abs(z_over_d * d / z - 1) <= 0.25 * z_over_d
 
 
 @pytest.mark.parametrize("n", [0.8, 1.2])
@@ -214,39 +256,89 @@ def test_closed_form_without_bearing_and_bad_input():
         wheel_static_sinkage_m(1.0, 0.1, 0.3, 0.0, 1e6, 3.0)
 
 
-@pytest.mark.parametrize(("alpha", "resistance"), [(3.0, 0.0), (8.0, 0.0), (8.0, 40.0)])
+def _bekker_method(soil, load, z, slip):
+    """Bekker's method written out again: (bearing [N], drawbar pull [N], torque [N m]) of
+    the rim at sinkage z carrying ``load`` (no belly) at ``slip``."""
+    length = math.sqrt(2 * R_W * z - z * z)
+    k = soil.k_phi_npm_n2
+    bearing = W_W * k * quad(lambda x: z - R_W + math.sqrt(R_W * R_W - x * x), 0.0, length,
+                             epsabs=1e-14)[0]
+    x = slip * length / soil.janosi_k_m
+    thrust = (soil.cohesion_pa * W_W * length + load * soil.tan_phi) * (
+        1 - (1 - math.exp(-x)) / x if x > 0 else 0.0)
+    return bearing, thrust - W_W * k * z * z / 2, R_W * thrust
+
+
+@pytest.mark.parametrize(("alpha", "resistance"), [(0.5, 0.0), (3.0, 0.0), (8.0, 40.0)])
 def test_steady_state_carries_the_load_and_balances_the_drawbar(alpha, resistance):
     soil = soil_from_alpha(alpha)
     load = wheel_load(60.0)
     ss = wheel_steady_state(soil, R_W, W_W, load, resistance_n=resistance)
-    assert not ss.immobilised and 0.0 < ss.slip < 1.0
-    forces = rim_forces(soil, R_W, W_W, ss.sinkage_m, ss.slip)
-    assert forces.vertical_n == pytest.approx(load, rel=1e-9)
-    net = forces.drawbar_n - bulldozing_resistance_n(soil, W_W, ss.sinkage_m)
-    assert net == pytest.approx(resistance, abs=1e-6 * load)
-    assert ss.torque_nm == pytest.approx(forces.torque_nm)
+    assert not ss.immobilised and 0.0 < ss.slip < MAX_SLIP and ss.belly_n == 0.0
+    bearing, pull, torque = _bekker_method(soil, load, ss.sinkage_m, ss.slip)
+    assert bearing == pytest.approx(load, rel=1e-9)
+    assert pull == pytest.approx(resistance, abs=1e-6 * load)
+    assert ss.drawbar_n == pytest.approx(pull, abs=1e-6 * load)
+    assert ss.torque_nm == pytest.approx(torque, rel=1e-9)
 
 
-def test_grade_raises_slip_and_the_torque_limit_immobilises():
+def test_slip_rises_continuously_to_the_threshold():
+    # On ever softer ground the balancing slip rises without a jump and the wheel is
+    # immobilised where it would pass the paper's 95 %: a fine scan sees slips up to within
+    # a few per cent of it, and none above.
+    load = wheel_load(60.0)
+    alpha = np.geomspace(0.08, 0.3, 300)[::-1]
+    states = [wheel_steady_state(soil_from_alpha(a), R_W, W_W, load, belly=WHEELED.belly())
+              for a in alpha]
+    slips = np.array([s.slip for s in states if not s.immobilised])
+    first_stuck = next(i for i, s in enumerate(states) if s.immobilised)
+    assert all(s.immobilised for s in states[first_stuck:])
+    assert np.all(np.diff(slips) > 0)
+    assert 0.85 < slips.max() < MAX_SLIP
+    assert np.max(np.diff(slips)) < 0.1
+
+
+def test_belly_takes_load_only_past_its_clearance_and_drags_it():
+    load = wheel_load(0.0)
+    belly = WHEELED.belly()
+    firm = wheel_steady_state(soil_from_alpha(1.0), R_W, W_W, load, belly=belly)
+    assert firm.belly_n == 0.0 and firm.sinkage_m < belly.clearance_m
+    soft = wheel_steady_state(soil_from_alpha(0.046), R_W, W_W, load, belly=belly)
+    assert soft.sinkage_m > belly.clearance_m and 0.0 < soft.belly_n < load
+    k_b = float(belly.modulus_npm3(soil_from_alpha(0.046)))
+    assert soft.belly_n == pytest.approx(
+        k_b * belly.area_m2 * (soft.sinkage_m - belly.clearance_m), rel=1e-9)
+    without = wheel_steady_state(soil_from_alpha(0.046), R_W, W_W, load)
+    assert soft.slip > without.slip or without.immobilised
+
+
+def test_grade_raises_slip_and_the_power_limited_drive_slows_the_rim():
     soil = soil_from_alpha(8.0)
     load = wheel_load(60.0)
     flat = wheel_steady_state(soil, R_W, W_W, load)
     uphill = wheel_steady_state(soil, R_W, W_W, load, resistance_n=0.15 * load)
     assert uphill.slip > flat.slip and uphill.torque_nm > flat.torque_nm
+    # At a limit below the balance torque the rim turns at limit / torque of its command.
+    limit = 0.8 * uphill.torque_nm
     limited = wheel_steady_state(soil, R_W, W_W, load, resistance_n=0.15 * load,
-                                 torque_limit_nm=0.9 * uphill.torque_nm)
-    assert limited.immobilised and limited.reason == "torque"
+                                 torque_limit_nm=limit)
+    assert not limited.immobilised and limited.torque_nm == limit
+    assert 1 - limited.slip == pytest.approx((1 - uphill.slip) * 0.8, rel=1e-9)
+    stalled = wheel_steady_state(soil, R_W, W_W, load, resistance_n=0.15 * load,
+                                 torque_limit_nm=0.04 * uphill.torque_nm)
+    assert stalled.immobilised and stalled.reason == "torque"
     too_steep = wheel_steady_state(soil, R_W, W_W, load, resistance_n=load)
     assert too_steep.immobilised and too_steep.reason == "drawbar"
 
 
-def test_bulldozing_is_rankine_passive_pressure_on_the_submerged_front():
-    soil = soil_from_alpha(1.0)
-    kp = math.tan(math.radians(45 + 31.1 / 2)) ** 2
-    z = 0.04
-    expected = W_W * (0.5 * soil.unit_weight_npm3 * z * z * kp + 2 * 1.3e3 * z * math.sqrt(kp))
-    assert bulldozing_resistance_n(soil, W_W, z) == pytest.approx(expected, rel=1e-12)
-    assert bulldozing_resistance_n(soil, W_W, 0.0) == 0.0
+def test_wheel_without_bearing_sinks_to_its_axle():
+    belly = WHEELED.belly()
+    ss = wheel_steady_state(soil_from_alpha(0.01), R_W, W_W, wheel_load(60.0), belly=belly)
+    assert ss.immobilised and ss.reason == "bearing" and ss.sinkage_m == R_W
+    # On the twin's soil the footprint's k_c/b leaves no bearing below ~1.5 N/cm³.
+    twin = wheel_steady_state(soil_from_alpha(1.2, "chrono_twin"), R_W, W_W,
+                              wheel_load(0.0), belly=belly)
+    assert twin.immobilised
 
 
 # ------------------------------------------------------------------ legs
@@ -260,32 +352,77 @@ def test_c_leg_contact_length():
     assert c_leg_contact_length_m(r, 0.01) == pytest.approx(2 * math.sqrt(0.01 * (2 * r - 0.01)))
 
 
-def test_c_leg_bearing_grows_with_depth_and_inverts_the_sinkage():
+def test_c_leg_bearing_is_the_circle_segment_and_inverts_the_sinkage():
     soil = soil_from_alpha(np.array([0.3, 1.0, 5.0]))
-    z = c_leg_sinkage_m(300.0, soil, RHEX.leg_radius_m, RHEX.leg_width_m)
+    r, w = RHEX.leg_radius_m, RHEX.leg_width_m
+    z = c_leg_sinkage_m(300.0, soil, r, w)
     assert np.all(np.diff(z) < 0)
-    np.testing.assert_allclose(c_leg_bearing_n(soil, RHEX.leg_radius_m, RHEX.leg_width_m, z),
-                               300.0, rtol=1e-9)
+    np.testing.assert_allclose(c_leg_bearing_n(soil, r, w, z), 300.0, rtol=1e-9)
+    for depth in (0.02, r, 1.3 * r):
+        # n = 1: F = k_phi W A(z), A the submerged part of the circle's lower half.
+        area = 0.5 * math.pi * r * r + 2 * r * (depth - r) if depth > r else (
+            r * r * math.acos(1 - depth / r) - (r - depth) * math.sqrt(2 * r * depth - depth ** 2))
+        assert c_leg_bearing_n(soil_from_alpha(2.0), r, w, depth) == pytest.approx(
+            2.0e6 * w * area, rel=1e-9)
 
 
-def test_tripod_middle_leg_carries_half_and_high_centres_first():
+def test_stride_is_the_chord_of_the_leg_circle_at_the_resting_hip_height():
+    r, h = RHEX.leg_radius_m, RHEX.resting_hip_height_m
+    assert h == pytest.approx(0.5 * RHEX.body_thickness_m)
+    # The hip rests below the circle's centre: the full stride 2R.
+    assert stride_fraction(0.0, r, h) == 1.0 and stride_fraction(r - h, r, h) == 1.0
+    z = np.array([0.04, 0.07, 0.1])
+    u = (h + z - r) / r
+    np.testing.assert_allclose(stride_fraction(z, r, h), np.sqrt(1 - u * u), rtol=1e-12)
+    # The circle's top at the resting hip height: no stride.
+    assert stride_fraction(2 * r - h, r, h) == 0.0
+
+
+@pytest.mark.parametrize("payload", [0.0, 40.0, 100.0])
+def test_rhex_critical_strength_comes_from_the_one_geometry(payload):
+    # Bearing, stride and immobilisation from the leg's circle alone: the middle leg (half
+    # the weight) sinks until its circle's chord at the resting hip height leaves 5 % of the
+    # stride, u = sqrt(1 - 0.05²); the strength at which its segment then bears half the
+    # weight is α*, written out here without the package's kernels.
+    r, w, h = RHEX.leg_radius_m, RHEX.leg_width_m, RHEX.resting_hip_height_m
+    z = r * (1 + math.sqrt(1 - (1 - MAX_SLIP) ** 2)) - h
+    area = 0.5 * math.pi * r * r + 2 * r * (z - r)  # z > R here
+    alpha = 0.5 * (RHEX.mass_kg + payload) * G_MPS2 / (w * area) / 1e6
+    assert make_vehicle("rhex", payload).critical_alpha_ncm3() == pytest.approx(alpha, rel=0.005)
+
+
+def test_tripod_middle_leg_carries_half_and_strands_first():
     weight = (RHEX.mass_kg + 60.0) * G_MPS2
     kw = dict(leg_radius_m=RHEX.leg_radius_m, leg_width_m=RHEX.leg_width_m,
-              belly_clearance_m=RHEX.belly_clearance_m)
+              hip_height_m=RHEX.resting_hip_height_m)
     firm = tripod_stance([5.0, 5.0, 5.0], weight, **kw)
     assert not firm.immobilised and firm.shear_slip == 0.0
     assert firm.sinkage_m[1] > firm.sinkage_m[0] == pytest.approx(firm.sinkage_m[2])
-    intrusion = firm.sinkage_m[1] / (math.pi * RHEX.leg_radius_m)
-    assert firm.stride_fraction == pytest.approx(1 - intrusion)
+    assert firm.stride_fraction == pytest.approx(
+        stride_fraction(firm.sinkage_m[1], RHEX.leg_radius_m, RHEX.resting_hip_height_m))
+    assert firm.slip == pytest.approx(1 - firm.stride_fraction)
     # Soft ground under the middle leg only strands the stance; under an outer leg (a
     # quarter of the load) the same ground is crossed.
     assert tripod_stance([5.0, 0.8, 5.0], weight, **kw).reason == "high_centred"
     assert not tripod_stance([0.8, 5.0, 5.0], weight, **kw).immobilised
     uphill = tripod_stance([5.0, 5.0, 5.0], weight, resistance_n=0.1 * weight, **kw)
-    assert 0.0 < uphill.shear_slip < 1.0 and uphill.stride_fraction < firm.stride_fraction
+    assert 0.0 < uphill.shear_slip < 1.0 and uphill.slip > firm.slip
     assert tripod_stance([5.0, 5.0, 5.0], weight, resistance_n=weight, **kw).reason == "thrust"
     with pytest.raises(ValueError, match="alpha_ncm3"):
         tripod_stance([5.0, 5.0], weight, **kw)
+
+
+def test_lab_rhex_truth_meets_the_papers_lab_numbers():
+    # Validation, nothing fitted: the truth at the lab prototype's size (0.4 kg, 8 cm legs
+    # 1.1 cm wide, 1 Hz) stops near the paper's α* ~ 0.05 N/cm³, walks at >= 90 % of
+    # 0.16 m/s from 0.1 N/cm³, and a heavier robot needs stronger ground (0.3 -> 0.7 kg).
+    lab = make_vehicle("rhex_lab", 0.0)
+    assert lab.nominal_speed_mps == pytest.approx(0.16)
+    assert lab.critical_alpha_ncm3() == pytest.approx(0.05, rel=0.1)
+    assert lab.steady_state([0.1]).slip[0] < 0.1
+    light = make_vehicle("rhex_lab", 0.0, mass_kg=0.3).critical_alpha_ncm3()
+    heavy = make_vehicle("rhex_lab", 0.0, mass_kg=0.7).critical_alpha_ncm3()
+    assert light < lab.critical_alpha_ncm3() < heavy
 
 
 # ------------------------------------------------------------------ vehicles
@@ -298,29 +435,34 @@ def test_contact_offsets_lie_on_the_rover():
     assert np.all(np.abs(rhex.contact_offsets_m[:, 0]) <= 0.27)
     assert np.all(np.abs(rhex.contact_offsets_m[:, 1]) > 0.195)  # legs outside the body
     assert rhex.nominal_speed_mps == pytest.approx(0.35)
-    assert RHEX.belly_clearance_m == pytest.approx(0.115)
 
 
-@pytest.mark.parametrize("alpha", [2.65, 2.8, 3.5, 6.0, 15.0, 80.0])
-def test_wheeled_tables_match_the_direct_solution(alpha):
-    vehicle = make_vehicle("wheeled", 60.0)
+@pytest.mark.parametrize("soil", ["bekker", "chrono_twin"])
+@pytest.mark.parametrize("alpha", [0.14, 0.3, 1.0, 2.6, 6.0, 80.0])
+def test_wheeled_tables_match_the_direct_solution(alpha, soil):
+    vehicle = make_vehicle("wheeled", 60.0, soil=soil)
     table = vehicle.steady_state(alpha)
-    direct = wheel_steady_state(soil_from_alpha(alpha), R_W, W_W, vehicle.wheel_load_n,
-                                torque_limit_nm=WHEELED.torque_limit_nm)
+    direct = wheel_steady_state(soil_from_alpha(alpha, soil), R_W, W_W, vehicle.wheel_load_n,
+                                torque_limit_nm=WHEELED.torque_limit_nm,
+                                belly=WHEELED.belly())
+    assert table.immobilised[0] == direct.immobilised
     assert table.slip[0] == pytest.approx(direct.slip, abs=0.01)
     assert table.sinkage_m[0, 0] == pytest.approx(direct.sinkage_m, rel=0.01)
-    assert table.torque_nm[0] == pytest.approx(direct.torque_nm, rel=0.01)
+    if not direct.immobilised:
+        assert table.torque_nm[0] == pytest.approx(direct.torque_nm, rel=0.01)
 
 
-def test_wheeled_table_critical_strength_matches_the_direct_solution():
+@pytest.mark.parametrize(("soil", "lo", "hi"), [("bekker", 0.05, 0.5),
+                                                ("chrono_twin", 1.0, 3.0)])
+def test_wheeled_table_critical_strength_matches_the_direct_solution(soil, lo, hi):
     # The tables' log-α step is 4.3 %: the immobilisation boundary is resolved to that.
-    vehicle = make_vehicle("wheeled", 60.0)
+    vehicle = make_vehicle("wheeled", 60.0, soil=soil)
 
     def stuck(alpha):
-        return wheel_steady_state(soil_from_alpha(alpha), R_W, W_W, vehicle.wheel_load_n,
-                                  torque_limit_nm=WHEELED.torque_limit_nm).immobilised
+        return wheel_steady_state(soil_from_alpha(alpha, soil), R_W, W_W,
+                                  vehicle.wheel_load_n, torque_limit_nm=WHEELED.torque_limit_nm,
+                                  belly=WHEELED.belly()).immobilised
 
-    lo, hi = 2.0, 3.0
     assert stuck(lo) and not stuck(hi)
     while hi / lo > 1.002:
         mid = math.sqrt(lo * hi)
@@ -355,19 +497,20 @@ def test_leg_sinkage_relaxes_over_one_foothold_spacing():
 
 def test_wheel_leaving_a_rut_needs_a_few_contact_lengths():
     vehicle = make_vehicle("wheeled", 60.0)
-    soft, firm = np.full(4, 2.7), np.full(4, 10.0)
+    soft, firm = np.full(4, 0.15), np.full(4, 10.0)
     state = vehicle.initial_state(soft)
-    deep_slip, firm_slip = vehicle.steady_state([2.7, 10.0]).slip
+    deep_slip, firm_slip = vehicle.steady_state([0.15, 10.0]).slip
+    assert deep_slip > firm_slip + 0.1
     first = vehicle.advance(state, firm, 0.5, 0.02)  # 1 cm of rolling out of the rut
     assert first.slip > 0.5 * (deep_slip + firm_slip)
-    for _ in range(60):  # 60 cm: several contact lengths
+    for _ in range(100):  # 1 m: several contact lengths
         state = vehicle.advance(state, firm, 0.5, 0.02).sinkage_m
     np.testing.assert_allclose(state, vehicle.initial_state(firm), rtol=1e-3)
 
 
 def test_mixed_ground_slip_lies_between_the_uniform_slips():
     vehicle = make_vehicle("wheeled", 60.0)
-    a, b = 2.7, 8.0
+    a, b = 0.15, 8.0
     mixed = np.array([a, a, b, b])  # front wheels on the softer ground
     res = vehicle.advance(vehicle.initial_state(mixed), mixed, 0.5, 0.1)
     slip_a, slip_b = vehicle.steady_state([a, b]).slip
@@ -375,8 +518,10 @@ def test_mixed_ground_slip_lies_between_the_uniform_slips():
 
 
 def test_one_wheel_without_bearing_strands_the_rover():
-    vehicle = make_vehicle("wheeled", 0.0)
-    ground = np.array([10.0, 10.0, 10.0, 0.5])
+    # Sunk to the axle with its belly share on the soil, the wheel still cannot carry its
+    # quarter of 110 kg below ~0.035 N/cm³ (the tables start at 0.02).
+    vehicle = make_vehicle("wheeled", 60.0)
+    ground = np.array([10.0, 10.0, 10.0, 0.01])
     res = vehicle.advance(vehicle.initial_state(ground), ground, 0.5, 0.1)
     assert res.immobilised and res.reason == "bearing" and res.speed_mps == 0.0
 
@@ -412,14 +557,14 @@ def test_advance_rejects_bad_input(kwargs, match):
 
 @pytest.mark.parametrize("name", ["wheeled", "rhex"])
 def test_vehicles_pickle_for_worker_processes(name):
-    vehicle = make_vehicle(name, 40.0)
+    vehicle = make_vehicle(name, 40.0, soil="chrono_twin")
     copy = pickle.loads(pickle.dumps(vehicle))
     ground = np.full(vehicle.n_contacts, 2.7)
     state = vehicle.initial_state(ground)
     a, b = copy.advance(state, ground, 0.2, 0.1), vehicle.advance(state, ground, 0.2, 0.1)
     assert (a.speed_mps, a.slip, a.reason) == (b.speed_mps, b.slip, b.reason)
     np.testing.assert_array_equal(a.sinkage_m, b.sinkage_m)
-    assert repr(copy) == repr(vehicle)
+    assert repr(copy) == repr(vehicle) and copy.soil == "chrono_twin"
 
 
 def test_make_vehicle_overrides_and_errors():
@@ -432,24 +577,28 @@ def test_make_vehicle_overrides_and_errors():
         make_vehicle("wheeled", leg_radius_m=0.1)
     with pytest.raises(ValueError, match="payload_kg"):
         make_vehicle("rhex", -1.0)
+    with pytest.raises(ValueError, match="unknown soil 'sand'"):
+        make_vehicle("rhex", 0.0, soil="sand")
 
 
-# ------------------------------------------------------------------ the paper's checks
+# ------------------------------------------------------------------ payload and the paper
 
 
-@pytest.mark.parametrize(("name", "paper_share"), [("wheeled", 0.63), ("rhex", 0.28)])
-def test_immobilised_share_of_the_ames_map_at_60kg(name, paper_share):
-    # Paper: with 60 kg payload the wheeled rover is stranded on 63 % of the mapped region,
-    # the RHex rover on 28 %: the 24 cell means of Table A.1 in steady state.
-    share = make_vehicle(name, 60.0).steady_state(AMES).immobilised.mean()
-    assert share == pytest.approx(paper_share, abs=0.08)
-
-
-@pytest.mark.parametrize(("name", "paper_share"), [("wheeled", 0.63), ("rhex", 0.28)])
-def test_immobilised_share_of_the_textured_ames_field_at_60kg(name, paper_share):
-    field = make_scenario("ames_lhs1", rng=0)
-    share = make_vehicle(name, 60.0).steady_state(field.alpha_ncm3).immobilised.mean()
-    assert share == pytest.approx(paper_share, abs=0.08)
+@pytest.mark.parametrize("name", ["wheeled", "rhex"])
+@pytest.mark.parametrize("soil", ["bekker", "chrono_twin"])
+def test_critical_strength_and_ames_share_grow_with_payload(name, soil):
+    payloads = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]
+    vehicles = [make_vehicle(name, p, soil=soil) for p in payloads]
+    critical = np.array([v.critical_alpha_ncm3() for v in vehicles])
+    share = np.array([v.steady_state(AMES).immobilised.mean() for v in vehicles])
+    assert np.all(np.diff(critical) > 0) and np.all(np.diff(share) >= 0)
+    if soil == "bekker":
+        # Every term of the default soil scales with the load: α* grows with the total mass.
+        assert critical[-1] / critical[0] > 1.5
+    elif name == "wheeled":
+        # The twin's k_c: no wheel bearing below ~2 N/cm³ at any load; payload moves α* by
+        # ~10 % only.
+        assert critical[0] > 1.9 and critical[-1] / critical[0] < 1.2
 
 
 def _chrono_line(x):
@@ -462,7 +611,7 @@ def _chrono_line(x):
 def test_chrono_twin_rhex_with_80kg_is_stranded_in_raked_ground():
     run = drive_straight(make_vehicle("rhex", 80.0), _chrono_line, 1.0, 12.0)
     assert run.stuck_x_m is not None and 3.0 <= run.stuck_x_m < 6.0
-    assert run.speed_mps[run.x_m < 2.5].min() > 0.25  # fast on the tamped ground
+    assert run.speed_mps[run.x_m < 2.5].min() > 0.3  # at full stride on the tamped ground
 
 
 def test_chrono_twin_rhex_with_40kg_crosses_raked_and_stalls_in_sifted_ground():
@@ -470,14 +619,17 @@ def test_chrono_twin_rhex_with_40kg_crosses_raked_and_stalls_in_sifted_ground():
     assert run.stuck_x_m is not None and 6.0 - RHEX.body_length_m / 2 <= run.stuck_x_m < 9.0
     raked = (run.x_m > 3.5) & (run.x_m < 5.5)
     assert raked.any() and not run.immobilised[raked].any()
+    assert run.speed_mps[raked].max() < run.speed_mps[run.x_m < 2.5].min()  # slower there
 
 
-def test_white_sands_loose_sand_strands_and_the_interdune_carries_the_wheeled_rover():
+def test_white_sands_loosest_sand_strands_and_the_interdune_carries_the_wheeled_rover():
     field = make_scenario("white_sands", rng=0)
     alpha = field.alpha_ncm3.ravel()
-    stuck = make_vehicle("wheeled", 60.0).steady_state(alpha).immobilised
-    assert stuck[alpha < 0.2].all()
-    assert not stuck[alpha > 5.0].any()
+    vehicle = make_vehicle("wheeled", 20.0)
+    stuck = vehicle.steady_state(alpha).immobilised
+    assert stuck[alpha < 0.9 * vehicle.critical_alpha_ncm3()].all()
+    assert 0.01 < stuck.mean() < 0.5
+    assert not stuck[alpha > 1.0].any()
 
 
 # ------------------------------------------------------------------ properties
@@ -498,12 +650,13 @@ def test_rhex_slip_and_sinkage_grow_as_strength_falls_and_load_rises(a1, a2, p1,
 
 @FAST
 @given(strengths, strengths, st.sampled_from(PAYLOADS), st.sampled_from(PAYLOADS))
-def test_wheeled_sinkage_torque_and_immobilisation_grow_as_strength_falls_and_load_rises(
+def test_wheeled_slip_sinkage_torque_and_immobilisation_grow_as_strength_falls_and_load_rises(
         a1, a2, p1, p2):
     (a_lo, a_hi), (p_lo, p_hi) = sorted((a1, a2)), sorted((p1, p2))
     light, heavy = make_vehicle("wheeled", p_lo), make_vehicle("wheeled", p_hi)
     soft, firm = light.steady_state([a_lo]), light.steady_state([a_hi])
     assert soft.sinkage_m[0, 0] >= firm.sinkage_m[0, 0]
+    assert soft.slip[0] >= firm.slip[0] - 1e-9
     assert soft.immobilised[0] or not firm.immobilised[0]
     if not soft.immobilised[0]:
         assert soft.torque_nm[0] >= firm.torque_nm[0] - 1e-9
@@ -512,24 +665,6 @@ def test_wheeled_sinkage_torque_and_immobilisation_grow_as_strength_falls_and_lo
     assert loaded.immobilised[0] or not soft.immobilised[0]
     if not loaded.immobilised[0]:
         assert loaded.torque_nm[0] >= soft.torque_nm[0] - 1e-9
-
-
-@FAST
-@given(strengths, strengths, st.sampled_from(PAYLOADS))
-def test_wheeled_slip_grows_as_strength_falls(a1, a2, payload):
-    # Strictly below 4 N/cm³, where the wheel nears immobilisation. On firmer ground the
-    # slip is a plateau (~0.12-0.14) set by mobilising the Janosi shear over a contact
-    # that shortens as the ground stiffens: there it may rise with strength, by < 0.01.
-    a_lo, a_hi = sorted((a1, a2))
-    vehicle = make_vehicle("wheeled", payload)
-    slip_lo, slip_hi = vehicle.steady_state([a_lo, a_hi]).slip
-    assert slip_lo >= slip_hi - (0.0 if a_hi < 4.0 else 0.01)
-
-
-@pytest.mark.parametrize("name", ["wheeled", "rhex"])
-def test_critical_strength_grows_with_payload(name):
-    critical = [make_vehicle(name, p).critical_alpha_ncm3() for p in PAYLOADS]
-    assert np.all(np.diff(critical) > 0)
 
 
 # ------------------------------------------------------------------ isolation
