@@ -16,13 +16,13 @@ without progress adds no further samples) three predictions of the same risk mod
 (``lsrc_env.risk``) at the rover's position:
 
 - **scout map**: ``env.estimated_maps(rover)`` (P(stuck) under the kriging posterior, slip);
-- **true map**: the model on the scout's noise-free reading of the true ground there (a
-  Crawl N' Sense press without noise, ``lsrc_env.sensing.measure_footstep(..., rng=None)``,
-  crusts included; std 0, so P(stuck) is 0 or 1). The models are fitted in the crawling
-  scout's units (their α* is the truth's α* as that scout reads it; the toe reads stiff
-  ground low), so this is the perfect map for them: the best any scout map can converge to;
-- **raw strength**: the model on the true α itself, printed to show why it is not: it feeds
-  a scout-units model numbers on another scale;
+- **true map**: the model on the true strength there (std 0, so P(stuck) is 0 or 1). The
+  models take α as the physical penetration resistance (ζ = α for RFT; the lab's constants
+  for rotary walking) and nothing in them is fitted to the truth, so this is the model's own
+  error, without the map's;
+- **reading**: the model on the scout's noise-free reading of the ground (a Crawl N' Sense
+  press without noise, ``lsrc_env.sensing.measure_footstep(..., rng=None)``, crusts
+  included): the best any scout map can converge to (the toe reads stiff ground low);
 - **footprint** variants of the first two: the worst P(stuck) over the rover's contact points
   (its four wheels or six legs at its heading), instead of at its centre. The planners and
   the env treat the rover as a point; the truth strands it on the softest ground under any
@@ -33,11 +33,14 @@ rover ends the traverse immobilised with this step's start under its body (withi
 length of where it stopped: the ground it is stranded on, not the firm ground it crossed
 before). Slip is compared in the truth's convention, 1 - speed / nominal speed (for RHex the
 rotary-walking model's own slip, (v_max - v) / v, is another quantity), where the rover
-moved. Reported per scenario x rover and overall: Brier score of P(stuck) (and of the base
-rate, for scale), slip mean absolute error, the false-safe rate (steps predicted safe,
-P(stuck) < 0.5, on which the rover was immobilised) and how many immobilisations happened
-where the map said safe; a reliability diagram (binned predicted P(stuck) against observed
-frequency) and predicted against realised slip in ``docs/img/reliability.png``.
+moved. Reported per scenario x rover and overall: Brier score of P(stuck), the base rate's
+(always predicting the stuck rate: ȳ(1 − ȳ)) and the Brier skill score against it,
+``1 − Brier / base`` (> 0: better than the constant); the ROC AUC of P(stuck) (the chance
+that a step the rover ends stranded on is ranked above one it is not, ties half); slip mean
+absolute error; the false-safe rate (steps predicted safe, P(stuck) < 0.5, on which the
+rover was immobilised) and the share of immobilisations that happened where the map said
+safe; a reliability diagram (binned predicted P(stuck) against observed frequency) and
+predicted against realised slip in ``docs/img/reliability.png``.
 
 BLAS/OpenMP pinned to one thread. Seeds 0-7 by default (512 traverses, ~12,000 steps):
 77 s of CPU, 94 s wall on 2 shared, loaded cores (2026-12-23; 177 s of CPU and 9.4 min wall
@@ -47,8 +50,9 @@ only (54 s of CPU), to see that it runs, not for its figures (no figure drawn).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/risk_model_error.py [--seeds 8]
 [--quick] [--truth terramechanics|risk_model]``
-Last line: ``RESULT brier_true_map=... brier_scout_map=... slip_mae=... false_safe_rate=...``
-(the last two on the scout's map).
+Last line: ``RESULT brier_true_map=... brier_scout_map=... bss_true_map=... bss_scout_map=...
+immob_called_safe_true_map=... immob_called_safe_scout_map=... auc_true_map=... slip_mae=...
+false_safe_rate=...`` (the last two on the scout's map).
 """
 
 from __future__ import annotations
@@ -86,7 +90,7 @@ ROVERS_PER_TYPE = 4
 THRESHOLD = 0.5
 GOAL_M = (2.0, 6.0)  # straight-line distance of a traverse's goal [m]
 #: The predictors of P(stuck), in the order of the tables; the first three predict slip too.
-PREDICTORS = ("scout", "true", "raw", "scout_fp", "true_fp")
+PREDICTORS = ("scout", "true", "read", "scout_fp", "true_fp")
 SLIP_PREDICTORS = PREDICTORS[:3]
 N_BINS = 10
 
@@ -259,12 +263,11 @@ def drive(env, goals: list, types: list, models: list, kind: str, scenario: str,
             out.p["scout_fp"].append(p_scout_fp)
             out.slip["scout"].append(1.0 - speed_scout / model.nominal_speed_mps)
             reading = measure_footstep(field_, xy, None, gait="crawl_n_sense").alpha_ncm3
-            for k, alpha in (("true", reading), ("raw", float(field_.alpha_at(xy)))):
+            for k, alpha in (("true", float(field_.alpha_at(xy))), ("read", reading)):
                 p, s = predict(model, alpha)
                 out.p[k].append(p)
                 out.slip[k].append(s)
-            weakest = min(measure_footstep(field_, c, None, gait="crawl_n_sense").alpha_ncm3
-                          for c in contacts)
+            weakest = float(field_.alpha_at(contacts).min())
             out.p["true_fp"].append(predict(model, weakest)[0])
             info = infos[name]
             out.slip_real.append(float(info["slip"]))
@@ -292,12 +295,33 @@ def body_length_m(rover_type: str, payload_kg: float) -> float:
     return getattr(hw, "chassis_length_m", None) or hw.body_length_m
 
 
+def roc_auc(p: np.ndarray, y: np.ndarray) -> float:
+    """ROC AUC of scores ``p`` for labels ``y`` (Mann–Whitney: ties count half); NaN
+    without both classes."""
+    pos, neg = p[y == 1], p[y == 0]
+    if not pos.size or not neg.size:
+        return math.nan
+    order = np.argsort(np.concatenate([pos, neg]), kind="mergesort")
+    values = np.concatenate([pos, neg])[order]
+    ranks = np.empty(values.size)
+    # Mean ranks of tied values.
+    _, start, counts = np.unique(values, return_index=True, return_counts=True)
+    for s0, c in zip(start, counts):
+        ranks[order[s0:s0 + c]] = s0 + 0.5 * (c + 1)
+    return float((ranks[:pos.size].sum() - pos.size * (pos.size + 1) / 2)
+                 / (pos.size * neg.size))
+
+
 def scores(a: dict, mask: np.ndarray, k: str) -> dict:
-    """Brier, slip MAE (where the rover moved) and the false-safe rate of predictor ``k``."""
+    """Brier and its skill against the base rate, ROC AUC, slip MAE (where the rover moved)
+    and the false-safe rate of predictor ``k``."""
     p, y = a[f"p_{k}"][mask], a["y"][mask]
     moved = a["moved"][mask]
     safe = p < THRESHOLD
-    out = {"brier": float(np.mean((p - y) ** 2)) if p.size else math.nan,
+    brier = float(np.mean((p - y) ** 2)) if p.size else math.nan
+    base = float(y.mean() * (1 - y.mean())) if p.size else math.nan
+    out = {"brier": brier, "bss": 1.0 - brier / base if base > 0 else math.nan,
+           "auc": roc_auc(p, y),
            "false_safe": float(y[safe].mean()) if safe.any() else math.nan}
     if k in SLIP_PREDICTORS:
         err = np.abs(a[f"slip_{k}"][mask] - a["slip_real"][mask])[moved]
@@ -311,13 +335,15 @@ def print_tables(s: Samples) -> dict:
     rows = [(g, np.array([x == g for x in s.group])) for g in groups]
     rows.append((("overall", "all"), np.ones(len(s.group), dtype=bool)))
     print("\nP(stuck) per scenario x rover. Predictors: scout = the scout's map, true = the "
-          "model on the perfect map, raw = the model on the true strength, *_fp = the worst "
-          "over the rover's contacts. stuck_steps: steps the rover ends up stranded on; "
-          "brier_base: the Brier score of always predicting the group's stuck rate; "
-          "where_safe: immobilisations at a position predicted safe (P < 0.5)")
+          "model on the true strength (the perfect map), read = the model on the scout's "
+          "noise-free reading, *_fp = the worst over the rover's contacts. stuck_steps: steps "
+          "the rover ends up stranded on; brier_base: the Brier score of always predicting "
+          "the group's stuck rate; bss: 1 - brier / brier_base; auc: ROC AUC; where_safe: "
+          "immobilisations at a position predicted safe (P < 0.5)")
     print("  scenario     rover    payload  traverses  stuck  steps  stuck_steps  "
-          "brier scout/true/raw/scout_fp/true_fp  brier_base  "
-          "false_safe scout/true/raw/scout_fp/true_fp  where_safe scout/true/scout_fp/true_fp")
+          "brier scout/true/read/scout_fp/true_fp  brier_base  bss scout/true  "
+          "auc scout/true  false_safe scout/true/read/scout_fp/true_fp  "
+          "where_safe scout/true/scout_fp/true_fp")
     overall, table = {}, []
     for g, mask in rows:
         trav = [t for t in s.traverses if g[0] == "overall" or t[0] == g]
@@ -333,14 +359,19 @@ def print_tables(s: Samples) -> dict:
 
         print(f"  {g[0]:11s}  {g[1]:7s}  {payload:>7s}  {len(trav):9d}  "
               f"{sum(t[2] for t in trav):5d}  {int(mask.sum()):5d}  {int(y.sum()):11d}  "
-              f"{joined('brier'):>37s}  {y.mean() * (1 - y.mean()):10.3f}  "
-              f"{joined('false_safe'):>42s}  {where_safe} of {len(events)}")
+              f"{joined('brier'):>38s}  {y.mean() * (1 - y.mean()):10.3f}  "
+              f"{joined('bss', ('scout', 'true')):>14s}  "
+              f"{joined('auc', ('scout', 'true')):>14s}  "
+              f"{joined('false_safe'):>43s}  {where_safe} of {len(events)}")
         table.append((g, payload, mask, sc))
         if g[0] == "overall":
             overall = sc
+            overall["called_safe"] = {k: sum(e[1][k] < THRESHOLD for e in events)
+                                      / max(len(events), 1) for k in PREDICTORS}
+            overall["events"] = len(events)
     print("\nSlip (truth convention, 1 - speed / nominal) where the rover moved: mean absolute "
           "error and mean slip")
-    print("  scenario     rover    payload  steps_moved  mae scout/true/raw  "
+    print("  scenario     rover    payload  steps_moved  mae scout/true/read  "
           "mean realised  mean predicted scout/true")
     for g, payload, mask, sc in table:
         moved = mask & a["moved"]
@@ -380,7 +411,7 @@ def print_tables(s: Samples) -> dict:
         fp = f"{int(fp_inb.sum()):15d}  " + (f"{y[fp_inb].mean():8.3f}" if fp_inb.any()
                                               else f"{'-':>8s}")
         print(f"  {lo:.1f}-{hi:.1f}  {obs}  |  {per[0]:>12s}  {per[1]:>12s}  |  {fp}")
-    for k in ("true", "raw", "true_fp"):
+    for k in ("true", "read", "true_fp"):
         pk = a[f"p_{k}"]
         hit = y[pk == 1].mean() if (pk == 1).any() else math.nan
         print(f"  {k} (P is 0 or 1): predicted stuck on {int((pk == 1).sum())} steps, observed "
@@ -416,9 +447,9 @@ def save_figure(path: Path, s: Samples, truth: str) -> None:
         ax_n.bar(edges[:-1] + (j + 0.5) * width, np.maximum(ns, 0.8), width=width,
                  color=colour, alpha=0.8)
     for k, marker, colour, label in (
-            ("true", "D", "tab:green", "perfect map (noise-free crawling reading), centre"),
+            ("true", "D", "tab:green", "perfect map (true strength), centre"),
             ("true_fp", "P", "tab:green", "perfect map, worst contact"),
-            ("raw", "^", "tab:olive", "true strength fed as is, centre")):
+            ("read", "^", "tab:olive", "noise-free crawling reading, centre")):
         p, y = a[f"p_{k}"], a["y"]
         ax.plot([0, 1], [y[p == 0].mean(), y[p == 1].mean() if (p == 1).any() else np.nan],
                 marker, color=colour, ms=10, mec="k", label=label, ls="none")
@@ -477,8 +508,18 @@ def main() -> None:
     if figure is not None:
         save_figure(figure, samples, args.truth)
         print(f"\nwrote {figure}")
+    safe = overall["called_safe"]
+    print(f"\nImmobilisations called safe (P < {THRESHOLD}) at the rover's centre: scout map "
+          f"{safe['scout']:.3f}, true map {safe['true']:.3f}, reading {safe['read']:.3f} "
+          f"(of {overall['events']}); ROC AUC scout {overall['scout']['auc']:.3f}, "
+          f"true {overall['true']['auc']:.3f}")
     result(brier_true_map=f"{overall['true']['brier']:.4f}",
            brier_scout_map=f"{overall['scout']['brier']:.4f}",
+           bss_true_map=f"{overall['true']['bss']:.4f}",
+           bss_scout_map=f"{overall['scout']['bss']:.4f}",
+           immob_called_safe_true_map=f"{safe['true']:.4f}",
+           immob_called_safe_scout_map=f"{safe['scout']:.4f}",
+           auc_true_map=f"{overall['true']['auc']:.4f}",
            slip_mae=f"{overall['scout']['slip_mae']:.4f}",
            false_safe_rate=f"{overall['scout']['false_safe']:.4f}")
 

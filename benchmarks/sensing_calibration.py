@@ -1,8 +1,10 @@
 """Print the sensing calibration tables quoted in the README (docs/notes/sensing.md).
 
-- between-press repeatability: the real Traveler slopes of one preparation (loose, dense), the
-  slope error inside one press (HAC), and simulated Traveler presses at the same strengths
-  without and with the calibrated packing factor (``CALIBRATED_PRESS_STRENGTH_CV``);
+- between-press repeatability, split in halves: the packing factor
+  (``CALIBRATED_PRESS_STRENGTH_CV``) is fitted on the loose preparation's real Traveler
+  presses (:data:`FIT_HALF`) and reported on the dense preparation's (:data:`HOLDOUT_HALF`),
+  never the data it was fitted to; the slope error inside one press (HAC), and simulated
+  Traveler presses at the same strengths without and with the calibrated factor;
 - Ames LHS-1: mean ± SD of the scout's readings over each class's cells (``ames_lhs1`` fields,
   crawl-lattice footsteps) for both gaits, without and with the packing factor;
 - the Ames stiff-ground bias: Traveler truth -> simulated scout reading per class and gait;
@@ -13,10 +15,11 @@
   (``_harness.interleaved``, median of 7 repeats), and the first footstep of the process
   (numba compiles the kernels, or loads them from its disk cache, on first use).
 
-The last line is ``RESULT repeat_cv_sim=… repeat_cv_real=… tamped_sd=… raked_sd=…
-sifted_sd=…``: the between-press CV of k̂ averaged over the loose and dense preparations
-(simulated with the calibrated factor, and real), and the calibrated Crawl N' Sense spreads
-[N/cm³] over the Ames classes. Threads: BLAS/OpenMP pinned to 1 (``_harness.pin_threads``).
+The last line is ``RESULT fit_c=… holdout_cv_sim=… holdout_cv_real=… tamped_sd=… raked_sd=…
+sifted_sd=…``: the packing factor fitted on the loose half, the between-press CV of k̂ on the
+held-out dense half (simulated with the calibrated factor, and real), and the calibrated
+Crawl N' Sense spreads [N/cm³] over the Ames classes. Threads: BLAS/OpenMP pinned to 1
+(``_harness.pin_threads``).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/sensing_calibration.py``
 """
@@ -49,6 +52,8 @@ from lsrc_env.sensing.footstep import (
 
 TRACES = Path(__file__).resolve().parents[1] / "tests" / "data" / "traveler_penetration"
 PACKINGS = (("loose", "GB_V0565"), ("dense", "GB_V0625"))
+#: The halves of the real presses: the packing factor is fitted on one, reported on the other.
+FIT_HALF, HOLDOUT_HALF = "loose", "dense"
 # Bartlett window of the slope error inside one press: the real force residual oscillates
 # with a ~0.2 s (~90 samples) stick-slip period, so the window spans about one period.
 HAC_LAG = 100
@@ -153,23 +158,32 @@ def footstep_costs(gait: str, trace, rng) -> dict[str, list[float]]:
     }, repeats=7)
 
 
-def repeatability(rng) -> tuple[float, float]:
-    """Print the between-press tables; return the mean simulated (calibrated) and real CVs."""
+def fitted_packing_cv(real_cv: float, clean_cv: float) -> float:
+    """The packing factor c whose scatter, with the simulated press's own (``clean_cv``) in
+    quadrature, gives the real between-press CV."""
+    return math.sqrt(max(real_cv ** 2 - clean_cv ** 2, 0.0))
+
+
+def repeatability(rng) -> tuple[float, float, float]:
+    """Print the between-press tables; return the packing factor fitted on the fit half and
+    the held-out half's simulated (calibrated) and real CVs."""
     presses = real_presses()
     c = CALIBRATED_PRESS_STRENGTH_CV
     print("Real Traveler presses (estimator k̂; slope error inside the press: HAC, "
           f"Bartlett {HAC_LAG} samples)")
-    print(f"{'file':<26} {'k [N/m]':>8} {'alpha':>6} {'in-press SE':>11}")
-    for rows in presses.values():
+    print(f"{'file':<26} {'half':<8} {'k [N/m]':>8} {'alpha':>6} {'in-press SE':>11}")
+    for packing, rows in presses.items():
+        half = "fit" if packing == FIT_HALF else "held out"
         for name, trace, est in rows:
-            print(f"{name[:26]:<26} {est.k_n_per_m:>8.1f} {est.alpha_ncm3:>6.3f} "
+            print(f"{name[:26]:<26} {half:<8} {est.k_n_per_m:>8.1f} {est.alpha_ncm3:>6.3f} "
                   f"{slope_error_hac(trace, est):>10.1%}")
     recorded = as_recorded_press(presses)
     print(f"\nBetween-press CV of k̂ at one preparation: real vs simulated Traveler presses "
           f"(400 each; packing factor c = {c})")
-    print(f"{'packing':<8} {'alpha':>6} {'real CV':>8} {'in-press':>8} {'beyond':>7}  "
-          f"{'sim c=0':>8} {'sim c':>7} {'sim/real':>8}  {'as recorded':>11}")
-    sim_cvs, real_cvs, clean_cvs = [], [], []
+    print(f"{'packing':<8} {'half':<8} {'alpha':>6} {'real CV':>8} {'in-press':>8} "
+          f"{'beyond':>7}  {'sim c=0':>8} {'sim c':>7} {'sim/real':>8}  {'c fitted here':>13}  "
+          f"{'as recorded':>11}")
+    out = {}
     for packing, rows in presses.items():
         slopes = np.array([est.k_n_per_m for *_, est in rows])
         alpha = float(slopes.mean()) / 100.0 / TRAVELER_TOE.area_cm2
@@ -180,22 +194,22 @@ def repeatability(rng) -> tuple[float, float]:
             TRAVELER_PRESS, press_strength_cv=c), 400, rng))
         rec = cv(traveler_slopes(alpha, recorded, 400, rng))
         beyond = math.sqrt(max(real_cv ** 2 - se ** 2, 0.0))
-        print(f"{packing:<8} {alpha:>6.3f} {real_cv:>8.1%} {se:>8.1%} {beyond:>7.1%}  "
-              f"{clean:>8.1%} {sim:>7.1%} {sim / real_cv:>8.2f}  {rec:>11.1%}")
-        sim_cvs.append(sim)
-        real_cvs.append(real_cv)
-        clean_cvs.append(clean)
+        here = fitted_packing_cv(real_cv, clean)
+        half = "fit" if packing == FIT_HALF else "held out"
+        print(f"{packing:<8} {half:<8} {alpha:>6.3f} {real_cv:>8.1%} {se:>8.1%} {beyond:>7.1%}  "
+              f"{clean:>8.1%} {sim:>7.1%} {sim / real_cv:>8.2f}  {here:>13.3f}  {rec:>11.1%}")
+        out[packing] = (real_cv, clean, sim)
+    fit_c = fitted_packing_cv(*out[FIT_HALF][:2])
+    real_hold, _, sim_hold = out[HOLDOUT_HALF]
     feb19 = [est.k_n_per_m for name, _, est in presses["dense"] if "new" not in name]
-    # The one c that is off both preparations' CVs by the same factor, given the press's own
-    # (noise-only) scatter in quadrature.
-    target = math.sqrt(real_cvs[0] * real_cvs[1])
-    best = math.sqrt(max(target ** 2 - float(np.mean(np.square(clean_cvs))), 0.0))
     print(f"dense without the separate GB_V0625new preparation: real CV {cv(feb19):.1%}")
     print(f"'as recorded': the press the traces show ({100 * recorded.penetration_speed_mps:.2f}"
           f" cm/s to {100 * recorded.max_depth_m:.1f} cm) instead of the settings' 1 cm/s "
           "to 4 cm")
-    print(f"c equally off both preparations: {best:.3f} (calibrated constant: {c})")
-    return float(np.mean(sim_cvs)), float(np.mean(real_cvs))
+    print(f"c fitted on the {FIT_HALF} half: {fit_c:.3f} (calibrated constant: {c}); on the "
+          f"held-out {HOLDOUT_HALF} half the simulated CV is {sim_hold:.1%} against the real "
+          f"{real_hold:.1%} (sim/real {sim_hold / real_hold:.2f})")
+    return fit_c, sim_hold, real_hold
 
 
 def ames_spread() -> dict[str, float]:
@@ -227,7 +241,7 @@ def main() -> None:
     first_s = time.perf_counter() - t
     cached = all(not k.stats.cache_misses for k in (_kernels.press_trace, _kernels.fit_press))
     # Own draws for the repeatability tables, so the older tables keep theirs.
-    cv_sim, cv_real = repeatability(np.random.default_rng(1))
+    fit_c, cv_sim, cv_real = repeatability(np.random.default_rng(1))
     spreads = ames_spread()
     rng = np.random.default_rng(0)  # the remaining tables' draws
 
@@ -272,7 +286,7 @@ def main() -> None:
               f"({ratio(t['env_sensor_noise_only'], t['env']):.2f}x)   samples {tr.t_s.size}")
     print(f"first footstep of this process: {first_s:.2f} s (numba kernels "
           f"{'loaded from the disk cache' if cached else 'compiled'})")
-    result(repeat_cv_sim=f"{cv_sim:.4f}", repeat_cv_real=f"{cv_real:.4f}",
+    result(fit_c=f"{fit_c:.4f}", holdout_cv_sim=f"{cv_sim:.4f}", holdout_cv_real=f"{cv_real:.4f}",
            tamped_sd=f"{spreads['tamped']:.3f}", raked_sd=f"{spreads['raked']:.3f}",
            sifted_sd=f"{spreads['sifted']:.3f}")
 

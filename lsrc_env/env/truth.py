@@ -16,6 +16,11 @@ clearance), an RHex on rotary-walking C-legs, both on one soil law (``truth.soil
 3. the rover moves along its command by the realised distance and turns to the command's
    heading (point-mass steering).
 
+**Grades.** Where the field has an elevation, the vehicle climbs the grade along its
+command, ``atan(∇h · û)`` (∇h the surface gradient at the rover's cell, central
+differences as the slope map's; û the command's direction): uphill it must also overcome
+``M g sin(grade)`` (:meth:`advance`'s ``grade_rad``), downhill that force helps it.
+
 **Crusts.** A brittle surface crust (breaking stress σ_c [N/cm²], thickness h_c [cm]) carries
 a contact whose ground pressure stays below σ_c: the contact then meets ground at least as
 strong as the crust, α_eff = max(α, σ_c / h_c); a contact pressing harder breaks through to
@@ -68,9 +73,18 @@ class TerramechanicsTruth:
         self.vehicles = vehicles
         self._offsets = [v.contact_offsets_m.tolist() for v in vehicles]
         self._v_max = [v.nominal_speed_mps for v in vehicles]
+        self._gradient = None
 
     def reset(self, state: EpisodeState) -> None:
-        """Face each rover toward its first goal and settle it into the ground under it."""
+        """Face each rover toward its first goal, settle it into the ground under it, and
+        take the field's surface gradient (for the grades)."""
+        field = state.field
+        if field.elevation_m is None:
+            self._gradient = None
+        else:
+            dz_dy, dz_dx = np.gradient(field.elevation_m, field.resolution_m)
+            self._gradient = (dz_dx.tolist(), dz_dy.tolist(), float(field.x_m[0]),
+                              float(field.y_m[0]), field.resolution_m, field.shape)
         for i, r in enumerate(state.rovers):
             if len(r.goals_xy):
                 gx, gy = r.goals_xy[0].tolist()
@@ -101,6 +115,16 @@ class TerramechanicsTruth:
                 out[j] = max(out[j], sigma / h)
         return out
 
+    def grade_rad(self, px: float, py: float, dx: float, dy: float, dist: float) -> float:
+        """Grade along the direction ``(dx, dy)`` (length ``dist``) at ``(px, py)`` [rad],
+        uphill positive; 0 on a flat field or without a direction."""
+        if self._gradient is None or dist <= 1e-12:
+            return 0.0
+        gx, gy, x0, y0, res, (ny, nx) = self._gradient
+        ix = min(max(int(round((px - x0) / res)), 0), nx - 1)
+        iy = min(max(int(round((py - y0) / res)), 0), ny - 1)
+        return math.atan((gx[iy][ix] * dx + gy[iy][ix] * dy) / dist)
+
     def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
              ground: tuple[np.ndarray, np.ndarray, np.ndarray]
              ) -> tuple[float, float, float, tuple[float, float]]:
@@ -111,7 +135,8 @@ class TerramechanicsTruth:
         # The command as far as the field edge allows (rounding can put it an ulp above
         # the vehicle's top speed).
         command = min(dist / dt, self._v_max[i])
-        step = self.vehicles[i].advance(rover.contact, alpha_ncm3, command, dt)
+        grade = self.grade_rad(px, py, dx, dy, dist)
+        step = self.vehicles[i].advance(rover.contact, alpha_ncm3, command, dt, grade)
         rover.contact = step.sinkage_m
         if dist > 1e-9:
             rover.heading_rad = math.atan2(dy, dx)

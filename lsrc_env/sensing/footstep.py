@@ -147,9 +147,12 @@ TRAVELER_TOE = Toe(name="traveler", area_cm2=1.266)
 """Traveler's 12.7 mm diameter flat penetrometer toe (π·0.635² ≈ 1.266 cm², the lab's value),
 effectively rigid."""
 
-CALIBRATED_PRESS_STRENGTH_CV = 0.125
+CALIBRATED_PRESS_STRENGTH_CV = 0.113
 """Calibrated ``Gait.press_strength_cv``: the between-press scatter of the real Traveler slopes
-of one preparation (loose and dense; ``docs/notes/sensing.md``)."""
+of the loose preparation (its three presses, ``GB_V0565_1``–``3``: CV 0.114, the simulated
+press's own scatter, 0.012, removed in quadrature). The dense preparation's three presses
+are the held-out half: simulated at this value their CV is 0.113 against the real 0.141
+(``benchmarks/sensing_calibration.py``, ``docs/physics/calibration.md``)."""
 
 
 @dataclass(frozen=True)

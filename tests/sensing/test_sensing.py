@@ -551,21 +551,33 @@ def _traveler_slopes(alpha: float, n: int, seed: int, gait: Gait) -> np.ndarray:
                                TRAVELER_TOE).k_n_per_m for _ in range(n)])
 
 
-@pytest.mark.parametrize("packing", ["loose", "dense"])
-def test_calibrated_presses_scatter_like_the_real_traveler_presses(real, packing):
-    """Traveler's own press at the strength of one real preparation: the between-press CV of
-    k̂ is the real traces' CV within a factor 1.5 with the calibrated packing factor; without
-    it the simulated press is several times too clean (the gap this parameter closes)."""
+def _packing_fit(real, packing: str) -> tuple[float, float, float]:
+    """(real CV of k̂, CV of the simulated press without the factor, the factor that closes
+    the gap in quadrature) of one preparation's real presses."""
     slopes = [e.k_n_per_m for p, _, _, e, *_ in real if p == packing]
     cv_real = _cv(slopes)
     alpha = float(np.mean(slopes)) / 100.0 / TRAVELER_TOE.area_cm2
-    calibrated = dataclasses.replace(TRAVELER_PRESS,
-                                     press_strength_cv=CALIBRATED_PRESS_STRENGTH_CV)
+    clean = _cv(_traveler_slopes(alpha, 300, seed=21, gait=TRAVELER_PRESS))
+    return cv_real, clean, math.sqrt(max(cv_real ** 2 - clean ** 2, 0.0))
+
+
+def test_packing_factor_is_fitted_on_one_half_and_holds_on_the_other(real):
+    """Split in halves: the calibrated factor is the loose preparation's fit (its three
+    presses), not the dense one's; on the held-out dense presses the simulated between-press
+    CV is the real one within a factor 1.5, without the factor several times too clean."""
+    c = CALIBRATED_PRESS_STRENGTH_CV
+    _, _, fit_loose = _packing_fit(real, "loose")
+    cv_dense, clean_dense, fit_dense = _packing_fit(real, "dense")
+    assert c == pytest.approx(fit_loose, abs=0.005)
+    assert abs(c - fit_dense) > 0.1 * fit_dense
+    slopes = [e.k_n_per_m for p, _, _, e, *_ in real if p == "dense"]
+    alpha = float(np.mean(slopes)) / 100.0 / TRAVELER_TOE.area_cm2
+    calibrated = dataclasses.replace(TRAVELER_PRESS, press_strength_cv=c)
     sim = _traveler_slopes(alpha, 300, seed=21, gait=calibrated)
-    assert 1 / 1.5 < _cv(sim) / cv_real < 1.5
+    assert 1 / 1.5 < _cv(sim) / cv_dense < 1.5
     # E[m] = 1: the factor scatters the slope without biasing it.
     assert sim.mean() / 100.0 / TRAVELER_TOE.area_cm2 == pytest.approx(alpha, rel=0.03)
-    assert _cv(_traveler_slopes(alpha, 100, seed=21, gait=TRAVELER_PRESS)) < cv_real / 3
+    assert clean_dense < cv_dense / 3
 
 
 def _ames_class_readings(gait: Gait, field_seed: int) -> dict[str, np.ndarray]:
