@@ -13,18 +13,19 @@ terramechanics``), the RHex rover (27.4 kg) with a payload:
 - (E) 80 kg on the paper's safe route: a trot-walking scout maps the twin first (the
   mission's ``scouted_episode``), then the potential-field plan on the ESTIMATED maps
   (``PlannedRover`` through the mission's ``rover_run``) takes the rover to the config's
-  two tamped goals; the naive straight line from the same scouted state is printed as the
-  contrast.
+  two tamped goals; the grid planner (A* on the same risk) and the naive straight line from
+  the same scouted state are printed beside it.
 
 Each straight run also says where the planners' risk model strands the rover on a perfect
-map (the crawling scout's noise-free reading of the cells, the units the model is fitted in).
+map: the true cells, and the crawling scout's noise-free reading of them.
 
 Writes ``docs/img/chrono_twin.png`` (the twin with the paths; position and speed against
 time for C, D, E, as the paper's figure). BLAS/OpenMP pinned to one thread; ~15 s.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/chrono_twin.py [--seed 0]``
 Last line: ``RESULT rhex80_straight=<class where stuck, or crossed> rhex40_straight=<...>
-rhex80_safe=<goals reached>/<goals>``.
+rhex80_safe=<goals reached>/<goals> rhex80_grid=<goals reached>/<goals>`` (safe: the potential
+field, the paper's planner).
 """
 
 from __future__ import annotations
@@ -62,11 +63,12 @@ def class_at(env, xy) -> str:
     return preparation_of(float(env.core.episode.field.alpha_at(np.asarray(xy, dtype=float)))).name
 
 
-def model_stuck_cell(row: int, payload_kg: float) -> str:
+def model_stuck_cell(row: int, payload_kg: float, read: bool) -> str:
     """Where the risk model strands the rover along a table row on a perfect map: the first
-    cell whose noise-free crawling reading is below the model's α* (or "none")."""
-    reading = apparent_alpha_ncm3(AMES[row], gait="crawl_n_sense")
-    stuck = reading < get_rover("rhex", payload_kg).critical_alpha_ncm3
+    cell whose strength (``read``: its noise-free crawling reading) is below the model's α*
+    (or "none")."""
+    ground = apparent_alpha_ncm3(AMES[row], gait="crawl_n_sense") if read else AMES[row]
+    stuck = ground < get_rover("rhex", payload_kg).critical_alpha_ncm3
     if not stuck.any():
         return "none"
     k = int(np.argmax(stuck))
@@ -96,11 +98,12 @@ def straight_run(payload_kg: float, y_m: float, seed: int) -> dict:
 
 
 def planned_runs(seed: int) -> tuple[dict, dict, object]:
-    """The scouted twin, then the potential-field and the naive plan from the same state."""
+    """The scouted twin, then the potential-field, the grid and the naive plan from the
+    same state."""
     snapshot, rover, targets, time_left_s = scouted_episode(CONFIG, seed, progress=False)
     t0 = snapshot.core.episode.t_s
     runs = {}
-    for planner in ("potential_field", "naive"):
+    for planner in ("potential_field", "grid", "naive"):
         env = copy.deepcopy(snapshot)
         res, agent = rover_run(env, rover, planner, targets, time_left_s, progress=False)
         log = env.rover_log(rover).table(from_s=t0)
@@ -118,7 +121,7 @@ def print_tables(straight: dict, runs: dict, scouting: dict) -> None:
           "paper: 80 kg immobilised in medium strength, 40 kg crosses it and fails in the "
           "low-strength region)")
     print("  row (twin y)                     payload_kg  outcome   stopped_at_x_m  "
-          "alpha_there  time_s  max_slip  model_on_perfect_map")
+          "alpha_there  time_s  max_slip  model: true cells | their reading")
     for (row, y_m), by_payload in straight.items():
         label = " -> ".join(f"{v:.2f}" for v in AMES[row])
         for payload, run in by_payload.items():
@@ -127,7 +130,8 @@ def print_tables(straight: dict, runs: dict, scouting: dict) -> None:
             print(f"  y {y_m - 1.5:.0f}-{y_m + 1.5:.0f} m: {label:23s}  {payload:10.0f}  "
                   f"{run['outcome']:8s}  {x_end:>14s}  {alpha:>11s}  "
                   f"{run['log']['t_s'][-1]:6.1f}  {run['max_slip']:8.3f}  "
-                  f"{model_stuck_cell(row, payload)}")
+                  f"{model_stuck_cell(row, payload, False)} | "
+                  f"{model_stuck_cell(row, payload, True)}")
     print(f"\nPlanned runs (RHex 80 kg after the scout: {scouting['footsteps']} footsteps, "
           f"{scouting['scout_s']:.0f} s; goals {np.round(scouting['targets'], 2).tolist()})")
     print("  planner          goals  stuck  stuck_in  time_s  path_m  max_slip  mean_v_mps")
@@ -207,10 +211,11 @@ def main() -> None:
     safe = {**runs["potential_field"], "targets": scouting["targets"]}
     save_figure(args.figure, snapshot, straight[ROWS[0]], safe)
     print(f"\nwrote {args.figure}")
-    r = runs["potential_field"]["result"]
+    r, grid = runs["potential_field"]["result"], runs["grid"]["result"]
     result(rhex80_straight=straight[ROWS[0]][80.0]["outcome"],
            rhex40_straight=straight[ROWS[0]][40.0]["outcome"],
-           rhex80_safe=f"{r.goals_reached}/{r.goals_total}")
+           rhex80_safe=f"{r.goals_reached}/{r.goals_total}",
+           rhex80_grid=f"{grid.goals_reached}/{grid.goals_total}")
 
 
 if __name__ == "__main__":

@@ -11,11 +11,11 @@
   true strength and what the scout's toe reads of it without noise.
 - ``fig8_rhex_speed.png`` (Fig. 8 C): RHex speed against strength. Left, the lab robot's
   rotary-walking risk model for 0.3–0.7 kg (the paper's five curves). Right, the full-scale
-  RHex at 40 and 80 kg: the risk model (on the scout's reading of the strength, the units it
-  is calibrated in) and the terramechanics truth (``lsrc_env.terramechanics``, on the true
-  strength), whose speed is (1 − slip) × nominal speed.
+  RHex at 40 and 80 kg: the risk model and the terramechanics truth
+  (``lsrc_env.terramechanics``), both on the true strength; the truth's speed is
+  (1 − slip) × nominal speed.
 - ``fig8_wheel.png`` (Fig. 8 F): the wheeled rover's slip and axle torque per wheel against
-  strength, risk model (granular RFT) and truth (Bekker–Wong wheel), 0, 20 and 60 kg.
+  strength, risk model (granular RFT) and truth (Bekker's wheel), 0, 20 and 60 kg.
 
 Each figure's data come from a function of this module (``trace_fit``, ``kriging_line``,
 ``rhex_speed``, ``wheel_slip_torque``) that tests/test_figures.py checks.
@@ -47,7 +47,7 @@ OUT = ROOT / "docs" / "img"
 #: The real trace of Fig. 7 D: Traveler on dense (stiff) glass beads.
 TRACE = ROOT / "tests" / "data" / "traveler_penetration" / "GB_V0625_1_Mon_Feb_19_19_58_21_2024.csv"
 #: Strengths of the Fig. 8 curves [N/cm³]: full-scale rovers, the lab robot.
-ALPHA_NCM3 = np.geomspace(0.05, 20.0, 120)
+ALPHA_NCM3 = np.geomspace(0.03, 20.0, 120)
 LAB_ALPHA_NCM3 = np.geomspace(0.02, 1.0, 120)
 #: The paper's GP kernel (SPEC, Table S2): l [m], C [(N/cm³)²], n [(N/cm³)²].
 KERNEL = (0.5, 5.0, 0.2)
@@ -165,17 +165,16 @@ def rhex_speed(alpha_ncm3: np.ndarray = ALPHA_NCM3, lab_alpha_ncm3: np.ndarray =
     Returns:
         ``alpha_ncm3`` (m,), ``lab_alpha_ncm3`` (q,); ``lab`` {mass_kg: (q,) risk-model
         speed of the lab robot};
-        ``model`` and ``truth`` {payload_kg: (m,) full-scale speed}, the model evaluated on
-        the crawling scout's reading of each strength.
+        ``model`` and ``truth`` {payload_kg: (m,) full-scale speed}, both on the true
+        strength.
     """
     alpha = np.asarray(alpha_ncm3, dtype=float)
     lab_alpha = np.asarray(lab_alpha_ncm3, dtype=float)
     lab = {mass: np.asarray(get_rover("rhex_lab", 0.0, mass_kg=mass).speed_mps(lab_alpha))
            for mass in lab_masses_kg}
-    read = apparent_alpha_ncm3(alpha)
     model, truth = {}, {}
     for p in payloads_kg:
-        model[p] = np.asarray(get_rover("rhex", p).speed_mps(read))
+        model[p] = np.asarray(get_rover("rhex", p).speed_mps(alpha))
         vehicle = make_vehicle("rhex", p)
         truth[p] = (1.0 - vehicle.steady_state(alpha).slip) * vehicle.nominal_speed_mps
     return {"alpha_ncm3": alpha, "lab_alpha_ncm3": lab_alpha, "lab": lab, "model": model,
@@ -198,7 +197,7 @@ def save_rhex_figure(data: dict, path: Path) -> Path:
         ax_full.plot(a, data["truth"][p], "--", color=f"C{j}",
                      label=f"{p:g} kg, terramechanics truth")
     ax_full.set_xscale("log")
-    ax_full.set_xlabel("true α (N/cm³); the model reads the scout's value of it")
+    ax_full.set_xlabel("true α (N/cm³)")
     ax_full.set_ylabel("speed (m/s)")
     ax_full.set_title("full-scale RHex with payload", fontsize=9)
     ax_full.legend(fontsize=7)
@@ -214,13 +213,12 @@ def wheel_slip_torque(alpha_ncm3: np.ndarray = ALPHA_NCM3,
 
     Returns:
         ``alpha_ncm3`` (m,); for each of ``model`` and ``truth``: {payload_kg: {"slip",
-        "torque_nm", "immobilised"} (m,) arrays}; the model on the scout's reading.
+        "torque_nm", "immobilised"} (m,) arrays}; both on the true strength.
     """
     alpha = np.asarray(alpha_ncm3, dtype=float)
-    read = apparent_alpha_ncm3(alpha)
     model, truth = {}, {}
     for p in payloads_kg:
-        perf = get_rover("wheeled", p).performance(read)
+        perf = get_rover("wheeled", p).performance(alpha)
         slip = np.asarray(perf.slip, dtype=float)
         model[p] = {"slip": slip, "torque_nm": np.asarray(perf.torque_nm, dtype=float),
                     "immobilised": slip >= 1.0}
@@ -238,13 +236,13 @@ def save_wheel_figure(data: dict, path: Path) -> Path:
     for j, p in enumerate(data["model"]):
         for source, ls in (("model", "-"), ("truth", "--")):
             d = data[source][p]
-            name = "risk model (RFT)" if source == "model" else "truth (Bekker–Wong)"
+            name = "risk model (RFT)" if source == "model" else "truth (Bekker)"
             ax_s.plot(a, d["slip"], ls, color=f"C{j}", label=f"{p:g} kg, {name}")
             torque = np.where(d["immobilised"], np.nan, d["torque_nm"])
             ax_t.plot(a, torque, ls, color=f"C{j}", label=f"{p:g} kg, {name}")
     for ax in (ax_s, ax_t):
         ax.set_xscale("log")
-        ax.set_xlabel("true α (N/cm³); the model reads the scout's value of it")
+        ax.set_xlabel("true α (N/cm³)")
         ax.grid(alpha=0.3)
     ax_s.set_ylabel("slip (1 = immobilised)")
     ax_s.set_ylim(0, 1.05)

@@ -1,27 +1,22 @@
-"""Print the traversal-risk calibration numbers quoted in the README (docs/notes/risk.md).
+"""Print the traversal-risk models' numbers: the lab calibration and the models against the truth.
 
-- ``rhex_lab``: speed on compact sand, the strength of no forward progress, slip 0.95, and
-  the critical strength against robot mass (paper, Lab Validation);
-- ``rhex`` against the terramechanics truth: the fit of Δt (for each h/R, the Δt that puts
-  α* on the truth's as the scout reads it, and the speed error left), α* and the immobilised
-  share of the 24 Ames cells against payload (model on the mapped cells, the scout's
-  readings; truth on the true cells), the Chrono-twin rows (paper Fig. 4C-D), the share of
-  cells under 10 % slip at 40 kg, and speed against strength;
+- ``rhex_lab``: the one calibration of a risk model, to the paper's lab numbers (Lab
+  Validation): the (h, Δt) family that stops the robot at α* = 0.05 N/cm³, the preset's
+  speed on compact sand, and the critical strength against robot mass (the held-out trend);
+- ``rhex`` (the lab's h/R and Δt carried over, nothing fitted) and ``wheeled`` (ζ = α_z,
+  nothing fitted) against the terramechanics truth: α* and the immobilised share of the 24
+  Ames cells against payload (the model on the true cells and on the crawling scout's
+  noise-free reading of them; the truth on the true cells), the Chrono-twin rows (paper
+  Fig. 4C-D), the share of cells under 10 % slip at 40 kg, speed, slip and torque against
+  strength;
 - RFT: the steady state at a few slips, the no-solution W̃, and the public sinkage
-  cross-check (qishuny/3D-RFT-wheel: R = 0.13 m, width 1.23 R, ζ = 3.05 N/cm³, 80 N, slip 0);
-- ``wheeled`` against the truth: the fit of ζ = c α_z, α* (and what sets it: sinkage or the
-  motor torque limit) and the Ames share against payload, slip and torque against strength.
-
-The risk models take the scout's map, so they are calibrated in the scout's units: a model's
-α* is fitted to the truth's α* *as the scout reads it* (the noise-free ``crawl_n_sense``
-reading, ``lsrc_env.sensing.apparent_alpha_ncm3``: its toe compliance reads stiff ground
-low), and the paper's 63 % / 28 % are shares of the mapped region (the cells' readings).
+  cross-check (qishuny/3D-RFT-wheel: R = 0.13 m, width 1.23 R, ζ = 3.05 N/cm³, 80 N, slip 0).
 
 BLAS/OpenMP pinned to one thread (``_harness.pin_threads``). Run:
 ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/risk_calibration.py`` (~20 s); the last line
 is ``RESULT wheeled60_share=... rhex60_share=... wheeled60_alpha_star=...
-rhex60_alpha_star=... zeta_per_alpha=... rhex_dt_s=... rhex_lab_alpha_star=...
-w_tilde_max=...``.
+rhex60_alpha_star=... rhex_lab_alpha_star=... w_tilde_max=...`` (the shares of the model on
+the scout's reading of the 24 cells, the paper's "mapped region").
 """
 
 from __future__ import annotations
@@ -35,7 +30,7 @@ from scipy.optimize import brentq
 from _harness import pin_threads, result
 from lsrc_env.risk import payload_sweep, wheel_steady_state_direct
 from lsrc_env.risk.rft import max_w_tilde, wheel_forces
-from lsrc_env.risk.rhex import RHEX_MAX_SLIP, critical_alpha_ncm3, rhex_performance
+from lsrc_env.risk.rhex import critical_alpha_ncm3, rhex_performance
 from lsrc_env.robots import get_robot, get_rover, make_vehicle
 from lsrc_env.robots.rhex import RISK_PARAMS as rhex
 from lsrc_env.robots.rhex_lab import RISK_PARAMS as rhex_lab
@@ -75,79 +70,41 @@ def lab() -> None:
         print(f"  {m:7.1f}   {critical_alpha_ncm3(p, max_slip=np.inf):.4f}")
 
 
-def _rhex_speed_error(params, truths: dict) -> tuple[float, float]:
-    """(RMS, max) of |model − truth| speed / nominal speed over α* < α <= 20 N/cm³ at 40,
-    60 and 80 kg payload."""
-    errors = []
-    for payload in (40.0, 60.0, 80.0):
-        truth = truths[payload]
-        alpha = np.geomspace(1.01 * truth.critical_alpha_ncm3(), 20.0, 60)
-        v_truth = 1.0 - truth.steady_state(alpha).slip
-        v_model = rhex_performance(alpha, params, payload).speed_mps / params.max_speed_mps
-        errors.append(np.abs(v_model - v_truth))
-    errors = np.concatenate(errors)
-    return float(np.sqrt(np.mean(errors**2))), float(errors.max())
-
-
-def rhex_fit(truths: dict) -> float:
-    """Print the (h/R, Δt) family that matches the truth's α*; return the preset's Δt fit."""
-    # The model's α* is proportional to the total mass (fixed critical depth), the truth's
-    # too, but the scout's reading of it is compressed at large payloads (toe compliance):
-    # the number per kilogram is fitted at 60 kg payload (the paper's 28 %).
-    masses = np.array([rhex.mass_kg + p for p in PAYLOADS_KG])
-    crit = read(np.array([truths[p].critical_alpha_ncm3() for p in PAYLOADS_KG]))
-    i60 = PAYLOADS_KG.index(60.0)
-    per_kg = float(crit[i60] / masses[i60])
-    print(f"\nrhex (27.4 kg, R = {100 * rhex.leg_radius_m:g} cm, W = "
-          f"{100 * rhex.leg_width_m:g} cm, {rhex.gait_frequency_hz:g} Hz) against the truth")
-    print("  truth alpha* as read / total mass: " + ", ".join(
-        f"{c / m:.5f}" for c, m in zip(crit, masses)) + f"  -> {per_kg:.5f} N/cm^3 per kg")
-    u = np.sqrt(1.0 - 1.0 / (1.0 + RHEX_MAX_SLIP) ** 2)
-    r_cm, area_cm2 = 100 * rhex.leg_radius_m, rhex.stance_area_cm2
-    omega_r = rhex.omega_rad_s * rhex.leg_radius_m
-
-    def dt_for(h_over_r: float) -> float:
-        # α* = M (g + Rω/Δt) / (n R W z*), z* = R (1 + u) - h: solve for Δt.
-        dynamic = per_kg * area_cm2 * r_cm * (1.0 + u - h_over_r) - G_MPS2
-        return omega_r / dynamic if dynamic > 0 else np.inf
-
-    print("  h/R    dt_s for the truth's alpha*   speed error vs truth, rms / max "
-          "(40/60/80 kg, alpha* < alpha <= 20)")
-    for h_over_r in (0.0, 0.1, 0.2, 0.25, 0.3, 0.35):
-        dt = dt_for(h_over_r)
-        if not np.isfinite(dt):
-            print(f"  {h_over_r:4.2f}   none (the full stride is lost before alpha*)")
+def lab_family() -> None:
+    """The (h, Δt) family that puts the lab robot's no-progress strength at the paper's
+    0.05 N/cm³: m (g + Rω/Δt) = α* n R W (2R − h)."""
+    print("  the lab calibration's family (no progress at 0.05 N/cm^3): h cm, dt s, "
+          "v(0.1) m/s")
+    r_cm, area_cm2 = 100 * rhex_lab.leg_radius_m, rhex_lab.stance_area_cm2
+    for h_cm in (0.0, 0.5, 1.0, 1.5, 2.0):
+        dynamic = 0.05 * area_cm2 * (2 * r_cm - h_cm) / rhex_lab.mass_kg - G_MPS2
+        if dynamic <= 0:
+            print(f"    {h_cm:4.1f}   none")
             continue
-        params = dataclasses.replace(rhex, hip_height_m=h_over_r * rhex.leg_radius_m,
-                                     response_time_s=dt)
-        rms, worst = _rhex_speed_error(params, truths)
-        print(f"  {h_over_r:4.2f}   {dt:8.3f}                     {rms:.3f} / {worst:.3f}")
-    h_over_r = rhex.hip_height_m / rhex.leg_radius_m
-    dt = dt_for(h_over_r)
-    rms, worst = _rhex_speed_error(rhex, truths)
-    u_full = (1.0 - h_over_r) / (1.0 + u - h_over_r)
-    print(f"  preset: h/R = {h_over_r:g} (lab), fitted dt = {dt:.3f} s -> "
-          f"{rhex.response_time_s:g} s; speed error rms {rms:.3f}, max {worst:.3f}; "
-          f"full stride above {1.0 / u_full:.2f} alpha*")
-    return dt
+        dt = rhex_lab.omega_rad_s * rhex_lab.leg_radius_m / dynamic
+        p = dataclasses.replace(rhex_lab, hip_height_m=h_cm / 100, response_time_s=dt)
+        print(f"    {h_cm:4.1f}   {dt:6.3f}   {float(rhex_performance(0.1, p).speed_mps):.4f}")
+    print(f"  preset: h = {100 * rhex_lab.hip_height_m:g} cm, dt = {rhex_lab.response_time_s:g}"
+          " s; the full-scale rhex carries h/R and dt over")
 
 
 def payload_table(name: str, truths: dict) -> None:
-    print(f"  {name}: payload_kg  alpha*_model  truth alpha* (read)  residual  share_model  "
-          "share_truth" + ("  set_by" if name == "wheeled" else ""))
+    print(f"  {name}: payload_kg  alpha*_model  alpha*_truth  model/truth  share_model(read)  "
+          "share_model(true)  share_truth" + ("  set_by" if name == "wheeled" else ""))
     _, shares = payload_sweep(AMES_MAPPED, get_robot(name).risk_model, PAYLOADS_KG)
-    for payload, share in zip(PAYLOADS_KG, shares):
+    _, true_shares = payload_sweep(AMES, get_robot(name).risk_model, PAYLOADS_KG)
+    for payload, share, true_share in zip(PAYLOADS_KG, shares, true_shares):
         rover, truth = get_rover(name, payload), truths[payload]
         crit_t = truth.critical_alpha_ncm3()
-        read_t = float(read(crit_t))
-        line = (f"  {payload:19.0f}  {rover.critical_alpha_ncm3:12.3f}  {crit_t:8.3f} "
-                f"({read_t:.3f})  {rover.critical_alpha_ncm3 / read_t - 1:+8.1%}  "
-                f"{share:11.3f}  {truth.steady_state(AMES).immobilised.mean():11.3f}")
+        line = (f"  {payload:19.0f}  {rover.critical_alpha_ncm3:12.3f}  {crit_t:12.3f}  "
+                f"{rover.critical_alpha_ncm3 / crit_t:11.2f}  {share:17.3f}  "
+                f"{true_share:17.3f}  {truth.steady_state(AMES).immobilised.mean():11.3f}")
         if name == "wheeled":
             line += "  torque" if rover.params.torque_limited(payload) else "  sinkage"
         print(line)
     print(f"  at 60 kg: model {shares[3]:.1%} of the 24 mapped cells (paper "
-          f"{PAPER_SHARE_60KG[name]:.0%})")
+          f"{PAPER_SHARE_60KG[name]:.0%}, +-8 points: "
+          f"{'within' if abs(shares[3] - PAPER_SHARE_60KG[name]) <= 0.08 else 'outside'})")
 
 
 def rhex_ames(truths: dict) -> None:
@@ -166,6 +123,8 @@ def rhex_ames(truths: dict) -> None:
             at = f"x {int(np.argmax(stuck))}-{int(np.argmax(stuck)) + 1} m, " \
                  f"{preparation_of(row[np.argmax(stuck)]).name}" if stuck.any() else "none"
             print(f"    y {y}-{y + 1} m ({label}), {payload:.0f} kg: {at}")
+    print(f"  40 kg truth: slip < 10 % on "
+          f"{np.mean(truths[40.0].steady_state(AMES).slip < 0.1):.0%} of the true cells")
     print("  speed / nominal speed against the true strength (the model on the scout's reading "
           "of it; 1 - slip for the truth)")
     print("    payload  alpha:  " + " ".join(f"{a:5.2f}" for a in CURVE_NCM3))
@@ -199,19 +158,14 @@ def rft() -> None:
           f"{sink_cm:.3f} cm (public code: 0.615 cm, {100 * (sink_cm / 0.615 - 1):+.1f} %)")
 
 
-def wheeled_fit(truths: dict) -> float:
-    """Print the fit of ζ = c α_z and the wheeled rover against the truth; return the fit."""
+def wheeled(truths: dict) -> None:
+    """Print the wheeled rover against the truth."""
     rover = get_rover("wheeled", 60.0)
     p = rover.params
     print(f"\nwheeled ({p.n_wheels} wheels, R {100 * p.wheel_radius_m:g} cm, width "
           f"{100 * p.wheel_width_m:g} cm, {p.chassis_mass_kg:g} kg chassis, "
-          f"{p.torque_limit_nm:g} N m per wheel) against the truth")
-    unscaled = get_rover("wheeled", 60.0, zeta_per_alpha=1.0).critical_alpha_ncm3
-    crit_t = truths[60.0].critical_alpha_ncm3()
-    fit = unscaled / float(read(crit_t))
-    print(f"  60 kg: alpha* with zeta = alpha_z {unscaled:.4f} N/cm^3; truth {crit_t:.3f}, as "
-          f"read {float(read(crit_t)):.3f} -> c = {fit:.4f} (preset {p.zeta_per_alpha:g}: "
-          f"alpha* {rover.critical_alpha_ncm3:.3f})")
+          f"{p.torque_limit_nm:g} N m per wheel; zeta = {p.zeta_per_alpha:g} alpha_z) against "
+          "the truth")
     ratio = p.torque_limit_nm / (p.wheel_load_n(0.0) * p.wheel_radius_m)
     limit = wheel_steady_state_direct(max_w_tilde() * (1 - 1e-9))
     onset_kg = p.chassis_mass_kg * (ratio / float(limit.torque_over_mgr) - 1.0)
@@ -233,7 +187,6 @@ def wheeled_fit(truths: dict) -> float:
             gap = np.abs(np.asarray(perf.slip) - truth.slip)[both]
             print(f"          where both move: mean |slip diff| {gap.mean():.3f}, max "
                   f"{gap.max():.3f}")
-    return fit
 
 
 def main() -> None:
@@ -241,16 +194,18 @@ def main() -> None:
     truths = {name: {p: make_vehicle(name, p) for p in PAYLOADS_KG}
               for name in ("wheeled", "rhex")}
     lab()
-    dt = rhex_fit(truths["rhex"])
+    lab_family()
+    print(f"\nrhex (27.4 kg, R = {100 * rhex.leg_radius_m:g} cm, W = "
+          f"{100 * rhex.leg_width_m:.2f} cm, {rhex.gait_frequency_hz:g} Hz; h = "
+          f"{100 * rhex.hip_height_m:.2f} cm, dt = {rhex.response_time_s:g} s) against the truth")
     rhex_ames(truths["rhex"])
     rft()
-    fit = wheeled_fit(truths["wheeled"])
+    wheeled(truths["wheeled"])
     shares = {name: float(payload_sweep(AMES_MAPPED, get_robot(name).risk_model, [60.0])[1][0])
               for name in ("wheeled", "rhex")}
     result(wheeled60_share=f"{shares['wheeled']:.3f}", rhex60_share=f"{shares['rhex']:.3f}",
            wheeled60_alpha_star=f"{get_rover('wheeled', 60.0).critical_alpha_ncm3:.3f}",
            rhex60_alpha_star=f"{get_rover('rhex', 60.0).critical_alpha_ncm3:.3f}",
-           zeta_per_alpha=f"{fit:.4f}", rhex_dt_s=f"{dt:.3f}",
            rhex_lab_alpha_star=f"{critical_alpha_ncm3(rhex_lab, max_slip=np.inf):.4f}",
            w_tilde_max=f"{max_w_tilde():.4f}")
 

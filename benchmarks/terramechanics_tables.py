@@ -1,8 +1,10 @@
-"""Print the terramechanics truth's calibration tables (docs/notes/terramechanics.md).
+"""Print the terramechanics truth's tables (docs/physics/truth.md).
 
 - the immobilised share of the Ames map (the 24 cells of Table A.1, steady state) against
-  payload, of the textured ``ames_lhs1`` field and of the ``white_sands`` field;
-- the critical strength against payload, and its reason;
+  payload, of the textured ``ames_lhs1`` field and of the ``white_sands`` field, on both
+  soils (``chrono_twin`` on the twin's own cell values);
+- the critical strength against payload, and its reason; the slip just above it (the
+  approach to the 95 % threshold);
 - the Chrono-twin straight runs (paper Fig. 4C-D): where the RHex rover stops;
 - the truth's slip against today's risk models over α in [0.2, 20] N/cm³;
 - slip against grade, and the steepest grade climbed;
@@ -24,6 +26,7 @@ from lsrc_env import limit_blas_threads
 from lsrc_env.robots import get_rover, make_vehicle
 from lsrc_env.robots.wheeled import HARDWARE as WHEELED
 from lsrc_env.scenarios import make_scenario
+from lsrc_env.scenarios.ames_chrono import CHRONO_TWIN_TABLE_NCM3
 from lsrc_env.scenarios.ames_lhs1 import AMES_LHS1_TABLE_NCM3
 from lsrc_env.terramechanics import BekkerSoil, drive_straight, rim_forces, wheel_static_sinkage_m
 
@@ -31,25 +34,31 @@ AMES = np.asarray(AMES_LHS1_TABLE_NCM3, dtype=float)
 PAYLOADS_KG = (0.0, 20.0, 40.0, 60.0, 80.0, 100.0)
 
 
-def shares() -> tuple[float, float]:
+def shares() -> dict[tuple[str, str], float]:
     textured = make_scenario("ames_lhs1", rng=0).alpha_ncm3
     sands = make_scenario("white_sands", rng=0).alpha_ncm3
-    print("Immobilised share (steady state; paper at 60 kg: wheeled 63 %, RHex 28 %)")
-    print("  vehicle  payload_kg  ames_24_cells  ames_textured  white_sands  alpha*_ncm3  "
-          "reason_below")
+    twin_cells = np.asarray(CHRONO_TWIN_TABLE_NCM3, dtype=float)
+    print("Immobilised share (steady state; paper at 60 kg: wheeled 63 %, RHex 28 %). "
+          "slip_above: the slip at 1.02 alpha*")
+    print("  soil         vehicle  payload_kg  ames_24_cells  ames_textured  white_sands  "
+          "alpha*_ncm3  slip_above  reason_below")
     at60 = {}
-    for name in ("wheeled", "rhex"):
-        for payload in PAYLOADS_KG:
-            v = make_vehicle(name, payload)
-            crit = v.critical_alpha_ncm3()
-            reason = v.steady_state([0.999 * crit]).reason[0]
-            cells = v.steady_state(AMES).immobilised.mean()
-            print(f"  {name:7s}  {payload:10.0f}  {cells:13.3f}  "
-                  f"{v.steady_state(textured).immobilised.mean():13.3f}  "
-                  f"{v.steady_state(sands).immobilised.mean():11.3f}  {crit:11.3f}  {reason}")
-            if payload == 60.0:
-                at60[name] = cells
-    return at60["wheeled"], at60["rhex"]
+    for soil in ("bekker", "chrono_twin"):
+        cells_of = twin_cells if soil == "chrono_twin" else AMES
+        for name in ("wheeled", "rhex"):
+            for payload in PAYLOADS_KG:
+                v = make_vehicle(name, payload, soil=soil)
+                crit = v.critical_alpha_ncm3()
+                reason = v.steady_state([0.999 * crit]).reason[0]
+                above = v.steady_state([1.02 * crit]).slip[0]
+                cells = v.steady_state(cells_of).immobilised.mean()
+                print(f"  {soil:11s}  {name:7s}  {payload:10.0f}  {cells:13.3f}  "
+                      f"{v.steady_state(textured).immobilised.mean():13.3f}  "
+                      f"{v.steady_state(sands).immobilised.mean():11.3f}  {crit:11.3f}  "
+                      f"{above:10.3f}  {reason}")
+                if payload == 60.0:
+                    at60[soil, name] = cells
+    return at60
 
 
 def chrono_runs() -> None:
@@ -76,7 +85,8 @@ def chrono_runs() -> None:
 
 def truth_vs_risk() -> None:
     alphas = np.array([0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 10.0, 20.0])
-    print("\nSlip: truth vs today's risk model (lsrc_env.risk.get_rover), 1 = immobilised")
+    print("\nSlip: truth vs the risk model (lsrc_env.robots.get_rover, on the true strength), "
+          "1 = immobilised")
     for name in ("wheeled", "rhex"):
         for payload in (0.0, 40.0, 60.0, 80.0):
             truth = make_vehicle(name, payload).steady_state(alphas).slip
@@ -148,14 +158,16 @@ def timing() -> None:
 
 def main() -> None:
     limit_blas_threads(1)
-    wheeled_share, rhex_share = shares()
+    at60 = shares()
     chrono_runs()
     truth_vs_risk()
     grades()
     closed_form()
     timing()
-    print(f"RESULT wheeled_immobilised_share={wheeled_share:.3f} "
-          f"rhex_immobilised_share={rhex_share:.3f}")
+    print(f"RESULT wheeled_immobilised_share={at60['bekker', 'wheeled']:.3f} "
+          f"rhex_immobilised_share={at60['bekker', 'rhex']:.3f} "
+          f"twin_wheeled_immobilised_share={at60['chrono_twin', 'wheeled']:.3f} "
+          f"twin_rhex_immobilised_share={at60['chrono_twin', 'rhex']:.3f}")
 
 
 if __name__ == "__main__":

@@ -66,10 +66,12 @@ def main() -> None:
                   f"  | {row['twin_alpha']:23.3f}  {row['twin_share']:5.3f}  | "
                   f"{row['model_alpha']:13.3f}  {row['model_share']:17.3f}  "
                   f"{row['model_read_share']:20.3f}  | {agree:9.3f}{paper}")
-    print("\nMonotone in payload (truth, default soil): "
-          + ", ".join(f"{n} alpha* {all(np.diff([figures[n, p]['alpha'] for p in PAYLOADS_KG]) > 0)}"
-                      f" share {all(np.diff([figures[n, p]['share'] for p in PAYLOADS_KG]) >= 0)}"
-                      for n in ROBOTS))
+    def rising(name: str, key: str) -> bool:
+        values = np.diff([figures[name, p][key] for p in PAYLOADS_KG])
+        return bool(np.all(values > 0) if key == "alpha" else np.all(values >= 0))
+
+    print("\nMonotone in payload (truth, default soil): " + ", ".join(
+        f"{n} alpha* {rising(n, 'alpha')} share {rising(n, 'share')}" for n in ROBOTS))
     ratio = figures["wheeled", 100.0]["alpha"] / figures["wheeled", 0.0]["alpha"]
     twin_ratio = figures["wheeled", 100.0]["twin_alpha"] / figures["wheeled", 0.0]["twin_alpha"]
     print(f"wheeled alpha*(100 kg) / alpha*(0 kg): {ratio:.2f} (twin soil {twin_ratio:.2f}); "

@@ -1,6 +1,7 @@
 # The paper's Project Chrono twin of the Ames testbed (SPEC §8): every 1 m cell scaled to a
 # uniform 3 m x 3 m cell, a 12 m x 18 m field. The rover is the RHex (27.4 kg) with an 80 kg
-# payload (critical strength 1.14 N/cm^3 on the terramechanics truth): it is immobilised in
+# payload (critical strength 1.30 N/cm^3 on the terramechanics truth, 1.65 in its risk model):
+# it is immobilised in
 # the medium-strength (raked) cells, as in the paper's Fig. 4C, and must keep to tamped ground
 # (Fig. 4E).
 scenario:

@@ -2,8 +2,8 @@
 # raked and sifted 1 m cells. The Spirit scout senses with the Crawl N' Sense gait (0.05 m/s,
 # a footstep every 0.12 m): the zig-zag of 5 lanes (at most 1 m apart) over the field is
 # 31 m, ~260 footsteps (the paper's "more than 200") in ~620 s. The rover is the full-scale RHex with a 40 kg sensor payload
-# (critical strength 0.71 N/cm^3 on the terramechanics truth: it crosses raked ground and fails
-# in the sifted cells).
+# (critical strength 0.82 N/cm^3 on the terramechanics truth, 1.03 in its risk model: it
+# crosses raked ground and fails in the sifted cells).
 scenario:
   name: ames_lhs1
 map:

@@ -1,6 +1,6 @@
 # The closed-loop learning task: firm ground (median 2.5 N/cm^3) with soft pockets
 # (0.05-0.3 N/cm^3) on a flat 10 m x 10 m field; every seed draws a new one. An RHex with a
-# 40 kg payload (stranded below 0.71 N/cm^3 on the terramechanics truth) starts on firm
+# 40 kg payload (stranded below 0.82 N/cm^3 on the terramechanics truth) starts on firm
 # ground in the southern third and visits two firm targets. Its planner keeps the body
 # 0.5 m clear of estimated obstacles (risk.clearance_m): without it the legs beside a pocket
 # sink and strand the rover even on the true map (planning on the true obstacles with the

@@ -1,8 +1,8 @@
 # A procedural field (SPEC §8): a 10 m x 10 m Gaussian random field of log strength from the
 # GP's own kernel family (so map error measures the estimator, not kernel mismatch), with
 # soft pockets, crust patches and relief. Every seed draws a new field. A trot-walking scout
-# and an RHex with a 40 kg payload (critical strength 0.71 N/cm^3 on the terramechanics truth:
-# the soft pockets, 0.05-0.3 N/cm^3, trap it).
+# and an RHex with a 20 kg payload (critical strength 0.57 N/cm^3 on the terramechanics truth,
+# 0.73 in its risk model: the soft pockets, 0.05-0.3 N/cm^3, trap it).
 scenario:
   name: procedural
   resolution_m: 0.1
@@ -29,11 +29,12 @@ scouts:
   - gait: trot_walk
     budget_m: 150.0
 rovers:
-  # An RHex with 40 kg: its truth is stranded below ~0.7 N/cm^3 (the soft pockets). A wheeled
-  # rover's truth is stranded below ~2.3 N/cm^3 whatever its payload, on most of a field of
-  # median 1.5 N/cm^3.
+  # An RHex with 20 kg: its truth is stranded below ~0.57 N/cm^3 (the soft pockets); with
+  # 40 kg its risk model (alpha* 1.03) would call much of a field of median 1.5 N/cm^3
+  # uncertain. A wheeled rover's truth is stranded below 0.07-0.18 N/cm^3 (0-100 kg), in the
+  # softest pockets only.
   - type: rhex
-    payload_kg: 40.0
+    payload_kg: 20.0
 risk:
   threshold: 0.5
 science:

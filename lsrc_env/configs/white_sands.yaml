@@ -1,9 +1,8 @@
 # White Sands dune field (paper, Analogue Mission 2): 10 m x 15 m barchan slip face and
 # interdune with crusts. The default mission: a trot-walking scout maps the transect, the
 # wheeled rover (20 kg payload) goes to the crust targets, naive versus potential-field plan.
-# 20 kg, not the 60 kg of the Ames comparison: the scout reads the firm gypsum at about
-# 1.8-2 N/cm^3 (toe compliance), and the wheeled risk model strands a 60 kg rover below a
-# reading of 1.52, so at 60 kg most of the scouted interdune is too uncertain to plan on.
+# 20 kg: critical strength 0.07 N/cm^3 on the terramechanics truth, 0.13 in its risk model
+# (RFT); the loose sand of the slip face and its tongue reads 0.05-0.3 N/cm^3.
 scenario:
   name: white_sands
 map:

@@ -107,7 +107,7 @@ def spec(tiny):
     """2 rovers x 2 seeds x 4 planners (the three built-ins and the plugin): 4 cells, 16 runs."""
     return SweepSpec(scenarios=(Scenario("tiny", tiny["config"]),), seeds=(0, 1),
                      planners=(*DEFAULT_PLANNERS, "straight_slow"),
-                     rovers=(RoverSpec("rhex", 80.0), RoverSpec("rhex", 40.0)),
+                     rovers=(RoverSpec("rhex", 40.0), RoverSpec("rhex", 20.0)),
                      plugins=(Plugin.resolve(tiny["plugin"]),))
 
 
@@ -154,7 +154,7 @@ def test_bench_rows_are_the_mission_results(tiny, reference):
     out = run_mission(tiny["config_path"], seed=1, out_dir=None, progress=False,
                       figures=False)
     rows = {r["planner"]: r for r in reference.rows
-            if r["seed"] == 1 and r["rover"] == "rhex:40"}
+            if r["seed"] == 1 and r["rover"] == "rhex:20"}
     for res in out["results"]:
         row = rows[res.planner]
         assert (row["goals_reached"], row["goals_total"], row["immobilised"]) == (
@@ -209,7 +209,7 @@ def test_torn_last_line_is_dropped_and_that_run_redone(spec, reference, tmp_path
 def test_killed_sweep_leaves_only_whole_lines_and_resumes(tiny, spec, reference, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "lsrc_env.cli", "bench", "planners", "--config",
-           str(tiny["config_path"]), "--seeds", "2", "--rovers", "rhex:80,rhex:40",
+           str(tiny["config_path"]), "--seeds", "2", "--rovers", "rhex:40,rhex:20",
            "--planners", "naive,potential_field,grid,straight_slow", "--import",
            tiny["plugin"], "--workers", "1", "--no-plots", "--out", str(out)]
     env = os.environ | {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
@@ -260,7 +260,7 @@ def test_scenarios_are_config_files_or_field_swaps(tiny):
     assert swapped.config.scouts == tiny["config"].scouts
     assert swapped.config.limits == tiny["config"].limits
     # Without --rovers each scenario's mission rover, labelled TYPE:PAYLOAD_KG.
-    assert [c.rover for c in only_files.cells()] == ["rhex:40", "rhex:40"]
+    assert [c.rover for c in only_files.cells()] == ["rhex:20", "rhex:20"]
     with pytest.raises(ValueError, match="scenarios must be distinct"):
         SweepSpec.from_args(path, scenarios=[path, path])
 
@@ -342,7 +342,7 @@ def test_runs_csv_schema_and_metric_invariants(spec, reference):
     rows = csv_rows(reference.csv_path)
     keys = [tuple(r[k] for k in KEY_COLUMNS) for r in rows]
     assert sorted(keys) == sorted((s, rv, p, seed) for s in ("tiny",)
-                                  for rv in ("rhex:80", "rhex:40")
+                                  for rv in ("rhex:40", "rhex:20")
                                   for p in spec.planners for seed in (0, 1))
     dt = spec.scenarios[0].config.limits.dt_s
     for r in rows:
@@ -365,13 +365,13 @@ def test_runs_csv_schema_and_metric_invariants(spec, reference):
                                                                   abs=1e-6)
     # The scout phase is shared by the planners of a cell: same map, same targets.
     for seed in (0, 1):
-        for rover in ("rhex:80", "rhex:40"):
+        for rover in ("rhex:40", "rhex:20"):
             cell = [r for r in rows if (r["seed"], r["rover"]) == (seed, rover)]
             for col in ("footsteps", "goals_total", "science_available", "config_sha"):
                 assert len({r[col] for r in cell}) == 1, col
     # The two rovers see different risk, so the benchmark separates them.
     assert {r["config_sha"] for r in rows if r["rover"] == "rhex:40"} != \
-        {r["config_sha"] for r in rows if r["rover"] == "rhex:80"}
+        {r["config_sha"] for r in rows if r["rover"] == "rhex:20"}
 
 
 def test_columns_are_documented_with_kinds():

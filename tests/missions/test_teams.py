@@ -90,14 +90,14 @@ def test_payload_splits_respect_the_total_and_the_bounds():
 
 
 def test_payload_split_puts_no_rover_where_its_load_strands_it():
-    # Two wheeled rovers in two halves of 1.0 N/cm^3 ground split by a soft wall: a wheeled
-    # rover is stranded there above ~25 kg (alpha* 0.97 at 20 kg, 1.11 at 30 kg), so only
-    # the even split lets each reach the target in its half.
+    # Two wheeled rovers in two halves of 0.14 N/cm^3 ground split by a soft wall: a wheeled
+    # rover's model strands it there above ~25 kg (alpha* 0.130 at 20 kg, 0.149 at 30 kg), so
+    # only the even split lets each reach the target in its half.
     n, res = 20, 0.25
     x = (np.arange(n) + 0.5) * res
-    mean = np.full((n, n), 1.0)
-    mean[:, 9:11] = 0.1
-    std = np.full((n, n), 0.01)
+    mean = np.full((n, n), 0.14)
+    mean[:, 9:11] = 0.01
+    std = np.full((n, n), 0.003)
     starts = [[0.5, 0.5], [4.5, 0.5]]
     targets = [[0.5, 4.5], [4.5, 4.5]]
     split = allocate_payload(mean, std, x, x, ["wheeled", "wheeled"], starts, targets,

@@ -237,7 +237,7 @@ def test_scripted_episode_scouts_then_drives_to_the_targets():
     config = {**SMALL, "mission": {"scout_region": [0.25, 3.75, 0.25, 5.75],
                                    "lane_spacing_m": 1.0}}
     endings = []
-    for seed in (0, 1):
+    for seed in (1, 2):
         rec = Plans()
         summary = run_episode(config, seed=seed, agents="scripted", recorders=(rec,))
         assert summary.ended in ("finished", "stalled")
@@ -250,7 +250,7 @@ def test_scripted_episode_scouts_then_drives_to_the_targets():
         assert done == (summary.ended == "finished")
         assert summary.footsteps == rec.core.episode.mapper.n_measurements > 0
         endings.append(summary.ended)
-    # Both endings occur (the potential field stalls on seed 0's Ames cells).
+    # Both endings occur (the potential field stalls on seed 2's Ames cells).
     assert sorted(endings) == ["finished", "stalled"]
 
 

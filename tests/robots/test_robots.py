@@ -36,7 +36,8 @@ def test_both_physics_share_the_robots_facts_and_build_for_every_payload(name):
 
 
 def test_the_registry_names_what_it_holds_and_refuses_a_second_robot_of_a_name():
-    with pytest.raises(ValueError, match="unknown rover .tank.; allowed: " + ", ".join(sorted(ROBOTS))):
+    allowed = ", ".join(sorted(ROBOTS))
+    with pytest.raises(ValueError, match="unknown rover .tank.; allowed: " + allowed):
         get_robot("tank")
     wheeled = get_robot("wheeled")
     assert register_robot(wheeled) is wheeled  # the same robot again: a no-op

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from lsrc_env.robots import make_vehicle
+from lsrc_env.robots import get_rover, make_vehicle
 from lsrc_env.scenarios import SCENARIOS, make_scenario
 from lsrc_env.scenarios.ames_lhs1 import AMES_LHS1_TABLE_NCM3
 from lsrc_env.scenarios.white_sands import (
@@ -325,9 +325,11 @@ def test_loose_sand_class_lies_in_the_lab_loose_range():
 
 
 # "Firm" for the layout tests: ground the White Sands mission's rover (wheeled, 20 kg) can
-# drive on in the terramechanics truth: above its critical strength, or under a crust, which
-# carries a wheel (≈ 2 N/cm² of ground pressure against ≈ 19 N/cm² of breaking stress).
-FIRM_NCM3 = make_vehicle("wheeled", 20.0).critical_alpha_ncm3()
+# drive on in the terramechanics truth and in its planners' model alike: above both critical
+# strengths, or under a crust, which carries a wheel (≈ 2 N/cm² of ground pressure against
+# ≈ 19 N/cm² of breaking stress).
+FIRM_NCM3 = max(make_vehicle("wheeled", 20.0).critical_alpha_ncm3(),
+                get_rover("wheeled", 20.0).critical_alpha_ncm3)
 
 
 def _passable(field, xy):

@@ -33,7 +33,7 @@ TRAIN_CONFIG = ROOT / "configs" / "train_closed_loop.yaml"
 
 # ------------------------------------------------------------------ the task generator
 def test_random_rover_starts_are_on_firm_ground():
-    """On procedural fields (17 % of the ground below the RHex's 0.71 N/cm³) every random
+    """On procedural fields (part of the ground below the RHex's critical strength) every random
     rover start has firm ground (twice its model's critical strength) all around it; a
     uniform point of the same box is often soft, so the check can fail."""
     env = scout_rover_v0.parallel_env("procedural")
@@ -305,9 +305,9 @@ class _RouteRecorder:
         return self.inner.act(obs, maps)
 
 
-#: A pockets field whose start->goals line crosses soft pockets (10 truly stranding cells
+#: A pockets field whose start->goals line crosses soft pockets (13 truly stranding cells
 #: within 0.25 m of it).
-CROSSED_SEED = 3
+CROSSED_SEED = 10
 
 
 def test_live_rover_plans_change_what_a_route_following_scout_does():

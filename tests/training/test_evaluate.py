@@ -214,9 +214,9 @@ def test_walking_through_a_hazard_finds_it(monkeypatch):
                         lambda config: ScoutRoverParallelEnv(config=config,
                                                              field_generator=Pocket()))
     # An RHex: the pocket (0.05 N/cm³) strands it, the firm ground (3 N/cm³) does not, and
-    # the scout's reading of 3 N/cm³ (~1.5) stays far above its model's α* (~0.7).
+    # the scout's reading of 3 N/cm³ (~1.5) stays far above its model's α* (0.73 at 20 kg).
     cfg = config_from_dict({**CFG.model_dump(), "map": {"prior_mean": 1.5},
-                            "rovers": [{"type": "rhex", "payload_kg": 40.0}]})
+                            "rovers": [{"type": "rhex", "payload_kg": 20.0}]})
     rows = evaluate_episode(cfg, BoustrophedonPolicy(), episode_seeds(Split.TEST, 1)[0],
                             EvalSettings(budgets_m=(1.0, 6.0), rover_time_s=5.0))
     before, after = rows

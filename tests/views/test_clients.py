@@ -22,9 +22,11 @@ from lsrc_env.env.observer import Observer
 FIXTURES = Path(__file__).parents[1] / "fixtures"
 REFERENCE_EPISODE = FIXTURES / "per_role_episode.npz"
 #: The recorded episode: Ames LHS-1 (one crawling scout, two RHex rovers), 5 × 5 windows,
-#: seed 3, 150 steps of uniform random actions from ``default_rng(0)``; rover_1 is
-#: immobilised at step 135. Re-recorded (``python tests/test_clients.py --record``) when
-#: random rover starts moved onto firm ground (2026-12-23: the same layout, other starts).
+#: seed 3, 150 steps of uniform random actions from ``default_rng(0)``; rover_0 is
+#: immobilised at step 146. Re-recorded (``python tests/test_clients.py --record``) when
+#: random rover starts moved onto firm ground (2026-12-23: the same layout, other starts) and
+#: when the truth's physics and the sensor's packing factor changed (2026-12-24: the same
+#: layout, other values).
 REFERENCE_ENV = dict(config="ames_lhs1", n_rovers=2,
                      overrides={"observation": {"window_cells": 5}})
 REFERENCE_STEPS = 150
@@ -35,7 +37,8 @@ REFERENCE_STEPS = 150
 # ---------------------------------------------------------------- the shared layout
 def test_per_role_layout_is_the_recorded_episode():
     """The per-role layout is the layout of e922186 (the fixture re-recorded 2026-12-23 when
-    random rover starts moved to firm ground; the layout code unchanged): on the machine that
+    random rover starts moved to firm ground, and 2026-12-24 when the truth and the sensor
+    changed; the layout code unchanged): on the machine that
     recorded the fixture the episode matches bit for bit; on another CPU the LAPACK/numba
     kernels round differently and the fitness and std windows move by up to ~3e-4 (measured
     on an AMD EPYC host, 2026-12-23), so the comparison allows 1e-3 on observations and
@@ -55,7 +58,7 @@ def test_per_role_layout_is_the_recorded_episode():
         tol = dict(rtol=0, atol=1e-9) if key.startswith("reward/") else dict(rtol=0, atol=1e-3)
         np.testing.assert_allclose(episode[key], value, err_msg=key, **tol)
     # The recording covers an agent's death and a changing map.
-    assert len(recorded["reward/rover_1"]) < len(recorded["reward/rover_0"]) == REFERENCE_STEPS
+    assert len(recorded["reward/rover_0"]) < len(recorded["reward/rover_1"]) == REFERENCE_STEPS
     assert np.ptp(recorded["obs/scout_0"][:, 5:30], axis=0).max() > 0
 
 

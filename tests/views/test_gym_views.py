@@ -163,10 +163,11 @@ def test_rover_nav_scouted_map_warns_of_soft_ground_that_then_traps_the_rover():
     firm = RoverNavEnv(overrides=ov, field_generator=UniformField(3.0), **survey)
     k2 = firm.core.window**2
     assert firm.reset(seed=0)[0][-k2:].max() < 0.05  # P(stuck) around the rover
-    env = RoverNavEnv(overrides=ov, field_generator=UniformField(0.5 * crit), **survey)
+    # 0.4 α* of the model (0.093 N/cm³ empty) is below the truth's α* (0.044) too.
+    env = RoverNavEnv(overrides=ov, field_generator=UniformField(0.4 * crit), **survey)
     obs, _ = env.reset(seed=0)
     # Every cell in view is above the obstacle threshold. (With the paper's noise variance,
-    # 0.2 (N/cm³)², the map cannot tell 0.05 from α* = 0.09 more sharply than P ≈ 0.55.)
+    # 0.2 (N/cm³)², the map cannot tell 0.04 from α* = 0.09 more sharply than P ≈ 0.55.)
     assert obs[-k2:].min() > env.core.cfg.risk.threshold
     for _ in range(60):
         *_, terminated, truncated, info = env.step(np.array([1.0, 0.0], np.float32))
