@@ -58,11 +58,11 @@ def test_every_config_loads_and_runs_an_episode(path):
 
 
 def test_white_sands_config_is_the_main_job():
-    """Outdoors: GPS-located footsteps (0.1 m, drifting), one wheeled rover at 20 kg."""
+    """Outdoors: GPS-located footsteps (0.1 m, drifting), one wheeled rover at the paper's 60 kg."""
     cfg = load_config(next(p for p in CONFIGS if p.stem == "white_sands"))
     assert [(s.gait, s.localisation, s.position_noise) for s in cfg.scouts] == \
         [("trot_walk", "gps", (0.1, 30.0))]
-    assert [(r.type, r.payload_kg) for r in cfg.rovers] == [("wheeled", 20.0)]
+    assert [(r.type, r.payload_kg) for r in cfg.rovers] == [("wheeled", 60.0)]
 
 
 def test_ames_lhs1_config_is_the_paper_setup():

@@ -1,8 +1,10 @@
 # White Sands dune field (paper, Analogue Mission 2): 10 m x 15 m barchan slip face and
 # interdune with crusts. The default mission: a trot-walking scout maps the transect, the
-# wheeled rover (20 kg payload) goes to the crust targets, naive versus potential-field plan.
-# 20 kg: critical strength 0.07 N/cm^3 on the terramechanics truth, 0.13 in its risk model
-# (RFT); the loose sand of the slip face and its tongue reads 0.05-0.3 N/cm^3.
+# wheeled rover goes to the crust targets, naive versus potential-field plan. Payload 60 kg:
+# the paper's wheeled case (Fig. 4B, the 63 % share). Critical strength 0.12 N/cm^3 on the
+# terramechanics truth, 0.21 in its risk model (RFT); the loose sand of the slip face and its
+# tongue reads 0.05-0.3 N/cm^3. At 20 kg (alpha* 0.07) the naive rover crosses the tongue on
+# 12 of 13 seeds (benchmarks/mission_seeds.py, docs/physics/truth.md).
 scenario:
   name: white_sands
 map:
@@ -19,7 +21,7 @@ scouts:
     localisation: gps     # outdoors: footsteps located by GPS (presets: lsrc_env.config.LOCALISATION)
 rovers:
   - type: wheeled
-    payload_kg: 20.0
+    payload_kg: 60.0
 risk:
   threshold: 0.5
 science:

@@ -20,19 +20,19 @@ def mission(request, tmp_path_factory):
     return out, out_dir
 
 
-def test_safe_rover_reaches_all_goals_and_the_naive_one_crosses_the_loose_sand(mission):
+def test_safe_rover_reaches_all_goals_and_the_naive_one_stalls_in_the_loose_sand(mission):
     out, _ = mission
     by = {r.planner: r for r in out["results"]}
     naive, safe = by["naive"], by["potential_field"]
     # Paper: "for the safe path the rover was able to successfully navigate the terrain".
     assert safe.goals_reached == safe.goals_total == 2 and not safe.stuck
-    # The paper's naive rover stalled before the second goal. On this truth the 20 kg
-    # wheeled rover (α* 0.07 N/cm³) crosses the loose tongue between the targets (0.07-0.3
-    # N/cm³ on its line) at a large slip: the straight line is shorter and quicker but the
-    # detour keeps the slip lower (docs/physics/truth.md).
-    assert naive.goals_total == 2 and naive.goals_reached == 2 and not naive.stuck
-    assert safe.path_length_m > naive.path_length_m and safe.time_s > naive.time_s
-    assert naive.max_slip > safe.max_slip + 0.05
+    # Paper: the naive rover reached the first goal and stalled before the second. On this
+    # truth the 60 kg wheeled rover (alpha* 0.12 N/cm^3) meets the loose tongue between the
+    # targets (0.05-0.3 N/cm^3 on its line) and its slip reaches 95 %.
+    assert naive.goals_total == 2 and naive.goals_reached == 1 and naive.stuck
+    assert naive.max_slip >= 0.95 > safe.max_slip
+    # The detour is longer than the line the naive rover had in front of it.
+    assert safe.path_length_m > naive.path_length_m
 
 
 def test_targets_are_the_crust_patches_the_scout_flagged(mission):

@@ -324,12 +324,12 @@ def test_loose_sand_class_lies_in_the_lab_loose_range():
 # ---------------------------------------------------------------------------------------------
 
 
-# "Firm" for the layout tests: ground the White Sands mission's rover (wheeled, 20 kg) can
+# "Firm" for the layout tests: ground the White Sands mission's rover (wheeled, 60 kg) can
 # drive on in the terramechanics truth and in its planners' model alike: above both critical
 # strengths, or under a crust, which carries a wheel (≈ 2 N/cm² of ground pressure against
 # ≈ 19 N/cm² of breaking stress).
-FIRM_NCM3 = max(make_vehicle("wheeled", 20.0).critical_alpha_ncm3(),
-                get_rover("wheeled", 20.0).critical_alpha_ncm3)
+FIRM_NCM3 = max(make_vehicle("wheeled", 60.0).critical_alpha_ncm3(),
+                get_rover("wheeled", 60.0).critical_alpha_ncm3)
 
 
 def _passable(field, xy):

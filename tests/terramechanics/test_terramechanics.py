@@ -625,7 +625,7 @@ def test_chrono_twin_rhex_with_40kg_crosses_raked_and_stalls_in_sifted_ground():
 def test_white_sands_loosest_sand_strands_and_the_interdune_carries_the_wheeled_rover():
     field = make_scenario("white_sands", rng=0)
     alpha = field.alpha_ncm3.ravel()
-    vehicle = make_vehicle("wheeled", 20.0)
+    vehicle = make_vehicle("wheeled", 60.0)
     stuck = vehicle.steady_state(alpha).immobilised
     assert stuck[alpha < 0.9 * vehicle.critical_alpha_ncm3()].all()
     assert 0.01 < stuck.mean() < 0.5
