@@ -1,4 +1,4 @@
-"""Print the sensing calibration tables quoted in the README (docs/notes/sensing.md).
+"""Print the sensing calibration tables quoted in the README (docs/physics/sensing.md).
 
 - between-press repeatability, split in halves: the packing factor
   (``CALIBRATED_PRESS_STRENGTH_CV``) is fitted on the loose preparation's real Traveler

@@ -128,7 +128,7 @@ def test_unknown_key_in_a_list_item_names_the_index():
 
 
 @pytest.mark.parametrize("data, name, allowed", [
-    ({"rovers": [{"type": "tank"}]}, "rovers.0.type", "registered: rhex, rhex_lab, wheeled"),
+    ({"rovers": [{"type": "tank"}]}, "rovers.0.type", "registered: rhex_lab, rhex, wheeled"),
     ({"scouts": [{"gait": "gallop"}]}, "scouts.0.gait", "registered: crawl_n_sense, trot_walk"),
     ({"scenario": {"name": "mars"}}, "scenario.name", "registered: ames_lhs1, ames_chrono"),
     ({"limits": {"dt_s": -0.5}}, "limits.dt_s", "greater than 0"),
@@ -252,7 +252,7 @@ def test_allowed_names_come_from_the_registries():
     from lsrc_env.planning import available_planners, register_planner
     from lsrc_env.planning.naive import NaivePlanner
 
-    with pytest.raises(ConfigError, match="unknown rover type 'tank'; registered: rhex, rhex_lab"):
+    with pytest.raises(ConfigError, match="unknown rover type 'tank'; registered: rhex_lab, rhex"):
         config_from_dict({"rovers": [{"type": "tank"}]})
     with pytest.raises(ConfigError, match="unknown gait 'gallop'"):
         config_from_dict({"scouts": [{"gait": "gallop"}]})

@@ -4,7 +4,7 @@
 # the paper's wheeled case (Fig. 4B, the 63 % share). Critical strength 0.12 N/cm^3 on the
 # terramechanics truth, 0.21 in its risk model (RFT); the loose sand of the slip face and its
 # tongue reads 0.05-0.3 N/cm^3. At 20 kg (alpha* 0.07) the naive rover crosses the tongue on
-# 12 of 13 seeds (benchmarks/mission_seeds.py, docs/physics/truth.md).
+# 12 of 13 seeds (benchmarks/mission_seeds.py, docs/physics/terramechanics.md).
 scenario:
   name: white_sands
 map:

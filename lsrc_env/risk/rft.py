@@ -4,7 +4,7 @@ Generic RFT stresses (Li, Zhang & Goldman 2013) integrated over the leading rim 
 wheel (Agarwal et al. 2019/2021), solved for the self-propelled steady state
 ``F_z = m g`` and ``F_x = 0`` (SPEC §5.2).
 
-Sign convention (the derivation and the checks are in ``docs/notes/risk.md``). Rover frame:
+Sign convention (the derivation and the checks are in ``docs/physics/risk.md``). Rover frame:
 x forward (the direction of travel), z up. A rim element at polar angle θ from the bottom
 of the wheel (θ > 0 towards the front, leading rim 0 ≤ θ ≤ θ0) moves, in units of ωR, with
 velocity ``(1 - s - cos θ, -sin θ)``. Li et al.'s angles are then

@@ -535,8 +535,10 @@ def test_risk_maps_rejects_bad_input():
 
 
 def test_get_rover_names_and_overrides():
-    with pytest.raises(ValueError, match="rhex, rhex_lab, wheeled"):
+    with pytest.raises(ValueError, match="unknown robot 'tank'; allowed: ") as err:
         get_rover("tank")
+    assert set(str(err.value).split("allowed: ")[1].split(", ")) == {"rhex", "rhex_lab",
+                                                                     "wheeled"}
     with pytest.raises(ValueError, match="wheel_radius_m"):
         get_rover("wheeled", wheel_diameter_m=0.3)
     with pytest.raises(ValueError, match="payload_kg"):

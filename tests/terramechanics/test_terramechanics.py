@@ -571,7 +571,7 @@ def test_make_vehicle_overrides_and_errors():
     wide = make_vehicle("wheeled", 60.0, wheel_width_m=0.2)
     assert wide.hardware.wheel_width_m == 0.2
     assert wide.critical_alpha_ncm3() < make_vehicle("wheeled", 60.0).critical_alpha_ncm3()
-    with pytest.raises(ValueError, match="allowed: rhex, rhex_lab, wheeled"):
+    with pytest.raises(ValueError, match="allowed: rhex_lab, rhex, wheeled"):
         make_vehicle("tank")
     with pytest.raises(ValueError, match="wheel_radius_m"):
         make_vehicle("wheeled", leg_radius_m=0.1)
