@@ -75,6 +75,7 @@ nav:
       - Mapping: physics/mapping.md
       - Risk: physics/risk.md
       - Terramechanics: physics/terramechanics.md
+      - Calibration: physics/calibration.md
       - Science: physics/science.md
       - Planning: physics/planning.md
   - Missions: missions.md
