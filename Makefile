@@ -77,6 +77,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/sensing_calibration.py
 	$(BIN)/python benchmarks/risk_calibration.py
 	$(BIN)/python benchmarks/terramechanics_tables.py
+	$(BIN)/python benchmarks/truth_payload.py
+	$(BIN)/python benchmarks/ames_ranking.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/chrono_twin.py
 	$(BIN)/python benchmarks/risk_model_error.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/terrain_lookup.py
