@@ -151,7 +151,7 @@ CALIBRATED_PRESS_STRENGTH_CV = 0.113
 """Calibrated ``Gait.press_strength_cv``: the between-press scatter of the real Traveler slopes
 of the loose preparation (its three presses, ``GB_V0565_1``–``3``: CV 0.114, the simulated
 press's own scatter, 0.012, removed in quadrature). The dense preparation's three presses
-are the held-out half: simulated at this value their CV is 0.113 against the real 0.141
+are the held-out half: simulated at this value their CV is 0.107 against the real 0.141
 (``benchmarks/sensing_calibration.py``, ``docs/physics/calibration.md``)."""
 
 

@@ -23,7 +23,7 @@ the weight and a quarter of the chassis belly). A wheel's forces are those of it
 state at the strength that would hold it at its current sinkage (the *effective* strength: a
 wheel still in the deep rut of soft ground meets firm ground with the resistance of its rut).
 The four wheels share one slip s: the smallest at which their summed net drawbar pull
-(Wong–Reece minus the belly's sliding friction, :mod:`~lsrc_env.terramechanics.wheel`)
+(Bekker's method minus the belly's sliding friction, :mod:`~lsrc_env.terramechanics.wheel`)
 reaches the grade resistance ``M g sin(grade)``. Immobilised: a wheel and its belly share
 sunk to the axle without carrying the load ("bearing"), no slip below 95 % balances
 ("drawbar"), or a wheel needs more than the motor torque ("torque"). Realised speed
