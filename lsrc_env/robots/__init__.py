@@ -12,7 +12,7 @@ A new robot is one new module that builds a :class:`Robot` and registers it
 (``docs/extending.md``).
 """
 
-from lsrc_env.robots import rhex_lab, rhex, wheeled  # noqa: F401 (registers the built-ins; rhex reads rhex_lab's facts)
+from lsrc_env.robots import rhex, rhex_lab, wheeled  # noqa: F401 (registers the built-ins; rhex_lab first, whose facts rhex reads)
 from lsrc_env.robots.base import (
     ROBOTS,
     Robot,
