@@ -200,7 +200,9 @@ class MapConfig(StrictModel):
     this many footsteps the strength GP's length scale, signal and noise variance are fitted
     to the footsteps so far by maximum marginal likelihood and the maps rebuilt with them
     (0: the configured values throughout). The std channel of the observations stays
-    normalised by the configured ``signal_var``.
+    normalised by the configured ``signal_var``. ``method``: ``exact`` (the exact incremental
+    GP) or ``local`` (each tile of the map exact on the footsteps within 14 length scales of
+    it: a footstep's cost and storage do not grow with the field; ``docs/local_mapper.md``).
     """
 
     resolution_m: Pos = 0.25
@@ -212,6 +214,7 @@ class MapConfig(StrictModel):
     fitness: bool = True
     noise_from_r2: bool = False
     fit_every: Annotated[int, Field(ge=0)] = 0
+    method: Literal["exact", "local"] = "exact"
 
 
 #: Footstep localisation presets: (σ [m], correlation time τ [s]) of the error between where

@@ -210,7 +210,7 @@ class ScoutRoverCore:
         prior_mean = field.prior_mean_ncm3 if m.prior_mean == "scenario" else m.prior_mean
         mapper = StrengthMapper(grid, length_scale_m=m.length_scale_m, signal_var=m.signal_var,
                                 noise_var=m.noise_var, prior_mean=prior_mean,
-                                noise_from_r2=m.noise_from_r2)
+                                noise_from_r2=m.noise_from_r2, method=m.method)
         scouts = [ScoutState(pos_m=p, budget_m=s.budget_m,
                              step_length_m=self.gaits[i].step_length_m)
                   for i, (p, s) in enumerate(zip(start.scout_starts, cfg.scouts))]

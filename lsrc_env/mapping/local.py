@@ -6,7 +6,8 @@ every cell. :class:`LocalGP` has its interface (``add``, ``add_batch``, per-meas
 noise, a fixed or ``"running"`` prior, ``mean``/``var``/``std``/``grid_weights``,
 ``predict``, ``copy``, ``reset``), and is exact on *local* data:
 
-- the grid is cut into square tiles of side T (``tile_m``, whole cells);
+- the grid is cut into square tiles of side T (``tile_m``, whole cells, counted from the
+  grid's first cell; the last tile of a row or column takes the remainder, 0.5 T to 1.5 T);
 - each tile's cells carry the exact posterior of the GP conditioned on the measurements
   within R (``radius_m``) of the tile (of the box spanned by its cell centres), under the
   same kernel and the same prior mean. Every cell is therefore exact on a superset of the
@@ -50,8 +51,10 @@ variance, 3 G floats for a running prior, 2 G for a fixed one) and, per tile tha
 its packed factor (n_t²/2 floats) and kernel factor table (n_t·(tx + ty) floats): only the
 tiles near the walked ground exist. A measurement is stored once per tile it joins, so on a
 small field, where every tile holds every measurement, the local GP costs more than the
-exact one; the default T = R/2 minimises the work per footstep at saturated density
-(docs/local_mapper.md).
+exact one (a field under 1.5 T across is a single tile, the exact GP's work). The default
+T = 2R: at a uniform density the factor work and storage per footstep go as k · n_t² ∝
+(T + 2R)⁴ / T², least at T = 2R (measured on 1 m lanes, 3,800 footsteps, R = 7 m: 2.7 ms and
+112 MB of tiles at T = 14 m, 2.7 ms and 175 MB at 7 m, 3.2 ms and 292 MB at 3.5 m).
 """
 
 from __future__ import annotations
@@ -85,13 +88,13 @@ RADIUS_LENGTH_SCALES = 14.0
 docstring: 7 m for l = 0.5 m keeps the full-episode mean within 1e-3 N/cm³ of the exact
 GP, with a factor 3 to spare, on 0.5 m lanes)."""
 
-TILE_RADII = 0.5
-"""Default tile side T as a fraction of R (module docstring: about the least work per
-footstep where the data are dense)."""
+TILE_RADII = 2.0
+"""Default tile side T as a multiple of R (module docstring: the least factor work and
+storage per footstep at a uniform density)."""
 
 _INITIAL_TILE_CAPACITY = 32
 _FLOAT_BYTES = 8
-_KNOB = ("use a coarser map grid (a larger map.resolution_m), a smaller map.local_radius_m "
+_KNOB = ("use a coarser map grid (a larger map.resolution_m), a smaller radius_m "
          "or fewer measurements")
 
 Box = tuple[int, int, int, int]
@@ -193,7 +196,7 @@ class LocalGP:
         radius_m: R [m], > 0: each tile is exact on the measurements within R of it. None:
             :func:`default_radius_m` (14 l), the radius of the stated bound.
         tile_m: T [m], > 0, the tile side (rounded to whole cells, at least one). None:
-            :func:`default_tile_m` (R/2).
+            :func:`default_tile_m` (2R).
 
     Raises:
         ValueError: a grid that is not a tensor grid of uniform axes, or a bad value.
@@ -252,24 +255,26 @@ class LocalGP:
         if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or (
                 capacity < 1):
             raise ValueError(f"capacity must be a positive int, got {capacity!r}")
-        self._radius_given = radius_m is not None
-        self._tile_given = tile_m is not None
         self.radius_m = (default_radius_m(self.length_scale_m) if radius_m is None
                          else _positive_float(radius_m, "radius_m"))
         self.tile_m = (default_tile_m(self.radius_m) if tile_m is None
                        else _positive_float(tile_m, "tile_m"))
         nx, ny = self._x_axis.size, self._y_axis.size
-        self._tile_cols = min(nx, max(1, round(self.tile_m / self._dx)))
-        self._tile_rows = min(ny, max(1, round(self.tile_m / self._dy)))
-        self._ntx = -(-nx // self._tile_cols)
-        self._nty = -(-ny // self._tile_rows)
+        # Tiles of T (whole cells) from the grid's first cell; the remainder at the far edge
+        # joins the last tile when it is under half a tile, so every tile is 0.5 T to 1.5 T
+        # across (a field under 1.5 T across is one tile) and a tile's cells do not depend
+        # on how far the field extends beyond it.
+        self._tile_cols = max(1, round(self.tile_m / self._dx))
+        self._tile_rows = max(1, round(self.tile_m / self._dy))
+        self._ntx = max(1, round(nx / self._tile_cols))
+        self._nty = max(1, round(ny / self._tile_rows))
         # Each tile column's and row's box of cell centres [m].
         cols = np.arange(self._ntx) * self._tile_cols
         rows = np.arange(self._nty) * self._tile_rows
         self._col_lo = self._x_axis[cols].tolist()
-        self._col_hi = self._x_axis[np.minimum(cols + self._tile_cols, nx) - 1].tolist()
+        self._col_hi = self._x_axis[np.append(cols[1:], nx) - 1].tolist()
         self._row_lo = self._y_axis[rows].tolist()
-        self._row_hi = self._y_axis[np.minimum(rows + self._tile_rows, ny) - 1].tolist()
+        self._row_hi = self._y_axis[np.append(rows[1:], ny) - 1].tolist()
         rows_maps = 2 if self.prior_mean == "running" else 1
         check_memory(_FLOAT_BYTES * (rows_maps + 2.0) * nx * ny,
                      f"the maps of a local GP on {ny} x {nx} cells", _KNOB)
@@ -290,6 +295,7 @@ class LocalGP:
         self._w[...] = 0.0
         self._var[...] = self.signal_var
         self._changed: Box | None = None  # every cell
+        self._cells_touched = 0
 
     def copy(self) -> LocalGP:
         """Independent snapshot (tiles and maps copied, only the used rows)."""
@@ -365,8 +371,8 @@ class LocalGP:
         if tile is None:
             a, b = divmod(key, self._ntx)
             r0, c0 = a * self._tile_rows, b * self._tile_cols
-            r1, c1 = min(r0 + self._tile_rows, self._y_axis.size), \
-                min(c0 + self._tile_cols, self._x_axis.size)
+            r1 = self._y_axis.size if a == self._nty - 1 else r0 + self._tile_rows
+            c1 = self._x_axis.size if b == self._ntx - 1 else c0 + self._tile_cols
             nbytes = _Tile.bytes_for(_INITIAL_TILE_CAPACITY, (r1 - r0) + (c1 - c0))
             self._check_tiles(nbytes)
             tile = self._tiles[key] = _Tile(r0, r1, c0, c1, _INITIAL_TILE_CAPACITY)
@@ -397,6 +403,7 @@ class LocalGP:
         np.exp(out, out=out)
 
     def _mark(self, tile: _Tile) -> None:
+        self._cells_touched += (tile.r1 - tile.r0) * (tile.c1 - tile.c0)
         self._changed = union_box(self._changed, (tile.r0, tile.r1, tile.c0, tile.c1))
 
     def _mean_coefficients(self, a_y, a_1) -> np.ndarray:
@@ -616,6 +623,18 @@ class LocalGP:
         """Tiles that hold data."""
         return len(self._tiles)
 
+    @property
+    def cells_touched(self) -> int:
+        """Map cells rewritten by the updates since the model was built or reset, counted
+        once per tile update (the work of the grid maps; a footstep adds the cells of the
+        tiles within R of it, however large the field)."""
+        return self._cells_touched
+
+    def tile_bytes(self) -> int:
+        """Memory of the tiles that hold data [bytes]: their factors, weights, positions and
+        kernel tables (what the footsteps add; the grid maps are :meth:`map_bytes`)."""
+        return int(sum(t.nbytes() for t in self._tiles.values()))
+
     def map_bytes(self) -> int:
         """Memory of the grid maps (mean weights and variance) [bytes]."""
         return self._w.nbytes + self._var.nbytes
@@ -645,7 +664,8 @@ class LocalGP:
                      self._x_axis.size - 1).astype(np.intp)
         iy = np.clip(np.rint((pts[:, 1] - self._y_axis[0]) / self._dy), 0,
                      self._y_axis.size - 1).astype(np.intp)
-        keys = (iy // self._tile_rows) * self._ntx + ix // self._tile_cols
+        keys = (np.minimum(iy // self._tile_rows, self._nty - 1) * self._ntx
+                + np.minimum(ix // self._tile_cols, self._ntx - 1))
         for key in np.unique(keys).tolist():
             tile = self._tiles.get(key)
             if tile is None or tile.n == 0:

@@ -4,7 +4,9 @@
 :class:`MapGrid`: one over the footstep estimates of α (N/cm³, the paper's regolith strength
 map and its uncertainty map) and one over the R² of each footstep's linear force–depth fit (the
 paper's *model fitness map*, Fig. "terrainmap" E). Both are refreshed exactly with every
-measurement.
+measurement. With ``method="local"`` both are :class:`~lsrc_env.mapping.local.LocalGP` models
+instead, each tile of the grid exact on the footsteps near it (for big fields;
+``docs/local_mapper.md``).
 
 Fitness GP defaults (values in [0, 1], dimensionless):
 
@@ -66,6 +68,7 @@ from lsrc_env.mapping.hyperparameters import (
     Hyperparameters,
     fit_hyperparameters,
 )
+from lsrc_env.mapping.local import LocalGP, add_point_local
 
 __all__ = [
     "MapGrid",
@@ -83,6 +86,9 @@ FITNESS_SIGNAL_VAR = 0.05
 FITNESS_NOISE_VAR = 0.0025
 R2_NOISE_FLOOR = 0.1
 """Default floor of R² in :func:`r2_noise_scale`: at most 10× the noise variance."""
+
+METHODS = ("exact", "local")
+"""The mapping methods of :class:`StrengthMapper` (``map.method`` in a config)."""
 
 HYPERPARAMETER_KEYS = (
     "length_scale_m", "signal_var", "noise_var", "prior_mean", "prior_mean_running",
@@ -341,6 +347,10 @@ class StrengthMapper:
             ``noise_var · r2_noise_scale(r2, r2_noise_floor)`` (module doc). False: every
             footstep gets ``noise_var`` (the paper's model).
         r2_noise_floor: lowest R² that counts in the weighting, in (0, 1].
+        method: ``"exact"`` (:class:`~lsrc_env.mapping.gp.IncrementalGP`, the default) or
+            ``"local"`` (:class:`~lsrc_env.mapping.local.LocalGP`: each tile of the grid exact
+            on the footsteps within a radius of it, so a footstep's cost and storage do not
+            grow with the field; ``docs/local_mapper.md``). Both GPs use it.
     """
 
     def __init__(
@@ -357,7 +367,11 @@ class StrengthMapper:
         capacity: int = 64,
         noise_from_r2: bool = False,
         r2_noise_floor: float = R2_NOISE_FLOOR,
+        method: Literal["exact", "local"] = "exact",
     ) -> None:
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(map(repr, METHODS))}, "
+                             f"got {shown(method)}")
         if not isinstance(grid, MapGrid):
             raise TypeError(f"grid must be a MapGrid, got {type(grid).__name__}")
         if not isinstance(noise_from_r2, bool):
@@ -371,19 +385,37 @@ class StrengthMapper:
             raise ValueError(f"prior_mean must be 'running' or a finite strength > 0 N/cm³, "
                              f"got {shown(prior_mean)}")
         self.grid = grid
+        self.method = method
         self.noise_from_r2 = noise_from_r2
         self.r2_noise_floor = float(r2_noise_floor)
         self._fitness_follows_alpha = fitness_length_scale_m is None
         #: The last :meth:`fit_hyperparameters` result (None: the constructor's values).
         self.hyperparameter_fit: HyperparameterFit | None = None
-        self.alpha_gp = IncrementalGP(grid.xy, length_scale_m, signal_var, noise_var,
-                                      prior_mean, capacity)
-        self.fitness_gp = IncrementalGP(
-            grid.xy,
+        self.alpha_gp = self._new_gp(length_scale_m, signal_var, noise_var, prior_mean,
+                                     capacity)
+        self.fitness_gp = self._new_gp(
             length_scale_m if fitness_length_scale_m is None else fitness_length_scale_m,
             fitness_signal_var, fitness_noise_var, fitness_prior_mean, capacity)
         self._r2 = np.empty(capacity)  # NaN where a measurement had no R²
         self._n = 0
+
+    def _new_gp(self, length_scale_m: float, signal_var: float, noise_var: float,
+                prior_mean: float | Literal["running"], capacity: int
+                ) -> IncrementalGP | LocalGP:
+        """A GP of this mapper's :attr:`method` on its grid."""
+        if self.method == "local":
+            return LocalGP(self.grid, length_scale_m, signal_var, noise_var, prior_mean,
+                           capacity)
+        return IncrementalGP(self.grid.xy, length_scale_m, signal_var, noise_var, prior_mean,
+                             capacity)
+
+    def _shares_updates(self) -> bool:
+        """Whether one footstep may update both GPs at once (the same kernel length scale
+        and, for local GPs, the same tiles)."""
+        a, f = self.alpha_gp, self.fitness_gp
+        if a.length_scale_m != f.length_scale_m:
+            return False
+        return self.method == "exact" or (a.radius_m == f.radius_m and a.tile_m == f.tile_m)
 
     def reset(self) -> None:
         """Forget all measurements (the current hyperparameters, fitted or not, stay)."""
@@ -427,7 +459,7 @@ class StrengthMapper:
         noise = (self.alpha_gp.noise_var * r2_noise_scale(fit, self.r2_noise_floor)
                  if self.noise_from_r2 else None)
         if (math.isnan(fit) or self.fitness_gp.n != self.alpha_gp.n
-                or self.fitness_gp.length_scale_m != self.alpha_gp.length_scale_m):
+                or not self._shares_updates()):
             self.alpha_gp.add(pos, alpha_ncm3, noise)  # validates the position and the value
             if not math.isnan(fit):
                 self.fitness_gp.add(pos, max(fit, 0.0))
@@ -439,8 +471,9 @@ class StrengthMapper:
                 raise ValueError("xy contains NaN or infinite positions")
             if not math.isfinite(alpha):
                 raise ValueError("values contains NaN or infinite measurements")
-            add_point((self.alpha_gp, self.fitness_gp), x, y, (alpha, max(fit, 0.0)),
-                      None if noise is None else (noise, None))
+            add = add_point_local if self.method == "local" else add_point
+            add((self.alpha_gp, self.fitness_gp), x, y, (alpha, max(fit, 0.0)),
+                None if noise is None else (noise, None))
         self._store_r2(np.array([fit]))
 
     def add_measurements(self, xy: np.ndarray, alpha_ncm3: np.ndarray,
@@ -513,15 +546,14 @@ class StrengthMapper:
             old.noise_var if noise_var is None else noise_var)
         capacity = max(2 * old.n, 64)  # room to keep mapping without re-allocating at once
         self.hyperparameter_fit = None  # set again by fit_hyperparameters
-        self.alpha_gp = IncrementalGP(self.grid.xy, *new.as_tuple(), prior_mean=old.prior_mean,
-                                      capacity=capacity)
+        self.alpha_gp = self._new_gp(*new.as_tuple(), old.prior_mean, capacity)
         self.alpha_gp.add_batch(old.positions, old.values,
                                 new.noise_var * self.noise_scales() if self.noise_from_r2
                                 else None)
         fit = self.fitness_gp
         if self._fitness_follows_alpha and fit.length_scale_m != new.length_scale_m:
-            self.fitness_gp = IncrementalGP(self.grid.xy, new.length_scale_m, fit.signal_var,
-                                            fit.noise_var, fit.prior_mean, capacity)
+            self.fitness_gp = self._new_gp(new.length_scale_m, fit.signal_var, fit.noise_var,
+                                           fit.prior_mean, capacity)
             self.fitness_gp.add_batch(fit.positions, fit.values)
 
     def fit_hyperparameters(self, **kwargs) -> HyperparameterFit:
