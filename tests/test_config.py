@@ -141,6 +141,7 @@ def test_unknown_key_in_a_list_item_names_the_index():
     ({"scenario": {"resolutoin_m": 0.1}}, "scenario.resolutoin_m",
      "allowed keys here: name, resolution_m"),
     ({"map": {"prior_mean": "mean"}}, "map.prior_mean", "'scenario' or 'running'"),
+    ({"map": {"method": "fast"}}, "map.method", "'exact' or 'local'"),
     ({"scouts": [{"start_xy": [1.0]}]}, "scouts.0.start_xy", "at least 2 items"),
     ({"scouts": [], "rovers": []}, "(top level)", "at least one scout or one rover"),
 ])
