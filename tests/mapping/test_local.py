@@ -341,3 +341,49 @@ def test_strength_mapper_refuses_an_unknown_method():
     with pytest.raises(ValueError, match="method must be one of 'exact', 'local', got 'fast'"):
         StrengthMapper(GRID, method="fast")
     assert StrengthMapper(GRID).method == "exact"
+
+
+# ---------------------------------------------------------------- the environment
+def _scouted_maps(config: str, method: str, overrides: dict, waypoints: list) -> tuple:
+    """Step the config's scout along ``waypoints`` (cyclically) until its budget is spent;
+    the mapper and the belief's mean layer at the end."""
+    from lsrc_env.env.core import ScoutRoverCore
+
+    core = ScoutRoverCore(config, overrides={**overrides, "rovers": [],
+                                             "map": {"method": method}})
+    core.reset(seed=3)
+    k, steps = 0, 0
+    while core.alive("scout_0"):
+        d = np.asarray(waypoints[k]) - core.scout_state("scout_0").pos_m
+        if np.hypot(*d) < 0.3:
+            k = (k + 1) % len(waypoints)
+            continue
+        core.step({"scout_0": (d / np.abs(d).max()).astype(np.float32)})
+        steps += 1
+        assert steps < 5000, "the scout's budget was never spent"
+    assert np.isfinite(core.state()).all()
+    return core.episode.mapper, core.belief.mean_ncm3.copy()
+
+
+@pytest.mark.parametrize("config, overrides, waypoints, tiles", [
+    # A shipped config as it is: its 10 m x 15 m field is one tile (under 1.5 T across).
+    ("white_sands", {}, [(x, y) for y in np.arange(0.5, 15.0, 0.5)
+                         for x in ((0.5, 9.5) if round(2 * y) % 2 else (9.5, 0.5))], 1),
+    # The procedural config on a 40 m x 10 m field: three tiles, most cells exact on a strict
+    # subset of the footsteps, 0.5 m lanes.
+    ("procedural", {"scenario": {"procedural": {"width_m": 40.0}}},
+     [(x, y) for y in np.arange(1.0, 9.0, 0.5)
+      for x in ((1.0, 39.0) if round(2 * y) % 2 else (39.0, 1.0))], 3),
+])
+def test_the_env_maps_with_the_local_method_within_the_bound(config, overrides, waypoints,
+                                                            tiles):
+    exact, _ = _scouted_maps(config, "exact", overrides, waypoints)
+    local, layer = _scouted_maps(config, "local", overrides, waypoints)
+    assert isinstance(local.alpha_gp, LocalGP) and local.alpha_gp.tile_count == tiles
+    assert isinstance(exact.alpha_gp, IncrementalGP)
+    assert local.n_measurements == exact.n_measurements > 500
+    np.testing.assert_array_equal(local.measurements, exact.measurements)
+    assert np.abs(local.mean_map() - exact.mean_map()).max() <= BOUND_NCM3
+    assert (local.std_map() - exact.std_map()).min() >= -STD_ROUNDOFF
+    # The observation layers follow the local map.
+    np.testing.assert_array_equal(layer, local.mean_map())
