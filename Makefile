@@ -73,6 +73,7 @@ lint: $(STAMP)
 # One at a time: they time things, and the machine has 2 cores.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/gp_update.py
+	$(BIN)/python benchmarks/field_scale.py
 	$(BIN)/python benchmarks/risk_map.py
 	$(BIN)/python benchmarks/sensing_calibration.py
 	$(BIN)/python benchmarks/risk_calibration.py

@@ -35,13 +35,17 @@ exponentially, exp(−d/λ), not as exp(−d²/2l²). λ is the inverse imaginar
 nearest complex pole of the smoother's transfer function S(ω)/(S(ω) + n/ρ), S the kernel's
 spectral density: λ ≈ √2 · l · √(ln Q)/π with Q = 2π C l² ρ / n, for ρ measurements per m²
 of noise variance n. λ is proportional to l and grows only with the root of the log of the
-density and of C/n. So R = λ · ln(A / tol) for a tolerance tol on |Δmean|, with A the size of
-the data's residuals about the prior. Measured on the densest walk the package ships (0.5 m
-lanes, a footstep every 0.25 m: ρ = 8 /m², the paper's C = 5, n = 0.2, residuals of ±2
-N/cm³; ``docs/local_mapper.md``): λ = 0.84 m = 1.7 l (the continuum estimate 0.56 m; lanes
-are denser along than across) and A ≈ 1.5 N/cm³, so tol = 1e-3 N/cm³ with a factor 3 to
-spare needs R = 0.84 · ln(1.5 · 3000) = 7.1 m ≈ 14 l. With 1 m lanes (ρ = 4) the same R
-errs by 3e-6. ``radius_m`` scales with ``length_scale_m`` unless set in metres.
+density and of C/n, so R = λ · ln(A / tol) for a tolerance tol on |Δmean|, with A the size
+of the data's residuals about the prior. Measured (``docs/local_mapper.md``) on the densest
+walk the package ships (0.5 m lanes, a footstep every 0.25 m: ρ = 8 /m², C = 5, n = 0.2 or
+per-footstep n from 0.02 to 1, ±2 N/cm³ patches 2.5 N/cm³ off a fixed prior or about a
+running one, 40 m field, worst cell at six stages of the walk): max |Δmean| 6e-3, 6e-4,
+7e-5, 2e-5 and 8e-7 N/cm³ at R = 3, 4, 5, 6 and 7 m, about a factor 10 per metre
+(λ ≈ 0.43 m ≈ 0.9 l; the continuum estimate above gives 0.56 m). The default R = 14 l
+(7 m) keeps the stated 1e-3 with a factor of about 1000 to spare; R = 8 l would meet it with
+a factor 1.6. This is a measured bound for that regime, not a theorem: much denser data, a
+smaller noise or larger residuals need a larger R (λ grows slowly with each, as above).
+``radius_m`` scales with ``length_scale_m`` unless set in metres.
 
 Cost of one measurement: for each of the k ≈ (T + 2R)² / T² tiles within R of it, two
 triangular solves on the tile's factor, O(n_t²), and one GEMM over the tile's cells; n_t,
@@ -85,8 +89,8 @@ __all__ = ["RADIUS_LENGTH_SCALES", "TILE_RADII", "LocalGP", "add_point_local",
 
 RADIUS_LENGTH_SCALES = 14.0
 """Default radius R of the data a tile is exact on, in kernel length scales (module
-docstring: 7 m for l = 0.5 m keeps the full-episode mean within 1e-3 N/cm³ of the exact
-GP, with a factor 3 to spare, on 0.5 m lanes)."""
+docstring: 7 m for l = 0.5 m keeps the mean within 1e-3 N/cm³ of the exact GP over a
+walk of 0.5 m lanes, measured 8e-7)."""
 
 TILE_RADII = 2.0
 """Default tile side T as a multiple of R (module docstring: the least factor work and
