@@ -73,6 +73,7 @@ nav:
       - Terrain: physics/terrain.md
       - Sensing: physics/sensing.md
       - Mapping: physics/mapping.md
+      - Local mapper for big fields: local_mapper.md
       - Risk: physics/risk.md
       - Terramechanics: physics/terramechanics.md
       - Science: physics/science.md

@@ -9,7 +9,7 @@ settings); each of those is timed, and the table reports the median [µs].
 
 Fields: 10 m and 100 m squares on the environment's 0.25 m grid for both methods; the 1 km
 square only for the local method and on a 1 m grid (16 million cells at 0.25 m would hold
-384 MB of maps per GP; the exact GP would need its (n, G) update over a million cells per
+256-384 MB of maps per GP; the exact GP would need its (n, G) update over a million cells per
 footstep), with the 100 m field on the same 1 m grid beside it for comparison.
 
 Memory columns: ``tiles`` is what the footsteps add to the local GPs (their tiles'
