@@ -3,6 +3,9 @@
 - :class:`IncrementalGP` — exact incremental GP regression on a fixed grid (paper kernel
   C·RBF(l) + White(n), l = 0.5 m, n = 0.2, C = 5), latent std, explicit prior mean, optional
   noise variance per measurement.
+- :class:`LocalGP` — local kriging for big fields: each tile of the grid exact on the
+  measurements within a radius of it (14 length scales), so a measurement's cost and storage
+  do not grow with the field; the mean within 1e-3 of the exact GP (``docs/local_mapper.md``).
 - :class:`MapGrid`, :class:`StrengthMapper` — the α strength/uncertainty maps and the R² model
   fitness map, with atomic npz output (:func:`load_map_npz` reads it back); optional
   R²-weighted footstep noise (:func:`r2_noise_scale`) and hyperparameter fitting.
@@ -23,6 +26,7 @@ from lsrc_env.mapping.hyperparameters import (
     fit_hyperparameters,
     log_marginal_likelihood,
 )
+from lsrc_env.mapping.local import LocalGP
 from lsrc_env.mapping.maps import (
     MapData,
     MapFileError,
@@ -33,6 +37,6 @@ from lsrc_env.mapping.maps import (
 )
 
 __all__ = ["PAPER_HYPERPARAMETERS", "CrossValidation", "HyperparameterFit", "Hyperparameters",
-           "IncrementalGP", "MapData", "MapFileError", "MapGrid", "StrengthMapper",
+           "IncrementalGP", "LocalGP", "MapData", "MapFileError", "MapGrid", "StrengthMapper",
            "cross_validate_hyperparameters", "fit_hyperparameters", "load_map_npz",
            "log_marginal_likelihood", "r2_noise_scale"]

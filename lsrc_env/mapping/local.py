@@ -72,7 +72,7 @@ from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dtpsv
 
 from lsrc_env.errors import check_memory
-from lsrc_env.geometry import axis_spacing, coordinate_axis
+from lsrc_env.geometry import UniformGrid, axis_spacing, coordinate_axis
 from lsrc_env.mapping._kernels import gp_mean
 from lsrc_env.mapping.gp import (
     BLOCK_BYTES,
@@ -209,7 +209,7 @@ class LocalGP:
 
     def __init__(
         self,
-        grid,
+        grid: UniformGrid | np.ndarray,
         length_scale_m: float = 0.5,
         signal_var: float = 5.0,
         noise_var: float = 0.2,
