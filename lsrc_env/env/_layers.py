@@ -128,3 +128,51 @@ def write_log_channel(log_alpha: np.ndarray, log_lo: float, log_hi: float, padde
     for iy in range(ny):
         for ix in range(nx):
             padded[0, pad + iy, pad + ix] = _unit_range(log_alpha[iy * nx + ix], log_lo, scale)
+
+
+@_njit
+def refresh_block(w_alpha: np.ndarray, var_alpha: np.ndarray, prior_alpha: float,
+                  w_fitness: np.ndarray, prior_fitness: float, inv_sqrt_signal_var: float,
+                  log_lo: float, log_hi: float, mean_out: np.ndarray, std_out: np.ndarray,
+                  var_out: np.ndarray, clamped_out: np.ndarray, padded: np.ndarray,
+                  pad: int, iy0: int, iy1: int, ix0: int, ix1: int) -> bool:
+    """:func:`refresh_layers` on the cells of rows ``iy0:iy1`` and columns ``ix0:ix1`` only
+    (the same floating-point operations per cell); returns whether every std there is > 0.
+
+    For a local mapper, whose footstep changes the weights of a few tiles: the other cells
+    keep their values. ``clamped_out`` is written at the block's flat indices.
+    """
+    nx = mean_out.shape[1]
+    a_lo, a_hi = 10.0**log_lo, 10.0**log_hi
+    positive = True
+    for iy in range(iy0, iy1):
+        for ix in range(ix0, ix1):
+            j = iy * nx + ix
+            mean = _gp_mean(w_alpha, prior_alpha, j)
+            v = var_alpha[j]
+            v = v if v > 0.0 else 0.0
+            positive = positive and v > 0.0
+            std = math.sqrt(v)
+            mean_out[iy, ix] = mean
+            std_out[iy, ix] = std
+            var_out[j] = v
+            t = mean if mean > a_lo else a_lo
+            clamped_out[j] = t if t < a_hi else a_hi
+            s = std * inv_sqrt_signal_var
+            padded[1, pad + iy, pad + ix] = s if s < 1.0 else 1.0
+            f = _gp_mean(w_fitness, prior_fitness, j)
+            f = f if f > 0.0 else 0.0
+            padded[2, pad + iy, pad + ix] = f if f < 1.0 else 1.0
+    return positive
+
+
+@_njit
+def write_log_block(log_alpha: np.ndarray, log_lo: float, log_hi: float, padded: np.ndarray,
+                    pad: int, iy0: int, iy1: int, ix0: int, ix1: int) -> None:
+    """:func:`write_log_channel` on rows ``iy0:iy1`` and columns ``ix0:ix1`` of the
+    interior (``log_alpha``: (G,), read at the block's flat indices)."""
+    nx = padded.shape[2] - 2 * pad
+    scale = 2.0 / (log_hi - log_lo)
+    for iy in range(iy0, iy1):
+        for ix in range(ix0, ix1):
+            padded[0, pad + iy, pad + ix] = _unit_range(log_alpha[iy * nx + ix], log_lo, scale)

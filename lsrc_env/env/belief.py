@@ -7,7 +7,10 @@ float64 mean and std behind P(stuck), the strength variance the scout reward rea
 windows, each rover's full risk maps and the science map. Nothing here reads the true field.
 
 Cost model (``docs/performance.md``): after each footstep :meth:`TeamBelief.refresh`
-rewrites the mean, std and fitness layers in one compiled pass (``env/_layers.py``); P(stuck)
+rewrites the mean, std and fitness layers in one compiled pass (``env/_layers.py``); with a
+local mapper (``map.method: local``) only the cells of the tiles it changed, and, when a
+running prior mean moves, the tiles that hold data (the cells of no tile read the prior:
+one fill of the mean layers, ``docs/big_fields.md``); P(stuck)
 is evaluated only where it is read (the agents' windows, cached until the maps change), and
 a rover's full risk maps and the state's risk channel only on their first read.
 """
@@ -23,10 +26,13 @@ import numpy as np
 from lsrc_env.env._layers import (
     LOG_ALPHA_RANGE,
     normalised_log_alpha,
+    refresh_block,
     refresh_layers,
+    write_log_block,
     write_log_channel,
 )
 from lsrc_env.env.types import EpisodeState
+from lsrc_env.mapping.local import Box, union_box
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
 from lsrc_env.risk.maps import RiskMaps, RoverModel, risk_maps, stuck_probability
 from lsrc_env.science import ScienceWeights, science_reward
@@ -137,6 +143,12 @@ class TeamBelief:
         self._border_prior: float | None = None  # the prior the border of channel 0 holds
         self._std_positive = False
         self.version = 0  # refreshes so far (layers derived from the maps key on it)
+        # A local mapper reports the box of cells each update changed: refresh only those.
+        self.incremental = (getattr(mapper, "method", "exact") == "local"
+                            and mapper.fitness_gp.prior_mean != "running")
+        self._var_before: np.ndarray | None = None  # incremental: var before the last refresh
+        self._synced: list[Box] | None = []  # blocks where _var_before lags var (None: all)
+        self.var_changed: Box | None = None  # the box the last refresh changed var in
 
     @property
     def mean_ncm3(self) -> np.ndarray:
@@ -184,8 +196,16 @@ class TeamBelief:
         self.refresh()
 
     def refresh(self) -> None:
-        """Recompute the map layers after new measurements (one compiled pass)."""
+        """Recompute the map layers after new measurements (one compiled pass; with a local
+        mapper, over the cells its updates changed, :meth:`_refresh_changed`)."""
         gp, fit = self.mapper.alpha_gp, self.mapper.fitness_gp
+        if self.incremental:
+            box = union_box(gp.take_changes(), fit.take_changes())
+            if box is not None and self.version > 0:
+                self._refresh_changed(box)
+                return
+            self._keep_var_before(None)
+        self.var_changed = None
         prior = self.prior_value()
         if prior != self._border_prior:
             # The border reads the prior, which moves with a running prior mean (this fills
@@ -199,10 +219,70 @@ class TeamBelief:
             self.var, log_mean, self.padded, pad)
         np.log10(log_mean, out=log_mean)
         write_log_channel(log_mean, *LOG_ALPHA_RANGE, self.padded, pad)
+        self._stale()
+
+    def _stale(self) -> None:
         self.version += 1
         self._risk = None
         self._risk_windows.clear()
         self._state_risk_stale = True
+
+    def _keep_var_before(self, blocks: list[Box] | None) -> None:
+        """Make :attr:`var_before` the variance now, before ``blocks`` (None: every cell)
+        are rewritten: copy back the blocks the last refresh changed, then these."""
+        vb, var = self._var_before, self.var
+        if vb is None or self._synced is None or blocks is None:
+            if vb is None:
+                self._var_before = vb = np.empty_like(var)
+            np.copyto(vb, var)
+        else:
+            grid_vb, grid_var = vb.reshape(self.grid.shape), var.reshape(self.grid.shape)
+            for iy0, iy1, ix0, ix1 in self._synced + blocks:
+                grid_vb[iy0:iy1, ix0:ix1] = grid_var[iy0:iy1, ix0:ix1]
+        self._synced = blocks
+
+    @property
+    def var_before(self) -> np.ndarray:
+        """(G,) the strength variance before the last refresh (incremental refreshes keep it
+        up to date; a buffer rewritten by the next refresh, not a copy)."""
+        if self._var_before is None:
+            return self.var.copy()
+        return self._var_before
+
+    def _refresh_changed(self, box: Box) -> None:
+        """Refresh the layers of a local mapper after an update that changed the weights and
+        variance in ``box`` only. A running prior mean that moved moves every mean: the cells
+        of no tile (weights 0) read exactly the prior, written by one fill, and every tile
+        holding data is recomputed. The floats per cell are those of a full refresh."""
+        if box[0] >= box[1] or box[2] >= box[3]:
+            return
+        gp, fit = self.mapper.alpha_gp, self.mapper.fitness_gp
+        prior = self.prior_value()
+        blocks = [box]
+        if prior != self._border_prior:
+            self.padded[0] = normalised_log_alpha(prior)
+            self._border_prior = prior
+            # Weights 0 give (m + 0) - m·0 = m: the cells outside every tile.
+            self.mean_ncm3[...] = gp.prior_mean_value
+            blocks = [(t.r0, t.r1, t.c0, t.c1) for t in gp._tiles.values()]
+        self._keep_var_before(blocks)
+        self.var_changed = box
+        pad, log_mean = self.window // 2, self._log_mean
+        w_alpha, var_alpha = gp.grid_weights
+        w_fit, prior_alpha, prior_fit = fit.grid_weights[0], gp.prior_mean_value, \
+            fit.prior_mean_value
+        grid_log = log_mean.reshape(self.grid.shape)
+        positive = self._std_positive
+        for iy0, iy1, ix0, ix1 in blocks:
+            positive &= refresh_block(
+                w_alpha, var_alpha, prior_alpha, w_fit, prior_fit, self.inv_sqrt_signal_var,
+                *LOG_ALPHA_RANGE, self.mean_ncm3, self.std_ncm3, self.var, log_mean,
+                self.padded, pad, iy0, iy1, ix0, ix1)
+            part = grid_log[iy0:iy1, ix0:ix1]
+            np.log10(part, out=part)
+            write_log_block(log_mean, *LOG_ALPHA_RANGE, self.padded, pad, iy0, iy1, ix0, ix1)
+        self._std_positive = positive
+        self._stale()
 
     def risk_window(self, u: int, iy: int, ix: int) -> np.ndarray:
         """(k, k) float64 P(stuck) at the ``u``-th distinct critical strength in the window

@@ -441,8 +441,12 @@ class ScoutRoverCore:
         contacts = self.scout_dynamics.measure(st, steps, *ground)
         var_before = None
         if steps.xy:
-            var_before = self.belief.var.copy()
-            self._map(steps, [st.t_s + dt] * len(steps.xy))
+            if self.belief.incremental:  # kept by the refresh, where the map changed
+                self._map(steps, [st.t_s + dt] * len(steps.xy))
+                var_before = self.belief.var_before
+            else:
+                var_before = self.belief.var.copy()
+                self._map(steps, [st.t_s + dt] * len(steps.xy))
         st.t_s += dt
         st.cycle += 1
         n_rovers = len(self.rover_names)
@@ -467,6 +471,7 @@ class ScoutRoverCore:
                                     for s in scouts], dtype=float).reshape(-1, 2),
             scout_off_field=np.array([plan.off_field.get(s, False) for s in scouts], bool),
             map_var_before=var_before, map_var_after=self.belief.var,
+            map_var_box=self.belief.var_changed if var_before is not None else None,
             rover_acted=rover_acted, rover_progress_m=progress, rover_p_stuck=p_stuck,
             rover_goals=goals, rover_immobilised=stuck)
         paid = self.reward(st, outcome)

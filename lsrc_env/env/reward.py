@@ -68,6 +68,8 @@ class StepOutcome:
         map_var_before: (G,) the strength map's variance before this step's footsteps, or
             None when no footstep was mapped (the maps did not change).
         map_var_after: (G,) the variance after them (the current maps).
+        map_var_box: ``(iy0, iy1, ix0, ix1)``, the box of map cells outside which the two
+            are equal (a local mapper's update), or None (anywhere).
         rover_acted: (R,) bool, the rovers that acted. rover_progress_m: (R,) metres gained
             toward the current goal. rover_p_stuck: (R,) the ESTIMATED P(stuck) under each
             rover after its step. rover_goals: (R,) goals reached this step.
@@ -85,6 +87,7 @@ class StepOutcome:
     rover_p_stuck: np.ndarray
     rover_goals: np.ndarray
     rover_immobilised: np.ndarray
+    map_var_box: tuple[int, int, int, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -159,7 +162,15 @@ def info(state: EpisodeState, step: StepOutcome) -> np.ndarray:
     if step.map_var_before is None:
         return np.zeros(len(step.scout_acted))
     w = state.route_weight
-    gain = float(w @ step.map_var_before) - float(w @ step.map_var_after)
+    box = step.map_var_box
+    if box is None:
+        gain = float(w @ step.map_var_before) - float(w @ step.map_var_after)
+    else:  # only the box changed: O(box), not O(G)
+        shape = state.grid.shape
+        cells = (slice(box[0], box[1]), slice(box[2], box[3]))
+        before, after = (v.reshape(shape)[cells]
+                         for v in (step.map_var_before, step.map_var_after))
+        gain = float(np.sum(w.reshape(shape)[cells] * (before - after)))
     return np.full(len(step.scout_acted), 100.0 * gain / state.route_norm)
 
 

@@ -23,6 +23,8 @@ __all__ = ["Params", "Procedural", "procedural_generator"]
 #: Memory of the generator's FFT torus per cell [bytes] (about 64 measured per cell of each
 #: Gaussian random field's torus, with a margin).
 TORUS_CELL_BYTES = 96
+#: The most soft pockets, and the most crust patches, a field may hold.
+MAX_PATCHES = 100_000
 
 
 class Params(StrictModel):
@@ -41,10 +43,12 @@ class Params(StrictModel):
     sigma_log: Annotated[float, Field(ge=0.0, le=5.0)] = 0.7
     length_scale_m: LengthScale = 0.5
     cell_size_m: LengthScale = 1.0
-    soft_pockets: Annotated[int, Field(ge=0, le=50)] = 3
+    # Each pocket or crust costs its own box of cells (terrain.procedural.patch_window), so a
+    # 1 km field may hold thousands.
+    soft_pockets: Annotated[int, Field(ge=0, le=MAX_PATCHES)] = 3
     soft_alpha_ncm3: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [0.05, 0.3]
     soft_radius_m: Annotated[list[Pos], Field(min_length=2, max_length=2)] = [0.3, 0.8]
-    crusts: Annotated[int, Field(ge=0, le=50)] = 2
+    crusts: Annotated[int, Field(ge=0, le=MAX_PATCHES)] = 2
     elevation: bool = True
 
 

@@ -314,13 +314,33 @@ def textured_cells(cell_mean_ncm3: np.ndarray, cell_cv: np.ndarray, cell_px: int
         cy * cell_px, cx * cell_px)
 
 
+def patch_window(x_m: np.ndarray, y_m: np.ndarray, cx: float, cy: float,
+                 reach_m: float) -> tuple[slice, slice]:
+    """``(rows, cols)`` of the cells whose centres lie within ``reach_m`` of (cx, cy) in x and
+    in y (a conservative box: a patch's taper is exactly 0 outside it).
+
+    Args:
+        x_m: (nx,) increasing cell-centre x [m]. y_m: (ny,) increasing cell-centre y [m].
+        cx, cy: the patch centre [m]. reach_m: its radius plus its rim [m].
+    """
+    # One cell of margin either side: the box only has to contain the disc.
+    cols = slice(max(int(np.searchsorted(x_m, cx - reach_m)) - 1, 0),
+                 int(np.searchsorted(x_m, cx + reach_m, side="right")) + 1)
+    rows = slice(max(int(np.searchsorted(y_m, cy - reach_m)) - 1, 0),
+                 int(np.searchsorted(y_m, cy + reach_m, side="right")) + 1)
+    return rows, cols
+
+
 def crust_patches(x: np.ndarray, y: np.ndarray, centres_xy: np.ndarray, radii_m: np.ndarray,
                   thickness_cm: np.ndarray, strength: LogNormal, edge_m: float,
                   scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Disc-shaped crusts: textured breaking stress inside, thickness tapering at the rim.
 
+    Each patch is computed in its own box of cells (:func:`patch_window`), where its taper
+    is not 0, so the cost is the patches' area, not their count times the grid.
+
     Args:
-        x, y: (ny, nx) cell-centre coordinates [m].
+        x, y: (ny, nx) cell-centre coordinates [m], or the (nx,) and (ny,) axes.
         centres_xy: (k, 2) patch centres [m]. radii_m: (k,) full-thickness radii [m].
         thickness_cm: (k,) thickness at full weight [cm].
         strength: distribution of the breaking stress [N/cm²] (pixel level).
@@ -330,12 +350,15 @@ def crust_patches(x: np.ndarray, y: np.ndarray, centres_xy: np.ndarray, radii_m:
     Returns:
         ``(strength_ncm2, thickness_cm)``, each (ny, nx), 0 outside the patches.
     """
-    weight = np.zeros_like(x, dtype=float)
-    thickness = np.zeros_like(x, dtype=float)
+    x_m, y_m = (x[0], y[:, 0]) if np.ndim(x) == 2 else (np.asarray(x), np.asarray(y))
+    weight = np.zeros((len(y_m), len(x_m)))
+    thickness = np.zeros_like(weight)
     for (cx, cy), radius, depth in zip(centres_xy, radii_m, thickness_cm, strict=True):
-        w = taper(np.hypot(x - cx, y - cy), radius, edge_m)
-        thickness = np.maximum(thickness, depth * w)
-        weight = np.maximum(weight, w)
+        box = patch_window(x_m, y_m, cx, cy, radius + max(edge_m, 0.0))
+        w = taper(np.hypot(x_m[box[1]][None, :] - cx, y_m[box[0]][:, None] - cy), radius,
+                  edge_m)
+        np.maximum(thickness[box], depth * w, out=thickness[box])
+        np.maximum(weight[box], w, out=weight[box])
     return np.where(weight > 0, strength.from_scores(scores), 0.0), thickness
 
 
@@ -507,11 +530,14 @@ class SoftPockets(Layer):
         centres = _uniform_points(field, self.count, rng)
         radii = rng.uniform(*self.radius_m, self.count)
         pocket_alpha = np.exp(rng.uniform(*np.log(self.alpha_ncm3), self.count))
-        x, y = np.meshgrid(field.x_m, field.y_m)
+        x_m, y_m = field.x_m, field.y_m
         log_alpha = np.log(field.alpha_ncm3)
+        # Each pocket in its own box of cells: outside it the taper is 0 and log α unchanged.
         for (cx, cy), radius, alpha in zip(centres, radii, pocket_alpha, strict=True):
-            w = taper(np.hypot(x - cx, y - cy), radius, self.edge_m)
-            log_alpha = (1.0 - w) * log_alpha + w * np.log(alpha)
+            box = patch_window(x_m, y_m, cx, cy, radius + max(self.edge_m, 0.0))
+            w = taper(np.hypot(x_m[box[1]][None, :] - cx, y_m[box[0]][:, None] - cy), radius,
+                      self.edge_m)
+            log_alpha[box] = (1.0 - w) * log_alpha[box] + w * np.log(alpha)
         meta = dict(field.meta)
         meta["soft_pocket_centres_xy"] = np.concatenate(
             [meta.get("soft_pocket_centres_xy", np.empty((0, 2))), centres])
@@ -551,9 +577,8 @@ class Crusts(Layer):
         thickness = rng.uniform(*self.thickness_cm, self.count)
         scores = gaussian_random_field(field.shape, field.resolution_m,
                                        self.texture_length_scale_m, rng)
-        x, y = np.meshgrid(field.x_m, field.y_m)
-        strength, depth = crust_patches(x, y, centres, radii, thickness, self.strength_ncm2,
-                                        self.edge_m, scores)
+        strength, depth = crust_patches(field.x_m, field.y_m, centres, radii, thickness,
+                                        self.strength_ncm2, self.edge_m, scores)
         if field.crust_strength_ncm2 is not None:
             strength = np.maximum(strength, field.crust_strength_ncm2)
             depth = np.maximum(depth, field.crust_thickness_cm)
