@@ -48,7 +48,7 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from lsrc_env.errors import MAX_PAYLOAD_KG, check_memory
+from lsrc_env.errors import MAX_PAYLOAD_KG, check_memory, format_bytes
 from lsrc_env.schema import (
     MAX_CONFIG_BYTES,
     MAX_CONFIG_DEPTH,
@@ -78,9 +78,10 @@ __all__ = [
     "MAX_CYCLES", "MAX_PAYLOAD_KG", "MAX_TEAM", "ConfigError",
     "EnvConfig", "LimitsConfig", "MapConfig", "ObservationConfig", "RewardConfig",
     "RiskConfig", "RoverConfig", "ScenarioConfig", "ScienceConfig", "ScoutConfig",
-    "StrictModel", "TruthConfig", "available_configs", "config_dirs", "config_from_dict",
-    "deep_merge", "episode_bytes", "find_config", "format_errors", "keyword_overrides",
-    "load_config", "load_sections", "merge", "merge_overrides", "parse_yaml", "read_json",
+    "StrictModel", "TruthConfig", "available_configs", "budget_footsteps", "config_dirs",
+    "config_from_dict", "deep_merge", "episode_bytes", "episode_parts", "find_config",
+    "format_errors", "keyword_overrides", "load_config", "local_tile_bytes",
+    "load_sections", "merge", "merge_overrides", "parse_yaml", "read_json",
     "read_yaml", "resolve_config", "validate",
 ]
 
@@ -421,14 +422,60 @@ class TruthConfig(StrictModel):
 
 
 #: Memory of an episode per map cell [bytes], with a margin over the measured peak (reset
-#: and steps, 1-8 rovers: 370 per map cell).
+#: and steps, 1-8 rovers: 370 per map cell). The same for both mapping methods: the local
+#: mapper holds the same grid maps and layers (180 per map cell measured, 1 rover, 2026-12-24).
 _MAP_CELL_BYTES = 512
+#: The densest walk the local mapper's tile estimate assumes [footsteps per m²]: 0.5 m lanes
+#: with a footstep every 0.25 m (the densest the package ships; docs/local_mapper.md).
+LOCAL_DENSEST_FOOTSTEPS_PER_M2 = 8.0
+#: The most tiles of a local mapper one footstep updates (tiles of side 2R: a footstep is
+#: within R of at most one neighbour per axis).
+LOCAL_TILES_PER_FOOTSTEP = 4
+
+
+def budget_footsteps(cfg: EnvConfig) -> float:
+    """The footsteps the scouts' budgets allow: Σ budget_m / step_length_m of each gait."""
+    from lsrc_env.sensing.footstep import GAITS
+
+    return float(sum(s.budget_m / GAITS[s.gait].step_length_m for s in cfg.scouts))
+
+
+def local_tile_bytes(cfg: EnvConfig) -> float:
+    """Estimate of what the tiles of a local mapper's two GPs (strength and fitness) hold
+    once the scouts have spent their budgets [bytes]; 0 for ``map.method: exact``.
+
+    Each of the N footsteps (:func:`budget_footsteps`) is stored in at most
+    :data:`LOCAL_TILES_PER_FOOTSTEP` tiles: a kernel-table row (the tile's cells across and
+    down) and a factor row of up to n_t floats, where n_t, the footsteps within R of a tile,
+    is at most N and at most :data:`LOCAL_DENSEST_FOOTSTEPS_PER_M2` times the area within R
+    of the tile, (T + 2R)². A denser walk than that is refused by the tiles' own check as
+    they grow (:class:`~lsrc_env.mapping.local.LocalGP`).
+    """
+    if cfg.map.method != "local":
+        return 0.0
+    from lsrc_env.mapping.local import default_radius_m, default_tile_m
+
+    n = budget_footsteps(cfg)
+    radius = default_radius_m(cfg.map.length_scale_m)
+    tile = default_tile_m(radius)
+    n_tile = min(n, LOCAL_DENSEST_FOOTSTEPS_PER_M2 * (tile + 2.0 * radius) ** 2)
+    # A tile's cells across plus down (the last of a row takes up to 1.5 T).
+    width = 2.0 * 1.5 * tile / cfg.map.resolution_m
+    rows = LOCAL_TILES_PER_FOOTSTEP * n
+    return 2.0 * 8.0 * rows * (4.0 + width + 0.5 * n_tile)
 
 
 def episode_bytes(cfg: EnvConfig) -> float:
     """The memory estimate of one episode of ``cfg`` [bytes]: its true field and its map
-    grid (the per-cell margins above the measured peaks), for a batch of many episodes
-    (``lsrc_env.views.vector``) to check before it builds them."""
+    grid (the per-cell margins above the measured peaks) and, with ``map.method: local``,
+    the tiles the scouts' footsteps fill (:func:`local_tile_bytes`), for a batch of many
+    episodes (``lsrc_env.views.vector``) to check before it builds them; a config whose own
+    estimate exceeds the limit is refused when it is validated."""
+    return sum(episode_parts(cfg).values())
+
+
+def episode_parts(cfg: EnvConfig) -> dict[str, float]:
+    """:func:`episode_bytes` by part: ``field``, ``map`` and ``tiles`` [bytes]."""
     from lsrc_env.scenarios.base import FIELD_CELL_BYTES
 
     sc = cfg.scenario
@@ -436,7 +483,7 @@ def episode_bytes(cfg: EnvConfig) -> float:
     res = sc.field_resolution_m
     field = (width / res) * (height / res) * FIELD_CELL_BYTES
     grid = max(width / cfg.map.resolution_m, 1.0) * max(height / cfg.map.resolution_m, 1.0)
-    return field + grid * _MAP_CELL_BYTES
+    return {"field": field, "map": grid * _MAP_CELL_BYTES, "tiles": local_tile_bytes(cfg)}
 
 
 class EnvConfig(StrictModel):
@@ -484,6 +531,24 @@ class EnvConfig(StrictModel):
     def _some_agent(self) -> EnvConfig:
         if not self.scouts and not self.rovers:
             raise ValueError("at least one scout or one rover is needed")
+        return self
+
+    @model_validator(mode="after")
+    def _episode_fits_in_memory(self) -> EnvConfig:
+        """The field and the map each fit (checked as they are read); with the local mapper,
+        the whole episode with the tiles its scouts' budgets fill must fit too."""
+        if self.map.method == "local":
+            parts = episode_parts(self)
+            sc = self.scenario
+            width, height = sc.scenario.size_m(sc.params)
+            check_memory(sum(parts.values()),
+                         f"the episode on the {width:g} m x {height:g} m field with "
+                         f"map.method local (field {format_bytes(parts['field'])}, map grid "
+                         f"{format_bytes(parts['map'])}, and the local map's tiles for "
+                         f"{budget_footsteps(self):,.0f} footsteps of the scouts' budgets "
+                         f"{format_bytes(parts['tiles'])})",
+                         "use a smaller scouts[].budget_m, a larger map.resolution_m or a "
+                         "larger scenario.resolution_m")
         return self
 
     @field_validator("scenario")

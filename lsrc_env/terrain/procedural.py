@@ -325,9 +325,9 @@ def patch_window(x_m: np.ndarray, y_m: np.ndarray, cx: float, cy: float,
     """
     # One cell of margin either side: the box only has to contain the disc.
     cols = slice(max(int(np.searchsorted(x_m, cx - reach_m)) - 1, 0),
-                 int(np.searchsorted(x_m, cx + reach_m, side="right")) + 1)
+                 min(int(np.searchsorted(x_m, cx + reach_m, side="right")) + 1, len(x_m)))
     rows = slice(max(int(np.searchsorted(y_m, cy - reach_m)) - 1, 0),
-                 int(np.searchsorted(y_m, cy + reach_m, side="right")) + 1)
+                 min(int(np.searchsorted(y_m, cy + reach_m, side="right")) + 1, len(y_m)))
     return rows, cols
 
 

@@ -551,6 +551,45 @@ def test_soft_pockets_and_crusts_land_where_the_metadata_says():
     assert field.crust_thickness_cm.max() <= 1.76
 
 
+def test_patches_in_their_own_boxes_equal_the_whole_grid_formula():
+    """Pockets and crusts are computed in a box of cells each (patch_window); the field equals
+    the formula over the whole grid, to the bit, with patches across the field's edges."""
+    from lsrc_env.terrain.procedural import crust_patches, patch_window, taper
+
+    base = GaussianRandomField(GridSpec(12.0, 8.0, 0.1), median_ncm3=2.0, sigma_log=0.5)
+    plain = base(np.random.default_rng(3))
+    pockets = SoftPockets(count=40, radius_m=(0.3, 1.5), alpha_ncm3=(0.1, 0.3), edge_m=0.4)
+    field = pockets.apply(plain, np.random.default_rng(4))
+    rng = np.random.default_rng(4)  # the layer's draws, in its order
+    xmin, xmax, ymin, ymax = plain.extent
+    centres = np.column_stack([rng.uniform(xmin, xmax, 40), rng.uniform(ymin, ymax, 40)])
+    radii = rng.uniform(0.3, 1.5, 40)
+    alphas = np.exp(rng.uniform(*np.log((0.1, 0.3)), 40))
+    x, y = np.meshgrid(plain.x_m, plain.y_m)
+    log_alpha = np.log(plain.alpha_ncm3)
+    for (cx, cy), r, a in zip(centres, radii, alphas):
+        w = taper(np.hypot(x - cx, y - cy), r, 0.4)
+        log_alpha = (1.0 - w) * log_alpha + w * np.log(a)
+    np.testing.assert_array_equal(field.alpha_ncm3, np.exp(log_alpha))
+    assert (np.abs(centres - [[0, 0]]).min() < 1.0) and (field.alpha_ncm3 < 0.3 + 1e-9).any()
+    # Crusts: the 2-D mesh and the 1-D axes give the same patches, those of the whole grid.
+    scores = np.random.default_rng(5).standard_normal(x.shape)
+    thick = np.linspace(0.5, 1.5, 40)
+    law = Crusts().strength_ncm2
+    by_mesh = crust_patches(x, y, centres, radii, thick, law, 0.2, scores)
+    by_axes = crust_patches(plain.x_m, plain.y_m, centres, radii, thick, law, 0.2, scores)
+    weight, depth = np.zeros_like(x), np.zeros_like(x)
+    for (cx, cy), r, d in zip(centres, radii, thick):
+        w = taper(np.hypot(x - cx, y - cy), r, 0.2)
+        depth, weight = np.maximum(depth, d * w), np.maximum(weight, w)
+    for got in (by_mesh, by_axes):
+        np.testing.assert_array_equal(got[1], depth)
+        np.testing.assert_array_equal(got[0], np.where(weight > 0, law.from_scores(scores), 0))
+    # The box holds every cell the disc reaches and is clipped to the grid.
+    rows, cols = patch_window(plain.x_m, plain.y_m, 0.05, 7.95, 0.3)
+    assert rows.stop == 80 and cols.start == 0 and 0 < cols.stop < 10 and 60 < rows.start
+
+
 def test_layers_draw_from_their_own_streams():
     base = GaussianRandomField(GridSpec(5.0, 5.0, 0.1))
     plain = Layered(base, ())(np.random.default_rng(9))
