@@ -74,6 +74,7 @@ nav:
       - Sensing: physics/sensing.md
       - Mapping: physics/mapping.md
       - Local mapper for big fields: local_mapper.md
+      - Big fields (100 m, 1 km): big_fields.md
       - Risk: physics/risk.md
       - Terramechanics: physics/terramechanics.md
       - Science: physics/science.md
