@@ -264,7 +264,7 @@ class TeamBelief:
             self._border_prior = prior
             # Weights 0 give (m + 0) - m·0 = m: the cells outside every tile.
             self.mean_ncm3[...] = gp.prior_mean_value
-            blocks = [(t.r0, t.r1, t.c0, t.c1) for t in gp._tiles.values()]
+            blocks = gp.tile_boxes()
         self._keep_var_before(blocks)
         self.var_changed = box
         pad, log_mean = self.window // 2, self._log_mean

@@ -627,6 +627,11 @@ class LocalGP:
         """Tiles that hold data."""
         return len(self._tiles)
 
+    def tile_boxes(self) -> list[Box]:
+        """The boxes of cells of the tiles that hold data (disjoint); every other cell has
+        weights 0 and the prior variance: its mean is exactly the prior mean."""
+        return [(t.r0, t.r1, t.c0, t.c1) for t in self._tiles.values()]
+
     @property
     def cells_touched(self) -> int:
         """Map cells rewritten by the updates since the model was built or reset, counted

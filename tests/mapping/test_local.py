@@ -218,6 +218,24 @@ def test_take_changes_reports_the_touched_box_then_nothing():
     assert gp.take_changes() == (0, 0, 0, 0)
 
 
+
+def test_tile_boxes_are_the_cells_off_the_prior():
+    """Outside the boxes of the tiles holding data a running-prior mean is exactly the prior
+    (what the env's incremental refresh fills the rest of the grid with)."""
+    grid = MapGrid.from_extent(0.0, 60.0, 0.0, 60.0, 0.5)
+    gp = LocalGP(grid, prior_mean="running", radius_m=2.0, tile_m=4.0)
+    assert gp.tile_boxes() == []
+    gp.add_batch(np.array([[30.1, 30.1], [10.0, 50.0], [31.0, 29.0]]), np.array([2.0, 5.0, 1.0]))
+    boxes = gp.tile_boxes()
+    assert len(boxes) == gp.tile_count >= 2
+    inside = np.zeros(grid.shape, dtype=bool)
+    for iy0, iy1, ix0, ix1 in boxes:
+        assert not inside[iy0:iy1, ix0:ix1].any()  # disjoint
+        inside[iy0:iy1, ix0:ix1] = True
+    mean = gp.mean.reshape(grid.shape)
+    assert (mean[~inside] == gp.prior_mean_value).all() and inside.mean() < 0.1
+    assert (np.abs(mean[inside] - gp.prior_mean_value) > 0.1).any()
+
 # ---------------------------------------------------------------- interface
 def test_copy_is_independent_and_reset_forgets():
     gp = LocalGP(MapGrid.from_extent(0.0, 20.0, 0.0, 4.0, 0.25), prior_mean="running")
