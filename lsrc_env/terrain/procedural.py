@@ -232,11 +232,20 @@ def gaussian_random_field(shape: tuple[int, int], resolution_m: float, length_sc
         lag = np.minimum(np.arange(m), m - np.arange(m)) * resolution_m
         return sfft.fft(np.exp(-0.5 * (lag / length_scale_m) ** 2)).real
 
-    eigenvalues = np.outer(axis_eigenvalues(my), axis_eigenvalues(mx))
+    amplitude = np.outer(axis_eigenvalues(my), axis_eigenvalues(mx))
     # Truncating the kernel at the torus edge leaves eigenvalues of order -1e-6: clip them.
-    amplitude = np.sqrt(np.clip(eigenvalues, 0.0, None) / (my * mx))
+    # In place, the operations of sqrt(clip(λ, 0) / (my·mx)) and of amplitude · (a + i b)
+    # (a real factor times a complex number multiplies each part): the same floats with a
+    # third of the whole-torus temporaries (a 1 km field at 0.5 m has 4 million cells).
+    np.clip(amplitude, 0.0, None, out=amplitude)
+    amplitude /= my * mx
+    np.sqrt(amplitude, out=amplitude)
     noise = rng.standard_normal((2, my, mx))
-    sample = sfft.fft2(amplitude * (noise[0] + 1j * noise[1]))
+    coloured = np.empty((my, mx), dtype=complex)
+    np.multiply(amplitude, noise[0], out=coloured.real)
+    np.multiply(amplitude, noise[1], out=coloured.imag)
+    del noise, amplitude
+    sample = sfft.fft2(coloured, overwrite_x=True)
     return np.ascontiguousarray(sample.real[:ny, :nx])
 
 
