@@ -66,7 +66,8 @@ class StepOutcome:
         scout_acted: (S,) bool, the scouts that acted. scout_command: (S, 2) their commands
             (unit disc). scout_off_field: (S,) bool, commands pointing out of the field.
         map_var_before: (G,) the strength map's variance before this step's footsteps, or
-            None when no footstep was mapped (the maps did not change).
+            None when no footstep was mapped (the maps did not change); with a local mapper
+            a buffer the next mapped step rewrites (copy it to keep it).
         map_var_after: (G,) the variance after them (the current maps).
         map_var_box: ``(iy0, iy1, ix0, ix1)``, the box of map cells outside which the two
             are equal (a local mapper's update), or None (anywhere).

@@ -35,7 +35,7 @@ def _walk(config: str, steps: int, region_m: tuple[float, float] = (30.0, 6.0)):
     ``region_m`` (along x, across y) from the scout's start, rovers waiting; every
     observation checked against its space on the way, and after every step that mapped a
     footstep the variance the belief kept for the scout reward equal to the variance before
-    the step."""
+    the step, and the scout's info reward that of the whole-grid formula."""
     env = scout_rover_v0.parallel_env(config)
     obs, _ = env.reset(seed=1)
     core = env.core
@@ -48,15 +48,23 @@ def _walk(config: str, steps: int, region_m: tuple[float, float] = (30.0, 6.0)):
     # The scout reads only the field's extent from the maps (env.estimated_maps would copy
     # the whole grid every step).
     axes = SimpleNamespace(x_m=core.episode.grid.x_m, y_m=core.episode.grid.y_m)
+    info_scale = {t.name: scale for t, scale in core.reward.terms["scout"]}["info"]
     checked = 0
     for _ in range(steps):
         acts = {a: np.zeros(2, np.float32) for a in env.agents}
         acts["scout_0"] = scout.act(obs["scout_0"], axes).astype(np.float32)
         before, n = core.belief.var.copy(), core.episode.mapper.n_measurements
-        obs, rewards, terms, truncs, _ = env.step(acts)
+        obs, rewards, terms, truncs, infos = env.step(acts)
         if core.episode.mapper.n_measurements > n:
             np.testing.assert_array_equal(core.belief.var_before, before)
             assert core.belief.var_changed is not None
+            # The info reward, summed over the changed box, is the whole-grid formula's.
+            st = core.episode
+            w = st.route_weight
+            gain = float(w @ before) - float(w @ core.belief.var)
+            assert gain > 0
+            assert infos["scout_0"]["reward/info"] == pytest.approx(
+                info_scale * 100.0 * gain / st.route_norm, rel=1e-6, abs=1e-12)
             checked += 1
         for agent, o in obs.items():
             assert env.observation_space(agent).contains(o), agent
