@@ -32,7 +32,7 @@ from lsrc_env.env._layers import (
     write_log_channel,
 )
 from lsrc_env.env.types import EpisodeState
-from lsrc_env.mapping.local import Box, union_box
+from lsrc_env.mapping.local import Box
 from lsrc_env.mapping.maps import MapGrid, StrengthMapper
 from lsrc_env.risk.maps import RiskMaps, RoverModel, risk_maps, stuck_probability
 from lsrc_env.science import ScienceWeights, science_reward
@@ -148,7 +148,8 @@ class TeamBelief:
                             and mapper.fitness_gp.prior_mean != "running")
         self._var_before: np.ndarray | None = None  # incremental: var before the last refresh
         self._synced: list[Box] | None = []  # blocks where _var_before lags var (None: all)
-        self.var_changed: Box | None = None  # the box the last refresh changed var in
+        # The disjoint boxes the last refresh changed var in (None: anywhere).
+        self.var_changed: list[Box] | None = None
 
     @property
     def mean_ncm3(self) -> np.ndarray:
@@ -200,9 +201,9 @@ class TeamBelief:
         mapper, over the cells its updates changed, :meth:`_refresh_changed`)."""
         gp, fit = self.mapper.alpha_gp, self.mapper.fitness_gp
         if self.incremental:
-            box = union_box(gp.take_changes(), fit.take_changes())
-            if box is not None and self.version > 0:
-                self._refresh_changed(box)
+            changed = [gp.take_changed_tiles(), fit.take_changed_tiles()]
+            if None not in changed and self.version > 0:
+                self._refresh_changed(sorted(set(changed[0]) | set(changed[1])))
                 return
             self._keep_var_before(None)
         self.var_changed = None
@@ -249,16 +250,17 @@ class TeamBelief:
             return self.var.copy()
         return self._var_before
 
-    def _refresh_changed(self, box: Box) -> None:
+    def _refresh_changed(self, changed: list[Box]) -> None:
         """Refresh the layers of a local mapper after an update that changed the weights and
-        variance in ``box`` only. A running prior mean that moved moves every mean: the cells
-        of no tile (weights 0) read exactly the prior, written by one fill, and every tile
-        holding data is recomputed. The floats per cell are those of a full refresh."""
-        if box[0] >= box[1] or box[2] >= box[3]:
+        variance in the (disjoint) tile boxes ``changed`` only. A running prior mean that
+        moved moves every mean: the cells of no tile (weights 0) read exactly the prior,
+        written by one fill, and every tile holding data is recomputed. The floats per cell
+        are those of a full refresh."""
+        if not changed:
             return
         gp, fit = self.mapper.alpha_gp, self.mapper.fitness_gp
         prior = self.prior_value()
-        blocks = [box]
+        blocks = changed
         if prior != self._border_prior:
             self.padded[0] = normalised_log_alpha(prior)
             self._border_prior = prior
@@ -266,7 +268,7 @@ class TeamBelief:
             self.mean_ncm3[...] = gp.prior_mean_value
             blocks = gp.tile_boxes()
         self._keep_var_before(blocks)
-        self.var_changed = box
+        self.var_changed = changed
         pad, log_mean = self.window // 2, self._log_mean
         w_alpha, var_alpha = gp.grid_weights
         w_fit, prior_alpha, prior_fit = fit.grid_weights[0], gp.prior_mean_value, \

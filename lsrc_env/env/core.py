@@ -471,7 +471,7 @@ class ScoutRoverCore:
                                     for s in scouts], dtype=float).reshape(-1, 2),
             scout_off_field=np.array([plan.off_field.get(s, False) for s in scouts], bool),
             map_var_before=var_before, map_var_after=self.belief.var,
-            map_var_box=self.belief.var_changed if var_before is not None else None,
+            map_var_boxes=self.belief.var_changed if var_before is not None else None,
             rover_acted=rover_acted, rover_progress_m=progress, rover_p_stuck=p_stuck,
             rover_goals=goals, rover_immobilised=stuck)
         paid = self.reward(st, outcome)

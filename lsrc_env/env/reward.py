@@ -69,8 +69,9 @@ class StepOutcome:
             None when no footstep was mapped (the maps did not change); with a local mapper
             a buffer the next mapped step rewrites (copy it to keep it).
         map_var_after: (G,) the variance after them (the current maps).
-        map_var_box: ``(iy0, iy1, ix0, ix1)``, the box of map cells outside which the two
-            are equal (a local mapper's update), or None (anywhere).
+        map_var_boxes: disjoint boxes ``(iy0, iy1, ix0, ix1)`` of map cells outside which
+            the two are equal (the tiles a local mapper's update changed), or None
+            (anywhere).
         rover_acted: (R,) bool, the rovers that acted. rover_progress_m: (R,) metres gained
             toward the current goal. rover_p_stuck: (R,) the ESTIMATED P(stuck) under each
             rover after its step. rover_goals: (R,) goals reached this step.
@@ -88,7 +89,7 @@ class StepOutcome:
     rover_p_stuck: np.ndarray
     rover_goals: np.ndarray
     rover_immobilised: np.ndarray
-    map_var_box: tuple[int, int, int, int] | None = None
+    map_var_boxes: list[tuple[int, int, int, int]] | None = None
 
 
 @dataclass(frozen=True)
@@ -163,15 +164,17 @@ def info(state: EpisodeState, step: StepOutcome) -> np.ndarray:
     if step.map_var_before is None:
         return np.zeros(len(step.scout_acted))
     w = state.route_weight
-    box = step.map_var_box
-    if box is None:
+    boxes = step.map_var_boxes
+    if boxes is None:
         gain = float(w @ step.map_var_before) - float(w @ step.map_var_after)
-    else:  # only the box changed: O(box), not O(G)
+    else:  # only the boxes changed: O(their cells), not O(G)
         shape = state.grid.shape
-        cells = (slice(box[0], box[1]), slice(box[2], box[3]))
-        before, after = (v.reshape(shape)[cells]
-                         for v in (step.map_var_before, step.map_var_after))
-        gain = float(np.sum(w.reshape(shape)[cells] * (before - after)))
+        gain = 0.0
+        for iy0, iy1, ix0, ix1 in boxes:
+            cells = (slice(iy0, iy1), slice(ix0, ix1))
+            before, after = (v.reshape(shape)[cells]
+                             for v in (step.map_var_before, step.map_var_after))
+            gain += float(np.sum(w.reshape(shape)[cells] * (before - after)))
     return np.full(len(step.scout_acted), 100.0 * gain / state.route_norm)
 
 

@@ -299,6 +299,7 @@ class LocalGP:
         self._w[...] = 0.0
         self._var[...] = self.signal_var
         self._changed: Box | None = None  # every cell
+        self._changed_tiles: set[Box] | None = None  # the tiles' boxes (None: every cell)
         self._cells_touched = 0
 
     def copy(self) -> LocalGP:
@@ -310,6 +311,7 @@ class LocalGP:
         new._tiles = {k: t.copy() for k, t in self._tiles.items()}
         new._tile_bytes = float(sum(t.nbytes() for t in new._tiles.values()))
         new._w, new._var = self._w.copy(), self._var.copy()
+        new._changed_tiles = None if self._changed_tiles is None else set(self._changed_tiles)
         return new
 
     def take_changes(self) -> Box | None:
@@ -324,7 +326,17 @@ class LocalGP:
             :attr:`prior_mean_value`.
         """
         box, self._changed = self._changed, (0, 0, 0, 0)
+        self._changed_tiles = set()
         return box
+
+    def take_changed_tiles(self) -> list[Box] | None:
+        """As :meth:`take_changes`, but the boxes of the changed tiles one by one (disjoint;
+        an empty list when nothing changed, None when any cell may have): two footsteps far
+        apart change two small boxes, not the box spanning both. Starts a new count of
+        both."""
+        tiles, self._changed_tiles = self._changed_tiles, set()
+        self._changed = (0, 0, 0, 0)
+        return None if tiles is None else sorted(tiles)
 
     def _grow_global(self, needed: int) -> None:
         capacity = self._x.shape[0]
@@ -408,7 +420,10 @@ class LocalGP:
 
     def _mark(self, tile: _Tile) -> None:
         self._cells_touched += (tile.r1 - tile.r0) * (tile.c1 - tile.c0)
-        self._changed = union_box(self._changed, (tile.r0, tile.r1, tile.c0, tile.c1))
+        box = (tile.r0, tile.r1, tile.c0, tile.c1)
+        self._changed = union_box(self._changed, box)
+        if self._changed_tiles is not None:
+            self._changed_tiles.add(box)
 
     def _mean_coefficients(self, a_y, a_1) -> np.ndarray:
         """What each row of the mean weights gains per new row of V (gp.py's)."""

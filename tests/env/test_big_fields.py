@@ -172,3 +172,26 @@ def test_the_guard_names_the_tiles_when_the_budget_is_too_large():
     with pytest.raises(ConfigError, match=r"map: the map grid of 4e\+03 x 4e\+03 cells .*"
                                           r"use a larger map.resolution_m"):
         resolve_config("procedural_1km", {"map": {"resolution_m": 0.25}})
+
+
+def test_two_scouts_far_apart_refresh_only_their_own_tiles():
+    env = scout_rover_v0.parallel_env("procedural_100m", overrides={
+        "rovers": [], "scouts": [{"start_xy": [20.0, 20.0]}, {"start_xy": [80.0, 80.0]}]})
+    env.reset(seed=0)
+    core = env.core
+    cells = []
+    for _ in range(30):
+        env.step({"scout_0": np.array([1.0, 0.0], np.float32),
+                  "scout_1": np.array([-1.0, 0.0], np.float32)})
+        boxes = core.belief.var_changed
+        if boxes:
+            cells.append(sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes))
+    assert core.episode.mapper.n_measurements > 30 and cells
+    # Their tiles: up to 4 each of 56 x 56 cells (64 x 64 the last of a row), not the
+    # 60 m x 60 m box spanning both.
+    assert max(cells) <= 8 * 64 * 64 < (60 / 0.25) ** 2
+    belief = core.belief
+    kept = belief.padded.copy()
+    belief.incremental = False
+    belief.refresh()
+    np.testing.assert_array_equal(kept, belief.padded)

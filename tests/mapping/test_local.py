@@ -219,6 +219,25 @@ def test_take_changes_reports_the_touched_box_then_nothing():
 
 
 
+def test_take_changed_tiles_reports_each_tile_not_the_box_spanning_them():
+    grid = MapGrid.from_extent(0.0, 60.0, 0.0, 60.0, 0.5)
+    gp = LocalGP(grid, prior_mean=1.0, radius_m=2.0, tile_m=4.0)
+    assert gp.take_changed_tiles() is None and gp.take_changed_tiles() == []
+    gp.add(np.array([5.1, 5.1]), 2.0)
+    gp.add(np.array([54.1, 54.1]), 3.0)
+    tiles = gp.take_changed_tiles()
+    assert tiles == sorted(gp.tile_boxes()) and 2 <= len(tiles) <= 8
+    cells = sum((iy1 - iy0) * (ix1 - ix0) for iy0, iy1, ix0, ix1 in tiles)
+    assert cells < grid.size / 20  # the box spanning both would be most of the grid
+    changed = np.zeros(grid.shape, dtype=bool)
+    for iy0, iy1, ix0, ix1 in tiles:
+        changed[iy0:iy1, ix0:ix1] = True
+    assert (gp.mean.reshape(grid.shape)[~changed] == 1.0).all()
+    # Either call starts a new count of both.
+    assert gp.take_changes() == (0, 0, 0, 0) and gp.take_changed_tiles() == []
+    gp.add(np.array([30.1, 30.1]), 2.0)
+    assert gp.take_changes() != (0, 0, 0, 0) and gp.take_changed_tiles() == []
+
 def test_tile_boxes_are_the_cells_off_the_prior():
     """Outside the boxes of the tiles holding data a running-prior mean is exactly the prior
     (what the env's incremental refresh fills the rest of the grid with)."""
