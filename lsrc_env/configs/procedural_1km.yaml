@@ -5,7 +5,8 @@
 # varies from one 0.5 m cell to the next and the 1 m map samples it at two length scales: the
 # map shows the kriged strength at its cell centres, the footsteps between them still inform it
 # (correlation 0.6 at 0.5 m). Soft pockets and crusts at a tenth of the 10 m field's density
-# (0.3 and 0.2 per 100 m^2); the local mapper (map.method: local) is the only one that can run.
+# (0.3 and 0.2 per 100 m^2). The local mapper (map.method: local): the exact one would rewrite
+# all million map cells per footstep.
 scenario:
   name: procedural
   resolution_m: 0.5
