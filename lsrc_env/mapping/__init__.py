@@ -6,6 +6,9 @@
 - :class:`BatchedGP` — the same kriging for N independent fields × M maps in one call (the
   map update of a batched engine; numpy or torch backend), :func:`batched_gp_bytes` its
   memory (:mod:`lsrc_env.mapping.batched`).
+- :class:`LocalGP` — local kriging for big fields: each tile of the grid exact on the
+  measurements within a radius of it (14 length scales), so a measurement's cost and storage
+  do not grow with the field; the mean within 1e-3 of the exact GP (``docs/local_mapper.md``).
 - :class:`MapGrid`, :class:`StrengthMapper` — the α strength/uncertainty maps and the R² model
   fitness map, with atomic npz output (:func:`load_map_npz` reads it back); optional
   R²-weighted footstep noise (:func:`r2_noise_scale`) and hyperparameter fitting.
@@ -27,6 +30,7 @@ from lsrc_env.mapping.hyperparameters import (
     fit_hyperparameters,
     log_marginal_likelihood,
 )
+from lsrc_env.mapping.local import LocalGP
 from lsrc_env.mapping.maps import (
     MapData,
     MapFileError,
@@ -37,7 +41,7 @@ from lsrc_env.mapping.maps import (
 )
 
 __all__ = ["PAPER_HYPERPARAMETERS", "BatchedGP", "CrossValidation", "HyperparameterFit",
-           "Hyperparameters", "IncrementalGP", "MapData", "MapFileError", "MapGrid",
+           "Hyperparameters", "IncrementalGP", "LocalGP", "MapData", "MapFileError", "MapGrid",
            "StrengthMapper", "batched_gp_bytes", "cross_validate_hyperparameters",
            "fit_hyperparameters", "load_map_npz", "log_marginal_likelihood",
            "r2_noise_scale"]
