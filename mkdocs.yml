@@ -73,8 +73,11 @@ nav:
       - Terrain: physics/terrain.md
       - Sensing: physics/sensing.md
       - Mapping: physics/mapping.md
+      - Local mapper for big fields: local_mapper.md
+      - Big fields (100 m, 1 km): big_fields.md
       - Risk: physics/risk.md
       - Terramechanics: physics/terramechanics.md
+      - Calibration: physics/calibration.md
       - Science: physics/science.md
       - Planning: physics/planning.md
   - Missions: missions.md

@@ -58,11 +58,11 @@ def test_every_config_loads_and_runs_an_episode(path):
 
 
 def test_white_sands_config_is_the_main_job():
-    """Outdoors: GPS-located footsteps (0.1 m, drifting), one wheeled rover at 20 kg."""
+    """Outdoors: GPS-located footsteps (0.1 m, drifting), one wheeled rover at the paper's 60 kg."""
     cfg = load_config(next(p for p in CONFIGS if p.stem == "white_sands"))
     assert [(s.gait, s.localisation, s.position_noise) for s in cfg.scouts] == \
         [("trot_walk", "gps", (0.1, 30.0))]
-    assert [(r.type, r.payload_kg) for r in cfg.rovers] == [("wheeled", 20.0)]
+    assert [(r.type, r.payload_kg) for r in cfg.rovers] == [("wheeled", 60.0)]
 
 
 def test_ames_lhs1_config_is_the_paper_setup():
@@ -128,7 +128,7 @@ def test_unknown_key_in_a_list_item_names_the_index():
 
 
 @pytest.mark.parametrize("data, name, allowed", [
-    ({"rovers": [{"type": "tank"}]}, "rovers.0.type", "registered: rhex, rhex_lab, wheeled"),
+    ({"rovers": [{"type": "tank"}]}, "rovers.0.type", "registered: rhex_lab, rhex, wheeled"),
     ({"scouts": [{"gait": "gallop"}]}, "scouts.0.gait", "registered: crawl_n_sense, trot_walk"),
     ({"scenario": {"name": "mars"}}, "scenario.name", "registered: ames_lhs1, ames_chrono"),
     ({"limits": {"dt_s": -0.5}}, "limits.dt_s", "greater than 0"),
@@ -141,6 +141,7 @@ def test_unknown_key_in_a_list_item_names_the_index():
     ({"scenario": {"resolutoin_m": 0.1}}, "scenario.resolutoin_m",
      "allowed keys here: name, resolution_m"),
     ({"map": {"prior_mean": "mean"}}, "map.prior_mean", "'scenario' or 'running'"),
+    ({"map": {"method": "fast"}}, "map.method", "'exact' or 'local'"),
     ({"scouts": [{"start_xy": [1.0]}]}, "scouts.0.start_xy", "at least 2 items"),
     ({"scouts": [], "rovers": []}, "(top level)", "at least one scout or one rover"),
 ])
@@ -252,7 +253,7 @@ def test_allowed_names_come_from_the_registries():
     from lsrc_env.planning import available_planners, register_planner
     from lsrc_env.planning.naive import NaivePlanner
 
-    with pytest.raises(ConfigError, match="unknown rover type 'tank'; registered: rhex, rhex_lab"):
+    with pytest.raises(ConfigError, match="unknown rover type 'tank'; registered: rhex_lab, rhex"):
         config_from_dict({"rovers": [{"type": "tank"}]})
     with pytest.raises(ConfigError, match="unknown gait 'gallop'"):
         config_from_dict({"scouts": [{"gait": "gallop"}]})

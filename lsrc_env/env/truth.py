@@ -2,18 +2,24 @@
 
 :class:`TerramechanicsTruth` is a :class:`~lsrc_env.env.dynamics.RoverDynamics`
 (``truth.model: terramechanics``). Each rover is a :mod:`lsrc_env.terramechanics` vehicle: a
-wheeled rover on Bekker/Wong–Reece rigid wheels, an RHex on C-legs, both on the paper's
-App. A.2 soil at the TRUE strength under each contact. Per step:
+wheeled rover on Bekker rigid wheels (and its chassis belly once they sink past its ground
+clearance), an RHex on rotary-walking C-legs, both on one soil law (``truth.soil``:
+``bekker`` or ``chrono_twin``) at the TRUE strength under each contact. Per step:
 
 1. the contacts (four wheels, or six legs) sit at their body-frame offsets, rotated by the
    rover's heading, around its position before the step: the ground is read under each;
 2. the vehicle advances at the commanded speed over ``dt`` on those strengths: per-contact
    sinkage carries over from the last step (a rover that drove into soft ground is still in
    its ruts) and the realised speed is the command reduced by the truth's slip, zero where no
-   progress is possible (a wheel at its axle, no drawbar balance, the motor torque limit, a
-   high-centred RHex);
+   progress is possible (slip at the paper's 95 %: a wheel at its axle, no drawbar balance,
+   drives stalled at their torque limit, an RHex whose legs no longer lift its body);
 3. the rover moves along its command by the realised distance and turns to the command's
    heading (point-mass steering).
+
+**Grades.** Where the field has an elevation, the vehicle climbs the grade along its
+command, ``atan(∇h · û)`` (∇h the surface gradient at the rover's cell, central
+differences as the slope map's; û the command's direction): uphill it must also overcome
+``M g sin(grade)`` (:meth:`advance`'s ``grade_rad``), downhill that force helps it.
 
 **Crusts.** A brittle surface crust (breaking stress σ_c [N/cm²], thickness h_c [cm]) carries
 a contact whose ground pressure stays below σ_c: the contact then meets ground at least as
@@ -27,8 +33,9 @@ through the weaker ones. The sensor sees the same crust with its own toe
 
 Immobilisation is then decided as for every truth model (no progress over the stuck
 window). The risk models (:mod:`lsrc_env.risk`) the planners use are different physics (RFT,
-rotary walking) fitted to the same hardware; they approximate this truth, so a plan can be
-wrong because the model is wrong, not only because the map is.
+rotary walking with its own constants) of the same hardware, fitted to nothing here; they
+approximate this truth, so a plan can be wrong because the model is wrong, not only because
+the map is.
 """
 
 from __future__ import annotations
@@ -66,9 +73,18 @@ class TerramechanicsTruth:
         self.vehicles = vehicles
         self._offsets = [v.contact_offsets_m.tolist() for v in vehicles]
         self._v_max = [v.nominal_speed_mps for v in vehicles]
+        self._gradient = None
 
     def reset(self, state: EpisodeState) -> None:
-        """Face each rover toward its first goal and settle it into the ground under it."""
+        """Face each rover toward its first goal, settle it into the ground under it, and
+        take the field's surface gradient (for the grades)."""
+        field = state.field
+        if field.elevation_m is None:
+            self._gradient = None
+        else:
+            dz_dy, dz_dx = np.gradient(field.elevation_m, field.resolution_m)
+            self._gradient = (dz_dx.tolist(), dz_dy.tolist(), float(field.x_m[0]),
+                              float(field.y_m[0]), field.resolution_m, field.shape)
         for i, r in enumerate(state.rovers):
             if len(r.goals_xy):
                 gx, gy = r.goals_xy[0].tolist()
@@ -99,6 +115,16 @@ class TerramechanicsTruth:
                 out[j] = max(out[j], sigma / h)
         return out
 
+    def grade_rad(self, px: float, py: float, dx: float, dy: float, dist: float) -> float:
+        """Grade along the direction ``(dx, dy)`` (length ``dist``) at ``(px, py)`` [rad],
+        uphill positive; 0 on a flat field or without a direction."""
+        if self._gradient is None or dist <= 1e-12:
+            return 0.0
+        gx, gy, x0, y0, res, (ny, nx) = self._gradient
+        ix = min(max(int(round((px - x0) / res)), 0), nx - 1)
+        iy = min(max(int(round((py - y0) / res)), 0), ny - 1)
+        return math.atan((gx[iy][ix] * dx + gy[iy][ix] * dy) / dist)
+
     def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
              ground: tuple[np.ndarray, np.ndarray, np.ndarray]
              ) -> tuple[float, float, float, tuple[float, float]]:
@@ -109,7 +135,8 @@ class TerramechanicsTruth:
         # The command as far as the field edge allows (rounding can put it an ulp above
         # the vehicle's top speed).
         command = min(dist / dt, self._v_max[i])
-        step = self.vehicles[i].advance(rover.contact, alpha_ncm3, command, dt)
+        grade = self.grade_rad(px, py, dx, dy, dist)
+        step = self.vehicles[i].advance(rover.contact, alpha_ncm3, command, dt, grade)
         rover.contact = step.sinkage_m
         if dist > 1e-9:
             rover.heading_rad = math.atan2(dy, dx)

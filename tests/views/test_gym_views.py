@@ -162,13 +162,14 @@ def test_rover_nav_scouted_map_warns_of_soft_ground_that_then_traps_the_rover():
     survey = {"survey_region": [0.25, 6.0, 2.0, 8.0], "survey_lane_spacing_m": 0.5}
     firm = RoverNavEnv(overrides=ov, field_generator=UniformField(3.0), **survey)
     k2 = firm.core.window**2
-    # P(stuck) around the rover: low. Its largest cell is 0.02-0.10 over seeds 0-7 (with
-    # the counter-based sensor noise as with the earlier stream), so the bound is 0.15.
+    # P(stuck) around the rover: low. Its largest cell is 0.02-0.10 over seeds 0-7 with the
+    # counter-based sensor noise, so the bound is 0.15.
     assert firm.reset(seed=0)[0][-k2:].max() < 0.15
-    env = RoverNavEnv(overrides=ov, field_generator=UniformField(0.5 * crit), **survey)
+    # 0.4 α* of the model (0.093 N/cm³ empty) is below the truth's α* (0.044) too.
+    env = RoverNavEnv(overrides=ov, field_generator=UniformField(0.4 * crit), **survey)
     obs, _ = env.reset(seed=0)
     # Every cell in view is above the obstacle threshold. (With the paper's noise variance,
-    # 0.2 (N/cm³)², the map cannot tell 0.05 from α* = 0.09 more sharply than P ≈ 0.55.)
+    # 0.2 (N/cm³)², the map cannot tell 0.04 from α* = 0.09 more sharply than P ≈ 0.55.)
     assert obs[-k2:].min() > env.core.cfg.risk.threshold
     for _ in range(60):
         *_, terminated, truncated, info = env.step(np.array([1.0, 0.0], np.float32))
