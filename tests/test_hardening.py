@@ -803,11 +803,16 @@ def test_team_and_batch_sizes_are_refused_before_they_are_built(monkeypatch):
         with pytest.raises(ValueError, match=rf"{name} must be at most {MAX_TEAM}, got 1000"):
             scout_rover_v0.parallel_env(**{name: 10**30})
     assert len(scout_rover_v0.parallel_env(n_rovers=MAX_TEAM).core.rover_names) == MAX_TEAM
-    with pytest.raises(TooLargeError, match=r"1e\+30 sub-envs is too large.*num_envs"):
+    with pytest.raises(TooLargeError, match=r"1e\+30 sub-envs .* is too large.*num_envs"):
         ScoutCoverageVectorEnv(10**30)
     per_env = episode_bytes(load_config("white_sands"))
     assert 1e6 < per_env < 1e7  # a field of 100 x 150 cells and a map of 40 x 60
-    monkeypatch.setenv(MEMORY_LIMIT_ENV, str(3.5 * per_env / 1024**3))
+    # The batched engine's estimate also holds the exact maps' factors for the whole budget.
+    one = ScoutCoverageVectorEnv(1)
+    per_field = one.engine.estimate_bytes()
+    one.close()
+    assert per_field > per_env
+    monkeypatch.setenv(MEMORY_LIMIT_ENV, str(3.5 * per_field / 1024**3))
     with pytest.raises(TooLargeError, match="4 sub-envs"):
         ScoutCoverageVectorEnv(4)
     ScoutCoverageVectorEnv(3).close()

@@ -176,10 +176,6 @@ class BatchedScoutCoverage:
         self.term_names = reward.term_names("scout")
         self._scales = {t.name: s for t, s in reward.terms["scout"]}
         self._press = press_parameters(gait, SPIRIT_TOE)
-        # Per field (one state row each): the scout's localisation σ, τ and speed.
-        sigma, tau = scout.position_noise
-        self._sigma, self._tau = np.full(n, float(sigma)), np.full(n, float(tau))
-        self._speed = np.full(n, gait.speed_mps)
         # The map grid of the first field (seed 0, as the single env builds its spaces): every
         # field of the batch must share it.
         probe = self.generator(*episode_streams(np.random.default_rng(0))[::2]).field
@@ -201,6 +197,11 @@ class BatchedScoutCoverage:
                      f"use fewer {noun}s (num_fields, num_envs), or a shorter budget_m "
                      f"(fewer footsteps per episode), or a coarser map.resolution_m or "
                      f"scenario.resolution_m")
+        # Per field (one state row each): the scout's localisation σ, τ and speed (allocated
+        # after the memory check: num_fields may be absurd).
+        sigma, tau = scout.position_noise
+        self._sigma, self._tau = np.full(n, float(sigma)), np.full(n, float(tau))
+        self._speed = np.full(n, gait.speed_mps)
         self.state = FieldState.allocate(n, self.grid.shape, k, len(self.term_names))
         self.maps: MapBackend = make_maps(maps, n, self.grid, m, self.capacity)
         self.ground = GroundStack(n)

@@ -3,7 +3,7 @@ RLlib.
 
 The per-role layout (the default) is compared with an episode recorded before the shared
 layout existed (``tests/fixtures/per_role_episode.npz``; re-record it with
-``python tests/test_clients.py --record`` only when the observations change on purpose).
+``python tests/views/test_clients.py --record`` only when the observations change on purpose).
 """
 
 from __future__ import annotations
@@ -22,8 +22,9 @@ from lsrc_env.env.observer import Observer
 FIXTURES = Path(__file__).parents[1] / "fixtures"
 REFERENCE_EPISODE = FIXTURES / "per_role_episode.npz"
 #: The recorded episode: Ames LHS-1 (one crawling scout, two RHex rovers), 5 × 5 windows,
-#: seed 3, 150 steps of uniform random actions from ``default_rng(0)``; rover_0 is immobilised at step 146.
-#: Re-recorded (``python tests/test_clients.py --record``) when random rover starts moved
+#: seed 3, 150 steps of uniform random actions from ``default_rng(0)``; rover_0 is
+#: immobilised at step 146.
+#: Re-recorded (``python tests/views/test_clients.py --record``) when random rover starts moved
 #: onto firm ground (2026-12-23: the same layout, other starts), and when the truth's physics,
 #: the sensor's packing factor and the sensor noise's stream (counter-based,
 #: lsrc_env.random) changed (2026-12-24: the same layout, other values).

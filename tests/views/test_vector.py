@@ -71,13 +71,19 @@ def _single_next_step(envs, seed, actions):
 ], ids=["white_sands-loop_maps", "ames_lhs1-loop_maps", "white_sands", "ames_lhs1",
         "white_sands-loop", "patchy_grids-loop"])
 def test_vector_env_equals_single_envs_step_for_step(kwargs, backend):
-    """Every backend equals N single envs bit for bit on these short episodes (the batched
-    engine's BatchedGP maps round differently from the single env's IncrementalGP in long
-    episodes: tests/batched/test_engine.py bounds that)."""
+    """Every backend equals N single envs bit for bit: the batched engine equals single envs
+    that map through BatchedGP (``map.gp: batched``; against the default IncrementalGP it
+    agrees to round-off, ~1e-14: tests/batched/test_engine.py bounds that), the others the
+    default single envs."""
     n, steps = 3, 40
     vec = ScoutCoverageVectorEnv(n, **kwargs, backend=backend)
     ground = vec.engine.ground if hasattr(vec, "engine") else vec._ground
-    singles = [ScoutCoverageEnv(**kwargs) for _ in range(n)]
+    single_kwargs = dict(kwargs)
+    if backend == "batched":
+        ov = dict(kwargs.get("overrides") or {})
+        ov["map"] = {**ov.get("map", {}), "gp": "batched"}
+        single_kwargs["overrides"] = ov
+    singles = [ScoutCoverageEnv(**single_kwargs) for _ in range(n)]
     actions = np.random.default_rng(7).uniform(-1, 1, (steps, n, 2)).astype(np.float32)
     actions[:, 1] *= 0.05  # sub-env 1 barely walks: truncated, where the others terminate
     expected = _single_next_step(singles, 11, actions)
