@@ -185,6 +185,63 @@ def _tensor_axes(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return (xs, ys) if np.array_equal(tensor, grid) else None
 
 
+def check_measurement(xy, value, noise_var) -> tuple[float, float, float, float | None]:
+    """One measurement's checked ``(x, y, value, noise_var)`` (see :meth:`IncrementalGP.add`).
+
+    Raises:
+        ValueError: ``xy`` not of shape (2,), NaN/infinite position or value, a value that
+            is not one number, a negative or non-finite ``noise_var``.
+    """
+    pos = np.asarray(xy, dtype=float)
+    if pos.shape != (2,):
+        raise ValueError(f"xy must have shape (2,), got {pos.shape}")
+    x, y = float(pos[0]), float(pos[1])
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError("xy contains NaN or infinite positions")
+    val = np.asarray(value, dtype=float)
+    if val.shape not in ((), (1,)):
+        raise ValueError(f"value must be one number, got shape {val.shape}")
+    val = float(val.reshape(()))
+    if not math.isfinite(val):
+        raise ValueError("values contains NaN or infinite measurements")
+    if noise_var is not None:
+        noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
+    return x, y, val, noise_var
+
+
+def check_measurements(xy, values, noise_var) -> tuple[np.ndarray, np.ndarray,
+                                                       np.ndarray | None]:
+    """m measurements' checked ``(positions (m, 2), values (m,), noise variances (m,) or
+    None)`` (see :meth:`IncrementalGP.add_batch`).
+
+    Raises:
+        ValueError: bad shapes, NaN/infinite positions or values, a negative or non-finite
+            ``noise_var``.
+    """
+    pos = np.asarray(xy, dtype=float)
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise ValueError(f"xy must have shape (m, 2), got {pos.shape}")
+    vals = np.asarray(values, dtype=float)
+    if vals.shape != (pos.shape[0],):
+        raise ValueError(f"values must have shape ({pos.shape[0]},) to match xy, "
+                         f"got {vals.shape}")
+    if not np.all(np.isfinite(pos)):
+        raise ValueError("xy contains NaN or infinite positions")
+    if not np.all(np.isfinite(vals)):
+        raise ValueError("values contains NaN or infinite measurements")
+    m = pos.shape[0]
+    noise = None
+    if noise_var is not None:
+        noise = np.broadcast_to(np.asarray(noise_var, dtype=float), (m,)) if np.ndim(
+            noise_var) == 0 else np.asarray(noise_var, dtype=float)
+        if noise.shape != (m,):
+            raise ValueError(f"noise_var must be a float or have shape ({m},) to match xy, "
+                             f"got {noise.shape}")
+        if not np.all(np.isfinite(noise) & (noise >= 0.0)):
+            raise ValueError("noise_var must be finite and >= 0 for every measurement")
+    return pos, vals, noise
+
+
 class IncrementalGP:
     """Exact kriging of a scalar field on a fixed set of grid points, updated per measurement.
 
@@ -387,20 +444,7 @@ class IncrementalGP:
             ValueError: if ``xy`` does not have shape (2,), anything is NaN/infinite or
                 ``noise_var`` is negative.
         """
-        pos = np.asarray(xy, dtype=float)
-        if pos.shape != (2,):
-            raise ValueError(f"xy must have shape (2,), got {pos.shape}")
-        x, y = float(pos[0]), float(pos[1])
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError("xy contains NaN or infinite positions")
-        val = np.asarray(value, dtype=float)
-        if val.shape not in ((), (1,)):
-            raise ValueError(f"value must be one number, got shape {val.shape}")
-        val = float(val.reshape(()))
-        if not math.isfinite(val):
-            raise ValueError("values contains NaN or infinite measurements")
-        if noise_var is not None:
-            noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
+        x, y, val, noise_var = check_measurement(xy, value, noise_var)
         self._add_one(x, y, val, noise_var)
 
     def _add_one(self, x: float, y: float, value: float, noise_var: float | None) -> None:
@@ -428,27 +472,8 @@ class IncrementalGP:
             TooLargeError: the update would need more memory than the limit
                 (:func:`lsrc_env.errors.check_memory`).
         """
-        pos = np.asarray(xy, dtype=float)
-        if pos.ndim != 2 or pos.shape[1] != 2:
-            raise ValueError(f"xy must have shape (m, 2), got {pos.shape}")
-        vals = np.asarray(values, dtype=float)
-        if vals.shape != (pos.shape[0],):
-            raise ValueError(f"values must have shape ({pos.shape[0]},) to match xy, "
-                             f"got {vals.shape}")
-        if not np.all(np.isfinite(pos)):
-            raise ValueError("xy contains NaN or infinite positions")
-        if not np.all(np.isfinite(vals)):
-            raise ValueError("values contains NaN or infinite measurements")
+        pos, vals, noise = check_measurements(xy, values, noise_var)
         m = pos.shape[0]
-        noise = None
-        if noise_var is not None:
-            noise = np.broadcast_to(np.asarray(noise_var, dtype=float), (m,)) if np.ndim(
-                noise_var) == 0 else np.asarray(noise_var, dtype=float)
-            if noise.shape != (m,):
-                raise ValueError(f"noise_var must be a float or have shape ({m},) to match xy, "
-                                 f"got {noise.shape}")
-            if not np.all(np.isfinite(noise) & (noise >= 0.0)):
-                raise ValueError("noise_var must be finite and >= 0 for every measurement")
         if m == 0:
             return
         n = self._n

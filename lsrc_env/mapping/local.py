@@ -81,6 +81,8 @@ from lsrc_env.mapping.gp import (
     _packed_size,
     _positive_float,
     _tensor_axes,
+    check_measurement,
+    check_measurements,
     diagonal_term,
 )
 
@@ -440,20 +442,7 @@ class LocalGP:
             ValueError: if ``xy`` does not have shape (2,), anything is NaN/infinite or
                 ``noise_var`` is negative.
         """
-        pos = np.asarray(xy, dtype=float)
-        if pos.shape != (2,):
-            raise ValueError(f"xy must have shape (2,), got {pos.shape}")
-        x, y = float(pos[0]), float(pos[1])
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError("xy contains NaN or infinite positions")
-        val = np.asarray(value, dtype=float)
-        if val.shape not in ((), (1,)):
-            raise ValueError(f"value must be one number, got shape {val.shape}")
-        val = float(val.reshape(()))
-        if not math.isfinite(val):
-            raise ValueError("values contains NaN or infinite measurements")
-        if noise_var is not None:
-            noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
+        x, y, val, noise_var = check_measurement(xy, value, noise_var)
         add_point_local((self,), x, y, (val,), None if noise_var is None else (noise_var,))
 
     def add_batch(self, xy: np.ndarray, values: np.ndarray,
@@ -467,28 +456,10 @@ class LocalGP:
                 non-finite ``noise_var``.
             TooLargeError: the update would need more memory than the limit.
         """
-        pos = np.asarray(xy, dtype=float)
-        if pos.ndim != 2 or pos.shape[1] != 2:
-            raise ValueError(f"xy must have shape (m, 2), got {pos.shape}")
-        vals = np.asarray(values, dtype=float)
-        if vals.shape != (pos.shape[0],):
-            raise ValueError(f"values must have shape ({pos.shape[0]},) to match xy, "
-                             f"got {vals.shape}")
-        if not np.all(np.isfinite(pos)):
-            raise ValueError("xy contains NaN or infinite positions")
-        if not np.all(np.isfinite(vals)):
-            raise ValueError("values contains NaN or infinite measurements")
+        pos, vals, noise = check_measurements(xy, values, noise_var)
         m = pos.shape[0]
-        if noise_var is None:
+        if noise is None:
             noise = np.full(m, self.noise_var)
-        else:
-            noise = np.broadcast_to(np.asarray(noise_var, dtype=float), (m,)) if np.ndim(
-                noise_var) == 0 else np.asarray(noise_var, dtype=float)
-            if noise.shape != (m,):
-                raise ValueError(f"noise_var must be a float or have shape ({m},) to match xy, "
-                                 f"got {noise.shape}")
-            if not np.all(np.isfinite(noise) & (noise >= 0.0)):
-                raise ValueError("noise_var must be finite and >= 0 for every measurement")
         if m == 0:
             return
         if m == 1:
