@@ -88,27 +88,9 @@ def refresh_layers(w_alpha: np.ndarray, var_alpha: np.ndarray, prior_alpha: floa
         pad: border width in cells.
     """
     ny, nx = mean_out.shape
-    a_lo, a_hi = 10.0**log_lo, 10.0**log_hi
-    positive = True
-    for iy in range(ny):
-        for ix in range(nx):
-            j = iy * nx + ix
-            mean = _gp_mean(w_alpha, prior_alpha, j)
-            v = var_alpha[j]
-            v = v if v > 0.0 else 0.0
-            positive = positive and v > 0.0
-            std = math.sqrt(v)
-            mean_out[iy, ix] = mean
-            std_out[iy, ix] = std
-            var_out[j] = v
-            t = mean if mean > a_lo else a_lo
-            clamped_out[j] = t if t < a_hi else a_hi
-            s = std * inv_sqrt_signal_var
-            padded[1, pad + iy, pad + ix] = s if s < 1.0 else 1.0
-            f = _gp_mean(w_fitness, prior_fitness, j)
-            f = f if f > 0.0 else 0.0
-            padded[2, pad + iy, pad + ix] = f if f < 1.0 else 1.0
-    return positive
+    return refresh_block(w_alpha, var_alpha, prior_alpha, w_fitness, prior_fitness,
+                         inv_sqrt_signal_var, log_lo, log_hi, mean_out, std_out, var_out,
+                         clamped_out, padded, pad, 0, ny, 0, nx)
 
 
 @_njit
@@ -122,12 +104,8 @@ def write_log_channel(log_alpha: np.ndarray, log_lo: float, log_hi: float, padde
         padded: (4, ny + 2·pad, nx + 2·pad) layers, channel 0 of the interior written.
         pad: border width in cells.
     """
-    ny = padded.shape[1] - 2 * pad
-    nx = padded.shape[2] - 2 * pad
-    scale = 2.0 / (log_hi - log_lo)
-    for iy in range(ny):
-        for ix in range(nx):
-            padded[0, pad + iy, pad + ix] = _unit_range(log_alpha[iy * nx + ix], log_lo, scale)
+    write_log_block(log_alpha, log_lo, log_hi, padded, pad, 0, padded.shape[1] - 2 * pad, 0,
+                    padded.shape[2] - 2 * pad)
 
 
 @_njit
