@@ -12,8 +12,10 @@ is what follows.
 The config (``configs/train_scout.yaml``, validated: an unknown key is an error naming it)
 picks the algorithm, seeds, total steps, network, reward weights (passed into the env
 config), vectorised envs and the evaluation and checkpoint schedule. ``env.mode: coverage``
-trains on ``lsrc/ScoutCoverage-v0`` in ``n_envs`` subprocesses; ``cooperative`` trains the
-scout inside the PettingZoo env with scripted rovers (``lsrc_env.training.adapter``).
+trains on ``lsrc/ScoutCoverage-v0``: ``n_envs`` fields of one batched engine in this process
+(``env.vectorization: batched``, the default, ``lsrc_env.training.batched_vec``) or ``n_envs``
+env copies in subprocesses (``subprocess``), the same episodes either way; ``cooperative``
+trains the scout inside the PettingZoo env with scripted rovers (``lsrc_env.training.adapter``).
 Training fields come from the train split of :mod:`lsrc_env.training.seeds`, validation
 from the validation split; ``lsrc evaluate`` uses the test split.
 
@@ -138,13 +140,15 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
     from lsrc_env.training.callbacks import SeededEval, TqdmProgress
-    from lsrc_env.training.envs import make_train_vec_env
+    from lsrc_env.training.envs import coverage_vectorization, make_train_vec_env
     from lsrc_env.training.plots import plot_learning_curve
     from lsrc_env.views.gymnasium import ScoutCoverageEnv
 
     t0 = time.perf_counter()
     if resume is not None and not resume.is_file():
         raise FileNotFoundError(2, "no such checkpoint", str(resume))
+    if cfg.env.mode == "coverage":
+        coverage_vectorization(cfg)  # a config the batched engine refuses fails here
     out = Path(cfg.out_dir)
     final = out / "final_model.zip"
     # Refused now, not after hours of training.

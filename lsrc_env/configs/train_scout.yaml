@@ -4,10 +4,12 @@
 algo: ppo                 # ppo | sac
 seed: 0                   # model init, and the run key of the train-split field seeds
 total_timesteps: 600000
-n_envs: 2                 # SubprocVecEnv on the 2 cores (1: DummyVecEnv in this process)
+n_envs: 2                 # fields of the batched engine (or env subprocesses: env.vectorization)
 env:
   mode: coverage          # coverage: ScoutCoverage-v0 (virtual rovers);
                           # cooperative: scout_rover_v0 with scripted planning rovers
+  vectorization: batched  # coverage: batched (n_envs fields in one engine, this process) |
+                          # subprocess (n_envs ScoutCoverage-v0 copies in subprocesses)
   config: procedural       # a shipped config name or a YAML path
   overrides: {}
   budget_m: 40.0          # the scout's walking budget: 200 steps at full trot (0.2 m/step)

@@ -56,9 +56,17 @@ class CooperativeConfig(_Strict):
 
 
 class EnvSection(_Strict):
-    """Which environment the scout learns in, and its task."""
+    """Which environment the scout learns in, and its task.
+
+    ``vectorization`` (coverage mode): ``batched`` (default) steps the ``n_envs`` fields in
+    one batched engine in this process (:mod:`lsrc_env.training.batched_vec`);
+    ``subprocess`` runs ``n_envs`` ScoutCoverage-v0 copies in subprocesses (``DummyVecEnv``
+    for one). Both give the same episodes; an env config the engine does not step (e.g.
+    ``observation.route_aware``, ``map.fit_every``) needs ``subprocess``.
+    """
 
     mode: Literal["coverage", "cooperative"] = "coverage"
+    vectorization: Literal["batched", "subprocess"] = "batched"
     config: str = "procedural"
     overrides: dict[str, Any] = {}
     budget_m: Pos = 40.0

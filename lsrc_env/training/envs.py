@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from lsrc_env.config import EnvConfig
+from lsrc_env.config import ConfigError, EnvConfig
 from lsrc_env.training.config import TrainConfig, env_config
 from lsrc_env.training.seeds import Split, SplitSeeds
 
-__all__ = ["limit_threads", "make_coverage_env", "make_train_vec_env", "rollout_return"]
+__all__ = ["coverage_vectorization", "limit_threads", "make_coverage_env",
+           "make_train_vec_env", "rollout_return"]
 
 
 def limit_threads() -> None:
@@ -36,17 +37,45 @@ def make_coverage_env(env_cfg: EnvConfig, split: Split, run_seed: int, stream: i
     return SplitSeeds(ScoutCoverageEnv(config=env_cfg), split, run_seed=run_seed, stream=stream)
 
 
+def coverage_vectorization(cfg: TrainConfig, ecfg: EnvConfig | None = None) -> str:
+    """``cfg.env.vectorization``, checked against the env config it steps.
+
+    Raises:
+        ConfigError: ``batched`` on an env config the batched engine does not step, naming
+            the option and the fix (``env.vectorization: subprocess``).
+    """
+    from lsrc_env.batched import BatchedScoutCoverage
+    from lsrc_env.batched.engine import scout_coverage_config
+
+    if cfg.env.vectorization == "batched":
+        why = BatchedScoutCoverage.unsupported(scout_coverage_config(ecfg or env_config(cfg)))
+        if why:
+            raise ConfigError(f"env.vectorization: batched cannot step this env config "
+                              f"({why}); set env.vectorization: subprocess")
+    return cfg.env.vectorization
+
+
 def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None):
     """The training VecEnv of ``cfg`` (train-split seeds), wrapped in a ``VecMonitor``.
 
-    ``env.mode: coverage`` runs ``n_envs`` ScoutCoverage-v0 copies, in subprocesses when
-    ``n_envs > 1`` (``DummyVecEnv`` for one); ``cooperative`` runs ``n_envs`` PettingZoo
-    envs with scripted rovers in this process (:class:`~lsrc_env.training.adapter.ScoutRoleVecEnv`).
+    ``env.mode: coverage`` runs ``n_envs`` ScoutCoverage-v0 episodes: with
+    ``env.vectorization: batched`` as the fields of one batched engine in this process
+    (:class:`~lsrc_env.training.batched_vec.BatchedCoverageVecEnv`), with ``subprocess`` as
+    env copies in subprocesses when ``n_envs > 1`` (``DummyVecEnv`` for one), the same
+    episodes either way; ``cooperative`` runs ``n_envs`` PettingZoo envs with scripted
+    rovers in this process (:class:`~lsrc_env.training.adapter.ScoutRoleVecEnv`).
+
+    Raises:
+        ConfigError: ``env.vectorization: batched`` on a config the engine does not step.
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     ecfg = env_config(cfg)
-    if cfg.env.mode == "coverage":
+    if cfg.env.mode == "coverage" and coverage_vectorization(cfg, ecfg) == "batched":
+        from lsrc_env.training.batched_vec import BatchedCoverageVecEnv
+
+        venv = BatchedCoverageVecEnv(ecfg, cfg.n_envs, Split.TRAIN, run_seed=cfg.seed)
+    elif cfg.env.mode == "coverage":
         fns = [partial(make_coverage_env, ecfg, Split.TRAIN, cfg.seed, i)
                for i in range(cfg.n_envs)]
         venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1
