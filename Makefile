@@ -75,6 +75,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/gp_update.py
 	$(BIN)/python benchmarks/batched_gp.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/vector_scale.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/train_throughput.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/field_scale.py
 	$(BIN)/python benchmarks/risk_map.py
 	$(BIN)/python benchmarks/sensing_calibration.py

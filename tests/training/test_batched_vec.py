@@ -146,3 +146,34 @@ def test_a_short_ppo_run_of_train_py_on_the_batched_env_saves_a_model_that_loads
     assert act.shape == (2,)
     rows = (tmp_path / "monitor_0.monitor.csv").read_text().splitlines()[2:]
     assert len(rows) >= 3 * (100 // 12)  # 100 steps per env, episodes of at most 12
+
+
+def test_the_subprocess_path_of_train_py_steps_the_same_episodes():
+    """make_train_vec_env's SubprocVecEnv (forkserver) and the batched env, seeded as PPO
+    seeds them: the same fields, observations and ends (the subprocess path returns float64
+    rewards, the batched one float32 as DummyVecEnv)."""
+    cfg = short_config("incremental", n_envs=2)
+    sub = train_config_from_dict({**cfg.model_dump(), "env": {
+        **cfg.env.model_dump(), "vectorization": "subprocess"}})
+    venvs = [make_train_vec_env(c) for c in (sub, cfg)]
+    try:
+        assert type(venvs[0].venv).__name__ == "SubprocVecEnv"
+        rng = np.random.default_rng(3)
+        obs = []
+        for v in venvs:
+            v.seed(9)
+            obs.append(v.reset())
+        np.testing.assert_allclose(obs[1], obs[0], rtol=0, atol=1e-9)
+        ends = 0
+        for _ in range(30):
+            act = rng.uniform(-1, 1, (2, 2)).astype(np.float32)
+            (o_s, r_s, d_s, i_s), (o_b, r_b, d_b, i_b) = (v.step(act) for v in venvs)
+            np.testing.assert_allclose(o_b, o_s, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(r_b, r_s.astype(np.float32), rtol=1e-6, atol=1e-9)
+            np.testing.assert_array_equal(d_b, d_s)
+            ends += int(d_s.sum())
+        assert ends >= 2
+        assert venvs[0].get_attr("last_seed") == venvs[1].get_attr("last_seed")
+    finally:
+        for v in venvs:
+            v.close()

@@ -128,7 +128,7 @@ def test_smoke_writes_a_model_that_loads_and_acts(smoke_run):
 
 
 def one_env_smoke(out: Path, **changes):
-    """The smoke config in one process (DummyVecEnv), writing to ``out``."""
+    """The smoke config with one env (in this process), writing to ``out``."""
     cfg = load_train_config(CONFIG).with_smoke()
     return train_config_from_dict({**cfg.model_dump(), "n_envs": 1, "out_dir": str(out),
                                    **changes})
@@ -178,7 +178,7 @@ def test_command_line_errors_exit_2(tmp_path, capsys):
 
 
 def test_sac_in_one_process_saves_and_reloads_its_replay_buffer(tmp_path):
-    """SAC with n_envs: 1 (DummyVecEnv); resume restores the replay buffer of a checkpoint."""
+    """SAC with n_envs: 1; resume restores the replay buffer of a checkpoint."""
     train = import_train()
     cfg = one_env_smoke(tmp_path, algo="sac", total_timesteps=400,
                         checkpoint={"every_steps": 300, "save_replay_buffer": True},
