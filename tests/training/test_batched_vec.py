@@ -177,3 +177,17 @@ def test_the_subprocess_path_of_train_py_steps_the_same_episodes():
     finally:
         for v in venvs:
             v.close()
+
+
+def test_train_py_refuses_a_config_the_engine_cannot_step_before_writing(tmp_path, capsys):
+    from test_train import import_train
+
+    train = import_train()
+    out = tmp_path / "run"
+    assert train.main(["--smoke", "--no-progress", "--out", str(out), "--set",
+                       "env.overrides={observation: {route_aware: true}}"]) == 2
+    err = capsys.readouterr().err
+    assert "observation.route_aware" in err and "env.vectorization: subprocess" in err
+    assert not out.exists()
+    assert train.main(["--smoke", "--set", "env.vectorization=ray"]) == 2
+    assert "env.vectorization" in capsys.readouterr().err
