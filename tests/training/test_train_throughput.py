@@ -1,0 +1,23 @@
+"""benchmarks/train_throughput.py runs and ends with its RESULT line (a tiny run)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_train_throughput_runs_and_prints_its_result_line():
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "train_throughput.py"),
+                          "--quick", "--n-steps", "16"],
+                         capture_output=True, text=True, env=env, timeout=600, check=True)
+    last = out.stdout.strip().splitlines()[-1]
+    assert last.startswith("RESULT ")
+    values = dict(item.split("=") for item in last.split()[1:])
+    assert sorted(values) == ["batched_2", "ratio_2", "subprocess_2"]
+    assert all(float(v) > 0 for v in values.values())
+    assert "2 subprocess" in out.stdout and "2 batched" in out.stdout  # the table's rows
