@@ -182,7 +182,8 @@ def test_greedy_scout_walks_closer_to_the_rover_plans_than_the_boustrophedon():
     d_boustro, res_boustro = _plan_distances("boustrophedon")
     assert res_greedy.scout == "greedy_ig" and res_boustro.scout == "boustrophedon"
     assert len(d_greedy) > 100 and len(d_boustro) > 100
-    # Measured 2026-12-24: mean 2.66 m against 3.76 m (2.46 against 3.39 on the truth before).
+    # Measured 2026-12-24: mean 1.72 m against 3.46 m (2.46 against 3.39 before the new truth
+    # and the counter-based sensor noise).
     assert d_greedy.mean() < d_boustro.mean() - 0.5
 
 
