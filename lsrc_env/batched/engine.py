@@ -220,6 +220,7 @@ class BatchedScoutCoverage:
         self._mean_w = np.empty((n, k, k))
         self._std_w = np.empty((n, k, k))
         self._cells = np.empty((n, 2), dtype=np.int64)
+        self._wvar = np.empty((n, 1, 1))
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
@@ -501,14 +502,20 @@ class BatchedScoutCoverage:
                                maps.w_fitness, maps.prior_fitness,
                                1.0 / math.sqrt(self.cfg.map.signal_var), lo, hi, st.mean_p,
                                st.std_p, st.var, st.clamped, st.layers, pad, st.std_positive)
-        log_mean = st.clamped[fields]
+        log_mean = st.clamped[:fields.size]  # row k: fields[k] (no gather copy)
         np.log10(log_mean, out=log_mean)
         kernels.write_log_channels(fields, log_mean, lo, hi, st.layers, pad)
         # Σ w·max(var, 0) per field, the info reward's: matmul of stacked vectors is one
-        # BLAS dot per field (the single env's ``w @ var``, the same floats).
-        w, var = ((st.route_weight, st.var) if fields.size == self.num_fields
-                  else (st.route_weight[fields], st.var[fields]))
-        st.weighted_var[fields] = np.matmul(w[:, None, :], var[:, :, None])[:, 0, 0]
+        # BLAS dot per field (the single env's ``w @ var``, the same floats). Over a quarter
+        # of the fields, the dots of all N (a field's var is unchanged since its last dot,
+        # so is its dot) cost less than gathering the changed rows.
+        if 4 * fields.size >= self.num_fields:
+            out = self._wvar
+            np.matmul(st.route_weight[:, None, :], st.var[:, :, None], out=out)
+            st.weighted_var[fields] = out[fields, 0, 0]
+        else:
+            w, var = st.route_weight[fields], st.var[fields]
+            st.weighted_var[fields] = np.matmul(w[:, None, :], var[:, :, None])[:, 0, 0]
 
     def _rewards(self, fields: np.ndarray, changed: np.ndarray, before: np.ndarray) -> None:
         """The scaled reward terms of the stepped ``fields`` into ``state.terms`` and their

@@ -72,15 +72,17 @@ def refresh_fields(fields: np.ndarray, w_alpha: np.ndarray, var_alpha: np.ndarra
                    std_positive: np.ndarray) -> None:
     """:func:`~lsrc_env.env._layers.refresh_layers` for each field of ``fields`` (its row of
     every (N, ...) argument; ``mean_p``, ``std_p`` (N, ny + 2·pad, nx + 2·pad) float64 padded
-    maps, their interior written). Channel 0 is finished by ``log10`` of ``clamped_out`` and
-    :func:`write_log_channels`."""
+    maps, their interior written; ``clamped_out`` a scratch whose row ``k`` is written for
+    ``fields[k]``, so the first ``fields.size`` rows are contiguous). Channel 0 is finished by
+    ``log10`` of ``clamped_out[:fields.size]`` and :func:`write_log_channels`."""
     ny = mean_p.shape[1] - 2 * pad
     nx = mean_p.shape[2] - 2 * pad
-    for i in fields:
+    for k in range(fields.size):
+        i = fields[k]
         std_positive[i] = refresh_layers(
             w_alpha[i], var_alpha[i], prior_alpha[i], w_fitness[i], prior_fitness[i],
             inv_sqrt_signal_var, log_lo, log_hi, mean_p[i, pad:pad + ny, pad:pad + nx],
-            std_p[i, pad:pad + ny, pad:pad + nx], var_out[i], clamped_out[i], layers[i], pad)
+            std_p[i, pad:pad + ny, pad:pad + nx], var_out[i], clamped_out[k], layers[i], pad)
 
 
 @numba.njit(**_KW)
