@@ -423,7 +423,13 @@ class BatchedScoutCoverage:
             TypeError, ValueError: bad actions (:meth:`check_actions`).
             RuntimeError: a field never reset, or stepped after its episode ended.
         """
-        acts = self.check_actions(actions)
+        return self.step_checked(self.check_actions(actions), mask)
+
+    def step_checked(self, acts: np.ndarray, mask: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                dict[str, np.ndarray]]:
+        """:meth:`step` of actions :meth:`check_actions` has returned (a contiguous float
+        (N, 2) array; the vector env checks them once, before its autoreset)."""
         st = self.state
         fields = self._all if mask is None else np.flatnonzero(mask)
         if not self._reset_done[fields].all():

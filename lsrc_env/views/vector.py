@@ -149,6 +149,11 @@ class ScoutCoverageVectorEnv(VectorEnv):
         """The engine's info arrays with ``_key`` masks (zeros where not ``present``), as
         :meth:`VectorEnv._add_info` builds them."""
         out: dict[str, Any] = {}
+        if present.all():  # the engine's infos are fresh arrays: nothing to mask out
+            for key, value in infos.items():
+                out[key] = value
+                out[f"_{key}"] = present.copy()
+            return out
         for key, value in infos.items():
             out[key] = np.where(present, value, 0).astype(value.dtype)
             out[f"_{key}"] = present.copy()
@@ -198,7 +203,7 @@ class ScoutCoverageVectorEnv(VectorEnv):
         if mode is AutoresetMode.NEXT_STEP and self._finished.any():
             engine.reset_fields(np.flatnonzero(self._finished))
             stepping = ~self._finished
-        obs, rewards, terminations, truncations, infos = engine.step(acts, stepping)
+        obs, rewards, terminations, truncations, infos = engine.step_checked(acts, stepping)
         finals: dict[str, Any] = {}
         ended = terminations | truncations
         if mode is AutoresetMode.SAME_STEP and ended.any():
