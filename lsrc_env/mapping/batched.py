@@ -89,7 +89,7 @@ import numpy as np
 
 from lsrc_env.errors import check_memory, shown
 from lsrc_env.geometry import coordinate_axis
-from lsrc_env.mapping.gp import MIN_DIAG_FRACTION, diagonal_term
+from lsrc_env.mapping.gp import MIN_DIAG_FRACTION, diagonal_term, kernel_exponent
 from lsrc_env.mapping.maps import FITNESS_NOISE_VAR, FITNESS_PRIOR_MEAN, FITNESS_SIGNAL_VAR
 
 __all__ = ["BLOCK", "NUMPY_WORK_BYTES", "TORCH_WORK_BYTES", "BatchedGP", "batched_gp_bytes"]
@@ -392,12 +392,7 @@ class BatchedGP:
         self.n_fields = _count(n_fields, "n_fields")
         self.capacity = _count(capacity, "capacity")
         self.length_scale_m = _real(length_scale_m, "length_scale_m", 0.0, False)
-        with np.errstate(over="ignore", divide="ignore"):
-            self._scale = float(np.float64(-0.5) / np.float64(self.length_scale_m) ** 2)
-        if not (math.isfinite(self._scale) and self._scale < 0):
-            raise ValueError(f"length_scale_m = {self.length_scale_m:g} m is too "
-                             f"{'short' if self.length_scale_m < 1 else 'long'} for the kernel "
-                             "exp(-d² / (2 l²)) to be represented")
+        self._scale = kernel_exponent(self.length_scale_m)
         signal = _floats(signal_var, "signal_var", None)
         m = len(signal)
         if m < 1:

@@ -185,6 +185,39 @@ def _tensor_axes(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return (xs, ys) if np.array_equal(tensor, grid) else None
 
 
+def kernel_exponent(length_scale_m: float) -> float:
+    """The unit SE kernel's exponent per m², ``−1/(2 l²)`` [1/m²].
+
+    Raises:
+        ValueError: l so short or long that ``exp(−d²/(2 l²))`` cannot be represented.
+    """
+    try:
+        scale = -0.5 / length_scale_m**2
+    except (OverflowError, ZeroDivisionError):  # l² beyond a float either way
+        scale = math.nan
+    if not (math.isfinite(scale) and scale < 0):
+        raise ValueError(f"length_scale_m = {length_scale_m:g} m is too "
+                         f"{'short' if length_scale_m < 1 else 'long'} for the kernel "
+                         "exp(-d² / (2 l²)) to be represented")
+    return scale
+
+
+def check_prior_mean(prior_mean: float | str) -> float | Literal["running"]:
+    """A GP's prior mean: a finite float or ``"running"`` (ValueError otherwise)."""
+    if isinstance(prior_mean, str):
+        if prior_mean != "running":
+            raise ValueError(f"prior_mean must be a float or 'running', got {prior_mean!r}")
+        return "running"
+    return _finite_float(prior_mean, "prior_mean")
+
+
+def check_capacity(capacity: int) -> int:
+    """A GP's initial room for measurements: a positive int (ValueError otherwise)."""
+    if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 1:
+        raise ValueError(f"capacity must be a positive int, got {capacity!r}")
+    return int(capacity)
+
+
 def check_measurement(xy, value, noise_var) -> tuple[float, float, float, float | None]:
     """One measurement's checked ``(x, y, value, noise_var)`` (see :meth:`IncrementalGP.add`).
 
@@ -285,24 +318,9 @@ class IncrementalGP:
         self.signal_var = _positive_float(signal_var, "signal_var")
         self.noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
         self._diag = diagonal_term(self.noise_var, self.signal_var)
-        try:
-            self._exp_scale = -0.5 / self.length_scale_m**2  # kernel exponent per m²
-        except (OverflowError, ZeroDivisionError):  # l² beyond a float either way
-            self._exp_scale = math.nan
-        if not (math.isfinite(self._exp_scale) and self._exp_scale < 0):
-            raise ValueError(f"length_scale_m = {self.length_scale_m:g} m is too "
-                             f"{'short' if self.length_scale_m < 1 else 'long'} for the kernel "
-                             "exp(-d² / (2 l²)) to be represented")
-        if isinstance(prior_mean, str):
-            if prior_mean != "running":
-                raise ValueError(f"prior_mean must be a float or 'running', got {prior_mean!r}")
-            self.prior_mean: float | Literal["running"] = "running"
-        else:
-            self.prior_mean = _finite_float(prior_mean, "prior_mean")
-        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or (
-            capacity < 1
-        ):
-            raise ValueError(f"capacity must be a positive int, got {capacity!r}")
+        self._exp_scale = kernel_exponent(self.length_scale_m)
+        self.prior_mean: float | Literal["running"] = check_prior_mean(prior_mean)
+        check_capacity(capacity)
         if self._axes is not None:
             self._axes_xy = np.concatenate(self._axes)  # [x (nx) | y (ny)]
         self._check_storage(int(capacity))

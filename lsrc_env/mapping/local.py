@@ -77,13 +77,15 @@ from lsrc_env.mapping._kernels import gp_mean
 from lsrc_env.mapping.gp import (
     BLOCK_BYTES,
     _as_points,
-    _finite_float,
     _packed_size,
     _positive_float,
     _tensor_axes,
+    check_capacity,
     check_measurement,
     check_measurements,
+    check_prior_mean,
     diagonal_term,
+    kernel_exponent,
 )
 
 __all__ = ["RADIUS_LENGTH_SCALES", "TILE_RADII", "LocalGP", "add_point_local",
@@ -244,23 +246,9 @@ class LocalGP:
         self.signal_var = _positive_float(signal_var, "signal_var")
         self.noise_var = _positive_float(noise_var, "noise_var", allow_zero=True)
         self._diag = diagonal_term(self.noise_var, self.signal_var)
-        try:
-            self._exp_scale = -0.5 / self.length_scale_m**2
-        except (OverflowError, ZeroDivisionError):
-            self._exp_scale = math.nan
-        if not (math.isfinite(self._exp_scale) and self._exp_scale < 0):
-            raise ValueError(f"length_scale_m = {self.length_scale_m:g} m is too "
-                             f"{'short' if self.length_scale_m < 1 else 'long'} for the kernel "
-                             "exp(-d² / (2 l²)) to be represented")
-        if isinstance(prior_mean, str):
-            if prior_mean != "running":
-                raise ValueError(f"prior_mean must be a float or 'running', got {prior_mean!r}")
-            self.prior_mean: float | Literal["running"] = "running"
-        else:
-            self.prior_mean = _finite_float(prior_mean, "prior_mean")
-        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or (
-                capacity < 1):
-            raise ValueError(f"capacity must be a positive int, got {capacity!r}")
+        self._exp_scale = kernel_exponent(self.length_scale_m)
+        self.prior_mean: float | Literal["running"] = check_prior_mean(prior_mean)
+        capacity = check_capacity(capacity)
         self.radius_m = (default_radius_m(self.length_scale_m) if radius_m is None
                          else _positive_float(radius_m, "radius_m"))
         self.tile_m = (default_tile_m(self.radius_m) if tile_m is None
