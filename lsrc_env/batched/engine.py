@@ -72,7 +72,8 @@ from lsrc_env.robots import get_robot
 from lsrc_env.sensing.batched import press_and_fit, press_parameters
 from lsrc_env.sensing.footstep import GAITS, SPIRIT_TOE
 
-__all__ = ["BUILT_IN_TERMS", "BatchedScoutCoverage", "check_seeds", "scout_coverage_config"]
+__all__ = ["BUILT_IN_TERMS", "BatchedScoutCoverage", "check_field_actions", "check_reset_mask",
+           "check_seeds", "scout_coverage_config"]
 
 #: The scout reward terms the engine computes (any other registered term is refused).
 BUILT_IN_TERMS = ("effort", "out_of_bounds", "info")
@@ -115,6 +116,62 @@ def check_seeds(seed: Any, n: int, check) -> list[int | None]:
     for s in seed:
         check(s)
     return list(seed)
+
+
+def check_reset_mask(options: dict | None, n: int, noun: str, stacklevel: int = 3
+                     ) -> np.ndarray:
+    """The fields (N,) bool a vector ``reset(options=...)`` selects: all without a
+    ``reset_mask``; unknown options are warned about and ignored.
+
+    Raises:
+        TypeError: ``options`` not a dict or None.
+        ValueError: a ``reset_mask`` that is not a bool array of shape (n,) or selects none.
+    """
+    if options is not None and not isinstance(options, dict):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(map(str, set(options or ()) - {"reset_mask"}))
+    if unknown:
+        warnings.warn(f"reset() takes only the option 'reset_mask'; ignoring {unknown}",
+                      UserWarning, stacklevel=stacklevel)
+    if not options or "reset_mask" not in options:
+        return np.ones(n, dtype=bool)
+    mask = options["reset_mask"]
+    if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)):
+        raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape "
+                         f"({n},), got {mask!r}")
+    if not mask.any():
+        raise ValueError(f"options['reset_mask'] must select at least one {noun}")
+    return mask
+
+
+def check_field_actions(actions: Any, n: int, noun: str) -> np.ndarray:
+    """``actions`` of n fields as a contiguous float (n, 2) array: real numbers, shape
+    (n, 2), finite (normalised vx, vy per field).
+
+    Raises:
+        TypeError: not real numbers (strings, bools, complex, ragged lists).
+        ValueError: another shape, or NaN/inf (naming the fields, each called ``noun``).
+    """
+    what = f"a numeric ({n}, 2) array of real numbers (normalised vx, vy per field)"
+    try:
+        raw = np.asarray(actions)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise TypeError(f"actions must be {what}, got {type(actions).__name__}") from None
+    # Real numbers only, as the single env: numpy would read "0.5" as 0.5, True as 1 and
+    # drop an imaginary part.
+    if raw.dtype.kind not in "iuf":
+        raise TypeError(f"actions must be {what}, got {type(actions).__name__} of dtype "
+                        f"{raw.dtype}")
+    acts = raw.astype(float, copy=False)
+    if acts.shape != (n, 2):
+        raise ValueError(f"actions must have shape ({n}, 2) (normalised vx, vy per "
+                         f"field), got shape {acts.shape}")
+    finite = np.isfinite(acts).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise ValueError(f"actions must be finite; {noun}(s) {bad.tolist()} got "
+                         f"{acts[bad].tolist()}")
+    return np.ascontiguousarray(acts)
 
 
 class BatchedScoutCoverage:
@@ -311,22 +368,7 @@ class BatchedScoutCoverage:
 
     def reset_mask(self, options: dict | None) -> np.ndarray:
         """The fields a reset's ``options`` select (all without a ``reset_mask``)."""
-        if options is not None and not isinstance(options, dict):
-            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = sorted(map(str, set(options or ()) - {"reset_mask"}))
-        if unknown:
-            warnings.warn(f"reset() takes only the option 'reset_mask'; ignoring {unknown}",
-                          UserWarning, stacklevel=3)
-        n = self.num_fields
-        if not options or "reset_mask" not in options:
-            return np.ones(n, dtype=bool)
-        mask = options["reset_mask"]
-        if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)):
-            raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape "
-                             f"({n},), got {mask!r}")
-        if not mask.any():
-            raise ValueError(f"options['reset_mask'] must select at least one {self.noun}")
-        return mask
+        return check_reset_mask(options, self.num_fields, self.noun, stacklevel=4)
 
     def reset_fields(self, fields: np.ndarray, seeds: list | None = None) -> None:
         """Start new episodes in ``fields`` (indices); ``seeds[i]`` for field i (None or
@@ -382,33 +424,8 @@ class BatchedScoutCoverage:
 
     # ------------------------------------------------------------------ step
     def check_actions(self, actions: Any) -> np.ndarray:
-        """``actions`` as a float (N, 2) array: real numbers, shape (N, 2), finite.
-
-        Raises:
-            TypeError: not real numbers (strings, bools, complex, ragged lists).
-            ValueError: another shape, or NaN/inf (naming the fields).
-        """
-        n = self.num_fields
-        what = f"a numeric ({n}, 2) array of real numbers (normalised vx, vy per field)"
-        try:
-            raw = np.asarray(actions)
-        except (TypeError, ValueError):  # ragged nested lists
-            raise TypeError(f"actions must be {what}, got {type(actions).__name__}") from None
-        # Real numbers only, as the single env: numpy would read "0.5" as 0.5, True as 1 and
-        # drop an imaginary part.
-        if raw.dtype.kind not in "iuf":
-            raise TypeError(f"actions must be {what}, got {type(actions).__name__} of dtype "
-                            f"{raw.dtype}")
-        acts = raw.astype(float, copy=False)
-        if acts.shape != (n, 2):
-            raise ValueError(f"actions must have shape ({n}, 2) (normalised vx, vy per "
-                             f"field), got shape {acts.shape}")
-        finite = np.isfinite(acts).all(axis=1)
-        if not finite.all():
-            bad = np.flatnonzero(~finite)
-            raise ValueError(f"actions must be finite; {self.noun}(s) {bad.tolist()} got "
-                             f"{acts[bad].tolist()}")
-        return np.ascontiguousarray(acts)
+        """``actions`` as a float (N, 2) array (:func:`check_field_actions`)."""
+        return check_field_actions(actions, self.num_fields, self.noun)
 
     def step(self, actions: Any, mask: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:

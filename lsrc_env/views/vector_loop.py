@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from lsrc_env.batched.engine import check_field_actions, check_reset_mask, check_seeds
 from lsrc_env.config import episode_bytes
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.errors import check_memory
@@ -136,28 +137,6 @@ class LoopScoutCoverageVectorEnv(VectorEnv):
             infos[f"_{key}"] = present.copy()
         return infos
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
-        what = (f"a numeric ({self.num_envs}, 2) array of real numbers (normalised vx, vy per "
-                "field)")
-        try:
-            raw = np.asarray(actions)
-        except (TypeError, ValueError):  # ragged nested lists
-            raise TypeError(f"actions must be {what}, got {type(actions).__name__}") from None
-        # Real numbers only, as the single env: numpy would read "0.5" as 0.5, True as 1 and
-        # drop an imaginary part.
-        if raw.dtype.kind not in "iuf":
-            raise TypeError(f"actions must be {what}, got {type(actions).__name__} of dtype "
-                            f"{raw.dtype}")
-        acts = raw.astype(float, copy=False)
-        if acts.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2) (normalised vx, vy "
-                             f"per field), got shape {acts.shape}")
-        bad = np.flatnonzero(~np.isfinite(acts).all(axis=1))
-        if bad.size:
-            raise ValueError(f"actions must be finite; sub-env(s) {bad.tolist()} got "
-                             f"{acts[bad].tolist()}")
-        return acts
-
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -173,38 +152,8 @@ class LoopScoutCoverageVectorEnv(VectorEnv):
             ``(observations (num_envs, obs), infos)``; the infos of sub-envs not reset are
             masked out.
         """
-        if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            check_reset_arguments(seed, None)
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            if not isinstance(seed, (list, tuple)):
-                raise TypeError(f"seed must be None, an int or a list of {self.num_envs} "
-                                f"seeds, got {type(seed).__name__}")
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be None, an int or a list of {self.num_envs} "
-                                 f"seeds, got a list of {len(seeds)}")
-            for s in seeds:
-                check_reset_arguments(s, None)
-        if options is not None and not isinstance(options, dict):
-            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = sorted(map(str, set(options or ()) - {"reset_mask"}))
-        if unknown:
-            import warnings
-
-            warnings.warn(f"reset() takes only the option 'reset_mask'; ignoring {unknown}",
-                          UserWarning, stacklevel=2)
-        mask = np.ones(self.num_envs, dtype=bool)
-        if options and "reset_mask" in options:
-            mask = options["reset_mask"]
-            if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_
-                    and mask.shape == (self.num_envs,)):
-                raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape "
-                                 f"({self.num_envs},), got {mask!r}")
-            if not mask.any():
-                raise ValueError("options['reset_mask'] must select at least one sub-env")
+        seeds = check_seeds(seed, self.num_envs, lambda s: check_reset_arguments(s, None))
+        mask = check_reset_mask(options, self.num_envs, "sub-env")
         rows = [self._reset_env(i, seeds[i]) if mask[i] else None for i in range(self.num_envs)]
         self._terminations[mask] = self._truncations[mask] = self._finished[mask] = False
         self._reset_done = True
@@ -222,7 +171,7 @@ class LoopScoutCoverageVectorEnv(VectorEnv):
         """
         if not self._reset_done:
             raise RuntimeError("step() called before reset()")
-        acts = self._check_actions(actions)
+        acts = check_field_actions(actions, self.num_envs, "sub-env")
         mode = self.autoreset_mode
         if mode is AutoresetMode.DISABLED and self._finished.any():
             raise RuntimeError(f"sub-env(s) {np.flatnonzero(self._finished).tolist()} ended; "
