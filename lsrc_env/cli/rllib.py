@@ -52,6 +52,10 @@ def add_parser(sub) -> None:
                         "process (default 0)")
     p.add_argument("--envs-per-runner", type=integer_at_least("--envs-per-runner", 1),
                    default=1, help="env copies per runner (default 1)")
+    p.add_argument("--vectorization", choices=("sync", "batched"), default="sync",
+                   help="how a runner steps its env copies: sync (RLlib's separate envs) or "
+                        "batched (one batch of fields, lsrc_env.training.rllib_vector; the "
+                        "same episodes) (default sync)")
     p.add_argument("--batch-size", type=integer_at_least("--batch-size", 1), default=4000,
                    help="env steps per training iteration (default 4000)")
     p.add_argument("--minibatch-size", type=integer_at_least("--minibatch-size", 1),
@@ -88,6 +92,7 @@ def settings_from_args(args: argparse.Namespace):
     return RLlibSettings(
         env=env, policies=args.policies, total_timesteps=args.timesteps,
         num_env_runners=args.env_runners, num_envs_per_env_runner=args.envs_per_runner,
+        vectorization=args.vectorization,
         train_batch_size=args.batch_size, minibatch_size=args.minibatch_size,
         num_epochs=args.epochs, lr=args.lr, hiddens=args.hiddens, seed=args.seed,
         checkpoint_every_steps=args.checkpoint_every, out_dir=args.out,

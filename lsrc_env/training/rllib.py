@@ -46,14 +46,16 @@ import numpy as np
 from lsrc_env.config import ConfigError, read_json
 from lsrc_env.fileio import atomic_write_text, default_file_mode
 
-__all__ = ["ENV_NAME", "POLICY_MODES", "RLlibResult", "RLlibSettings", "TeamPolicy",
-           "env_creator", "module_weights", "policy_for_role", "ppo_config", "register",
-           "resolved_env_config", "save_checkpoint", "shared_policy", "train"]
+__all__ = ["ENV_NAME", "POLICY_MODES", "VECTORIZATIONS", "RLlibResult", "RLlibSettings",
+           "TeamPolicy", "env_creator", "module_weights", "policy_for_role", "ppo_config",
+           "register", "resolved_env_config", "save_checkpoint", "shared_policy", "train"]
 
 #: The name the env creator is registered under (``ray.tune.registry.register_env``).
 ENV_NAME = "lsrc_scout_rover_v0"
 #: ``per_role``: a scout policy and a rover policy; ``shared``: one policy for every agent.
 POLICY_MODES = ("per_role", "shared")
+#: How an env runner steps its fields: RLlib's separate envs, or one batch of fields.
+VECTORIZATIONS = ("sync", "batched")
 #: The file a checkpoint carries beside RLlib's own, naming its policy mode.
 POLICIES_FILE = "lsrc_policies.json"
 _ROLES = ("scout", "rover")
@@ -106,6 +108,10 @@ class RLlibSettings:
         total_timesteps: env steps to sample before stopping (>= 1).
         num_env_runners: sampling processes (0: sample in the driver process).
         num_envs_per_env_runner: env copies each runner steps.
+        vectorization: how a runner steps its fields: ``"sync"`` (RLlib's
+            ``SyncVectorMultiAgentEnv`` of separate envs) or ``"batched"`` (one
+            :class:`~lsrc_env.views.team_batch.ScoutRoverBatchEnv` per runner,
+            :mod:`lsrc_env.training.rllib_vector`; the same episodes).
         train_batch_size: env steps per training iteration (RLlib's
             ``train_batch_size_per_learner``).
         minibatch_size: SGD minibatch size, at most ``train_batch_size``.
@@ -128,6 +134,7 @@ class RLlibSettings:
     total_timesteps: int = 100_000
     num_env_runners: int = 0
     num_envs_per_env_runner: int = 1
+    vectorization: str = "sync"
     train_batch_size: int = 4000
     minibatch_size: int = 256
     num_epochs: int = 10
@@ -155,6 +162,9 @@ class RLlibSettings:
         if self.policies not in POLICY_MODES:
             raise ValueError(f"policies must be one of {list(POLICY_MODES)}, got "
                              f"{self.policies!r}")
+        if self.vectorization not in VECTORIZATIONS:
+            raise ValueError(f"vectorization must be one of {list(VECTORIZATIONS)}, got "
+                             f"{self.vectorization!r}")
         if self.policies == "shared" and self.env.get("obs_layout") == "per_role":
             raise ValueError("policies='shared' needs the shared observation layout; drop "
                              "env['obs_layout'] or set it to 'shared'")
@@ -248,13 +258,18 @@ def ppo_config(settings: RLlibSettings, env_config: dict | None = None):
     s = settings
     env_config = resolved_env_config(s) if env_config is None else env_config
     names = ("shared",) if s.policies == "shared" else _ROLES
+    runner = {}
+    if s.vectorization == "batched":
+        from lsrc_env.training.rllib_vector import BatchedEnvRunner
+
+        runner = {"env_runner_cls": BatchedEnvRunner}
     model = DefaultModelConfig(fcnet_hiddens=list(s.hiddens), fcnet_activation=s.activation,
                                head_fcnet_hiddens=[])
     return (
         PPOConfig()
         .environment(register(), env_config=env_config)
         .env_runners(num_env_runners=s.num_env_runners,
-                     num_envs_per_env_runner=s.num_envs_per_env_runner)
+                     num_envs_per_env_runner=s.num_envs_per_env_runner, **runner)
         .training(train_batch_size_per_learner=s.train_batch_size,
                   minibatch_size=s.minibatch_size, num_epochs=s.num_epochs, lr=s.lr,
                   gamma=s.gamma, lambda_=s.lambda_, clip_param=s.clip_param,

@@ -1,0 +1,304 @@
+"""Many scout-rover fields as one batch, VMAS-style: every agent's observations as an (N, obs)
+array, rewards (N,), done flags (N,).
+
+:class:`ScoutRoverBatchEnv` runs N independent ``scout_rover_v0`` episodes (the parallel
+PettingZoo env's semantics, every field the same config) behind one array API, the
+convention of VMAS and of TorchRL's multi-agent environments:
+
+- ``reset(seed)`` and ``step(actions)`` take and give one array per agent with a leading
+  field axis: ``actions[agent]`` (N, 2) normalised velocity commands, ``obs[agent]``
+  (N, obs_size(agent)) float32, ``rewards[agent]`` (N,) float64, ``terminated[agent]`` and
+  ``truncated[agent]`` (N,) bool, and :meth:`~ScoutRoverBatchEnv.done` (N,) bool: the field's
+  episode is over (every agent terminated or truncated);
+- an agent that finished while its field goes on keeps its flag, earns 0 and its action is
+  ignored (PettingZoo removes it from ``agents``; an array keeps its slot); its observation is
+  still written (the world it sees goes on);
+- a finished field is not stepped again until it is reset (:meth:`~ScoutRoverBatchEnv.reset_at`
+  or ``reset(options={"reset_mask": mask})``, as TorchRL's partial resets ask), unless
+  ``autoreset_mode="next_step"``: then the step after a field ends resets it (reward 0,
+  flags False, the new episode's first observation), as ``gymnasium.vector``'s default.
+
+The fields are stepped by a loop over their :class:`~lsrc_env.env.core.ScoutRoverCore`
+instances whose TRUE grounds are read from one stack (one bilinear read for every footstep
+and rover contact of the step, :func:`~lsrc_env.views.vector_loop.read_grounds`); the
+per-field kriging and the rovers' terramechanics run per field. (The scout-coverage task has
+a batched engine, :mod:`lsrc_env.batched`; the team's rovers are not in it.) Field ``i`` is
+bit for bit the episode of ``scout_rover_v0.parallel_env(config)`` reset with the same seed
+and given the same actions, whatever the other fields do (tested).
+
+TorchRL: :class:`lsrc_env.training.torchrl_team.ScoutRoverTorchRLEnv` wraps this class as an
+``EnvBase`` of batch size (N,) with one group per role.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from lsrc_env.batched.engine import check_reset_mask, check_seeds
+from lsrc_env.config import episode_bytes
+from lsrc_env.env.ground import GroundStack
+from lsrc_env.errors import check_memory, shown
+from lsrc_env.views.pettingzoo import ScoutRoverParallelEnv, check_reset_arguments
+from lsrc_env.views.vector_loop import read_grounds
+
+__all__ = ["AUTORESET_MODES", "ScoutRoverBatchEnv"]
+
+#: ``disabled`` (VMAS, TorchRL: the caller resets finished fields) or ``next_step``.
+AUTORESET_MODES = ("disabled", "next_step")
+
+
+def _check_seed(seed: Any) -> None:
+    check_reset_arguments(seed, None)
+
+
+class ScoutRoverBatchEnv:
+    """N scout-rover fields behind one array API (module docstring).
+
+    Args:
+        num_envs: N, the number of fields, >= 1.
+        config: a config name, path, dict or ``EnvConfig`` (as ``scout_rover_v0``).
+        autoreset_mode: ``"disabled"`` (default) or ``"next_step"``.
+        **env_kwargs: the keywords of :class:`~lsrc_env.views.pettingzoo.ScoutRoverParallelEnv`
+            (``overrides``, ``max_cycles``, ``n_scouts``, ``n_rovers``, ``obs_layout``, ...;
+            not ``render_mode``), every field the same.
+
+    Attributes:
+        envs: the N parallel envs (read them, do not step them). agents: every agent's name,
+            scouts first. num_envs: N. observation_spaces / action_spaces: one agent's
+            (single-field) Box per name.
+
+    Raises:
+        TypeError: ``num_envs`` not an int. ValueError: ``num_envs`` < 1, an unknown
+            ``autoreset_mode``, or ``render_mode`` given.
+        TooLargeError: the N episodes' estimated memory exceeds the limit
+            (:func:`lsrc_env.errors.check_memory`), before the fields are built.
+    """
+
+    def __init__(self, num_envs: int, config: Any = None, *,
+                 autoreset_mode: str = "disabled", **env_kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs must be an int, got {shown(num_envs)}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if autoreset_mode not in AUTORESET_MODES:
+            raise ValueError(f"autoreset_mode must be one of {list(AUTORESET_MODES)}, got "
+                             f"{autoreset_mode!r}")
+        if env_kwargs.get("render_mode") is not None:
+            raise ValueError("ScoutRoverBatchEnv does not render; render one field with "
+                             "scout_rover_v0.parallel_env(render_mode=...)")
+        env_kwargs.pop("render_mode", None)
+        first = ScoutRoverParallelEnv(config, **env_kwargs)
+        check_memory(float(num_envs) * episode_bytes(first.core.cfg), f"{int(num_envs)} fields",
+                     "use fewer num_envs (or a coarser map.resolution_m or "
+                     "scenario.resolution_m)")
+        self.envs = [first] + [ScoutRoverParallelEnv(first.core.cfg, **{
+            k: v for k, v in env_kwargs.items() if k in ("field_generator",)})
+            for _ in range(int(num_envs) - 1)]
+        self.num_envs = len(self.envs)
+        self.autoreset_mode = autoreset_mode
+        self.agents = list(first.possible_agents)
+        self.observation_spaces = {a: first.observation_space(a) for a in self.agents}
+        self.action_spaces = {a: first.action_space(a) for a in self.agents}
+        self.max_cycles = first.max_cycles
+        n = self.num_envs
+        self._obs = {a: np.zeros((n, first.core.obs_size(a)), dtype=np.float32)
+                     for a in self.agents}
+        self._term = {a: np.zeros(n, dtype=bool) for a in self.agents}
+        self._trunc = {a: np.zeros(n, dtype=bool) for a in self.agents}
+        self._rewards = {a: np.zeros(n) for a in self.agents}
+        self._infos: list[dict[str, dict]] = [{} for _ in range(n)]
+        self._started = np.zeros(n, dtype=bool)
+        #: per agent (N,) bool: it acted on the last step (live before it, field stepped).
+        self.acted = {a: np.zeros(n, dtype=bool) for a in self.agents}
+        #: (N,) bool: the field was reset by the last step (``next_step`` autoreset).
+        self.autoreset = np.zeros(n, dtype=bool)
+        self._ground = GroundStack(n)
+
+    def __repr__(self) -> str:
+        return (f"ScoutRoverBatchEnv(num_envs={self.num_envs}, agents={self.agents}, "
+                f"autoreset_mode={self.autoreset_mode!r})")
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Box:
+        """One field's observation space of ``agent``: Box(-1, 1, (obs,), float32)."""
+        return self.observation_spaces[self._name(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """One field's action space of ``agent``: Box(-1, 1, (2,), float32)."""
+        return self.action_spaces[self._name(agent)]
+
+    def _name(self, agent: str) -> str:
+        if agent not in self._obs:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.agents}")
+        return agent
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | list | None = None, options: dict | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, np.ndarray]]]:
+        """Reset the fields ``options["reset_mask"]`` selects (all without one).
+
+        Args:
+            seed: None (each field continues its own seed sequence), an int s (field i gets
+                s + i) or a list of N ints/None.
+            options: ``{"reset_mask": (N,) bool}`` or None.
+
+        Returns:
+            ``(obs, infos)``: ``obs[agent]`` (N, obs) float32 (copies), ``infos[agent]`` a
+            dict of (N,) arrays (:meth:`infos`).
+        """
+        mask = check_reset_mask(options, self.num_envs, "field")
+        seeds = check_seeds(seed, self.num_envs, _check_seed)
+        for i in np.flatnonzero(mask).tolist():
+            self.reset_at(i, seeds[i], _copy=False)
+        return self.observations(), self.infos()
+
+    def reset_at(self, index: int, seed: int | None = None, _copy: bool = True) -> dict:
+        """Reset field ``index`` (VMAS's ``reset_at``); returns its observations
+        ``{agent: (obs,) float32}``."""
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not (
+                0 <= index < self.num_envs):
+            raise IndexError(f"field index must be an int in [0, {self.num_envs}), got "
+                             f"{shown(index)}")
+        _check_seed(seed)
+        env = self.envs[index]
+        _, infos = env.reset(seed=seed)
+        self._ground.load(index, env.core.episode.field)
+        for a in self.agents:
+            env.core.observe(a, out=self._obs[a][index])
+            self._term[a][index] = self._trunc[a][index] = False
+            self._rewards[a][index] = 0.0
+        self._infos[index] = infos
+        self._started[index] = True
+        return {a: (self._obs[a][index].copy() if _copy else self._obs[a][index])
+                for a in self.agents}
+
+    # ------------------------------------------------------------------ step
+    def check_actions(self, actions: Any) -> dict[str, np.ndarray]:
+        """``actions`` as ``{agent: (N, 2) float}``: a dict with every agent, each an array
+        of real, finite numbers of shape (N, 2).
+
+        Raises:
+            TypeError: not a dict, or an action array that is not real numbers.
+            ValueError: an unknown or missing agent, another shape, NaN/inf (naming the
+                agent and the fields).
+        """
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict {{agent: (N, 2) array}}, got "
+                            f"{type(actions).__name__}")
+        unknown = [a for a in actions if a not in self._obs]
+        if unknown:
+            raise ValueError(f"actions for unknown agent(s) {unknown}; agents are "
+                             f"{self.agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"no actions for agent(s) {missing}: every agent needs an "
+                             f"({self.num_envs}, 2) array (finished agents' rows are "
+                             f"ignored)")
+        out = {}
+        for a in self.agents:
+            raw = actions[a]
+            if hasattr(raw, "detach"):  # a torch tensor
+                raw = raw.detach().cpu().numpy()
+            try:
+                arr = np.asarray(raw)
+            except (TypeError, ValueError):
+                raise TypeError(f"actions[{a!r}] must be a numeric ({self.num_envs}, 2) "
+                                f"array, got {type(raw).__name__}") from None
+            if arr.dtype.kind not in "iuf":
+                raise TypeError(f"actions[{a!r}] must be real numbers, got dtype "
+                                f"{arr.dtype}")
+            if arr.shape != (self.num_envs, 2):
+                raise ValueError(f"actions[{a!r}] must have shape ({self.num_envs}, 2) "
+                                 f"(normalised vx, vy per field), got {arr.shape}")
+            arr = arr.astype(float, copy=False)
+            bad = ~np.isfinite(arr).all(axis=1)
+            if bad.any():
+                rows = np.flatnonzero(bad)
+                raise ValueError(f"actions[{a!r}] must be finite; field(s) {rows.tolist()} "
+                                 f"got {arr[rows].tolist()}")
+            out[a] = arr
+        return out
+
+    def step(self, actions: dict[str, Any]):
+        """Step every field that is not finished by one ``dt_s``.
+
+        Args:
+            actions: ``{agent: (N, 2)}`` for every agent (numpy arrays, lists or torch
+                tensors); rows of finished agents and fields are ignored.
+
+        Returns:
+            ``(obs, rewards, terminated, truncated, infos)``: dicts over the agents of (N,
+            obs) float32, (N,) float64, (N,) bool, (N,) bool and per-agent dicts of (N,)
+            arrays (copies). A field not stepped (finished, autoreset disabled) has reward 0
+            and keeps its flags.
+
+        Raises:
+            RuntimeError: a field was never reset.
+            TypeError / ValueError: bad actions (:meth:`check_actions`), before any field
+                moves.
+        """
+        if not self._started.all():
+            raise RuntimeError(f"field(s) {np.flatnonzero(~self._started).tolist()} were never "
+                               f"reset; call reset() first")
+        acts = self.check_actions(actions)
+        finished = self.done()
+        for a in self.agents:
+            self._rewards[a][:] = 0.0
+            self.acted[a][:] = False
+        self.autoreset[:] = False
+        if self.autoreset_mode == "next_step":
+            self.autoreset[:] = finished
+            for i in np.flatnonzero(finished).tolist():
+                self.reset_at(i, _copy=False)
+        plans = {}
+        for i in np.flatnonzero(~finished).tolist():
+            env = self.envs[i]
+            plans[i] = env.core.begin_step({a: acts[a][i] for a in env.agents})
+        grounds = read_grounds(self._ground, self.envs, plans)
+        for i, plan in plans.items():
+            env = self.envs[i]
+            core = env.core
+            rewards, terms, infos = core.end_step(plan, grounds[i])
+            trunc = core.episode.cycle >= self.max_cycles
+            for a in env.agents:
+                self.acted[a][i] = True
+                self._rewards[a][i] = rewards[a]
+                self._term[a][i] = terms[a]
+                self._trunc[a][i] = trunc and not terms[a]
+            for a in self.agents:
+                core.observe(a, out=self._obs[a][i])
+            env.agents = [a for a in env.agents if not (terms[a] or (trunc and not terms[a]))]
+            self._infos[i] = {**self._infos[i], **infos}
+        return (self.observations(), {a: r.copy() for a, r in self._rewards.items()},
+                {a: t.copy() for a, t in self._term.items()},
+                {a: t.copy() for a, t in self._trunc.items()}, self.infos())
+
+    # ------------------------------------------------------------------ read
+    def done(self) -> np.ndarray:
+        """(N,) bool: the field's episode is over (every agent terminated or truncated)."""
+        out = np.ones(self.num_envs, dtype=bool)
+        for a in self.agents:
+            out &= self._term[a] | self._trunc[a]
+        return out
+
+    def observations(self) -> dict[str, np.ndarray]:
+        """``{agent: (N, obs) float32}``, copies of the current observations."""
+        return {a: o.copy() for a, o in self._obs.items()}
+
+    def infos(self) -> dict[str, dict[str, np.ndarray]]:
+        """``{agent: {key: (N,) array}}``: each agent's latest
+        :meth:`~lsrc_env.env.core.ScoutRoverCore.agent_info` per field (a finished agent's
+        last one)."""
+        out: dict[str, dict[str, np.ndarray]] = {}
+        for a in self.agents:
+            rows = [info.get(a, {}) for info in self._infos]
+            keys = list(rows[0])
+            out[a] = {k: np.array([r.get(k, np.nan) for r in rows]) for k in keys}
+        return out
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
