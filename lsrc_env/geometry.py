@@ -11,10 +11,12 @@ use it instead of repeating the arithmetic.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+import numba
 import numpy as np
 
 from lsrc_env.errors import check_memory, shown
@@ -24,6 +26,8 @@ __all__ = ["UniformGrid", "axis_spacing", "cell_edges", "coordinate_axis", "drop
            "segments_distance"]
 
 _SPACING_RTOL = 1e-6
+#: id -> (weak reference, checked uniform) of the axes coordinate_axis returned (read-only).
+_VALIDATED: dict[int, tuple[weakref.ref, bool]] = {}
 #: The least memory a map on a grid takes per cell [bytes]: one float64 layer.
 _GRID_BYTES_PER_CELL = 8
 
@@ -39,11 +43,18 @@ def coordinate_axis(values: Any, name: str, min_size: int = 2,
         uniform: require uniform spacing (to 1e-6 of the mean step).
 
     Returns:
-        A read-only float64 copy.
+        A read-only float64 copy; an axis this function returned before is returned as is
+        (read-only, so still valid: the grids, maps and planners built per step from one
+        map's axes validate them once).
 
     Raises:
         ValueError: naming ``name`` and what is wrong.
     """
+    if isinstance(values, np.ndarray) and not values.flags.writeable:
+        seen = _VALIDATED.get(id(values))
+        if (seen is not None and seen[0]() is values and (seen[1] or not uniform)
+                and values.size >= min_size):
+            return values
     axis = np.array(values, dtype=float)
     if axis.ndim != 1 or axis.size < min_size:
         raise ValueError(f"{name} must be a 1-D array of at least {min_size} cell centre"
@@ -68,6 +79,9 @@ def coordinate_axis(values: Any, name: str, min_size: int = 2,
             raise ValueError(f"{name} must be uniformly spaced (steps range "
                              f"{steps.min():.6g}..{steps.max():.6g} m)")
     axis.setflags(write=False)
+    key = id(axis)
+    _VALIDATED[key] = (weakref.ref(axis, lambda _, key=key: _VALIDATED.pop(key, None)),
+                       uniform or axis.size < 2)
     return axis
 
 
@@ -255,26 +269,52 @@ def drop_collinear(vertices: np.ndarray, tol_m: float = 1e-9) -> np.ndarray:
     Vertices are dropped in passes, never two neighbours in one pass, so each pass moves the
     polyline by at most ``tol_m`` (a dense plan of a thousand points needs about ten passes):
     distances to the result differ from distances to ``vertices`` by at most ``tol_m`` per
-    pass. Returns (k' <= k, 2).
+    pass. Returns (k' <= k, 2). Compiled (:func:`_drop_collinear`): the route layer merges a
+    rover's plan whenever its route moves.
     """
-    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
-    while len(v) > 2:
-        a, b, c = v[:-2], v[1:-1], v[2:]
-        ac, ab = c - a, b - a
-        den = np.einsum("ij,ij->i", ac, ac)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = np.where(den > 0, np.einsum("ij,ij->i", ab, ac) / den, 0.0)
-        np.clip(t, 0.0, 1.0, out=t)
-        off = ab - t[:, None] * ac
-        cand = np.flatnonzero(np.einsum("ij,ij->i", off, off) <= tol_m * tol_m)
-        if not len(cand):
+    v = np.ascontiguousarray(np.asarray(vertices, dtype=float).reshape(-1, 2))
+    if len(v) <= 2:
+        return v
+    return v[_drop_collinear(v, float(tol_m) * float(tol_m))]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _drop_collinear(v: np.ndarray, tol2: float) -> np.ndarray:
+    # The indices of the kept vertices. A pass tests every interior vertex b of the current
+    # polyline against its neighbours a, c: t = clip(ab·ac / |ac|², 0, 1) (0 where a = c),
+    # off = ab − t·ac, a candidate where |off|² <= tol²; in every run of consecutive
+    # candidates the 1st, 3rd, ... are dropped. The sums are written in the order numpy's
+    # two-column einsum adds them, so the result does not depend on the compiler.
+    idx = np.arange(v.shape[0])
+    m = v.shape[0]
+    cand = np.zeros(m, dtype=np.bool_)
+    while m > 2:
+        found = False
+        for i in range(m - 2):
+            a, b, c = idx[i], idx[i + 1], idx[i + 2]
+            acx, acy = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1]
+            abx, aby = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1]
+            den = acx * acx + acy * acy
+            t = (abx * acx + aby * acy) / den if den > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            ox, oy = abx - t * acx, aby - t * acy
+            cand[i] = ox * ox + oy * oy <= tol2
+            found |= cand[i]
+        if not found:
             break
-        # In every run of consecutive candidates drop the 1st, 3rd, ... (no two neighbours).
-        starts = np.r_[True, np.diff(cand) > 1]
-        run_start = cand[starts][np.cumsum(starts) - 1]
-        drop = cand[(cand - run_start) % 2 == 0] + 1  # +1: index into v
-        v = np.delete(v, drop, axis=0)
-    return v
+        out, run = 0, 0
+        for i in range(m):
+            j = i - 1  # vertex i is interior vertex j of the pass
+            if 0 <= j < m - 2 and cand[j]:
+                run += 1
+                if run % 2 == 1:
+                    continue  # dropped: the 1st, 3rd, ... of its run
+            else:
+                run = 0
+            idx[out] = idx[i]
+            out += 1
+        m = out
+    return idx[:m].copy()
 
 
 def polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:

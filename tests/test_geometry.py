@@ -4,6 +4,7 @@ straight runs of a dense plan give the distances of every segment."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -43,6 +44,40 @@ def test_polyline_distance_is_the_nearest_segment_of_the_dense_plan(corners, per
     brute = _brute(points, plan)
     np.testing.assert_allclose(polyline_distance(points, plan), brute, atol=1e-7)
     np.testing.assert_allclose(segments_distance(points, plan), brute, atol=1e-12)
+
+
+def _drop_collinear_numpy(vertices, tol_m=1e-9):
+    # The array form of the merge (what the compiled one replaced), pass for pass.
+    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    while len(v) > 2:
+        a, b, c = v[:-2], v[1:-1], v[2:]
+        ac, ab = c - a, b - a
+        den = np.einsum("ij,ij->i", ac, ac)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(den > 0, np.einsum("ij,ij->i", ab, ac) / den, 0.0)
+        np.clip(t, 0.0, 1.0, out=t)
+        off = ab - t[:, None] * ac
+        cand = np.flatnonzero(np.einsum("ij,ij->i", off, off) <= tol_m * tol_m)
+        if not len(cand):
+            break
+        starts = np.r_[True, np.diff(cand) > 1]
+        run_start = cand[starts][np.cumsum(starts) - 1]
+        v = np.delete(v, cand[(cand - run_start) % 2 == 0] + 1, axis=0)
+    return v
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_merge_is_the_array_merge_to_the_bit(seed):
+    rng = np.random.default_rng(seed)
+    corners = rng.uniform(0, 10, (rng.integers(2, 6), 2))
+    plan = _dense(corners, int(rng.integers(5, 300)))
+    # Repeated points, points a hair off the line (1e-10 m: within the tolerance; 1e-8 m:
+    # beyond it), and a tolerance of 1 mm on a noisy copy.
+    plan = np.repeat(plan, rng.integers(1, 3, len(plan)), axis=0)
+    jitter = plan + rng.choice([0.0, 1e-10, 1e-8], plan.shape)
+    for v, tol in ((plan, 1e-9), (jitter, 1e-9), (jitter + rng.normal(0, 1e-4, plan.shape),
+                                                   1e-3)):
+        np.testing.assert_array_equal(drop_collinear(v, tol), _drop_collinear_numpy(v, tol))
 
 
 def test_straight_runs_merge_to_their_corners_and_turns_stay():

@@ -52,7 +52,7 @@ class EstimatedMaps:
     Handed to baseline agents and planners; it never contains the true field.
 
     Attributes:
-        x_m: (nx,) and y_m: (ny,) map cell centres.
+        x_m: (nx,) and y_m: (ny,) map cell centres (read-only).
         mean_ncm3, std_ncm3, fitness: (ny, nx) kriging maps (std is the latent std).
         slip, speed_mps, p_stuck: (ny, nx) the rover's predicted slip, speed and P(stuck),
             or None for a scout.
@@ -331,8 +331,9 @@ class TeamBelief:
         """The maps a scout (``rover_index`` None) or rover ``rover_index`` may use."""
         g, mapper = self.grid, self.mapper
         # The layers' float64 maps: the mapper's to the bit once there are footsteps, and the
-        # placeholder 1 N/cm³ (not NaN) before a running prior has data.
-        common = dict(x_m=g.x_m.copy(), y_m=g.y_m.copy(), mean_ncm3=self.mean_ncm3.copy(),
+        # placeholder 1 N/cm³ (not NaN) before a running prior has data. The axes are the
+        # grid's own (read-only): planners built from them do not validate them again.
+        common = dict(x_m=g.x_m, y_m=g.y_m, mean_ncm3=self.mean_ncm3.copy(),
                       std_ncm3=self.std_ncm3.copy(), fitness=mapper.fitness_map(),
                       n_measurements=mapper.n_measurements)
         if rover_index is None:

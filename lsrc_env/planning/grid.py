@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import shapely
 from scipy import ndimage
@@ -187,8 +188,34 @@ def _chain(predecessors: np.ndarray, source: int, target: int) -> np.ndarray:
 def _segment_costs(a: np.ndarray, b: np.ndarray, maps: PlanningMaps,
                    cost: np.ndarray) -> np.ndarray:
     """Cost (n,) of straight segments ``a`` → ``b`` (n, 2): length times the mean cost per
-    metre of the cells under points at most a quarter cell apart."""
-    return np.linalg.norm(b - a, axis=1) * maps.sample(cost, _points_on(a, b, maps)).mean(axis=1)
+    metre of the cells under points at most a quarter cell apart (the points of
+    :func:`_points_on`, each read at its nearest cell as ``maps.sample`` reads it; one
+    compiled pass instead of the (n, s, 2) points and their lookup)."""
+    length = np.linalg.norm(b - a, axis=1)
+    u = np.linspace(0.0, 1.0, _sample_count(length, maps) + 1)
+    x_m, y_m = maps.x_m, maps.y_m
+    dx, dy = maps.resolution_m
+    values = _costs_under(np.ascontiguousarray(a, dtype=float),
+                          np.ascontiguousarray(b, dtype=float), u, float(x_m[0]), dx,
+                          x_m.size, float(y_m[0]), dy, y_m.size, cost)
+    return length * values.mean(axis=1)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _costs_under(a: np.ndarray, b: np.ndarray, u: np.ndarray, x0: float, dx: float, nx: int,
+                 y0: float, dy: float, ny: int, cost: np.ndarray) -> np.ndarray:
+    # (n, s) cost of the cell nearest each point a + u (b − a): the floats of _points_on and
+    # of UniformGrid.cell_index (round half to even, clipped to the grid).
+    n, s = a.shape[0], u.shape[0]
+    out = np.empty((n, s))
+    for i in range(n):
+        ax, ay = a[i, 0], a[i, 1]
+        ddx, ddy = b[i, 0] - ax, b[i, 1] - ay
+        for k in range(s):
+            ix = min(max(np.rint((ax + u[k] * ddx - x0) / dx), 0.0), nx - 1.0)
+            iy = min(max(np.rint((ay + u[k] * ddy - y0) / dy), 0.0), ny - 1.0)
+            out[i, k] = cost[int(iy), int(ix)]
+    return out
 
 
 def _string_pull(raw: np.ndarray, maps: PlanningMaps, cost: np.ndarray,

@@ -109,7 +109,9 @@ class ScoutRoverBatchEnv:
         self._term = {a: np.zeros(n, dtype=bool) for a in self.agents}
         self._trunc = {a: np.zeros(n, dtype=bool) for a in self.agents}
         self._rewards = {a: np.zeros(n) for a in self.agents}
-        self._infos: list[dict[str, dict]] = [{} for _ in range(n)]
+        # Per agent, per info key, an (N,) array (the keys of the agent's agent_info).
+        self._info = {a: {k: np.zeros(n, dtype=float if isinstance(v, float) else type(v))
+                          for k, v in first.core.agent_info(a).items()} for a in self.agents}
         self._started = np.zeros(n, dtype=bool)
         #: per agent (N,) bool: it acted on the last step (live before it, field stepped).
         self.acted = {a: np.zeros(n, dtype=bool) for a in self.agents}
@@ -170,7 +172,7 @@ class ScoutRoverBatchEnv:
             env.core.observe(a, out=self._obs[a][index])
             self._term[a][index] = self._trunc[a][index] = False
             self._rewards[a][index] = 0.0
-        self._infos[index] = infos
+        self._write_infos(index, infos)
         self._started[index] = True
         return {a: (self._obs[a][index].copy() if _copy else self._obs[a][index])
                 for a in self.agents}
@@ -271,7 +273,7 @@ class ScoutRoverBatchEnv:
             for a in self.agents:
                 core.observe(a, out=self._obs[a][i])
             env.agents = [a for a in env.agents if not (terms[a] or (trunc and not terms[a]))]
-            self._infos[i] = {**self._infos[i], **infos}
+            self._write_infos(i, infos)
         return (self.observations(), {a: r.copy() for a, r in self._rewards.items()},
                 {a: t.copy() for a, t in self._term.items()},
                 {a: t.copy() for a, t in self._trunc.items()}, self.infos())
@@ -289,15 +291,16 @@ class ScoutRoverBatchEnv:
         return {a: o.copy() for a, o in self._obs.items()}
 
     def infos(self) -> dict[str, dict[str, np.ndarray]]:
-        """``{agent: {key: (N,) array}}``: each agent's latest
+        """``{agent: {key: (N,) array}}`` (copies): each agent's latest
         :meth:`~lsrc_env.env.core.ScoutRoverCore.agent_info` per field (a finished agent's
         last one)."""
-        out: dict[str, dict[str, np.ndarray]] = {}
-        for a in self.agents:
-            rows = [info.get(a, {}) for info in self._infos]
-            keys = list(rows[0])
-            out[a] = {k: np.array([r.get(k, np.nan) for r in rows]) for k in keys}
-        return out
+        return {a: {k: v.copy() for k, v in keys.items()} for a, keys in self._info.items()}
+
+    def _write_infos(self, i: int, infos: dict[str, dict]) -> None:
+        for a, info in infos.items():
+            arrays = self._info[a]
+            for k, v in info.items():
+                arrays[k][i] = v
 
     def close(self) -> None:
         for env in self.envs:

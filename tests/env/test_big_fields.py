@@ -95,7 +95,7 @@ def test_the_big_configs_are_procedural_fields_mapped_locally():
 
 
 def test_the_env_steps_on_the_big_fields_with_the_boustrophedon_scout(walked):
-    name, env, _, seconds = walked
+    name, env, _, _ = walked
     core = env.core
     mapper = core.episode.mapper
     assert isinstance(mapper.alpha_gp, LocalGP) and core.belief.incremental
@@ -103,7 +103,8 @@ def test_the_env_steps_on_the_big_fields_with_the_boustrophedon_scout(walked):
     assert 200 < mapper.n_measurements < 300
     assert mapper.alpha_gp.tile_count >= 3  # the walk spans more than one tile
     assert np.isfinite(core.state()).all()
-    assert seconds < 20.0, seconds
+    # Its cost is benchmarks/field_scale.py's to measure (no timed assertion here: a shared
+    # machine's load would decide it).
 
 
 def test_the_local_map_near_the_scout_agrees_with_an_exact_gp(walked):
