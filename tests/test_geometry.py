@@ -93,3 +93,27 @@ def test_straight_runs_merge_to_their_corners_and_turns_stay():
     # A curve (no three points on a line) is kept whole.
     arc = np.c_[np.cos(np.linspace(0, 1, 50)), np.sin(np.linspace(0, 1, 50))]
     assert len(drop_collinear(arc)) == 50
+
+
+def test_an_axis_is_validated_once_and_others_every_time():
+    from lsrc_env.geometry import coordinate_axis
+
+    axis = coordinate_axis([0.5, 1.5, 2.5], "x_m")
+    assert not axis.flags.writeable
+    assert coordinate_axis(axis, "x_m") is axis  # returned as is: read-only, validated
+    # A read-only array that did not come from it is checked (and copied).
+    raw = np.array([0.0, 1.0, 5.0])
+    raw.setflags(write=False)
+    with pytest.raises(ValueError, match="x_m must be uniformly spaced"):
+        coordinate_axis(raw, "x_m")
+    assert coordinate_axis(raw, "x_m", uniform=False) is not raw
+    # Validated without the uniform check: checked again when uniformity is asked for.
+    loose = coordinate_axis([0.0, 1.0, 5.0], "y_m", uniform=False)
+    with pytest.raises(ValueError, match="y_m must be uniformly spaced"):
+        coordinate_axis(loose, "y_m")
+    # A writable array is copied and checked every time.
+    w = np.array([0.0, 1.0, 2.0])
+    out = coordinate_axis(w, "x_m")
+    assert out is not w and coordinate_axis(w, "x_m") is not out
+    with pytest.raises(ValueError, match="at least 4"):
+        coordinate_axis(axis, "x_m", min_size=4)

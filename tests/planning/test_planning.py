@@ -430,3 +430,20 @@ def test_path_length_and_resample():
         Path(t_s=t, xy=path.xy, goals_reached=2, goals_total=1)
     with pytest.raises(ValueError, match="dt_s must be a positive"):
         path.resample(0.0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_segment_costs_are_the_sampled_points_to_the_bit(seed):
+    from lsrc_env.planning import grid as gp
+
+    rng = np.random.default_rng(seed)
+    x_m = np.arange(37) * 0.25 + 0.125
+    y_m = np.arange(23) * 0.25 - 1.0
+    maps = PlanningMaps(x_m, y_m, np.zeros((23, 37), bool))
+    cost = rng.uniform(1.0, 50.0, (23, 37))
+    # Segments inside, across and beyond the grid (clipped to the edge cells as sample does).
+    a = rng.uniform(-2.0, 11.0, (40, 2))
+    b = a + rng.normal(0.0, 3.0, (40, 2))
+    ref = np.linalg.norm(b - a, axis=1) * maps.sample(cost, gp._points_on(a, b, maps)).mean(
+        axis=1)
+    np.testing.assert_array_equal(gp._segment_costs(a, b, maps, cost), ref)
