@@ -18,6 +18,7 @@ import numpy as np
 
 from lsrc_env.agents.base import EpisodeContext, position_from_obs
 from lsrc_env.agents.planned_rover import PlannedRover, planning_maps
+from lsrc_env.geometry import UniformGrid
 from lsrc_env.planning.base import PlanningMaps
 
 
@@ -140,15 +141,15 @@ class ClosedLoopRover:
         """Whether unknown ground lies ahead, and the largest std there."""
         f = self.follower
         pm_std = maps.std_ncm3
-        grid = PlanningMaps(x_m=maps.x_m, y_m=maps.y_m, obstacle=np.zeros(pm_std.shape, bool))
-        dx = float(min(grid.resolution_m))
+        grid = UniformGrid(maps.x_m, maps.y_m)
+        dx = float(min(grid.spacing_m))
         nxt = pos + cmd * self.max_step_m
         pts = [_segment_points(pos, nxt, 0.5 * dx)]
         xy = f.path.xy[f._progress:]
         if len(xy) > 1:
             s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
             pts.append(xy[s <= self.lookahead_m])
-        std = float(grid.sample(pm_std, np.vstack(pts)).max())
+        std = float(pm_std[grid.cell_index(np.vstack(pts))].max())
         return std > self.std_threshold_ncm3, std
 
     def reset(self, context: EpisodeContext | None = None) -> None:

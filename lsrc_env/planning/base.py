@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 
 from lsrc_env.errors import format_extent
@@ -56,9 +57,18 @@ def _as_layer(values: Any, name: str, shape: tuple[int, int], lo: float,
     layer = np.asarray(values, dtype=float)
     if layer.shape != shape:
         raise ValueError(f"{name} must have the obstacle map's shape {shape}, got {layer.shape}")
-    if not np.all(np.isfinite(layer)) or layer.min() < lo or layer.max() > hi:
+    if not _finite_within(layer.ravel(), float(lo), float(hi)):
         raise ValueError(f"{name} must be finite and within [{lo}, {hi}]")
     return layer
+
+
+@numba.njit(cache=True)
+def _finite_within(values: np.ndarray, lo: float, hi: float) -> bool:
+    # One pass (planners get new maps every step): every value finite and in [lo, hi].
+    for v in values:
+        if not (math.isfinite(v) and lo <= v <= hi):
+            return False
+    return True
 
 
 @dataclass(frozen=True, eq=False)

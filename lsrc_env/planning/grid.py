@@ -188,33 +188,119 @@ def _chain(predecessors: np.ndarray, source: int, target: int) -> np.ndarray:
 def _segment_costs(a: np.ndarray, b: np.ndarray, maps: PlanningMaps,
                    cost: np.ndarray) -> np.ndarray:
     """Cost (n,) of straight segments ``a`` → ``b`` (n, 2): length times the mean cost per
-    metre of the cells under points at most a quarter cell apart (the points of
-    :func:`_points_on`, each read at its nearest cell as ``maps.sample`` reads it; one
-    compiled pass instead of the (n, s, 2) points and their lookup)."""
-    length = np.linalg.norm(b - a, axis=1)
-    u = np.linspace(0.0, 1.0, _sample_count(length, maps) + 1)
+    metre of the cells under points at most a quarter cell apart.
+
+    One compiled pass (:func:`_segment_costs_kernel`) computing what
+    ``np.linalg.norm(b - a, axis=1) * maps.sample(cost, _points_on(a, b, maps)).mean(axis=1)``
+    computes, float for float (tested): the string pulling calls it thousands of times a
+    plan."""
     x_m, y_m = maps.x_m, maps.y_m
     dx, dy = maps.resolution_m
-    values = _costs_under(np.ascontiguousarray(a, dtype=float),
-                          np.ascontiguousarray(b, dtype=float), u, float(x_m[0]), dx,
-                          x_m.size, float(y_m[0]), dy, y_m.size, cost)
-    return length * values.mean(axis=1)
+    return _segment_costs_kernel(np.ascontiguousarray(a, dtype=float),
+                                 np.ascontiguousarray(b, dtype=float), float(x_m[0]), dx,
+                                 x_m.size, float(y_m[0]), dy, y_m.size, 0.25 * min(dx, dy),
+                                 cost)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _costs_under(a: np.ndarray, b: np.ndarray, u: np.ndarray, x0: float, dx: float, nx: int,
-                 y0: float, dy: float, ny: int, cost: np.ndarray) -> np.ndarray:
-    # (n, s) cost of the cell nearest each point a + u (b − a): the floats of _points_on and
-    # of UniformGrid.cell_index (round half to even, clipped to the grid).
-    n, s = a.shape[0], u.shape[0]
-    out = np.empty((n, s))
+def _block_sum(v: np.ndarray, lo: int, n: int) -> float:
+    # numpy's pairwise_sum of v[lo:lo + n] for n <= 128: in order below 8, else eight running
+    # sums combined as a tree, then the rest in order.
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += v[lo + i]
+        return res
+    r0, r1, r2, r3 = v[lo], v[lo + 1], v[lo + 2], v[lo + 3]
+    r4, r5, r6, r7 = v[lo + 4], v[lo + 5], v[lo + 6], v[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        r0 += v[lo + i]
+        r1 += v[lo + i + 1]
+        r2 += v[lo + i + 2]
+        r3 += v[lo + i + 3]
+        r4 += v[lo + i + 4]
+        r5 += v[lo + i + 5]
+        r6 += v[lo + i + 6]
+        r7 += v[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += v[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pairwise_sum(v: np.ndarray) -> float:
+    # numpy's pairwise summation of v (its add.reduce along a contiguous row): blocks of up
+    # to 128 (_block_sum), longer runs halved (the first half a multiple of 8) and the halves'
+    # sums added. Walked with an explicit stack: numba's cache cannot hold a recursive
+    # function.
+    n = v.shape[0]
+    if n <= 128:
+        return _block_sum(v, 0, n)
+    los = np.empty(64, np.int64)
+    ns = np.empty(64, np.int64)
+    phase = np.empty(64, np.int64)
+    sums = np.empty(64)
+    sp, rp = 1, 0
+    los[0], ns[0], phase[0] = 0, n, 0
+    while sp:
+        lo, m = los[sp - 1], ns[sp - 1]
+        if m <= 128:
+            sums[rp] = _block_sum(v, lo, m)
+            rp += 1
+            sp -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if phase[sp - 1] == 0:  # the first half
+            phase[sp - 1] = 1
+            los[sp], ns[sp], phase[sp] = lo, half, 0
+            sp += 1
+        elif phase[sp - 1] == 1:  # the second half
+            phase[sp - 1] = 2
+            los[sp], ns[sp], phase[sp] = lo + half, m - half, 0
+            sp += 1
+        else:  # both done: their sum
+            rp -= 1
+            sums[rp - 1] = sums[rp - 1] + sums[rp]
+            sp -= 1
+    return sums[0]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _segment_costs_kernel(a: np.ndarray, b: np.ndarray, x0: float, dx: float, nx: int,
+                          y0: float, dy: float, ny: int, quarter_cell: float,
+                          cost: np.ndarray) -> np.ndarray:
+    # The floats of: the segments' norms; _sample_count and np.linspace(0, 1, count + 1);
+    # the points a + u (b − a) of _points_on; UniformGrid.cell_index (round half to even,
+    # clipped to the grid); the row means (pairwise sums over count + 1, then divided).
+    n = a.shape[0]
+    length = np.empty(n)
+    longest = -np.inf
+    for i in range(n):
+        ddx, ddy = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
+        length[i] = math.sqrt(ddx * ddx + ddy * ddy)
+        longest = max(longest, length[i])
+    count = max(int(math.ceil(longest / quarter_cell)), 1)
+    s = count + 1
+    u = np.empty(s)
+    step = 1.0 / count
+    for k in range(s):
+        u[k] = k * step + 0.0
+    u[s - 1] = 1.0
+    row = np.empty(s)
+    out = np.empty(n)
     for i in range(n):
         ax, ay = a[i, 0], a[i, 1]
         ddx, ddy = b[i, 0] - ax, b[i, 1] - ay
         for k in range(s):
             ix = min(max(np.rint((ax + u[k] * ddx - x0) / dx), 0.0), nx - 1.0)
             iy = min(max(np.rint((ay + u[k] * ddy - y0) / dy), 0.0), ny - 1.0)
-            out[i, k] = cost[int(iy), int(ix)]
+            row[k] = cost[int(iy), int(ix)]
+        out[i] = length[i] * (_pairwise_sum(row) / s)
     return out
 
 

@@ -442,8 +442,14 @@ def test_compiled_segment_costs_are_the_sampled_points_to_the_bit(seed):
     maps = PlanningMaps(x_m, y_m, np.zeros((23, 37), bool))
     cost = rng.uniform(1.0, 50.0, (23, 37))
     # Segments inside, across and beyond the grid (clipped to the edge cells as sample does).
-    a = rng.uniform(-2.0, 11.0, (40, 2))
-    b = a + rng.normal(0.0, 3.0, (40, 2))
-    ref = np.linalg.norm(b - a, axis=1) * maps.sample(cost, gp._points_on(a, b, maps)).mean(
-        axis=1)
-    np.testing.assert_array_equal(gp._segment_costs(a, b, maps, cost), ref)
+    # Short batches (fewer than 8 samples a segment), and long ones (over 128 and 1,024
+    # samples: numpy's pairwise sums split them).
+    for spread, count in ((0.05, 3), (3.0, 40), (12.0, 17), (80.0, 5)):
+        a = rng.uniform(-2.0, 11.0, (count, 2))
+        b = a + rng.normal(0.0, spread, (count, 2))
+        ref = np.linalg.norm(b - a, axis=1) * maps.sample(
+            cost, gp._points_on(a, b, maps)).mean(axis=1)
+        np.testing.assert_array_equal(gp._segment_costs(a, b, maps, cost), ref)
+    for n in (1, 7, 8, 9, 127, 128, 129, 300, 1031, 4099):
+        v = rng.uniform(0.0, 100.0, n)
+        assert gp._pairwise_sum(v) == v.sum()
