@@ -53,6 +53,11 @@ of factors per field, see ``docs/batched.md``), uniform random actions in the un
   Without it the script prints ``VMAS: not importable (...), column skipped`` and the
   RESULT line has ``vmas_<N>=nan``.
 
+The per-env loop's memory estimate for N = 1,024 single envs with the local mapper is 5.3
+GiB, over the default limit of 4 GiB (:func:`lsrc_env.errors.check_memory`; about 3 MiB per
+env is resident, 3 GiB in all): the local column at N = 1,024 needs
+``LSRC_MEMORY_LIMIT_GIB=8`` (else it is NaN and the output says why).
+
 Interleaved rounds (every contender at every N once per round), medians over rounds, one
 thread (BLAS, OpenMP and torch). The last line is ``RESULT lsrc_exact_1024=…
 floor_exact_1024=… floor_ratio_1024=… glue_us_per_field_step=… lsrc_local_1024=…
@@ -68,9 +73,9 @@ stops with "torch engine not available" while that module cannot be imported, an
 expects ``make_vector_env(num_envs, device=..., **kwargs)`` from it (:func:`make_vector`).
 ``--device`` (default ``cpu``) is passed to VMAS and to the torch engine.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/vector_scale.py [--quick] [--device
-cuda] [--backend numpy|torch]`` (about 10 minutes on one thread; ``--quick``: N = 1, 16, 64
-and one short round, to see that it runs).
+Run: ``LSRC_MEMORY_LIMIT_GIB=8 OMP_NUM_THREADS=1 .venv/bin/python benchmarks/vector_scale.py
+[--quick] [--device cuda] [--backend numpy|torch]`` (about 10 minutes on one thread;
+``--quick``: N = 1, 16, 64 and one short round, to see that it runs).
 """
 
 from __future__ import annotations
@@ -256,8 +261,12 @@ def time_vector(n: int, steps: int, seed: int, backend: str = "numpy", device: s
 
 
 def time_local(n: int, steps: int, seed: int) -> tuple[float, str]:
-    """(field-steps/s, path) of the vector env with the local mapper."""
-    vec, path = local_vector(n)
+    """(field-steps/s, path) of the vector env with the local mapper (NaN and the reason
+    when its memory estimate is over the limit)."""
+    try:
+        vec, path = local_vector(n)
+    except TooLargeError as err:
+        return math.nan, f"skipped: {err}"
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (steps, n, 2)).astype(np.float32)
     vec.reset(seed=seed)
