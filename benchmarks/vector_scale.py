@@ -74,8 +74,8 @@ expects ``make_vector_env(num_envs, device=..., **kwargs)`` from it (:func:`make
 ``--device`` (default ``cpu``) is passed to VMAS and to the torch engine.
 
 Run: ``LSRC_MEMORY_LIMIT_GIB=8 OMP_NUM_THREADS=1 .venv/bin/python benchmarks/vector_scale.py
-[--quick] [--device cuda] [--backend numpy|torch]`` (about 10 minutes on one thread;
-``--quick``: N = 1, 16, 64 and one short round, to see that it runs).
+[--quick] [--device cuda] [--backend numpy|torch]`` (19 minutes on one thread of the shared
+2 cores, 2026-12-24; ``--quick``: N = 1, 16, 64 and one short round, to see that it runs).
 """
 
 from __future__ import annotations
