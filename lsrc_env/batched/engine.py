@@ -260,7 +260,7 @@ class BatchedScoutCoverage:
         self._sigma, self._tau = np.full(n, float(sigma)), np.full(n, float(tau))
         self._speed = np.full(n, gait.speed_mps)
         self.state = FieldState.allocate(n, self.grid.shape, k, len(self.term_names))
-        self.maps: MapBackend = make_maps(maps, n, self.grid, m, self.capacity)
+        self.maps: MapBackend = self._make_maps(maps, n, self.grid, m, self.capacity)
         self.ground = GroundStack(n)
         self.observations = np.zeros((n, self.obs_size), dtype=np.float32)
         self._np_random: list[np.random.Generator | None] = [None] * n
@@ -304,6 +304,12 @@ class BatchedScoutCoverage:
         why = cls.unsupported(cfg)
         if why:
             raise ValueError(why)
+
+    def _make_maps(self, kind: str, n: int, grid: MapGrid, map_config, capacity: int
+                   ) -> MapBackend:
+        """The map backend of ``kind`` (:func:`~lsrc_env.batched.maps.make_maps`; the torch
+        engine's override keeps its maps on its device)."""
+        return make_maps(kind, n, grid, map_config, capacity)
 
     def _buffers(self, cap: int) -> None:
         """Flat footstep arrays of one step for up to ``cap`` footsteps."""
