@@ -15,6 +15,14 @@ The counter-based noise is :mod:`lsrc_env.random`; the batched press and fit
 
 from lsrc_env.batched.engine import BatchedScoutCoverage
 from lsrc_env.batched.state import FieldState
-from lsrc_env.batched.torch_engine import TorchScoutCoverage
 
 __all__ = ["BatchedScoutCoverage", "FieldState", "TorchScoutCoverage"]
+
+
+def __getattr__(name: str):
+    # TorchScoutCoverage on first use: importing the package does not import torch.
+    if name == "TorchScoutCoverage":
+        from lsrc_env.batched.torch_engine import TorchScoutCoverage
+
+        return TorchScoutCoverage
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -71,6 +71,7 @@ import numpy as np
 
 from lsrc_env.batched.engine import BatchedScoutCoverage, check_field_actions
 from lsrc_env.batched.state import FieldState
+from lsrc_env.batched.torch_math import hypot
 from lsrc_env.batched.torch_random import normal_pair
 from lsrc_env.env._layers import LOG_ALPHA_RANGE
 from lsrc_env.env._scout_kernels import BUDGET_TOLERANCE_M, EDGE_M
@@ -440,7 +441,7 @@ class TorchScoutCoverage(BatchedScoutCoverage):
         xmin, xmax, ymin, ymax = self._extent
         x = acts[:, 0].clamp(-1.0, 1.0)
         y = acts[:, 1].clamp(-1.0, 1.0)
-        norm = torch.hypot(x, y)
+        norm = hypot(x, y)
         big = norm > 1.0
         ax, ay = torch.where(big, x / norm, x), torch.where(big, y / norm, y)
         command = torch.stack([ax, ay], dim=1)
@@ -451,7 +452,7 @@ class TorchScoutCoverage(BatchedScoutCoverage):
         qy = ty.clamp(ymin + EDGE_M, ymax - EDGE_M)
         off = (qx != tx) | (qy != ty)
         sx, sy = qx - px, qy - py
-        length = torch.hypot(sx, sy)
+        length = hypot(sx, sy)
         walked, budget, to_next = ts.walked_m, ts.budget_m, ts.to_next_m
         dist = torch.minimum(length, budget - walked)
         moving = dist > 0
@@ -634,6 +635,8 @@ class TorchScoutCoverage(BatchedScoutCoverage):
     def _t_observe(self, idx) -> None:
         """Stage 9: the observations of the fields ``idx`` (a device index tensor) into their
         rows of :attr:`observations` (``kernels.observe`` and P(stuck), as tensors)."""
+        if not idx.numel():
+            return
         ts, k, g = self.tstate, self.window, self.grid
         (x0, y0), (dx, dy) = (float(g.x_m[0]), float(g.y_m[0])), g.spacing_m
         ny, nx = g.shape

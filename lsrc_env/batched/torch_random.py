@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 
+from lsrc_env.batched.torch_math import sqrt_rn
+
 __all__ = ["normal_pair", "normals", "philox4x32", "uniforms"]
 
 _MASK32 = 0xFFFFFFFF
@@ -83,7 +85,7 @@ def normal_pair(k0, k1, index, stream: int, lane, pair=0):
     pair = torch.as_tensor(pair, dtype=torch.int64, device=index.device)
     pair, index = torch.broadcast_tensors(pair, index)
     u1, u2 = uniforms(k0, k1, pair, index, stream, lane)
-    r = torch.sqrt(-2.0 * torch.log(u1))
+    r = sqrt_rn(-2.0 * torch.log(u1))
     theta = _TWO_PI * u2
     return r * torch.cos(theta), r * torch.sin(theta)
 
