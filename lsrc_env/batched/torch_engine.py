@@ -17,10 +17,14 @@ are over the k ≤ ``speed·dt / step length + 2`` footstep slots a field can fi
    updates, slot by slot): an (N, k) grid of footstep slots, a mask of the filled ones;
 3. the TRUE ground under the F footsteps: the bilinear read of
    :class:`~lsrc_env.env.ground.GroundStack` on a device copy of the stacked fields;
-4. the F presses and fits: **on the host**, through the numba kernel
-   :func:`~lsrc_env.sensing.batched.press_and_fit` (the press trace and the penetration fit
-   are data-dependent loops over 100–400 samples per footstep, not yet written as tensor
-   code): the (F, 3) ground goes to the host and the (F,) α̂ and R² come back;
+4. the F presses and fits, by ``press``: ``"host"`` (the default on the CPU) through the
+   numba kernel :func:`~lsrc_env.sensing.batched.press_and_fit` (the (F, 3) ground goes to
+   the host, the (F,) α̂ and R² come back), or ``"device"`` (the default elsewhere) as
+   tensor code, :class:`~lsrc_env.batched.torch_press.PressAndFit` (α̂ equal to round-off;
+   R² too except at the fit's hinge ties, ≈0.25 % of footsteps, where it counts one
+   zero-leverage sample or not: see that module); a footstep the device path flags (a bad
+   ground, an unfittable trace) is measured again on the host, which raises the kernel's
+   error;
 5. the footstep localisation (the Ornstein–Uhlenbeck error of ``localise``), its normals from
    :mod:`lsrc_env.batched.torch_random` (Philox on the device);
 6. the map update: a :class:`~lsrc_env.mapping.batched.BatchedGP` with the torch backend
@@ -33,10 +37,11 @@ are over the k ≤ ``speed·dt / step length + 2`` footstep slots a field can fi
 Transfers to the host on the step path (each a synchronisation on a GPU): one bool (any
 stepped field already finished: the error), one (N,) bool when actions come as a tensor
 (all finite: the error), the (N, k) bool mask of the footstep slots filled this step (F,
-which fields map, and BatchedGP's per-field counts, which it keeps on the host), the (F, 3)
-ground of the host press and fit, and BatchedGP's own checks of its update (finite inputs,
-a non-singular update). The footstep indices and the episodes' keys the host press needs are
-kept on the host as well (mirrors, no transfer).
+which fields map, and BatchedGP's per-field counts, which it keeps on the host), then with
+``press="host"`` the (F, 3) ground of the host press and fit, with ``press="device"`` one
+bool (every footstep measured), and BatchedGP's own checks of its update (finite inputs, a
+non-singular update). The footstep indices and the episodes' keys the host press needs
+are kept on the host as well (mirrors, no transfer).
 
 Resets (:meth:`~TorchScoutCoverage.reset_fields`) run per field on the host: the numpy
 engine's own ``_reset_field`` draws each field from the scenario generator into a host
@@ -59,7 +64,8 @@ data sums of the running prior, the route-weighted variance (a float64 sum of th
 variance) and the rewards.
 
 Not supported: what the numpy engine does not support (its ``unsupported``), and its
-``maps="loop"`` backend.
+``maps="loop"`` backend. Measured speed: ``docs/batched.md`` (on the CPU torch's per-call
+overhead makes it slower than the numpy engine at every N measured).
 """
 
 from __future__ import annotations
@@ -72,6 +78,7 @@ import numpy as np
 from lsrc_env.batched.engine import BatchedScoutCoverage, check_field_actions
 from lsrc_env.batched.state import FieldState
 from lsrc_env.batched.torch_math import hypot
+from lsrc_env.batched.torch_press import PressAndFit
 from lsrc_env.batched.torch_random import normal_pair
 from lsrc_env.env._layers import LOG_ALPHA_RANGE
 from lsrc_env.env._scout_kernels import BUDGET_TOLERANCE_M, EDGE_M
@@ -267,6 +274,9 @@ class TorchScoutCoverage(BatchedScoutCoverage):
         dtype: ``torch.float64`` (default) or ``torch.float32`` (the map side; module
             docstring).
         noun: how errors name a field.
+        press: where the presses and fits run: ``"host"`` (the numba kernel; the numpy
+            engine's readings to the bit), ``"device"`` (tensor code on ``device``; module
+            docstring) or ``"auto"`` (host on the CPU, device otherwise).
 
     Attributes:
         tstate: the :class:`TorchFieldState` on the device (the fields' state).
@@ -279,17 +289,21 @@ class TorchScoutCoverage(BatchedScoutCoverage):
     Raises:
         ImportError: torch is not installed (``pip install lsrc_env[rl]``).
         ValueError: an unknown or unusable ``device``, a ``dtype`` other than float64 or
-            float32, and the numpy engine's errors.
+            float32, an unknown ``press``, and the numpy engine's errors.
     """
 
     def __init__(self, num_fields: int, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, field_generator: Any = None,
                  route_aware: bool | None = None, device: Any = "cpu",
                  dtype: Any = torch.float64 if torch is not None else None,
-                 noun: str = "field") -> None:
+                 noun: str = "field", *, press: str = "auto") -> None:
         import_torch()
         self.device = check_device(device)
         self.dtype = check_dtype(dtype)
+        if press not in ("auto", "host", "device"):
+            raise ValueError(f"press must be 'auto', 'host' or 'device', got {press!r}")
+        self.press = ("host" if self.device.type == "cpu" else "device") if press == "auto" \
+            else press
         super().__init__(num_fields, config, overrides, max_episode_steps, field_generator,
                          route_aware, maps="batched", noun=noun)
         n, dev = self.num_fields, self.device
@@ -304,6 +318,8 @@ class TorchScoutCoverage(BatchedScoutCoverage):
         self._channels = torch.arange(channels, device=dev)
         self._crit_t = torch.as_tensor(self.critical_alpha, dtype=torch.float64, device=dev)
         self._footsteps_host = np.zeros(n, dtype=np.int64)  # mirror for the host press
+        self._device_press = (PressAndFit(self._press, MIN_READING_NCM3, dev)
+                              if self.press == "device" else None)
         self._maps_shape = None
 
     # ------------------------------------------------------------------ set-up
@@ -519,21 +535,31 @@ class TorchScoutCoverage(BatchedScoutCoverage):
         flat = np.flatnonzero(valid_host.ravel())
         field, col = flat // k, flat % k
         at = torch.as_tensor(flat, device=dev)
-        ground = self._read_ground(fx.reshape(-1)[at], fy.reshape(-1)[at], at // k)
-        g = ground.cpu().numpy()
-        hs = self.state  # keys and nuggets: set at reset, constant over the episode
+        slot = at // k
+        ground = self._read_ground(fx.reshape(-1)[at], fy.reshape(-1)[at], slot)
         steps = valid_host.sum(axis=1)
         index_host = self._footsteps_host[field] + col
         self._footsteps_host += steps
-        alpha, r2 = press_and_fit(np.ascontiguousarray(g[:, 0]), np.ascontiguousarray(g[:, 1]),
-                                  np.ascontiguousarray(g[:, 2]), hs.key0[field], hs.key1[field],
-                                  index_host, np.zeros(flat.size, dtype=np.int64),
-                                  hs.nugget[field], self._press, MIN_READING_NCM3)
+        measured = None
+        if self._device_press is not None:
+            ts = self.tstate
+            alpha, r2, ok = self._device_press(
+                ground[:, 0], ground[:, 1], ground[:, 2], ts.key0[slot], ts.key1[slot],
+                index.reshape(-1)[at], torch.zeros_like(at), ts.nugget[slot])
+            if bool(ok):
+                measured = alpha, r2
+        if measured is None:  # the host kernel (or its error for a footstep refused)
+            g = ground.cpu().numpy()
+            hs = self.state  # keys and nuggets: set at reset, constant over the episode
+            measured = tuple(torch.as_tensor(v, device=dev) for v in press_and_fit(
+                np.ascontiguousarray(g[:, 0]), np.ascontiguousarray(g[:, 1]),
+                np.ascontiguousarray(g[:, 2]), hs.key0[field], hs.key1[field], index_host,
+                np.zeros(flat.size, dtype=np.int64), hs.nugget[field], self._press,
+                MIN_READING_NCM3))
         believed = self._localise(fx, fy, fw, valid, index, int(steps.max()))
         a = torch.zeros(n * k, dtype=torch.float64, device=dev)
         q = torch.zeros(n * k, dtype=torch.float64, device=dev)
-        a[at] = torch.as_tensor(alpha, device=dev)
-        q[at] = torch.as_tensor(r2, device=dev)
+        a[at], q[at] = measured
         changed = self.maps.update(valid_host, believed, a.view(n, k), q.view(n, k))
         self._t_refresh(changed)
         return changed

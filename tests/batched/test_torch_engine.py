@@ -286,3 +286,80 @@ def test_torch_hypot_and_sqrt_are_numpys_to_the_bit():
                                       np.hypot(x, y))
         s = np.abs(x)
         np.testing.assert_array_equal(_host(sqrt_rn(torch.as_tensor(s))), np.sqrt(s))
+
+
+# ---------------------------------------------------------------------- press on the device
+def _grounds(f: int, seed: int):
+    rng = np.random.default_rng(seed)
+    alpha = np.exp(rng.uniform(np.log(0.05), np.log(50.0), f))
+    crust = np.where(rng.uniform(size=f) < 0.5, rng.uniform(0.0, 100.0, f), 0.0)
+    thick = np.where(crust > 0, rng.uniform(0.05, 1.5, f), 0.0)
+    k0, k1 = rng.integers(0, 2**32, (2, f), dtype=np.uint64)
+    index = rng.integers(0, 1000, f)
+    nugget = np.where(rng.uniform(size=f) < 0.5, 0.755, 0.0)
+    return alpha, crust, thick, k0, k1, index, np.zeros(f, dtype=np.int64), nugget
+
+
+def _tensors(*arrays):
+    return [torch.as_tensor(a.astype(np.int64) if a.dtype == np.uint64 else a)
+            for a in arrays]
+
+
+def test_device_press_and_fit_equals_the_numba_kernel():
+    """α̂ to round-off on every footstep (crust, nugget, packing); R² too except at the
+    hinge's ties: where two partitions give the same onset (a sample with zero leverage),
+    the kernel's first minimum depends on the last bit of the noise (torch's log/cos/sin),
+    and R² counts that sample or not (≈0.25 % of footsteps, measured)."""
+    from lsrc_env.batched.torch_press import PressAndFit
+    from lsrc_env.env.dynamics import MIN_READING_NCM3
+    from lsrc_env.sensing.batched import press_and_fit
+
+    a, _ = _pair(1)
+    press = PressAndFit(a._press, MIN_READING_NCM3, torch.device("cpu"))
+    args = _grounds(600, 4)
+    ref_alpha, ref_r2 = press_and_fit(*args, a._press, MIN_READING_NCM3)
+    alpha, r2, ok = press(*_tensors(*args))
+    assert bool(ok)
+    np.testing.assert_allclose(_host(alpha), ref_alpha, rtol=1e-12, atol=0)
+    close = np.abs(_host(r2) - ref_r2) <= 1e-10
+    assert close.mean() >= 0.98, close.mean()
+
+
+def test_device_press_flags_the_grounds_the_kernel_refuses():
+    from lsrc_env.batched.torch_press import PressAndFit
+    from lsrc_env.env.dynamics import MIN_READING_NCM3
+
+    a, _ = _pair(1)
+    press = PressAndFit(a._press, MIN_READING_NCM3, torch.device("cpu"))
+    args = list(_grounds(3, 5))
+    for alpha, crust, thick in ((-1.0, 0.0, 0.0), (1.0, 5.0, 0.0), (np.nan, 0.0, 0.0)):
+        args[0][1], args[1][1], args[2][1] = alpha, crust, thick
+        got_alpha, _, ok = press(*_tensors(*args))
+        assert not bool(ok) and np.isnan(_host(got_alpha)[1])
+
+
+def test_engine_with_device_press_equals_numpy_engine_but_fitness_ties():
+    """press='device': every stage on the device. Within 1e-10 on every step but the
+    fitness window (R² at the hinge's ties, above; the strength map does not read R² with
+    map.noise_from_r2 off, the default)."""
+    a = _pair(3)[0]
+    b = TorchScoutCoverage(3, press="device", **KW)
+    fit = a.layout["map/fitness"]
+    rest = np.r_[0:fit.start, fit.stop:a.obs_size]
+    for seed in (3, 30):
+        oa, _ = a.reset(seed=seed)
+        ob, _ = b.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        fin = np.zeros(3, dtype=bool)
+        while not fin.all():
+            acts = rng.uniform(-1.5, 1.5, (3, 2))
+            ra, rb = a.step(acts, ~fin), b.step(acts, ~fin)
+            got = _host(rb[0])
+            np.testing.assert_allclose(got[:, rest], ra[0][:, rest], rtol=0, atol=1e-10)
+            np.testing.assert_allclose(got[:, fit.start:fit.stop], ra[0][:, fit.start:fit.stop],
+                                       rtol=0, atol=1e-2)
+            _assert_step((ra[0][:, rest], *ra[1:]), (got[:, rest], *rb[1:]), 1e-10)
+            fin |= ra[2] | ra[3]
+    with pytest.raises(ValueError, match="press must be 'auto', 'host' or 'device'"):
+        TorchScoutCoverage(1, press="gpu", **KW)
+    assert TorchScoutCoverage(1, **KW).press == "host"  # auto on the CPU
