@@ -10,14 +10,17 @@ in both). The timed runs include those resets.
 - ``numpy_<N>``, ``torch_<device>_<N>``: field-steps per second;
 - ``ratio_<N>``: torch / numpy (above 1: torch is faster);
 - ``press_us_<N>``: of the torch engine's time, µs per field-step in the host press and
-  fit (the stage that is not tensor code yet; the (F, 3) ground to the host and back).
+  fit (the numba kernel; 0 with ``--press device``, the press and fit as tensor code).
+
+``--press`` is the engine's ``press`` (``auto``: the host kernel on the CPU, tensor code on a
+GPU).
 
 Interleaved rounds (both engines at every N once per round), medians over rounds, one
 thread (``torch.set_num_threads(1)`` too). On a GPU the clock is read after
 ``torch.cuda.synchronize()``.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/torch_engine.py [--device cuda]
-[--quick]``.
+[--press device] [--quick]``.
 """
 
 from __future__ import annotations
@@ -63,10 +66,11 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=int, default=120, help="steps per timed run")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--press", default="auto", choices=["auto", "host", "device"])
     args = parse_args(parser, argv, quick=dict(sizes=[1, 16], steps=30, rounds=1))
     pin_threads(1)
     torch.set_num_threads(1)
-    print(versions("numpy", "numba", "torch"), f"device {args.device}")
+    print(versions("numpy", "numba", "torch"), f"device {args.device}, press {args.press}")
     cuda = torch.device(args.device).type == "cuda"
 
     def sync():
@@ -84,7 +88,8 @@ def main(argv=None) -> None:
             press[0] += time.perf_counter() - t0
     torch_engine.press_and_fit = timed_press
     engines = {n: (BatchedScoutCoverage(n, **KWARGS),
-                   TorchScoutCoverage(n, device=args.device, **KWARGS)) for n in args.sizes}
+                   TorchScoutCoverage(n, device=args.device, press=args.press,
+                                      **KWARGS)) for n in args.sizes}
     run(engines[args.sizes[0]][0], 5, 0, sync)  # warm the kernels
     run(engines[args.sizes[0]][1], 5, 0, sync)
     rates = {k: {n: [] for n in args.sizes} for k in ("numpy", "torch", "press")}
