@@ -22,7 +22,8 @@ are over the k ≤ ``speed·dt / step length + 2`` footstep slots a field can fi
    the host, the (F,) α̂ and R² come back), or ``"device"`` (the default elsewhere) as
    tensor code, :class:`~lsrc_env.batched.torch_press.PressAndFit` (α̂ equal to round-off;
    R² too except at the fit's hinge ties, ≈0.25 % of footsteps, where it counts one
-   zero-leverage sample or not: see that module); a footstep the device path flags (a bad
+   zero-leverage sample or not: see that module; R² reaches the fitness map, and the
+   strength map only with ``map.noise_from_r2``); a footstep the device path flags (a bad
    ground, an unfittable trace) is measured again on the host, which raises the kernel's
    error;
 5. the footstep localisation (the Ornstein–Uhlenbeck error of ``localise``), its normals from

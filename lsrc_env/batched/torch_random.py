@@ -13,11 +13,13 @@ keys and counters, for the torch engine (:mod:`lsrc_env.batched.torch_engine`):
 - :func:`uniforms`: the two 53-bit uniforms of a counter, exact (the integer-to-float
   conversions and the scaling by powers of two round nothing): bit for bit;
 - :func:`normal_pair`, :func:`normals`: Box–Muller of those uniforms with torch's ``log``,
-  ``sqrt``, ``cos`` and ``sin``. These are not the C library's (on the CPU build measured
-  here, 2026-12-24, torch 2.13 with MKL/AVX2, about 0.1 % of torch's ``log``, ``cos``,
-  ``sin`` and 1.4 % of its ``sqrt`` results differ from glibc's in the last bit; CUDA's are
-  libdevice's), so a normal equals :func:`lsrc_env.random.normal_at`'s to a few units in
-  the last place (relative ≤ 1e-15, tested), not always to the bit.
+  ``cos`` and ``sin`` and a correctly rounded square root
+  (:func:`~lsrc_env.batched.torch_math.sqrt_rn`). torch's ``log``, ``cos`` and ``sin`` are
+  not the C library's (on the CPU build measured here, 2026-12-24, torch 2.13 with
+  MKL/AVX2, about 0.1 % of their results on uniform arguments differ from glibc's in the
+  last bit; CUDA's are libdevice's), so a normal equals :func:`lsrc_env.random.normal_at`'s
+  to a few units in the last place (tested within 1e-14; over 90 % bit-equal), not always
+  to the bit.
 """
 
 from __future__ import annotations

@@ -363,3 +363,22 @@ def test_engine_with_device_press_equals_numpy_engine_but_fitness_ties():
     with pytest.raises(ValueError, match="press must be 'auto', 'host' or 'device'"):
         TorchScoutCoverage(1, press="gpu", **KW)
     assert TorchScoutCoverage(1, **KW).press == "host"  # auto on the CPU
+
+
+@pytest.mark.parametrize("kwargs", [
+    dict(config="configs/ames_lhs1.yaml", overrides={"scouts": [{"budget_m": 3.0}]}),
+    dict(overrides={"scouts": [{"budget_m": 5.0}], "observation": {"layout": "shared"}}),
+    dict(overrides={"scouts": [{"budget_m": 5.0}],
+                    "map": {"noise_from_r2": True, "prior_mean": 1.5}}),
+], ids=["ames_lhs1", "shared_layout", "r2_noise_fixed_prior"])
+def test_other_configs_equal_numpy_engine(kwargs):
+    a = BatchedScoutCoverage(3, max_episode_steps=60, **kwargs)
+    b = TorchScoutCoverage(3, max_episode_steps=60, **kwargs)
+    _assert_obs(a.reset(seed=1)[0], b.reset(seed=1)[0], 1e-10)
+    rng = np.random.default_rng(0)
+    fin = np.zeros(3, dtype=bool)
+    while not fin.all():
+        acts = rng.uniform(-1.5, 1.5, (3, 2))
+        ra = a.step(acts, ~fin)
+        _assert_step(ra, b.step(acts, ~fin), 1e-10)
+        fin |= ra[2] | ra[3]
