@@ -352,10 +352,20 @@ class TorchScoutCoverage(BatchedScoutCoverage):
                    + self.observations.element_size() * self.observations.numel())
 
     # ------------------------------------------------------------------ reset
-    def reset_fields(self, fields: np.ndarray, seeds: list | None = None) -> None:
-        """Start new episodes in ``fields`` (host indices): drawn per field on the host
-        (the numpy engine's ``_reset_field``), copied to the device, their layers and
-        observations computed there."""
+    def reset_mask(self, options: dict | None) -> np.ndarray:
+        """The fields a reset's ``options`` select (all without a ``reset_mask``; the mask
+        a bool numpy array or tensor of shape (N,))."""
+        mask = (options or {}).get("reset_mask") if isinstance(options, dict) else None
+        if isinstance(mask, torch.Tensor) and mask.dtype == torch.bool:
+            options = {**options, "reset_mask": mask.detach().cpu().numpy()}
+        return super().reset_mask(options)
+
+    def reset_fields(self, fields, seeds: list | None = None) -> None:
+        """Start new episodes in ``fields`` (indices: an array, list or tensor): drawn per
+        field on the host (the numpy engine's ``_reset_field``), copied to the device,
+        their layers and observations computed there."""
+        if isinstance(fields, torch.Tensor):
+            fields = fields.detach().cpu().numpy()
         fields = np.asarray(fields, dtype=np.int64)
         for i in fields.tolist():
             self._reset_field(i, None if seeds is None else seeds[i])

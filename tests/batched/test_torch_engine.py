@@ -238,6 +238,22 @@ def test_bad_actions_raise_the_numpy_engines_errors():
         b.step(torch.ones((3, 2), dtype=torch.bool))
 
 
+def test_masks_and_fields_may_be_tensors():
+    a, b = _pair(3)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    acts = np.full((3, 2), 0.5)
+    mask = np.array([True, False, True])
+    _assert_step(a.step(acts, mask), b.step(torch.as_tensor(acts), torch.as_tensor(mask)), 1e-10)
+    opts = {"reset_mask": np.array([False, True, False])}
+    ra = a.reset(seed=[None, 77, None], options=opts)
+    rb = b.reset(seed=[None, 77, None], options={"reset_mask": torch.tensor([False, True, False])})
+    _assert_obs(ra[0], rb[0], 1e-10)
+    a.reset_fields(np.array([0]))
+    b.reset_fields(torch.tensor([0]))
+    assert bool(b.tstate.cycle[0] == 0) and int(a.state.cycle[0]) == 0
+
+
 def test_step_before_reset_and_after_the_end_raise():
     eng = TorchScoutCoverage(2, **KW)
     with pytest.raises(RuntimeError, match=r"before reset\(\) of field\(s\) \[0, 1\]"):
