@@ -68,9 +68,10 @@ per field-step, all of the largest N when its key has no N (the headline keys na
 it ran, else the largest N), ``speedup`` = lsrc exact / N single envs.
 
 ``--backend numpy`` (default) steps the batched engine of ``lsrc_env.batched`` (numpy);
-``--backend torch`` is the hook for a torch engine (``lsrc_env.batched.torch_engine``): it
-stops with "torch engine not available" while that module cannot be imported, and otherwise
-expects ``make_vector_env(num_envs, device=..., **kwargs)`` from it (:func:`make_vector`).
+``--backend torch`` steps the same vector env on the torch engine
+(``ScoutCoverageVectorEnv(backend="torch", device=...)``,
+:class:`~lsrc_env.batched.TorchScoutCoverage`); it stops with "torch engine not available"
+where torch cannot be imported.
 ``--device`` (default ``cpu``) is passed to VMAS and to the torch engine.
 
 Run: ``LSRC_MEMORY_LIMIT_GIB=8 OMP_NUM_THREADS=1 .venv/bin/python benchmarks/vector_scale.py
@@ -110,20 +111,18 @@ HEADLINE_N = 1024
 # ------------------------------------------------------------------ the vector env (hook)
 def make_vector(n: int, kwargs: dict, backend: str, device: str):
     """The vector env under test: ``backend="numpy"``, the batched engine
-    (:class:`ScoutCoverageVectorEnv`, ``backend="batched"``); ``"torch"``, the torch
-    engine's ``make_vector_env(num_envs, device=..., **kwargs)`` (the hook for
-    ``lsrc_env.batched.torch_engine``)."""
+    (:class:`ScoutCoverageVectorEnv`, ``backend="batched"``); ``"torch"``, the same env on
+    the torch engine (``backend="torch"``, :class:`~lsrc_env.batched.TorchScoutCoverage` on
+    ``device``, float64)."""
     if backend == "numpy":
         return ScoutCoverageVectorEnv(n, **kwargs, backend="batched")
-    module = torch_engine()
-    if not hasattr(module, "make_vector_env"):
-        raise SystemExit(f"{TORCH_ENGINE} has no make_vector_env(num_envs, device=..., "
-                         "**kwargs), which vector_scale.make_vector calls")
-    return module.make_vector_env(n, device=device, **kwargs)
+    torch_engine()
+    return ScoutCoverageVectorEnv(n, **kwargs, backend="torch", device=device)
 
 
 def torch_engine():
-    """``lsrc_env.batched.torch_engine``, or exit naming why it is not available."""
+    """``lsrc_env.batched.torch_engine`` (and torch), or exit naming why it is not
+    available."""
     try:
         return importlib.import_module(TORCH_ENGINE)
     except ImportError as err:

@@ -287,6 +287,10 @@ class BatchedScoutCoverage:
             return (f"map.fit_every = {cfg.map.fit_every}: the batched engine keeps the "
                     f"configured kernel (map.fit_every: 0); refitting per field is "
                     f"ScoutCoverageEnv's")
+        if cfg.map.method != "exact":
+            return (f"map.method: {cfg.map.method}: the batched engine maps exactly "
+                    f"(BatchedGP); the local mapper runs on ScoutCoverageEnv (or the vector "
+                    f"env's backend='loop')")
         if cfg.observation.route_aware:
             return ("observation.route_aware: the batched engine has no route observation "
                     "yet; use ScoutCoverageEnv (or the vector env's backend='loop')")

@@ -56,7 +56,12 @@ from lsrc_env.views.vector_loop import LoopScoutCoverageVectorEnv
 __all__ = ["BACKENDS", "ScoutCoverageVectorEnv"]
 
 #: The vector env's backends (:class:`ScoutCoverageVectorEnv`'s ``backend``).
-BACKENDS = ("auto", "batched", "loop", "batched-loop-maps")
+BACKENDS = ("auto", "batched", "loop", "batched-loop-maps", "torch")
+
+
+def _host(x: Any) -> Any:
+    """A torch tensor (the torch engine's outputs) as a numpy array; anything else as is."""
+    return x.detach().cpu().numpy() if hasattr(x, "detach") else x
 
 
 def _engine_supports(num_envs: Any = None, config: Any = None, overrides: dict | None = None,
@@ -86,7 +91,12 @@ class ScoutCoverageVectorEnv(VectorEnv):
             per-env loop), ``"batched"``, ``"loop"``
             (:class:`~lsrc_env.views.vector_loop.LoopScoutCoverageVectorEnv`) or
             ``"batched-loop-maps"`` (the batched engine with one StrengthMapper per field,
-            the single env's maps to the bit: a reference, a loop over fields).
+            the single env's maps to the bit: a reference, a loop over fields) or
+            ``"torch"`` (:class:`~lsrc_env.batched.torch_engine.TorchScoutCoverage` on
+            ``device``, its outputs handed back as numpy arrays; within 1e-10 of the batched
+            engine in float64).
+        device, dtype: the torch engine's device (``"cpu"``, ``"cuda"``) and map dtype
+            (``torch.float64`` default, or ``torch.float32``); only with ``backend="torch"``.
 
     Attributes:
         engine: the :class:`~lsrc_env.batched.BatchedScoutCoverage` it views.
@@ -103,6 +113,11 @@ class ScoutCoverageVectorEnv(VectorEnv):
     def __new__(cls, *args: Any, backend: str = "auto", **kwargs: Any):
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+        if backend != "torch":
+            for key in ("device", "dtype"):
+                if kwargs.pop(key, None) is not None:
+                    raise ValueError(f"{key}= is the torch engine's; pass backend='torch' "
+                                     f"(got backend={backend!r})")
         if cls is ScoutCoverageVectorEnv and (backend == "loop" or (
                 backend == "auto" and not _engine_supports(*args, **kwargs))):
             # Not an instance of cls, so Python does not call __init__ again.
@@ -114,7 +129,8 @@ class ScoutCoverageVectorEnv(VectorEnv):
     def __init__(self, num_envs: int, config: Any = None, overrides: dict | None = None,
                  max_episode_steps: int | None = None, field_generator: Any = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 route_aware: bool | None = None, *, backend: str = "auto") -> None:
+                 route_aware: bool | None = None, *, backend: str = "auto",
+                 device: Any = None, dtype: Any = None) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
         if num_envs < 1:
@@ -126,9 +142,19 @@ class ScoutCoverageVectorEnv(VectorEnv):
                              f"{[m.value for m in AutoresetMode]}, got {autoreset_mode!r}"
                              ) from None
         self.backend = "batched" if backend == "auto" else backend
-        self.engine = BatchedScoutCoverage(
-            num_envs, config, overrides, max_episode_steps, field_generator, route_aware,
-            maps="loop" if backend == "batched-loop-maps" else "batched", noun="sub-env")
+        if backend == "torch":
+            from lsrc_env.batched.torch_engine import TorchScoutCoverage, import_torch
+
+            torch = import_torch()
+            self.engine = TorchScoutCoverage(
+                num_envs, config, overrides, max_episode_steps, field_generator, route_aware,
+                device="cpu" if device is None else device,
+                dtype=torch.float64 if dtype is None else dtype, noun="sub-env")
+        else:
+            self.engine = BatchedScoutCoverage(
+                num_envs, config, overrides, max_episode_steps, field_generator, route_aware,
+                maps="loop" if backend == "batched-loop-maps" else "batched",
+                noun="sub-env")
         self.num_envs = self.engine.num_fields
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.single_observation_space = spaces.Box(-1.0, 1.0, (self.engine.obs_size,),
@@ -179,7 +205,8 @@ class ScoutCoverageVectorEnv(VectorEnv):
         self.engine.reset_fields(np.flatnonzero(mask), seeds)
         self._finished[mask] = False
         self._reset_done = True
-        return self.engine.observations.copy(), self._infos(self.engine.infos(), mask)
+        infos = {k: _host(v) for k, v in self.engine.infos().items()}
+        return _host(self.engine.observations).copy(), self._infos(infos, mask)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
@@ -204,6 +231,9 @@ class ScoutCoverageVectorEnv(VectorEnv):
             engine.reset_fields(np.flatnonzero(self._finished))
             stepping = ~self._finished
         obs, rewards, terminations, truncations, infos = engine.step_checked(acts, stepping)
+        obs, rewards, terminations, truncations = (_host(x) for x in (
+            obs, rewards, terminations, truncations))
+        infos = {k: _host(v) for k, v in infos.items()}
         finals: dict[str, Any] = {}
         ended = terminations | truncations
         if mode is AutoresetMode.SAME_STEP and ended.any():
@@ -212,9 +242,9 @@ class ScoutCoverageVectorEnv(VectorEnv):
                     "final_obs": obs[i].copy(),
                     "final_info": {k: v[i].item() for k, v in infos.items()}}, i)
             engine.reset_fields(np.flatnonzero(ended))
-            infos = engine.infos()
+            infos = {k: _host(v) for k, v in engine.infos().items()}
         self._finished = ended if mode is not AutoresetMode.SAME_STEP else \
             np.zeros(self.num_envs, dtype=bool)
         present = np.ones(self.num_envs, dtype=bool)
-        return (engine.observations.copy(), rewards, terminations, truncations,
+        return (_host(engine.observations).copy(), rewards, terminations, truncations,
                 {**self._infos(infos, present), **finals})

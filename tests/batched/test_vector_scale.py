@@ -87,10 +87,23 @@ def test_vector_scale_runs_and_prints_its_result_line():
             assert values[f"vmas_{n}"] > 0
 
 
-@pytest.mark.skipif(importlib.util.find_spec("lsrc_env.batched.torch_engine") is not None,
-                    reason="the torch engine exists")
-def test_the_torch_backend_says_the_engine_is_not_available():
-    out = subprocess.run([sys.executable, str(SCRIPT), "--backend", "torch", "--quick"],
-                         capture_output=True, text=True, env=ENV, timeout=120)
-    assert out.returncode != 0
-    assert "torch engine not available" in out.stderr
+def test_the_torch_backend_is_the_vector_env_on_the_torch_engine():
+    pytest.importorskip("torch")
+    vs = _script()
+    numpy_env = vs.make_vector(3, vs.KWARGS, "numpy", "cpu")
+    torch_env = vs.make_vector(3, vs.KWARGS, "torch", "cpu")
+    assert type(torch_env.engine).__name__ == "TorchScoutCoverage"
+    a, _ = numpy_env.reset(seed=4)
+    b, _ = torch_env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(90):  # past the ~60-step episodes: next-step autoresets on both
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-10)
+        acts = rng.uniform(-1, 1, (3, 2))
+        a, ra, ta, ua, _ = numpy_env.step(acts)
+        b, rb, tb, ub, _ = torch_env.step(acts)
+        assert isinstance(b, np.ndarray) and isinstance(rb, np.ndarray)
+        np.testing.assert_allclose(rb, ra, rtol=0, atol=1e-10)
+        assert (tb == ta).all() and (ub == ua).all()
+        ended += int((ta | ua).sum())
+    assert ended >= 3

@@ -17,6 +17,7 @@ from lsrc_env.env.ground import GroundStack
 from lsrc_env.terrain.fields import RegolithField
 from lsrc_env.views.gymnasium import ScoutCoverageEnv
 from lsrc_env.views.vector import ScoutCoverageVectorEnv
+from lsrc_env.views.vector_loop import LoopScoutCoverageVectorEnv
 from lsrc_env.views.vector_loop import read_grounds as _read_grounds
 
 # A short budget (1 m: spent after 5-10 random trot steps) and a short time limit, so that
@@ -273,3 +274,22 @@ def test_ground_stack_reads_every_scenario_as_its_field_does(scenario):
     # Reading a step's few points at a time gives the same floats.
     few = np.concatenate([stack.read(pts[j:j + 3], 0) for j in range(0, len(pts), 3)])
     np.testing.assert_array_equal(few, values)
+
+
+def test_the_local_mapper_runs_on_the_loop_and_the_engine_refuses_it():
+    # The engine maps exactly: a config asking for the local mapper must not be stepped by
+    # it with exact maps (auto picks the per-env loop, whose single envs map locally).
+    local = dict(overrides={**SHORT, "map": {"method": "local"}}, max_episode_steps=12)
+    vec = ScoutCoverageVectorEnv(2, **local)
+    assert isinstance(vec, LoopScoutCoverageVectorEnv)
+    vec.reset(seed=0)
+    assert type(vec.envs[0].core.episode.mapper.alpha_gp).__name__ == "LocalGP"
+    with pytest.raises(ValueError, match="map.method: local"):
+        ScoutCoverageVectorEnv(2, **local, backend="batched")
+
+
+def test_device_and_dtype_belong_to_the_torch_backend():
+    with pytest.raises(ValueError, match="device= is the torch engine's"):
+        ScoutCoverageVectorEnv(2, overrides=SHORT, device="cpu")
+    with pytest.raises(ValueError, match="dtype= is the torch engine's"):
+        ScoutCoverageVectorEnv(2, overrides=SHORT, backend="loop", dtype="float32")
