@@ -90,6 +90,7 @@ nav:
   - Performance: performance.md
   - Batched GP: batched_gp.md
   - Batched engine: batched.md
+  - Batched team fields: batched_team.md
   - Reliability: reliability.md
   - Development:
       - development.md
