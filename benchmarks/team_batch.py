@@ -6,17 +6,21 @@ rover, 60 kg; ``max_cycles`` 60 so that every round ends and restarts episodes; 
 actions in the unit square):
 
 - ``batch_<N>``: :class:`~lsrc_env.views.team_batch.ScoutRoverBatchEnv` ``(N)`` with
-  next-step autoreset, field-steps per second (one step of every field is N field-steps);
+  next-step autoreset and its default ``maps="batched"`` (every field's kriging update in one
+  BatchedGP call a step), field-steps per second (one step of every field is N field-steps);
+- ``perfield_<N>``: the same batch with ``maps="per_field"`` (each field's own incremental
+  GP: only the ground read is one call);
 - ``loop_<N>``: N ``scout_rover_v0.parallel_env`` stepped one after another (reset when their
   episode ends), field-steps per second;
 - with ``--rllib`` (imports Ray): ``EnvRunner.sample`` of RLlib's PPO (random initial
   policy) with ``vectorization="sync"`` and ``"batched"`` at N envs per runner, env steps per
   second of sampling.
 
-The batch reads every field's TRUE ground in one call; the kriging and the rovers'
-terramechanics still run per field, so the gain is the shared read and the array API, not a
-batched engine. Interleaved rounds, medians, one thread. The last line is
-``RESULT batch_<N>=… loop_<N>=… ratio_<N>=… [rllib_sync_<N>=… rllib_batched_<N>=…]``.
+The batch reads every field's TRUE ground in one call and (``maps="batched"``) maps every
+field's footsteps in one BatchedGP update; the walk, presses, layers, the rovers'
+terramechanics and the rewards still run per field. Interleaved rounds, medians, one
+thread. The last line is ``RESULT batch_<N>=… perfield_<N>=… loop_<N>=… ratio_<N>=…
+[rllib_sync_<N>=… rllib_batched_<N>=…]`` (ratio: batch / loop).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/team_batch.py [--quick] [--rllib]``.
 """
@@ -35,9 +39,10 @@ from lsrc_env.views.team_batch import ScoutRoverBatchEnv
 ENV = dict(config="white_sands", max_cycles=60)
 
 
-def run_batch(n: int, steps: int, seed: int) -> float:
-    """Seconds for ``steps`` steps of a batch of ``n`` fields."""
-    batch = ScoutRoverBatchEnv(n, autoreset_mode="next_step", **ENV)
+def run_batch(n: int, steps: int, seed: int, maps: str = "batched") -> float:
+    """Seconds for ``steps`` steps of a batch of ``n`` fields (``maps``: one BatchedMaps of
+    every field, or each field's own mapper)."""
+    batch = ScoutRoverBatchEnv(n, autoreset_mode="next_step", maps=maps, **ENV)
     batch.reset(seed=seed)
     rng = np.random.default_rng(seed)
     acts = [{a: rng.uniform(-1, 1, (n, 2)) for a in batch.agents} for _ in range(steps)]
@@ -89,21 +94,28 @@ def main(argv=None) -> None:
     p.add_argument("--steps", type=int, default=150, help="steps per round (default 150)")
     p.add_argument("--repeats", type=int, default=3, help="rounds (default 3)")
     p.add_argument("--rllib", action="store_true", help="also time RLlib's sampling")
+    p.add_argument("--max-cycles", type=int, default=60,
+                   help="episode length (default 60; longer episodes map more footsteps "
+                        "per field, where the kriging dominates)")
     args = parse_args(p, argv, quick={"sizes": [1, 4], "steps": 40, "repeats": 1})
     pin_threads(1)
-    times = {(k, n): [] for n in args.sizes for k in ("batch", "loop")}
+    ENV["max_cycles"] = args.max_cycles
+    times = {(k, n): [] for n in args.sizes for k in ("batch", "perfield", "loop")}
     for r in range(args.repeats):
         for n in args.sizes:
             times["batch", n].append(run_batch(n, args.steps, r))
+            times["perfield", n].append(run_batch(n, args.steps, r, "per_field"))
             times["loop", n].append(run_loop(n, args.steps, r))
     out: dict[str, float] = {}
-    print(f"{'N':>5} {'batch field-steps/s':>20} {'loop field-steps/s':>19} {'ratio':>6}")
+    print(f"{'N':>5} {'batch field-steps/s':>20} {'per-field maps':>15} "
+          f"{'loop field-steps/s':>19} {'batch/loop':>11}")
     for n in args.sizes:
         b = n * args.steps / median(times["batch", n])
+        pf = n * args.steps / median(times["perfield", n])
         lo = n * args.steps / median(times["loop", n])
-        print(f"{n:>5} {b:>20.1f} {lo:>19.1f} {b / lo:>6.2f}")
-        out.update({f"batch_{n}": round(b, 1), f"loop_{n}": round(lo, 1),
-                    f"ratio_{n}": round(b / lo, 3)})
+        print(f"{n:>5} {b:>20.1f} {pf:>15.1f} {lo:>19.1f} {b / lo:>11.2f}")
+        out.update({f"batch_{n}": round(b, 1), f"perfield_{n}": round(pf, 1),
+                    f"loop_{n}": round(lo, 1), f"ratio_{n}": round(b / lo, 3)})
     if args.rllib:
         import ray
 

@@ -172,13 +172,24 @@ class TeamBelief:
                       times_s: list[float], fit_every: int = 0) -> None:
         """Map measured footsteps where the scouts believe they are (one exact update), log
         them in ``state.footsteps``, refit the kernel when due (every ``fit_every``
-        footsteps; 0: never), refresh the layers.
+        footsteps; 0: never), refresh the layers (:meth:`stage_footsteps`, then
+        :meth:`finish_footsteps`).
 
         Args:
             state: the episode. believed_xy: per footstep where its scout believes it is
                 [m]. alpha_ncm3, r2: its estimated strength [N/cm³] and fit. scouts: the
                 scout that measured it. times_s: its time [s].
         """
+        before = self.stage_footsteps(state, believed_xy, alpha_ncm3, r2, scouts, times_s)
+        self.finish_footsteps(before, fit_every)
+
+    def stage_footsteps(self, state: EpisodeState, believed_xy: list[tuple[float, float]],
+                        alpha_ncm3: list[float], r2: list[float], scouts: list[int],
+                        times_s: list[float]) -> int:
+        """The first half of :meth:`add_footsteps`: log the footsteps and hand them to the
+        mapper (a mapper of shared maps only stages them: a batch of episodes maps every
+        field's footsteps in one call before :meth:`finish_footsteps`). Returns the
+        footsteps mapped before."""
         for t, (x, y), a, q, i in zip(times_s, believed_xy, alpha_ncm3, r2, scouts):
             state.footsteps.append(t, x, y, a, q, i)
         mapper = self.mapper
@@ -187,6 +198,12 @@ class TeamBelief:
             mapper.add_measurement(np.array(believed_xy[0]), alpha_ncm3[0], r2[0])
         else:
             mapper.add_measurements(np.array(believed_xy), np.array(alpha_ncm3), np.array(r2))
+        return before
+
+    def finish_footsteps(self, before: int, fit_every: int = 0) -> None:
+        """The second half of :meth:`add_footsteps`: refit the kernel when due (``before``:
+        the footsteps mapped before the new ones), refresh the layers."""
+        mapper = self.mapper
         # A fit needs two footsteps (fit_every: 1 is due at the first).
         if (fit_every and mapper.n_measurements >= 2
                 and mapper.n_measurements // fit_every > before // fit_every):

@@ -122,7 +122,15 @@ class ScoutRoverCore:
             their own risk models, :class:`RiskModelTruth`).
         observer: the observation builder (default :class:`Observer`).
         reward: the reward terms (default :class:`Reward`).
+
+    Attributes:
+        mapper_factory: None (each episode builds its own mapper from ``map``), or
+            ``(grid, prior_mean, capacity) -> mapper`` called by every :meth:`reset` (a batch
+            of episodes hands each core the mapper of its field of shared maps,
+            :mod:`lsrc_env.views.team_batch`).
     """
+
+    mapper_factory = None
 
     def __init__(self, config: EnvConfig | dict | str | None = None,
                  overrides: dict | None = None, field_generator: FieldGenerator | None = None,
@@ -208,12 +216,12 @@ class ScoutRoverCore:
         self._ground.load(0, field)
         self._extent = field.extent
         prior_mean = field.prior_mean_ncm3 if m.prior_mean == "scenario" else m.prior_mean
-        if m.gp == "batched":
+        if self.mapper_factory is not None:
+            mapper = self.mapper_factory(grid, prior_mean, self.map_capacity())
+        elif m.gp == "batched":
             # The batched engine's arithmetic; room for every scout's footsteps.
-            capacity = sum(int(s.budget_m / g.step_length_m) + 2
-                           for s, g in zip(cfg.scouts, self.gaits))
             mapper = BatchedStrengthMapper(grid, m.length_scale_m, m.signal_var, m.noise_var,
-                                           prior_mean, m.noise_from_r2, max(capacity, 1))
+                                           prior_mean, m.noise_from_r2, self.map_capacity())
         else:
             mapper = StrengthMapper(grid, length_scale_m=m.length_scale_m,
                                     signal_var=m.signal_var, noise_var=m.noise_var,
@@ -251,6 +259,12 @@ class ScoutRoverCore:
             a: dict.fromkeys(self.reward.term_names("scout" if a in self.scout_names
                                                     else "rover"), 0.0)
             for a in self.agent_names}
+
+    def map_capacity(self) -> int:
+        """The most footsteps an episode can map: every scout's budget over its step length,
+        plus two each (>= 1)."""
+        return max(sum(int(s.budget_m / g.step_length_m) + 2
+                       for s, g in zip(self.cfg.scouts, self.gaits)), 1)
 
     # ------------------------------------------------------------------ the task
     def set_goals(self, rover: str, goals_xy) -> None:
@@ -444,16 +458,36 @@ class ScoutRoverCore:
         """Second half of :meth:`step` on the ground :meth:`read_ground` returned for
         ``plan.points_xy``: measure, map, move the rovers, rewards; returns what
         :meth:`step` returns."""
+        return self.finish_step(plan, self.stage_step(plan, ground))
+
+    def stage_step(self, plan: StepPlan, ground: tuple[np.ndarray, np.ndarray, np.ndarray]
+                   ) -> tuple:
+        """The first part of :meth:`end_step`: measure the footsteps and hand them to the map
+        (staged, with a mapper of shared maps: a batch of episodes maps every field's
+        footsteps in one call, then calls :meth:`finish_step`). Returns what
+        :meth:`finish_step` takes."""
         st, dt, steps = self.episode, self.cfg.limits.dt_s, plan.steps
         contacts = self.scout_dynamics.measure(st, steps, *ground)
-        var_before = None
+        var_before, before = None, None
         if steps.xy:
+            times = [st.t_s + dt] * len(steps.xy)
             if self.belief.incremental:  # kept by the refresh, where the map changed
-                self._map(steps, [st.t_s + dt] * len(steps.xy))
+                self._map(steps, times)
                 var_before = self.belief.var_before
             else:
                 var_before = self.belief.var.copy()
-                self._map(steps, [st.t_s + dt] * len(steps.xy))
+                before = self.belief.stage_footsteps(
+                    st, self.scout_dynamics.localise(st, steps), steps.alpha_ncm3, steps.r2,
+                    steps.scout, times)
+        return contacts, var_before, before
+
+    def finish_step(self, plan: StepPlan, staged: tuple) -> tuple[dict, dict, dict]:
+        """The rest of :meth:`end_step` after :meth:`stage_step` (and, for shared maps, the
+        batch's map update): refresh the layers, move the rovers, rewards."""
+        contacts, var_before, before = staged
+        st, dt = self.episode, self.cfg.limits.dt_s
+        if before is not None:
+            self.belief.finish_footsteps(before, self.cfg.map.fit_every)
         st.t_s += dt
         st.cycle += 1
         n_rovers = len(self.rover_names)

@@ -70,6 +70,7 @@ class BatchedMaps:
         self.prior_fitness = np.full(n, float(FITNESS_PRIOR_MEAN))
         self._fixed = np.full(n, np.nan)  # each field's fixed prior (NaN: running)
         self._all = np.arange(n)
+        self._staged: list[tuple] = []  # (field, xy, alpha, r2) held for flush()
 
     @classmethod
     def from_config(cls, num_fields: int, grid: MapGrid, map_config, capacity: int
@@ -132,6 +133,23 @@ class BatchedMaps:
         self.prior_alpha[changed] = np.where(running, data_mean, self._fixed[changed])
         return changed
 
+    def stage(self, i: int, xy: np.ndarray, alpha_ncm3: np.ndarray, r2: np.ndarray) -> None:
+        """Hold field ``i``'s footsteps of this step for :meth:`flush` (one update of every
+        field that staged some)."""
+        self._staged.append((int(i), xy, alpha_ncm3, r2))
+
+    def flush(self) -> np.ndarray:
+        """:meth:`update` of the staged footsteps of every field in one call (fields in
+        ascending order, each field's footsteps in the order staged); returns the fields
+        that changed (none staged: an empty array)."""
+        staged, self._staged = sorted(self._staged, key=lambda t: t[0]), []
+        if not staged:
+            return np.zeros(0, dtype=np.int64)
+        field = np.concatenate([np.full(len(t[3]), t[0], dtype=np.int64) for t in staged])
+        return self.update(field, np.concatenate([t[1] for t in staged]),
+                           np.concatenate([t[2] for t in staged]),
+                           np.concatenate([t[3] for t in staged]))
+
     def nbytes(self) -> int:
         return int(self.gp.nbytes + sum(a.nbytes for a in (self.prior_alpha,
                                                            self.prior_fitness, self._fixed)))
@@ -142,22 +160,23 @@ class _GridState:
     :class:`~lsrc_env.mapping.gp.IncrementalGP`'s ``grid_weights`` and
     ``prior_mean_value``)."""
 
-    def __init__(self, maps: BatchedMaps, which: str) -> None:
-        self._maps, self._which = maps, which
+    def __init__(self, maps: BatchedMaps, which: str, field: int = 0) -> None:
+        self._maps, self._which, self._i = maps, which, int(field)
 
     @property
     def grid_weights(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(w (r, G), var (G,))`` of field 0, views of the GP state."""
-        maps, eng = self._maps, self._maps.gp._engine
+        """``(w (r, G), var (G,))`` of the field, views of the GP state."""
+        maps, eng, i = self._maps, self._maps.gp._engine, self._i
         if self._which == "alpha":
-            return maps.w_alpha[0], maps.var_alpha[0]
-        return maps.w_fitness[0], eng.latent[0, 1]
+            return maps.w_alpha[i], maps.var_alpha[i]
+        return maps.w_fitness[i], eng.latent[i, 1]
 
     @property
     def prior_mean_value(self) -> float:
         """The prior mean in effect (NaN: a running prior without data)."""
         maps = self._maps
-        return float((maps.prior_alpha if self._which == "alpha" else maps.prior_fitness)[0])
+        return float((maps.prior_alpha if self._which == "alpha"
+                      else maps.prior_fitness)[self._i])
 
 
 class BatchedStrengthMapper:
@@ -179,15 +198,32 @@ class BatchedStrengthMapper:
         self.grid = grid
         self.maps = BatchedMaps(1, grid, capacity, length_scale_m, signal_var, noise_var,
                                 noise_from_r2)
-        self.maps.reset(0, prior_mean)
-        self.alpha_gp = _GridState(self.maps, "alpha")
-        self.fitness_gp = _GridState(self.maps, "fitness")
-        self._zero = np.zeros(1, dtype=np.int64)
+        self._bind(0, prior_mean, staged=False)
+
+    @classmethod
+    def field_of(cls, maps: BatchedMaps, field: int,
+                 prior_mean: float | str) -> BatchedStrengthMapper:
+        """The mapper of field ``field`` of ``maps`` (N fields' maps shared by a batch of
+        episodes), reset to ``prior_mean``. Its footsteps are staged, not mapped:
+        :meth:`BatchedMaps.flush` maps every field's footsteps of a step in one call (the
+        same floats as a mapper of its own: BatchedGP's bit rule)."""
+        new = object.__new__(cls)
+        new.grid = maps.grid
+        new.maps = maps
+        new._bind(field, prior_mean, staged=True)
+        return new
+
+    def _bind(self, field: int, prior_mean: float | str, staged: bool) -> None:
+        self._i = int(field)
+        self._staged = staged
+        self.maps.reset(self._i, prior_mean)
+        self.alpha_gp = _GridState(self.maps, "alpha", self._i)
+        self.fitness_gp = _GridState(self.maps, "fitness", self._i)
 
     @property
     def n_measurements(self) -> int:
-        """Number of footsteps added."""
-        return int(self.maps.gp._n[0])
+        """Number of footsteps mapped (staged ones count once flushed)."""
+        return int(self.maps.gp._n[self._i])
 
     def add_measurement(self, xy: np.ndarray, alpha_ncm3: float, r2: float) -> None:
         """Add one footstep: position (2,) [m], strength [N/cm³], R² (finite)."""
@@ -199,9 +235,13 @@ class BatchedStrengthMapper:
         if r2.size and not np.isfinite(r2).all():
             raise ValueError("map.gp 'batched' maps footsteps with a finite R² only")
         m = r2.size
-        if m:
-            self.maps.update(np.zeros(m, dtype=np.int64), np.asarray(xy, dtype=float),
-                             np.asarray(alpha_ncm3, dtype=float), r2)
+        if not m:
+            return
+        xy, alpha = np.asarray(xy, dtype=float), np.asarray(alpha_ncm3, dtype=float)
+        if self._staged:
+            self.maps.stage(self._i, xy, alpha, r2)
+        else:
+            self.maps.update(np.full(m, self._i, dtype=np.int64), xy, alpha, r2)
 
     def fit_hyperparameters(self, *args, **kwargs):
         raise ValueError("map.gp 'batched' keeps the configured kernel: hyperparameter fits "
@@ -210,19 +250,24 @@ class BatchedStrengthMapper:
     def mean_map(self) -> np.ndarray:
         """(ny, nx) strength posterior mean [N/cm³] (NaN: running prior without data):
         (m + w_y) − m·w_1 with m the prior in effect (fixed, or the data mean)."""
-        m = float(self.maps.prior_alpha[0])
-        w = self.maps.w_alpha[0]
+        m = float(self.maps.prior_alpha[self._i])
+        w = self.maps.w_alpha[self._i]
         return ((m + w[0]) - m * w[1]).reshape(self.grid.shape)
 
     def std_map(self) -> np.ndarray:
         """(ny, nx) strength latent posterior std [N/cm³]."""
-        return self.maps.gp.std(0)[0].copy()
+        return self.maps.gp.std(self._i)[0].copy()
 
     def fitness_map(self) -> np.ndarray:
         """(ny, nx) R² fitness map clipped to [0, 1]."""
-        return np.clip(self.maps.gp.mean(0)[1], 0.0, 1.0)
+        return np.clip(self.maps.gp.mean(self._i)[1], 0.0, 1.0)
 
     def copy(self) -> BatchedStrengthMapper:
-        """Independent snapshot."""
-        new = _copy.deepcopy(self)
-        return new
+        """Independent snapshot (a field of shared maps is copied with all of them).
+
+        Raises:
+            RuntimeError: footsteps staged and not yet flushed.
+        """
+        if self.maps._staged:
+            raise RuntimeError("the shared maps hold staged footsteps; flush() them first")
+        return _copy.deepcopy(self)

@@ -19,12 +19,18 @@ convention of VMAS and of TorchRL's multi-agent environments:
   flags False, the new episode's first observation), as ``gymnasium.vector``'s default.
 
 The fields are stepped by a loop over their :class:`~lsrc_env.env.core.ScoutRoverCore`
-instances whose TRUE grounds are read from one stack (one bilinear read for every footstep
-and rover contact of the step, :func:`~lsrc_env.views.vector_loop.read_grounds`); the
-per-field kriging and the rovers' terramechanics run per field. (The scout-coverage task has
-a batched engine, :mod:`lsrc_env.batched`; the team's rovers are not in it.) Field ``i`` is
-bit for bit the episode of ``scout_rover_v0.parallel_env(config)`` reset with the same seed
-and given the same actions, whatever the other fields do (tested).
+instances with two stages as one call over the fields: the TRUE ground of every footstep and
+rover contact of the step (one bilinear read from a stack,
+:func:`~lsrc_env.views.vector_loop.read_grounds`), and, with ``maps="batched"`` (the default
+where the config allows it), the kriging update of every field's footsteps (one
+:class:`~lsrc_env.mapping.batched_maps.BatchedMaps` of N fields, one ``BatchedGP`` call a
+step). The walk, the presses, the layers, the rovers' terramechanics and the rewards run per
+field. (The scout-coverage task has a batched engine, :mod:`lsrc_env.batched`; the team's
+rovers are not in it.) Field ``i`` is bit for bit the episode of
+``scout_rover_v0.parallel_env(config)`` reset with the same seed and given the same actions,
+whatever the other fields do (tested): with ``maps="per_field"`` that env as configured, with
+``maps="batched"`` that env with ``map.gp: batched`` (BatchedGP's arithmetic, equal to the
+default incremental GP to round-off, ~1e-14).
 
 TorchRL: :class:`lsrc_env.training.torchrl_team.ScoutRoverTorchRLEnv` wraps this class as an
 ``EnvBase`` of batch size (N,) with one group per role.
@@ -41,13 +47,27 @@ from lsrc_env.batched.engine import check_reset_mask, check_seeds
 from lsrc_env.config import episode_bytes
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.errors import check_memory, shown
+from lsrc_env.mapping.batched_maps import BatchedMaps, BatchedStrengthMapper
 from lsrc_env.views.pettingzoo import ScoutRoverParallelEnv, check_reset_arguments
 from lsrc_env.views.vector_loop import read_grounds
 
-__all__ = ["AUTORESET_MODES", "ScoutRoverBatchEnv"]
+__all__ = ["AUTORESET_MODES", "MAPS", "ScoutRoverBatchEnv"]
 
 #: ``disabled`` (VMAS, TorchRL: the caller resets finished fields) or ``next_step``.
 AUTORESET_MODES = ("disabled", "next_step")
+#: ``auto`` (``batched`` where the config allows it), ``batched`` or ``per_field``.
+MAPS = ("auto", "batched", "per_field")
+
+
+def shared_maps_unsupported(cfg) -> str | None:
+    """Why N fields of ``cfg`` cannot share one BatchedMaps (a message naming the option), or
+    None."""
+    m = cfg.map
+    if m.method != "exact":
+        return f"map.method: {m.method} (one BatchedGP maps exactly)"
+    if m.fit_every:
+        return f"map.fit_every = {m.fit_every} (BatchedGP keeps the configured kernel)"
+    return None
 
 
 def _check_seed(seed: Any) -> None:
@@ -61,6 +81,10 @@ class ScoutRoverBatchEnv:
         num_envs: N, the number of fields, >= 1.
         config: a config name, path, dict or ``EnvConfig`` (as ``scout_rover_v0``).
         autoreset_mode: ``"disabled"`` (default) or ``"next_step"``.
+        maps: ``"batched"`` (every field's kriging in one BatchedMaps, one update call a
+            step; the fields must share one map grid), ``"per_field"`` (each field's own
+            mapper, as configured) or ``"auto"`` (default: ``batched`` unless the config
+            asks for the local mapper or kernel refits).
         **env_kwargs: the keywords of :class:`~lsrc_env.views.pettingzoo.ScoutRoverParallelEnv`
             (``overrides``, ``max_cycles``, ``n_scouts``, ``n_rovers``, ``obs_layout``, ...;
             not ``render_mode``), every field the same.
@@ -72,13 +96,16 @@ class ScoutRoverBatchEnv:
 
     Raises:
         TypeError: ``num_envs`` not an int. ValueError: ``num_envs`` < 1, an unknown
-            ``autoreset_mode``, or ``render_mode`` given.
+            ``autoreset_mode`` or ``maps``, ``maps="batched"`` on a config it cannot map
+            (named), or ``render_mode`` given; a field drawn on another map grid than the
+            first with ``maps="batched"`` (at that reset).
         TooLargeError: the N episodes' estimated memory exceeds the limit
             (:func:`lsrc_env.errors.check_memory`), before the fields are built.
     """
 
     def __init__(self, num_envs: int, config: Any = None, *,
-                 autoreset_mode: str = "disabled", **env_kwargs: Any) -> None:
+                 autoreset_mode: str = "disabled", maps: str = "auto",
+                 **env_kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an int, got {shown(num_envs)}")
         if num_envs < 1:
@@ -86,6 +113,8 @@ class ScoutRoverBatchEnv:
         if autoreset_mode not in AUTORESET_MODES:
             raise ValueError(f"autoreset_mode must be one of {list(AUTORESET_MODES)}, got "
                              f"{autoreset_mode!r}")
+        if maps not in MAPS:
+            raise ValueError(f"maps must be one of {list(MAPS)}, got {maps!r}")
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("ScoutRoverBatchEnv does not render; render one field with "
                              "scout_rover_v0.parallel_env(render_mode=...)")
@@ -94,10 +123,20 @@ class ScoutRoverBatchEnv:
         check_memory(float(num_envs) * episode_bytes(first.core.cfg), f"{int(num_envs)} fields",
                      "use fewer num_envs (or a coarser map.resolution_m or "
                      "scenario.resolution_m)")
+        why = shared_maps_unsupported(first.core.cfg)
+        if maps == "batched" and why is not None:
+            raise ValueError(f"maps='batched' cannot map {why}; use maps='per_field'")
+        self.maps = "batched" if maps == "batched" or (maps == "auto" and why is None) \
+            else "per_field"
         self.envs = [first] + [ScoutRoverParallelEnv(first.core.cfg, **{
             k: v for k, v in env_kwargs.items() if k in ("field_generator",)})
             for _ in range(int(num_envs) - 1)]
         self.num_envs = len(self.envs)
+        #: the fields' shared BatchedMaps (``maps="batched"``; made at the first reset).
+        self.shared_maps = None
+        if self.maps == "batched":
+            for i, env in enumerate(self.envs):
+                env.core.mapper_factory = self._field_mapper(i)
         self.autoreset_mode = autoreset_mode
         self.agents = list(first.possible_agents)
         self.observation_spaces = {a: first.observation_space(a) for a in self.agents}
@@ -124,6 +163,23 @@ class ScoutRoverBatchEnv:
                 f"autoreset_mode={self.autoreset_mode!r})")
 
     # ------------------------------------------------------------------ spaces
+    def _field_mapper(self, i: int):
+        """Field ``i``'s mapper factory: its field of the shared maps (made on the first
+        call, on that episode's map grid)."""
+        def make(grid, prior_mean, capacity):
+            m = self.envs[0].core.cfg.map
+            if self.shared_maps is None:
+                self.shared_maps = BatchedMaps(self.num_envs, grid, capacity,
+                                               m.length_scale_m, m.signal_var, m.noise_var,
+                                               m.noise_from_r2)
+            elif not (np.array_equal(grid.x_m, self.shared_maps.grid.x_m)
+                      and np.array_equal(grid.y_m, self.shared_maps.grid.y_m)):
+                raise ValueError(f"field {i} was drawn on a map grid of shape {grid.shape} "
+                                 f"unlike the first field's {self.shared_maps.grid.shape}: "
+                                 f"maps='batched' needs one grid; use maps='per_field'")
+            return BatchedStrengthMapper.field_of(self.shared_maps, i, prior_mean)
+        return make
+
     def observation_space(self, agent: str) -> spaces.Box:
         """One field's observation space of ``agent``: Box(-1, 1, (obs,), float32)."""
         return self.observation_spaces[self._name(agent)]
@@ -260,10 +316,14 @@ class ScoutRoverBatchEnv:
             env = self.envs[i]
             plans[i] = env.core.begin_step({a: acts[a][i] for a in env.agents})
         grounds = read_grounds(self._ground, self.envs, plans)
+        staged = {i: self.envs[i].core.stage_step(plan, grounds[i])
+                  for i, plan in plans.items()}
+        if self.shared_maps is not None:
+            self.shared_maps.flush()  # every field's footsteps of the step: one update
         for i, plan in plans.items():
             env = self.envs[i]
             core = env.core
-            rewards, terms, infos = core.end_step(plan, grounds[i])
+            rewards, terms, infos = core.finish_step(plan, staged[i])
             trunc = core.episode.cycle >= self.max_cycles
             for a in env.agents:
                 self.acted[a][i] = True

@@ -22,12 +22,21 @@ def _actions(rng, agents, n):
     return {a: rng.uniform(-1.5, 1.5, (n, 2)) for a in agents}
 
 
-def test_each_field_is_the_parallel_env_bit_for_bit_across_autoresets():
+def _gp_batched(env):
+    return {**env, "overrides": {**env["overrides"], "map": {"gp": "batched"}}}
+
+
+@pytest.mark.parametrize("maps", ["batched", "per_field"])
+def test_each_field_is_the_parallel_env_bit_for_bit_across_autoresets(maps):
+    # maps="batched": one BatchedGP update of every field's footsteps a step, the parallel
+    # env with map.gp: batched to the bit; per_field: the parallel env as configured.
     n = 3
-    batch = ScoutRoverBatchEnv(n, autoreset_mode="next_step", **ENV)
-    assert batch.agents == ["scout_0", "rover_0", "rover_1"]
+    batch = ScoutRoverBatchEnv(n, autoreset_mode="next_step", maps=maps, **ENV)
+    assert batch.agents == ["scout_0", "rover_0", "rover_1"] and batch.maps == maps
     obs, _ = batch.reset(seed=11)
-    singles = [scout_rover_v0.parallel_env(**ENV) for _ in range(n)]
+    assert (batch.shared_maps is not None) == (maps == "batched")
+    ref_env = _gp_batched(ENV) if maps == "batched" else ENV
+    singles = [scout_rover_v0.parallel_env(**ref_env) for _ in range(n)]
     ref = [s.reset(seed=11 + i)[0] for i, s in enumerate(singles)]
     for i in range(n):
         for a in batch.agents:
@@ -62,10 +71,25 @@ def test_each_field_is_the_parallel_env_bit_for_bit_across_autoresets():
             assert batch.done()[i] == (not env.agents)
     assert resets >= 2 * n
     assert finished_early > 0  # the case was exercised
+    if maps == "batched":  # the fields mapped through the shared maps
+        assert batch.shared_maps.gp._n.tolist() == [
+            env.core.episode.mapper.n_measurements for env in batch.envs]
+        assert min(batch.shared_maps.gp._n) > 0
+
+
+def test_maps_batched_is_refused_where_one_batchedgp_cannot_map():
+    with pytest.raises(ValueError, match="maps='batched' cannot map map.method: local"):
+        ScoutRoverBatchEnv(2, maps="batched", **{**ENV, "overrides": {
+            **ENV["overrides"], "map": {"method": "local"}}})
+    auto = ScoutRoverBatchEnv(2, **{**ENV, "overrides": {**ENV["overrides"],
+                                                         "map": {"fit_every": 5}}})
+    assert auto.maps == "per_field"
+    with pytest.raises(ValueError, match="maps must be one of"):
+        ScoutRoverBatchEnv(2, maps="shared", **ENV)
 
 
 def test_a_finished_field_waits_for_its_reset_without_autoreset():
-    batch = ScoutRoverBatchEnv(2, **ENV)
+    batch = ScoutRoverBatchEnv(2, maps="per_field", **ENV)
     batch.reset(seed=0)
     rng = np.random.default_rng(1)
     for _ in range(30):
@@ -203,9 +227,12 @@ def test_rllib_batched_vector_env_gives_what_rllibs_sync_one_gives():
     from lsrc_env.training.rllib import env_creator
     from lsrc_env.training.rllib_vector import BatchedVectorMultiAgentEnv
 
+    # The batch maps every field in one BatchedGP: RLlib's envs with map.gp: batched are the
+    # same episodes to the bit.
     n = 2
     ours = BatchedVectorMultiAgentEnv(n, ENV)
-    theirs = SyncVectorMultiAgentEnv([lambda: env_creator(ENV)] * n)
+    assert ours.batch.maps == "batched"
+    theirs = SyncVectorMultiAgentEnv([lambda: env_creator(_gp_batched(ENV))] * n)
     assert ours.single_observation_spaces == theirs.single_observation_spaces
     a_obs, _ = ours.reset(seed=4)
     b_obs, _ = theirs.reset(seed=4)
@@ -240,7 +267,9 @@ def test_rllib_ppo_on_the_batched_runner_learns_as_on_the_sync_one():
     try:
         weights = {}
         for vec in ("sync", "batched"):
-            s = RLlibSettings(env=ENV, train_batch_size=150, minibatch_size=75, num_epochs=1,
+            # sync on map.gp: batched, the arithmetic the batch maps every field with
+            s = RLlibSettings(env=_gp_batched(ENV) if vec == "sync" else ENV,
+                              train_batch_size=150, minibatch_size=75, num_epochs=1,
                               hiddens=(16,), seed=0, num_envs_per_env_runner=3,
                               vectorization=vec)
             algo = ppo_config(s).build_algo()
