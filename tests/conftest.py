@@ -25,3 +25,18 @@ def traveler_traces() -> dict[str, list[Path]]:
         "loose": [f for f in files if f.name.startswith("GB_V0565")],
         "dense": [f for f in files if f.name.startswith("GB_V0625")],
     }
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    """A local one-CPU Ray instance for a module's RLlib tests (skipped without Ray), shut
+    down after the module unless one was running already."""
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("ray.rllib")
+    started = not ray.is_initialized()
+    if started:
+        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False,
+                 logging_level="ERROR")
+    yield ray
+    if started:
+        ray.shutdown()

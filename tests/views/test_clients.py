@@ -408,19 +408,6 @@ def test_rllib_settings_name_what_is_wrong(kwargs, message):
 
 
 
-@pytest.fixture(scope="module")
-def ray_local():
-    ray = pytest.importorskip("ray")
-    pytest.importorskip("ray.rllib")
-    started = not ray.is_initialized()
-    if started:
-        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False,
-                 logging_level="ERROR")
-    yield ray
-    if started:
-        ray.shutdown()
-
-
 @pytest.mark.slow
 @pytest.mark.ray
 def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path):

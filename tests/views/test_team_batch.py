@@ -255,35 +255,24 @@ def test_rllib_batched_vector_env_gives_what_rllibs_sync_one_gives():
 
 
 @pytest.mark.ray
-def test_rllib_ppo_on_the_batched_runner_learns_as_on_the_sync_one():
-    ray = pytest.importorskip("ray")
-    pytest.importorskip("ray.rllib")
+def test_rllib_ppo_on_the_batched_runner_learns_as_on_the_sync_one(ray_local):
     from lsrc_env.training.rllib import RLlibSettings, module_weights, ppo_config
 
-    started = not ray.is_initialized()
-    if started:
-        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False,
-                 logging_level="ERROR")
-    try:
-        weights = {}
-        for vec in ("sync", "batched"):
-            # sync on map.gp: batched, the arithmetic the batch maps every field with
-            s = RLlibSettings(env=_gp_batched(ENV) if vec == "sync" else ENV,
-                              train_batch_size=150, minibatch_size=75, num_epochs=1,
-                              hiddens=(16,), seed=0, num_envs_per_env_runner=3,
-                              vectorization=vec)
-            algo = ppo_config(s).build_algo()
-            try:
-                assert algo.train()["num_env_steps_sampled_lifetime"] >= 150
-                weights[vec] = module_weights(algo)
-                assert type(algo.env_runner.env).__name__ == (
-                    "BatchedVectorMultiAgentEnv" if vec == "batched"
-                    else "SyncVectorMultiAgentEnv")
-            finally:
-                algo.stop()
-        for policy, w in weights["sync"].items():
-            for k, v in w.items():
-                np.testing.assert_array_equal(weights["batched"][policy][k], v)
-    finally:
-        if started:
-            ray.shutdown()
+    weights = {}
+    for vec in ("sync", "batched"):
+        # sync on map.gp: batched, the arithmetic the batch maps every field with
+        s = RLlibSettings(env=_gp_batched(ENV) if vec == "sync" else ENV,
+                          train_batch_size=150, minibatch_size=75, num_epochs=1,
+                          hiddens=(16,), seed=0, num_envs_per_env_runner=3,
+                          vectorization=vec)
+        algo = ppo_config(s).build_algo()
+        try:
+            assert algo.train()["num_env_steps_sampled_lifetime"] >= 150
+            weights[vec] = module_weights(algo)
+            assert type(algo.env_runner.env).__name__ == (
+                "BatchedVectorMultiAgentEnv" if vec == "batched" else "SyncVectorMultiAgentEnv")
+        finally:
+            algo.stop()
+    for policy, w in weights["sync"].items():
+        for k, v in w.items():
+            np.testing.assert_array_equal(weights["batched"][policy][k], v)
