@@ -20,14 +20,17 @@ One :meth:`~BatchedScoutCoverage.step`, each stage one compiled or array call ov
 5. the footstep localisation of all F (:func:`~lsrc_env.env._scout_kernels.localise`);
 6. the map update of the fields with footsteps (one call of the map backend,
    :mod:`lsrc_env.batched.maps`);
-7. the layers of the fields whose maps changed (:func:`~lsrc_env.batched.kernels.refresh_fields`,
-   numpy's ``log10``, :func:`~lsrc_env.batched.kernels.write_log_channels`), with the
-   route-weighted variance the info reward differences;
+7. the layers of the fields whose maps changed (:func:`~lsrc_env.batched.kernels.refresh_fields`:
+   mean, std, fitness, the variance), with the route-weighted variance the info reward
+   differences;
 8. the reward terms (``effort``, ``out_of_bounds``, ``info``) as (N,) arrays, in the
    config's summation order;
 9. the observations into one (N, obs) float32 buffer
-   (:func:`~lsrc_env.batched.kernels.observe`, then P(stuck) of the worst virtual rover from
-   the windows' mean and std with :func:`~lsrc_env.risk.maps.stuck_probability`);
+   (:func:`~lsrc_env.batched.kernels.observe`; channel 0, the normalised log10 of the clamped
+   mean, computed for the windows' k·k cells only with numpy's ``log10``, where the single
+   env takes it over its whole grid: the same floats per cell; then P(stuck) of the worst
+   virtual rover from the windows' mean and std with
+   :func:`~lsrc_env.risk.maps.stuck_probability`);
 10. terminations (budget spent) and truncations (``max_episode_steps``) as masks.
 
 Resets (:meth:`~BatchedScoutCoverage.reset`) draw each reset field from the configured
@@ -535,9 +538,8 @@ class BatchedScoutCoverage:
                                maps.w_fitness, maps.prior_fitness,
                                1.0 / math.sqrt(self.cfg.map.signal_var), lo, hi, st.mean_p,
                                st.std_p, st.var, st.clamped, st.layers, pad, st.std_positive)
-        log_mean = st.clamped[:fields.size]  # row k: fields[k] (no gather copy)
-        np.log10(log_mean, out=log_mean)
-        kernels.write_log_channels(fields, log_mean, lo, hi, st.layers, pad)
+        # Channel 0 (log10 of the clamped mean) is not written here: the observation reads
+        # it for its window only (_observe), from the float64 mean the windows gather.
         # Σ w·max(var, 0) per field, the info reward's: matmul of stacked vectors is one
         # BLAS dot per field (the single env's ``w @ var``, the same floats). Over a quarter
         # of the fields, the dots of all N (a field's var is unchanged since its last dot,
@@ -583,11 +585,45 @@ class BatchedScoutCoverage:
                         self.gait.speed_mps, self._shared, float(x0), float(y0), dx, dy, nx,
                         ny, st.layers, st.mean_p, st.std_p, k, channels, self._head,
                         self.observations, mean_w, std_w, self._cells[:n])
+        # Channel 0 of the windows' map cells: the floats of refresh_layers' clamp, numpy's
+        # log10 (of a contiguous array, as the single env takes it over its grid) and
+        # write_log_channel's affine map, for the k·k cells read instead of every cell.
+        # Border cells (mean −inf) keep the prior's value the kernel copied.
+        lo, hi = LOG_ALPHA_RANGE
+        t = np.maximum(mean_w, 10.0**lo)
+        np.minimum(t, 10.0**hi, out=t)
+        np.log10(t, out=t)
+        t -= lo
+        t *= 2.0 / (hi - lo)
+        t -= 1.0
+        head = self.observations[fields, self._head:self._head + k * k]
+        inside = np.isfinite(mean_w).reshape(n, k * k)
+        self.observations[fields, self._head:self._head + k * k] = np.where(
+            inside, t.reshape(n, k * k).astype(np.float32), head)
         if crit.size:
             # The worst virtual rover's P(stuck): rounding to float32 commutes with max.
             p = stuck_probability(mean_w, std_w, crit[:, None, None, None])
             start = self._head + 3 * k * k
             self.observations[fields, start:start + k * k] = p.max(axis=0).reshape(n, k * k)
+
+    def field_layers(self, i: int) -> np.ndarray:
+        """Field ``i``'s whole padded observation layers, (4, ny + k − 1, nx + k − 1)
+        float32 (a copy): ``state.layers[i]`` with channel 0's interior (the normalised
+        log10 of the clamped mean, which a step computes only for the windows it reads)
+        filled in, the floats of the single env's ``TeamBelief.padded``."""
+        st, pad = self.state, self.window // 2
+        ny, nx = self.grid.shape
+        inner = (slice(pad, pad + ny), slice(pad, pad + nx))
+        lo, hi = LOG_ALPHA_RANGE
+        t = np.maximum(st.mean_p[i][inner], 10.0**lo)
+        np.minimum(t, 10.0**hi, out=t)
+        np.log10(t, out=t)
+        t -= lo
+        t *= 2.0 / (hi - lo)
+        t -= 1.0
+        out = st.layers[i].copy()
+        out[0][inner] = t.astype(np.float32)
+        return out
 
     # ------------------------------------------------------------------ results
     def finished(self) -> np.ndarray:

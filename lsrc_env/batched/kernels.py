@@ -9,7 +9,8 @@ The numpy calls between the passes (``log10``, ``ndtr``) are elementwise.
   flat footstep arrays, in field order.
 - :func:`refresh_fields`: the map layers of the fields whose maps changed
   (:func:`lsrc_env.env._layers.refresh_layers` per field).
-- :func:`fill_border`, :func:`write_log_channels`: channel 0's border and interior.
+- :func:`fill_border`: channel 0's border (its interior is computed for the windows read,
+  :meth:`~lsrc_env.batched.engine.BatchedScoutCoverage.field_layers` for a whole field).
 - :func:`observe`: the header and the mean, std and fitness windows of each field's scout
   into its row of the observation batch, and the mean and std windows behind P(stuck).
 """
@@ -19,10 +20,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from lsrc_env.env._layers import _unit_range, refresh_layers, write_log_channel
+from lsrc_env.env._layers import _unit_range, refresh_layers
 from lsrc_env.env._scout_kernels import move, unit_disc
 
-__all__ = ["fill_border", "observe", "refresh_fields", "step_scouts", "write_log_channels"]
+__all__ = ["fill_border", "observe", "refresh_fields", "step_scouts"]
 
 _KW = dict(cache=True, error_model="numpy")
 
@@ -73,8 +74,8 @@ def refresh_fields(fields: np.ndarray, w_alpha: np.ndarray, var_alpha: np.ndarra
     """:func:`~lsrc_env.env._layers.refresh_layers` for each field of ``fields`` (its row of
     every (N, ...) argument; ``mean_p``, ``std_p`` (N, ny + 2·pad, nx + 2·pad) float64 padded
     maps, their interior written; ``clamped_out`` a scratch whose row ``k`` is written for
-    ``fields[k]``, so the first ``fields.size`` rows are contiguous). Channel 0 is finished by
-    ``log10`` of ``clamped_out[:fields.size]`` and :func:`write_log_channels`."""
+    ``fields[k]``, so the first ``fields.size`` rows are contiguous). Channel 0's interior is
+    left alone: the engine computes it for the observation windows."""
     ny = mean_p.shape[1] - 2 * pad
     nx = mean_p.shape[2] - 2 * pad
     for k in range(fields.size):
@@ -94,15 +95,6 @@ def fill_border(fields: np.ndarray, log_prior: np.ndarray, log_lo: float, log_hi
     scale = 2.0 / (log_hi - log_lo)
     for k in range(fields.size):
         layers[fields[k], 0, :, :] = np.float32(_unit_range(log_prior[k], log_lo, scale))
-
-
-@numba.njit(**_KW)
-def write_log_channels(fields: np.ndarray, log_alpha: np.ndarray, log_lo: float,
-                       log_hi: float, layers: np.ndarray, pad: int) -> None:
-    """:func:`~lsrc_env.env._layers.write_log_channel` of field ``fields[k]`` from
-    ``log_alpha[k]`` (G,)."""
-    for k in range(fields.size):
-        write_log_channel(log_alpha[k], log_lo, log_hi, layers[fields[k]], pad)
 
 
 @numba.njit(**_KW)

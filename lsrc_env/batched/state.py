@@ -39,11 +39,13 @@ class FieldState:
             signal variance times their sum (the reward's 100 %).
         weighted_var: (N,) Σ route_weight · max(var, 0) of the current maps.
         layers: (N, 4, *P) float32 observation layers (mean, std, fitness, P(stuck)), padded
-            by half a window (border: prior, 1, 1, 1).
+            by half a window (border: prior, 1, 1, 1). Channel 0 holds the prior's value
+            everywhere: its interior (log10 of the clamped mean) is computed for the windows
+            a step reads (``BatchedScoutCoverage.field_layers`` fills a whole field).
         mean_p: (N, *P) float64 mean [N/cm³] (border −inf); std_p: (N, *P) latent std
             (border 1): P(stuck) windows are read from these.
-        var: (N, G) max(var, 0) of the strength GP; clamped: (N, G) scratch (the clamped mean,
-            then its log10).
+        var: (N, G) max(var, 0) of the strength GP; clamped: (N, G) scratch (the clamped mean
+            the refresh writes).
         std_positive: (N,) bool, every std of the field's map is > 0.
         border_prior: (N,) the prior channel 0's border holds (NaN: to be filled).
     """

@@ -28,11 +28,12 @@ CONFIGS = {
 
 
 def _maps(engine: BatchedScoutCoverage, i: int):
-    """Field i's float64 mean and std maps and its float32 layers."""
+    """Field i's float64 mean and std maps and its float32 layers (channel 0's interior,
+    which a step computes for the windows only, filled in by ``field_layers``)."""
     st_, pad = engine.state, engine.window // 2
     ny, nx = engine.grid.shape
     inner = (slice(pad, pad + ny), slice(pad, pad + nx))
-    return st_.mean_p[i][inner], st_.std_p[i][inner], st_.layers[i]
+    return st_.mean_p[i][inner], st_.std_p[i][inner], engine.field_layers(i)
 
 
 def _with_gp(kwargs, gp: str) -> dict:
