@@ -75,6 +75,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/gp_update.py
 	$(BIN)/python benchmarks/batched_gp.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/vector_scale.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/engine_glue.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/torch_engine.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/team_batch.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/closed_loop_training.py $(QUICK_FLAG)
