@@ -20,17 +20,19 @@ One :meth:`~BatchedScoutCoverage.step`, each stage one compiled or array call ov
 5. the footstep localisation of all F (:func:`~lsrc_env.env._scout_kernels.localise`);
 6. the map update of the fields with footsteps (one call of the map backend,
    :mod:`lsrc_env.batched.maps`);
-7. the layers of the fields whose maps changed (:func:`~lsrc_env.batched.kernels.refresh_fields`:
-   mean, std, fitness, the variance), with the route-weighted variance the info reward
-   differences;
+7. of the fields whose maps changed, every cell's variance
+   (:func:`~lsrc_env.batched.kernels.refresh_var`) and its route-weighted sum, which the info
+   reward differences;
 8. the reward terms (``effort``, ``out_of_bounds``, ``info``) as (N,) arrays, in the
    config's summation order;
 9. the observations into one (N, obs) float32 buffer
-   (:func:`~lsrc_env.batched.kernels.observe`; channel 0, the normalised log10 of the clamped
-   mean, computed for the windows' k·k cells only with numpy's ``log10``, where the single
-   env takes it over its whole grid: the same floats per cell; then P(stuck) of the worst
-   virtual rover from the windows' mean and std with
-   :func:`~lsrc_env.risk.maps.stuck_probability`);
+   (:func:`~lsrc_env.batched.kernels.observe_maps`: the windows' mean, std, fitness and their
+   layers computed from the maps' weights for the k·k cells read, where the single env
+   refreshes every cell of its grid: the same floats per cell; channel 0, the normalised
+   log10 of the clamped mean, with numpy's ``log10`` of those cells; then P(stuck) of the
+   worst virtual rover from the windows' mean and std with
+   :func:`~lsrc_env.risk.maps.stuck_probability`). :meth:`BatchedScoutCoverage.field_maps`
+   computes a field's whole maps and layers on demand;
 10. terminations (budget spent) and truncations (``max_episode_steps``) as masks.
 
 Resets (:meth:`~BatchedScoutCoverage.reset`) draw each reset field from the configured
@@ -60,7 +62,7 @@ from lsrc_env.batched.maps import BatchedMaps, LoopMaps, MapBackend, make_maps
 from lsrc_env.batched.state import FieldState
 from lsrc_env.config import EnvConfig, ScoutConfig, keyword_overrides, merge, merge_overrides
 from lsrc_env.config import resolve_config as _resolve
-from lsrc_env.env._layers import LOG_ALPHA_RANGE
+from lsrc_env.env._layers import LOG_ALPHA_RANGE, refresh_layers, write_log_channel
 from lsrc_env.env._scout_kernels import localise
 from lsrc_env.env.dynamics import MIN_READING_NCM3
 from lsrc_env.env.generator import ScenarioGenerator, episode_streams
@@ -279,6 +281,7 @@ class BatchedScoutCoverage:
         self._buffers(n * per_step)
         self._mean_w = np.empty((n, k, k))
         self._std_w = np.empty((n, k, k))
+        self._clamped_w = np.empty((n, k, k))
         self._cells = np.empty((n, 2), dtype=np.int64)
         self._wvar = np.empty((n, 1, 1))
 
@@ -339,7 +342,7 @@ class BatchedScoutCoverage:
             "ground": 24.0 * n * ny * nx,
             "maps": backend.estimate_bytes(n, self.grid, self.cfg.map.prior_mean == "running",
                                            self.capacity),
-            "buffers": n * (4.0 * self.obs_size + 16.0 * self.window**2 + 16.0
+            "buffers": n * (4.0 * self.obs_size + 24.0 * self.window**2 + 16.0
                             + 40.0 * per_step),
         }
 
@@ -352,7 +355,7 @@ class BatchedScoutCoverage:
     def nbytes(self) -> int:
         """Bytes the engine's arrays hold now (state, ground stack, maps, buffers)."""
         cells = self.ground._cells
-        own = (self.observations, self._mean_w, self._std_w, self._cells)
+        own = (self.observations, self._mean_w, self._std_w, self._clamped_w, self._cells)
         return int(self.state.nbytes() + (0 if cells is None else cells.nbytes)
                    + self.maps.nbytes() + sum(a.nbytes for a in own))
 
@@ -522,7 +525,7 @@ class BatchedScoutCoverage:
         """The layers of ``fields`` from their maps (``TeamBelief.refresh`` of each)."""
         if not fields.size:
             return
-        st, maps, pad = self.state, self.maps, self.window // 2
+        st, maps = self.state, self.maps
         lo, hi = LOG_ALPHA_RANGE
         prior = maps.prior_alpha[fields]
         prior = np.where(np.isfinite(prior), prior, 1.0)  # TeamBelief.prior_value
@@ -534,12 +537,9 @@ class BatchedScoutCoverage:
             np.log10(log_prior, out=log_prior)
             kernels.fill_border(fields[moved], log_prior, lo, hi, st.layers)
             st.border_prior[fields[moved]] = prior[moved]
-        kernels.refresh_fields(fields, maps.w_alpha, maps.var_alpha, maps.prior_alpha,
-                               maps.w_fitness, maps.prior_fitness,
-                               1.0 / math.sqrt(self.cfg.map.signal_var), lo, hi, st.mean_p,
-                               st.std_p, st.var, st.clamped, st.layers, pad, st.std_positive)
-        # Channel 0 (log10 of the clamped mean) is not written here: the observation reads
-        # it for its window only (_observe), from the float64 mean the windows gather.
+        # Every cell's max(var, 0) (the info reward's sum) and the std > 0 flag; the mean,
+        # std and fitness layers are computed for the windows a step reads (_observe).
+        kernels.refresh_var(fields, maps.var_alpha, st.var, st.std_positive)
         # Σ w·max(var, 0) per field, the info reward's: matmul of stacked vectors is one
         # BLAS dot per field (the single env's ``w @ var``, the same floats). Over a quarter
         # of the fields, the dots of all N (a field's var is unchanged since its last dot,
@@ -581,17 +581,19 @@ class BatchedScoutCoverage:
         ny, nx = g.shape
         n = fields.size
         mean_w, std_w = self._mean_w[:n], self._std_w[:n]
-        kernels.observe(fields, st.pos_m, st.vel_mps, st.walked_m, st.budget_m, self._norm,
-                        self.gait.speed_mps, self._shared, float(x0), float(y0), dx, dy, nx,
-                        ny, st.layers, st.mean_p, st.std_p, k, channels, self._head,
-                        self.observations, mean_w, std_w, self._cells[:n])
-        # Channel 0 of the windows' map cells: the floats of refresh_layers' clamp, numpy's
-        # log10 (of a contiguous array, as the single env takes it over its grid) and
+        maps, lo, hi = self.maps, *LOG_ALPHA_RANGE
+        t = self._clamped_w[:n]
+        kernels.observe_maps(fields, st.pos_m, st.vel_mps, st.walked_m, st.budget_m,
+                             self._norm, self.gait.speed_mps, self._shared, float(x0),
+                             float(y0), dx, dy, nx, ny, maps.w_alpha, maps.prior_alpha,
+                             st.var, maps.w_fitness, maps.prior_fitness,
+                             1.0 / math.sqrt(self.cfg.map.signal_var), lo, hi, st.layers, k,
+                             channels, self._head, self.observations, mean_w, std_w, t,
+                             self._cells[:n])
+        # Channel 0 of the windows' map cells: numpy's log10 of the clamped mean (of a
+        # contiguous array, as the single env takes it over its grid) and
         # write_log_channel's affine map, for the k·k cells read instead of every cell.
         # Border cells (mean −inf) keep the prior's value the kernel copied.
-        lo, hi = LOG_ALPHA_RANGE
-        t = np.maximum(mean_w, 10.0**lo)
-        np.minimum(t, 10.0**hi, out=t)
         np.log10(t, out=t)
         t -= lo
         t *= 2.0 / (hi - lo)
@@ -606,24 +608,26 @@ class BatchedScoutCoverage:
             start = self._head + 3 * k * k
             self.observations[fields, start:start + k * k] = p.max(axis=0).reshape(n, k * k)
 
-    def field_layers(self, i: int) -> np.ndarray:
-        """Field ``i``'s whole padded observation layers, (4, ny + k − 1, nx + k − 1)
-        float32 (a copy): ``state.layers[i]`` with channel 0's interior (the normalised
-        log10 of the clamped mean, which a step computes only for the windows it reads)
-        filled in, the floats of the single env's ``TeamBelief.padded``."""
-        st, pad = self.state, self.window // 2
+    def field_maps(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Field ``i``'s whole maps as the single env holds them (copies, computed on
+        demand: a step computes the mean, std and layers only for the windows it reads):
+        the float64 mean [N/cm³] and latent std, each (ny, nx), and the padded float32
+        observation layers (4, ny + k − 1, nx + k − 1), the floats of ``TeamBelief``'s
+        ``mean_ncm3``, ``std_ncm3`` and ``padded`` (``refresh_layers``, numpy's ``log10``,
+        ``write_log_channel``)."""
+        st, maps, pad = self.state, self.maps, self.window // 2
         ny, nx = self.grid.shape
-        inner = (slice(pad, pad + ny), slice(pad, pad + nx))
         lo, hi = LOG_ALPHA_RANGE
-        t = np.maximum(st.mean_p[i][inner], 10.0**lo)
-        np.minimum(t, 10.0**hi, out=t)
-        np.log10(t, out=t)
-        t -= lo
-        t *= 2.0 / (hi - lo)
-        t -= 1.0
-        out = st.layers[i].copy()
-        out[0][inner] = t.astype(np.float32)
-        return out
+        mean, std = np.empty((ny, nx)), np.empty((ny, nx))
+        var, clamped = np.empty(ny * nx), np.empty(ny * nx)
+        layers = st.layers[i].copy()
+        refresh_layers(maps.w_alpha[i], maps.var_alpha[i], float(maps.prior_alpha[i]),
+                       maps.w_fitness[i], float(maps.prior_fitness[i]),
+                       1.0 / math.sqrt(self.cfg.map.signal_var), lo, hi, mean, std, var,
+                       clamped, layers, pad)
+        np.log10(clamped, out=clamped)
+        write_log_channel(clamped, lo, hi, layers, pad)
+        return mean, std, layers
 
     # ------------------------------------------------------------------ results
     def finished(self) -> np.ndarray:

@@ -17,13 +17,16 @@ The numpy calls between the passes (``log10``, ``ndtr``) are elementwise.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-from lsrc_env.env._layers import _unit_range, refresh_layers
+from lsrc_env.env._layers import _gp_mean, _unit_range, refresh_layers
 from lsrc_env.env._scout_kernels import move, unit_disc
 
-__all__ = ["fill_border", "observe", "refresh_fields", "step_scouts"]
+__all__ = ["fill_border", "observe", "observe_maps", "refresh_fields", "refresh_var",
+           "step_scouts"]
 
 _KW = dict(cache=True, error_model="numpy")
 
@@ -144,3 +147,99 @@ def observe(fields: np.ndarray, pos: np.ndarray, vel: np.ndarray, walked: np.nda
             for b in range(k):
                 mean_w[r, a, b] = mean_p[i, iy + a, ix + b]
                 std_w[r, a, b] = std_p[i, iy + a, ix + b]
+
+
+@numba.njit(**_KW)
+def refresh_var(fields: np.ndarray, var_alpha: np.ndarray, var_out: np.ndarray,
+                std_positive: np.ndarray) -> None:
+    """What a step needs of every cell of the fields whose maps changed: ``var_out[i]`` =
+    max(var, 0) of the strength GP (the info reward's sum) and whether every std is > 0
+    (``refresh_layers``' floats and flag); the mean, std and fitness are read for the
+    windows only (:func:`observe_maps`)."""
+    for k in range(fields.size):
+        i = fields[k]
+        positive = True
+        for j in range(var_alpha.shape[1]):
+            v = var_alpha[i, j]
+            v = v if v > 0.0 else 0.0
+            positive = positive and v > 0.0
+            var_out[i, j] = v
+        std_positive[i] = positive
+
+
+@numba.njit(**_KW)
+def observe_maps(fields: np.ndarray, pos: np.ndarray, vel: np.ndarray, walked: np.ndarray,
+                 budget: np.ndarray, norm: np.ndarray, speed_mps: float, shared: bool,
+                 x0: float, y0: float, dx: float, dy: float, nx: int, ny: int,
+                 w_alpha: np.ndarray, prior_alpha: np.ndarray, var: np.ndarray,
+                 w_fitness: np.ndarray, prior_fitness: np.ndarray, inv_sqrt_signal_var: float,
+                 log_lo: float, log_hi: float, layers: np.ndarray, k: int, channels: int,
+                 head: int, obs: np.ndarray, mean_w: np.ndarray, std_w: np.ndarray,
+                 clamped_w: np.ndarray, cells: np.ndarray) -> None:
+    """:func:`observe` with the windows' layers computed from the maps' weights for the k·k
+    cells each window reads, instead of read from whole-grid layers: per map cell the floats
+    of :func:`~lsrc_env.env._layers.refresh_block` (mean ``(m + w_y) − m·w_1``, std
+    ``√max(var, 0)``, std/√C and fitness clipped), so the windows are the single env's to
+    the bit.
+
+    Border cells (outside the map) read channel 0 from ``layers`` (the prior's value), 1 for
+    std and fitness, mean −inf and std 1 (P(stuck) 1). Channel 0 of map cells is finished by
+    the caller (numpy's ``log10`` of ``clamped_w``, the clamped mean; 1 on the border).
+
+    Args:
+        w_alpha, w_fitness: (N, r, G) the GPs' mean weights; prior_alpha, prior_fitness: (N,)
+            the priors in effect (NaN reads 1). var: (N, G) max(var, 0) (:func:`refresh_var`).
+        layers: (N, 4, *P) float32, read for channel 0's border (and channel 3 when
+            ``channels`` is 4: no virtual rover).
+        mean_w, std_w, clamped_w: (n, k, k) float64, row ``r`` for ``fields[r]``, written.
+    """
+    cx, sx, cy, sy = norm[0], norm[1], norm[2], norm[3]
+    pad = k // 2
+    a_lo, a_hi = 10.0**log_lo, 10.0**log_hi
+    for r in range(fields.size):
+        i = fields[r]
+        px, py = pos[i, 0], pos[i, 1]
+        values = ((px - cx) / sx, (py - cy) / sy, vel[i, 0] / speed_mps,
+                  vel[i, 1] / speed_mps, 1.0 - walked[i] / budget[i])
+        row = obs[i]
+        start = 0
+        if shared:
+            row[0], row[1] = 1.0, 0.0
+            start = 2
+            row[7], row[8], row[9] = 0.0, 0.0, 0.0
+        for j in range(5):
+            row[start + j] = np.float32(min(max(values[j], -1.0), 1.0))
+        ix = min(max(round((px - x0) / dx), 0), nx - 1)
+        iy = min(max(round((py - y0) / dy), 0), ny - 1)
+        cells[r, 0], cells[r, 1] = iy, ix
+        kk = k * k
+        wa, wf, pa, pf = w_alpha[i], w_fitness[i], prior_alpha[i], prior_fitness[i]
+        for a in range(k):
+            my = iy + a - pad
+            for b in range(k):
+                mx = ix + b - pad
+                q = a * k + b
+                if 0 <= my < ny and 0 <= mx < nx:
+                    j = my * nx + mx
+                    mean = _gp_mean(wa, pa, j)
+                    std = math.sqrt(var[i, j])
+                    mean_w[r, a, b] = mean
+                    std_w[r, a, b] = std
+                    t = mean if mean > a_lo else a_lo
+                    clamped_w[r, a, b] = t if t < a_hi else a_hi
+                    s = std * inv_sqrt_signal_var
+                    row[head + kk + q] = s if s < 1.0 else 1.0
+                    f = _gp_mean(wf, pf, j)
+                    f = f if f > 0.0 else 0.0
+                    row[head + 2 * kk + q] = f if f < 1.0 else 1.0
+                    if channels == 4:
+                        row[head + 3 * kk + q] = layers[i, 3, iy + a, ix + b]
+                else:
+                    mean_w[r, a, b] = -np.inf
+                    std_w[r, a, b] = 1.0
+                    clamped_w[r, a, b] = 1.0
+                    row[head + q] = layers[i, 0, iy + a, ix + b]
+                    row[head + kk + q] = 1.0
+                    row[head + 2 * kk + q] = 1.0
+                    if channels == 4:
+                        row[head + 3 * kk + q] = 1.0

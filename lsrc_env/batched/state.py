@@ -39,13 +39,15 @@ class FieldState:
             signal variance times their sum (the reward's 100 %).
         weighted_var: (N,) Σ route_weight · max(var, 0) of the current maps.
         layers: (N, 4, *P) float32 observation layers (mean, std, fitness, P(stuck)), padded
-            by half a window (border: prior, 1, 1, 1). Channel 0 holds the prior's value
-            everywhere: its interior (log10 of the clamped mean) is computed for the windows
-            a step reads (``BatchedScoutCoverage.field_layers`` fills a whole field).
+            by half a window (border: prior, 1, 1, 1). The numpy engine keeps only their
+            border (channel 0 the prior's value) and channel 3: it computes the windows a
+            step reads from the maps' weights (``BatchedScoutCoverage.field_maps`` computes
+            a whole field's); the torch engine keeps them whole.
         mean_p: (N, *P) float64 mean [N/cm³] (border −inf); std_p: (N, *P) latent std
-            (border 1): P(stuck) windows are read from these.
-        var: (N, G) max(var, 0) of the strength GP; clamped: (N, G) scratch (the clamped mean
-            the refresh writes).
+            (border 1): the torch engine's P(stuck) windows read these (the numpy engine
+            leaves them at their reset values).
+        var: (N, G) max(var, 0) of the strength GP (the info reward's sum); clamped: (N, G)
+            scratch.
         std_positive: (N,) bool, every std of the field's map is > 0.
         border_prior: (N,) the prior channel 0's border holds (NaN: to be filled).
     """

@@ -28,12 +28,9 @@ CONFIGS = {
 
 
 def _maps(engine: BatchedScoutCoverage, i: int):
-    """Field i's float64 mean and std maps and its float32 layers (channel 0's interior,
-    which a step computes for the windows only, filled in by ``field_layers``)."""
-    st_, pad = engine.state, engine.window // 2
-    ny, nx = engine.grid.shape
-    inner = (slice(pad, pad + ny), slice(pad, pad + nx))
-    return st_.mean_p[i][inner], st_.std_p[i][inner], engine.field_layers(i)
+    """Field i's float64 mean and std maps and its float32 layers (a step computes them for
+    the windows it reads; ``field_maps`` computes the whole maps)."""
+    return engine.field_maps(i)
 
 
 def _with_gp(kwargs, gp: str) -> dict:
