@@ -7,12 +7,14 @@ The numpy calls between the passes (``log10``, ``ndtr``) are elementwise.
 - :func:`step_scouts`: the action clipped to the unit disc, then one step of the scout
   (:func:`lsrc_env.env._scout_kernels.move`): its footsteps are appended to the step's
   flat footstep arrays, in field order.
-- :func:`refresh_fields`: the map layers of the fields whose maps changed
-  (:func:`lsrc_env.env._layers.refresh_layers` per field).
-- :func:`fill_border`: channel 0's border (its interior is computed for the windows read,
-  :meth:`~lsrc_env.batched.engine.BatchedScoutCoverage.field_layers` for a whole field).
-- :func:`observe`: the header and the mean, std and fitness windows of each field's scout
-  into its row of the observation batch, and the mean and std windows behind P(stuck).
+- :func:`refresh_var`: every cell's max(var, 0) of the fields whose maps changed (the info
+  reward's sum) and the std > 0 flag.
+- :func:`fill_border`: channel 0's border (the prior's value).
+- :func:`observe_maps`: the header and the mean, std and fitness windows of each field's
+  scout into its row of the observation batch, computed from the maps' weights for the
+  cells read (the single env's refresh floats per cell), and the mean and std windows behind
+  P(stuck); :meth:`~lsrc_env.batched.engine.BatchedScoutCoverage.field_maps` computes a
+  whole field's maps.
 """
 
 from __future__ import annotations
@@ -22,11 +24,10 @@ import math
 import numba
 import numpy as np
 
-from lsrc_env.env._layers import _gp_mean, _unit_range, refresh_layers
+from lsrc_env.env._layers import _gp_mean, _unit_range
 from lsrc_env.env._scout_kernels import move, unit_disc
 
-__all__ = ["fill_border", "observe", "observe_maps", "refresh_fields", "refresh_var",
-           "step_scouts"]
+__all__ = ["fill_border", "observe_maps", "refresh_var", "step_scouts"]
 
 _KW = dict(cache=True, error_model="numpy")
 
@@ -68,28 +69,6 @@ def step_scouts(fields: np.ndarray, actions: np.ndarray, pos: np.ndarray, vel: n
 
 
 @numba.njit(**_KW)
-def refresh_fields(fields: np.ndarray, w_alpha: np.ndarray, var_alpha: np.ndarray,
-                   prior_alpha: np.ndarray, w_fitness: np.ndarray, prior_fitness: np.ndarray,
-                   inv_sqrt_signal_var: float, log_lo: float, log_hi: float,
-                   mean_p: np.ndarray, std_p: np.ndarray, var_out: np.ndarray,
-                   clamped_out: np.ndarray, layers: np.ndarray, pad: int,
-                   std_positive: np.ndarray) -> None:
-    """:func:`~lsrc_env.env._layers.refresh_layers` for each field of ``fields`` (its row of
-    every (N, ...) argument; ``mean_p``, ``std_p`` (N, ny + 2·pad, nx + 2·pad) float64 padded
-    maps, their interior written; ``clamped_out`` a scratch whose row ``k`` is written for
-    ``fields[k]``, so the first ``fields.size`` rows are contiguous). Channel 0's interior is
-    left alone: the engine computes it for the observation windows."""
-    ny = mean_p.shape[1] - 2 * pad
-    nx = mean_p.shape[2] - 2 * pad
-    for k in range(fields.size):
-        i = fields[k]
-        std_positive[i] = refresh_layers(
-            w_alpha[i], var_alpha[i], prior_alpha[i], w_fitness[i], prior_fitness[i],
-            inv_sqrt_signal_var, log_lo, log_hi, mean_p[i, pad:pad + ny, pad:pad + nx],
-            std_p[i, pad:pad + ny, pad:pad + nx], var_out[i], clamped_out[k], layers[i], pad)
-
-
-@numba.njit(**_KW)
 def fill_border(fields: np.ndarray, log_prior: np.ndarray, log_lo: float, log_hi: float,
                 layers: np.ndarray) -> None:
     """Channel 0 of ``layers[i]`` filled with the normalised log10 prior of field i
@@ -98,55 +77,6 @@ def fill_border(fields: np.ndarray, log_prior: np.ndarray, log_lo: float, log_hi
     scale = 2.0 / (log_hi - log_lo)
     for k in range(fields.size):
         layers[fields[k], 0, :, :] = np.float32(_unit_range(log_prior[k], log_lo, scale))
-
-
-@numba.njit(**_KW)
-def observe(fields: np.ndarray, pos: np.ndarray, vel: np.ndarray, walked: np.ndarray,
-            budget: np.ndarray, norm: np.ndarray, speed_mps: float, shared: bool,
-            x0: float, y0: float, dx: float, dy: float, nx: int, ny: int,
-            layers: np.ndarray, mean_p: np.ndarray, std_p: np.ndarray, k: int,
-            channels: int, head: int, obs: np.ndarray, mean_w: np.ndarray,
-            std_w: np.ndarray, cells: np.ndarray) -> None:
-    """The observation of each field's scout (the single env's ``Observer.observe``).
-
-    Writes into row ``i`` of ``obs`` (N, obs) float32: the header (``x, y, vx, vy,
-    budget_left`` clipped to [-1, 1]; in the shared layout behind the role flag and before
-    three zeros) and the first ``channels`` k × k windows of ``layers`` centred on the
-    scout's map cell; into row ``r`` of ``mean_w``, ``std_w`` (n, k, k) the float64 mean and
-    std windows behind P(stuck), for ``fields[r]``; ``cells[r]`` the cell ``(iy, ix)``.
-
-    Args:
-        norm: (5,) the field's centre x, half-width, centre y, half-height, diagonal [m].
-        x0, y0, dx, dy, nx, ny: the map grid's first cell centre, spacing and size.
-        head: the header's length (where the windows start).
-    """
-    cx, sx, cy, sy = norm[0], norm[1], norm[2], norm[3]
-    for r in range(fields.size):
-        i = fields[r]
-        px, py = pos[i, 0], pos[i, 1]
-        values = ((px - cx) / sx, (py - cy) / sy, vel[i, 0] / speed_mps,
-                  vel[i, 1] / speed_mps, 1.0 - walked[i] / budget[i])
-        row = obs[i]
-        start = 0
-        if shared:
-            row[0], row[1] = 1.0, 0.0
-            start = 2
-            row[7], row[8], row[9] = 0.0, 0.0, 0.0
-        for j in range(5):
-            row[start + j] = np.float32(min(max(values[j], -1.0), 1.0))
-        ix = min(max(round((px - x0) / dx), 0), nx - 1)
-        iy = min(max(round((py - y0) / dy), 0), ny - 1)
-        cells[r, 0], cells[r, 1] = iy, ix
-        j = head
-        for c in range(channels):
-            for a in range(k):
-                for b in range(k):
-                    row[j] = layers[i, c, iy + a, ix + b]
-                    j += 1
-        for a in range(k):
-            for b in range(k):
-                mean_w[r, a, b] = mean_p[i, iy + a, ix + b]
-                std_w[r, a, b] = std_p[i, iy + a, ix + b]
 
 
 @numba.njit(**_KW)

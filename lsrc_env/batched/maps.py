@@ -2,8 +2,8 @@
 any size, isolated so that another backend (a batched GP, a torch one) drops in.
 
 A backend holds each field's strength and fitness kriging maps and exposes their grid state
-as stacked arrays, which the layer refresh (:func:`lsrc_env.batched.kernels.refresh_fields`)
-reads for the fields that changed:
+as stacked arrays, which the observation windows
+(:func:`lsrc_env.batched.kernels.observe_maps`) read:
 
 - ``w_alpha`` (N, r, G), ``var_alpha`` (N, G), ``prior_alpha`` (N,): the strength GP's mean
   weights, latent variance and prior mean in effect (NaN for a running prior without data),

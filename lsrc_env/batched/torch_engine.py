@@ -671,7 +671,7 @@ class TorchScoutCoverage(BatchedScoutCoverage):
 
     def _t_observe(self, idx) -> None:
         """Stage 9: the observations of the fields ``idx`` (a device index tensor) into their
-        rows of :attr:`observations` (``kernels.observe`` and P(stuck), as tensors)."""
+        rows of :attr:`observations` (the numpy engine's windows and P(stuck), as tensors)."""
         if not idx.numel():
             return
         ts, k, g = self.tstate, self.window, self.grid
