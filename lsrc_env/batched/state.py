@@ -46,8 +46,7 @@ class FieldState:
         mean_p: (N, *P) float64 mean [N/cm³] (border −inf); std_p: (N, *P) latent std
             (border 1): the torch engine's P(stuck) windows read these (the numpy engine
             leaves them at their reset values).
-        var: (N, G) max(var, 0) of the strength GP (the info reward's sum); clamped: (N, G)
-            scratch.
+        var: (N, G) max(var, 0) of the strength GP (the info reward's sum).
         std_positive: (N,) bool, every std of the field's map is > 0.
         border_prior: (N,) the prior channel 0's border holds (NaN: to be filled).
     """
@@ -76,7 +75,6 @@ class FieldState:
     mean_p: np.ndarray
     std_p: np.ndarray
     var: np.ndarray
-    clamped: np.ndarray
     std_positive: np.ndarray
     border_prior: np.ndarray
 
@@ -95,7 +93,7 @@ class FieldState:
             terms=f((n_terms, n)), route_weight=np.ones((n, g)), route_norm=np.ones(n),
             weighted_var=f(n), layers=np.ones((n, 4, *p), dtype=np.float32),
             mean_p=np.full((n, *p), -np.inf), std_p=np.ones((n, *p)), var=f((n, g)),
-            clamped=f((n, g)), std_positive=f(n, bool), border_prior=np.full(n, np.nan))
+            std_positive=f(n, bool), border_prior=np.full(n, np.nan))
 
     @staticmethod
     def estimate_bytes(num_fields: int, grid_shape: tuple[int, int], window: int,
@@ -106,7 +104,7 @@ class FieldState:
         # float64 and int64 scalars per field, then the per-field vectors and maps.
         per_field = 8.0 * (2 + 2 + 1 + 1 + 1 + 1 + 1 + 1 + 2 + 2 + 1 + 1 + 2 + n_terms + 1 + 1
                            + 1) + 3.0
-        per_field += 8.0 * 3 * g + 4.0 * 4 * p + 8.0 * 2 * p
+        per_field += 8.0 * 2 * g + 4.0 * 4 * p + 8.0 * 2 * p
         return float(num_fields) * per_field
 
     def nbytes(self) -> int:

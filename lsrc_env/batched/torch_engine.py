@@ -140,8 +140,7 @@ def check_dtype(dtype: Any):
 class TorchFieldState:
     """N fields' episodes as tensors on one device: the arrays of
     :class:`~lsrc_env.batched.state.FieldState` (the same names, shapes and units; uint64
-    keys as int64 holding 32 bits; :data:`MAP_SIDE` in the engine's ``dtype``; no
-    ``clamped`` scratch).
+    keys as int64 holding 32 bits; :data:`MAP_SIDE` in the engine's ``dtype``).
 
     Args:
         host: the staging FieldState (shapes and initial values).
@@ -149,7 +148,7 @@ class TorchFieldState:
     """
 
     def __init__(self, host: FieldState, device, dtype) -> None:
-        self.names = [name for name in vars(host) if name != "clamped"]
+        self.names = list(vars(host))
         for name in self.names:
             arr = getattr(host, name)
             if arr.dtype == np.uint64:
