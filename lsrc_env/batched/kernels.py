@@ -19,12 +19,10 @@ The numpy calls between the passes (``log10``, ``ndtr``) are elementwise.
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
-from lsrc_env.env._layers import _gp_mean, _unit_range
+from lsrc_env.env._layers import _unit_range, cell_layers
 from lsrc_env.env._scout_kernels import move, unit_disc
 
 __all__ = ["fill_border", "observe_maps", "refresh_var", "step_scouts"]
@@ -106,11 +104,10 @@ def observe_maps(fields: np.ndarray, pos: np.ndarray, vel: np.ndarray, walked: n
                  log_lo: float, log_hi: float, layers: np.ndarray, k: int, channels: int,
                  head: int, obs: np.ndarray, mean_w: np.ndarray, std_w: np.ndarray,
                  clamped_w: np.ndarray, cells: np.ndarray) -> None:
-    """:func:`observe` with the windows' layers computed from the maps' weights for the k·k
-    cells each window reads, instead of read from whole-grid layers: per map cell the floats
-    of :func:`~lsrc_env.env._layers.refresh_block` (mean ``(m + w_y) − m·w_1``, std
-    ``√max(var, 0)``, std/√C and fitness clipped), so the windows are the single env's to
-    the bit.
+    """The observation of each field's scout (the single env's ``Observer.observe``), its
+    windows' layers computed from the maps' weights for the k·k cells each window reads
+    (:func:`~lsrc_env.env._layers.cell_layers`, the single env's refresh per cell), so the
+    windows are the single env's to the bit.
 
     Border cells (outside the map) read channel 0 from ``layers`` (the prior's value), 1 for
     std and fitness, mean −inf and std 1 (P(stuck) 1). Channel 0 of map cells is finished by
@@ -151,17 +148,13 @@ def observe_maps(fields: np.ndarray, pos: np.ndarray, vel: np.ndarray, walked: n
                 q = a * k + b
                 if 0 <= my < ny and 0 <= mx < nx:
                     j = my * nx + mx
-                    mean = _gp_mean(wa, pa, j)
-                    std = math.sqrt(var[i, j])
+                    mean, std, clamped, s, f = cell_layers(wa, pa, wf, pf, var[i, j], j,
+                                                           inv_sqrt_signal_var, a_lo, a_hi)
                     mean_w[r, a, b] = mean
                     std_w[r, a, b] = std
-                    t = mean if mean > a_lo else a_lo
-                    clamped_w[r, a, b] = t if t < a_hi else a_hi
-                    s = std * inv_sqrt_signal_var
-                    row[head + kk + q] = s if s < 1.0 else 1.0
-                    f = _gp_mean(wf, pf, j)
-                    f = f if f > 0.0 else 0.0
-                    row[head + 2 * kk + q] = f if f < 1.0 else 1.0
+                    clamped_w[r, a, b] = clamped
+                    row[head + kk + q] = s
+                    row[head + 2 * kk + q] = f
                     if channels == 4:
                         row[head + 3 * kk + q] = layers[i, 3, iy + a, ix + b]
                 else:

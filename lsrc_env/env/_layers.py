@@ -126,22 +126,37 @@ def refresh_block(w_alpha: np.ndarray, var_alpha: np.ndarray, prior_alpha: float
     for iy in range(iy0, iy1):
         for ix in range(ix0, ix1):
             j = iy * nx + ix
-            mean = _gp_mean(w_alpha, prior_alpha, j)
             v = var_alpha[j]
             v = v if v > 0.0 else 0.0
             positive = positive and v > 0.0
-            std = math.sqrt(v)
+            mean, std, clamped, s, f = cell_layers(w_alpha, prior_alpha, w_fitness,
+                                                   prior_fitness, v, j, inv_sqrt_signal_var,
+                                                   a_lo, a_hi)
             mean_out[iy, ix] = mean
             std_out[iy, ix] = std
             var_out[j] = v
-            t = mean if mean > a_lo else a_lo
-            clamped_out[j] = t if t < a_hi else a_hi
-            s = std * inv_sqrt_signal_var
-            padded[1, pad + iy, pad + ix] = s if s < 1.0 else 1.0
-            f = _gp_mean(w_fitness, prior_fitness, j)
-            f = f if f > 0.0 else 0.0
-            padded[2, pad + iy, pad + ix] = f if f < 1.0 else 1.0
+            clamped_out[j] = clamped
+            padded[1, pad + iy, pad + ix] = s
+            padded[2, pad + iy, pad + ix] = f
     return positive
+
+
+@numba.njit(inline="always", **_KW)
+def cell_layers(w_alpha: np.ndarray, prior_alpha: float, w_fitness: np.ndarray,
+                prior_fitness: float, var: float, j: int, inv_sqrt_signal_var: float,
+                alpha_lo: float, alpha_hi: float) -> tuple[float, float, float, float, float]:
+    """Map cell ``j``'s layers from the GPs' weights and its variance ``var`` = max(var, 0):
+    ``(mean [N/cm³], latent std, mean clamped to [alpha_lo, alpha_hi], min(std/√C, 1),
+    fitness clipped to [0, 1])`` — the floats every refresh and the batched engine's windows
+    compute per cell."""
+    mean = _gp_mean(w_alpha, prior_alpha, j)
+    std = math.sqrt(var)
+    t = mean if mean > alpha_lo else alpha_lo
+    s = std * inv_sqrt_signal_var
+    f = _gp_mean(w_fitness, prior_fitness, j)
+    f = f if f > 0.0 else 0.0
+    return (mean, std, t if t < alpha_hi else alpha_hi, s if s < 1.0 else 1.0,
+            f if f < 1.0 else 1.0)
 
 
 @_njit
