@@ -476,9 +476,7 @@ class ScoutRoverCore:
                 var_before = self.belief.var_before
             else:
                 var_before = self.belief.var.copy()
-                before = self.belief.stage_footsteps(
-                    st, self.scout_dynamics.localise(st, steps), steps.alpha_ncm3, steps.r2,
-                    steps.scout, times)
+                before = self._stage_map(steps, times)
         return contacts, var_before, before
 
     def finish_step(self, plan: StepPlan, staged: tuple) -> tuple[dict, dict, dict]:
@@ -532,9 +530,14 @@ class ScoutRoverCore:
 
     def _map(self, steps: Footsteps, times_s: list[float]) -> None:
         """Map the measured footsteps at the positions the scouts believe."""
+        self.belief.finish_footsteps(self._stage_map(steps, times_s), self.cfg.map.fit_every)
+
+    def _stage_map(self, steps: Footsteps, times_s: list[float]) -> int:
+        """Hand the measured footsteps to the map at the positions the scouts believe
+        (:meth:`TeamBelief.stage_footsteps`); returns the footsteps mapped before."""
         st = self.episode
-        self.belief.add_footsteps(st, self.scout_dynamics.localise(st, steps), steps.alpha_ncm3,
-                                  steps.r2, steps.scout, times_s, self.cfg.map.fit_every)
+        return self.belief.stage_footsteps(st, self.scout_dynamics.localise(st, steps),
+                                           steps.alpha_ncm3, steps.r2, steps.scout, times_s)
 
     def check_action(self, agent: str, action: Any) -> np.ndarray:
         """``action`` of ``agent`` as a float (2,) command inside the unit disc
