@@ -85,6 +85,7 @@ class BatchedVectorMultiAgentEnv(VectorMultiAgentEnv):
         arrays = {a: np.stack([np.asarray(act.get(a, zero), dtype=float) for act in actions])
                   for a in b.agents}
         obs, rewards, terms, truncs, infos = b.step(arrays)
+        done = b.done()
         out_obs, out_rew, out_term, out_trunc, out_info = [], [], [], [], []
         for i in range(n):
             if b.autoreset[i]:
@@ -99,7 +100,7 @@ class BatchedVectorMultiAgentEnv(VectorMultiAgentEnv):
             t = {a: bool(terms[a][i]) for a in acted}
             u = {a: bool(truncs[a][i]) for a in acted}
             all_terminated = all(t.values())
-            over = bool(b.done()[i])
+            over = bool(done[i])
             out_obs.append({a: obs[a][i] for a in acted})
             out_rew.append({a: float(rewards[a][i]) for a in acted})
             out_term.append({**t, "__all__": all_terminated})

@@ -139,11 +139,6 @@ class ScoutRoverTorchRLEnv(EnvBase):
         out["truncated"] = torch.as_tensor((all_done & ~all_term)[:, None], device=dev)
         return TensorDict(out, batch_size=(n,), device=dev)
 
-    def _flags(self) -> tuple[dict, dict]:
-        env = self.batch_env
-        return ({a: t.copy() for a, t in env._term.items()},
-                {a: t.copy() for a, t in env._trunc.items()})
-
     # ------------------------------------------------------------------ EnvBase
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDict:
         env, n = self.batch_env, self.batch_env.num_envs
@@ -153,9 +148,8 @@ class ScoutRoverTorchRLEnv(EnvBase):
         if mask is None or not env._started.all():
             mask = np.ones(n, dtype=bool)
         seed, self._seed = self._seed, None
-        env.reset(seed=seed, options={"reset_mask": mask})
-        term, trunc = self._flags()
-        return self._td(env._obs, term, trunc, None)
+        obs, _ = env.reset(seed=seed, options={"reset_mask": mask})
+        return self._td(obs, *env.flags(), None)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDict:
         actions = {}

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from lsrc_env.batched.engine import check_reset_mask, check_seeds
+from lsrc_env.batched.engine import check_field_actions, check_reset_mask, check_seeds
 from lsrc_env.config import episode_bytes
 from lsrc_env.env.ground import GroundStack
 from lsrc_env.errors import check_memory, shown
@@ -261,23 +261,9 @@ class ScoutRoverBatchEnv:
             if hasattr(raw, "detach"):  # a torch tensor
                 raw = raw.detach().cpu().numpy()
             try:
-                arr = np.asarray(raw)
-            except (TypeError, ValueError):
-                raise TypeError(f"actions[{a!r}] must be a numeric ({self.num_envs}, 2) "
-                                f"array, got {type(raw).__name__}") from None
-            if arr.dtype.kind not in "iuf":
-                raise TypeError(f"actions[{a!r}] must be real numbers, got dtype "
-                                f"{arr.dtype}")
-            if arr.shape != (self.num_envs, 2):
-                raise ValueError(f"actions[{a!r}] must have shape ({self.num_envs}, 2) "
-                                 f"(normalised vx, vy per field), got {arr.shape}")
-            arr = arr.astype(float, copy=False)
-            bad = ~np.isfinite(arr).all(axis=1)
-            if bad.any():
-                rows = np.flatnonzero(bad)
-                raise ValueError(f"actions[{a!r}] must be finite; field(s) {rows.tolist()} "
-                                 f"got {arr[rows].tolist()}")
-            out[a] = arr
+                out[a] = check_field_actions(raw, self.num_envs, "field")
+            except (TypeError, ValueError) as err:  # the check's message, naming the agent
+                raise type(err)(str(err).replace("actions", f"actions[{a!r}]", 1)) from None
         return out
 
     def step(self, actions: dict[str, Any]):
@@ -335,8 +321,7 @@ class ScoutRoverBatchEnv:
             env.agents = [a for a in env.agents if not (terms[a] or (trunc and not terms[a]))]
             self._write_infos(i, infos)
         return (self.observations(), {a: r.copy() for a, r in self._rewards.items()},
-                {a: t.copy() for a, t in self._term.items()},
-                {a: t.copy() for a, t in self._trunc.items()}, self.infos())
+                *self.flags(), self.infos())
 
     # ------------------------------------------------------------------ read
     def done(self) -> np.ndarray:
@@ -345,6 +330,12 @@ class ScoutRoverBatchEnv:
         for a in self.agents:
             out &= self._term[a] | self._trunc[a]
         return out
+
+    def flags(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """``(terminated, truncated)``: per agent (N,) bool copies, as the last step or reset
+        left them (a field not reset keeps its flags)."""
+        return ({a: t.copy() for a, t in self._term.items()},
+                {a: t.copy() for a, t in self._trunc.items()})
 
     def observations(self) -> dict[str, np.ndarray]:
         """``{agent: (N, obs) float32}``, copies of the current observations."""
