@@ -51,7 +51,7 @@ from gymnasium.vector.utils import batch_space
 
 from lsrc_env.batched.engine import BatchedScoutCoverage, check_seeds, scout_coverage_config
 from lsrc_env.views.pettingzoo import check_reset_arguments
-from lsrc_env.views.vector_loop import LoopScoutCoverageVectorEnv
+from lsrc_env.views.vector_loop import LoopScoutCoverageVectorEnv, check_not_ended
 
 __all__ = ["BACKENDS", "ScoutCoverageVectorEnv"]
 
@@ -222,10 +222,7 @@ class ScoutCoverageVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset()")
         engine, mode = self.engine, self.autoreset_mode
         acts = engine.check_actions(actions)
-        if mode is AutoresetMode.DISABLED and self._finished.any():
-            raise RuntimeError(f"sub-env(s) {np.flatnonzero(self._finished).tolist()} ended; "
-                               f"with autoreset_mode DISABLED reset them with "
-                               f"reset(options={{'reset_mask': mask}})")
+        check_not_ended(mode, self._finished)
         stepping = None
         if mode is AutoresetMode.NEXT_STEP and self._finished.any():
             engine.reset_fields(np.flatnonzero(self._finished))

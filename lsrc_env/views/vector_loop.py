@@ -22,7 +22,7 @@ from lsrc_env.errors import check_memory
 from lsrc_env.views.gymnasium import ScoutCoverageEnv
 from lsrc_env.views.pettingzoo import check_reset_arguments
 
-__all__ = ["LoopScoutCoverageVectorEnv", "read_grounds"]
+__all__ = ["LoopScoutCoverageVectorEnv", "check_not_ended", "read_grounds"]
 
 # ScoutRoverCore.agent_info of a scout, with their dtypes (and its reward terms, floats).
 _INFO_KEYS = {"walked_m": float, "footsteps": int, "budget_left_m": float}
@@ -46,6 +46,15 @@ def read_grounds(stack: GroundStack, envs: list, plans: dict) -> dict[int, tuple
         out[i] = tuple(values[start:start + count, c] for c in range(3))
         start += count
     return out
+
+
+def check_not_ended(mode: AutoresetMode, finished: np.ndarray) -> None:
+    """Raise ``RuntimeError`` where a vector env with autoreset DISABLED is stepped while
+    sub-envs that ended (``finished`` (N,) bool) are not reset."""
+    if mode is AutoresetMode.DISABLED and finished.any():
+        raise RuntimeError(f"sub-env(s) {np.flatnonzero(finished).tolist()} ended; "
+                           f"with autoreset_mode DISABLED reset them with "
+                           f"reset(options={{'reset_mask': mask}})")
 
 
 class LoopScoutCoverageVectorEnv(VectorEnv):
@@ -173,10 +182,7 @@ class LoopScoutCoverageVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset()")
         acts = check_field_actions(actions, self.num_envs, "sub-env")
         mode = self.autoreset_mode
-        if mode is AutoresetMode.DISABLED and self._finished.any():
-            raise RuntimeError(f"sub-env(s) {np.flatnonzero(self._finished).tolist()} ended; "
-                               f"with autoreset_mode DISABLED reset them with "
-                               f"reset(options={{'reset_mask': mask}})")
+        check_not_ended(mode, self._finished)
         rows: list[dict | None] = [None] * self.num_envs
         plans = {}
         for i, env in enumerate(self.envs):
