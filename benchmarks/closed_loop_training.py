@@ -70,27 +70,20 @@ def run(steps: int, seeds: list[int], corridor, n: int = 1) -> float:
     seed ``s + j``, so every batch size steps the same episodes."""
     import lsrc_env.env.routes as routes
     from lsrc_env.agents.route_leader import RouteLeaderScout
-    from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
-    from lsrc_env.training.adapter import ScoutRoleVecEnv
-    from lsrc_env.training.config import env_config, load_train_config
-    from lsrc_env.training.seeds import Split
+    from lsrc_env.training.config import load_train_config
+    from lsrc_env.training.envs import make_train_vec_env
 
-    cfg = load_train_config(ROOT / TRAIN_CONFIG)
-    ecfg, co = env_config(cfg), cfg.env.cooperative
+    cfg = load_train_config(ROOT / TRAIN_CONFIG).model_copy(update={"n_envs": n})
     saved = routes.corridor_mask
     routes.corridor_mask = corridor
     total = 0.0
     try:
         for c in range(0, len(seeds), n):
-            venv = ScoutRoleVecEnv([lambda: ScoutRoverParallelEnv(config=ecfg)] * n,
-                                   rover_planner=co.rover_planner, w_team=co.w_team,
-                                   rover_agent=co.rover_agent,
-                                   unknown_std_fraction=co.unknown_std_fraction,
-                                   split=Split.TRAIN)
+            venv = make_train_vec_env(cfg)  # train.py's VecEnv: ScoutRoleVecEnv in a monitor
             venv.seed(seeds[c])
             obs = venv.reset()
             leaders = []
-            for env in venv.envs:
+            for env in venv.venv.envs:
                 x0, x1, y0, y1 = env.core.episode.field.extent
                 leaders.append(RouteLeaderScout(env.observation_layout("scout_0"),
                                                 math.hypot(x1 - x0, y1 - y0)))
