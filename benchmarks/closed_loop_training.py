@@ -13,8 +13,10 @@ run:
 The env is ``configs/train_closed_loop.yaml``'s (pockets, a 40 m budget, 300-step episodes,
 its rewards and cooperative rover), built as ``train.py`` builds it; the scout is the route
 leader (the recipe's imitation expert), so the rover re-plans as in training. The
-package's variant runs at batch sizes ``--sizes`` (``ScoutRoleVecEnv`` of that many copies,
-what ``n_envs`` gives ``train.py``), the two older corridors at batch 1. A round steps the
+package's variant runs at batch sizes ``--sizes`` (what ``n_envs`` gives ``train.py``: a
+``ScoutRoleBatchVecEnv`` of that many fields, ``env.vectorization: batched``, and beside it
+the ``ScoutRoleVecEnv`` of that many copies, ``copies``: the same episodes), the two older
+corridors at batch 1. A round steps the
 same episodes at every batch size (``lcm(sizes)`` run seeds, ``--steps`` steps from each
 reset: one whole episode and the start of the next); rounds interleave the variants, and the
 table reports medians over ``--repeats`` rounds. Threads pinned to 1
@@ -22,8 +24,8 @@ table reports medians over ``--repeats`` rounds. Threads pinned to 1
 closed-loop training env ran 113 steps/s; the rest of the env and the planner are today's in
 every variant, so the ratio to it understates the change since. The last line is ``RESULT
 steps_per_s=<best field-steps/s> batch_size=<its batch size> steps_per_s_<n>=...
-speedup_vs_merged=<float> speedup_vs_per_segment=<float> merged_steps_per_s=<float>
-per_segment_steps_per_s=<float>``.
+batch_vs_copies_<n>=... speedup_vs_merged=<float> speedup_vs_per_segment=<float>
+merged_steps_per_s=<float> per_segment_steps_per_s=<float>``.
 
 Usage::
 
@@ -62,24 +64,28 @@ def by_distance(distance):
 TRAIN_CONFIG = "configs/train_closed_loop.yaml"
 
 
-def run(steps: int, seeds: list[int], corridor, n: int = 1) -> float:
+def run(steps: int, seeds: list[int], corridor, n: int = 1,
+        vectorization: str = "batched") -> float:
     """Seconds for ``steps`` steps of the closed-loop training env of ``TRAIN_CONFIG`` (its
     ``ScoutRoleVecEnv`` as ``train.py`` builds it, a route-leader scout per slot) over the
     run seeds ``seeds`` (consecutive), ``n`` copies at a time, with ``corridor`` as the route
     layer's corridor. Copy ``j`` of a chunk starting at seed ``s`` draws the episodes of run
-    seed ``s + j``, so every batch size steps the same episodes."""
+    seed ``s + j``, so every batch size steps the same episodes. ``vectorization``: the
+    config's ``env.vectorization`` (``batched``: one team batch, ``copies``: parallel envs)."""
     import lsrc_env.env.routes as routes
     from lsrc_env.agents.route_leader import RouteLeaderScout
     from lsrc_env.training.config import load_train_config
     from lsrc_env.training.envs import make_train_vec_env
 
     cfg = load_train_config(ROOT / TRAIN_CONFIG).model_copy(update={"n_envs": n})
+    cfg = cfg.model_copy(update={"env": cfg.env.model_copy(
+        update={"vectorization": vectorization})})
     saved = routes.corridor_mask
     routes.corridor_mask = corridor
     total = 0.0
     try:
         for c in range(0, len(seeds), n):
-            venv = make_train_vec_env(cfg)  # train.py's VecEnv: ScoutRoleVecEnv in a monitor
+            venv = make_train_vec_env(cfg)  # train.py's VecEnv (in a VecMonitor)
             venv.seed(seeds[c])
             obs = venv.reset()
             leaders = []
@@ -118,11 +124,13 @@ def main(argv=None) -> None:
                 "per segment": by_distance(segments_distance)}
     times = {name: [] for name in variants}
     sized = {n: [] for n in args.sizes}
+    copies = {n: [] for n in args.sizes}
     run(20, [10_000], corridor_mask)  # warm-up: compiled kernels loaded, caches filled
     for r in range(args.repeats):
         seeds = list(range(r * per_round, (r + 1) * per_round))
         for n in args.sizes:
             sized[n].append(run(args.steps, seeds, corridor_mask, n))
+            copies[n].append(run(args.steps, seeds, corridor_mask, n, "copies"))
         for name, fn in variants.items():
             times[name].append(run(args.steps, seeds, fn))
     field_steps = per_round * args.steps
@@ -131,11 +139,15 @@ def main(argv=None) -> None:
     print(f"{'variant':<22} {'field-steps/s (median)':>22} {'rounds':>7}")
     for n, rate in rates.items():
         print(f"{f'package, batch {n}':<22} {rate:>22.1f} {args.repeats:>7}")
+        print(f"{f'copies, batch {n}':<22} {field_steps / median(copies[n]):>22.1f} "
+              f"{args.repeats:>7}")
     for name in variants:
         print(f"{name + ', batch 1':<22} {field_steps / median(times[name]):>22.1f} "
               f"{args.repeats:>7}")
     out = dict(steps_per_s=round(rates[best], 1), batch_size=best)
     out.update({f"steps_per_s_{n}": round(rate, 1) for n, rate in rates.items()})
+    out.update({f"batch_vs_copies_{n}": round(speedup(copies[n], sized[n]), 3)
+                for n in args.sizes})
     if 1 in sized:
         vs_merged = speedup(times["merged"], sized[1])
         vs_segments = speedup(times["per segment"], sized[1])

@@ -8,7 +8,7 @@
 algo: ppo
 seed: 0
 total_timesteps: 100000      # PPO steps after the warm start (22-23 min a seed, three at once on 2 cores)
-n_envs: 2                 # cooperative: copies stepped in this process
+n_envs: 2                 # fields of one team batch (env.vectorization: batched)
 env:
   mode: cooperative
   config: pockets

@@ -9,7 +9,9 @@ env:
   mode: coverage          # coverage: ScoutCoverage-v0 (virtual rovers);
                           # cooperative: scout_rover_v0 with scripted planning rovers
   vectorization: batched  # coverage: batched (n_envs fields in one engine, this process) |
-                          # subprocess (n_envs ScoutCoverage-v0 copies in subprocesses)
+                          # subprocess (n_envs ScoutCoverage-v0 copies in subprocesses) |
+                          # copies (in this process); cooperative: batched (one team
+                          # batch of n_envs fields) | copies (n_envs PettingZoo envs)
   config: procedural       # a shipped config name or a YAML path
   overrides: {}
   budget_m: 40.0          # the scout's walking budget: 200 steps at full trot (0.2 m/step)

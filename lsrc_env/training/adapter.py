@@ -17,6 +17,13 @@ holds ``terminal_observation`` and ``TimeLimit.truncated``, and the copy is rese
 
 Episode seeds come from one :mod:`~lsrc_env.training.seeds` split (stream ``i`` for copy
 ``i``); ``VecEnv.seed(s)`` re-keys the streams to run seed ``s + i``, never a raw seed.
+
+:class:`ScoutRoleBatchVecEnv` is the same VecEnv on one
+:class:`~lsrc_env.views.team_batch.ScoutRoverBatchEnv` of ``n`` fields (``env.vectorization:
+batched``, the default of cooperative training): the fields' ground reads and kriging updates
+are one call a step, the scripted agents still decide per field. Its episodes are the copies'
+bit for bit with ``maps="per_field"``, and with ``maps="batched"`` those of copies configured
+with ``map.gp: batched`` (tested).
 """
 
 from __future__ import annotations
@@ -33,12 +40,8 @@ from lsrc_env.missions.config import ClosedLoopConfig
 from lsrc_env.missions.scout_first import boustrophedon_scout
 from lsrc_env.training.seeds import Split, episode_seed
 
-__all__ = ["ROVER_AGENTS", "ScoutRoleVecEnv", "default_scripted_agent"]
-
-
-
-
-
+__all__ = ["ROVER_AGENTS", "ScoutRoleBatchVecEnv", "ScoutRoleVecEnv",
+           "default_scripted_agent"]
 
 #: The scripted rovers of cooperative training (``env.cooperative.rover_agent``).
 ROVER_AGENTS = ("waiting", "closed_loop")
@@ -127,11 +130,52 @@ class ScoutRoleVecEnv(VecEnv):
         seed = episode_seed(self.split, self._run_seeds[i], i, self._episodes[i])
         self._episodes[i] += 1
         self.last_seeds[i] = seed
-        obs, infos = env.reset(seed=seed)
+        obs, info = self._reset_env(i, seed)
         self._agent_obs[i] = obs
         self._scripted[i] = {a: self._scripted_factory(env, a) for a in env.possible_agents
                              if a != self.learner}
-        return obs[self.learner], infos[self.learner]
+        return obs[self.learner], info
+
+    def _reset_env(self, i: int, seed: int) -> tuple[dict, dict]:
+        """Reset copy ``i`` with ``seed``: every agent's observation, the learner's info."""
+        obs, infos = self.envs[i].reset(seed=seed)
+        return obs, infos[self.learner]
+
+    def _scripted_actions(self, i: int) -> dict[str, np.ndarray]:
+        """Copy ``i``'s actions of this step: the learner's and its live scripted agents'."""
+        env = self.envs[i]
+        acts = {self.learner: self._actions[i]}
+        for name, agent in self._scripted[i].items():
+            if name in env.agents:  # finished agents are not asked any more
+                acts[name] = agent.act(self._agent_obs[i][name], env.estimated_maps(name))
+        return acts
+
+    def _after_step(self, i: int, obs: dict, rew: dict, term: dict, trunc: dict,
+                    inf: dict, obs_out: np.ndarray, rewards: np.ndarray,
+                    dones: np.ndarray) -> dict:
+        """Copy ``i``'s step as SB3 sees it (``rew``/``term``/``trunc``/``inf`` over the
+        agents that acted, ``obs`` every agent's the scripted ones read next): the scripted
+        rovers told their goals, the learner's reward with the team's, its done and info,
+        the copy reset if it ended. Fills row ``i`` of the outputs; returns the info."""
+        env = self.envs[i]
+        self._agent_obs[i] = obs
+        rover_reward = sum(r for a, r in rew.items() if a.startswith("rover_"))
+        for name, agent in self._scripted[i].items():
+            if name in inf and hasattr(agent, "notify_goal_reached"):
+                agent.notify_goal_reached(inf[name]["goals_reached"])
+                if env.core.rover_state(name).done:
+                    env.core.set_plan(name, None)  # a done rover has no route
+        rewards[i] = rew[self.learner] + self.w_team * rover_reward
+        info = dict(inf[self.learner], rover_reward=rover_reward,
+                    rovers_alive=sum(a.startswith("rover_") for a in env.agents))
+        dones[i] = bool(term[self.learner] or trunc[self.learner])
+        if dones[i]:
+            info["terminal_observation"] = obs[self.learner]
+            info["TimeLimit.truncated"] = bool(trunc[self.learner] and not term[self.learner])
+            obs_out[i], self.reset_infos[i] = self._reset_copy(i)
+        else:
+            obs_out[i] = obs[self.learner]
+        return info
 
     def reset(self) -> np.ndarray:
         out = np.empty((self.num_envs, *self.observation_space.shape), dtype=np.float32)
@@ -158,30 +202,9 @@ class ScoutRoleVecEnv(VecEnv):
         dones = np.zeros(self.num_envs, dtype=bool)
         infos: list[dict] = []
         for i, env in enumerate(self.envs):
-            acts = {self.learner: self._actions[i]}
-            for name, agent in self._scripted[i].items():
-                if name in env.agents:  # finished agents are not asked any more
-                    acts[name] = agent.act(self._agent_obs[i][name], env.estimated_maps(name))
-            obs, rew, term, trunc, inf = env.step(acts)
-            self._agent_obs[i] = obs
-            rover_reward = sum(r for a, r in rew.items() if a.startswith("rover_"))
-            for name, agent in self._scripted[i].items():
-                if name in inf and hasattr(agent, "notify_goal_reached"):
-                    agent.notify_goal_reached(inf[name]["goals_reached"])
-                    if env.core.rover_state(name).done:
-                        env.core.set_plan(name, None)  # a done rover has no route
-            rewards[i] = rew[self.learner] + self.w_team * rover_reward
-            info = dict(inf[self.learner], rover_reward=rover_reward,
-                        rovers_alive=sum(a.startswith("rover_") for a in env.agents))
-            dones[i] = bool(term[self.learner] or trunc[self.learner])
-            if dones[i]:
-                info["terminal_observation"] = obs[self.learner]
-                info["TimeLimit.truncated"] = bool(trunc[self.learner]
-                                                   and not term[self.learner])
-                obs_out[i], self.reset_infos[i] = self._reset_copy(i)
-            else:
-                obs_out[i] = obs[self.learner]
-            infos.append(info)
+            obs, rew, term, trunc, inf = env.step(self._scripted_actions(i))
+            infos.append(self._after_step(i, obs, rew, term, trunc, inf, obs_out, rewards,
+                                          dones))
         self._actions = None
         return obs_out, rewards, dones, infos
 
@@ -209,3 +232,60 @@ class ScoutRoleVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [env.render() for env in self.envs]
+
+
+class ScoutRoleBatchVecEnv(ScoutRoleVecEnv):
+    """:class:`ScoutRoleVecEnv` on one :class:`~lsrc_env.views.team_batch.ScoutRoverBatchEnv`
+    of ``num_envs`` fields (module docstring): the same VecEnv, episodes and scripted agents,
+    every field stepped by one batch step.
+
+    Args:
+        config: every field's env config (a name, path, dict or ``EnvConfig``).
+        num_envs: the number of fields, >= 1.
+        maps: the batch's ``maps`` (``"auto"``: one BatchedMaps for every field's kriging
+            where the config allows it, else ``"per_field"``).
+        overrides: nested config overrides applied to ``config`` (as ``scout_rover_v0``).
+        **kwargs: :class:`ScoutRoleVecEnv`'s keywords (``rover_planner``, ``w_team``,
+            ``split``, ``run_seed``, ``learner``, ``scripted_agent``, ...).
+
+    Attributes:
+        batch: the ScoutRoverBatchEnv. envs: its fields' parallel envs (the scripted agents
+            read them; the batch steps them).
+    """
+
+    def __init__(self, config: Any, num_envs: int, *, maps: str = "auto",
+                 overrides: dict | None = None, **kwargs: Any) -> None:
+        from lsrc_env.views.team_batch import ScoutRoverBatchEnv
+
+        self.batch = ScoutRoverBatchEnv(num_envs, config, maps=maps, overrides=overrides)
+        super().__init__([lambda env=env: env for env in self.batch.envs], **kwargs)
+        self._zeros = {a: np.zeros((self.num_envs, 2)) for a in self.batch.agents}
+
+    def _reset_env(self, i: int, seed: int) -> tuple[dict, dict]:
+        obs = self.batch.reset_at(i, seed)
+        return obs, self.batch.info_at(i, self.learner)
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        n, batch = self.num_envs, self.batch
+        actions = {a: z.copy() for a, z in self._zeros.items()}  # finished agents' rows: 0
+        for i in range(n):
+            for name, act in self._scripted_actions(i).items():
+                actions[name][i] = act
+        batch.advance(batch.check_actions(actions))
+        obs_out = np.empty((n, *self.observation_space.shape), dtype=np.float32)
+        rewards = np.zeros(n, dtype=np.float32)
+        dones = np.zeros(n, dtype=bool)
+        infos: list[dict] = []
+        rows = batch._obs
+        for i in range(n):
+            rew, term, trunc, inf = batch.field_steps[i]
+            obs = {a: rows[a][i].copy() for a in batch.agents}  # the next step rewrites rows
+            infos.append(self._after_step(i, obs, rew, term, trunc, inf, obs_out, rewards,
+                                          dones))
+        self._actions = None
+        return obs_out, rewards, dones, infos
+
+    def close(self) -> None:
+        self.batch.close()

@@ -58,15 +58,21 @@ class CooperativeConfig(_Strict):
 class EnvSection(_Strict):
     """Which environment the scout learns in, and its task.
 
-    ``vectorization`` (coverage mode): ``batched`` (default) steps the ``n_envs`` fields in
+    ``vectorization``, coverage mode: ``batched`` (default) steps the ``n_envs`` fields in
     one batched engine in this process (:mod:`lsrc_env.training.batched_vec`);
     ``subprocess`` runs ``n_envs`` ScoutCoverage-v0 copies in subprocesses (``DummyVecEnv``
-    for one). Both give the same episodes; an env config the engine does not step (e.g.
-    ``observation.route_aware``, ``map.fit_every``) needs ``subprocess``.
+    for one); ``copies`` runs them in this process (``DummyVecEnv``). All give the same
+    episodes; an env config the engine does not step (e.g. ``observation.route_aware``,
+    ``map.fit_every``) needs ``subprocess`` or ``copies``. Cooperative mode: ``batched``
+    (default) steps the ``n_envs`` scout-rover fields as one
+    :class:`~lsrc_env.views.team_batch.ScoutRoverBatchEnv`
+    (:class:`~lsrc_env.training.adapter.ScoutRoleBatchVecEnv`), ``copies`` as ``n_envs``
+    parallel envs (:class:`~lsrc_env.training.adapter.ScoutRoleVecEnv`), the same episodes
+    bit for bit; ``subprocess`` is refused.
     """
 
     mode: Literal["coverage", "cooperative"] = "coverage"
-    vectorization: Literal["batched", "subprocess"] = "batched"
+    vectorization: Literal["batched", "subprocess", "copies"] = "batched"
     config: str = "procedural"
     overrides: dict[str, Any] = {}
     budget_m: Pos = 40.0
@@ -152,6 +158,10 @@ class TrainConfig(_Strict):
         if self.algo == "ppo" and self.ppo.batch_size > self.ppo.n_steps * self.n_envs:
             raise ValueError(f"ppo.batch_size ({self.ppo.batch_size}) must be at most "
                              f"ppo.n_steps * n_envs ({self.ppo.n_steps * self.n_envs})")
+        if self.env.mode == "cooperative" and self.env.vectorization == "subprocess":
+            raise ValueError("env.vectorization: subprocess is for env.mode: coverage; "
+                             "cooperative training steps its fields batched (default) or as "
+                             "copies in this process")
         if self.pretrain.expert != "none" and (self.algo != "ppo"
                                                or self.env.mode != "cooperative"):
             raise ValueError(f"pretrain.expert {self.pretrain.expert!r} needs algo: ppo and "

@@ -61,9 +61,12 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
     ``env.mode: coverage`` runs ``n_envs`` ScoutCoverage-v0 episodes: with
     ``env.vectorization: batched`` as the fields of one batched engine in this process
     (:class:`~lsrc_env.training.batched_vec.BatchedCoverageVecEnv`), with ``subprocess`` as
-    env copies in subprocesses when ``n_envs > 1`` (``DummyVecEnv`` for one), the same
-    episodes either way; ``cooperative`` runs ``n_envs`` PettingZoo envs with scripted
-    rovers in this process (:class:`~lsrc_env.training.adapter.ScoutRoleVecEnv`).
+    env copies in subprocesses when ``n_envs > 1`` (``DummyVecEnv`` for one), with
+    ``copies`` as env copies in this process, the same episodes every way. ``cooperative``
+    runs ``n_envs`` scout-rover fields with scripted rovers in this process: ``batched`` as
+    one team batch (:class:`~lsrc_env.training.adapter.ScoutRoleBatchVecEnv`, each field's
+    own mapper), ``copies`` as parallel envs
+    (:class:`~lsrc_env.training.adapter.ScoutRoleVecEnv`), the same episodes bit for bit.
 
     Raises:
         ConfigError: ``env.vectorization: batched`` on a config the engine does not step.
@@ -78,20 +81,27 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
     elif cfg.env.mode == "coverage":
         fns = [partial(make_coverage_env, ecfg, Split.TRAIN, cfg.seed, i)
                for i in range(cfg.n_envs)]
-        venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1
+        venv = (SubprocVecEnv(fns, start_method="forkserver")
+                if cfg.n_envs > 1 and cfg.env.vectorization == "subprocess"
                 else DummyVecEnv(fns))
     else:
-        from lsrc_env.training.adapter import ScoutRoleVecEnv
+        from lsrc_env.training.adapter import ScoutRoleBatchVecEnv, ScoutRoleVecEnv
         from lsrc_env.views.pettingzoo import ScoutRoverParallelEnv
 
         co = cfg.env.cooperative
-        venv = ScoutRoleVecEnv([partial(ScoutRoverParallelEnv, config=ecfg)] * cfg.n_envs,
-                               rover_planner=co.rover_planner,
-                               rover_wait_steps=co.rover_wait_steps,
-                               replan_every=co.replan_every, w_team=co.w_team,
-                               rover_agent=co.rover_agent,
-                               unknown_std_fraction=co.unknown_std_fraction,
-                               split=Split.TRAIN, run_seed=cfg.seed)
+        kwargs = dict(rover_planner=co.rover_planner, rover_wait_steps=co.rover_wait_steps,
+                      replan_every=co.replan_every, w_team=co.w_team,
+                      rover_agent=co.rover_agent,
+                      unknown_std_fraction=co.unknown_std_fraction,
+                      split=Split.TRAIN, run_seed=cfg.seed)
+        if cfg.env.vectorization == "batched":
+            # Each field's own mapper: one BatchedMaps for all was 0.90-1.07x as fast here
+            # (the scripted rovers and the core's per-field stages dominate;
+            # benchmarks/closed_loop_training.py) and would change the arithmetic.
+            venv = ScoutRoleBatchVecEnv(ecfg, cfg.n_envs, maps="per_field", **kwargs)
+        else:
+            venv = ScoutRoleVecEnv([partial(ScoutRoverParallelEnv, config=ecfg)] * cfg.n_envs,
+                                   **kwargs)
     return VecMonitor(venv, filename=None if monitor_path is None else str(monitor_path))
 
 

@@ -156,6 +156,10 @@ class ScoutRoverBatchEnv:
         self.acted = {a: np.zeros(n, dtype=bool) for a in self.agents}
         #: (N,) bool: the field was reset by the last step (``next_step`` autoreset).
         self.autoreset = np.zeros(n, dtype=bool)
+        #: per field, what the last step gave it as the parallel env's ``step`` does: dicts
+        #: ``(rewards, terminations, truncations, infos)`` over the agents that acted, or None
+        #: (not stepped).
+        self.field_steps: list[tuple | None] = [None] * n
         self._ground = GroundStack(n)
 
     def __repr__(self) -> str:
@@ -284,11 +288,23 @@ class ScoutRoverBatchEnv:
             TypeError / ValueError: bad actions (:meth:`check_actions`), before any field
                 moves.
         """
+        self.advance(self.check_actions(actions))
+        return (self.observations(), {a: r.copy() for a, r in self._rewards.items()},
+                *self.flags(), self.infos())
+
+    def advance(self, acts: dict[str, np.ndarray]) -> None:
+        """:meth:`step` without its returns: ``acts`` as :meth:`check_actions` returns them.
+        What the step gave each field is then in :attr:`field_steps` (and in the arrays the
+        read methods copy).
+
+        Raises:
+            RuntimeError: a field was never reset.
+        """
         if not self._started.all():
             raise RuntimeError(f"field(s) {np.flatnonzero(~self._started).tolist()} were never "
                                f"reset; call reset() first")
-        acts = self.check_actions(actions)
         finished = self.done()
+        self.field_steps = [None] * self.num_envs
         for a in self.agents:
             self._rewards[a][:] = 0.0
             self.acted[a][:] = False
@@ -311,17 +327,17 @@ class ScoutRoverBatchEnv:
             core = env.core
             rewards, terms, infos = core.finish_step(plan, staged[i])
             trunc = core.episode.cycle >= self.max_cycles
+            truncs = {a: trunc and not terms[a] for a in env.agents}
             for a in env.agents:
                 self.acted[a][i] = True
                 self._rewards[a][i] = rewards[a]
                 self._term[a][i] = terms[a]
-                self._trunc[a][i] = trunc and not terms[a]
+                self._trunc[a][i] = truncs[a]
             for a in self.agents:
                 core.observe(a, out=self._obs[a][i])
-            env.agents = [a for a in env.agents if not (terms[a] or (trunc and not terms[a]))]
+            env.agents = [a for a in env.agents if not (terms[a] or truncs[a])]
             self._write_infos(i, infos)
-        return (self.observations(), {a: r.copy() for a, r in self._rewards.items()},
-                *self.flags(), self.infos())
+            self.field_steps[i] = (rewards, terms, truncs, infos)
 
     # ------------------------------------------------------------------ read
     def done(self) -> np.ndarray:
@@ -346,6 +362,11 @@ class ScoutRoverBatchEnv:
         :meth:`~lsrc_env.env.core.ScoutRoverCore.agent_info` per field (a finished agent's
         last one)."""
         return {a: {k: v.copy() for k, v in keys.items()} for a, keys in self._info.items()}
+
+    def info_at(self, index: int, agent: str) -> dict:
+        """Field ``index``'s latest info of ``agent`` as the parallel env gives it: a dict of
+        Python scalars (:meth:`~lsrc_env.env.core.ScoutRoverCore.agent_info`'s keys)."""
+        return {k: v[index].item() for k, v in self._info[self._name(agent)].items()}
 
     def _write_infos(self, i: int, infos: dict[str, dict]) -> None:
         for a, info in infos.items():

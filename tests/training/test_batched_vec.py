@@ -111,7 +111,8 @@ def test_sb3_conventions():
 
 
 def test_vectorization_key_is_validated_and_unsupported_configs_are_named():
-    with pytest.raises(ConfigError, match=r"env.vectorization.*'batched' or 'subprocess'"):
+    with pytest.raises(ConfigError, match=r"env.vectorization.*'batched', 'subprocess' or "
+                                          r"'copies'"):
         train_config_from_dict({"env": {"vectorization": "threads"}})
     cfg = short_config("batched")
     route = train_config_from_dict({**cfg.model_dump(), "env": {
@@ -127,6 +128,13 @@ def test_vectorization_key_is_validated_and_unsupported_configs_are_named():
     finally:
         venv.close()
     assert type(make_train_vec_env(cfg).venv) is BatchedCoverageVecEnv
+    copies = train_config_from_dict({**route.model_dump(), "n_envs": 2, "env": {
+        **route.env.model_dump(), "vectorization": "copies"}})
+    venv = make_train_vec_env(copies)  # in this process, a config the engine refuses
+    try:
+        assert type(venv.venv).__name__ == "DummyVecEnv" and venv.num_envs == 2
+    finally:
+        venv.close()
 
 
 def test_a_short_ppo_run_of_train_py_on_the_batched_env_saves_a_model_that_loads(tmp_path):
