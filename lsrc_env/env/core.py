@@ -482,21 +482,50 @@ class ScoutRoverCore:
     def finish_step(self, plan: StepPlan, staged: tuple) -> tuple[dict, dict, dict]:
         """The rest of :meth:`end_step` after :meth:`stage_step` (and, for shared maps, the
         batch's map update): refresh the layers, move the rovers, rewards."""
-        contacts, var_before, before = staged
+        jobs = self.begin_rovers(plan, staged)
+        st = self.episode
+        return self.end_rovers(plan, staged, jobs,
+                               [self._drive.advance(st, job) for job in jobs])
+
+    def begin_rovers(self, plan: StepPlan, staged: tuple) -> list[tuple]:
+        """The first part of :meth:`finish_step`: finish the map update, advance the clock,
+        and begin every moving rover's step (:meth:`RoverDrive.begin`); returns the rovers'
+        jobs (``job[0]`` the rover's index). Their truth physics
+        (:meth:`RoverDrive.advance`, or a batch's one call for many fields) and
+        :meth:`end_rovers` finish the step."""
+        contacts, _, before = staged
         st, dt = self.episode, self.cfg.limits.dt_s
         if before is not None:
             self.belief.finish_footsteps(before, self.cfg.map.fit_every)
         st.t_s += dt
         st.cycle += 1
+        jobs, start = [], 0
+        for i, n in zip(plan.movers, plan.contacts):
+            act = plan.acts[self.rover_names[i]]
+            jobs.append(self._drive.begin(st, i, act, dt, self._extent,
+                                          tuple(c[start:start + n] for c in contacts)))
+            start += n
+        return jobs
+
+    @property
+    def rover_drive(self) -> RoverDrive:
+        """The rovers' step on the truth (:class:`~lsrc_env.env.dynamics.RoverDrive`)."""
+        return self._drive
+
+    def end_rovers(self, plan: StepPlan, staged: tuple, jobs: list[tuple], results: list
+                   ) -> tuple[dict, dict, dict]:
+        """The rest of :meth:`finish_step` once the truth's physics gave ``results`` (one
+        per job of :meth:`begin_rovers`): the rovers' moves, layers, rewards; returns what
+        :meth:`step` returns."""
+        _, var_before, _ = staged
+        st, dt = self.episode, self.cfg.limits.dt_s
         n_rovers = len(self.rover_names)
         progress, p_stuck = np.zeros(n_rovers), np.zeros(n_rovers)
         goals, stuck = np.zeros(n_rovers, dtype=int), np.zeros(n_rovers, dtype=bool)
-        start, p = 0, self.window // 2
-        for i, n in zip(plan.movers, plan.contacts):
-            act = plan.acts[self.rover_names[i]]
-            progress[i], goals[i], stuck[i] = self._drive.step(
-                st, i, act, dt, self._extent, tuple(c[start:start + n] for c in contacts))
-            start += n
+        p = self.window // 2
+        for job, result in zip(jobs, results):
+            i = job[0]
+            progress[i], goals[i], stuck[i] = self._drive.end(st, job, result)
             # P(stuck) under the rover: the centre of the window its observation reads next.
             x, y = st.rovers[i].pos_m.tolist()
             p_stuck[i] = self.belief.risk_window(self._rover_alpha_index[i],

@@ -211,6 +211,14 @@ class RoverDynamics(Protocol):
     :class:`~lsrc_env.env.types.RoverState` objects. Per step the environment asks each
     moving rover for its :meth:`contact_points`, reads the TRUE strength there (one batched
     read for the whole step), and calls :meth:`move`.
+
+    Optionally a model splits :meth:`move` into ``begin_move`` (the same arguments; returns
+    a job), ``advance_job(i, job)`` (the physics) and ``end_move(rover, i, job, result)``
+    (returns what :meth:`move` returns), and offers ``advance_jobs(i, jobs)``: the physics of
+    many jobs of rover ``i``'s kind in one call. A batch of fields
+    (:class:`~lsrc_env.views.team_batch.ScoutRoverBatchEnv`) then steps every field's rover
+    of a slot at once (:class:`~lsrc_env.env.truth.TerramechanicsTruth` does this); a model
+    with :meth:`move` alone is stepped rover by rover.
     """
 
     name: str
@@ -287,6 +295,7 @@ class RoverDrive:
     def __init__(self, truth: RoverDynamics, top_speed_mps: list[float],
                  goal_tolerance_m: float, stuck_min_progress_m: float) -> None:
         self.truth = truth
+        self._split = all(hasattr(truth, m) for m in ("begin_move", "advance_job", "end_move"))
         self.top_speed_mps = top_speed_mps
         self.goal_tolerance_m = goal_tolerance_m
         self.stuck_min_progress_m = stuck_min_progress_m
@@ -302,6 +311,16 @@ class RoverDrive:
             goal, goals reached on the step's segment, and whether the rover was
             immobilised by this step.
         """
+        job = self.begin(state, i, act, dt, extent, ground)
+        return self.end(state, job, self.advance(state, job))
+
+    # The step in three parts (begin, the truth's physics, end), so that a batch of fields
+    # can run the physics of all its rovers at once (lsrc_env.views.team_batch).
+    def begin(self, state: EpisodeState, i: int, act: np.ndarray, dt: float,
+              extent: tuple[float, float, float, float],
+              ground: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple:
+        """:meth:`step` up to the truth's physics: a job for :meth:`advance` and :meth:`end`
+        (with a truth that splits its move, :meth:`split`, the truth's own job inside)."""
         r = state.rovers[i]
         v_max = self.top_speed_mps[i]
         # Where the command takes the rover on firm ground (the field edge stops it); the
@@ -309,7 +328,30 @@ class RoverDrive:
         ax, ay = act.tolist()
         px, py = r.pos_m.tolist()
         fx, fy, _ = clamp_xy(extent, px + ax * v_max * dt, py + ay * v_max * dt)
-        qx, qy, slip, (sinkage, torque) = self.truth.move(r, i, (fx, fy), dt, ground)
+        inner = (self.truth.begin_move(r, i, (fx, fy), dt, ground) if self.split()
+                 else ((fx, fy), dt, ground))
+        return i, ax, ay, px, py, fx, fy, dt, inner
+
+    def split(self) -> bool:
+        """Whether the truth steps in parts (``begin_move``, ``advance_job``, ``end_move``:
+        :class:`~lsrc_env.env.truth.TerramechanicsTruth`); other truths move whole."""
+        return self._split
+
+    def advance(self, state: EpisodeState, job: tuple):
+        """The truth's physics of one :meth:`begin` job."""
+        i, inner = job[0], job[-1]
+        if self.split():
+            return self.truth.advance_job(i, inner)
+        return self.truth.move(state.rovers[i], i, *inner)
+
+    def end(self, state: EpisodeState, job: tuple, result) -> tuple[float, int, bool]:
+        """The rest of :meth:`step` after the truth's physics gave ``result``; returns what
+        :meth:`step` returns."""
+        i, ax, ay, px, py, fx, fy, dt, inner = job
+        r = state.rovers[i]
+        v_max = self.top_speed_mps[i]
+        qx, qy, slip, (sinkage, torque) = (self.truth.end_move(r, i, inner, result)
+                                           if self.split() else result)
         r.pos_m = np.array([qx, qy])
         r.vel_mps = np.array([(qx - px) / dt, (qy - py) / dt])
         step_m = math.hypot(qx - px, qy - py)

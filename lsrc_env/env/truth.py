@@ -128,6 +128,16 @@ class TerramechanicsTruth:
     def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
              ground: tuple[np.ndarray, np.ndarray, np.ndarray]
              ) -> tuple[float, float, float, tuple[float, float]]:
+        job = self.begin_move(rover, i, target_xy, dt, ground)
+        return self.end_move(rover, i, job, self.advance_job(i, job))
+
+    # The step in three parts, so that a batch of fields steps the vehicles of one kind in
+    # one compiled call (advance_jobs) between the per-rover parts; move() is the three.
+    def begin_move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
+                   ground: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple:
+        """Rover ``i``'s step up to its vehicle's physics: ``(state, alpha, command, dt,
+        grade, px, py, dx, dy, dist)`` (the contacts' sinkage and effective strength, the
+        command [m/s], the grade [rad], the position and the move asked for)."""
         alpha_ncm3 = self.effective_alpha(i, *ground)
         px, py = rover.pos_m.tolist()
         dx, dy = target_xy[0] - px, target_xy[1] - py
@@ -136,7 +146,30 @@ class TerramechanicsTruth:
         # the vehicle's top speed).
         command = min(dist / dt, self._v_max[i])
         grade = self.grade_rad(px, py, dx, dy, dist)
-        step = self.vehicles[i].advance(rover.contact, alpha_ncm3, command, dt, grade)
+        return rover.contact, alpha_ncm3, command, dt, grade, px, py, dx, dy, dist
+
+    def advance_job(self, i: int, job: tuple):
+        """Rover ``i``'s vehicle on one :meth:`begin_move` job: its ``AdvanceResult``."""
+        return self.vehicles[i].advance(*job[:5])
+
+    def advance_jobs(self, i: int, jobs: list[tuple]) -> list:
+        """:meth:`advance_job` of many jobs of rover ``i``'s vehicle kind (from this or other
+        fields' truths with :meth:`~lsrc_env.terramechanics.vehicles.WheeledVehicle.same_kernel`
+        vehicles) in one compiled call, each result the same to the bit."""
+        dt = jobs[0][3]
+        if any(job[3] != dt for job in jobs):
+            raise ValueError("advance_jobs steps jobs of one dt_s; got several")
+        states = np.array([job[0] for job in jobs])
+        alphas = np.array([job[1] for job in jobs])
+        commands = np.array([job[2] for job in jobs])
+        grades = np.array([job[4] for job in jobs])
+        return self.vehicles[i].advance_many(states, alphas, commands, dt, grades)
+
+    def end_move(self, rover: RoverState, i: int, job: tuple, step
+                 ) -> tuple[float, float, float, tuple[float, float]]:
+        """The rest of the step after the vehicle's physics ``step``: the new sinkage and
+        heading; returns :meth:`move`'s ``(x, y, slip, (mean sinkage, mean torque))``."""
+        _, _, command, _, _, px, py, dx, dy, dist = job
         rover.contact = step.sinkage_m
         if dist > 1e-9:
             rover.heading_rad = math.atan2(dy, dx)

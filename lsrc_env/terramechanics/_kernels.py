@@ -539,6 +539,20 @@ def wheeled_step(sinkage: np.ndarray, alpha: np.ndarray, command: float, dt: flo
 
 
 @_njit
+def wheeled_step_many(sinkage: np.ndarray, alpha: np.ndarray, command: np.ndarray, dt: float,
+                      grade: np.ndarray, tables: np.ndarray, params: np.ndarray,
+                      out: np.ndarray, slip: np.ndarray, reason: np.ndarray) -> None:
+    """:func:`wheeled_step` of m vehicles of one kind: row k of ``sinkage``/``alpha``
+    (m, c), ``command``/``grade`` (m,); writes row k of ``out`` (m, 2c), ``slip`` and
+    ``reason`` (m,), each row what one call of :func:`wheeled_step` gives."""
+    for k in range(sinkage.shape[0]):
+        s, r = wheeled_step(sinkage[k], alpha[k], command[k], dt, grade[k], tables, params,
+                            out[k])
+        slip[k] = s
+        reason[k] = r
+
+
+@_njit
 def wheeled_steady(alpha: np.ndarray, n_wheels: int, grade: float, tables: np.ndarray,
                    params: np.ndarray):
     """Steady state of the wheeled vehicle with every wheel on ground of strength α.
@@ -639,6 +653,20 @@ def rhex_step(sinkage: np.ndarray, alpha: np.ndarray, command: float, dt: float,
     advance, reason = tripod_advance(new, legs[0], legs[2], params[P_WEIGHT] * math.sin(grade),
                                      params)
     return 1.0 - advance, reason
+
+
+@_njit
+def rhex_step_many(sinkage: np.ndarray, alpha: np.ndarray, command: np.ndarray, dt: float,
+                   grade: np.ndarray, sink_tables: np.ndarray, legs: np.ndarray,
+                   params: np.ndarray, new: np.ndarray, slip: np.ndarray,
+                   reason: np.ndarray) -> None:
+    """:func:`rhex_step` of m vehicles of one kind (as :func:`wheeled_step_many`; ``new``
+    (m, c))."""
+    for k in range(sinkage.shape[0]):
+        s, r = rhex_step(sinkage[k], alpha[k], command[k], dt, grade[k], sink_tables, legs,
+                         params, new[k])
+        slip[k] = s
+        reason[k] = r
 
 
 @_njit

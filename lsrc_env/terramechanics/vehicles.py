@@ -277,6 +277,49 @@ class _Vehicle:
                              f"contact), got {arr.shape}")
         return arr
 
+    def same_kernel(self, other) -> bool:
+        """Whether ``other`` steps exactly as this vehicle does (the same kind, hardware,
+        payload and soil: the same compiled tables), so one :meth:`advance_many` call can
+        step both."""
+        return (type(other) is type(self) and other.hardware == self.hardware
+                and other.payload_kg == self.payload_kg and other.soil == self.soil)
+
+    def advance_many(self, states: np.ndarray, alpha_ncm3: np.ndarray,
+                     command_speed_mps: np.ndarray, dt_s: float, grade_rad: np.ndarray
+                     ) -> list[AdvanceResult]:
+        """m vehicles of this kind, one step each, in one compiled call: row k is
+        ``advance(states[k], alpha_ncm3[k], command_speed_mps[k], dt_s, grade_rad[k])``
+        to the bit.
+
+        Args:
+            states: (m, c) float64 sinkage [m]. alpha_ncm3: (m, c) float64 strength under
+                each contact [N/cm³]. command_speed_mps: (m,) float64 [m/s]. dt_s: the step
+                [s]. grade_rad: (m,) float64 [rad].
+
+        Returns:
+            m :class:`AdvanceResult` (their ``sinkage_m``/``torque_nm`` are rows of one
+            array).
+
+        Raises:
+            ValueError: another shape, or the first row whose arguments :meth:`advance`
+                refuses (its message).
+        """
+        m, c = command_speed_mps.shape[0], self._shape[0]
+        for name, arr, shape in (("states", states, (m, c)), ("alpha_ncm3", alpha_ncm3, (m, c)),
+                                 ("grade_rad", grade_rad, (m,))):
+            if arr.shape != shape or arr.dtype != _F64:
+                raise ValueError(f"{name} must be a float64 array of shape {shape}, got "
+                                 f"{arr.dtype} {arr.shape}")
+        slip, reason = np.empty(m), np.empty(m, dtype=np.int64)
+        out = self._step_many(np.ascontiguousarray(states), np.ascontiguousarray(alpha_ncm3),
+                              np.ascontiguousarray(command_speed_mps, dtype=_F64),
+                              float(dt_s), np.ascontiguousarray(grade_rad), slip, reason)
+        commands, slips, reasons = command_speed_mps.tolist(), slip.tolist(), reason.tolist()
+        for k, code in enumerate(reasons):
+            if code < 0:
+                self._raise_step_error(code, commands[k], dt_s, grade_rad[k].item())
+        return [self._result(commands[k], slips[k], out[k], reasons[k]) for k in range(m)]
+
     def _raise_step_error(self, code: int, command_speed_mps, dt_s, grade_rad) -> None:
         if code == K.BAD_ALPHA:
             raise ValueError("alpha_ncm3 contains NaN")
@@ -441,6 +484,17 @@ class WheeledVehicle(_Vehicle):
         return AdvanceResult(command * (1.0 - slip), slip, out[:4], out[4:], reason != 0,
                              REASONS[reason])
 
+    def _step_many(self, states, alpha, commands, dt, grades, slip, reason) -> np.ndarray:
+        out = np.empty((commands.shape[0], 8))
+        K.wheeled_step_many(states, alpha, commands, dt, grades, self._packed, self._params,
+                            out, slip, reason)
+        return out
+
+    @staticmethod
+    def _result(command: float, slip: float, row: np.ndarray, reason: int) -> AdvanceResult:
+        return AdvanceResult(command * (1.0 - slip), slip, row[:4], row[4:], reason != 0,
+                             REASONS[reason])
+
     def steady_state(self, alpha_ncm3, grade_rad: float = 0.0) -> SteadyState:
         """Steady state with all four wheels on ground of strength α (vectorised).
 
@@ -582,6 +636,17 @@ class RHexVehicle(_Vehicle):
         if reason < 0:
             self._raise_step_error(reason, command_speed_mps, dt_s, grade_rad)
         return AdvanceResult(command * (1.0 - slip), slip, new, None, reason != 0,
+                             REASONS[reason])
+
+    def _step_many(self, states, alpha, commands, dt, grades, slip, reason) -> np.ndarray:
+        new = np.empty((commands.shape[0], 6))
+        K.rhex_step_many(states, alpha, commands, dt, grades, self._sink, self._legs,
+                         self._params, new, slip, reason)
+        return new
+
+    @staticmethod
+    def _result(command: float, slip: float, row: np.ndarray, reason: int) -> AdvanceResult:
+        return AdvanceResult(command * (1.0 - slip), slip, row, None, reason != 0,
                              REASONS[reason])
 
     def steady_state(self, alpha_ncm3, grade_rad: float = 0.0) -> SteadyState:

@@ -19,18 +19,20 @@ convention of VMAS and of TorchRL's multi-agent environments:
   flags False, the new episode's first observation), as ``gymnasium.vector``'s default.
 
 The fields are stepped by a loop over their :class:`~lsrc_env.env.core.ScoutRoverCore`
-instances with two stages as one call over the fields: the TRUE ground of every footstep and
-rover contact of the step (one bilinear read from a stack,
+instances with three stages as one call over the fields: the TRUE ground of every footstep
+and rover contact of the step (one bilinear read from a stack,
 :func:`~lsrc_env.views.vector_loop.read_grounds`), and, with ``maps="batched"`` (the default
 where the config allows it), the kriging update of every field's footsteps (one
 :class:`~lsrc_env.mapping.batched_maps.BatchedMaps` of N fields, one ``BatchedGP`` call a
-step). The walk, the presses, the layers, the rovers' terramechanics and the rewards run per
-field. (The scout-coverage task has a batched engine, :mod:`lsrc_env.batched`; the team's
-rovers are not in it.) Field ``i`` is bit for bit the episode of
-``scout_rover_v0.parallel_env(config)`` reset with the same seed and given the same actions,
-whatever the other fields do (tested): with ``maps="per_field"`` that env as configured, with
-``maps="batched"`` that env with ``map.gp: batched`` (BatchedGP's arithmetic, equal to the
-default incremental GP to round-off, ~1e-14).
+step), and the rovers' terramechanics truth (one compiled ``advance_many`` call per rover
+slot over the fields, ``ScoutRoverBatchEnv._rover_physics``). The walk, the presses, the
+layers, the rovers' bookkeeping and the rewards run per field. (The scout-coverage task has
+an array engine, :mod:`lsrc_env.batched`; the team's fields are not held as arrays.) Field
+``i`` is bit for bit the episode of ``scout_rover_v0.parallel_env(config)`` reset with the
+same seed and given the same actions, whatever the other fields do (tested): with
+``maps="per_field"`` that env as configured, with ``maps="batched"`` that env with ``map.gp:
+batched`` (BatchedGP's arithmetic, equal to the default incremental GP to round-off,
+~1e-14).
 
 TorchRL: :class:`lsrc_env.training.torchrl_team.ScoutRoverTorchRLEnv` wraps this class as an
 ``EnvBase`` of batch size (N,) with one group per role.
@@ -68,6 +70,18 @@ def shared_maps_unsupported(cfg) -> str | None:
     if m.fit_every:
         return f"map.fit_every = {m.fit_every} (BatchedGP keeps the configured kernel)"
     return None
+
+
+def _rover_slots_batched(envs: list) -> bool:
+    """Whether one ``advance_jobs`` call of the first field's truth can step every field's
+    rover of a slot (see :meth:`ScoutRoverBatchEnv._rover_physics`)."""
+    drives = [env.core.rover_drive for env in envs]
+    if not all(d.split() and hasattr(d.truth, "advance_jobs") for d in drives):
+        return False
+    first = drives[0].truth.vehicles
+    return all(len(d.truth.vehicles) == len(first)
+               and all(v.same_kernel(w) for v, w in zip(first, d.truth.vehicles))
+               for d in drives)
 
 
 def _check_seed(seed: Any) -> None:
@@ -161,6 +175,9 @@ class ScoutRoverBatchEnv:
         #: (not stepped).
         self.field_steps: list[tuple | None] = [None] * n
         self._ground = GroundStack(n)
+        #: the rovers' truth physics is one call per rover slot over the fields: every
+        #: field's truth steps in parts and a slot's vehicles are one kind in every field.
+        self._rover_slots_batched = _rover_slots_batched(self.envs)
 
     def __repr__(self) -> str:
         return (f"ScoutRoverBatchEnv(num_envs={self.num_envs}, agents={self.agents}, "
@@ -322,10 +339,13 @@ class ScoutRoverBatchEnv:
                   for i, plan in plans.items()}
         if self.shared_maps is not None:
             self.shared_maps.flush()  # every field's footsteps of the step: one update
+        jobs = {i: self.envs[i].core.begin_rovers(plan, staged[i])
+                for i, plan in plans.items()}
+        results = self._rover_physics(jobs)
         for i, plan in plans.items():
             env = self.envs[i]
             core = env.core
-            rewards, terms, infos = core.finish_step(plan, staged[i])
+            rewards, terms, infos = core.end_rovers(plan, staged[i], jobs[i], results[i])
             trunc = core.episode.cycle >= self.max_cycles
             truncs = {a: trunc and not terms[a] for a in env.agents}
             for a in env.agents:
@@ -338,6 +358,27 @@ class ScoutRoverBatchEnv:
             env.agents = [a for a in env.agents if not (terms[a] or truncs[a])]
             self._write_infos(i, infos)
             self.field_steps[i] = (rewards, terms, truncs, infos)
+
+    def _rover_physics(self, jobs: dict[int, list[tuple]]) -> dict[int, list]:
+        """The truth's physics of every field's moving rovers (``jobs``: per field its
+        :meth:`~lsrc_env.env.core.ScoutRoverCore.begin_rovers` jobs): with the
+        terramechanics truth one compiled call per rover slot over the fields (the slot's
+        vehicles are one kind in every field), else each rover on its own; results per
+        field in its jobs' order."""
+        if not self._rover_slots_batched:
+            return {i: [self.envs[i].core.rover_drive.advance(self.envs[i].core.episode, job)
+                        for job in js] for i, js in jobs.items()}
+        by_slot: dict[int, list[tuple[int, int]]] = {}
+        for i, js in jobs.items():
+            for k, job in enumerate(js):
+                by_slot.setdefault(job[0], []).append((i, k))
+        results = {i: [None] * len(js) for i, js in jobs.items()}
+        truth = self.envs[0].core.rover_drive.truth
+        for slot, where in by_slot.items():
+            got = truth.advance_jobs(slot, [jobs[i][k][-1] for i, k in where])
+            for (i, k), result in zip(where, got):
+                results[i][k] = result
+        return results
 
     # ------------------------------------------------------------------ read
     def done(self) -> np.ndarray:

@@ -277,3 +277,54 @@ def test_rllib_ppo_on_the_batched_runner_learns_as_on_the_sync_one(ray_local):
     for policy, w in weights["sync"].items():
         for k, v in w.items():
             np.testing.assert_array_equal(weights["batched"][policy][k], v)
+
+
+@pytest.mark.parametrize("truth", ["terramechanics", "risk_model"])
+def test_every_fields_rovers_of_a_slot_step_in_one_call(truth, monkeypatch):
+    # The team (two scouts; a wheeled rover and an RHex on White Sands' crusts): with the
+    # terramechanics truth each rover slot's vehicles step once a step for all fields
+    # (advance_many), and every field is still the parallel env to the bit.
+    from lsrc_env.terramechanics.vehicles import RHexVehicle, WheeledVehicle
+
+    env = dict(config="team", max_cycles=40, overrides={"truth": {"model": truth}})
+    n = 3
+    batch = ScoutRoverBatchEnv(n, maps="per_field", **env)
+    assert batch._rover_slots_batched == (truth == "terramechanics")
+    calls = []
+    for cls in (WheeledVehicle, RHexVehicle):
+        def spy(self, states, *args, _orig=cls.advance_many):
+            calls.append(states.shape[0])
+            return _orig(self, states, *args)
+        monkeypatch.setattr(cls, "advance_many", spy)
+    singles = [scout_rover_v0.parallel_env(**env) for _ in range(n)]
+    obs, _ = batch.reset(seed=5)
+    for i, s in enumerate(singles):
+        s.reset(seed=5 + i)
+    rng = np.random.default_rng(2)
+    steps = 0
+    for _ in range(40):
+        if batch.done().all():
+            break
+        acts = _actions(rng, batch.agents, n)
+        calls.clear()
+        obs, rew, term, trunc, infos = batch.step(acts)
+        moving = 0
+        for i, s in enumerate(singles):
+            if not s.agents:
+                continue
+            live = list(s.agents)
+            moving += sum(a.startswith("rover") for a in live)
+            o, r, te, tr, inf = s.step({a: acts[a][i] for a in live})
+            for a in live:
+                np.testing.assert_array_equal(obs[a][i], o[a])
+                assert rew[a][i] == r[a] and term[a][i] == te[a]
+                if a.startswith("rover"):
+                    assert infos[a]["slip"][i] == inf[a]["slip"] or np.isnan(inf[a]["slip"])
+        if truth == "terramechanics":  # one call per slot, every moving rover in one
+            assert len(calls) <= 2 and sum(calls) == moving
+        else:
+            assert calls == []
+        steps += 1
+    assert steps >= 30
+    moved = [env.core.episode.rovers[0].path_length_m for env in batch.envs]
+    assert min(moved) > 0  # the rovers drove
