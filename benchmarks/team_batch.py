@@ -17,8 +17,9 @@ actions in the unit square):
   second of sampling.
 
 The batch reads every field's TRUE ground in one call and (``maps="batched"``) maps every
-field's footsteps in one BatchedGP update; the walk, presses, layers, the rovers'
-terramechanics and the rewards still run per field. Interleaved rounds, medians, one
+field's footsteps in one BatchedGP update and every field's rover of a slot in one
+terramechanics call; the walk, presses, layers, the rovers' bookkeeping and the rewards
+still run per field. Interleaved rounds, medians, one
 thread. The last line is ``RESULT batch_<N>=… perfield_<N>=… loop_<N>=… ratio_<N>=…
 [rllib_sync_<N>=… rllib_batched_<N>=…]`` (ratio: batch / loop).
 
