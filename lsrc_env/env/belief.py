@@ -95,6 +95,11 @@ def grow(obstacle: np.ndarray, footprint: np.ndarray | None) -> np.ndarray:
     return binary_dilation(obstacle, structure=footprint)
 
 
+def pad_box(iy0: int, iy1: int, ix0: int, ix1: int, pad: int) -> tuple[slice, slice]:
+    """The padded layers' slices of the map cells ``[iy0, iy1) × [ix0, ix1)``."""
+    return slice(iy0 + pad, iy1 + pad), slice(ix0 + pad, ix1 + pad)
+
+
 class TeamBelief:
     """Derived layers of one episode's maps (module docstring).
 
@@ -141,6 +146,12 @@ class TeamBelief:
         self._risk: list[RiskMaps] | None = None
         self._state_risk_stale = True
         self._border_prior: float | None = None  # the prior the border of channel 0 holds
+        # A local mapper's running prior: the cells of no tile read the prior, written when
+        # read (sync_window, sync), not on every footstep (a full-grid write at 1 km).
+        self._covered = np.zeros((ny + 2 * p, nx + 2 * p), dtype=bool)  # inside a data tile
+        self._inside = np.zeros((ny + 2 * p, nx + 2 * p), dtype=bool)  # the field's cells
+        self._inside[self.interior] = True
+        self._lazy_prior: tuple[np.float32, float] | None = None  # (channel 0, mean) pending
         self._std_positive = False
         self.version = 0  # refreshes so far (layers derived from the maps key on it)
         # A local mapper reports the box of cells each update changed: refresh only those.
@@ -154,8 +165,34 @@ class TeamBelief:
     @property
     def mean_ncm3(self) -> np.ndarray:
         """(ny, nx) view of the float64 mean map behind the layers (a view into the padded
-        array, so that a deep copy keeps it there)."""
+        array, so that a deep copy keeps it there; every cell current, :meth:`sync`)."""
+        self.sync()
         return self.padded_mean[self.interior]
+
+    def sync(self) -> None:
+        """Write the prior into the cells of no tile where a running prior moved since they
+        were written (a local mapper defers that write to the reads: :meth:`sync_window`
+        for a window, this for whole maps). A no-op otherwise. :attr:`padded` and
+        :attr:`padded_mean` are current after it."""
+        if self._lazy_prior is None:
+            return
+        channel0, mean = self._lazy_prior
+        outside = ~self._covered
+        self.padded[0][outside] = channel0
+        self.padded_mean[outside & self._inside] = mean
+        self._lazy_prior = None
+
+    def sync_window(self, iy: int, ix: int) -> None:
+        """:meth:`sync` for the k×k window of the padded layers at padded cell ``(iy, ix)``
+        (its top-left corner: the window centred on map cell ``(iy, ix)``)."""
+        if self._lazy_prior is None:
+            return
+        channel0, mean = self._lazy_prior
+        k = self.window
+        outside = ~self._covered[iy:iy + k, ix:ix + k]
+        self.padded[0, iy:iy + k, ix:ix + k][outside] = channel0
+        self.padded_mean[iy:iy + k, ix:ix + k][outside & self._inside[iy:iy + k, ix:ix + k]] \
+            = mean
 
     @property
     def std_ncm3(self) -> np.ndarray:
@@ -225,6 +262,7 @@ class TeamBelief:
             self._keep_var_before(None)
         self.var_changed = None
         prior = self.prior_value()
+        self._lazy_prior = None  # every cell is written below
         if prior != self._border_prior:
             # The border reads the prior, which moves with a running prior mean (this fills
             # the interior of channel 0 too; the refresh below rewrites it).
@@ -233,8 +271,8 @@ class TeamBelief:
         pad, log_mean = self.window // 2, self._log_mean
         self._std_positive = refresh_layers(
             *gp.grid_weights, gp.prior_mean_value, fit.grid_weights[0], fit.prior_mean_value,
-            self.inv_sqrt_signal_var, *LOG_ALPHA_RANGE, self.mean_ncm3, self.std_ncm3,
-            self.var, log_mean, self.padded, pad)
+            self.inv_sqrt_signal_var, *LOG_ALPHA_RANGE, self.padded_mean[self.interior],
+            self.std_ncm3, self.var, log_mean, self.padded, pad)
         np.log10(log_mean, out=log_mean)
         write_log_channel(log_mean, *LOG_ALPHA_RANGE, self.padded, pad)
         self._stale()
@@ -271,19 +309,24 @@ class TeamBelief:
         """Refresh the layers of a local mapper after an update that changed the weights and
         variance in the (disjoint) tile boxes ``changed`` only. A running prior mean that
         moved moves every mean: the cells of no tile (weights 0) read exactly the prior,
-        written by one fill, and every tile holding data is recomputed. The floats per cell
-        are those of a full refresh."""
+        written where and when they are read (:meth:`sync_window`, :meth:`sync`), and every
+        tile holding data is recomputed. The floats per cell, as read, are those of a full
+        refresh."""
         if not changed:
             return
         gp, fit = self.mapper.alpha_gp, self.mapper.fitness_gp
         prior = self.prior_value()
         blocks = changed
         if prior != self._border_prior:
-            self.padded[0] = normalised_log_alpha(prior)
             self._border_prior = prior
-            # Weights 0 give (m + 0) - m·0 = m: the cells outside every tile.
-            self.mean_ncm3[...] = gp.prior_mean_value
+            # Weights 0 give (m + 0) - m·0 = m: the cells outside every tile (and the
+            # border of channel 0) read the prior, written where and when they are read
+            # (sync, sync_window); every tile holding data is recomputed below.
+            self._lazy_prior = (np.float32(normalised_log_alpha(prior)), gp.prior_mean_value)
             blocks = gp.tile_boxes()
+        covered = self._covered  # cells a tile holding data covers (the lazy prior skips)
+        for iy0, iy1, ix0, ix1 in blocks:
+            covered[pad_box(iy0, iy1, ix0, ix1, self.window // 2)] = True
         self._keep_var_before(blocks)
         self.var_changed = changed
         pad, log_mean = self.window // 2, self._log_mean
@@ -295,8 +338,8 @@ class TeamBelief:
         for iy0, iy1, ix0, ix1 in blocks:
             positive &= refresh_block(
                 w_alpha, var_alpha, prior_alpha, w_fit, prior_fit, self.inv_sqrt_signal_var,
-                *LOG_ALPHA_RANGE, self.mean_ncm3, self.std_ncm3, self.var, log_mean,
-                self.padded, pad, iy0, iy1, ix0, ix1)
+                *LOG_ALPHA_RANGE, self.padded_mean[self.interior], self.std_ncm3, self.var,
+                log_mean, self.padded, pad, iy0, iy1, ix0, ix1)
             part = grid_log[iy0:iy1, ix0:ix1]
             np.log10(part, out=part)
             write_log_block(log_mean, *LOG_ALPHA_RANGE, self.padded, pad, iy0, iy1, ix0, ix1)
@@ -309,6 +352,7 @@ class TeamBelief:
         key = (u, iy, ix)
         win = self._risk_windows.get(key)
         if win is None:
+            self.sync_window(iy, ix)
             k = self.window
             win = stuck_probability(self.padded_mean[iy:iy + k, ix:ix + k],
                                     self.padded_std[iy:iy + k, ix:ix + k],
@@ -319,6 +363,7 @@ class TeamBelief:
     def state_maps(self) -> np.ndarray:
         """(4, ny, nx) float32 view of the map channels at map resolution, the risk channel
         the worst configured rover's P(stuck) (filled on the first read after a refresh)."""
+        self.sync()
         maps = self.padded[(slice(None), *self.interior)]
         if self._state_risk_stale and len(self.critical_alpha):
             # Rounding to float32 commutes with max.

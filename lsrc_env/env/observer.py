@@ -287,6 +287,7 @@ class Observer:
         out[:len(head)] = [min(max(h, -1.0), 1.0) for h in head]
         # Window k×k centred on the agent's cell: the layers are padded by k // 2.
         win = out[len(head):len(head) + N_MAP_CHANNELS * k * k].reshape(N_MAP_CHANNELS, k, k)
+        belief.sync_window(iy, ix)
         win[:] = belief.padded[:, iy:iy + k, ix:ix + k]
         if routed:
             route = out[len(head) + N_MAP_CHANNELS * k * k:].reshape(k, k)

@@ -137,6 +137,7 @@ def test_the_incremental_refresh_equals_a_full_one(walked):
     _, env, checked, _ = walked
     belief = env.core.belief
     assert checked == env.core.episode.mapper.n_measurements  # one footstep per mapping step
+    belief.sync()  # the cells of no tile get the running prior when read (below: per window)
     layers = [a.copy() for a in (belief.padded, belief.padded_mean, belief.padded_std,
                                  belief.var)]
     positive = belief._std_positive
@@ -192,7 +193,44 @@ def test_two_scouts_far_apart_refresh_only_their_own_tiles():
     # 60 m x 60 m box spanning both.
     assert max(cells) <= 8 * 64 * 64 < (60 / 0.25) ** 2
     belief = core.belief
+    belief.sync()
     kept = belief.padded.copy()
     belief.incremental = False
     belief.refresh()
     np.testing.assert_array_equal(kept, belief.padded)
+
+
+def test_what_agents_read_is_a_full_refresh_while_the_prior_moves():
+    # The running prior moves with every footstep; the cells of no tile are written when a
+    # window or a whole map is read. Every observation, risk window and estimated map equals
+    # that of the same episode refreshed in full on every step, to the bit.
+    # scout_1 stands far from every footstep: its window lies outside every tile.
+    overrides = {"scouts": [{"start_xy": [20.0, 20.0]}, {"start_xy": [80.0, 80.0]}]}
+    lazy, full = (scout_rover_v0.parallel_env("procedural_100m", overrides=overrides)
+                  for _ in range(2))
+    assert lazy.core.cfg.map.prior_mean == "running"
+    for env in (lazy, full):
+        env.reset(seed=3)
+    full.core.belief.incremental = False
+    assert lazy.core.belief.incremental
+    rng = np.random.default_rng(0)
+    deferred = 0
+    for k in range(40):
+        acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in lazy.agents}
+        acts["scout_0"] = np.array([1.0, 0.1 * np.sin(k)], np.float32)
+        acts["scout_1"] = np.zeros(2, np.float32)
+        got, want = lazy.step(acts), full.step(acts)
+        deferred += lazy.core.belief._lazy_prior is not None
+        for a in got[0]:
+            np.testing.assert_array_equal(got[0][a], want[0][a], err_msg=f"step {k} {a}")
+            # The info reward sums the variance change over the changed boxes, not the
+            # whole grid: equal to round-off (its own test above).
+            assert got[1][a] == pytest.approx(want[1][a], rel=1e-9, abs=1e-12)
+        if k % 10 == 9:
+            for a in lazy.agents:
+                m, w = lazy.estimated_maps(a), full.estimated_maps(a)
+                np.testing.assert_array_equal(m.mean_ncm3, w.mean_ncm3)
+                if m.p_stuck is not None:
+                    np.testing.assert_array_equal(m.p_stuck, w.p_stuck)
+            np.testing.assert_array_equal(lazy.state(), full.state())
+    assert deferred > 20  # the prior moved and its write was deferred

@@ -43,8 +43,10 @@ def test_per_role_layout_is_the_recorded_episode():
     recorded the fixture the episode matches bit for bit; on another CPU the LAPACK/numba
     kernels round differently and the fitness and std windows move by up to ~3e-4 (measured
     on an AMD EPYC host, 2026-12-23), so the comparison allows 1e-3 on observations and
-    state (a moved or re-scaled block changes them by O(0.1-1)) and 1e-9 on rewards. The
-    default and the explicit option are the same episode bit for bit in one process."""
+    state (a moved or re-scaled block changes them by O(0.1-1)) and 1e-6 on rewards (the
+    rover rewards read float32 risk windows: 3.7e-9 apart at the end of the episode on an
+    AMD EPYC host, 2026-12-24; a wrong reward term is off by O(1e-2)). The default and the
+    explicit option are the same episode bit for bit in one process."""
     with np.load(REFERENCE_EPISODE) as ref:
         recorded = {k: ref[k] for k in ref.files}
     episodes = [record_episode(scout_rover_v0.parallel_env(**REFERENCE_ENV, obs_layout=layout),
@@ -56,7 +58,7 @@ def test_per_role_layout_is_the_recorded_episode():
     assert sorted(episode) == sorted(recorded)
     for key, value in recorded.items():
         assert episode[key].dtype == value.dtype and episode[key].shape == value.shape, key
-        tol = dict(rtol=0, atol=1e-9) if key.startswith("reward/") else dict(rtol=0, atol=1e-3)
+        tol = dict(rtol=0, atol=1e-6) if key.startswith("reward/") else dict(rtol=0, atol=1e-3)
         np.testing.assert_allclose(episode[key], value, err_msg=key, **tol)
     # The recording covers an agent's death and a changing map.
     assert len(recorded["reward/rover_0"]) < len(recorded["reward/rover_1"]) == REFERENCE_STEPS
