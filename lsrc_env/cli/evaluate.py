@@ -1,9 +1,11 @@
 """``lsrc evaluate``: scout policies on held-out fields (map error, hazard recall, rover
-success), with paired differences."""
+success), with paired differences against every baseline and, for a method given as several
+trained runs (``--policy NAME=A.zip,B.zip``), aggregates over its runs."""
 
 from __future__ import annotations
 
 import json
+import re
 import zipfile
 from pathlib import Path
 
@@ -22,6 +24,7 @@ from lsrc_env.training.evaluate import (
     evaluation_config,
     evaluation_planner,
     evaluation_rover_plans,
+    format_aggregates,
     format_paired,
     format_summary,
     policy_labels,
@@ -37,6 +40,10 @@ from lsrc_env.training.seeds import Split, episode_seeds
 MAX_ROVER_TIME_S = 86_400.0
 #: The most episodes per policy (``--episodes``): the test split's seeds.
 MAX_EPISODES = 100_000
+#: The largest ``--eval-seed``: the run seeds of the test streams are 32-bit.
+MAX_EVAL_SEED = 2**32 - 1
+#: A method's name in ``--policy NAME=A.zip,B.zip`` and ``--trained NAME=K``.
+METHOD_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.-]*")
 #: What ``lsrc evaluate`` writes into ``--out``, in this order.
 EVALUATION_FILES = ("evaluation.csv", "comparison.png", "summary.json")
 
@@ -49,7 +56,18 @@ def add_parser(sub) -> None:
                    help="MODEL.zip (trained by train.py), boustrophedon (the config's lanes), "
                         "boustrophedon:SPACING_M, random, route_leader (to the rover, then "
                         "along its unmapped route) or greedy_ig (greedy information gain "
-                        "along the rovers' routes); several are compared on the same fields")
+                        "along the rovers' routes); several are compared on the same fields. "
+                        "NAME=A.zip,B.zip,...: the trained runs (one model each) of one "
+                        "method, aggregated over its runs when it has two or more (IQM and "
+                        "paired differences against every built-in scout given, with "
+                        "stratified-bootstrap intervals)")
+    p.add_argument("--eval-seed", default=0,
+                   type=integer_at_least("--eval-seed", 0, MAX_EVAL_SEED),
+                   help="which stream of the split's fields (default 0): every stream is "
+                        "another set of held-out fields, the same for the same seed")
+    p.add_argument("--trained", nargs="+", default=[], metavar="NAME=K",
+                   help="how many runs method NAME's recipe trained (the tables then say "
+                        "'K trained, k shown' of the k runs given)")
     p.add_argument("--episodes", type=integer_at_least("--episodes", 1, MAX_EPISODES),
                    required=True, help="episodes (fields) per policy")
     p.add_argument("--config", default=None,
@@ -93,15 +111,103 @@ def _load(spec: str):
                          f"{err})") from None
 
 
+def parse_policies(specs: list[str]) -> tuple[list[str], dict[str, list[str]]]:
+    """The ``--policy`` arguments as single policy specs and methods.
+
+    Returns:
+        ``(singles, methods)``: the specs without ``=``, in the order given; ``{NAME: [its
+        model paths]}`` for each ``NAME=A.zip,B.zip,...``.
+
+    Raises:
+        ValueError: a malformed ``NAME=PATHS`` (naming ``--policy``), a method given twice
+            or a model given both alone and as a method's run.
+    """
+    singles: list[str] = []
+    methods: dict[str, list[str]] = {}
+    for spec in specs:
+        if "=" not in spec:
+            singles.append(spec)
+            continue
+        name, _, paths = spec.partition("=")
+        form = "--policy NAME=A.zip,B.zip,... (one trained model per run)"
+        if not METHOD_NAME.fullmatch(name):
+            raise ValueError(f"{form}: NAME must be a letter then letters, digits, '_', '.' "
+                             f"or '-', got {name!r} in {spec!r}")
+        if name in methods:
+            raise ValueError(f"--policy: method {name!r} is given twice")
+        runs = paths.split(",")
+        bad = [r for r in runs if not r.endswith(".zip") or r == ".zip"]
+        if bad:
+            raise ValueError(f"{form}: every run must be a MODEL.zip path, got {bad[0]!r} in "
+                             f"{spec!r}")
+        methods[name] = runs
+    runs = {Path(r).resolve(): name for name, paths in methods.items() for r in paths}
+    for spec in singles:
+        if spec.endswith(".zip") and Path(spec).resolve() in runs:
+            raise ValueError(f"--policy: {spec} is given alone and as a run of method "
+                             f"{runs[Path(spec).resolve()]!r}")
+    return singles, methods
+
+
+def parse_trained(specs: list[str], methods: dict[str, list[str]]) -> dict[str, int]:
+    """``--trained NAME=K ...`` as ``{NAME: K}``.
+
+    Raises:
+        ValueError: malformed, a NAME that is no ``--policy NAME=...`` method, or K below
+            the runs given (each naming ``--trained``).
+    """
+    out: dict[str, int] = {}
+    for spec in specs:
+        name, sep, count = spec.partition("=")
+        if not sep or not count.strip().isdigit():
+            raise ValueError(f"--trained must be NAME=K (K runs trained), got {spec!r}")
+        if name not in methods:
+            known = ", ".join(methods) or "none given"
+            raise ValueError(f"--trained {spec}: {name!r} is not a method of --policy "
+                             f"NAME=A.zip,B.zip,... (methods: {known})")
+        if name in out:
+            raise ValueError(f"--trained: method {name!r} is given twice")
+        k = int(count)
+        if k < len(methods[name]):
+            raise ValueError(f"--trained {spec}: fewer runs trained than the "
+                             f"{len(methods[name])} given in --policy")
+        out[name] = k
+    return out
+
+
+def load_policies(specs: list[str]) -> tuple[list, list[str], dict[str, list[str]]]:
+    """The policies of the ``--policy`` arguments, labelled (:func:`policy_labels`; a
+    method's runs as ``NAME/<label>`` with ``method`` set to NAME).
+
+    Returns:
+        ``(policies, baselines, methods)``: the single specs' policies then the methods'
+        runs; the labels of the built-in scouts given (every spec but a ``MODEL.zip``);
+        ``{NAME: the labels of its runs}``.
+    """
+    singles, methods = parse_policies(specs)
+    policies = [_load(s) for s in singles]
+    for policy, label in zip(policies, policy_labels(singles, [p.name for p in policies])):
+        policy.name = label
+    baselines = [p.name for p, s in zip(policies, singles) if not s.endswith(".zip")]
+    labels: dict[str, list[str]] = {}
+    for name, paths in methods.items():
+        mine = [_load(path) for path in paths]
+        for policy, label in zip(mine, policy_labels(paths, [p.name for p in mine])):
+            policy.name, policy.method = f"{name}/{label}", name
+        labels[name] = [p.name for p in mine]
+        policies += mine
+    return policies, baselines, labels
+
+
 def cmd_evaluate(args) -> int:
     """Evaluate the policies; write evaluation.csv, comparison.png and summary.json together."""
     out = Path(args.out)
     outputs = [out / name for name in EVALUATION_FILES]
-    check_outputs(outputs, args.policy)  # before the episodes: they take minutes
-    policies = [_load(spec) for spec in args.policy]
-    for policy, label in zip(policies, policy_labels(args.policy,
-                                                     [p.name for p in policies])):
-        policy.name = label
+    singles, methods = parse_policies(args.policy)
+    trained = parse_trained(args.trained, methods)
+    # Before the episodes: they take minutes.
+    check_outputs(outputs, [*singles, *(r for runs in methods.values() for r in runs)])
+    policies, baselines, methods = load_policies(args.policy)
     planner = evaluation_planner(args.planner, policies)
     settings = EvalSettings(budgets_m=tuple(args.budgets), planner=planner,
                             rover_time_s=args.rover_time_s, min_precision=args.min_precision,
@@ -109,28 +215,34 @@ def cmd_evaluate(args) -> int:
     env_cfg, config_label = evaluation_config(args.config, policies)
     check_observations(policies, episode_config(env_cfg, settings))
     split = Split.TEST if args.split == "test" else Split.VALIDATION
-    seeds = episode_seeds(split, args.episodes)
+    seeds = episode_seeds(split, args.episodes, run_seed=args.eval_seed)
     traces: list[EpisodeTrace] = []
     rows = evaluate(policies, env_cfg, seeds, settings, split=args.split,
                     progress=not args.no_progress, traces=traces)
     out.mkdir(parents=True, exist_ok=True)
     from lsrc_env.training.plots import plot_comparison
 
-    meta = {"config": config_label, "split": args.split, "episodes": args.episodes,
+    meta = {"config": config_label, "split": args.split, "eval_seed": args.eval_seed,
+            "episodes": args.episodes,
             "planner": planner, "rover_time_s": args.rover_time_s,
             "rover_plans": settings.rover_plans,
-            "policies_given": list(args.policy), "version": __version__}
-    summary = summary_json(rows, meta)
+            "policies_given": list(args.policy),
+            "methods_given": {name: list(runs) for name, runs in methods.items()},
+            "version": __version__}
+    summary = summary_json(rows, meta, baselines, methods, trained)
     with staged_outputs(*outputs) as (csv_tmp, png_tmp, json_tmp):
         csv_tmp.write_text(csv_text(rows), encoding="utf-8")
         plot_comparison(summarise(rows), png_tmp, SUMMARY_METRICS, traces=traces)
         json_tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
                             encoding="utf-8")
     print(format_summary(rows))
-    paired = format_paired(rows)
+    paired = format_paired(rows, baselines)
     if paired:
         print(paired)
-    print(f"{args.episodes} {args.split} fields from {config_label}; 95 % intervals over "
-          f"episodes (Wilson for rover success, t otherwise; (n): episodes where the metric "
-          f"is defined); wrote {out}/evaluation.csv, comparison.png, summary.json")
+    for name in summary["methods"]:
+        print(format_aggregates(name, summary["methods"][name]))
+    print(f"{args.episodes} {args.split} fields of stream {args.eval_seed} from "
+          f"{config_label}; 95 % intervals over episodes (Wilson for rover success and the "
+          f"immobilised share, t otherwise; (n): episodes where the metric is defined); "
+          f"wrote {out}/evaluation.csv, comparison.png, summary.json")
     return 0

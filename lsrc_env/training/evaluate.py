@@ -33,6 +33,7 @@ import copy
 import csv
 import io
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,17 +45,18 @@ from lsrc_env.config import EnvConfig, merge_overrides
 from lsrc_env.errors import shown
 from lsrc_env.geometry import polyline_distance
 from lsrc_env.missions.scout_first import rover_run
-from lsrc_env.stats import t_interval, wilson_interval
+from lsrc_env.stats import BOOTSTRAP_REPS, stratified_bootstrap, t_interval, wilson_interval
 from lsrc_env.training.seeds import core_seed
 from lsrc_env.views.pettingzoo import ScoutRoverParallelEnv
 
-__all__ = ["EpisodeTrace", "EvalSettings", "check_observations", "csv_text", "evaluate",
-           "evaluate_episode", "evaluation_config", "evaluation_planner", "format_summary",
-           "format_paired", "interval", "paired", "policy_labels", "pooled",
-           "recall_at_precision", "summarise", "summary_json"]
+__all__ = ["BASELINES", "EpisodeTrace", "EvalSettings", "aggregates", "baselines_of",
+           "check_observations", "csv_text", "evaluate", "evaluate_episode",
+           "evaluation_config", "evaluation_planner", "format_aggregates", "format_paired",
+           "format_summary", "interval", "is_baseline", "method_of", "paired",
+           "policy_labels", "pooled", "recall_at_precision", "summarise", "summary_json"]
 
 #: Columns of ``evaluation.csv``.
-FIELDS = ("policy", "split", "episode", "seed", "budget_m", "walked_m", "reached",
+FIELDS = ("policy", "method", "split", "episode", "seed", "budget_m", "walked_m", "reached",
           "footsteps", "rmse_ncm3", "mean_std_ncm3", "hazard_cells", "recall", "precision",
           "route_hazard_cells", "route_detected_cells", "route_hits", "route_recall",
           "route_precision", "route_recall_at_p",
@@ -67,6 +69,7 @@ SUMMARY_METRICS = {
     "route_recall": "hazard recall, route corridor",
     "route_recall_at_p": "route recall at precision ≥ p",
     "rover_success": "rover success rate",
+    "rover_stuck": "rover immobilised share",
 }
 
 
@@ -327,6 +330,8 @@ def evaluate(policies: list[ScoutPolicy], env_cfg: EnvConfig, seeds: list[int],
     """Every policy on every seed (the same fields for all); rows of :data:`FIELDS`.
 
     ``traces``, if given, receives the :class:`EpisodeTrace` of each policy's first episode.
+    A row's ``method`` is the policy's ``method`` attribute (the recipe a trained run
+    belongs to, :func:`method_runs`), else its name.
 
     Raises:
         ValueError: two policies with the same name (their rows would be pooled as one; see
@@ -344,7 +349,8 @@ def evaluate(policies: list[ScoutPolicy], env_cfg: EnvConfig, seeds: list[int],
         for k, seed in enumerate(seeds):
             for row in evaluate_episode(env_cfg, policy, seed, settings,
                                         traces=traces if k == 0 else None):
-                rows.append({"policy": policy.name, "split": split, "episode": k, **row})
+                rows.append({"policy": policy.name, "method": method_of(policy),
+                             "split": split, "episode": k, **row})
             bar.update(1)
     bar.close()
     return rows
@@ -425,14 +431,37 @@ def format_summary(rows: list[dict], metrics=tuple(SUMMARY_METRICS)) -> str:
     return "\n".join([fmt(head), fmt(["-" * w for w in widths]), *map(fmt, lines)])
 
 
-#: Metrics compared episode by episode against the baseline (same fields).
-PAIRED_METRICS = ("route_recall", "route_recall_at_p", "rover_success")
+#: Metrics compared episode by episode against each baseline (same fields).
+PAIRED_METRICS = ("route_recall", "route_recall_at_p", "rover_success", "rover_stuck")
+#: The built-in scouts of ``lsrc evaluate --policy``: the baselines every other policy is
+#: paired against (``boustrophedon:SPACING_M``, named ``boustrophedon_<S>m``, is one too).
+BASELINES = ("route_leader", "greedy_ig", "random", "boustrophedon")
+#: Metrics aggregated over the trained runs of a method (:func:`aggregates`).
+AGGREGATE_METRICS = {"rover_success": "rover success", "rover_stuck": "immobilised"}
 
 
-def format_paired(rows: list[dict], baseline: str = "boustrophedon",
-                  metrics=PAIRED_METRICS) -> str:
-    """Paired differences (policy − ``baseline``) on the same fields: mean [95 % t CI]
-    per policy and budget; empty if the baseline was not evaluated."""
+def is_baseline(name: str) -> bool:
+    """Whether ``name`` is the name of a built-in scout (:data:`BASELINES`)."""
+    return name in BASELINES or re.fullmatch(r"boustrophedon_[0-9.eE+-]+m", name) is not None
+
+
+def baselines_of(rows: list[dict]) -> list[str]:
+    """The built-in scouts among the rows' policies, in the order they were evaluated."""
+    return [p for p in dict.fromkeys(r["policy"] for r in rows) if is_baseline(p)]
+
+
+def method_of(policy) -> str:
+    """The method a policy's rows belong to: its ``method`` attribute, else its name."""
+    return getattr(policy, "method", None) or policy.name
+
+
+def _baselines(rows: list[dict], baselines) -> list[str]:
+    if baselines is None:
+        return baselines_of(rows)
+    return [baselines] if isinstance(baselines, str) else list(baselines)
+
+
+def _paired_table(rows: list[dict], baseline: str, metrics) -> str:
     base = {(r["seed"], r["budget_m"]): r for r in rows if r["policy"] == baseline}
     others = [p for p in dict.fromkeys(r["policy"] for r in rows) if p != baseline]
     if not base or not others:
@@ -451,10 +480,30 @@ def format_paired(rows: list[dict], baseline: str = "boustrophedon",
                 cells.append(f"{d['diff']:+.3f} [{d['ci_low']:+.2f}, {d['ci_high']:+.2f}] "
                              f"({d['n']})")
             lines.append(cells)
+    return _table(f"paired differences against {baseline} (same fields):", head, lines)
+
+
+def _table(title: str, head: list[str], lines: list[list[str]]) -> str:
     widths = [max(len(h), *(len(c[j]) for c in lines)) for j, h in enumerate(head)]
     fmt = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
-    return "\n".join([f"paired differences against {baseline} (same fields):",
-                      fmt(head), fmt(["-" * w for w in widths]), *map(fmt, lines)])
+    return "\n".join([title, fmt(head), fmt(["-" * w for w in widths]), *map(fmt, lines)])
+
+
+def format_paired(rows: list[dict], baselines=None, metrics=PAIRED_METRICS) -> str:
+    """Paired differences (policy − baseline) on the same fields, one table per baseline:
+    mean [95 % t CI] (n) per policy and budget.
+
+    Args:
+        rows: evaluation rows.
+        baselines: a baseline's name or several (default: every built-in scout evaluated,
+            :func:`baselines_of`); one not evaluated gets no table.
+        metrics: the metrics compared.
+
+    Returns:
+        The tables, a blank line apart; empty if no baseline was evaluated.
+    """
+    tables = [_paired_table(rows, b, metrics) for b in _baselines(rows, baselines)]
+    return "\n\n".join(t for t in tables if t)
 
 
 def policy_labels(specs: list[str], names: list[str]) -> list[str]:
@@ -606,17 +655,116 @@ def paired(rows: list[dict], policy: str, metric: str, budget: float,
     return {"diff": mean, "ci_low": lo, "ci_high": hi, "n": n}
 
 
-def summary_json(rows: list[dict], meta: dict, baseline: str = "boustrophedon") -> dict:
-    """``summary.json`` of an evaluation: per policy and budget the rover success rate
-    with its Wilson 95 % CI, the other summary metrics with t CIs, the distance walked, and
-    (for every policy but the baseline, when it was evaluated) ``paired_vs_boustrophedon:
-    {diff, ci_low, ci_high, n}`` of rover success on the same fields. The top-level
-    ``policies`` entry holds the largest budget's figures; ``by_budget`` every budget's."""
-    def nan_none(x):
-        return None if isinstance(x, float) and not math.isfinite(x) else x
+def _nan_none(x):
+    return None if isinstance(x, float) and not math.isfinite(x) else x
 
+
+def _runs_text(shown_runs: int, trained: int | None) -> str:
+    return f"{shown_runs} shown" if trained is None else f"{trained} trained, {shown_runs} shown"
+
+
+def aggregates(rows: list[dict], runs: list[str], baselines=None, trained: int | None = None,
+               metrics=tuple(AGGREGATE_METRICS), confidence: float = 0.95,
+               reps: int = BOOTSTRAP_REPS) -> dict:
+    """The aggregate figures of one method over its trained runs (Agarwal et al. 2021).
+
+    Per budget and metric: the interquartile mean (:func:`~lsrc_env.stats.iqm`) and the
+    mean of the outcomes pooled over runs × fields, each with the 95 % percentile interval
+    of a stratified bootstrap that resamples the fields within each run
+    (:func:`~lsrc_env.stats.stratified_bootstrap`); and against each baseline the mean of
+    the per-field differences (each run's outcome minus the baseline's on the same field,
+    pooled over runs × fields) with the same bootstrap. The intervals are over fields with
+    these runs fixed: they do not resample the trained runs.
+
+    Args:
+        rows: evaluation rows holding the runs' and the baselines' rows.
+        runs: the policy labels of the method's runs.
+        baselines: as :func:`format_paired`'s.
+        trained: how many runs the recipe trained (``runs`` may show fewer); None: not said.
+        metrics: the metrics aggregated (each defined on every field).
+
+    Returns:
+        ``{"runs": runs, "runs_shown": k, "runs_trained": trained, "by_budget": {"40":
+        {metric: {"iqm": {estimate, ci_low, ci_high, n}, "mean": {...}, "paired_vs_<b>":
+        {diff, ci_low, ci_high, n}, ...}}}}`` (NaN as None).
+    """
+    base_names = [b for b in _baselines(rows, baselines) if b not in runs]
+    by_budget: dict = {}
+    for b in sorted({r["budget_m"] for r in rows if r["policy"] in runs}):
+        at = {run: {r["seed"]: r for r in rows if r["policy"] == run and r["budget_m"] == b}
+              for run in runs}
+        entry = {}
+        for m in metrics:
+            strata = [[r[m] for r in fields.values()] for fields in at.values()]
+            out = {}
+            for stat in ("iqm", "mean"):
+                est, lo, hi, n = stratified_bootstrap(strata, stat, confidence, reps)
+                out[stat] = {"estimate": _nan_none(est), "ci_low": _nan_none(lo),
+                             "ci_high": _nan_none(hi), "n": n}
+            for base in base_names:
+                ref = {r["seed"]: r[m] for r in rows
+                       if r["policy"] == base and r["budget_m"] == b}
+                diffs = [[r[m] - ref[s] for s, r in fields.items() if s in ref]
+                         for fields in at.values()]
+                if not any(diffs):
+                    continue
+                est, lo, hi, n = stratified_bootstrap(diffs, "mean", confidence, reps)
+                out[f"paired_vs_{base}"] = {"diff": _nan_none(est), "ci_low": _nan_none(lo),
+                                            "ci_high": _nan_none(hi), "n": n}
+            entry[m] = out
+        by_budget[f"{b:g}"] = entry
+    return {"runs": list(runs), "runs_shown": len(runs), "runs_trained": trained,
+            "by_budget": by_budget}
+
+
+def format_aggregates(method: str, agg: dict) -> str:
+    """A text table of :func:`aggregates`: per budget and metric, IQM and mean over runs ×
+    fields and the paired mean difference against each baseline, each [95 % stratified
+    bootstrap CI] (n: runs × fields)."""
+    bases = list(dict.fromkeys(k[len("paired_vs_"):] for e in agg["by_budget"].values()
+                               for v in e.values() for k in v if k.startswith("paired_vs_")))
+    head = ["method", "budget_m", "metric", "IQM", "mean", *(f"Δmean vs {b}" for b in bases)]
+
+    def ci(d: dict, key: str, sign: str) -> str:
+        if d[key] is None:
+            return "n/a"
+        if d["ci_low"] is None:
+            return f"{d[key]:{sign}.3f} ({d['n']})"
+        return f"{d[key]:{sign}.3f} [{d['ci_low']:{sign}.2f}, {d['ci_high']:{sign}.2f}] ({d['n']})"
+
+    lines = []
+    for b, entry in agg["by_budget"].items():
+        for m, v in entry.items():
+            cells = [method, b, AGGREGATE_METRICS.get(m, m), ci(v["iqm"], "estimate", ""),
+                     ci(v["mean"], "estimate", "")]
+            cells += [ci(v[f"paired_vs_{base}"], "diff", "+") if f"paired_vs_{base}" in v
+                      else "n/a" for base in bases]
+            lines.append(cells)
+    title = (f"{method} over its runs ({_runs_text(agg['runs_shown'], agg['runs_trained'])}: "
+             f"{', '.join(agg['runs'])}); IQM and mean over runs × fields, paired mean "
+             f"differences on the same fields, 95 % stratified-bootstrap intervals (fields "
+             f"resampled within each run):")
+    return _table(title, head, lines)
+
+
+def summary_json(rows: list[dict], meta: dict, baselines=None,
+                 methods: dict[str, list[str]] | None = None,
+                 trained: dict[str, int] | None = None) -> dict:
+    """``summary.json`` of an evaluation.
+
+    Per policy and budget: the summary metrics (:data:`SUMMARY_METRICS`, the rover success
+    rate and immobilised share with Wilson 95 % CIs, the others with t CIs), the distance
+    walked, and against each baseline evaluated (every built-in scout by default) but
+    itself, paired on the same fields (95 % t intervals over fields), ``paired_vs_<b>`` of
+    rover success and ``paired_immobilised_vs_<b>`` of the immobilised share, each
+    ``{diff, ci_low, ci_high, n}``. The top-level ``policies`` entry holds the largest
+    budget's figures; ``by_budget`` every budget's.
+
+    ``methods`` (``{name: [its runs' policy labels]}``) adds ``methods``: for each method of
+    two runs or more, :func:`aggregates` (``trained``: ``{name: runs trained}``).
+    """
     names = list(dict.fromkeys(r["policy"] for r in rows))
-    has_base = baseline in names
+    bases = [b for b in _baselines(rows, baselines) if b in names]
     by_budget: dict = {}
     for b in sorted({r["budget_m"] for r in rows}):
         entry = {}
@@ -626,18 +774,25 @@ def summary_json(rows: list[dict], meta: dict, baseline: str = "boustrophedon") 
                 continue
             out: dict = {"episodes": len(at),
                          "walked_m": float(np.mean([r["walked_m"] for r in at]))}
-            for m in (*SUMMARY_METRICS, "rover_stuck"):
+            for m in SUMMARY_METRICS:
                 mean, lo, hi, n = interval([r[m] for r in at], m)
-                out[m] = {"mean": nan_none(mean), "ci_low": nan_none(lo),
-                          "ci_high": nan_none(hi), "n": n}
-            if has_base and name != baseline:
-                out[f"paired_vs_{baseline}"] = {k: nan_none(v) for k, v in
-                                                paired(rows, name, "rover_success", b,
-                                                       baseline).items()}
+                out[m] = {"mean": _nan_none(mean), "ci_low": _nan_none(lo),
+                          "ci_high": _nan_none(hi), "n": n}
+            for base in bases:
+                if base == name:
+                    continue
+                for key, m in ((f"paired_vs_{base}", "rover_success"),
+                               (f"paired_immobilised_vs_{base}", "rover_stuck")):
+                    out[key] = {k: _nan_none(v) for k, v in paired(rows, name, m, b,
+                                                                   base).items()}
             entry[name] = out
         by_budget[f"{b:g}"] = entry
     last = list(by_budget)[-1] if by_budget else None
-    return {**meta, "baseline": baseline if has_base else None,
+    trained = trained or {}
+    agg = {name: aggregates(rows, runs, bases, trained.get(name))
+           for name, runs in (methods or {}).items() if len(runs) >= 2}
+    return {**meta, "baseline": "boustrophedon" if "boustrophedon" in bases else None,
+            "baselines": bases,
             "budget_m": float(last) if last is not None else None,
             "policies": by_budget[last] if last is not None else {},
-            "by_budget": by_budget}
+            "by_budget": by_budget, "methods": agg}
