@@ -22,9 +22,15 @@ while the rovers wait; each time its walked distance reaches a budget the maps a
   (:func:`lsrc_env.missions.scout_first.rover_run`); success is every goal reached without
   being stuck.
 
+- ``rover_stuck``: that run ended immobilised (the immobilised share).
+
 The truth is read only for scoring. Writes ``evaluation.csv`` (one row per policy, episode
 and budget) and ``comparison.png`` (together: both or neither), and prints mean ± 95 % CI
-per policy and budget. Policies are told apart by name (:func:`policy_labels`).
+per policy and budget, the paired differences against every built-in scout evaluated
+(:func:`format_paired`) and, for a method given as several trained runs, the aggregates over
+its runs (:func:`aggregates`: IQM and paired differences with stratified-bootstrap
+intervals). Policies are told apart by name (:func:`policy_labels`); a run's ``method``
+column names the method it belongs to.
 """
 
 from __future__ import annotations
