@@ -180,23 +180,24 @@ def load_policies(specs: list[str]) -> tuple[list, list[str], dict[str, list[str
     method's runs as ``NAME/<label>`` with ``method`` set to NAME).
 
     Returns:
-        ``(policies, baselines, methods)``: the single specs' policies then the methods'
-        runs; the labels of the built-in scouts given (every spec but a ``MODEL.zip``);
-        ``{NAME: the labels of its runs}``.
+        ``(policies, baselines, methods)``: the policies in the order given (a method's runs
+        where the method is); the labels of the built-in scouts given (every spec but a
+        ``MODEL.zip``); ``{NAME: the labels of its runs}``.
     """
     singles, methods = parse_policies(specs)
-    policies = [_load(s) for s in singles]
-    for policy, label in zip(policies, policy_labels(singles, [p.name for p in policies])):
-        policy.name = label
-    baselines = [p.name for p, s in zip(policies, singles) if not s.endswith(".zip")]
-    labels: dict[str, list[str]] = {}
+    loaded = [_load(s) for s in singles]
+    for policy, label in zip(loaded, policy_labels(singles, [p.name for p in loaded])):
+        policy.name = label  # a spec given twice is refused here
+    baselines = [p.name for p, s in zip(loaded, singles) if not s.endswith(".zip")]
+    runs: dict[str, list] = {}
     for name, paths in methods.items():
-        mine = [_load(path) for path in paths]
-        for policy, label in zip(mine, policy_labels(paths, [p.name for p in mine])):
+        runs[name] = [_load(path) for path in paths]
+        for policy, label in zip(runs[name], policy_labels(paths, [p.name for p in runs[name]])):
             policy.name, policy.method = f"{name}/{label}", name
-        labels[name] = [p.name for p in mine]
-        policies += mine
-    return policies, baselines, labels
+    policies, alone = [], iter(loaded)
+    for spec in specs:
+        policies += runs[spec.partition("=")[0]] if "=" in spec else [next(alone)]
+    return policies, baselines, {name: [p.name for p in mine] for name, mine in runs.items()}
 
 
 def cmd_evaluate(args) -> int:

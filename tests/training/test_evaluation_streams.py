@@ -225,6 +225,8 @@ def test_a_method_of_several_runs_is_aggregated(tmp_path, monkeypatch, capsys):
         reader = csv.DictReader(fh)
         assert tuple(reader.fieldnames) == FIELDS
         csv_rows = list(reader)
+    assert list(dict.fromkeys(r["policy"] for r in csv_rows)) == [  # the order given
+        "learned/m1", "learned/m2", "random", "boustrophedon"]
     assert {r["policy"]: r["method"] for r in csv_rows} == {
         "random": "random", "boustrophedon": "boustrophedon", "learned/m1": "learned",
         "learned/m2": "learned"}
