@@ -111,6 +111,12 @@ def _load(spec: str):
                          f"{err})") from None
 
 
+def _is_method(spec: str) -> bool:
+    """Whether a ``--policy`` argument is ``NAME=A.zip,B.zip,...`` (an existing file whose
+    path holds a ``=`` is a single model)."""
+    return "=" in spec and not Path(spec).is_file()
+
+
 def parse_policies(specs: list[str]) -> tuple[list[str], dict[str, list[str]]]:
     """The ``--policy`` arguments as single policy specs and methods.
 
@@ -125,7 +131,7 @@ def parse_policies(specs: list[str]) -> tuple[list[str], dict[str, list[str]]]:
     singles: list[str] = []
     methods: dict[str, list[str]] = {}
     for spec in specs:
-        if "=" not in spec:
+        if not _is_method(spec):
             singles.append(spec)
             continue
         name, _, paths = spec.partition("=")
@@ -196,7 +202,7 @@ def load_policies(specs: list[str]) -> tuple[list, list[str], dict[str, list[str
             policy.name, policy.method = f"{name}/{label}", name
     policies, alone = [], iter(loaded)
     for spec in specs:
-        policies += runs[spec.partition("=")[0]] if "=" in spec else [next(alone)]
+        policies += runs[spec.partition("=")[0]] if _is_method(spec) else [next(alone)]
     return policies, baselines, {name: [p.name for p in mine] for name, mine in runs.items()}
 
 

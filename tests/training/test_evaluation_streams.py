@@ -270,3 +270,12 @@ def test_bad_options_are_named(tmp_path, capsys, argv, fragment):
     assert code == 2 and fragment in err, err
     assert err.startswith("lsrc evaluate: error: ")
     assert not (tmp_path / "ev").exists()  # refused before any episode
+
+
+def test_a_model_file_whose_path_holds_an_equals_sign_is_one_model(tmp_path):
+    model = tmp_path / "lr=3e-4" / "m1.zip"
+    model.parent.mkdir()
+    model.write_bytes(b"")
+    assert cli_evaluate.parse_policies([str(model), "random"]) == ([str(model), "random"], {})
+    assert cli_evaluate.parse_policies(["x=a.zip,b.zip", "random"]) == (
+        ["random"], {"x": ["a.zip", "b.zip"]})
