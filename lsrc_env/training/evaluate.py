@@ -337,7 +337,7 @@ def evaluate(policies: list[ScoutPolicy], env_cfg: EnvConfig, seeds: list[int],
 
     ``traces``, if given, receives the :class:`EpisodeTrace` of each policy's first episode.
     A row's ``method`` is the policy's ``method`` attribute (the recipe a trained run
-    belongs to, :func:`method_runs`), else its name.
+    belongs to, :func:`method_of`), else its name.
 
     Raises:
         ValueError: two policies with the same name (their rows would be pooled as one; see
