@@ -58,6 +58,20 @@ def _mean(values: np.ndarray) -> float:
     return total / len(items)
 
 
+def _central_difference(z: np.ndarray, iy: int, ix: int, axis: int, n: int,
+                        res: float) -> float:
+    """``np.gradient(z, res)[axis][iy, ix]`` (the same floats): the central difference
+    inside, the one-sided one on the first and last cell of the axis."""
+    i = ix if axis else iy
+    if n < 2:
+        return 0.0
+    lo, hi, span = (i - 1, i + 1, 2.0 * res) if 0 < i < n - 1 else \
+        ((0, 1, res) if i == 0 else (n - 2, n - 1, res))
+    a = z.item(iy, lo) if axis else z.item(lo, ix)
+    b = z.item(iy, hi) if axis else z.item(hi, ix)
+    return (b - a) / span
+
+
 class TerramechanicsTruth:
     """Rovers moved by terramechanics on the true ground under their contacts.
 
@@ -82,9 +96,10 @@ class TerramechanicsTruth:
         if field.elevation_m is None:
             self._gradient = None
         else:
-            dz_dy, dz_dx = np.gradient(field.elevation_m, field.resolution_m)
-            self._gradient = (dz_dx.tolist(), dz_dy.tolist(), float(field.x_m[0]),
-                              float(field.y_m[0]), field.resolution_m, field.shape)
+            # The surface gradient is taken where a rover is (grade_rad), not stored for
+            # every cell: at 1 km two gradient grids as lists held 244 MiB.
+            self._gradient = (field.elevation_m, float(field.x_m[0]), float(field.y_m[0]),
+                              float(field.resolution_m), field.shape)
         for i, r in enumerate(state.rovers):
             if len(r.goals_xy):
                 gx, gy = r.goals_xy[0].tolist()
@@ -120,10 +135,12 @@ class TerramechanicsTruth:
         uphill positive; 0 on a flat field or without a direction."""
         if self._gradient is None or dist <= 1e-12:
             return 0.0
-        gx, gy, x0, y0, res, (ny, nx) = self._gradient
+        z, x0, y0, res, (ny, nx) = self._gradient
         ix = min(max(int(round((px - x0) / res)), 0), nx - 1)
         iy = min(max(int(round((py - y0) / res)), 0), ny - 1)
-        return math.atan((gx[iy][ix] * dx + gy[iy][ix] * dy) / dist)
+        gx = _central_difference(z, iy, ix, 1, nx, res)
+        gy = _central_difference(z, iy, ix, 0, ny, res)
+        return math.atan((gx * dx + gy * dy) / dist)
 
     def move(self, rover: RoverState, i: int, target_xy: tuple[float, float], dt: float,
              ground: tuple[np.ndarray, np.ndarray, np.ndarray]

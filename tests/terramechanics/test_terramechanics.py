@@ -679,3 +679,20 @@ def test_truth_imports_neither_the_risk_models_nor_the_env_nor_the_planners():
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             for name in names:
                 assert not name.startswith(forbidden), f"{path.name} imports {name}"
+
+
+@settings(max_examples=40, deadline=None)
+@given(ny=st.integers(2, 9), nx=st.integers(2, 9), res=st.sampled_from([0.05, 0.1, 0.25]),
+       seed=st.integers(0, 2**16))
+def test_the_truths_grade_is_numpys_gradient_at_the_rovers_cell(ny, nx, res, seed):
+    """The env's truth takes the surface gradient at the rover's cell only (no whole-grid
+    gradient held: 244 MiB at 1 km); it is np.gradient's value there to the bit, the
+    one-sided difference on the first and last cells."""
+    from lsrc_env.env.truth import _central_difference
+
+    z = np.random.default_rng(seed).normal(size=(ny, nx)).cumsum(axis=0)
+    gy, gx = np.gradient(z, res)
+    for iy in range(ny):
+        for ix in range(nx):
+            assert _central_difference(z, iy, ix, 1, nx, res) == gx[iy, ix]
+            assert _central_difference(z, iy, ix, 0, ny, res) == gy[iy, ix]
