@@ -3,6 +3,8 @@ footstep's reading independent of the batch, and the per-footstep path's errors.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -60,7 +62,9 @@ def test_the_nugget_and_the_floor_are_the_environments_formulas():
     key, s = 99, 0.4
     a, r2 = _batch(alpha, crust, thick, key, np.arange(50), g, nugget=s, floor=0.01)
     z = normals(key, np.arange(50), STREAM_NUGGET, 1)[:, 0]
-    under = alpha * np.exp(s * z - 0.5 * s * s)
+    # The C library's exp, as the compiled kernel calls it (numpy's vectorised exp may differ
+    # in the last bit on some CPUs).
+    under = np.array([a * math.exp(s * zf - 0.5 * s * s) for a, zf in zip(alpha, z)])
     b, q = _batch(under, crust, thick, key, np.arange(50), g)
     np.testing.assert_array_equal(a, np.maximum(b, 0.01))
     np.testing.assert_array_equal(r2, q)
