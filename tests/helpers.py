@@ -81,3 +81,18 @@ def drives_only_onto_known_ground(xy: np.ndarray, decisions: list, agent, label)
         assert grid.sample(std, xy[k + 1]) <= thr, (label, k)
         assert agent.log[k].std_ahead_ncm3 <= thr, (label, k)
     return moved, held
+
+
+def small_procedural_config(tmp_path: Path, name: str = "small.yaml") -> Path:
+    """A 6 m x 6 m procedural config on a 0.5 m map grid, written to ``tmp_path / name``
+    (quick missions, benchmarks and evaluations on the command line)."""
+    import yaml
+
+    from lsrc_env.config import load_config, merge_overrides
+
+    cfg = merge_overrides(load_config(ROOT / "configs/procedural.yaml"),
+                          {"scenario": {"procedural": {"width_m": 6.0, "height_m": 6.0}},
+                           "map": {"resolution_m": 0.5}})
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
+    return path

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from helpers import small_procedural_config
 
 from lsrc_env import fileio
 from lsrc_env.cli import main
@@ -37,7 +37,6 @@ from lsrc_env.config import (
     MAX_CONFIG_NODES,
     ConfigError,
     load_config,
-    merge_overrides,
     parse_yaml,
     read_json,
 )
@@ -293,21 +292,12 @@ def test_atomic_write_refuses_a_directory_by_its_name(tmp_path):
         atomic_write_text(tmp_path / "out.json", "{}")
 
 
-def _tiny_config(tmp_path: Path) -> Path:
-    tiny = merge_overrides(load_config(ROOT / "configs/procedural.yaml"),
-                           {"scenario": {"procedural": {"width_m": 6.0, "height_m": 6.0}},
-                            "map": {"resolution_m": 0.5}})
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(tiny.model_dump(mode="json")))
-    return path
-
-
 @pytest.mark.parametrize("command", ["mission", "bench", "evaluate"])
 def test_folder_commands_check_every_output_before_they_run(capsys, tmp_path, monkeypatch,
                                                             command):
     """A figure name taken by a directory is refused before the runs (which take minutes):
     the run functions are never called, nothing is written."""
-    cfg = _tiny_config(tmp_path)
+    cfg = small_procedural_config(tmp_path)
     out = tmp_path / "out"
     out.mkdir()
     blocked = {"mission": "maps.png", "bench": "summary.png", "evaluate": "comparison.png"}
@@ -337,7 +327,7 @@ def test_folder_commands_check_every_output_before_they_run(capsys, tmp_path, mo
 def test_mission_outputs_name_every_file_a_mission_writes(tmp_path):
     from lsrc_env.missions.run import mission_outputs, run_mission
 
-    cfg = _tiny_config(tmp_path)
+    cfg = small_procedural_config(tmp_path)
     run_mission(str(cfg), seed=1, out_dir=tmp_path / "m", progress=False, snapshots=True)
     written = sorted(p.name for p in (tmp_path / "m").iterdir())
     assert written == sorted(p.name for p in mission_outputs(tmp_path / "m", True, True))
@@ -552,7 +542,7 @@ def test_ray_that_does_not_start_is_one_line_and_nothing_in_out(capsys, tmp_path
     monkeypatch.setattr(ray, "init", timed_out)
     monkeypatch.setattr(ray, "is_initialized", lambda: False)
     out = tmp_path / "out"
-    argv = ["bench", "planners", "--config", _tiny_config(tmp_path), "--seeds", "1",
+    argv = ["bench", "planners", "--config", small_procedural_config(tmp_path), "--seeds", "1",
             "--planners", "naive", "--backend", "ray", "--out", out]
     if address:
         argv += ["--ray-address", address]

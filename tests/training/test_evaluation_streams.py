@@ -11,12 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from helpers import small_procedural_config
 from scipy import stats as sps
 
 import lsrc_env.cli.evaluate as cli_evaluate
 from lsrc_env.cli import main
-from lsrc_env.config import load_config, merge_overrides
 from lsrc_env.stats import iqm, stratified_bootstrap
 from lsrc_env.training.evaluate import (
     FIELDS,
@@ -165,15 +164,6 @@ def test_paired_against_every_baseline_in_summary_json_and_tables():
 
 
 # --------------------------------------------------------------------------- command line
-def _small_config(tmp_path) -> Path:
-    cfg = merge_overrides(load_config(ROOT / "configs/procedural.yaml"),
-                          {"scenario": {"procedural": {"width_m": 6.0, "height_m": 6.0}},
-                           "map": {"resolution_m": 0.5}})
-    path = tmp_path / "small.yaml"
-    path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
-    return path
-
-
 #: Stand-ins for trained models (no torch): each "model file" is a built-in scout.
 STAND_INS = {"m1": "boustrophedon:2", "m2": "greedy_ig"}
 
@@ -196,7 +186,7 @@ def test_eval_seed_picks_another_stream_of_test_fields(tmp_path, capsys):
     assert episode_seeds(Split.TEST, 3, run_seed=5) == episode_seeds(Split.TEST, 3, run_seed=5)
     assert not set(episode_seeds(Split.TEST, 3, run_seed=5)) & set(
         episode_seeds(Split.TEST, 3, run_seed=0))
-    cfg = _small_config(tmp_path)
+    cfg = small_procedural_config(tmp_path)
     seen = {}
     for k in (0, 5):
         out = tmp_path / f"ev{k}"
@@ -217,7 +207,8 @@ def test_a_method_of_several_runs_is_aggregated(tmp_path, monkeypatch, capsys):
     out = tmp_path / "ev"
     code, printed, err = _run(capsys, "evaluate", "--policy", "learned=a/m1.zip,b/m2.zip",
                               "random", "boustrophedon", "--episodes", "2", "--eval-seed", "2",
-                              "--trained", "learned=5", "--config", _small_config(tmp_path),
+                              "--trained", "learned=5",
+                              "--config", small_procedural_config(tmp_path),
                               "--budgets", "3", "--rover-time-s", "20", "--no-progress",
                               "--out", out)
     assert code == 0, err
