@@ -481,8 +481,7 @@ class WheeledVehicle(_Vehicle):
                                       self._packed, self._params, out)
         if reason < 0:
             self._raise_step_error(reason, command_speed_mps, dt_s, grade_rad)
-        return AdvanceResult(command * (1.0 - slip), slip, out[:4], out[4:], reason != 0,
-                             REASONS[reason])
+        return self._result(command, slip, out, reason)
 
     def _step_many(self, states, alpha, commands, dt, grades, slip, reason) -> np.ndarray:
         out = np.empty((commands.shape[0], 8))
@@ -635,8 +634,7 @@ class RHexVehicle(_Vehicle):
                                    self._sink, self._legs, self._params, new)
         if reason < 0:
             self._raise_step_error(reason, command_speed_mps, dt_s, grade_rad)
-        return AdvanceResult(command * (1.0 - slip), slip, new, None, reason != 0,
-                             REASONS[reason])
+        return self._result(command, slip, new, reason)
 
     def _step_many(self, states, alpha, commands, dt, grades, slip, reason) -> np.ndarray:
         new = np.empty((commands.shape[0], 6))
