@@ -278,10 +278,10 @@ class ScoutRoleBatchVecEnv(ScoutRoleVecEnv):
         rewards = np.zeros(n, dtype=np.float32)
         dones = np.zeros(n, dtype=bool)
         infos: list[dict] = []
-        rows = batch._obs
+        rows = batch.observations()  # copies: the next step rewrites the batch's own
         for i in range(n):
             rew, term, trunc, inf = batch.field_steps[i]
-            obs = {a: rows[a][i].copy() for a in batch.agents}  # the next step rewrites rows
+            obs = {a: rows[a][i] for a in batch.agents}
             infos.append(self._after_step(i, obs, rew, term, trunc, inf, obs_out, rewards,
                                           dones))
         self._actions = None
