@@ -66,8 +66,8 @@ TRAIN_CONFIG = "configs/train_closed_loop.yaml"
 
 def run(steps: int, seeds: list[int], corridor, n: int = 1,
         vectorization: str = "batched") -> float:
-    """Seconds for ``steps`` steps of the closed-loop training env of ``TRAIN_CONFIG`` (its
-    ``ScoutRoleVecEnv`` as ``train.py`` builds it, a route-leader scout per slot) over the
+    """Seconds for ``steps`` steps of the closed-loop training env of ``TRAIN_CONFIG`` (the
+    VecEnv ``train.py`` builds of it, a route-leader scout per slot) over the
     run seeds ``seeds`` (consecutive), ``n`` copies at a time, with ``corridor`` as the route
     layer's corridor. Copy ``j`` of a chunk starting at seed ``s`` draws the episodes of run
     seed ``s + j``, so every batch size steps the same episodes. ``vectorization``: the

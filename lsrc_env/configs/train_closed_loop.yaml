@@ -7,7 +7,7 @@
 # --set seed=1` trains one seed; models/README.md holds the shipped seeds' card.
 algo: ppo
 seed: 0
-total_timesteps: 100000      # PPO steps after the warm start (22-23 min a seed, three at once on 2 cores)
+total_timesteps: 100000      # PPO steps after the warm start (~5 min a seed, two at once on 2 cores: 1M took 3,185 s, 2026-12-24)
 n_envs: 2                 # fields of one team batch (env.vectorization: batched)
 env:
   mode: cooperative
