@@ -15,6 +15,16 @@ learner terminates (budget spent) or is truncated, that copy's ``done`` is True,
 holds ``terminal_observation`` and ``TimeLimit.truncated``, and the copy is reset at once
 (SB3's auto-reset convention); the returned observation is the new episode's first.
 
+With ``rover_agent="drive_after"`` the copy's episode is the one ``lsrc evaluate`` scores:
+the rovers stand at their starts while the learner walks, planning on the live maps and
+publishing every plan (:class:`StandingRover`; a new plan shows in the learner's observation
+at once), and when the learner's episode ends (budget spent, or ``max_learner_steps``) each
+rover drives its plan on the final map
+(:func:`~lsrc_env.missions.scout_first.rover_run`); the learner's last reward adds
+``w_outcome`` × (goals reached / goals − immobilised) summed over the rovers, and its info
+holds ``rover_success`` and ``rover_stuck``. That episode end is terminal (the outcome is
+paid), never ``TimeLimit.truncated``.
+
 Episode seeds come from one :mod:`~lsrc_env.training.seeds` split (stream ``i`` for copy
 ``i``); ``VecEnv.seed(s)`` re-keys the streams to run seed ``s + i``, never a raw seed.
 
@@ -37,14 +47,29 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from lsrc_env.agents.planned_rover import PlannedRover, WaitingRover
 from lsrc_env.missions.closed_loop import closed_loop_rover
 from lsrc_env.missions.config import ClosedLoopConfig
-from lsrc_env.missions.scout_first import boustrophedon_scout
+from lsrc_env.missions.scout_first import boustrophedon_scout, rover_run
 from lsrc_env.training.seeds import Split, episode_seed
 
-__all__ = ["ROVER_AGENTS", "ScoutRoleBatchVecEnv", "ScoutRoleVecEnv",
+__all__ = ["ROVER_AGENTS", "ScoutRoleBatchVecEnv", "ScoutRoleVecEnv", "StandingRover",
            "default_scripted_agent"]
 
 #: The scripted rovers of cooperative training (``env.cooperative.rover_agent``).
-ROVER_AGENTS = ("waiting", "closed_loop")
+ROVER_AGENTS = ("waiting", "closed_loop", "drive_after")
+
+
+class StandingRover:
+    """A rover standing at its start while the scouts walk (``rover_agent="drive_after"``,
+    and ``lsrc evaluate``'s live route channel): a closed-loop rover that plans on the live
+    maps and publishes every plan, its command dropped (the rover drives after the scout)."""
+
+    def __init__(self, rover) -> None:
+        self.rover = rover
+
+    def plan(self, obs: np.ndarray, maps) -> bool:
+        """Look at this step's maps; whether a new plan was published."""
+        before = len(self.rover.plans)
+        self.rover.act(obs, maps)
+        return len(self.rover.plans) != before
 
 
 def default_scripted_agent(env, name: str, rover_planner: str = "grid",
@@ -57,10 +82,11 @@ def default_scripted_agent(env, name: str, rover_planner: str = "grid",
     unknown ground), a boustrophedon for extra scouts."""
     core = env.core
     if name in core.rover_names:
-        if rover_agent == "closed_loop":
-            return closed_loop_rover(core, name, rover_planner,
-                                     ClosedLoopConfig(unknown_std_fraction=unknown_std_fraction),
-                                     mapping=lambda: True)
+        if rover_agent in ("closed_loop", "drive_after"):
+            rover = closed_loop_rover(core, name, rover_planner,
+                                      ClosedLoopConfig(unknown_std_fraction=unknown_std_fraction),
+                                      mapping=lambda: True)
+            return rover if rover_agent == "closed_loop" else StandingRover(rover)
         if rover_agent != "waiting":
             raise ValueError(f"rover_agent must be one of {', '.join(ROVER_AGENTS)}, got "
                              f"{rover_agent!r}")
@@ -81,6 +107,10 @@ class ScoutRoleVecEnv(VecEnv):
         rover_planner, rover_wait_steps, replan_every, rover_agent, unknown_std_fraction:
             the scripted rovers (see :func:`default_scripted_agent`).
         w_team: weight of the rovers' summed step reward in the learner's reward (>= 0).
+        w_outcome: ``rover_agent="drive_after"``: weight of the rovers' drive outcome in the
+            learner's last reward (>= 0). rover_time_s: the drive's time limit [s] (> 0).
+        max_learner_steps: the learner's episode ends (truncated, or with
+            ``drive_after`` the drives) after this many steps; None: the env's limits.
         split: seed split of the episodes; run_seed: its run key.
         learner: the agent the policy drives (a scout of the config).
         scripted_agent: optional ``(env, name) -> agent`` replacing the default scripted
@@ -94,11 +124,21 @@ class ScoutRoleVecEnv(VecEnv):
                  rover_wait_steps: int = 100, replan_every: int = 40, w_team: float = 0.0,
                  split: Split | int = Split.TRAIN, run_seed: int = 0, learner: str = "scout_0",
                  scripted_agent: Callable[[Any, str], Any] | None = None,
-                 rover_agent: str = "waiting", unknown_std_fraction: float = 0.75) -> None:
+                 rover_agent: str = "waiting", unknown_std_fraction: float = 0.75,
+                 w_outcome: float = 10.0, rover_time_s: float = 120.0,
+                 max_learner_steps: int | None = None) -> None:
         if not env_fns:
             raise ValueError("env_fns must hold at least one env constructor")
         if not w_team >= 0:
             raise ValueError(f"w_team must be >= 0, got {w_team}")
+        if not w_outcome >= 0:
+            raise ValueError(f"w_outcome must be >= 0, got {w_outcome}")
+        if not (np.isfinite(rover_time_s) and rover_time_s > 0):
+            raise ValueError(f"rover_time_s must be a finite number > 0, got {rover_time_s}")
+        if max_learner_steps is not None and not (isinstance(max_learner_steps, int | np.integer)
+                                                  and max_learner_steps >= 1):
+            raise ValueError(f"max_learner_steps must be an int >= 1 or None, got "
+                             f"{max_learner_steps!r}")
         self.envs = [fn() for fn in env_fns]
         env0 = self.envs[0]
         if learner not in env0.possible_agents or not learner.startswith("scout"):
@@ -111,6 +151,10 @@ class ScoutRoleVecEnv(VecEnv):
         if rover_agent not in ROVER_AGENTS:
             raise ValueError(f"rover_agent must be one of {', '.join(ROVER_AGENTS)}, got "
                              f"{rover_agent!r}")
+        self.rover_agent = rover_agent
+        self.rover_planner = rover_planner
+        self.w_outcome, self.rover_time_s = float(w_outcome), float(rover_time_s)
+        self.max_learner_steps = max_learner_steps
         self._scripted_factory = scripted_agent or (
             lambda env, name: default_scripted_agent(env, name, rover_planner,
                                                      rover_wait_steps, replan_every,
@@ -121,6 +165,7 @@ class ScoutRoleVecEnv(VecEnv):
         self.last_seeds: list[int | None] = [None] * n
         self._agent_obs: list[dict] = [{} for _ in range(n)]
         self._scripted: list[dict] = [{} for _ in range(n)]
+        self._steps = [0] * n
         self._actions: np.ndarray | None = None
         super().__init__(n, env0.observation_space(learner), env0.action_space(learner))
 
@@ -132,9 +177,42 @@ class ScoutRoleVecEnv(VecEnv):
         self.last_seeds[i] = seed
         obs, info = self._reset_env(i, seed)
         self._agent_obs[i] = obs
+        self._steps[i] = 0
         self._scripted[i] = {a: self._scripted_factory(env, a) for a in env.possible_agents
                              if a != self.learner}
-        return obs[self.learner], info
+        self._standing_plans(i)
+        return self._agent_obs[i][self.learner], info
+
+    def _standing_plans(self, i: int) -> None:
+        """Copy ``i``'s standing rovers look at the maps before the learner decides; a new
+        plan is in the learner's observation at once (as ``lsrc evaluate``'s live channel)."""
+        env, obs = self.envs[i], self._agent_obs[i]
+        new = False
+        for name, agent in self._scripted[i].items():
+            if isinstance(agent, StandingRover) and name in env.agents:
+                new |= agent.plan(obs[name], env.estimated_maps(name))
+        if new and self.learner in env.agents:
+            obs[self.learner] = env.core.observe(self.learner)
+
+    def _drive_after(self, i: int) -> dict:
+        """Copy ``i``'s standing rovers drive their plans on the final map, one after the
+        other; their outcome (module docstring)."""
+        env = self.envs[i]
+        core = env.core
+        outcome, success, stuck = 0.0, [], []
+        for name, agent in self._scripted[i].items():
+            if not isinstance(agent, StandingRover):
+                continue
+            if name in env.agents:
+                rover_run(env, name, self.rover_planner, core.rover_state(name).goals_xy,
+                          self.rover_time_s, progress=False)
+            r = core.rover_state(name)
+            reached, total = r.goals_reached, len(r.goals_xy)
+            outcome += reached / total - float(r.stuck)
+            success.append(reached == total and not r.stuck)
+            stuck.append(bool(r.stuck))
+        return {"outcome": outcome, "rover_success": float(np.mean(success)) if success else 0.0,
+                "rover_stuck": float(np.mean(stuck)) if stuck else 0.0}
 
     def _reset_env(self, i: int, seed: int) -> tuple[dict, dict]:
         """Reset copy ``i`` with ``seed``: every agent's observation, the learner's info."""
@@ -146,8 +224,10 @@ class ScoutRoleVecEnv(VecEnv):
         env = self.envs[i]
         acts = {self.learner: self._actions[i]}
         for name, agent in self._scripted[i].items():
-            if name in env.agents:  # finished agents are not asked any more
-                acts[name] = agent.act(self._agent_obs[i][name], env.estimated_maps(name))
+            if name not in env.agents:  # finished agents are not asked any more
+                continue
+            acts[name] = (np.zeros(2) if isinstance(agent, StandingRover) else
+                          agent.act(self._agent_obs[i][name], env.estimated_maps(name)))
         return acts
 
     def _after_step(self, i: int, obs: dict, rew: dict, term: dict, trunc: dict,
@@ -168,13 +248,23 @@ class ScoutRoleVecEnv(VecEnv):
         rewards[i] = rew[self.learner] + self.w_team * rover_reward
         info = dict(inf[self.learner], rover_reward=rover_reward,
                     rovers_alive=sum(a.startswith("rover_") for a in env.agents))
-        dones[i] = bool(term[self.learner] or trunc[self.learner])
+        self._steps[i] += 1
+        limit = self.max_learner_steps is not None and self._steps[i] >= self.max_learner_steps
+        dones[i] = bool(term[self.learner] or trunc[self.learner] or limit)
+        if not dones[i]:
+            self._standing_plans(i)
         if dones[i]:
             info["terminal_observation"] = obs[self.learner]
-            info["TimeLimit.truncated"] = bool(trunc[self.learner] and not term[self.learner])
+            truncated = bool((trunc[self.learner] or limit) and not term[self.learner])
+            if self.rover_agent == "drive_after":
+                drive = self._drive_after(i)
+                rewards[i] += self.w_outcome * drive.pop("outcome")
+                info.update(drive)
+                truncated = False  # the episode's outcome is paid: a true end
+            info["TimeLimit.truncated"] = truncated
             obs_out[i], self.reset_infos[i] = self._reset_copy(i)
         else:
-            obs_out[i] = obs[self.learner]
+            obs_out[i] = self._agent_obs[i][self.learner]
         return info
 
     def reset(self) -> np.ndarray:

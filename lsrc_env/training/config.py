@@ -7,6 +7,7 @@ are validated when the file is loaded, not only when used.
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Annotated, Any, Literal
 
@@ -45,14 +46,21 @@ class CooperativeConfig(_Strict):
     published to the scout's route channel, re-planned when the map along the route changes,
     holding where the estimated std exceeds ``unknown_std_fraction`` · √signal_var). The
     scout's reward is its own plus ``w_team`` times the rovers' rewards of the step.
+    ``drive_after``: the episode ``lsrc evaluate`` scores: the rovers stand at their starts
+    while the scout walks, planning on the live maps and publishing their plans (the route
+    channel), and when the scout's episode ends (budget spent or ``max_episode_steps``) each
+    drives its plan on the final map (``rover_planner``, ``rover_time_s``); the scout's last
+    reward adds ``w_outcome`` × (goals reached / goals − immobilised) summed over the rovers.
     """
 
     rover_planner: PlannerName = "grid"
-    rover_agent: Literal["waiting", "closed_loop"] = "waiting"
+    rover_agent: Literal["waiting", "closed_loop", "drive_after"] = "waiting"
     rover_wait_steps: Annotated[int, Field(ge=0)] = 100
     replan_every: Annotated[int, Field(ge=0)] = 40
     unknown_std_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.75
     w_team: Annotated[float, Field(ge=0.0)] = 0.1
+    w_outcome: Annotated[float, Field(ge=0.0)] = 10.0  # drive_after only
+    rover_time_s: Pos = 120.0  # drive_after only: the drive's time limit (lsrc evaluate's)
 
 
 class EnvSection(_Strict):
@@ -215,12 +223,22 @@ def load_train_config(path: str | os.PathLike) -> TrainConfig:
 def env_config(cfg: TrainConfig) -> EnvConfig:
     """The environment config the scout trains in: ``env.config`` with ``env.overrides``,
     the scout reward weights, the first scout's budget ``env.budget_m`` and
-    ``limits.max_cycles = env.max_episode_steps``."""
+    ``limits.max_cycles = env.max_episode_steps`` (with ``rover_agent: drive_after`` plus
+    the steps of the rovers' drives after the scout: ``rover_time_s`` / dt + 10 each)."""
     base = resolve_config(cfg.env.config, cfg.env.overrides or None)
     scouts = [s.model_dump() for s in base.scouts] or [{}]
     scouts[0]["budget_m"] = cfg.env.budget_m
     return merge_overrides(base, {
         "scouts": scouts,
         "rewards": {"scout": cfg.env.rewards.model_dump()},
-        "limits": {"max_cycles": cfg.env.max_episode_steps},
+        "limits": {"max_cycles": cfg.env.max_episode_steps + drive_after_cycles(cfg, base)},
     })
+
+
+def drive_after_cycles(cfg: TrainConfig, base: EnvConfig) -> int:
+    """The env steps the rovers' drives after the scout need (``rover_agent: drive_after``:
+    ``ceil(rover_time_s / dt) + 10`` per rover), else 0."""
+    co = cfg.env.cooperative
+    if cfg.env.mode != "cooperative" or co is None or co.rover_agent != "drive_after":
+        return 0
+    return len(base.rovers) * (math.ceil(co.rover_time_s / base.limits.dt_s) + 10)

@@ -93,6 +93,10 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
                       replan_every=co.replan_every, w_team=co.w_team,
                       rover_agent=co.rover_agent,
                       unknown_std_fraction=co.unknown_std_fraction,
+                      w_outcome=co.w_outcome, rover_time_s=co.rover_time_s,
+                      # drive_after: the env's max_cycles leaves room for the drives
+                      max_learner_steps=(cfg.env.max_episode_steps
+                                         if co.rover_agent == "drive_after" else None),
                       split=Split.TRAIN, run_seed=cfg.seed)
         if cfg.env.vectorization == "batched":
             # Each field's own mapper: one BatchedMaps for all was 0.90-1.07x as fast here
@@ -102,7 +106,11 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
         else:
             venv = ScoutRoleVecEnv([partial(ScoutRoverParallelEnv, config=ecfg)] * cfg.n_envs,
                                    **kwargs)
-    return VecMonitor(venv, filename=None if monitor_path is None else str(monitor_path))
+    # drive_after: each training episode's rover outcome in the monitor file (its columns)
+    keywords = (("rover_success", "rover_stuck") if cfg.env.mode == "cooperative"
+                and cfg.env.cooperative.rover_agent == "drive_after" else ())
+    return VecMonitor(venv, filename=None if monitor_path is None else str(monitor_path),
+                      info_keywords=keywords)
 
 
 def rollout_return(env, policy, seed: int) -> tuple[float, float]:

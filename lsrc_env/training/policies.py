@@ -115,7 +115,7 @@ def _planner_of(coop) -> str | None:
 def _plans_of(coop) -> str | None:
     if coop is None:
         return None
-    return "live" if coop and coop.rover_agent == "closed_loop" else "line"
+    return "live" if coop and coop.rover_agent in ("closed_loop", "drive_after") else "line"
 
 
 def model_rover_planner(model_path: str | Path) -> str | None:
@@ -131,8 +131,8 @@ def model_rover_planner(model_path: str | Path) -> str | None:
 
 def model_rover_plans(model_path: str | Path) -> str | None:
     """What a model's route channel showed in training, from its training config
-    (:func:`model_train_path`): ``"live"`` for cooperative training with the closed-loop
-    rover (``rover_agent: closed_loop``: the rover's live plans), ``"line"`` otherwise (the
+    (:func:`model_train_path`): ``"live"`` for cooperative training with a rover planning on
+    the live maps (``rover_agent: closed_loop`` or ``drive_after``), ``"line"`` otherwise (the
     start→goals line of waiting rovers and of coverage training), None without a config.
 
     Raises:

@@ -1,0 +1,161 @@
+"""``rover_agent: drive_after``: cooperative training on the episode ``lsrc evaluate`` scores
+(the rover stands and plans while the scout walks, then drives on the final map)."""
+
+import numpy as np
+import pytest
+import yaml
+
+from lsrc_env.config import ConfigError, resolve_config
+from lsrc_env.training import evaluate as evaluate_module
+from lsrc_env.training.adapter import ScoutRoleVecEnv, StandingRover
+from lsrc_env.training.config import TrainConfig, env_config, load_train_config
+from lsrc_env.training.envs import make_train_vec_env
+from lsrc_env.training.evaluate import EvalSettings, evaluate_episode
+from lsrc_env.training.imitation import make_expert
+from lsrc_env.training.policies import load_policy
+from tests.helpers import ROOT
+
+TRAIN_CONFIG = ROOT / "configs" / "train_closed_loop.yaml"
+
+
+def drive_after_config(**cooperative) -> TrainConfig:
+    data = yaml.safe_load(TRAIN_CONFIG.read_text())
+    data["env"]["cooperative"].update(rover_agent="drive_after", w_team=0.0, **cooperative)
+    data["n_envs"] = 1
+    return TrainConfig.model_validate(data)
+
+
+def run_episode(venv, act) -> tuple[float, dict, int]:
+    """One learner episode of a 1-field VecEnv: (return, the last info, steps)."""
+    obs, total, steps = venv.reset(), 0.0, 0
+    while True:
+        obs, rew, done, info = venv.step(np.asarray([act(obs[0])], dtype=np.float32))
+        total, steps = total + float(rew[0]), steps + 1
+        if done[0]:
+            return total, info[0], steps
+
+
+def test_the_training_episode_is_the_one_lsrc_evaluate_scores(monkeypatch):
+    """The route leader as the learner of a drive_after VecEnv: its rover's outcome (success,
+    immobilised, goals) is what ``evaluate_episode`` reports for the same field at the
+    training budget with the grid planner and the live route channel, and the outcome is in
+    the learner's last reward."""
+    cfg = drive_after_config(w_outcome=10.0)
+    outcomes = []
+    for episode in range(3):
+        venv = make_train_vec_env(cfg).venv
+        venv._episodes[0] = episode
+        obs = venv.reset()
+        seed = venv.last_seeds[0]
+        env = venv.envs[0]
+        rover = venv._scripted[0]["rover_0"]
+        assert isinstance(rover, StandingRover)
+        start = env.core.rover_state("rover_0").pos_m.copy()
+        agent = make_expert("route_leader", env)
+        moved, steps = False, 0
+        while True:
+            # float64 actions, as evaluate_episode passes them
+            obs, rew, done, info = venv.step(np.asarray([agent.act(obs[0])], dtype=float))
+            steps += 1
+            if done[0]:
+                break
+            # The rover stands while the scout walks, and its plan is in the route channel.
+            moved |= bool(np.linalg.norm(env.core.rover_state("rover_0").pos_m - start) > 0)
+        assert not moved and steps <= cfg.env.max_episode_steps
+        assert info[0]["TimeLimit.truncated"] is False
+        monkeypatch.setattr(evaluate_module, "core_seed", lambda s: s)
+        rows = evaluate_episode(env_config(cfg), load_policy("route_leader"), seed,
+                                EvalSettings(budgets_m=(cfg.env.budget_m,), planner="grid",
+                                             rover_plans="live"))
+        assert info[0]["rover_success"] == rows[0]["rover_success"]
+        assert info[0]["rover_stuck"] == rows[0]["rover_stuck"]
+        outcomes.append((info[0]["rover_success"], info[0]["rover_stuck"]))
+    assert len(set(outcomes)) > 1  # the fields differ: not a field-independent answer
+
+
+def test_the_outcome_is_paid_in_the_last_reward_and_scales_with_w_outcome():
+    """The same episodes with w_outcome 0 and 10: the returns differ by exactly 10 x the
+    outcome (goals reached / goals - immobilised), and only at the last step."""
+    results = {}
+    for w in (0.0, 10.0):
+        venv = make_train_vec_env(drive_after_config(w_outcome=w)).venv
+        rng = np.random.default_rng(3)
+        runs = []
+        for _ in range(3):
+            total, info, steps = run_episode(venv, lambda o, rng=rng: rng.uniform(-1, 1, 2))
+            runs.append((total, info["rover_success"], info["rover_stuck"], steps))
+        results[w] = runs
+    for (t0, s0, k0, n0), (t1, s1, k1, n1) in zip(results[0.0], results[10.0], strict=True):
+        assert (s0, k0, n0) == (s1, k1, n1)
+        outcome = (t1 - t0) / 10.0
+        # One rover of two goals: outcome in {-1, -0.5, 0, 0.5, 1}, 1 exactly on success.
+        assert outcome == pytest.approx(round(outcome * 2) / 2, abs=1e-4)
+        assert (outcome == pytest.approx(1.0, abs=1e-4)) == (s1 == 1.0)
+        if k1 == 1.0:  # immobilised: goals reached / 2 - 1 <= 0
+            assert outcome <= 1e-4
+        else:
+            assert outcome >= -1e-4
+    assert {k for *_, k, _ in results[10.0]} | {s for _, s, *_ in results[10.0]}
+
+
+def test_the_team_batch_gives_the_copies_drive_after_episodes():
+    data = yaml.safe_load(TRAIN_CONFIG.read_text())
+    data["env"]["cooperative"].update(rover_agent="drive_after", w_team=0.0)
+    out = {}
+    for vec in ("batched", "copies"):
+        data["env"]["vectorization"] = vec
+        venv = make_train_vec_env(TrainConfig.model_validate(data)).venv
+        venv.reset()
+        rng = np.random.default_rng(0)
+        rows = []
+        while len(rows) < 3:
+            obs, rew, done, info = venv.step(rng.uniform(-1, 1, (2, 2)).astype(np.float32))
+            for i in np.flatnonzero(done):
+                rows.append((i, float(rew[i]), info[i]["rover_success"], info[i]["rover_stuck"]))
+        out[vec] = rows
+    assert out["batched"] == out["copies"]
+
+
+def test_drive_after_settings_are_checked(tmp_path):
+    cfg = drive_after_config()
+    assert env_config(cfg).limits.max_cycles > cfg.env.max_episode_steps  # room for the drive
+    data = yaml.safe_load(TRAIN_CONFIG.read_text())
+    data["env"]["cooperative"].update(rover_agent="drive_after", w_outcome=-1)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="w_outcome"):
+        load_train_config(path)
+    cfg_env = resolve_config("pockets", None)
+    from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
+
+    for bad, match in ((dict(w_outcome=-1.0), "w_outcome"), (dict(rover_time_s=0.0),
+                       "rover_time_s"), (dict(max_learner_steps=0), "max_learner_steps")):
+        with pytest.raises(ValueError, match=match):
+            ScoutRoleVecEnv([lambda: ScoutRoverParallelEnv(config=cfg_env)],
+                            rover_agent="drive_after", **bad)
+
+
+def test_the_outcome_recipe_smoke_run_logs_the_rover_outcome(tmp_path):
+    """``configs/train_outcome.yaml --smoke``: the monitor file has each training episode's
+    rover outcome (0/1 columns), the model evaluates with the live route channel and grid
+    planner it trained with, and its env leaves room for the drive."""
+    import csv
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "--config",
+                           str(ROOT / "configs" / "train_outcome.yaml"), "--smoke",
+                           "--no-progress", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = (out / "monitor_0.monitor.csv").read_text().splitlines()[1:]
+    rows = list(csv.DictReader(lines))
+    assert rows and {"rover_success", "rover_stuck"} <= set(rows[0])
+    assert {float(r["rover_success"]) for r in rows} <= {0.0, 1.0}
+    cfg = load_train_config(out / "config.yaml")
+    assert cfg.env.cooperative.rover_agent == "drive_after"
+    policy = load_policy(str(out / "final_model.zip"))
+    assert policy.rover_plans == "live" and policy.rover_planner == "grid"
+    assert policy.env_config.limits.max_cycles == env_config(cfg).limits.max_cycles
+    assert policy.env_config.limits.max_cycles > cfg.env.max_episode_steps
