@@ -120,9 +120,10 @@ def warm_start(cfg: TrainConfig, model, out: Path, progress: bool = True) -> dic
     t0 = time.perf_counter()
     pre = cfg.pretrain
     data_env = make_train_vec_env(cfg).venv  # the ScoutRoleVecEnv under the monitor
+    episodes: list[dict] = []
     try:
         obs, act, ret = collect_expert(data_env, pre.expert, pre.steps, cfg.ppo.gamma,
-                                       progress=progress)
+                                       progress=progress, episodes=episodes)
     finally:
         data_env.close()
     t1 = time.perf_counter()
@@ -130,7 +131,13 @@ def warm_start(cfg: TrainConfig, model, out: Path, progress: bool = True) -> dic
                              pre.log_std, seed=cfg.seed, progress=progress)
     report = {"expert": pre.expert, "steps": int(len(obs)), "collect_s": t1 - t0,
               "fit_s": time.perf_counter() - t1, **losses,
-              "mean_return_of_expert_steps": float(ret.mean())}
+              "mean_return_of_expert_steps": float(ret.mean()),
+              # the expert's own finished episodes (training fields): the curves' start line
+              "expert_episodes": len(episodes)}
+    for key in ("return", "rover_success", "rover_stuck"):
+        values = [e[key] for e in episodes if key in e]
+        if values:
+            report[f"expert_mean_{key}"] = sum(values) / len(values)
     atomic_write_text(out / "pretrain.json", json.dumps(report, indent=2) + "\n")
     return report
 

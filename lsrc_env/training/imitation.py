@@ -30,10 +30,13 @@ def make_expert(name: str, env):
                             math.hypot(xmax - xmin, ymax - ymin))
 
 
-def collect_expert(venv, expert: str, n_steps: int, gamma: float, progress: bool = True
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def collect_expert(venv, expert: str, n_steps: int, gamma: float, progress: bool = True,
+                   episodes: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run ``expert`` as the learner of every copy of ``venv`` for about ``n_steps`` env
-    steps in all.
+    steps in all. ``episodes``, if given, gets a dict per finished episode: its undiscounted
+    ``return`` and, from the last step's info, ``rover_success``/``rover_stuck`` where the
+    env reports them (``rover_agent: drive_after``): the expert's own results, the line the
+    learning curves start from.
 
     Returns:
         ``(obs (N, n_obs) float32, actions (N, 2) float32, returns (N,) float32)``: the
@@ -48,13 +51,20 @@ def collect_expert(venv, expert: str, n_steps: int, gamma: float, progress: bool
     A = np.empty((rows, n, 2), dtype=np.float32)
     R = np.empty((rows, n), dtype=np.float64)
     D = np.empty((rows, n), dtype=bool)
+    running = np.zeros(n)
     for t in tqdm(range(rows), desc=f"expert ({expert})", unit="step", disable=not progress):
         act = np.stack([experts[i].act(obs[i]) for i in range(n)]).astype(np.float32)
         O[t], A[t] = obs, act
-        obs, rew, done, _ = venv.step(act)
+        obs, rew, done, infos = venv.step(act)
         R[t], D[t] = rew, done
+        running += rew
         for i in np.flatnonzero(done):
             experts[i] = make_expert(expert, venv.envs[i])  # the copy was reset
+            if episodes is not None:
+                episodes.append({"return": float(running[i]), **{
+                    k: float(infos[i][k]) for k in ("rover_success", "rover_stuck")
+                    if k in infos[i]}})
+            running[i] = 0.0
     G = np.zeros((rows, n))
     acc = np.zeros(n)
     for t in range(rows - 1, -1, -1):

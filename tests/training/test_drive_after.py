@@ -159,3 +159,20 @@ def test_the_outcome_recipe_smoke_run_logs_the_rover_outcome(tmp_path):
     assert policy.rover_plans == "live" and policy.rover_planner == "grid"
     assert policy.env_config.limits.max_cycles == env_config(cfg).limits.max_cycles
     assert policy.env_config.limits.max_cycles > cfg.env.max_episode_steps
+
+
+def test_the_expert_collection_reports_the_experts_own_outcomes():
+    """collect_expert's ``episodes``: one entry per finished episode, its undiscounted return
+    the sum of the rewards, its rover outcome 0/1 (the curves' start line)."""
+    from lsrc_env.training.imitation import collect_expert
+
+    venv = make_train_vec_env(drive_after_config()).venv
+    episodes: list[dict] = []
+    obs, act, ret = collect_expert(venv, "route_leader", 450, 1.0, progress=False,
+                                   episodes=episodes)
+    assert len(episodes) == 2  # ~200-step episodes of the route leader at full trot
+    assert all(e["rover_success"] in (0.0, 1.0) and e["rover_stuck"] in (0.0, 1.0)
+               for e in episodes)
+    # With gamma = 1 the first step's return is the first episode's whole return.
+    assert ret.shape == (450,)
+    assert float(ret[0]) == pytest.approx(episodes[0]["return"], rel=1e-5)
