@@ -148,7 +148,7 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
 
     from lsrc_env.training.callbacks import SeededEval, TqdmProgress
     from lsrc_env.training.envs import coverage_vectorization, make_train_vec_env
-    from lsrc_env.training.plots import plot_learning_curve
+    from lsrc_env.training.plots import plot_learning_curve, plot_outcome_curves
     from lsrc_env.views.gymnasium import ScoutCoverageEnv
 
     t0 = time.perf_counter()
@@ -196,6 +196,8 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
     finally:
         venv.close()
     plot_learning_curve(out, out / "learning_curve.png")
+    if cfg.env.mode == "cooperative" and cfg.env.cooperative.rover_agent == "drive_after":
+        plot_outcome_curves(out, out / "outcome_curve.png")
     print(f"{cfg.algo}: {model.num_timesteps} steps ({cfg.n_envs} envs, seed {cfg.seed}) in "
           f"{time.perf_counter() - t0:.0f} s -> {final}")
     return final

@@ -13,7 +13,8 @@ from matplotlib.patches import Patch
 from lsrc_env.config import read_json
 from lsrc_env.fileio import atomic_write
 
-__all__ = ["plot_comparison", "plot_learning_curve", "read_monitor"]
+__all__ = ["plot_comparison", "plot_learning_curve", "plot_outcome_curves", "read_monitor",
+           "read_outcomes"]
 
 #: Overlay colours of the true obstacles in ``comparison.png``: found by the scout's map, missed.
 DETECTED_RGBA = (1.0, 0.1, 0.1, 0.8)
@@ -42,6 +43,89 @@ def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     if not steps:
         return np.zeros(0), np.zeros(0)
     return np.concatenate(steps), np.concatenate(rets)
+
+
+def read_outcomes(run_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rover outcome of every training episode of a ``rover_agent: drive_after`` run
+    (the monitor files' ``rover_success`` and ``rover_stuck`` columns).
+
+    Returns:
+        ``(steps, success, stuck)``: (E,) cumulative env steps at each episode end and (E,)
+        0/1 outcomes; empty arrays when the run's monitor has no such columns.
+
+    Raises:
+        ValueError: a monitor file whose outcome columns are not numbers (names the file).
+    """
+    steps, success, stuck = [], [], []
+    files = sorted(Path(run_dir).glob("monitor_*.monitor.csv"),
+                   key=lambda p: int(p.name.split("_")[1].split(".")[0]))
+    for f in files:
+        start = int(f.name.split("_")[1].split(".")[0])
+        with f.open() as fh:
+            next(fh)  # the JSON header line
+            rows = list(csv.DictReader(fh))
+        if not rows or "rover_success" not in rows[0]:
+            continue
+        try:
+            steps.append(start + np.cumsum([float(r["l"]) for r in rows]))
+            success.append(np.array([float(r["rover_success"]) for r in rows]))
+            stuck.append(np.array([float(r["rover_stuck"]) for r in rows]))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{f}: a rover outcome that is not a number ({err})") from None
+    if not steps:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    return np.concatenate(steps), np.concatenate(success), np.concatenate(stuck)
+
+
+def plot_outcome_curves(run_dirs, path: str | Path, window: int = 200) -> Figure:
+    """Rover success and immobilised share of the training episodes (rolling means over
+    ``window`` episodes) against env steps, one line per run, beside the expert's own
+    (``pretrain.json``'s ``expert_mean_rover_success``/``_stuck``, dashed): does the learned
+    scout's rover do better than the teacher's on the training fields?
+
+    Args:
+        run_dirs: ``train.py`` output folders of ``rover_agent: drive_after`` runs (e.g. one
+            per seed), labelled by folder name.
+        path: output PNG (written atomically).
+        window: episodes per rolling mean (a quarter of a short run's episodes).
+
+    Raises:
+        ValueError: no run has rover outcomes in its monitor files.
+    """
+    dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
+    fig = Figure(figsize=(9.0, 3.6), dpi=120)
+    axes = fig.subplots(1, 2, sharex=True)
+    drawn = 0
+    for j, run_dir in enumerate(dirs):
+        steps, success, stuck = read_outcomes(run_dir)
+        if not len(steps):
+            continue
+        drawn += 1
+        k = max(1, min(window, len(steps) // 4))
+        c = f"C{j % 10}"
+        for ax, v in zip(axes, (success, stuck), strict=True):
+            ax.plot(steps[k - 1:], np.convolve(v, np.ones(k) / k, mode="valid"), color=c,
+                    lw=1.2, label=f"{run_dir.name} (mean of {k})")
+        pre = run_dir / "pretrain.json"
+        if pre.is_file():
+            report = read_json(pre, "pretrain report")
+            for ax, key in zip(axes, ("expert_mean_rover_success", "expert_mean_rover_stuck"),
+                               strict=True):
+                if key in report:
+                    ax.axhline(report[key], color=c, ls="--", lw=1,
+                               label=f"expert ({report.get('expert_episodes', '?')} episodes)")
+    if not drawn:
+        raise ValueError(f"no rover outcomes in the monitor files of {', '.join(map(str, dirs))}"
+                         " (a rover_agent: drive_after run writes them)")
+    for ax, title in zip(axes, ("rover success", "rover immobilised"), strict=True):
+        ax.set_title(f"{title}, training episodes", fontsize=9)
+        ax.set_xlabel("environment steps")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    _save(fig, path)
+    return fig
 
 
 def _save(fig: Figure, path: str | Path) -> None:

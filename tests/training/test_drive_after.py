@@ -12,6 +12,7 @@ from lsrc_env.training.config import TrainConfig, env_config, load_train_config
 from lsrc_env.training.envs import make_train_vec_env
 from lsrc_env.training.evaluate import EvalSettings, evaluate_episode
 from lsrc_env.training.imitation import make_expert
+from lsrc_env.training.plots import plot_outcome_curves, read_outcomes
 from lsrc_env.training.policies import load_policy
 from tests.helpers import ROOT
 
@@ -159,6 +160,24 @@ def test_the_outcome_recipe_smoke_run_logs_the_rover_outcome(tmp_path):
     assert policy.rover_plans == "live" and policy.rover_planner == "grid"
     assert policy.env_config.limits.max_cycles == env_config(cfg).limits.max_cycles
     assert policy.env_config.limits.max_cycles > cfg.env.max_episode_steps
+    assert (out / "outcome_curve.png").stat().st_size > 10_000
+    steps, success, stuck = read_outcomes(out)
+    assert len(steps) == len(rows) and np.all(np.diff(steps) > 0)
+    np.testing.assert_array_equal(success, [float(r["rover_success"]) for r in rows])
+
+
+def test_outcome_curves_name_a_malformed_monitor_and_a_run_without_outcomes(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "monitor_0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n1.0,10,0.1\n')
+    assert len(read_outcomes(run)[0]) == 0
+    with pytest.raises(ValueError, match="no rover outcomes"):
+        plot_outcome_curves([run], tmp_path / "a.png")
+    assert not (tmp_path / "a.png").exists()
+    (run / "monitor_0.monitor.csv").write_text(
+        '#{"t_start": 0}\nr,l,t,rover_success,rover_stuck\n1.0,10,0.1,yes,0\n')
+    with pytest.raises(ValueError, match="monitor_0.monitor.csv.*not a number"):
+        read_outcomes(run)
 
 
 def test_the_expert_collection_reports_the_experts_own_outcomes():
