@@ -23,7 +23,13 @@ rover drives its plan on the final map
 (:func:`~lsrc_env.missions.scout_first.rover_run`); the learner's last reward adds
 ``w_outcome`` × (goals reached / goals − immobilised) summed over the rovers, and its info
 holds ``rover_success`` and ``rover_stuck``. That episode end is terminal (the outcome is
-paid), never ``TimeLimit.truncated``.
+paid), never ``TimeLimit.truncated``. With ``w_plan > 0`` the learner is also paid, as the
+standing rovers re-plan, potential-based shaping (Ng, Harada & Russell 1999) ``w_plan ×
+(γ Φ(s') − Φ(s))`` with Φ = 0 at the end (so the best policy is unchanged): Φ is the outcome
+each rover's current plan would have if the truth stranded it at the first point within
+``plan_clearance_m`` of truly impassable ground (below the truth's critical strength) —
+goals planned before that point / goals − 1 if there is one (:func:`plan_potential`). The
+shaping reads the true field (a training reward may; the learner's observation does not).
 
 Episode seeds come from one :mod:`~lsrc_env.training.seeds` split (stream ``i`` for copy
 ``i``); ``VecEnv.seed(s)`` re-keys the streams to run seed ``s + i``, never a raw seed.
@@ -51,7 +57,7 @@ from lsrc_env.missions.scout_first import boustrophedon_scout, rover_run
 from lsrc_env.training.seeds import Split, episode_seed
 
 __all__ = ["ROVER_AGENTS", "ScoutRoleBatchVecEnv", "ScoutRoleVecEnv", "StandingRover",
-           "default_scripted_agent"]
+           "TrueHazard", "default_scripted_agent", "plan_potential"]
 
 #: The scripted rovers of cooperative training (``env.cooperative.rover_agent``).
 ROVER_AGENTS = ("waiting", "closed_loop", "drive_after")
@@ -70,6 +76,47 @@ class StandingRover:
         before = len(self.rover.plans)
         self.rover.act(obs, maps)
         return len(self.rover.plans) != before
+
+
+class TrueHazard:
+    """Where the truth strands a rover: the true field's cells below its critical strength,
+    grown by ``clearance_m`` (a disc), for :func:`plan_potential`.
+
+    Args:
+        core: a reset ScoutRoverCore. rover_index: the rover. clearance_m: the growth [m].
+    """
+
+    def __init__(self, core, rover_index: int, clearance_m: float) -> None:
+        from lsrc_env.env.belief import clearance_footprint, grow
+        from lsrc_env.training.evaluate import true_critical_alpha_ncm3
+
+        f = core.episode.field
+        critical = true_critical_alpha_ncm3(core, rover_index)
+        self.mask = grow(f.alpha_ncm3 < critical, clearance_footprint(clearance_m,
+                                                                       f.resolution_m))
+        self.x0, self.y0, self.step = float(f.x_m[0]), float(f.y_m[0]), float(f.resolution_m)
+
+    def at(self, xy: np.ndarray) -> np.ndarray:
+        """(T,) bool: the nearest true cell of each point (T, 2) [m] strands the rover."""
+        ny, nx = self.mask.shape
+        ix = np.clip(np.rint((xy[:, 0] - self.x0) / self.step).astype(int), 0, nx - 1)
+        iy = np.clip(np.rint((xy[:, 1] - self.y0) / self.step).astype(int), 0, ny - 1)
+        return self.mask[iy, ix]
+
+
+def plan_potential(path, hazard: TrueHazard) -> float:
+    """The outcome a plan would have if the truth stranded the rover at its first point on
+    ``hazard``: goals the path reaches before that point / its goals, minus 1 if there is
+    such a point (the outcome's own scale, ``goals reached / goals − immobilised``); a rover
+    without a plan scores 0."""
+    if path is None or path.goals_total == 0:
+        return 0.0
+    bad = np.flatnonzero(hazard.at(np.asarray(path.xy, dtype=float)))
+    if not len(bad):
+        return path.goals_reached / path.goals_total
+    t_hit = float(path.t_s[bad[0]])
+    before = int(np.sum(np.asarray(path.goal_times_s) < t_hit))
+    return before / path.goals_total - 1.0
 
 
 def default_scripted_agent(env, name: str, rover_planner: str = "grid",
@@ -109,6 +156,8 @@ class ScoutRoleVecEnv(VecEnv):
         w_team: weight of the rovers' summed step reward in the learner's reward (>= 0).
         w_outcome: ``rover_agent="drive_after"``: weight of the rovers' drive outcome in the
             learner's last reward (>= 0). rover_time_s: the drive's time limit [s] (> 0).
+        w_plan, plan_clearance_m, gamma: ``drive_after``: weight of the plan shaping (>= 0;
+            0 = none), the growth of the true hazard it uses [m], its discount (PPO's).
         max_learner_steps: the learner's episode ends (truncated, or with
             ``drive_after`` the drives) after this many steps; None: the env's limits.
         split: seed split of the episodes; run_seed: its run key.
@@ -126,13 +175,18 @@ class ScoutRoleVecEnv(VecEnv):
                  scripted_agent: Callable[[Any, str], Any] | None = None,
                  rover_agent: str = "waiting", unknown_std_fraction: float = 0.75,
                  w_outcome: float = 10.0, rover_time_s: float = 120.0,
-                 max_learner_steps: int | None = None) -> None:
+                 max_learner_steps: int | None = None, w_plan: float = 0.0,
+                 plan_clearance_m: float = 0.3, gamma: float = 0.99) -> None:
         if not env_fns:
             raise ValueError("env_fns must hold at least one env constructor")
         if not w_team >= 0:
             raise ValueError(f"w_team must be >= 0, got {w_team}")
-        if not w_outcome >= 0:
-            raise ValueError(f"w_outcome must be >= 0, got {w_outcome}")
+        for name, v in (("w_outcome", w_outcome), ("w_plan", w_plan),
+                        ("plan_clearance_m", plan_clearance_m)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v}")
+        if not 0 < gamma <= 1:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
         if not (np.isfinite(rover_time_s) and rover_time_s > 0):
             raise ValueError(f"rover_time_s must be a finite number > 0, got {rover_time_s}")
         if max_learner_steps is not None and not (isinstance(max_learner_steps, int | np.integer)
@@ -155,6 +209,8 @@ class ScoutRoleVecEnv(VecEnv):
         self.rover_planner = rover_planner
         self.w_outcome, self.rover_time_s = float(w_outcome), float(rover_time_s)
         self.max_learner_steps = max_learner_steps
+        self.w_plan, self.plan_clearance_m, self.gamma = (float(w_plan),
+                                                          float(plan_clearance_m), float(gamma))
         self._scripted_factory = scripted_agent or (
             lambda env, name: default_scripted_agent(env, name, rover_planner,
                                                      rover_wait_steps, replan_every,
@@ -166,6 +222,8 @@ class ScoutRoleVecEnv(VecEnv):
         self._agent_obs: list[dict] = [{} for _ in range(n)]
         self._scripted: list[dict] = [{} for _ in range(n)]
         self._steps = [0] * n
+        self._hazards: list[dict] = [{} for _ in range(n)]
+        self._potential = [0.0] * n
         self._actions: np.ndarray | None = None
         super().__init__(n, env0.observation_space(learner), env0.action_space(learner))
 
@@ -180,8 +238,21 @@ class ScoutRoleVecEnv(VecEnv):
         self._steps[i] = 0
         self._scripted[i] = {a: self._scripted_factory(env, a) for a in env.possible_agents
                              if a != self.learner}
+        if self.w_plan > 0:
+            core = env.core
+            self._hazards[i] = {
+                name: TrueHazard(core, core.rover_names.index(name), self.plan_clearance_m)
+                for name, agent in self._scripted[i].items() if isinstance(agent, StandingRover)}
         self._standing_plans(i)
+        self._potential[i] = self._plan_potential(i)
         return self._agent_obs[i][self.learner], info
+
+    def _plan_potential(self, i: int) -> float:
+        """Φ of copy ``i``: the standing rovers' current plans scored on the true hazard."""
+        if self.w_plan <= 0:
+            return 0.0
+        return sum(plan_potential(self._scripted[i][name].rover.follower.path, hazard)
+                   for name, hazard in self._hazards[i].items())
 
     def _standing_plans(self, i: int) -> None:
         """Copy ``i``'s standing rovers look at the maps before the learner decides; a new
@@ -253,6 +324,10 @@ class ScoutRoleVecEnv(VecEnv):
         dones[i] = bool(term[self.learner] or trunc[self.learner] or limit)
         if not dones[i]:
             self._standing_plans(i)
+        if self.w_plan > 0:  # potential-based shaping, Φ = 0 at the end
+            phi = 0.0 if dones[i] else self._plan_potential(i)
+            rewards[i] += self.w_plan * (self.gamma * phi - self._potential[i])
+            self._potential[i] = phi
         if dones[i]:
             info["terminal_observation"] = obs[self.learner]
             truncated = bool((trunc[self.learner] or limit) and not term[self.learner])

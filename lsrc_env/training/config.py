@@ -50,7 +50,10 @@ class CooperativeConfig(_Strict):
     while the scout walks, planning on the live maps and publishing their plans (the route
     channel), and when the scout's episode ends (budget spent or ``max_episode_steps``) each
     drives its plan on the final map (``rover_planner``, ``rover_time_s``); the scout's last
-    reward adds ``w_outcome`` × (goals reached / goals − immobilised) summed over the rovers.
+    reward adds ``w_outcome`` × (goals reached / goals − immobilised) summed over the rovers;
+    ``w_plan`` > 0 adds potential-based shaping on the standing rovers' plans scored against
+    the true hazard grown by ``plan_clearance_m``
+    (:func:`~lsrc_env.training.adapter.plan_potential`).
     """
 
     rover_planner: PlannerName = "grid"
@@ -61,6 +64,9 @@ class CooperativeConfig(_Strict):
     w_team: Annotated[float, Field(ge=0.0)] = 0.1
     w_outcome: Annotated[float, Field(ge=0.0)] = 10.0  # drive_after only
     rover_time_s: Pos = 120.0  # drive_after only: the drive's time limit (lsrc evaluate's)
+    w_plan: Annotated[float, Field(ge=0.0)] = 0.0  # drive_after only: plan shaping's weight
+    # drive_after only [m]: ~the RHex's legs' reach from its centre (0.54 x 0.39 m body)
+    plan_clearance_m: Annotated[float, Field(ge=0.0, le=5.0)] = 0.3
 
 
 class EnvSection(_Strict):

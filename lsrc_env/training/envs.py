@@ -94,6 +94,8 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
                       rover_agent=co.rover_agent,
                       unknown_std_fraction=co.unknown_std_fraction,
                       w_outcome=co.w_outcome, rover_time_s=co.rover_time_s,
+                      w_plan=co.w_plan, plan_clearance_m=co.plan_clearance_m,
+                      gamma=cfg.ppo.gamma if cfg.algo == "ppo" else cfg.sac.gamma,
                       # drive_after: the env's max_cycles leaves room for the drives
                       max_learner_steps=(cfg.env.max_episode_steps
                                          if co.rover_agent == "drive_after" else None),

@@ -130,7 +130,8 @@ def test_drive_after_settings_are_checked(tmp_path):
     from lsrc_env.scout_rover_v0 import ScoutRoverParallelEnv
 
     for bad, match in ((dict(w_outcome=-1.0), "w_outcome"), (dict(rover_time_s=0.0),
-                       "rover_time_s"), (dict(max_learner_steps=0), "max_learner_steps")):
+                       "rover_time_s"), (dict(max_learner_steps=0), "max_learner_steps"),
+                       (dict(w_plan=float("nan")), "w_plan"), (dict(gamma=0.0), "gamma")):
         with pytest.raises(ValueError, match=match):
             ScoutRoleVecEnv([lambda: ScoutRoverParallelEnv(config=cfg_env)],
                             rover_agent="drive_after", **bad)
@@ -195,3 +196,78 @@ def test_the_expert_collection_reports_the_experts_own_outcomes():
     # With gamma = 1 the first step's return is the first episode's whole return.
     assert ret.shape == (450,)
     assert float(ret[0]) == pytest.approx(episodes[0]["return"], rel=1e-5)
+
+
+# ------------------------------------------------------------------ plan shaping
+class _Field:
+    """A 1 m strip of 0.1 m cells, soft (0.1 N/cm³) for x in [0.5, 0.6]."""
+
+    def __init__(self) -> None:
+        self.x_m = np.arange(0.0, 1.0001, 0.1)
+        self.y_m = np.arange(0.0, 0.3001, 0.1)
+        self.alpha_ncm3 = np.full((len(self.y_m), len(self.x_m)), 3.0)
+        self.alpha_ncm3[:, 5:7] = 0.1
+        self.resolution_m = 0.1
+
+
+def _hazard(clearance_m: float):
+    """A TrueHazard of :class:`_Field` with a critical strength of 1 N/cm³."""
+    from lsrc_env.env.belief import clearance_footprint, grow
+    from lsrc_env.training.adapter import TrueHazard
+
+    h = TrueHazard.__new__(TrueHazard)
+    f = _Field()
+    h.mask = grow(f.alpha_ncm3 < 1.0, clearance_footprint(clearance_m, f.resolution_m))
+    h.x0, h.y0, h.step = 0.0, 0.0, 0.1
+    return h
+
+
+def test_plan_potential_is_the_outcome_of_stranding_at_the_first_true_hazard():
+    from lsrc_env.planning.base import Path
+    from lsrc_env.training.adapter import plan_potential
+
+    hazard = _hazard(0.0)
+    t = np.arange(11) * 1.0
+    along = np.column_stack([np.arange(11) * 0.1, np.full(11, 0.1)])  # x 0 -> 1 m
+    # Two goals at x = 0.3 (t 3) and x = 1.0 (t 10): stranded at x = 0.5 after the first.
+    crossing = Path(t_s=t, xy=along, goals_reached=2, goals_total=2,
+                    goal_times_s=np.array([3.0, 10.0]))
+    assert plan_potential(crossing, hazard) == pytest.approx(0.5 - 1.0)
+    # Stopping short of the soft strip: no hazard, both goals -> 1; one goal of two -> 0.5.
+    short = Path(t_s=t[:5], xy=along[:5], goals_reached=2, goals_total=2,
+                 goal_times_s=np.array([3.0, 4.0]))
+    assert plan_potential(short, hazard) == 1.0
+    half = Path(t_s=t[:5], xy=along[:5], goals_reached=1, goals_total=2,
+                goal_times_s=np.array([3.0]))
+    assert plan_potential(half, hazard) == 0.5
+    # The clearance grows the strip to x = 0.3 (2 cells): stranded at the first goal's time.
+    grown = _hazard(0.2)
+    assert plan_potential(short, grown) == pytest.approx(0.0 - 1.0)
+    assert plan_potential(None, hazard) == 0.0
+
+
+def test_plan_shaping_telescopes_to_minus_the_first_potential():
+    """With gamma = 1 the shaping over an episode sums to -w_plan x Φ(s0), whatever the scout
+    did: the same episodes with and without it differ in return by exactly that, and the
+    potential changes along the way (the signal is dense)."""
+    returns, first, changes = {}, None, 0
+    for w in (0.0, 20.0):
+        d = yaml.safe_load((ROOT / "configs" / "train_outcome.yaml").read_text())
+        d["env"]["cooperative"]["w_plan"] = w
+        d["n_envs"], d["ppo"]["gamma"] = 1, 1.0
+        venv = make_train_vec_env(TrainConfig.model_validate(d)).venv
+        obs = venv.reset()
+        if w:
+            first = venv._potential[0]
+        agent = make_expert("route_leader", venv.envs[0])
+        total, last = 0.0, venv._potential[0]
+        while True:
+            obs, rew, done, info = venv.step(np.asarray([agent.act(obs[0])], dtype=float))
+            total += float(rew[0])
+            if done[0]:
+                break
+            changes += venv._potential[0] != last
+            last = venv._potential[0]
+        returns[w] = total
+    assert returns[20.0] - returns[0.0] == pytest.approx(-20.0 * first, abs=1e-3)
+    assert changes >= 1
