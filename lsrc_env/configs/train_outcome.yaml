@@ -2,12 +2,14 @@
 # walks, the rover stands at its start, plans on the live estimated maps and publishes every
 # plan into the scout's route channel; when the scout's budget is spent it drives its plan on
 # the final map (grid planner, 120 s), and the scout's last reward adds w_outcome x (goals
-# reached / goals - immobilised). The dense part of the reward is the route-weighted
-# information. The policy starts from an imitation of the route-leading scout (pretrain).
+# reached / goals - immobilised); as the rover re-plans, potential-based shaping pays the
+# change in the outcome its current plan would have on the true hazard (w_plan). The rest
+# is the route-weighted information. The policy starts from an imitation of the
+# route-leading scout (pretrain).
 # `python train.py --config configs/train_outcome.yaml --set seed=1` trains one seed.
 algo: ppo
 seed: 0
-total_timesteps: 1000000     # PPO steps after the warm start
+total_timesteps: 500000      # PPO steps after the warm start (~20 min a seed alone, 2026-12-24)
 n_envs: 2                 # fields of one team batch (env.vectorization: batched)
 env:
   mode: cooperative
@@ -27,6 +29,8 @@ env:
     w_team: 0.0             # the standing rover's step rewards are not the scout's
     w_outcome: 20.0         # +20 all goals, -20 immobilised at the start
     rover_time_s: 120.0     # lsrc evaluate's
+    w_plan: 20.0            # plan shaping: the standing rover's plan scored on the true hazard
+    plan_clearance_m: 0.3
 
 policy:
   net_arch: [64, 64]
