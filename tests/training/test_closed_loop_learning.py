@@ -388,27 +388,37 @@ def test_evaluation_rover_plans_default_to_what_the_models_trained_with():
     assert evaluation_rover_plans(None, [load_policy("greedy_ig")]) == "line"
     with pytest.raises(ValueError, match="different route channels"):
         evaluation_rover_plans(None, [live, line])
-    for path in sorted((ROOT / "models").glob("*.zip")):  # closed-loop training: live plans
+    for path in MODELS:  # closed-loop and drive_after training: live plans
         assert load_policy(str(path)).rover_plans == "live", path.name
 
 
 # ------------------------------------------------------------------ the shipped models
-MODELS = sorted((ROOT / "models").glob("*.zip"))
+MODELS = sorted((ROOT / "models").glob("**/*.zip"))
+#: The recipe (training config) of each family of shipped models, by file-name prefix.
+RECIPES = {"closed_loop_seed": TRAIN_CONFIG}
 
 
 def test_shipped_models_carry_their_environment_and_are_on_the_card():
-    """Every model in models/ has its env and training config beside it, is named on the
-    card, observes what its environment's scout observes, and its environment is still
-    the one the shipped training config builds (a changed pockets.yaml or training config
-    without retrained models fails here)."""
-    assert len(MODELS) >= 3
-    card = (ROOT / "models" / "README.md").read_text(encoding="utf-8")
-    shipped = env_config(load_train_config(TRAIN_CONFIG))
+    """Every model in models/ has its env and training config beside it, is named on its
+    folder's card, observes what its environment's scout observes, was trained by its
+    family's shipped recipe (only the seed and the output folder differ), and its
+    environment is still the one that recipe builds (a changed pockets.yaml or training
+    config without retrained models fails here)."""
+    assert len([p for p in MODELS if p.parent == ROOT / "models"]) >= 3
     for path in MODELS:
+        card = (path.parent / "README.md").read_text(encoding="utf-8")
         assert path.stem in card, path.name
+        prefix = path.stem.rstrip("0123456789")
+        recipe = load_train_config(RECIPES[prefix])
+        trained = load_train_config(path.with_suffix(".train.yaml"))
+        mine = trained.model_dump(exclude={"out_dir"})
+        theirs = recipe.model_dump(exclude={"out_dir"})
+        theirs.update(seed=mine["seed"])
+        assert mine == theirs, path.name
+        assert mine["seed"] == int(path.stem[len(prefix):])
         policy = load_policy(str(path))
         assert policy.rover_planner == "grid"
-        assert policy.env_config == shipped, path.name
+        assert policy.env_config == env_config(recipe), path.name
         check_observations([policy], policy.env_config)
         env = scout_rover_v0.ScoutRoverParallelEnv(config=policy.env_config)
         obs, _ = env.reset(seed=0)
