@@ -21,6 +21,18 @@ DETECTED_RGBA = (1.0, 0.1, 0.1, 0.8)
 MISSED_RGBA = (1.0, 1.0, 1.0, 0.6)
 
 
+def _monitor_files(run_dir: Path):
+    """``(start_step, path, rows)`` of every ``monitor_<start>.monitor.csv`` in ``run_dir``,
+    in start order (a resumed run's file continues from its start step)."""
+    files = sorted(Path(run_dir).glob("monitor_*.monitor.csv"),
+                   key=lambda p: int(p.name.split("_")[1].split(".")[0]))
+    for f in files:
+        start = int(f.name.split("_")[1].split(".")[0])
+        with f.open() as fh:
+            next(fh)  # the JSON header line
+            yield start, f, list(csv.DictReader(fh))
+
+
 def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """Training episodes of every ``monitor_<start>.monitor.csv`` in ``run_dir``.
 
@@ -29,13 +41,7 @@ def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
         resumed run's file continues from its start step) and (E,) episode returns.
     """
     steps, rets = [], []
-    files = sorted(Path(run_dir).glob("monitor_*.monitor.csv"),
-                   key=lambda p: int(p.name.split("_")[1].split(".")[0]))
-    for f in files:
-        start = int(f.name.split("_")[1].split(".")[0])
-        with f.open() as fh:
-            next(fh)  # the JSON header line
-            rows = list(csv.DictReader(fh))
+    for start, _, rows in _monitor_files(run_dir):
         if rows:
             lengths = np.array([float(r["l"]) for r in rows])
             steps.append(start + np.cumsum(lengths))
@@ -57,13 +63,7 @@ def read_outcomes(run_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ValueError: a monitor file whose outcome columns are not numbers (names the file).
     """
     steps, success, stuck = [], [], []
-    files = sorted(Path(run_dir).glob("monitor_*.monitor.csv"),
-                   key=lambda p: int(p.name.split("_")[1].split(".")[0]))
-    for f in files:
-        start = int(f.name.split("_")[1].split(".")[0])
-        with f.open() as fh:
-            next(fh)  # the JSON header line
-            rows = list(csv.DictReader(fh))
+    for start, f, rows in _monitor_files(run_dir):
         if not rows or "rover_success" not in rows[0]:
             continue
         try:
