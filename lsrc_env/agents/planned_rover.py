@@ -95,6 +95,8 @@ class PlannedRover:
         self._calls = 0
         self._progress = 0
         self._goal_done = 0
+        self._plan_goal0 = 0
+        self._goal_index = np.zeros(0, dtype=int)
 
     def _plan(self, pos: np.ndarray, maps) -> None:
         pm = planning_maps(maps) if not isinstance(maps, PlanningMaps) else maps
@@ -103,6 +105,27 @@ class PlannedRover:
         self.path = self.planner.plan(pos, remaining, pm)
         self.plans.append(self.path)
         self._progress = 0
+        self._plan_goal0 = self._goal_done  # the path's goal 0 is this task goal
+        # Where the path stops at each of its goals (it waits there: the first sample at
+        # the goal's time).
+        self._goal_index = np.searchsorted(self.path.t_s, self.path.goal_times_s)
+
+    def _stop_index(self, pos: np.ndarray) -> int:
+        """The last path index the rover may track to now: the stop at the next goal it has
+        not reached (with the env's tolerance known, ``goal_tolerance_m > 0``), else the
+        path's end. Without it the closest-point search can jump from the way to a goal
+        onto the way back (a goal at the end of a spur) and turn the rover round before it
+        is within the tolerance."""
+        end = len(self.path.xy) - 1
+        if self.goal_tolerance_m <= 0:
+            return end
+        # Goals reached as the env counts them (notify_goal_reached) or, as the env will at
+        # this step's end, by position.
+        while (self._goal_done < len(self.goals_xy) and math.dist(
+                pos, self.goals_xy[self._goal_done]) <= self.goal_tolerance_m):
+            self._goal_done += 1
+        k = self._goal_done - self._plan_goal0
+        return int(self._goal_index[k]) if 0 <= k < len(self._goal_index) else end
 
     @property
     def finished(self) -> bool:
@@ -111,7 +134,7 @@ class PlannedRover:
 
     def notify_goal_reached(self, goals_reached: int) -> None:
         """Tell the follower how many goals the rover has reached (from its info)."""
-        self._goal_done = goals_reached
+        self._goal_done = max(self._goal_done, int(goals_reached))
 
     def act(self, obs: np.ndarray, maps) -> np.ndarray:
         pos = position_from_obs(obs, maps)
@@ -120,15 +143,17 @@ class PlannedRover:
             self._plan(pos, maps)
         self._calls += 1
         xy = self.path.xy
-        # Progress index: the closest path point at or ahead of the last one (monotone).
-        window = xy[self._progress:self._progress + 400]
+        stop = self._stop_index(pos)
+        # Progress index: the closest path point at or ahead of the last one (monotone),
+        # not past the stop at the next goal.
+        window = xy[self._progress:min(self._progress + 400, stop + 1)]
         if len(window) == 0:
             return np.zeros(2)
         j = self._progress + int(np.argmin(np.hypot(*(window - pos).T)))
         self._progress = j
-        seg = np.hypot(*np.diff(xy[j:], axis=0).T)
+        seg = np.hypot(*np.diff(xy[j:stop + 1], axis=0).T)
         ahead = np.searchsorted(np.cumsum(seg), self.lookahead_m)
-        ti = min(j + ahead + 1, len(xy) - 1)
+        ti = min(j + ahead + 1, stop)
         d = xy[ti] - pos
         dist = math.hypot(*d)
         if dist < 1e-9:
@@ -139,7 +164,7 @@ class PlannedRover:
         plan_speed = (math.hypot(*(xy[ti] - xy[ti - 1])) / max(t[ti] - t[ti - 1], 1e-9)
                       if ti > 0 else 0.0)
         frac = min(1.0, max(plan_speed, 0.2 * self.nominal_speed_mps) / self.nominal_speed_mps)
-        end = math.dist(pos, xy[-1])
+        end = math.dist(pos, xy[stop])
         if self.max_step_m:
             frac = min(frac, end / self.max_step_m) if end < self.max_step_m else frac
         return d / dist * frac

@@ -306,3 +306,59 @@ def test_a_planned_rover_starting_on_soft_ground_is_immobilised(planner):
         obs, _, terms, _, infos = env.step(
             {"rover_0": rover.act(obs["rover_0"], env.estimated_maps("rover_0"))})
     assert terms["rover_0"] and infos["rover_0"]["stuck"]
+
+
+def _spur_path():
+    """Out along y = 1 to goal 0 at (3, 1) at the end of a spur, back 5 cm further north to
+    (2, 1.05), up to goal 1 at (2, 3): 0.35 m/s, 0.01 s samples, a 1 s wait at each goal."""
+    from lsrc_env.planning.base import Path
+
+    def leg(a, b):
+        n = int(round(math.dist(a, b) / 0.0035))
+        return np.linspace(a, b, n + 1)[1:]
+
+    pts, goal_idx = [np.array([[1.0, 1.0]])], []
+    for a, b, goal in (((1, 1), (3, 1), True), ((3, 1), (2, 1.05), False),
+                       ((2, 1.05), (2, 3), True)):
+        pts.append(leg(np.array(a, float), np.array(b, float)))
+        if goal:
+            goal_idx.append(sum(len(p) for p in pts) - 1)
+            pts.append(np.repeat(pts[-1][-1:], 100, axis=0))  # waits 1 s
+    xy = np.vstack(pts)
+    t = np.arange(len(xy)) * 0.01
+    return Path(t_s=t, xy=xy, goals_reached=2, goals_total=2, goal_times_s=t[goal_idx])
+
+
+def test_a_planned_rover_reaches_a_goal_at_the_end_of_a_spur(monkeypatch):
+    """A path to a goal at the end of a dead end, then back beside the way in: a rover that
+    slips sideways must still get within the goal tolerance (0.2 m) before it turns (the
+    closest-point progress search jumped onto the way back 0.45 m short of the goal, and
+    the rover reached neither goal; on a pockets field it turned 0.86 m short)."""
+    from lsrc_env.agents import planned_rover as pr
+    from lsrc_env.planning.base import PlanningMaps
+
+    path = _spur_path()
+
+    class Fixed:
+        name = "fixed"
+
+        def plan(self, start, goals, maps):
+            return path
+
+    goals = np.array([[3.0, 1.0], [2.0, 3.0]])
+    x = np.arange(0.125, 5.0, 0.25)
+    maps = PlanningMaps(x, x, np.zeros((len(x), len(x)), dtype=bool))
+    pos = np.array([1.0, 1.0])
+    monkeypatch.setattr(pr, "position_from_obs", lambda obs, maps: pos.copy())
+    rover = pr.PlannedRover(Fixed(), goals, 0.35, max_step_m=0.175, goal_tolerance_m=0.2)
+    reached, closest = 0, math.inf
+    for _ in range(200):
+        # The ground pushes the rover 3 cm north a step (slip): it tracks beside the path.
+        pos = pos + rover.act(None, maps) * 0.175 + [0.0, 0.03]
+        closest = min(closest, math.dist(pos, goals[0]))
+        while reached < 2 and math.dist(pos, goals[reached]) <= 0.2:  # the env's count
+            reached += 1
+        rover.notify_goal_reached(reached)
+    assert closest <= 0.2 and reached == 2
+    # Without the env's tolerance the follower keeps tracking to the path's end as before.
+    assert pr.PlannedRover(Fixed(), goals, 0.35).goal_tolerance_m == 0
