@@ -44,6 +44,7 @@ from lsrc_env.errors import clip_text
 from lsrc_env.fileio import atomic_write_text, check_outputs, staged_outputs
 from lsrc_env.training.config import (
     TrainConfig,
+    drives_after,
     env_config,
     load_train_config,
     merge_train_overrides,
@@ -196,7 +197,7 @@ def train(cfg: TrainConfig, resume: Path | None = None, progress: bool = True) -
     finally:
         venv.close()
     plot_learning_curve(out, out / "learning_curve.png")
-    if cfg.env.mode == "cooperative" and cfg.env.cooperative.rover_agent == "drive_after":
+    if drives_after(cfg):
         plot_outcome_curves(out, out / "outcome_curve.png")
     print(f"{cfg.algo}: {model.num_timesteps} steps ({cfg.n_envs} envs, seed {cfg.seed}) in "
           f"{time.perf_counter() - t0:.0f} s -> {final}")

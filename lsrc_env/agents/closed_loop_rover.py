@@ -217,3 +217,25 @@ class ClosedLoopRover:
                             obstacle=np.zeros(maps.std_ncm3.shape, bool))
         self.log[-1].std_arrived_ncm3 = float(grid.sample(maps.std_ncm3,
                                                           np.asarray(pos_xy, float)))
+
+
+class StandingRover:
+    """A rover standing at its start while the scouts walk (``lsrc evaluate``'s live route
+    channel, and cooperative training's ``rover_agent: drive_after``): a closed-loop rover
+    that plans on the live maps and publishes every plan, its command dropped (the rover
+    drives after the scout).
+
+    Args:
+        rover: the :class:`ClosedLoopRover` (e.g.
+            :func:`~lsrc_env.missions.closed_loop.closed_loop_rover`).
+    """
+
+    def __init__(self, rover: ClosedLoopRover) -> None:
+        self.rover = rover
+
+    def plan(self, obs: np.ndarray, maps) -> bool:
+        """Look at this step's maps; whether a new plan was published."""
+        before = len(self.rover.plans)
+        self.rover.act(obs, maps)
+        return len(self.rover.plans) != before
+

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from lsrc_env.agents.closed_loop_rover import StandingRover
 from lsrc_env.agents.planned_rover import PlannedRover, WaitingRover
 from lsrc_env.missions.closed_loop import closed_loop_rover
 from lsrc_env.missions.config import ClosedLoopConfig
@@ -61,21 +62,6 @@ __all__ = ["ROVER_AGENTS", "ScoutRoleBatchVecEnv", "ScoutRoleVecEnv", "StandingR
 
 #: The scripted rovers of cooperative training (``env.cooperative.rover_agent``).
 ROVER_AGENTS = ("waiting", "closed_loop", "drive_after")
-
-
-class StandingRover:
-    """A rover standing at its start while the scouts walk (``rover_agent="drive_after"``,
-    and ``lsrc evaluate``'s live route channel): a closed-loop rover that plans on the live
-    maps and publishes every plan, its command dropped (the rover drives after the scout)."""
-
-    def __init__(self, rover) -> None:
-        self.rover = rover
-
-    def plan(self, obs: np.ndarray, maps) -> bool:
-        """Look at this step's maps; whether a new plan was published."""
-        before = len(self.rover.plans)
-        self.rover.act(obs, maps)
-        return len(self.rover.plans) != before
 
 
 class TrueHazard:
@@ -94,14 +80,11 @@ class TrueHazard:
         critical = true_critical_alpha_ncm3(core, rover_index)
         self.mask = grow(f.alpha_ncm3 < critical, clearance_footprint(clearance_m,
                                                                        f.resolution_m))
-        self.x0, self.y0, self.step = float(f.x_m[0]), float(f.y_m[0]), float(f.resolution_m)
+        self.grid = f.grid
 
     def at(self, xy: np.ndarray) -> np.ndarray:
         """(T,) bool: the nearest true cell of each point (T, 2) [m] strands the rover."""
-        ny, nx = self.mask.shape
-        ix = np.clip(np.rint((xy[:, 0] - self.x0) / self.step).astype(int), 0, nx - 1)
-        iy = np.clip(np.rint((xy[:, 1] - self.y0) / self.step).astype(int), 0, ny - 1)
-        return self.mask[iy, ix]
+        return self.mask[self.grid.cell_index(xy)]
 
 
 def plan_potential(path, hazard: TrueHazard) -> float:

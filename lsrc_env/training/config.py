@@ -241,10 +241,16 @@ def env_config(cfg: TrainConfig) -> EnvConfig:
     })
 
 
+def drives_after(cfg: TrainConfig) -> bool:
+    """Whether ``cfg`` trains on the episode ``lsrc evaluate`` scores (cooperative mode,
+    ``rover_agent: drive_after``)."""
+    return cfg.env.mode == "cooperative" and cfg.env.cooperative.rover_agent == "drive_after"
+
+
 def drive_after_cycles(cfg: TrainConfig, base: EnvConfig) -> int:
     """The env steps the rovers' drives after the scout need (``rover_agent: drive_after``:
     ``ceil(rover_time_s / dt) + 10`` per rover), else 0."""
-    co = cfg.env.cooperative
-    if cfg.env.mode != "cooperative" or co is None or co.rover_agent != "drive_after":
+    if not drives_after(cfg):
         return 0
-    return len(base.rovers) * (math.ceil(co.rover_time_s / base.limits.dt_s) + 10)
+    return len(base.rovers) * (math.ceil(cfg.env.cooperative.rover_time_s / base.limits.dt_s)
+                               + 10)

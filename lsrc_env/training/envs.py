@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from lsrc_env.config import ConfigError, EnvConfig
-from lsrc_env.training.config import TrainConfig, env_config
+from lsrc_env.training.config import TrainConfig, drives_after, env_config
 from lsrc_env.training.seeds import Split, SplitSeeds
 
 __all__ = ["coverage_vectorization", "limit_threads", "make_coverage_env",
@@ -97,8 +97,7 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
                       w_plan=co.w_plan, plan_clearance_m=co.plan_clearance_m,
                       gamma=cfg.ppo.gamma if cfg.algo == "ppo" else cfg.sac.gamma,
                       # drive_after: the env's max_cycles leaves room for the drives
-                      max_learner_steps=(cfg.env.max_episode_steps
-                                         if co.rover_agent == "drive_after" else None),
+                      max_learner_steps=cfg.env.max_episode_steps if drives_after(cfg) else None,
                       split=Split.TRAIN, run_seed=cfg.seed)
         if cfg.env.vectorization == "batched":
             # Each field's own mapper: one BatchedMaps for all was 0.90-1.07x as fast here
@@ -109,8 +108,7 @@ def make_train_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None)
             venv = ScoutRoleVecEnv([partial(ScoutRoverParallelEnv, config=ecfg)] * cfg.n_envs,
                                    **kwargs)
     # drive_after: each training episode's rover outcome in the monitor file (its columns)
-    keywords = (("rover_success", "rover_stuck") if cfg.env.mode == "cooperative"
-                and cfg.env.cooperative.rover_agent == "drive_after" else ())
+    keywords = ("rover_success", "rover_stuck") if drives_after(cfg) else ()
     return VecMonitor(venv, filename=None if monitor_path is None else str(monitor_path),
                       info_keywords=keywords)
 

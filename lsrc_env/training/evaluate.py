@@ -221,18 +221,13 @@ def _live_planner(core, rover: str, settings: EvalSettings):
     published a new plan; else None."""
     if settings.rover_plans != "live":
         return None
+    from lsrc_env.agents.closed_loop_rover import StandingRover
     from lsrc_env.missions.closed_loop import closed_loop_rover
     from lsrc_env.missions.config import ClosedLoopConfig
 
-    agent = closed_loop_rover(core, rover, settings.planner, ClosedLoopConfig(),
-                              mapping=lambda: True)
-
-    def plan(obs) -> bool:
-        before = len(agent.plans)
-        agent.act(obs[rover], core.estimated_maps(rover))
-        return len(agent.plans) != before
-
-    return plan
+    agent = StandingRover(closed_loop_rover(core, rover, settings.planner, ClosedLoopConfig(),
+                                            mapping=lambda: True))
+    return lambda obs: agent.plan(obs[rover], core.estimated_maps(rover))
 
 
 def evaluate_episode(env_cfg: EnvConfig, policy: ScoutPolicy, seed: int,

@@ -213,12 +213,13 @@ class _Field:
 def _hazard(clearance_m: float):
     """A TrueHazard of :class:`_Field` with a critical strength of 1 N/cm³."""
     from lsrc_env.env.belief import clearance_footprint, grow
+    from lsrc_env.geometry import UniformGrid
     from lsrc_env.training.adapter import TrueHazard
 
     h = TrueHazard.__new__(TrueHazard)
     f = _Field()
     h.mask = grow(f.alpha_ncm3 < 1.0, clearance_footprint(clearance_m, f.resolution_m))
-    h.x0, h.y0, h.step = 0.0, 0.0, 0.1
+    h.grid = UniformGrid(f.x_m, f.y_m)
     return h
 
 
