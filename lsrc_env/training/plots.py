@@ -92,7 +92,7 @@ def plot_outcome_curves(run_dirs, path: str | Path, window: int = 200) -> Figure
     Raises:
         ValueError: no run has rover outcomes in its monitor files.
     """
-    dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
+    dirs = _run_dirs(run_dirs)
     fig = Figure(figsize=(9.0, 3.6), dpi=120)
     axes = fig.subplots(1, 2, sharex=True)
     drawn = 0
@@ -101,11 +101,10 @@ def plot_outcome_curves(run_dirs, path: str | Path, window: int = 200) -> Figure
         if not len(steps):
             continue
         drawn += 1
-        k = max(1, min(window, len(steps) // 4))
         c = f"C{j % 10}"
         for ax, v in zip(axes, (success, stuck), strict=True):
-            ax.plot(steps[k - 1:], np.convolve(v, np.ones(k) / k, mode="valid"), color=c,
-                    lw=1.2, label=f"{run_dir.name} (mean of {k})")
+            k, smooth = _rolling(v, window)
+            ax.plot(steps[k - 1:], smooth, color=c, lw=1.2, label=f"{run_dir.name} (mean of {k})")
         pre = run_dir / "pretrain.json"
         if pre.is_file():
             report = read_json(pre, "pretrain report")
@@ -126,6 +125,19 @@ def plot_outcome_curves(run_dirs, path: str | Path, window: int = 200) -> Figure
     fig.tight_layout()
     _save(fig, path)
     return fig
+
+
+def _run_dirs(run_dirs) -> list[Path]:
+    """One ``train.py`` output folder or several, as a list of paths."""
+    return [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
+
+
+def _rolling(v: np.ndarray, window: int) -> tuple[int, np.ndarray]:
+    """``(k, means)``: the rolling means of ``v`` over ``k`` = ``window`` values, or a quarter
+    of them for a short run (a full window over a short run would leave one point: no line
+    in the plot)."""
+    k = max(1, min(window, len(v) // 4))
+    return k, np.convolve(v, np.ones(k) / k, mode="valid")
 
 
 def _save(fig: Figure, path: str | Path) -> None:
@@ -164,7 +176,7 @@ def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> Figure
     Returns:
         The figure (its legend names only what is drawn).
     """
-    dirs = [Path(run_dirs)] if isinstance(run_dirs, (str, Path)) else [Path(d) for d in run_dirs]
+    dirs = _run_dirs(run_dirs)
     fig = Figure(figsize=(7.0, 4.0), dpi=120)
     ax = fig.add_subplot()
     for j, run_dir in enumerate(dirs):
@@ -173,9 +185,7 @@ def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> Figure
         if len(rets):
             grey = f"{0.45 + 0.2 * j:.2f}"
             ax.plot(steps, rets, ".", ms=2, color=grey, alpha=0.35)
-            # A full window over a short run would leave one point: no line in the plot.
-            k = max(1, min(window, len(rets) // 4))
-            smooth = np.convolve(rets, np.ones(k) / k, mode="valid")
+            k, smooth = _rolling(rets, window)
             ax.plot(steps[k - 1:], smooth, color=grey, lw=1,
                     marker="o" if len(smooth) < 2 else None, ms=3,
                     label=f"training episodes, mean of {k}{tag}")

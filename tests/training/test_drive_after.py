@@ -19,9 +19,17 @@ from tests.helpers import ROOT
 TRAIN_CONFIG = ROOT / "configs" / "train_closed_loop.yaml"
 
 
-def drive_after_config(**cooperative) -> TrainConfig:
-    data = yaml.safe_load(TRAIN_CONFIG.read_text())
+def drive_after_data(recipe=TRAIN_CONFIG, **cooperative) -> dict:
+    """The training config ``recipe`` as data, its rover standing and driving after the
+    scout (``rover_agent: drive_after``, ``w_team: 0``) with ``cooperative`` on top."""
+    data = yaml.safe_load(recipe.read_text())
     data["env"]["cooperative"].update(rover_agent="drive_after", w_team=0.0, **cooperative)
+    return data
+
+
+def drive_after_config(**cooperative) -> TrainConfig:
+    """:func:`drive_after_data` of the closed-loop recipe on one field, validated."""
+    data = drive_after_data(**cooperative)
     data["n_envs"] = 1
     return TrainConfig.model_validate(data)
 
@@ -100,8 +108,7 @@ def test_the_outcome_is_paid_in_the_last_reward_and_scales_with_w_outcome():
 
 
 def test_the_team_batch_gives_the_copies_drive_after_episodes():
-    data = yaml.safe_load(TRAIN_CONFIG.read_text())
-    data["env"]["cooperative"].update(rover_agent="drive_after", w_team=0.0)
+    data = drive_after_data()
     out = {}
     for vec in ("batched", "copies"):
         data["env"]["vectorization"] = vec
@@ -120,8 +127,7 @@ def test_the_team_batch_gives_the_copies_drive_after_episodes():
 def test_drive_after_settings_are_checked(tmp_path):
     cfg = drive_after_config()
     assert env_config(cfg).limits.max_cycles > cfg.env.max_episode_steps  # room for the drive
-    data = yaml.safe_load(TRAIN_CONFIG.read_text())
-    data["env"]["cooperative"].update(rover_agent="drive_after", w_outcome=-1)
+    data = drive_after_data(w_outcome=-1)
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match="w_outcome"):
@@ -253,8 +259,7 @@ def test_plan_shaping_telescopes_to_minus_the_first_potential():
     potential changes along the way (the signal is dense)."""
     returns, first, changes = {}, None, 0
     for w in (0.0, 20.0):
-        d = yaml.safe_load((ROOT / "configs" / "train_outcome.yaml").read_text())
-        d["env"]["cooperative"]["w_plan"] = w
+        d = drive_after_data(ROOT / "configs" / "train_outcome.yaml", w_plan=w)
         d["n_envs"], d["ppo"]["gamma"] = 1, 1.0
         venv = make_train_vec_env(TrainConfig.model_validate(d)).venv
         obs = venv.reset()
