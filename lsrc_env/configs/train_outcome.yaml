@@ -9,7 +9,7 @@
 # `python train.py --config configs/train_outcome.yaml --set seed=1` trains one seed.
 algo: ppo
 seed: 0
-total_timesteps: 500000      # PPO steps after the warm start (~20 min a seed alone, 2026-12-24)
+total_timesteps: 500000      # PPO steps after the warm start (1,856-1,902 s a seed, three at once on 2 cores, 2026-12-24)
 n_envs: 2                 # fields of one team batch (env.vectorization: batched)
 env:
   mode: cooperative
