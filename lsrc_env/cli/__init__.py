@@ -9,6 +9,7 @@ Sub-commands (``lsrc <command> --help`` for each):
 - ``science``   a map (+ hypothesis) -> science reward and targets (.npz + .png)
 - ``mission``   the main job: scout -> map -> risk -> plan -> rover, results table and figures
 - ``evaluate``  scout policies (learned, boustrophedon, random) on held-out fields
+- ``evaluate-team``  trained teams (RLlib checkpoints) against the heuristic team
 - ``bench``     ``lsrc bench planners``: planner x rover x scenario x seed sweeps (local or Ray)
 - ``record``    an episode -> MP4/GIF video and/or Foxglove MCAP; a scout log -> MCAP
 - ``train-rllib``  multi-agent PPO (RLlib) over the parallel env, local or on a Ray cluster
@@ -28,14 +29,26 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from lsrc_env.cli import bench, estimate, evaluate, mission, record, risk, rllib, science, sweep
+from lsrc_env.cli import (
+    bench,
+    estimate,
+    evaluate,
+    evaluate_team,
+    mission,
+    record,
+    risk,
+    rllib,
+    science,
+    sweep,
+)
 from lsrc_env.cli import map as map_command
 from lsrc_env.cli._args import CLIError, Parser, integer_at_least
 from lsrc_env.errors import one_line
 
 __all__ = ["CLIError", "build_parser", "integer_at_least", "main"]
 
-COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, bench, record, rllib)
+COMMANDS = (estimate, map_command, risk, sweep, science, mission, evaluate, evaluate_team, bench,
+            record, rllib)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -70,6 +70,10 @@ def add_parser(sub) -> None:
                    help="algorithm seed (default 0)")
     p.add_argument("--checkpoint-every", type=integer_at_least("--checkpoint-every", 1),
                    default=None, help="a checkpoint every N env steps (default: final only)")
+    p.add_argument("--time-limit", type=number("--time-limit", "a number of seconds > 0",
+                                               lambda v: v > 0), default=None,
+                   help="stop after the first iteration past this many seconds of wall "
+                        "time, with the final checkpoint (default: run to --timesteps)")
     p.add_argument("--out", default="out/train_rllib",
                    help="output folder on this machine (default out/train_rllib)")
     p.add_argument("--ray-address", default=None,
@@ -95,7 +99,8 @@ def settings_from_args(args: argparse.Namespace):
         vectorization=args.vectorization,
         train_batch_size=args.batch_size, minibatch_size=args.minibatch_size,
         num_epochs=args.epochs, lr=args.lr, hiddens=args.hiddens, seed=args.seed,
-        checkpoint_every_steps=args.checkpoint_every, out_dir=args.out,
+        checkpoint_every_steps=args.checkpoint_every, time_limit_s=args.time_limit,
+        out_dir=args.out,
         ray_address=args.ray_address, num_cpus=args.num_cpus)
 
 

@@ -13,8 +13,8 @@ from matplotlib.patches import Patch
 from lsrc_env.config import read_json
 from lsrc_env.fileio import atomic_write
 
-__all__ = ["plot_comparison", "plot_learning_curve", "plot_outcome_curves", "read_monitor",
-           "read_outcomes"]
+__all__ = ["plot_comparison", "plot_learning_curve", "plot_outcome_curves", "plot_rllib_curves",
+           "plot_team_comparison", "read_monitor", "read_outcomes", "read_rllib_progress"]
 
 #: Overlay colours of the true obstacles in ``comparison.png``: found by the scout's map, missed.
 DETECTED_RGBA = (1.0, 0.1, 0.1, 0.8)
@@ -273,3 +273,93 @@ def plot_comparison(summary: dict, path: str | Path, metrics: dict[str, str],
         ax.grid(alpha=0.3)
     first_metric.legend(fontsize=8)
     _save(fig, path)
+
+
+def plot_team_comparison(summary: dict, path: str | Path) -> Figure:
+    """Bars of every team's targets-reached share and immobilised share (means over the
+    fields, 95 % t intervals as error bars) from ``lsrc evaluate-team``'s summary
+    (:func:`lsrc_env.training.team_eval.team_summary`); heuristic teams grey."""
+    teams = summary["teams"]
+    labels = list(teams)
+    fig = Figure(figsize=(max(6.0, 1.3 * len(labels) + 2.5), 3.6), dpi=120)
+    axes = fig.subplots(1, 2)
+    x = np.arange(len(labels))
+    for ax, metric, title in zip(axes, ("targets_share", "immobilised_share"),
+                                 ("targets reached (share of the goals)",
+                                  "rovers immobilised (share)"), strict=True):
+        mean = np.array([np.nan if teams[t][metric]["mean"] is None else teams[t][metric]["mean"]
+                         for t in labels], dtype=float)
+        lo = np.array([teams[t][metric]["ci_low"] if teams[t][metric]["ci_low"] is not None
+                       else m for t, m in zip(labels, mean)], dtype=float)
+        hi = np.array([teams[t][metric]["ci_high"] if teams[t][metric]["ci_high"] is not None
+                       else m for t, m in zip(labels, mean)], dtype=float)
+        colours = ["0.6" if t in summary["heuristics"] else f"C{j % 10}"
+                   for j, t in enumerate(labels)]
+        ax.bar(x, np.nan_to_num(mean), color=colours,
+               yerr=np.vstack([np.nan_to_num(mean - lo), np.nan_to_num(hi - mean)]),
+               capsize=3)
+        ax.set_xticks(x, labels, rotation=30, ha="right", fontsize=7)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    meta = summary.get("meta", {})
+    fig.suptitle(f"{meta.get('episodes', '?')} {meta.get('split', '')} fields of stream "
+                 f"{meta.get('eval_seed', '?')}, {meta.get('config', '')}, goals "
+                 f"{meta.get('goals', '')}", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+    return fig
+
+
+def read_rllib_progress(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """The columns of ``lsrc train-rllib``'s ``progress.csv`` in ``run_dir`` as float arrays
+    (``timesteps``, ``episode_return_mean``, ``return_mean/<policy>``, ...).
+
+    Raises:
+        FileNotFoundError: no ``progress.csv``. ValueError: a malformed one (naming it).
+    """
+    path = Path(run_dir) / "progress.csv"
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or "timesteps" not in rows[0]:
+        raise ValueError(f"{path}: not a progress.csv of lsrc train-rllib (no timesteps "
+                         f"column or no rows)")
+    out = {}
+    for key in rows[0]:
+        try:
+            out[key] = np.array([float(r[key]) if r[key] not in ("", None) else np.nan
+                                 for r in rows])
+        except ValueError:
+            raise ValueError(f"{path}: column {key!r} holds a value that is not a number"
+                             ) from None
+    return out
+
+
+def plot_rllib_curves(run_dirs, path: str | Path) -> Figure:
+    """Mean training-episode return per policy against env steps for ``lsrc train-rllib``
+    runs (one line per run folder, labelled by its name; one panel per policy).
+
+    Raises:
+        ValueError: a run without per-policy returns.
+    """
+    dirs = _run_dirs(run_dirs)
+    progress = [read_rllib_progress(d) for d in dirs]
+    policies = list(dict.fromkeys(k.split("/", 1)[1] for p in progress for k in p
+                                  if k.startswith("return_mean/")))
+    if not policies:
+        raise ValueError(f"no return_mean/<policy> columns in {', '.join(map(str, dirs))}")
+    fig = Figure(figsize=(4.5 * len(policies), 3.4), dpi=120)
+    axes = np.atleast_1d(fig.subplots(1, len(policies), sharex=True))
+    for j, (d, p) in enumerate(zip(dirs, progress, strict=True)):
+        for ax, pol in zip(axes, policies, strict=True):
+            key = f"return_mean/{pol}"
+            if key in p:
+                ax.plot(p["timesteps"], p[key], color=f"C{j % 10}", lw=1.2, label=d.name)
+    for ax, pol in zip(axes, policies, strict=True):
+        ax.set_title(f"{pol} policy: mean return of the training episodes", fontsize=9)
+        ax.set_xlabel("environment steps")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+    return fig

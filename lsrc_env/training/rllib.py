@@ -123,6 +123,9 @@ class RLlibSettings:
         seed: the algorithm's seed (networks, sampling; the env runners' env seeds).
         checkpoint_every_steps: a checkpoint each time this many more env steps were
             sampled (None: only the final one).
+        time_limit_s: stop after the first iteration that ends this many seconds [s] of
+            wall time after the start (None: run to ``total_timesteps``); the final
+            checkpoint is written either way.
         out_dir: where outputs go (on the driver's file system).
         ray_address: a running Ray cluster (``"auto"``, ``"ray://host:10001"``, ...); None
             uses ``RAY_ADDRESS`` if it is set, else starts a local instance.
@@ -147,6 +150,7 @@ class RLlibSettings:
     activation: str = "tanh"
     seed: int = 0
     checkpoint_every_steps: int | None = None
+    time_limit_s: float | None = None
     out_dir: str = "out/train_rllib"
     ray_address: str | None = None
     num_cpus: int | None = None
@@ -192,6 +196,8 @@ class RLlibSettings:
             _check_int("checkpoint_every_steps", self.checkpoint_every_steps, 1)
         if self.num_cpus is not None:
             _check_int("num_cpus", self.num_cpus, 1)
+        if self.time_limit_s is not None:
+            _check_number("time_limit_s", self.time_limit_s, 0.0, math.inf, True)
         if self.ray_address is not None and not (isinstance(self.ray_address, str)
                                                  and self.ray_address):
             raise ValueError(f"ray_address must be a non-empty string or None, got "
@@ -436,7 +442,8 @@ def _init_ray(settings: RLlibSettings) -> bool:
 
 def train(settings: RLlibSettings, log: Callable[[str], None] | None = print
           ) -> RLlibResult:
-    """Train ``settings``' policies with PPO until ``total_timesteps`` env steps.
+    """Train ``settings``' policies with PPO until ``total_timesteps`` env steps (or the
+    first iteration past ``time_limit_s``).
 
     Uses the Ray instance already initialised in this process if there is one (left
     running), else connects to ``ray_address`` / ``RAY_ADDRESS`` or starts a local
@@ -466,7 +473,8 @@ def train(settings: RLlibSettings, log: Callable[[str], None] | None = print
         rows: list[dict] = []
         next_checkpoint = settings.checkpoint_every_steps
         steps = 0
-        while steps < settings.total_timesteps:
+        limit = math.inf if settings.time_limit_s is None else settings.time_limit_s
+        while steps < settings.total_timesteps and time.perf_counter() - t0 < limit:
             row = _progress_row(algo.train(), len(rows) + 1, t0, names)
             rows.append(row)
             steps = row["timesteps"]

@@ -401,6 +401,7 @@ def test_rllib_ppo_config_policies_and_runners():
     (dict(hiddens=(64, 0)), r"hiddens must be 1 to 6 layer sizes >= 1"),
     (dict(env={"config": "ames_lhs1", "render_mode": "human"}), r"env\['render_mode'\] cannot"),
     (dict(policies="shared", env={"obs_layout": "per_role"}), r"needs the shared observation"),
+    (dict(time_limit_s=0.0), r"time_limit_s must be a number in \(0, inf\], got 0.0"),
 ])
 def test_rllib_settings_name_what_is_wrong(kwargs, message):
     from lsrc_env.training.rllib import RLlibSettings

@@ -1,0 +1,317 @@
+"""Teams on held-out fields: a trained team (RLlib checkpoints) against the heuristic team.
+
+One episode is one field of the team config (``configs/team.yaml``: two scouts, a wheeled
+rover and an RHex), reset from a test-split seed (:mod:`lsrc_env.training.seeds`), and every
+team plays that same episode:
+
+- the **heuristic team**: the scouts walk their boustrophedon strips
+  (:func:`~lsrc_env.missions.closed_loop.scout_strips`) while every rover with targets is a
+  :class:`~lsrc_env.agents.closed_loop_rover.ClosedLoopRover` of one planner re-planning on
+  the live maps (:func:`~lsrc_env.missions.closed_loop.closed_loop_team_run`);
+- a **trained team**: one :class:`~lsrc_env.training.rllib.TeamPolicy` acting for every
+  agent from its observation (each agent's mean action).
+
+The targets are the episode's science goals. ``goals="every"`` keeps the env's task (every
+rover is sent to every goal in the env's order: what ``lsrc train-rllib`` trains on);
+``goals="allocated"`` splits them among the rovers first, as the team mission does
+(:func:`~lsrc_env.missions.allocation.assign_targets` on each rover's risk-weighted path
+cost over its maps at the start, before any footstep: the targets are known, the ground
+not yet); a rover left without a target stands still. Both teams get the same goals.
+
+Per episode: the distinct targets any rover reached, the rovers immobilised, and the time
+until the last driving rover finished or the episode ended (``limits.max_cycles``). A team
+of several trained runs is aggregated as :func:`~lsrc_env.training.evaluate.aggregates` does
+for scouts (IQM and mean over runs × fields, paired differences on the same fields,
+stratified-bootstrap intervals).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from lsrc_env.config import EnvConfig, merge_overrides
+
+__all__ = ["GOAL_MODES", "TEAM_METRICS", "TeamEpisode", "allocated_goals", "episode_goals",
+           "evaluate_teams", "heuristic_episode", "heuristic_label", "learned_episode",
+           "targets_reached"]
+
+#: How the episode's goals are given to the rovers (module docstring).
+GOAL_MODES = ("every", "allocated")
+
+#: The per-episode metrics aggregated over fields (and trained runs).
+TEAM_METRICS = {"targets_share": "targets reached (share)",
+                "immobilised_share": "rovers immobilised (share)",
+                "time_s": "mission time [s]"}
+
+
+@dataclass(frozen=True)
+class TeamEpisode:
+    """One team's episode on one field (one row of ``team_evaluation.csv``).
+
+    Attributes:
+        policy: the team's label. seed: the field's episode seed. goals: the goal mode.
+        targets_total: the episode's science goals. targets_reached: distinct goals any
+        rover reached. targets_share: their ratio. rovers: rovers sent to at least one
+        goal. immobilised: rovers immobilised (of every rover). immobilised_share:
+        immobilised / rovers. time_s: until the last driving rover finished or the episode
+        ended [s]. budget_m: the scouts' summed walking budget [m] (the rows' grouping key
+        for :func:`~lsrc_env.training.evaluate.aggregates`).
+    """
+
+    policy: str
+    seed: int
+    goals: str
+    targets_total: int
+    targets_reached: int
+    targets_share: float
+    rovers: int
+    immobilised: int
+    immobilised_share: float
+    time_s: float
+    budget_m: float
+
+
+def heuristic_label(planner: str) -> str:
+    """The label of the heuristic team with ``planner`` rovers."""
+    return f"heuristic_{planner}"
+
+
+def _check_goal_mode(goals: str) -> None:
+    if goals not in GOAL_MODES:
+        raise ValueError(f"goals must be one of {list(GOAL_MODES)}, got {goals!r}")
+
+
+def allocated_goals(core, w_risk: float = 10.0) -> dict[str, np.ndarray]:
+    """The episode's goals split among the rovers on their maps as they are now (at the
+    start: before any footstep): sequential rounds of a minimum-cost assignment of
+    risk-weighted path costs (:func:`~lsrc_env.missions.allocation.assign_targets`, each
+    metre weighted ``1 + w_risk`` · P(stuck), obstacles impassable). ``{rover: (k, 2) goals
+    in visiting order [m]}``, rovers without a target left out; a goal no rover can reach
+    on its map goes to none."""
+    from lsrc_env.missions.allocation import assign_targets, path_costs
+    from lsrc_env.planning.base import PlanningMaps
+
+    names = core.rover_names
+    targets = np.asarray(core.episode.rovers[0].goals_xy, dtype=float)
+    maps = {}
+    for n in names:
+        m = core.estimated_maps(n)
+        maps[n] = PlanningMaps(x_m=m.x_m, y_m=m.y_m, obstacle=m.obstacle, p_stuck=m.p_stuck,
+                               slip=m.slip, speed_mps=m.speed_mps)
+    starts = np.array([r.pos_m for r in core.episode.rovers])
+    a = assign_targets(lambda i, p, t: path_costs(maps[names[i]], p, t, w_risk), starts,
+                       targets)
+    return {names[i]: targets[idx] for i, idx in enumerate(a.targets) if idx}
+
+
+def episode_goals(core, goals: str, w_risk: float = 10.0) -> dict[str, np.ndarray]:
+    """Every driving rover's goals for ``goals`` mode (:data:`GOAL_MODES`), set in the env."""
+    _check_goal_mode(goals)
+    if goals == "every":
+        out = {n: np.asarray(core.rover_state(n).goals_xy, dtype=float).copy()
+               for n in core.rover_names}
+    else:
+        out = allocated_goals(core, w_risk)
+    for name, g in out.items():
+        core.set_goals(name, g)
+    return out
+
+
+def targets_reached(core, goals: dict[str, np.ndarray]) -> int:
+    """Distinct goals reached by any rover of ``goals`` (each rover visits its goals in
+    order, so its first ``goals_reached`` are the ones it reached)."""
+    reached = set()
+    for name in goals:
+        r = core.rover_state(name)
+        for p in np.asarray(r.goals_xy)[:r.goals_reached]:
+            reached.add((round(float(p[0]), 6), round(float(p[1]), 6)))
+    return len(reached)
+
+
+def _episode_row(label: str, seed: int, goals_mode: str, core, goals: dict) -> TeamEpisode:
+    total = len({(round(float(p[0]), 6), round(float(p[1]), 6))
+                 for g in goals.values() for p in g})
+    reached = targets_reached(core, goals)
+    stuck = sum(bool(core.rover_state(n).stuck) for n in core.rover_names)
+    budget = float(sum(s.budget_m for s in core.cfg.scouts))
+    return TeamEpisode(
+        policy=label, seed=int(seed), goals=goals_mode, targets_total=total,
+        targets_reached=reached, targets_share=reached / total if total else math.nan,
+        rovers=len(goals), immobilised=stuck,
+        immobilised_share=stuck / len(goals) if goals else math.nan,
+        time_s=float(core.episode.t_s), budget_m=budget)
+
+
+def _env(env_cfg: EnvConfig, seed: int):
+    from lsrc_env.views.pettingzoo import ScoutRoverParallelEnv
+
+    env = ScoutRoverParallelEnv(config=env_cfg)
+    env.reset(seed=int(seed))
+    return env
+
+
+def heuristic_episode(env_cfg: EnvConfig, mission, seed: int, planner: str = "grid",
+                      goals: str = "allocated") -> TeamEpisode:
+    """The heuristic team on field ``seed``: boustrophedon strips and closed-loop
+    ``planner`` rovers (module docstring). ``mission``: the config's MissionConfig (its
+    ``lane_spacing_m``, ``closed_loop`` and ``team.w_risk``)."""
+    from lsrc_env.missions.closed_loop import closed_loop_scouts, closed_loop_team_run
+
+    env = _env(env_cfg, seed)
+    core = env.core
+    w_risk = mission.team.w_risk if mission.team is not None else 10.0
+    g = episode_goals(core, goals, w_risk)
+    if g:
+        closed_loop_team_run(env, planner, g, mission.closed_loop,
+                             closed_loop_scouts(core, mission, "boustrophedon"))
+    return _episode_row(heuristic_label(planner), seed, goals, core, g)
+
+
+def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
+                    goals: str = "allocated", w_risk: float = 10.0) -> TeamEpisode:
+    """A trained team on field ``seed``: ``policy.act(obs)`` (a
+    :class:`~lsrc_env.training.rllib.TeamPolicy`) for every agent every step until every
+    rover with goals has finished or the episode ends; a rover without goals stands still.
+    """
+    env = _env(env_cfg, seed)
+    core = env.core
+    g = episode_goals(core, goals, w_risk)
+    obs = {a: core.observe(a) for a in env.agents}
+    while any(r in env.agents for r in g):
+        acts = policy.act({a: obs[a] for a in env.agents})
+        for r in core.rover_names:
+            if r in acts and r not in g:
+                acts[r] = np.zeros(2, dtype=np.float32)
+        obs, _, _, _, _ = env.step(acts)
+    return _episode_row(label, seed, goals, core, g)
+
+
+def evaluate_teams(env_cfg: EnvConfig, mission, seeds: list[int], planners: list[str],
+                   learned: dict[str, object], goals: str = "allocated",
+                   max_cycles: int | None = None,
+                   progress: Callable[[str], None] | None = None) -> list[dict]:
+    """Every team on every field of ``seeds``: rows (dicts of :class:`TeamEpisode`).
+
+    Args:
+        env_cfg: the team config. mission: its MissionConfig.
+        seeds: the fields' episode seeds (e.g. ``episode_seeds(Split.TEST, n, run_seed=K)``).
+        planners: one heuristic team per planner (``"grid"``, ``"naive"``, ...).
+        learned: ``{label: TeamPolicy}``: one trained team per entry.
+        goals: :data:`GOAL_MODES`.
+        max_cycles: the episode length (None: the config's ``limits.max_cycles``).
+        progress: called with one line per finished episode (None: silent).
+    """
+    _check_goal_mode(goals)
+    if max_cycles is not None:
+        env_cfg = merge_overrides(env_cfg, {"limits": {"max_cycles": int(max_cycles)}})
+    w_risk = mission.team.w_risk if mission.team is not None else 10.0
+    rows = []
+    for k, seed in enumerate(seeds):
+        for planner in planners:
+            rows.append(asdict(heuristic_episode(env_cfg, mission, seed, planner, goals)))
+        for label, policy in learned.items():
+            rows.append(asdict(learned_episode(env_cfg, policy, seed, label, goals, w_risk)))
+        if progress is not None:
+            done = [r for r in rows if r["seed"] == seed]
+            progress(f"field {k + 1}/{len(seeds)}: " + ", ".join(
+                f"{r['policy']} {r['targets_reached']}/{r['targets_total']}"
+                + (f" ({r['immobilised']} stuck)" if r["immobilised"] else "")
+                for r in done))
+    return rows
+
+
+#: The columns of ``team_evaluation.csv`` (the fields of :class:`TeamEpisode`).
+FIELDS = list(TeamEpisode.__dataclass_fields__)
+
+
+def csv_text(rows: list[dict]) -> str:
+    """``rows`` as the text of a CSV file with the :data:`FIELDS` header."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _none(x):
+    return None if isinstance(x, float) and not math.isfinite(x) else x
+
+
+def team_summary(rows: list[dict], meta: dict, heuristics: list[str],
+                 methods: dict[str, list[str]], trained: dict[str, int] | None = None) -> dict:
+    """``team_summary.json``: per team (every label in the rows) the mean of each
+    :data:`TEAM_METRICS` metric with its 95 % t interval over fields, and its paired
+    differences against each heuristic team on the same fields (95 % t intervals); per
+    trained team of two or more runs, :func:`~lsrc_env.training.evaluate.aggregates` over
+    its runs (IQM, mean, paired differences, stratified-bootstrap intervals)."""
+    from lsrc_env.stats import t_interval
+    from lsrc_env.training.evaluate import aggregates, paired
+
+    teams: dict = {}
+    for label in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == label]
+        entry: dict = {"episodes": len(mine),
+                       "targets_reached": int(sum(r["targets_reached"] for r in mine)),
+                       "targets_total": int(sum(r["targets_total"] for r in mine)),
+                       "immobilised": int(sum(r["immobilised"] for r in mine)),
+                       "rovers": int(sum(r["rovers"] for r in mine))}
+        budget = mine[0]["budget_m"]
+        for m in TEAM_METRICS:
+            mean, lo, hi, n = t_interval([r[m] for r in mine])
+            entry[m] = {"mean": _none(mean), "ci_low": _none(lo), "ci_high": _none(hi),
+                        "n": n}
+            for h in heuristics:
+                if h != label:
+                    d = paired(rows, label, m, budget, h)
+                    entry[m][f"paired_vs_{h}"] = {k: _none(v) for k, v in d.items()}
+        teams[label] = entry
+    out = {"meta": meta, "heuristics": list(heuristics), "teams": teams, "methods": {}}
+    for name, runs in methods.items():
+        if len(runs) >= 2:
+            out["methods"][name] = aggregates(rows, runs, heuristics,
+                                              (trained or {}).get(name),
+                                              metrics=tuple(TEAM_METRICS))
+    return out
+
+
+def format_team_tables(summary: dict) -> str:
+    """The text tables of :func:`team_summary`: every team's means [95 % t CI], the paired
+    differences against each heuristic team, and each trained team's aggregate over its
+    runs."""
+    from lsrc_env.training.evaluate import _table, format_aggregates
+
+    def ci(d: dict, key: str = "mean", sign: str = "") -> str:
+        if d.get(key) is None:
+            return "n/a"
+        if d.get("ci_low") is None:
+            return f"{d[key]:{sign}.3f} ({d['n']})"
+        return f"{d[key]:{sign}.3f} [{d['ci_low']:{sign}.2f}, {d['ci_high']:{sign}.2f}]"
+
+    teams = summary["teams"]
+    head = ["team", "targets", "targets share", "immobilised", "immobilised share",
+            "time s"]
+    lines = [[label, f"{e['targets_reached']}/{e['targets_total']}", ci(e["targets_share"]),
+              f"{e['immobilised']}/{e['rovers']}", ci(e["immobilised_share"]),
+              ci(e["time_s"])] for label, e in teams.items()]
+    parts = [_table("teams on the same fields (means, 95 % t intervals over fields):", head,
+                    lines)]
+    for h in summary["heuristics"]:
+        key = f"paired_vs_{h}"
+        rows = [[label, ci(e["targets_share"][key], "diff", "+"),
+                 ci(e["immobilised_share"][key], "diff", "+"),
+                 ci(e["time_s"][key], "diff", "+")]
+                for label, e in teams.items() if key in e["targets_share"]]
+        if rows:
+            parts.append(_table(f"paired differences against {h} (same fields):",
+                                ["team", "Δtargets share", "Δimmobilised share", "Δtime s"],
+                                rows))
+    for name, agg in summary["methods"].items():
+        parts.append(format_aggregates(name, agg))
+    return "\n\n".join(parts)

@@ -1,0 +1,180 @@
+"""Teams on held-out fields (lsrc_env.training.team_eval, ``lsrc evaluate-team``): the goals
+each team gets, how targets and immobilisations are counted, the episode loop, the summary's
+paired differences and the command's outputs and errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from lsrc_env.cli import main
+from lsrc_env.missions.config import load_mission
+from lsrc_env.training.seeds import Split, episode_seeds
+from lsrc_env.training.team_eval import (
+    FIELDS,
+    _env,
+    allocated_goals,
+    episode_goals,
+    heuristic_episode,
+    learned_episode,
+    targets_reached,
+    team_summary,
+)
+
+
+@pytest.fixture(scope="module")
+def team():
+    return load_mission("team")
+
+
+SEED = episode_seeds(Split.TEST, 1, run_seed=11)[0]
+
+
+class StandStill:
+    """A team policy that never moves."""
+
+    def act(self, observations):
+        return {a: np.zeros(2, dtype=np.float32) for a in observations}
+
+
+class HeadForGoal:
+    """A team policy that drives every rover straight at its current goal (from its
+    observation's goal_dx, goal_dy) and keeps the scouts still."""
+
+    def __init__(self, core):
+        self.core = core
+
+    def act(self, observations):
+        acts = {}
+        for a, obs in observations.items():
+            if a.startswith("rover"):
+                lay = self.core.observation_layout(a)
+                d = np.array([obs[lay["goal_dx"]][0], obs[lay["goal_dy"]][0]])
+                n = np.linalg.norm(d)
+                acts[a] = (d / n if n > 0 else d).astype(np.float32)
+            else:
+                acts[a] = np.zeros(2, dtype=np.float32)
+        return acts
+
+
+def test_allocation_gives_each_goal_to_one_rover_the_nearer_one(team):
+    env_cfg, mission = team
+    core = _env(env_cfg, SEED).core
+    goals = core.episode.rovers[0].goals_xy
+    split = allocated_goals(core, mission.team.w_risk)
+    given = np.vstack(list(split.values()))
+    assert sorted(map(tuple, given.tolist())) == sorted(map(tuple, goals.tolist()))
+    starts = {n: core.rover_state(n).pos_m for n in core.rover_names}
+    for name, g in split.items():  # on the prior maps the cost is about the distance
+        for p in g:
+            d = {n: np.linalg.norm(p - s) for n, s in starts.items()}
+            assert d[name] == min(d.values())
+
+
+def test_every_mode_keeps_the_env_goals_and_targets_count_once(team):
+    env_cfg, _ = team
+    core = _env(env_cfg, SEED).core
+    g = episode_goals(core, "every")
+    assert len(g) == len(core.rover_names)
+    assert all(np.array_equal(v, g["rover_0"]) for v in g.values())
+    assert targets_reached(core, g) == 0
+    for n in core.rover_names:  # both rovers reached the first goal: one target
+        core.rover_state(n).goal_idx = 1
+    counted = [core.rover_state(n).goals_reached for n in core.rover_names]
+    assert counted == [1, 1]
+    assert targets_reached(core, g) == 1
+    core2 = _env(env_cfg, SEED).core
+    g2 = episode_goals(core2, "allocated")
+    for n in g2:
+        core2.rover_state(n).goal_idx = 1
+    assert targets_reached(core2, g2) == len(g2) == 2
+
+
+def test_a_team_that_stands_still_reaches_nothing_until_the_episode_ends(team):
+    env_cfg, _ = team
+    from lsrc_env.config import merge_overrides
+
+    cfg = merge_overrides(env_cfg, {"limits": {"max_cycles": 40}})
+    e = learned_episode(cfg, StandStill(), SEED, "still", "allocated")
+    assert (e.targets_reached, e.immobilised, e.rovers, e.targets_total) == (0, 0, 2, 2)
+    assert e.time_s == pytest.approx(40 * cfg.limits.dt_s)
+
+
+def test_actions_reach_the_rovers_and_goals_are_counted(team):
+    env_cfg, _ = team
+    from lsrc_env.config import merge_overrides
+
+    cfg = merge_overrides(env_cfg, {"limits": {"max_cycles": 600}})
+    env = _env(cfg, SEED)
+    policy = HeadForGoal(env.core)
+    e = learned_episode(cfg, policy, SEED, "straight", "allocated")
+    # Straight at each goal, as the naive heuristic drives: a target is reached (a
+    # stand-still team reaches none, above).
+    assert e.targets_reached >= 1
+
+
+def test_heuristic_team_reaches_the_goals_on_a_white_sands_field(team):
+    env_cfg, mission = team
+    e = heuristic_episode(env_cfg, mission, SEED, "grid", "allocated")
+    assert e.targets_total == 2 and e.rovers == 2
+    assert e.targets_reached == 2 and e.immobilised == 0  # the grid team on this field
+    assert e.time_s < env_cfg.limits.max_cycles * env_cfg.limits.dt_s
+
+
+def _row(policy, seed, share, stuck):
+    return {"policy": policy, "seed": seed, "goals": "allocated", "targets_total": 2,
+            "targets_reached": int(2 * share), "targets_share": share, "rovers": 2,
+            "immobilised": int(2 * stuck), "immobilised_share": stuck, "time_s": 100.0,
+            "budget_m": 400.0}
+
+
+def test_summary_pairs_teams_on_the_same_fields():
+    rows = [_row("heuristic_grid", s, 1.0, 0.0) for s in range(4)]
+    rows += [_row("t_1", s, v, w) for s, v, w in
+             zip(range(4), (0.5, 1.0, 0.0, 0.5), (0.5, 0.0, 0.5, 0.0))]
+    rows += [_row("t_2", s, v, 0.0) for s, v in zip(range(4), (1.0, 1.0, 0.5, 0.5))]
+    s = team_summary(rows, {"episodes": 4}, ["heuristic_grid"], {"t": ["t_1", "t_2"]},
+                     {"t": 5})
+    d = s["teams"]["t_1"]["targets_share"]["paired_vs_heuristic_grid"]
+    assert d["diff"] == pytest.approx(-0.5) and d["n"] == 4
+    assert s["teams"]["t_1"]["immobilised"] == 2 and s["teams"]["t_1"]["rovers"] == 8
+    agg = s["methods"]["t"]
+    assert agg["runs_trained"] == 5 and agg["runs_shown"] == 2
+    pooled = agg["by_budget"]["400"]["targets_share"]["paired_vs_heuristic_grid"]
+    assert pooled["diff"] == pytest.approx((-0.5 + -0.25) / 2) and pooled["n"] == 8
+    assert pooled["ci_low"] <= pooled["diff"] <= pooled["ci_high"]
+
+
+def test_evaluate_team_writes_its_files_together(tmp_path, capsys):
+    out = tmp_path / "et"
+    assert main(["evaluate-team", "--episodes", "1", "--planners", "naive", "--max-cycles",
+                 "60", "--eval-seed", "4", "--no-progress", "--out", str(out)]) == 0
+    with (out / "team_evaluation.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == FIELDS and [r["policy"] for r in rows] == ["heuristic_naive"]
+    assert rows[0]["seed"] == str(episode_seeds(Split.TEST, 1, run_seed=4)[0])
+    summary = json.loads((out / "team_summary.json").read_text())
+    assert summary["meta"]["eval_seed"] == 4 and "heuristic_naive" in summary["teams"]
+    assert (out / "team_comparison.png").stat().st_size > 0
+    assert "heuristic_naive" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--team", "bad"], "--team must be NAME=CHECKPOINT"),
+    (["--team", "x={missing}"], "is not a checkpoint of lsrc train-rllib"),
+    (["--team", "heuristic_grid={ckpt}"], "is a heuristic team's label"),
+    (["--planners", "teleport"], "unknown planner 'teleport'"),
+    (["--planners"], "nothing to evaluate"),
+])
+def test_evaluate_team_names_bad_input_and_writes_nothing(tmp_path, capsys, argv, message):
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    (ckpt / "lsrc_policies.json").write_text('{"policies": "per_role"}')
+    argv = [a.format(missing=tmp_path / "none", ckpt=ckpt) for a in argv]
+    out = tmp_path / "out"
+    assert main(["evaluate-team", "--episodes", "1", *argv, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
