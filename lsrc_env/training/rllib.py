@@ -16,7 +16,9 @@ env creator registered with ``ray.tune`` under :data:`ENV_NAME`. Policies (RLlib
 :func:`train` stops when the sampled env steps reach ``total_timesteps`` (RLlib's
 ``num_env_steps_sampled_lifetime``; one env step moves every live agent once) and writes,
 in ``out_dir``: ``settings.json``, ``progress.csv`` (one row per training iteration),
-``checkpoints/step_<N>/`` every ``checkpoint_every_steps`` and ``final/`` at the end. Each
+``checkpoints/step_<N>/`` every ``checkpoint_every_steps``, ``final/`` at the end (or at
+the first iteration past ``time_limit_s``) and ``learning_curve.png`` (the mean return per
+policy, :func:`~lsrc_env.training.plots.plot_rllib_curves`). Each
 checkpoint is an RLlib algorithm checkpoint (``Algorithm.from_checkpoint`` resumes it) plus
 ``lsrc_policies.json`` (the policy mode), written under a temporary name beside its
 destination and renamed when complete. :class:`TeamPolicy` loads a checkpoint's policies
@@ -474,7 +476,8 @@ def train(settings: RLlibSettings, log: Callable[[str], None] | None = print
         next_checkpoint = settings.checkpoint_every_steps
         steps = 0
         limit = math.inf if settings.time_limit_s is None else settings.time_limit_s
-        while steps < settings.total_timesteps and time.perf_counter() - t0 < limit:
+        while steps < settings.total_timesteps and (not rows or time.perf_counter() - t0
+                                                    < limit):
             row = _progress_row(algo.train(), len(rows) + 1, t0, names)
             rows.append(row)
             steps = row["timesteps"]
@@ -490,6 +493,9 @@ def train(settings: RLlibSettings, log: Callable[[str], None] | None = print
                 while next_checkpoint <= steps:
                     next_checkpoint += settings.checkpoint_every_steps
         final = save_checkpoint(algo, out / "final", settings.policies)
+        from lsrc_env.training.plots import plot_rllib_curves
+
+        plot_rllib_curves([out], out / "learning_curve.png")
     finally:
         if algo is not None:
             algo.stop()

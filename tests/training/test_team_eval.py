@@ -178,3 +178,25 @@ def test_evaluate_team_names_bad_input_and_writes_nothing(tmp_path, capsys, argv
     assert main(["evaluate-team", "--episodes", "1", *argv, "--out", str(out)]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_rllib_curves_read_progress_and_name_a_malformed_file(tmp_path):
+    from lsrc_env.training.plots import plot_rllib_curves, read_rllib_progress
+
+    runs = []
+    for k in (1, 2):
+        d = tmp_path / f"seed{k}"
+        d.mkdir()
+        (d / "progress.csv").write_text(
+            "iteration,timesteps,episode_return_mean,return_mean/scout,return_mean/rover\n"
+            f"1,8000,1.0,0.5,{k}\n2,16000,2.0,1.5,\n")
+        runs.append(d)
+    p = read_rllib_progress(runs[1])
+    assert p["timesteps"].tolist() == [8000, 16000]
+    assert p["return_mean/rover"][0] == 2 and np.isnan(p["return_mean/rover"][1])
+    fig = plot_rllib_curves(runs, tmp_path / "curves.png")
+    assert [ax.get_title().split()[0] for ax in fig.axes] == ["scout", "rover"]
+    assert len(fig.axes[1].lines) == 2 and (tmp_path / "curves.png").stat().st_size > 0
+    (runs[0] / "progress.csv").write_text("iteration,timesteps\n1,lots\n")
+    with pytest.raises(ValueError, match=r"seed1/progress.csv: column 'timesteps'"):
+        read_rllib_progress(runs[0])

@@ -466,6 +466,16 @@ def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path):
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_100", "step_200"]
     team = TeamPolicy.from_checkpoint(out / "final")
     assert team.policies == "shared" and set(team.modules) == {"shared"}
+    assert (out / "learning_curve.png").stat().st_size > 0
+
+    # A time limit ends the run after its first iteration, with the final checkpoint.
+    timed = tmp_path / "timed"
+    assert lsrc(["train-rllib", "--config", "ames_lhs1", "--max-cycles", "30",
+                 "--timesteps", "100000", "--batch-size", "100", "--minibatch-size", "50",
+                 "--epochs", "1", "--hiddens", "16", "--time-limit", "0.001",
+                 "--out", str(timed), "--quiet"]) == 0
+    assert len((timed / "progress.csv").read_text().splitlines()) == 2
+    assert TeamPolicy.from_checkpoint(timed / "final").policies == "per_role"
     shared_env = scout_rover_v0.parallel_env("ames_lhs1", max_cycles=30, obs_layout="shared")
     obs, _ = shared_env.reset(seed=0)
     assert all(shared_env.action_space(a).contains(x) for a, x in team.act(obs).items())
