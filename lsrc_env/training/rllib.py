@@ -295,8 +295,10 @@ def ppo_config(settings: RLlibSettings, env_config: dict | None = None):
 def save_checkpoint(algo, dest: str | os.PathLike, policies: str) -> Path:
     """Save ``algo`` to the folder ``dest`` atomically: into a temporary folder beside it,
     then renamed (an existing checkpoint there is replaced only once the new one is
-    complete). ``lsrc_policies.json`` records the policy mode for :class:`TeamPolicy`."""
-    dest = Path(dest)
+    complete). ``lsrc_policies.json`` records the policy mode for :class:`TeamPolicy`. A
+    relative ``dest`` is taken from the working folder (RLlib saves to absolute paths or
+    URIs only)."""
+    dest = Path(dest).absolute()
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
     old = None

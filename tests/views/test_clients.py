@@ -413,7 +413,7 @@ def test_rllib_settings_name_what_is_wrong(kwargs, message):
 
 @pytest.mark.slow
 @pytest.mark.ray
-def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path):
+def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path, monkeypatch):
     # ~60 s on 2 shared cores, mostly RLlib's import and build; the default suite's short
     # form is test_rllib_wrapper_spaces_rewards_and_render and the PPO config test.
     from lsrc_env.cli import main as lsrc
@@ -468,12 +468,15 @@ def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path):
     assert team.policies == "shared" and set(team.modules) == {"shared"}
     assert (out / "learning_curve.png").stat().st_size > 0
 
-    # A time limit ends the run after its first iteration, with the final checkpoint.
+    # A time limit ends the run after its first iteration, with the final checkpoint; a
+    # relative --out (RLlib itself saves to absolute paths only) gets a step checkpoint.
+    monkeypatch.chdir(tmp_path)
     timed = tmp_path / "timed"
     assert lsrc(["train-rllib", "--config", "ames_lhs1", "--max-cycles", "30",
                  "--timesteps", "100000", "--batch-size", "100", "--minibatch-size", "50",
                  "--epochs", "1", "--hiddens", "16", "--time-limit", "0.001",
-                 "--out", str(timed), "--quiet"]) == 0
+                 "--checkpoint-every", "50", "--out", "timed", "--quiet"]) == 0
+    assert [p.name for p in (timed / "checkpoints").iterdir()] == ["step_100"]
     assert len((timed / "progress.csv").read_text().splitlines()) == 2
     assert TeamPolicy.from_checkpoint(timed / "final").policies == "per_role"
     shared_env = scout_rover_v0.parallel_env("ames_lhs1", max_cycles=30, obs_layout="shared")
