@@ -545,10 +545,12 @@ def policy_labels(specs: list[str], names: list[str]) -> list[str]:
     return labels
 
 
-def csv_text(rows: list[dict]) -> str:
-    """``rows`` as the text of a CSV file with the :data:`FIELDS` header."""
+def csv_text(rows: list[dict], fields: list[str] | None = None) -> str:
+    """``rows`` as the text of a CSV file with the ``fields`` header (default
+    :data:`FIELDS`)."""
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=FIELDS if fields is None else fields,
+                       lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
     return buf.getvalue()

@@ -230,14 +230,9 @@ FIELDS = list(TeamEpisode.__dataclass_fields__)
 
 def csv_text(rows: list[dict]) -> str:
     """``rows`` as the text of a CSV file with the :data:`FIELDS` header."""
-    import csv
-    import io
+    from lsrc_env.training import evaluate
 
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue()
+    return evaluate.csv_text(rows, FIELDS)
 
 
 def _none(x):
