@@ -352,7 +352,7 @@ class TeamPolicy:
         """
         from ray.rllib.core.rl_module.multi_rl_module import MultiRLModule
 
-        path = Path(path)
+        path = Path(path).absolute()  # RLlib loads from absolute paths or URIs only
         meta, modules = path / POLICIES_FILE, path / "learner_group" / "learner" / "rl_module"
         for p in (meta, modules):
             if not p.exists():

@@ -48,6 +48,10 @@ TEAM_METRICS = {"targets_share": "targets reached (share)",
                 "time_s": "mission time [s]"}
 
 
+#: The metrics that are shares in [0, 1] (their t intervals are cut to it).
+SHARES = ("targets_share", "immobilised_share")
+
+
 @dataclass(frozen=True)
 class TeamEpisode:
     """One team's episode on one field (one row of ``team_evaluation.csv``).
@@ -242,7 +246,8 @@ def _none(x):
 def team_summary(rows: list[dict], meta: dict, heuristics: list[str],
                  methods: dict[str, list[str]], trained: dict[str, int] | None = None) -> dict:
     """``team_summary.json``: per team (every label in the rows) the mean of each
-    :data:`TEAM_METRICS` metric with its 95 % t interval over fields, and its paired
+    :data:`TEAM_METRICS` metric with its 95 % t interval over fields (a share's cut to
+    [0, 1]), and its paired
     differences against each heuristic team on the same fields (95 % t intervals); per
     trained team of two or more runs, :func:`~lsrc_env.training.evaluate.aggregates` over
     its runs (IQM, mean, paired differences, stratified-bootstrap intervals)."""
@@ -260,6 +265,8 @@ def team_summary(rows: list[dict], meta: dict, heuristics: list[str],
         budget = mine[0]["budget_m"]
         for m in TEAM_METRICS:
             mean, lo, hi, n = t_interval([r[m] for r in mine])
+            if m in SHARES:  # a share's interval is cut to [0, 1]
+                lo, hi = max(lo, 0.0), min(hi, 1.0)
             entry[m] = {"mean": _none(mean), "ci_low": _none(lo), "ci_high": _none(hi),
                         "n": n}
             for h in heuristics:

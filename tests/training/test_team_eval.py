@@ -141,6 +141,9 @@ def test_summary_pairs_teams_on_the_same_fields():
     d = s["teams"]["t_1"]["targets_share"]["paired_vs_heuristic_grid"]
     assert d["diff"] == pytest.approx(-0.5) and d["n"] == 4
     assert s["teams"]["t_1"]["immobilised"] == 2 and s["teams"]["t_1"]["rovers"] == 8
+    stuck = s["teams"]["t_1"]["immobilised_share"]  # t: 0.25 ± 0.46, cut to [0, 1]
+    assert stuck["mean"] == pytest.approx(0.25) and stuck["ci_low"] == 0.0
+    assert stuck["ci_high"] == pytest.approx(0.25 + 3.182446 * 0.288675 / 2, abs=1e-4)
     agg = s["methods"]["t"]
     assert agg["runs_trained"] == 5 and agg["runs_shown"] == 2
     pooled = agg["by_budget"]["400"]["targets_share"]["paired_vs_heuristic_grid"]

@@ -478,7 +478,7 @@ def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path, monkeypat
                  "--checkpoint-every", "50", "--out", "timed", "--quiet"]) == 0
     assert [p.name for p in (timed / "checkpoints").iterdir()] == ["step_100"]
     assert len((timed / "progress.csv").read_text().splitlines()) == 2
-    assert TeamPolicy.from_checkpoint(timed / "final").policies == "per_role"
+    assert TeamPolicy.from_checkpoint("timed/final").policies == "per_role"
     shared_env = scout_rover_v0.parallel_env("ames_lhs1", max_cycles=30, obs_layout="shared")
     obs, _ = shared_env.reset(seed=0)
     assert all(shared_env.action_space(a).contains(x) for a, x in team.act(obs).items())
