@@ -40,6 +40,10 @@ def add_parser(sub) -> None:
                    help="every: each rover to every goal in the env's order (the training "
                         "task); allocated: the goals split among the rovers by risk-weighted "
                         "path cost at the start (default allocated)")
+    p.add_argument("--scouts", choices=["own", "still", "boustrophedon"], default="own",
+                   help="whose scouts walk with a trained team's rovers: own (its scout "
+                        "policy), still (standing at their starts) or boustrophedon (the "
+                        "heuristic team's strips) (default own)")
     p.add_argument("--episodes", type=integer_at_least("--episodes", 1, 10_000),
                    required=True, help="fields per team")
     p.add_argument("--split", choices=["test", "validation"], default="test",
@@ -129,10 +133,12 @@ def cmd_evaluate_team(args: argparse.Namespace) -> int:
     split = Split.TEST if args.split == "test" else Split.VALIDATION
     seeds = episode_seeds(split, args.episodes, run_seed=args.eval_seed)
     rows = evaluate_teams(env_cfg, mission, seeds, list(args.planners), learned, args.goals,
-                          args.max_cycles, progress=None if args.no_progress else print)
+                          args.max_cycles, progress=None if args.no_progress else print,
+                          scouts=args.scouts)
     heuristics = [heuristic_label(p) for p in args.planners]
     meta = {"config": args.config, "split": args.split, "eval_seed": args.eval_seed,
             "episodes": args.episodes, "goals": args.goals, "max_cycles": args.max_cycles,
+            "scouts": args.scouts,
             "teams_given": {n: [str(p) for p in f] for n, f in teams.items()},
             "version": __version__}
     summary = team_summary(rows, meta, heuristics, labels, trained)

@@ -35,12 +35,16 @@ import numpy as np
 
 from lsrc_env.config import EnvConfig, merge_overrides
 
-__all__ = ["GOAL_MODES", "TEAM_METRICS", "TeamEpisode", "allocated_goals", "episode_goals",
-           "evaluate_teams", "heuristic_episode", "heuristic_label", "learned_episode",
-           "targets_reached"]
+__all__ = ["FIELDS", "GOAL_MODES", "SCOUT_MODES", "SHARES", "TEAM_METRICS", "TeamEpisode",
+           "allocated_goals", "csv_text", "episode_goals", "evaluate_teams",
+           "format_team_tables", "heuristic_episode", "heuristic_label", "learned_episode",
+           "targets_reached", "team_summary"]
 
 #: How the episode's goals are given to the rovers (module docstring).
 GOAL_MODES = ("every", "allocated")
+
+#: Whose scouts walk with a trained team's rovers (:func:`learned_episode`).
+SCOUT_MODES = ("own", "still", "boustrophedon")
 
 #: The per-episode metrics aggregated over fields (and trained runs).
 TEAM_METRICS = {"targets_share": "targets reached (share)",
@@ -176,20 +180,38 @@ def heuristic_episode(env_cfg: EnvConfig, mission, seed: int, planner: str = "gr
 
 
 def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
-                    goals: str = "allocated", w_risk: float = 10.0) -> TeamEpisode:
+                    goals: str = "allocated", w_risk: float = 10.0, scouts: str = "own",
+                    mission=None) -> TeamEpisode:
     """A trained team on field ``seed``: ``policy.act(obs)`` (a
     :class:`~lsrc_env.training.rllib.TeamPolicy`) for every agent every step until every
     rover with goals has finished or the episode ends; a rover without goals stands still.
+
+    ``scouts`` (:data:`SCOUT_MODES`): ``"own"`` (the team's scout policy), ``"still"`` (the
+    scouts stand at their starts) or ``"boustrophedon"`` (the heuristic team's strips, which
+    need ``mission``): what the trained rovers do behind other scouts.
     """
+    from lsrc_env.missions.closed_loop import closed_loop_scouts
+
+    if scouts not in SCOUT_MODES:
+        raise ValueError(f"scouts must be one of {list(SCOUT_MODES)}, got {scouts!r}")
     env = _env(env_cfg, seed)
     core = env.core
     g = episode_goals(core, goals, w_risk)
+    walkers = (dict(zip(core.scout_names, closed_loop_scouts(core, mission, "boustrophedon")))
+               if scouts == "boustrophedon" else {})
     obs = {a: core.observe(a) for a in env.agents}
+    still = np.zeros(2, dtype=np.float32)
     while any(r in env.agents for r in g):
         acts = policy.act({a: obs[a] for a in env.agents})
         for r in core.rover_names:
             if r in acts and r not in g:
-                acts[r] = np.zeros(2, dtype=np.float32)
+                acts[r] = still
+        if scouts != "own":
+            for n in core.scout_names:
+                if n in acts:
+                    w = walkers.get(n)
+                    acts[n] = (w.act(obs[n], core.estimated_maps(n))
+                               if w is not None and not w.finished else still)
         obs, _, _, _, _ = env.step(acts)
     return _episode_row(label, seed, goals, core, g)
 
@@ -197,7 +219,8 @@ def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
 def evaluate_teams(env_cfg: EnvConfig, mission, seeds: list[int], planners: list[str],
                    learned: dict[str, object], goals: str = "allocated",
                    max_cycles: int | None = None,
-                   progress: Callable[[str], None] | None = None) -> list[dict]:
+                   progress: Callable[[str], None] | None = None,
+                   scouts: str = "own") -> list[dict]:
     """Every team on every field of ``seeds``: rows (dicts of :class:`TeamEpisode`).
 
     Args:
@@ -208,6 +231,7 @@ def evaluate_teams(env_cfg: EnvConfig, mission, seeds: list[int], planners: list
         goals: :data:`GOAL_MODES`.
         max_cycles: the episode length (None: the config's ``limits.max_cycles``).
         progress: called with one line per finished episode (None: silent).
+        scouts: whose scouts walk with the trained rovers (:data:`SCOUT_MODES`).
     """
     _check_goal_mode(goals)
     if max_cycles is not None:
@@ -218,7 +242,8 @@ def evaluate_teams(env_cfg: EnvConfig, mission, seeds: list[int], planners: list
         for planner in planners:
             rows.append(asdict(heuristic_episode(env_cfg, mission, seed, planner, goals)))
         for label, policy in learned.items():
-            rows.append(asdict(learned_episode(env_cfg, policy, seed, label, goals, w_risk)))
+            rows.append(asdict(learned_episode(env_cfg, policy, seed, label, goals, w_risk,
+                                               scouts, mission)))
         if progress is not None:
             done = [r for r in rows if r["seed"] == seed]
             progress(f"field {k + 1}/{len(seeds)}: " + ", ".join(

@@ -203,3 +203,35 @@ def test_rllib_curves_read_progress_and_name_a_malformed_file(tmp_path):
     (runs[0] / "progress.csv").write_text("iteration,timesteps\n1,lots\n")
     with pytest.raises(ValueError, match=r"seed1/progress.csv: column 'timesteps'"):
         read_rllib_progress(runs[0])
+
+
+def test_other_scouts_beside_trained_rovers(team, monkeypatch):
+    env_cfg, mission = team
+    from lsrc_env.config import merge_overrides
+    from lsrc_env.training import team_eval
+
+    cfg = merge_overrides(env_cfg, {"limits": {"max_cycles": 30}})
+
+    class WalkEast:  # a "trained" team whose scouts walk east and whose rovers stand
+        def act(self, observations):
+            return {a: np.array([1.0, 0.0] if a.startswith("scout") else [0.0, 0.0],
+                                dtype=np.float32) for a in observations}
+
+    cores = []
+    real_env = team_eval._env
+
+    def spy(c, s):
+        env = real_env(c, s)
+        cores.append(env.core)
+        return env
+
+    monkeypatch.setattr(team_eval, "_env", spy)
+    for mode in ("own", "still", "boustrophedon"):
+        e = learned_episode(cfg, WalkEast(), SEED, mode, "every", scouts=mode, mission=mission)
+        assert e.targets_reached == 0 and e.time_s == pytest.approx(30 * cfg.limits.dt_s)
+    walked = [sum(s.walked_m for s in c.episode.scouts) for c in cores]
+    assert walked[0] > 1.0 and walked[1] == 0.0 and walked[2] > 1.0
+    own, strips = (np.array([s.pos_m for s in c.episode.scouts]) for c in (cores[0], cores[2]))
+    assert not np.allclose(own, strips)  # the strips are not the policy's walk east
+    with pytest.raises(ValueError, match="scouts must be one of"):
+        learned_episode(cfg, WalkEast(), SEED, "x", "every", scouts="teleport")
