@@ -235,3 +235,29 @@ def test_other_scouts_beside_trained_rovers(team, monkeypatch):
     assert not np.allclose(own, strips)  # the strips are not the policy's walk east
     with pytest.raises(ValueError, match="scouts must be one of"):
         learned_episode(cfg, WalkEast(), SEED, "x", "every", scouts="teleport")
+
+
+def test_the_shipped_team_acts_as_its_card_says(team):
+    """models/team_ippo: each team loads without Ray running and acts in the action box;
+    seed 1's team on the first field of test stream 12 reaches both goals with no rover
+    immobilised, as on every field of the card's table (60/60, 0/60)."""
+    pytest.importorskip("ray.rllib")
+    from pathlib import Path
+
+    from lsrc_env.config import merge_overrides
+    from lsrc_env.training.rllib import TeamPolicy
+
+    env_cfg, _ = team
+    root = Path(__file__).resolve().parents[2] / "models" / "team_ippo"
+    teams = {p.name: TeamPolicy.from_checkpoint(p) for p in sorted(root.iterdir())}
+    assert list(teams) == ["seed1", "seed2", "seed3"]
+    env = _env(env_cfg, SEED)
+    obs = {a: env.core.observe(a) for a in env.agents}
+    for t in teams.values():
+        assert t.policies == "per_role" and set(t.modules) == {"scout", "rover"}
+        acts = t.act(obs)
+        assert all(env.action_space(a).contains(acts[a]) for a in obs)
+    cfg = merge_overrides(env_cfg, {"limits": {"max_cycles": 1000}})
+    e = learned_episode(cfg, teams["seed1"], episode_seeds(Split.TEST, 1, run_seed=12)[0],
+                        "seed1", "every")
+    assert (e.targets_reached, e.immobilised) == (2, 0) and e.time_s < 100
