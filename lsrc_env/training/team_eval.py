@@ -272,7 +272,7 @@ def team_summary(rows: list[dict], meta: dict, heuristics: list[str],
                  methods: dict[str, list[str]], trained: dict[str, int] | None = None) -> dict:
     """``team_summary.json``: per team (every label in the rows) the mean of each
     :data:`TEAM_METRICS` metric with its 95 % t interval over fields (a share's cut to
-    [0, 1]), and its paired
+    [0, 1], a difference of shares to [-1, 1]), and its paired
     differences against each heuristic team on the same fields (95 % t intervals); per
     trained team of two or more runs, :func:`~lsrc_env.training.evaluate.aggregates` over
     its runs (IQM, mean, paired differences, stratified-bootstrap intervals)."""
@@ -297,6 +297,9 @@ def team_summary(rows: list[dict], meta: dict, heuristics: list[str],
             for h in heuristics:
                 if h != label:
                     d = paired(rows, label, m, budget, h)
+                    if m in SHARES:  # a difference of shares lies in [-1, 1]
+                        d["ci_low"] = max(d["ci_low"], -1.0)
+                        d["ci_high"] = min(d["ci_high"], 1.0)
                     entry[m][f"paired_vs_{h}"] = {k: _none(v) for k, v in d.items()}
         teams[label] = entry
     out = {"meta": meta, "heuristics": list(heuristics), "teams": teams, "methods": {}}

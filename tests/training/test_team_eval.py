@@ -140,6 +140,7 @@ def test_summary_pairs_teams_on_the_same_fields():
                      {"t": 5})
     d = s["teams"]["t_1"]["targets_share"]["paired_vs_heuristic_grid"]
     assert d["diff"] == pytest.approx(-0.5) and d["n"] == 4
+    assert d["ci_low"] == -1.0  # t: -0.5 ± 0.65, cut to [-1, 1]
     assert s["teams"]["t_1"]["immobilised"] == 2 and s["teams"]["t_1"]["rovers"] == 8
     stuck = s["teams"]["t_1"]["immobilised_share"]  # t: 0.25 ± 0.46, cut to [0, 1]
     assert stuck["mean"] == pytest.approx(0.25) and stuck["ci_low"] == 0.0
