@@ -194,6 +194,9 @@ def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
 
     if scouts not in SCOUT_MODES:
         raise ValueError(f"scouts must be one of {list(SCOUT_MODES)}, got {scouts!r}")
+    if scouts == "boustrophedon" and mission is None:
+        raise ValueError("scouts='boustrophedon' walks the mission's strips: pass mission "
+                         "(the config's MissionConfig, from load_mission)")
     env = _env(env_cfg, seed)
     core = env.core
     g = episode_goals(core, goals, w_risk)

@@ -236,6 +236,8 @@ def test_other_scouts_beside_trained_rovers(team, monkeypatch):
     assert not np.allclose(own, strips)  # the strips are not the policy's walk east
     with pytest.raises(ValueError, match="scouts must be one of"):
         learned_episode(cfg, WalkEast(), SEED, "x", "every", scouts="teleport")
+    with pytest.raises(ValueError, match="pass mission"):
+        learned_episode(cfg, WalkEast(), SEED, "x", "every", scouts="boustrophedon")
 
 
 def test_the_shipped_team_acts_as_its_card_says(team):
