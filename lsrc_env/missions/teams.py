@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lsrc_env.agents.planned_rover import PlannedRover
+from lsrc_env.agents.planned_rover import PlannedRover, planning_maps
 from lsrc_env.config import (
     EnvConfig,
 )
@@ -136,7 +136,6 @@ def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
         [TeamRun...]}``.
     """
     from lsrc_env.missions.allocation import allocate_payload, assign_targets, path_costs
-    from lsrc_env.planning.base import PlanningMaps
 
     team = mission.team
     assert team is not None
@@ -161,9 +160,7 @@ def run_team_mission(env_cfg: EnvConfig, seed: int, mission: MissionConfig,
         raise MissionError("the second scouting pass measured another number of footsteps "
                            f"({snap.episode.mapper.n_measurements}, first "
                            f"{core.episode.mapper.n_measurements})")
-    rmaps = {n: PlanningMaps(x_m=m.x_m, y_m=m.y_m, obstacle=m.obstacle, p_stuck=m.p_stuck,
-                             slip=m.slip, speed_mps=m.speed_mps)
-             for n, m in ((n, snap.estimated_maps(n)) for n in snap.rover_names)}
+    rmaps = {n: planning_maps(snap.estimated_maps(n)) for n in snap.rover_names}
     names = snap.rover_names
     assignment = assign_targets(
         lambda i, p, t: path_costs(rmaps[names[i]], p, t, team.w_risk), starts, targets)

@@ -34,11 +34,15 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from lsrc_env.config import EnvConfig, merge_overrides
+from lsrc_env.missions.config import TeamConfig
 
 __all__ = ["FIELDS", "GOAL_MODES", "SCOUT_MODES", "SHARES", "TEAM_METRICS", "TeamEpisode",
            "allocated_goals", "csv_text", "episode_goals", "evaluate_teams",
            "format_team_tables", "heuristic_episode", "heuristic_label", "learned_episode",
            "targets_reached", "team_summary"]
+
+#: The risk weight of the allocation's path cost without a ``mission.team`` section.
+W_RISK = TeamConfig().w_risk
 
 #: How the episode's goals are given to the rovers (module docstring).
 GOAL_MODES = ("every", "allocated")
@@ -88,35 +92,36 @@ def heuristic_label(planner: str) -> str:
     return f"heuristic_{planner}"
 
 
+def _w_risk(mission) -> float:
+    """The allocation's risk weight: the mission's ``team.w_risk``, else :data:`W_RISK`."""
+    return mission.team.w_risk if mission.team is not None else W_RISK
+
+
 def _check_goal_mode(goals: str) -> None:
     if goals not in GOAL_MODES:
         raise ValueError(f"goals must be one of {list(GOAL_MODES)}, got {goals!r}")
 
 
-def allocated_goals(core, w_risk: float = 10.0) -> dict[str, np.ndarray]:
+def allocated_goals(core, w_risk: float = W_RISK) -> dict[str, np.ndarray]:
     """The episode's goals split among the rovers on their maps as they are now (at the
     start: before any footstep): sequential rounds of a minimum-cost assignment of
     risk-weighted path costs (:func:`~lsrc_env.missions.allocation.assign_targets`, each
     metre weighted ``1 + w_risk`` · P(stuck), obstacles impassable). ``{rover: (k, 2) goals
     in visiting order [m]}``, rovers without a target left out; a goal no rover can reach
     on its map goes to none."""
+    from lsrc_env.agents.planned_rover import planning_maps
     from lsrc_env.missions.allocation import assign_targets, path_costs
-    from lsrc_env.planning.base import PlanningMaps
 
     names = core.rover_names
     targets = np.asarray(core.episode.rovers[0].goals_xy, dtype=float)
-    maps = {}
-    for n in names:
-        m = core.estimated_maps(n)
-        maps[n] = PlanningMaps(x_m=m.x_m, y_m=m.y_m, obstacle=m.obstacle, p_stuck=m.p_stuck,
-                               slip=m.slip, speed_mps=m.speed_mps)
+    maps = {n: planning_maps(core.estimated_maps(n)) for n in names}
     starts = np.array([r.pos_m for r in core.episode.rovers])
     a = assign_targets(lambda i, p, t: path_costs(maps[names[i]], p, t, w_risk), starts,
                        targets)
     return {names[i]: targets[idx] for i, idx in enumerate(a.targets) if idx}
 
 
-def episode_goals(core, goals: str, w_risk: float = 10.0) -> dict[str, np.ndarray]:
+def episode_goals(core, goals: str, w_risk: float = W_RISK) -> dict[str, np.ndarray]:
     """Every driving rover's goals for ``goals`` mode (:data:`GOAL_MODES`), set in the env."""
     _check_goal_mode(goals)
     if goals == "every":
@@ -129,20 +134,23 @@ def episode_goals(core, goals: str, w_risk: float = 10.0) -> dict[str, np.ndarra
     return out
 
 
+def _goal_key(p) -> tuple[float, float]:
+    """A goal (x, y) [m] as a set key (rounded to 1 µm: the same goal in two rovers' lists)."""
+    return round(float(p[0]), 6), round(float(p[1]), 6)
+
+
 def targets_reached(core, goals: dict[str, np.ndarray]) -> int:
     """Distinct goals reached by any rover of ``goals`` (each rover visits its goals in
     order, so its first ``goals_reached`` are the ones it reached)."""
     reached = set()
     for name in goals:
         r = core.rover_state(name)
-        for p in np.asarray(r.goals_xy)[:r.goals_reached]:
-            reached.add((round(float(p[0]), 6), round(float(p[1]), 6)))
+        reached.update(map(_goal_key, np.asarray(r.goals_xy)[:r.goals_reached]))
     return len(reached)
 
 
 def _episode_row(label: str, seed: int, goals_mode: str, core, goals: dict) -> TeamEpisode:
-    total = len({(round(float(p[0]), 6), round(float(p[1]), 6))
-                 for g in goals.values() for p in g})
+    total = len({_goal_key(p) for g in goals.values() for p in g})
     reached = targets_reached(core, goals)
     stuck = sum(bool(core.rover_state(n).stuck) for n in core.rover_names)
     budget = float(sum(s.budget_m for s in core.cfg.scouts))
@@ -171,7 +179,7 @@ def heuristic_episode(env_cfg: EnvConfig, mission, seed: int, planner: str = "gr
 
     env = _env(env_cfg, seed)
     core = env.core
-    w_risk = mission.team.w_risk if mission.team is not None else 10.0
+    w_risk = _w_risk(mission)
     g = episode_goals(core, goals, w_risk)
     if g:
         closed_loop_team_run(env, planner, g, mission.closed_loop,
@@ -180,7 +188,7 @@ def heuristic_episode(env_cfg: EnvConfig, mission, seed: int, planner: str = "gr
 
 
 def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
-                    goals: str = "allocated", w_risk: float = 10.0, scouts: str = "own",
+                    goals: str = "allocated", w_risk: float = W_RISK, scouts: str = "own",
                     mission=None) -> TeamEpisode:
     """A trained team on field ``seed``: ``policy.act(obs)`` (a
     :class:`~lsrc_env.training.rllib.TeamPolicy`) for every agent every step until every
@@ -239,7 +247,7 @@ def evaluate_teams(env_cfg: EnvConfig, mission, seeds: list[int], planners: list
     _check_goal_mode(goals)
     if max_cycles is not None:
         env_cfg = merge_overrides(env_cfg, {"limits": {"max_cycles": int(max_cycles)}})
-    w_risk = mission.team.w_risk if mission.team is not None else 10.0
+    w_risk = _w_risk(mission)
     rows = []
     for k, seed in enumerate(seeds):
         for planner in planners:
