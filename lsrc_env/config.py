@@ -296,7 +296,17 @@ class RiskConfig(StrictModel):
 
 
 class ScienceConfig(StrictModel):
-    """Science reward map and target selection (SPEC §6)."""
+    """Science reward map and target selection (SPEC §6).
+
+    ``goal_assignment``: which targets each rover is sent to. ``every`` (the default): every
+    rover visits every target in order. ``allocated``: at each reset the targets are split
+    among the rovers on their estimated maps of that moment (the prior, before any
+    footstep) by sequential rounds of a minimum-cost assignment of risk-weighted path costs
+    (:func:`~lsrc_env.planning.targets.split_goals`, each metre weighted ``1 +
+    allocation_w_risk`` · P(stuck)), what the team mission does; every rover gets at least
+    one target, so it needs at least as many targets as rovers. Virtual rovers
+    (``simulate_rovers=False``) keep every target.
+    """
 
     n_targets: Annotated[int, Field(ge=1, le=20)] = 2
     min_spacing_m: Pos = 3.0
@@ -307,6 +317,8 @@ class ScienceConfig(StrictModel):
     clearance_m: NonNeg = 1.0
     # At least one: an empty list would give the rovers nothing to do (None: generated).
     targets_xy: Annotated[list[XY], Field(min_length=1)] | None = None
+    goal_assignment: Literal["every", "allocated"] = "every"
+    allocation_w_risk: Weight = 10.0
 
 
 class _TermScales(StrictModel):
@@ -554,6 +566,16 @@ class EnvConfig(StrictModel):
     def _some_agent(self) -> EnvConfig:
         if not self.scouts and not self.rovers:
             raise ValueError("at least one scout or one rover is needed")
+        return self
+
+    @model_validator(mode="after")
+    def _a_target_per_rover(self) -> EnvConfig:
+        sc = self.science
+        n = len(sc.targets_xy) if sc.targets_xy is not None else sc.n_targets
+        if sc.goal_assignment == "allocated" and n < len(self.rovers):
+            raise ValueError(f"science.goal_assignment 'allocated' gives every rover its own "
+                             f"targets: {len(self.rovers)} rovers need at least as many "
+                             f"targets, got {n} (raise science.n_targets or use 'every')")
         return self
 
     @model_validator(mode="after")

@@ -14,16 +14,7 @@ import numpy as np
 
 from lsrc_env.agents.base import EpisodeContext, position_from_obs
 from lsrc_env.planning import get_planner
-from lsrc_env.planning.base import Path, PlanningMaps
-
-
-def planning_maps(maps) -> PlanningMaps:
-    """Planner input from an :class:`~lsrc_env.env.belief.EstimatedMaps` of a rover."""
-    if maps.obstacle is None:
-        raise ValueError("planning needs a rover's maps (obstacle/p_stuck); got a scout's")
-    return PlanningMaps(x_m=maps.x_m, y_m=maps.y_m, obstacle=maps.obstacle,
-                        p_stuck=maps.p_stuck, slip=maps.slip, speed_mps=maps.speed_mps)
-
+from lsrc_env.planning.base import Path, PlanningMaps, planning_maps
 
 #: A goal on an obstacle cell is approached at a free cell within this fraction of the goal
 #: tolerance (the rest is the path follower's tracking margin).

@@ -42,6 +42,11 @@ def add_parser(sub) -> None:
                    help="number of scouts (default: the config's)")
     p.add_argument("--n-rovers", type=integer_at_least("--n-rovers", 0), default=None,
                    help="number of rovers (default: the config's)")
+    p.add_argument("--goals", choices=("every", "allocated"), default=None,
+                   help="every: each rover visits every target; allocated: the targets split "
+                        "among the rovers at reset by risk-weighted path cost (the team "
+                        "mission's allocation; science.goal_assignment); default: the "
+                        "config's")
     p.add_argument("--policies", choices=("per_role", "shared"), default="per_role",
                    help="per_role: a scout policy and a rover policy; shared: one policy for "
                         "every agent on the shared observation layout (default per_role)")
@@ -64,6 +69,9 @@ def add_parser(sub) -> None:
                    help="SGD passes per batch (default 10)")
     p.add_argument("--lr", type=number("--lr", "a number in (0, 1]", lambda v: 0 < v <= 1),
                    default=3e-4, help="learning rate (default 3e-4)")
+    p.add_argument("--entropy-coeff", type=number("--entropy-coeff", "a number in [0, 1]",
+                                                  lambda v: 0 <= v <= 1),
+                   default=0.0, help="PPO's entropy bonus (default 0)")
     p.add_argument("--hiddens", type=_layers, default=(128, 128),
                    help="hidden layer sizes, comma-separated (default 128,128)")
     p.add_argument("--seed", type=integer_at_least("--seed", 0), default=0,
@@ -93,12 +101,15 @@ def settings_from_args(args: argparse.Namespace):
     for key in ("max_cycles", "n_scouts", "n_rovers"):
         if getattr(args, key) is not None:
             env[key] = getattr(args, key)
+    if args.goals is not None:
+        env["overrides"] = {"science": {"goal_assignment": args.goals}}
     return RLlibSettings(
         env=env, policies=args.policies, total_timesteps=args.timesteps,
         num_env_runners=args.env_runners, num_envs_per_env_runner=args.envs_per_runner,
         vectorization=args.vectorization,
         train_batch_size=args.batch_size, minibatch_size=args.minibatch_size,
-        num_epochs=args.epochs, lr=args.lr, hiddens=args.hiddens, seed=args.seed,
+        num_epochs=args.epochs, lr=args.lr, entropy_coeff=args.entropy_coeff,
+        hiddens=args.hiddens, seed=args.seed,
         checkpoint_every_steps=args.checkpoint_every, time_limit_s=args.time_limit,
         out_dir=args.out,
         ray_address=args.ray_address, num_cpus=args.num_cpus)

@@ -231,6 +231,7 @@ class ScoutRoverCore:
                              step_length_m=self.gaits[i].step_length_m)
                   for i, (p, s) in enumerate(zip(start.scout_starts, cfg.scouts))]
         goals = start.goals_xy
+        self._targets_xy = goals.copy()
         history_steps = max(1, round(cfg.limits.stuck_window_s / cfg.limits.dt_s))
         rovers = ([RoverState(pos_m=p, goals_xy=goals.copy(),
                               history=deque(maxlen=history_steps))
@@ -259,6 +260,8 @@ class ScoutRoverCore:
             a: dict.fromkeys(self.reward.term_names("scout" if a in self.scout_names
                                                     else "rover"), 0.0)
             for a in self.agent_names}
+        if cfg.science.goal_assignment == "allocated" and rovers:
+            self.allocate_goals()
 
     def map_capacity(self) -> int:
         """The most footsteps an episode can map: every scout's budget over its step length,
@@ -267,6 +270,12 @@ class ScoutRoverCore:
                        for s, g in zip(self.cfg.scouts, self.gaits)), 1)
 
     # ------------------------------------------------------------------ the task
+    @property
+    def targets_xy(self) -> np.ndarray:
+        """The episode's science targets (k, 2) [m] as drawn at reset (every rover's goals
+        with ``science.goal_assignment: every``; :meth:`set_goals` does not change them)."""
+        return self._targets_xy.copy()
+
     def set_goals(self, rover: str, goals_xy) -> None:
         """Assign a rover new science goals (visited in order), e.g. from the science map.
 
@@ -283,6 +292,32 @@ class ScoutRoverCore:
         self.reward.set_routes(self.episode)
         self.episode.plans_xy[i] = None  # a plan to the old goals is void
         r.prev_goal_dist_m = goal_distance(r)
+
+    def allocate_goals(self, w_risk: float | None = None) -> dict[str, np.ndarray]:
+        """Split the episode's targets among the rovers on their estimated maps as they are
+        now and give each rover its share (:meth:`set_goals`): sequential rounds of a
+        minimum-cost assignment of risk-weighted path costs, every rover given at least one
+        target (:func:`~lsrc_env.planning.targets.split_goals`); what reset does with
+        ``science.goal_assignment: allocated``. ``w_risk``: the weight of P(stuck) per
+        metre (None: ``science.allocation_w_risk``). Returns ``{rover: (k, 2) goals [m]}``.
+
+        Raises:
+            ValueError: the env has no simulated rovers.
+        """
+        from lsrc_env.planning.base import planning_maps
+        from lsrc_env.planning.targets import split_goals
+
+        names = self.rover_names
+        if not names:
+            raise ValueError("allocate_goals needs simulated rovers; this env has none")
+        w = self.cfg.science.allocation_w_risk if w_risk is None else w_risk
+        targets = self.targets_xy
+        maps = [planning_maps(self.estimated_maps(n)) for n in names]
+        starts = np.array([r.pos_m for r in self.episode.rovers])
+        out = dict(zip(names, split_goals(maps, starts, targets, w)))
+        for name, goals in out.items():
+            self.set_goals(name, goals)
+        return out
 
     def set_plan(self, rover: str, path_xy) -> None:
         """Tell the team the path ``rover`` is following ((m >= 2, 2) metres), or None to

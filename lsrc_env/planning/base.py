@@ -44,6 +44,7 @@ __all__ = [
     "PlanningMaps",
     "available_planners",
     "get_planner",
+    "planning_maps",
     "register_planner",
     "time_parametrise",
 ]
@@ -151,6 +152,20 @@ class PlanningMaps:
         if layer.shape != self.shape:
             raise ValueError(f"layer must have shape {self.shape}, got {layer.shape}")
         return layer[self.cell_index(xy)]
+
+
+def planning_maps(maps) -> PlanningMaps:
+    """Planner input from a rover's estimated maps (an
+    :class:`~lsrc_env.env.belief.EstimatedMaps`: its grid axes, obstacle, P(stuck), slip and
+    speed layers).
+
+    Raises:
+        ValueError: a scout's maps (no obstacle or P(stuck) layer).
+    """
+    if maps.obstacle is None:
+        raise ValueError("planning needs a rover's maps (obstacle/p_stuck); got a scout's")
+    return PlanningMaps(x_m=maps.x_m, y_m=maps.y_m, obstacle=maps.obstacle,
+                        p_stuck=maps.p_stuck, slip=maps.slip, speed_mps=maps.speed_mps)
 
 
 @dataclass(frozen=True, eq=False)

@@ -103,32 +103,24 @@ def _check_goal_mode(goals: str) -> None:
 
 
 def allocated_goals(core, w_risk: float = W_RISK) -> dict[str, np.ndarray]:
-    """The episode's goals split among the rovers on their maps as they are now (at the
-    start: before any footstep): sequential rounds of a minimum-cost assignment of
-    risk-weighted path costs (:func:`~lsrc_env.missions.allocation.assign_targets`, each
-    metre weighted ``1 + w_risk`` · P(stuck), obstacles impassable). ``{rover: (k, 2) goals
-    in visiting order [m]}``, rovers without a target left out; a goal no rover can reach
-    on its map goes to none."""
-    from lsrc_env.agents.planned_rover import planning_maps
-    from lsrc_env.missions.allocation import assign_targets, path_costs
-
-    names = core.rover_names
-    targets = np.asarray(core.episode.rovers[0].goals_xy, dtype=float)
-    maps = {n: planning_maps(core.estimated_maps(n)) for n in names}
-    starts = np.array([r.pos_m for r in core.episode.rovers])
-    a = assign_targets(lambda i, p, t: path_costs(maps[names[i]], p, t, w_risk), starts,
-                       targets)
-    return {names[i]: targets[idx] for i, idx in enumerate(a.targets) if idx}
+    """The episode's targets split among the rovers on their maps as they are now (at the
+    start: before any footstep) and set as their goals: sequential rounds of a
+    minimum-cost assignment of risk-weighted path costs, each metre weighted ``1 +
+    w_risk`` · P(stuck), obstacles impassable, every rover given at least one target
+    (:meth:`~lsrc_env.env.core.ScoutRoverCore.allocate_goals`, what the env does at reset
+    with ``science.goal_assignment: allocated``). ``{rover: (k, 2) goals in visiting order
+    [m]}``."""
+    return core.allocate_goals(w_risk)
 
 
 def episode_goals(core, goals: str, w_risk: float = W_RISK) -> dict[str, np.ndarray]:
-    """Every driving rover's goals for ``goals`` mode (:data:`GOAL_MODES`), set in the env."""
+    """Every rover's goals for ``goals`` mode (:data:`GOAL_MODES`), set in the env:
+    ``every``, each rover every target of the episode; ``allocated``,
+    :func:`allocated_goals`."""
     _check_goal_mode(goals)
-    if goals == "every":
-        out = {n: np.asarray(core.rover_state(n).goals_xy, dtype=float).copy()
-               for n in core.rover_names}
-    else:
-        out = allocated_goals(core, w_risk)
+    if goals == "allocated":
+        return allocated_goals(core, w_risk)
+    out = {n: core.targets_xy for n in core.rover_names}
     for name, g in out.items():
         core.set_goals(name, g)
     return out

@@ -411,6 +411,26 @@ def test_rllib_settings_name_what_is_wrong(kwargs, message):
 
 
 
+def test_train_rllib_goals_and_entropy_reach_the_env_config_and_ppo():
+    import argparse
+
+    from lsrc_env.cli.rllib import add_parser, settings_from_args
+    from lsrc_env.training.rllib import resolved_env_config
+
+    p = argparse.ArgumentParser()
+    add_parser(p.add_subparsers())
+    base = ["train-rllib", "--config", "team_procedural", "--max-cycles", "30"]
+    args = p.parse_args(base + ["--goals", "allocated", "--entropy-coeff", "0.01"])
+    settings = settings_from_args(args)
+    assert settings.entropy_coeff == 0.01
+    env = resolved_env_config(settings)["config"]
+    assert env["science"]["goal_assignment"] == "allocated"
+    default = resolved_env_config(settings_from_args(p.parse_args(base)))["config"]
+    assert default["science"]["goal_assignment"] == "every"  # the config's
+    with pytest.raises(SystemExit):
+        p.parse_args(base + ["--goals", "nearest"])
+
+
 @pytest.mark.slow
 @pytest.mark.ray
 def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path, monkeypatch):
