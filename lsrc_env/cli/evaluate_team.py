@@ -37,9 +37,10 @@ def add_parser(sub) -> None:
     p.add_argument("--planners", nargs="*", default=["grid", "naive"],
                    help="one heuristic team per planner (default grid naive)")
     p.add_argument("--goals", choices=list(GOAL_MODES), default="allocated",
-                   help="every: each rover to every goal in the env's order (the training "
-                        "task); allocated: the goals split among the rovers by risk-weighted "
-                        "path cost at the start (default allocated)")
+                   help="every: each rover to every goal in the env's order; allocated: "
+                        "the goals split among the rovers by risk-weighted path cost at the "
+                        "start, as the env splits them with science.goal_assignment "
+                        "allocated (lsrc train-rllib --goals allocated) (default allocated)")
     p.add_argument("--scouts", choices=["own", "still", "boustrophedon"], default="own",
                    help="whose scouts walk with a trained team's rovers: own (its scout "
                         "policy), still (standing at their starts) or boustrophedon (the "
