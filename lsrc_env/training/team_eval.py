@@ -11,12 +11,13 @@ team plays that same episode:
 - a **trained team**: one :class:`~lsrc_env.training.rllib.TeamPolicy` acting for every
   agent from its observation (each agent's mean action).
 
-The targets are the episode's science goals. ``goals="every"`` keeps the env's task (every
-rover is sent to every goal in the env's order: what ``lsrc train-rllib`` trains on);
-``goals="allocated"`` splits them among the rovers first, as the team mission does
-(:func:`~lsrc_env.missions.allocation.assign_targets` on each rover's risk-weighted path
-cost over its maps at the start, before any footstep: the targets are known, the ground
-not yet); a rover left without a target stands still. Both teams get the same goals.
+The targets are the episode's science goals. ``goals="every"`` sends every rover to every
+goal in the env's order; ``goals="allocated"`` splits them among the rovers first, as the
+team mission does and as the env does with ``science.goal_assignment: allocated``
+(:meth:`~lsrc_env.env.core.ScoutRoverCore.allocate_goals`: risk-weighted path costs on each
+rover's maps at the start, before any footstep: the targets are known, the ground not yet;
+every rover gets at least one target). ``lsrc train-rllib --goals`` trains on either. Both
+teams get the same goals.
 
 Per episode: the distinct targets any rover reached, the rovers immobilised, and the time
 until the last driving rover finished or the episode ended (``limits.max_cycles``). A team
@@ -173,9 +174,8 @@ def heuristic_episode(env_cfg: EnvConfig, mission, seed: int, planner: str = "gr
     core = env.core
     w_risk = _w_risk(mission)
     g = episode_goals(core, goals, w_risk)
-    if g:
-        closed_loop_team_run(env, planner, g, mission.closed_loop,
-                             closed_loop_scouts(core, mission, "boustrophedon"))
+    closed_loop_team_run(env, planner, g, mission.closed_loop,
+                         closed_loop_scouts(core, mission, "boustrophedon"))
     return _episode_row(heuristic_label(planner), seed, goals, core, g)
 
 
@@ -184,7 +184,7 @@ def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
                     mission=None) -> TeamEpisode:
     """A trained team on field ``seed``: ``policy.act(obs)`` (a
     :class:`~lsrc_env.training.rllib.TeamPolicy`) for every agent every step until every
-    rover with goals has finished or the episode ends; a rover without goals stands still.
+    rover has finished or the episode ends.
 
     ``scouts`` (:data:`SCOUT_MODES`): ``"own"`` (the team's scout policy), ``"still"`` (the
     scouts stand at their starts) or ``"boustrophedon"`` (the heuristic team's strips, which
@@ -206,9 +206,6 @@ def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
     still = np.zeros(2, dtype=np.float32)
     while any(r in env.agents for r in g):
         acts = policy.act({a: obs[a] for a in env.agents})
-        for r in core.rover_names:
-            if r in acts and r not in g:
-                acts[r] = still
         if scouts != "own":
             for n in core.scout_names:
                 if n in acts:
