@@ -115,18 +115,38 @@ def warm_start(cfg: TrainConfig, model, out: Path, progress: bool = True) -> dic
     policy to it (:mod:`lsrc_env.training.imitation`); writes ``out/pretrain.json``."""
     import json
 
-    from lsrc_env.training.envs import make_train_vec_env
-    from lsrc_env.training.imitation import collect_expert, pretrain_policy
+    from lsrc_env.training.envs import make_coverage_env, make_train_vec_env
+    from lsrc_env.training.imitation import (
+        collect_coverage_expert,
+        collect_expert,
+        pretrain_policy,
+    )
 
     t0 = time.perf_counter()
     pre = cfg.pretrain
-    data_env = make_train_vec_env(cfg).venv  # the ScoutRoleVecEnv under the monitor
     episodes: list[dict] = []
-    try:
-        obs, act, ret = collect_expert(data_env, pre.expert, pre.steps, cfg.ppo.gamma,
-                                       progress=progress, episodes=episodes)
-    finally:
-        data_env.close()
+    if cfg.env.mode == "coverage":
+        # Whole expert episodes on single-env copies of the training split, the streams of
+        # the first (at most 8) slots (the engine's fields carry no per-field
+        # estimated-map objects for the expert to read).
+        ecfg = env_config(cfg)
+        copies = [make_coverage_env(ecfg, Split.TRAIN, cfg.seed, i)
+                  for i in range(min(cfg.n_envs, 8))]
+        try:
+            obs, act, ret = collect_coverage_expert(copies, pre.expert, pre.steps,
+                                                    cfg.ppo.gamma, progress=progress,
+                                                    episodes=episodes, noise=pre.noise,
+                                                    seed=cfg.seed)
+        finally:
+            for env in copies:
+                env.close()
+    else:
+        data_env = make_train_vec_env(cfg).venv  # the ScoutRoleVecEnv under the monitor
+        try:
+            obs, act, ret = collect_expert(data_env, pre.expert, pre.steps, cfg.ppo.gamma,
+                                           progress=progress, episodes=episodes)
+        finally:
+            data_env.close()
     t1 = time.perf_counter()
     losses = pretrain_policy(model, obs, act, ret, pre.epochs, pre.learning_rate,
                              pre.log_std, seed=cfg.seed, progress=progress)
@@ -222,16 +242,21 @@ def _deep_set(overrides: dict, item: str) -> dict:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     backend = argparse.ArgumentParser(add_help=False)
-    backend.add_argument("--backend", choices=("sb3", "rllib"), default="sb3")
+    backend.add_argument("--backend", choices=("sb3", "rllib", "torchrl"), default="sb3")
     known, rest = backend.parse_known_args(argv)
     if known.backend == "rllib":
         from lsrc_env.cli import main as lsrc_main
 
         return lsrc_main(["train-rllib", *rest])
     p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
-    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
-                   help="sb3 (default): the options below; rllib: multi-agent PPO on RLlib, "
-                        "with the options of 'lsrc train-rllib' (train.py --backend rllib -h)")
+    p.add_argument("--backend", choices=("sb3", "rllib", "torchrl"), default="sb3",
+                   help="sb3 (default): the options below; torchrl: the same coverage "
+                        "recipe (PPO, pretrain, eval) with TorchRL on the torch engine "
+                        "(--device); rllib: multi-agent PPO on RLlib, with the options of "
+                        "'lsrc train-rllib' (train.py --backend rllib -h)")
+    p.add_argument("--device", default="cpu",
+                   help="torchrl backend: where the engine, the policy and the PPO updates "
+                        "run (cpu, cuda, cuda:1)")
     p.add_argument("--config", default="configs/train_scout.yaml", help="training YAML")
     p.add_argument("--smoke", action="store_true", help="apply the config's smoke overrides")
     p.add_argument("--resume", type=Path, default=None, help="checkpoint .zip to continue")
@@ -254,7 +279,15 @@ def main(argv: list[str] | None = None) -> int:
             upd = _deep_set(upd, item)
         if upd:
             cfg = merge_train_overrides(cfg, upd, source="command line")
-        train(cfg, resume=args.resume, progress=not args.no_progress)
+        if args.backend == "torchrl":
+            if args.resume is not None:
+                raise ConfigError("--resume is for the sb3 backend (the torchrl backend "
+                                  "writes final_policy.pt, not a checkpoint to resume)")
+            from lsrc_env.training.torchrl_coverage import train_torchrl
+
+            train_torchrl(cfg, device=args.device, progress=not args.no_progress)
+        else:
+            train(cfg, resume=args.resume, progress=not args.no_progress)
     except (ConfigError, FileNotFoundError) as err:
         print(f"train.py: error: {err}", file=sys.stderr)
         return 2

@@ -137,17 +137,22 @@ class CheckpointSection(_Strict):
 
 
 class PretrainSection(_Strict):
-    """Imitation warm start (``expert: route_leader``, cooperative mode, PPO only): before
-    PPO, ``steps`` env steps of the expert scout are collected in the training env and the
-    policy's mean action is fitted to the expert's (and its value to the discounted returns)
-    for ``epochs`` passes at ``learning_rate``; the policy's log std is then set to
-    ``log_std``. ``expert: none`` (default): PPO from scratch."""
+    """Imitation warm start (PPO only): before PPO, ``steps`` env steps of the expert scout
+    are collected on training fields and the policy's mean action is fitted to the expert's
+    (and its value to the discounted returns) for ``epochs`` passes at ``learning_rate``; the
+    policy's log std is then set to ``log_std``. Experts: ``route_leader`` (cooperative
+    mode, in the training env) and ``boustrophedon`` (coverage mode: the 1 m zig-zag, whole
+    episodes on ScoutCoverage-v0 copies of the training split). ``expert: none`` (default):
+    PPO from scratch."""
 
-    expert: Literal["none", "route_leader"] = "none"
+    expert: Literal["none", "route_leader", "boustrophedon"] = "none"
     steps: Annotated[int, Field(ge=0, le=10_000_000)] = 10_000
     epochs: Annotated[int, Field(ge=1, le=1000)] = 20
     learning_rate: Annotated[float, Field(gt=0.0, le=1.0)] = 1e-3
     log_std: Annotated[float, Field(ge=-5.0, le=2.0)] = -1.0
+    #: coverage experts: std of the Gaussian noise added to the executed command while the
+    #: expert's own command is recorded (DART), so the clone learns the way back to its path
+    noise: Annotated[float, Field(ge=0.0, le=2.0)] = 0.0
 
 
 class TrainConfig(_Strict):
@@ -176,10 +181,11 @@ class TrainConfig(_Strict):
             raise ValueError("env.vectorization: subprocess is for env.mode: coverage; "
                              "cooperative training steps its fields batched (default) or as "
                              "copies in this process")
-        if self.pretrain.expert != "none" and (self.algo != "ppo"
-                                               or self.env.mode != "cooperative"):
+        mode = {"route_leader": "cooperative", "boustrophedon": "coverage"}.get(
+            self.pretrain.expert)
+        if mode is not None and (self.algo != "ppo" or self.env.mode != mode):
             raise ValueError(f"pretrain.expert {self.pretrain.expert!r} needs algo: ppo and "
-                             f"env.mode: cooperative (got {self.algo}, {self.env.mode})")
+                             f"env.mode: {mode} (got {self.algo}, {self.env.mode})")
         return self
 
     def with_smoke(self) -> TrainConfig:

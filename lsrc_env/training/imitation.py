@@ -1,11 +1,13 @@
-"""Imitation warm start for cooperative scout training (``pretrain`` of the training config).
+"""Imitation warm start for scout training (``pretrain`` of the training config).
 
-:func:`collect_expert` runs an expert scout (the route leader) as the learner of a
-:class:`~lsrc_env.training.adapter.ScoutRoleVecEnv` and records its observations, actions
-and the discounted returns of the learner's (team) reward; :func:`pretrain_policy` fits a
-PPO policy's mean action to the expert's by least squares and its value to the returns, then
-sets the action log std. PPO then trains on from there in the same closed loop, so the
-learned scout starts where the expert is and is kept only if the team reward agrees.
+:func:`collect_coverage_expert` runs the boustrophedon walk (the coverage scout's teacher) on
+ScoutCoverage-v0 episodes of the training split. :func:`collect_expert` runs an expert scout
+(the route leader) as the learner of a :class:`~lsrc_env.training.adapter.ScoutRoleVecEnv`
+and records its observations, actions and the discounted returns of the learner's (team)
+reward; :func:`pretrain_policy` fits a PPO policy's mean action to the expert's by least
+squares and its value to the returns, then sets the action log std. PPO then trains on from
+there in the same loop, so the learned scout starts where the expert is and is kept only if
+the reward agrees.
 """
 
 from __future__ import annotations
@@ -15,7 +17,11 @@ import math
 import numpy as np
 from tqdm.auto import tqdm
 
-__all__ = ["collect_expert", "make_expert", "pretrain_policy"]
+__all__ = ["collect_coverage_expert", "collect_expert", "make_expert", "pretrain_policy"]
+
+#: The experts of each training mode (``pretrain.expert``).
+COVERAGE_EXPERTS = ("boustrophedon",)
+COOPERATIVE_EXPERTS = ("route_leader",)
 
 
 def make_expert(name: str, env):
@@ -71,6 +77,86 @@ def collect_expert(venv, expert: str, n_steps: int, gamma: float, progress: bool
         acc = R[t] + gamma * acc * ~D[t]
         G[t] = acc
     return O.reshape(-1, O.shape[2]), A.reshape(-1, 2), G.reshape(-1).astype(np.float32)
+
+
+def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    out = np.empty(len(rewards))
+    acc = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        acc = rewards[t] + gamma * acc
+        out[t] = acc
+    return out
+
+
+def collect_coverage_expert(envs: list, expert: str, n_steps: int, gamma: float,
+                            progress: bool = True, episodes: list | None = None,
+                            noise: float = 0.0, seed: int = 0
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run ``expert`` (``"boustrophedon"``: the 1 m zig-zag over the field inset by 0.25 m,
+    :class:`~lsrc_env.agents.policies.BoustrophedonPolicy`) for whole episodes of the
+    ScoutCoverage-v0 ``envs`` (each a :class:`~lsrc_env.training.seeds.SplitSeeds`, its
+    episodes the next of its stream), one env after another, until at least ``n_steps``
+    steps are recorded. The expert reads what the scout reads: its observation and its
+    estimated maps (for the field's extent). ``episodes``, if given, gets
+    ``{"return": ...}`` (undiscounted) per episode: the learning curve's start line.
+
+    ``noise`` > 0 (DART, Laskey et al. 2017): the env is stepped with the expert's command
+    plus N(0, noise²) per component (clipped to [-1, 1]), while the recorded label stays the
+    expert's own command, so the data holds the expert's corrections from off its path; a
+    clone fitted to the expert's own path alone drifts between its lanes. ``seed`` seeds the
+    noise. The returns are then those of the noisy walk.
+
+    Returns:
+        ``(obs (N, n_obs) float32, actions (N, 2) float32, returns (N,) float32)``, whole
+        episodes only, so every return is the discounted sum to the episode's end.
+
+    Raises:
+        ValueError: an unknown ``expert``, or no envs.
+    """
+    if expert not in COVERAGE_EXPERTS:
+        raise ValueError(f"unknown coverage expert {expert!r}; experts: "
+                         f"{', '.join(COVERAGE_EXPERTS)}")
+    if not envs:
+        raise ValueError("collect_coverage_expert needs at least one env")
+    from lsrc_env.agents.policies import BoustrophedonPolicy
+
+    if not noise >= 0.0:
+        raise ValueError(f"noise must be >= 0, got {noise}")
+    policy = BoustrophedonPolicy()
+    rng = np.random.default_rng(seed)
+    O: list[np.ndarray] = []
+    A: list[np.ndarray] = []
+    G: list[np.ndarray] = []
+    done_steps, k = 0, 0
+    with tqdm(total=n_steps, desc=f"expert ({expert})", unit="step",
+              disable=not progress) as bar:
+        while done_steps < n_steps:
+            env = envs[k % len(envs)]
+            k += 1
+            core = env.unwrapped.core
+            obs, _ = env.reset()
+            scout = core.scout_names[0]
+            policy.reset(core.episode_context(scout, env.last_seed))
+            o, a, r = [], [], []
+            done = False
+            while not done:
+                act = np.asarray(policy.act(obs, core.estimated_maps(scout)), dtype=np.float32)
+                o.append(np.asarray(obs, dtype=np.float32))
+                a.append(act)
+                if noise > 0.0:
+                    act = np.clip(act + rng.normal(0.0, noise, 2), -1.0, 1.0).astype(np.float32)
+                obs, reward, term, trunc, _ = env.step(act)
+                r.append(float(reward))
+                done = term or trunc
+            O.append(np.stack(o))
+            A.append(np.stack(a))
+            G.append(_discounted(np.asarray(r), gamma))
+            if episodes is not None:
+                episodes.append({"return": float(sum(r))})
+            done_steps += len(r)
+            bar.update(len(r))
+    return (np.concatenate(O), np.concatenate(A),
+            np.concatenate(G).astype(np.float32))
 
 
 def pretrain_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,

@@ -14,7 +14,8 @@ from lsrc_env.config import read_json
 from lsrc_env.fileio import atomic_write
 
 __all__ = ["plot_comparison", "plot_learning_curve", "plot_outcome_curves", "plot_rllib_curves",
-           "plot_team_comparison", "read_monitor", "read_outcomes", "read_rllib_progress"]
+           "plot_seed_margins", "plot_team_comparison", "read_monitor", "read_outcomes",
+           "read_rllib_progress", "seed_margins"]
 
 #: Overlay colours of the true obstacles in ``comparison.png``: found by the scout's map, missed.
 DETECTED_RGBA = (1.0, 0.1, 0.1, 0.8)
@@ -206,6 +207,72 @@ def plot_learning_curve(run_dirs, path: str | Path, window: int = 100) -> Figure
     ax.set_xlabel("environment steps")
     ax.set_ylabel("episode return")
     ax.set_title(_curve_title(dirs[0]), fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    _save(fig, path)
+    return fig
+
+
+def seed_margins(run_dir: str | Path, baseline: str = "boustrophedon"
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A run's validation curve against its teacher on the same fields.
+
+    Returns:
+        ``(steps, margin, std)``: per row of ``eval.csv`` the env steps, the mean validation
+        return minus ``baseline``'s mean return in ``eval_baselines.json`` (the same fields:
+        each run's validation seeds are keyed by its run seed), and the std of the returns.
+
+    Raises:
+        ConfigError: a missing or malformed ``eval.csv`` / ``eval_baselines.json``, or no
+            ``baseline`` in it, naming the file.
+    """
+    from lsrc_env.config import ConfigError
+
+    run_dir = Path(run_dir)
+    eval_csv, base_json = run_dir / "eval.csv", run_dir / "eval_baselines.json"
+    if not eval_csv.is_file():
+        raise ConfigError(f"{eval_csv}: no such file (a train.py output folder has one)")
+    base = read_json(base_json, "validation baselines")
+    if not isinstance(base, dict) or baseline not in base:
+        raise ConfigError(f"{base_json}: no {baseline!r} baseline")
+    try:
+        with eval_csv.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        steps = np.array([float(r["timesteps"]) for r in rows])
+        mean = np.array([float(r["mean_return"]) for r in rows])
+        std = np.array([float(r["std_return"]) for r in rows])
+    except (KeyError, ValueError, TypeError) as err:
+        raise ConfigError(f"{eval_csv}: malformed row ({err})") from None
+    return steps, mean - float(base[baseline]["mean_return"]), std
+
+
+def plot_seed_margins(run_dirs, path: str | Path, baseline: str = "boustrophedon",
+                      labels: list[str] | None = None) -> Figure:
+    """Validation return over the teacher's on the same fields, one line per run (seed),
+    against env steps (:func:`seed_margins`); the first point of a warm-started run is the
+    imitation start, 0 is the teacher.
+
+    Args:
+        run_dirs: ``train.py`` output folders (either backend), one per seed.
+        path: output PNG (written atomically).
+        baseline: the teacher in ``eval_baselines.json``.
+        labels: legend labels (default: the folder names).
+    """
+    dirs = _run_dirs(run_dirs)
+    labels = labels or [d.name for d in dirs]
+    fig = Figure(figsize=(7.0, 4.0), dpi=120)
+    ax = fig.add_subplot()
+    for j, (run_dir, label) in enumerate(zip(dirs, labels)):
+        t, m, _ = seed_margins(run_dir, baseline)
+        c = f"C{j % 10}"
+        ax.plot(t, m, "-", color=c, lw=1.2, label=label)
+        ax.plot(t[:1], m[:1], "o", color=c, ms=5)
+    ax.plot([], [], "o", color="0.3", ms=5, label="step 0 (imitation start)")
+    ax.axhline(0.0, color="k", ls="--", lw=1.2, label=f"{baseline} (the teacher)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(f"validation return − {baseline}'s")
+    ax.set_title("each seed on its own validation fields (8, deterministic policy)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()

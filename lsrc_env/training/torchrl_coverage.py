@@ -1,0 +1,412 @@
+"""The coverage scout recipe on TorchRL over the torch engine: the GPU path of ``train.py``.
+
+:class:`ScoutCoverageTorchRLEnv` is an ``EnvBase`` of batch size (N,) on
+:class:`~lsrc_env.batched.TorchScoutCoverage` (N ScoutCoverage-v0 fields whose state, maps and
+observations live on ``device``). Keys: ``"observation"`` (N, obs) float32, ``"action"``
+(N, 2) in [-1, 1] (a sample beyond the box is clipped by the env, as SB3 clips), ``("next",
+"reward")`` (N, 1) float32 and ``"done" | "terminated" | "truncated"`` (N, 1) bool. Finished
+fields are reset by TorchRL's partial resets (``"_reset"``), each slot drawing the next
+training-split seed of its stream exactly as :class:`~lsrc_env.training.batched_vec.
+BatchedCoverageVecEnv` does, so both paths learn from the same fields.
+
+:func:`train_torchrl` runs a :class:`~lsrc_env.training.config.TrainConfig` (``env.mode:
+coverage``, ``algo: ppo``) with TorchRL's pieces: a ``Collector`` of ``n_envs × ppo.n_steps``
+frames a batch, ``GAE``, ``ClipPPOLoss`` (the clipped surrogate, value loss 0.5 × MSE,
+advantages normalised per minibatch, gradients clipped to 0.5: SB3's PPO defaults), the
+``pretrain`` warm start from the same expert data as ``train.py``'s (the policy's mean fitted
+to the expert's commands, its value to the returns, its log std then set), and the same
+validation evaluation (``eval.csv``, ``eval_baselines.json``: deterministic policy, fixed
+validation fields, on the single env). It writes ``progress.csv`` (per batch: frames,
+wall time, frames/s, the finished training episodes' mean return), ``final_policy.pt``
+(the actor's and critic's state dicts, the observation size and the net) and
+``learning_curve.png``. The same call runs on ``device="cuda"`` unchanged.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from lsrc_env.batched import TorchScoutCoverage
+from lsrc_env.training.seeds import Split, _check_index, episode_seed
+
+__all__ = ["GaussianActor", "ScoutCoverageTorchRLEnv", "TorchRLPPO", "train_torchrl"]
+
+PROGRESS_FIELDS = ("frames", "wall_s", "frames_per_s", "episodes", "mean_train_return")
+
+
+class ScoutCoverageTorchRLEnv(EnvBase):
+    """N coverage fields on the torch engine as one TorchRL env (module docstring).
+
+    Args:
+        num_envs: N, >= 1.
+        env_cfg: the env config of every field (an EnvConfig, name, path or dict).
+        split, run_seed: where the episode seeds come from (slot i: stream i).
+        device: where the engine and the tensors live (``"cpu"``, ``"cuda"``).
+        dtype: the map side's float type (``torch.float32`` default: the GPU's; float64 is
+            the numpy engine's to 1e-10).
+        press: the engine's ``press`` (``"auto"``: host kernel on the CPU, tensors on a GPU).
+    """
+
+    def __init__(self, num_envs: int, env_cfg: Any = None, *, split: Split | int = Split.TRAIN,
+                 run_seed: int = 0, device: Any = "cpu", dtype: Any = torch.float32,
+                 press: str = "auto") -> None:
+        self.engine = TorchScoutCoverage(num_envs, config=env_cfg, device=device, dtype=dtype,
+                                         press=press)
+        n = self.engine.num_fields
+        super().__init__(device=self.engine.device, batch_size=torch.Size([n]))
+        self.split = Split(split)
+        self.run_seeds = [_check_index("run_seed", run_seed)] * n
+        self.episodes = [0] * n
+        self.last_seed: list[int | None] = [None] * n
+        dev = self.device
+        self.observation_spec = Composite(
+            observation=Unbounded(shape=(n, self.engine.obs_size), dtype=torch.float32,
+                                  device=dev), shape=(n,), device=dev)
+        self.action_spec = Bounded(-1.0, 1.0, shape=(n, 2), dtype=torch.float32, device=dev)
+        self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=dev)
+        flag = Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev)
+        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(),
+                                   truncated=flag.clone(), shape=(n,), device=dev)
+
+    def _next_seeds(self, slots: list[int]) -> list[int | None]:
+        seeds: list[int | None] = [None] * self.engine.num_fields
+        for i in slots:
+            seeds[i] = self.last_seed[i] = episode_seed(self.split, self.run_seeds[i], i,
+                                                        self.episodes[i])
+            self.episodes[i] += 1
+        return seeds
+
+    def _flags(self, term: torch.Tensor, trunc: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {"done": (term | trunc)[:, None], "terminated": term[:, None],
+                "truncated": trunc[:, None]}
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDict:
+        n = self.engine.num_fields
+        mask = np.ones(n, dtype=bool)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(n).cpu().numpy().astype(bool)
+        if not self.engine._reset_done.all():
+            mask[:] = True  # the first reset starts every field
+        slots = np.flatnonzero(mask).tolist()
+        self.engine.reset_fields(np.asarray(slots), self._next_seeds(slots))
+        no = torch.zeros(n, dtype=torch.bool, device=self.device)
+        return TensorDict({"observation": self.engine.observations.clone(),
+                           **self._flags(no, no)}, batch_size=(n,), device=self.device)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDict:
+        acts = self.engine.check_actions(tensordict.get("action").clamp(-1.0, 1.0))
+        obs, rewards, term, trunc, _ = self.engine.step_checked(acts)
+        return TensorDict({"observation": obs.clone(),
+                           "reward": rewards.to(torch.float32)[:, None],
+                           **self._flags(term, trunc)},
+                          batch_size=(self.engine.num_fields,), device=self.device)
+
+    def _set_seed(self, seed: int | None) -> None:
+        """Re-key every slot's stream at ``seed`` (as SB3's ``VecEnv.seed``)."""
+        if seed is not None:
+            n = self.engine.num_fields
+            self.run_seeds, self.episodes = [_check_index("seed", seed)] * n, [0] * n
+
+
+class GaussianActor(nn.Module):
+    """The policy net: an MLP from the observation to the action mean, and a
+    state-independent log std (SB3's ``MlpPolicy`` layout). ``forward`` gives ``(loc,
+    scale)``."""
+
+    def __init__(self, n_obs: int, net_arch: list[int], activation: str = "tanh",
+                 log_std: float = 0.0) -> None:
+        super().__init__()
+        self.mean = _mlp(n_obs, 2, net_arch, activation)
+        self.log_std = nn.Parameter(torch.full((2,), float(log_std)))
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        loc = self.mean(obs)
+        return loc, self.log_std.exp().expand_as(loc)
+
+
+def _mlp(n_in: int, n_out: int, net_arch: list[int], activation: str) -> nn.Sequential:
+    act = {"tanh": nn.Tanh, "relu": nn.ReLU}[activation]
+    layers: list[nn.Module] = []
+    for width in net_arch:
+        layers += [nn.Linear(n_in, width), act()]
+        n_in = width
+    layers.append(nn.Linear(n_in, n_out))
+    return nn.Sequential(*layers)
+
+
+def build_modules(n_obs: int, net_arch: list[int], activation: str, device: Any):
+    """``(actor, critic, raw_actor)``: a ``ProbabilisticActor`` (independent normal, log prob
+    returned), a ``ValueOperator`` and the :class:`GaussianActor` inside the actor."""
+    from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
+
+    raw = GaussianActor(n_obs, net_arch, activation).to(device)
+    actor = ProbabilisticActor(
+        TensorDictModule(raw, in_keys=["observation"], out_keys=["loc", "scale"]),
+        in_keys=["loc", "scale"], distribution_class=IndependentNormal,
+        return_log_prob=True, spec=Bounded(-1.0, 1.0, shape=(2,), device=device))
+    critic = ValueOperator(_mlp(n_obs, 1, net_arch, activation).to(device),
+                           in_keys=["observation"])
+    return actor, critic, raw
+
+
+class _TorchPolicy:
+    """A deterministic (mean) policy for ``rollout_return`` on the single env."""
+
+    name = "torchrl"
+
+    def __init__(self, raw: GaussianActor, device: Any) -> None:
+        self.raw, self.device = raw, device
+
+    def reset(self, context=None) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, maps) -> np.ndarray:
+        with torch.no_grad():
+            loc = self.raw.mean(torch.as_tensor(obs, dtype=torch.float32,
+                                                device=self.device)[None])[0]
+        return np.clip(loc.cpu().numpy(), -1.0, 1.0)
+
+
+def _warm_start(cfg, raw: GaussianActor, critic, device, progress: bool) -> dict:
+    """The ``pretrain`` section on the TorchRL modules: the expert data of ``train.py``'s
+    warm start (:func:`~lsrc_env.training.imitation.collect_coverage_expert`), the mean
+    fitted to its commands and the value to its returns, then the log std set."""
+    from tqdm.auto import tqdm
+
+    from lsrc_env.training.config import env_config
+    from lsrc_env.training.envs import make_coverage_env
+    from lsrc_env.training.imitation import collect_coverage_expert
+
+    pre = cfg.pretrain
+    t0 = time.perf_counter()
+    copies = [make_coverage_env(env_config(cfg), Split.TRAIN, cfg.seed, i)
+              for i in range(min(cfg.n_envs, 8))]
+    episodes: list[dict] = []
+    try:
+        obs, act, ret = collect_coverage_expert(copies, pre.expert, pre.steps, cfg.ppo.gamma,
+                                                progress=progress, episodes=episodes,
+                                                noise=pre.noise, seed=cfg.seed)
+    finally:
+        for env in copies:
+            env.close()
+    t1 = time.perf_counter()
+    o = torch.as_tensor(obs, device=device)
+    a = torch.as_tensor(act, device=device)
+    g = torch.as_tensor(ret, device=device)
+    params = list(raw.mean.parameters()) + list(critic.parameters())
+    opt = torch.optim.Adam(params, lr=pre.learning_rate)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    losses = {}
+    for _ in tqdm(range(pre.epochs), desc="imitation", unit="epoch", disable=not progress):
+        order = torch.randperm(len(o), generator=gen).to(device)
+        sa = sv = 0.0
+        for k in range(0, len(o), 256):
+            idx = order[k:k + 256]
+            la = ((raw.mean(o[idx]) - a[idx]) ** 2).mean()
+            lv = ((critic.module(o[idx]).squeeze(-1) - g[idx]) ** 2).mean()
+            opt.zero_grad()
+            (la + 0.5 * lv).backward()
+            opt.step()
+            sa += la.item() * len(idx)
+            sv += lv.item() * len(idx)
+        losses = {"action_mse": sa / len(o), "value_mse": sv / len(o)}
+    with torch.no_grad():
+        raw.log_std.fill_(pre.log_std)
+    report = {"expert": pre.expert, "steps": int(len(obs)), "collect_s": t1 - t0,
+              "fit_s": time.perf_counter() - t1, **losses, "expert_episodes": len(episodes)}
+    if episodes:
+        report["expert_mean_return"] = sum(e["return"] for e in episodes) / len(episodes)
+    return report
+
+
+class TorchRLPPO:
+    """PPO on :class:`ScoutCoverageTorchRLEnv` with TorchRL's collector, GAE and clipped loss,
+    configured by a :class:`~lsrc_env.training.config.TrainConfig` (its ``n_envs``,
+    ``policy``, ``ppo``; ``seed`` for the init and the training fields).
+
+    Attributes:
+        env, actor, critic, raw: the env and the modules (``raw``: the :class:`GaussianActor`).
+        frames: env steps collected so far.
+
+    Raises:
+        ConfigError: a config this path does not run (another mode or algorithm), naming it.
+    """
+
+    def __init__(self, cfg, device: Any = "cpu") -> None:
+        from torchrl.collectors import Collector
+        from torchrl.objectives import ClipPPOLoss
+        from torchrl.objectives.value import GAE
+
+        from lsrc_env.config import ConfigError
+        from lsrc_env.training.config import env_config
+
+        if cfg.env.mode != "coverage" or cfg.algo != "ppo":
+            raise ConfigError(f"the torchrl backend runs env.mode: coverage with algo: ppo "
+                              f"(got {cfg.env.mode}, {cfg.algo})")
+        torch.manual_seed(cfg.seed)
+        self.cfg = cfg
+        self.env = ScoutCoverageTorchRLEnv(cfg.n_envs, env_config(cfg), run_seed=cfg.seed,
+                                           device=device)
+        self.device = dev = self.env.device
+        self.actor, self.critic, self.raw = build_modules(
+            self.env.engine.obs_size, list(cfg.policy.net_arch), cfg.policy.activation, dev)
+        p = cfg.ppo
+        self.frames_per_batch = cfg.n_envs * p.n_steps
+        self._collector = Collector(self.env, self.actor, frames_per_batch=self.frames_per_batch,
+                                    total_frames=-1, device=dev,
+                                    auto_register_policy_transforms=False)
+        self._batches = None
+        self._gae = GAE(gamma=p.gamma, lmbda=p.gae_lambda, value_network=self.critic,
+                        average_gae=False)
+        self._loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=p.clip_range,
+                                 entropy_coeff=p.ent_coef, critic_coeff=0.5,
+                                 loss_critic_type="l2", normalize_advantage=True)
+        self._opt = torch.optim.Adam(self._loss.parameters(), lr=p.learning_rate, eps=1e-5)
+        self._running = torch.zeros(cfg.n_envs, device=dev)
+        self.frames = 0
+
+    def step(self) -> list[float]:
+        """Collect one batch (``n_envs × ppo.n_steps`` frames) and update on it
+        (``ppo.n_epochs`` passes of ``ppo.batch_size`` minibatches). Returns the returns of
+        the training episodes that ended in the batch."""
+        if self._batches is None:
+            self._batches = iter(self._collector)
+        data = next(self._batches)  # (N, T)
+        rew = data["next", "reward"][..., 0]
+        done = data["next", "done"][..., 0]
+        finished: list[float] = []
+        for t in range(rew.shape[1]):
+            self._running += rew[:, t]
+            if bool(done[:, t].any()):
+                finished += self._running[done[:, t]].tolist()
+                self._running[done[:, t]] = 0.0
+        with torch.no_grad():
+            self._gae(data)
+        flat = data.reshape(-1)
+        p, dev = self.cfg.ppo, self.device
+        for _ in range(p.n_epochs):
+            order = torch.randperm(flat.shape[0], device=dev)
+            for k in range(0, flat.shape[0], p.batch_size):
+                parts = self._loss(flat[order[k:k + p.batch_size]])
+                total = parts["loss_objective"] + parts["loss_critic"] + parts.get(
+                    "loss_entropy", torch.zeros((), device=dev))
+                self._opt.zero_grad()
+                total.backward()
+                nn.utils.clip_grad_norm_(self._loss.parameters(), 0.5)
+                self._opt.step()
+        self._collector.update_policy_weights_()
+        self.frames += self.frames_per_batch
+        return finished
+
+    def save(self, path: Path) -> None:
+        """The actor's and critic's state dicts, the observation size and the net, written
+        under a temporary name and renamed."""
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.tmp")
+        torch.save({"actor": self.raw.state_dict(), "critic": self.critic.state_dict(),
+                    "n_obs": self.env.engine.obs_size,
+                    "net_arch": list(self.cfg.policy.net_arch),
+                    "activation": self.cfg.policy.activation, "frames": self.frames}, tmp)
+        tmp.replace(path)
+
+    def close(self) -> None:
+        self._collector.shutdown()
+
+
+def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
+    """Train ``cfg`` (coverage mode, PPO) with TorchRL on the torch engine (module docstring);
+    returns the path of ``final_policy.pt``.
+
+    Raises:
+        ConfigError: a config this path does not run (another mode or algorithm), naming it.
+    """
+    import yaml
+    from tqdm.auto import tqdm
+
+    from lsrc_env.agents.policies import BoustrophedonPolicy, RandomPolicy
+    from lsrc_env.fileio import atomic_write_text, check_outputs
+    from lsrc_env.training.callbacks import EVAL_FIELDS, SeededEval
+    from lsrc_env.training.config import env_config
+    from lsrc_env.training.plots import plot_learning_curve
+    from lsrc_env.training.seeds import episode_seeds
+    from lsrc_env.views.gymnasium import ScoutCoverageEnv
+
+    t0 = time.perf_counter()
+    out = Path(cfg.out_dir)
+    final = out / "final_policy.pt"
+    trainer = TorchRLPPO(cfg, device)  # a config it cannot run fails before any output
+    check_outputs([out / "progress.csv", out / "eval.csv", final, out / "learning_curve.png"],
+                  [])
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "config.yaml", yaml.safe_dump(
+        {**cfg.model_dump(), "backend": "torchrl", "device": str(device)}, sort_keys=False))
+    dev = trainer.device
+    if cfg.pretrain.expert != "none":
+        report = _warm_start(cfg, trainer.raw, trainer.critic, dev, progress)
+        atomic_write_text(out / "pretrain.json", json.dumps(report, indent=2) + "\n")
+    # the validation curve of train.py (SeededEval's files and fields), on the single env
+    evaluator = SeededEval(ScoutCoverageEnv(config=env_config(cfg)),
+                           episode_seeds(Split.VALIDATION, cfg.eval.episodes, cfg.seed),
+                           cfg.eval.every_steps, out / "eval.csv", out / "eval_baselines.json")
+    base = {}
+    for pol in (BoustrophedonPolicy(), RandomPolicy()):
+        ret, walked = evaluator._evaluate(pol)
+        base[pol.name] = {"mean_return": float(ret.mean()), "std_return": float(ret.std()),
+                          "mean_walked_m": float(walked.mean())}
+    atomic_write_text(out / "eval_baselines.json", json.dumps(base, indent=2) + "\n")
+    policy = _TorchPolicy(trainer.raw, dev)
+    batches = math.ceil(cfg.total_timesteps / trainer.frames_per_batch)
+    with (out / "eval.csv").open("w", newline="") as ev, \
+            (out / "progress.csv").open("w", newline="") as fh:
+        ew = csv.DictWriter(ev, fieldnames=EVAL_FIELDS)
+        ew.writeheader()
+
+        def evaluate() -> None:
+            ret, walked = evaluator._evaluate(policy)
+            ew.writerow(dict(zip(EVAL_FIELDS, (trainer.frames, time.perf_counter() - t0,
+                                               float(ret.mean()), float(ret.std()),
+                                               float(walked.mean())))))
+            ev.flush()
+
+        w = csv.DictWriter(fh, fieldnames=PROGRESS_FIELDS)
+        w.writeheader()
+        evaluate()
+        next_eval = cfg.eval.every_steps
+        bar = tqdm(total=batches * trainer.frames_per_batch, unit="step", desc="torchrl ppo",
+                   disable=not progress)
+        try:
+            for b in range(batches):
+                t_batch = time.perf_counter()
+                finished = trainer.step()
+                now = time.perf_counter()
+                w.writerow({"frames": trainer.frames, "wall_s": now - t0,
+                            "frames_per_s": trainer.frames_per_batch / (now - t_batch),
+                            "episodes": len(finished),
+                            "mean_train_return": (sum(finished) / len(finished)
+                                                  if finished else float("nan"))})
+                fh.flush()
+                bar.update(trainer.frames_per_batch)
+                if trainer.frames >= next_eval or b + 1 == batches:
+                    evaluate()
+                    next_eval = trainer.frames + cfg.eval.every_steps
+        finally:
+            bar.close()
+            trainer.close()
+    trainer.save(final)
+    plot_learning_curve(out, out / "learning_curve.png")
+    print(f"torchrl ppo: {trainer.frames} steps ({cfg.n_envs} envs on {dev}, seed {cfg.seed}) "
+          f"in {time.perf_counter() - t0:.0f} s -> {final}")
+    return final
