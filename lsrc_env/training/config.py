@@ -161,7 +161,8 @@ class TrainConfig(_Strict):
     algo: Literal["ppo", "sac"] = "ppo"
     seed: Annotated[int, Field(ge=0)] = 0
     total_timesteps: PosInt = 500_000
-    n_envs: Annotated[int, Field(ge=1, le=64)] = 2
+    #: fields a step (the batched engine's tested range reaches 1,024; subprocess envs: 64)
+    n_envs: Annotated[int, Field(ge=1, le=1024)] = 2
     env: EnvSection = EnvSection()
     policy: PolicySection = PolicySection()
     ppo: PPOSection = PPOSection()
@@ -177,6 +178,10 @@ class TrainConfig(_Strict):
         if self.algo == "ppo" and self.ppo.batch_size > self.ppo.n_steps * self.n_envs:
             raise ValueError(f"ppo.batch_size ({self.ppo.batch_size}) must be at most "
                              f"ppo.n_steps * n_envs ({self.ppo.n_steps * self.n_envs})")
+        if self.env.vectorization == "subprocess" and self.n_envs > 64:
+            raise ValueError(f"n_envs {self.n_envs} with env.vectorization: subprocess would "
+                             f"start {self.n_envs} processes; at most 64 (batched steps "
+                             f"up to 1024 fields in one process)")
         if self.env.mode == "cooperative" and self.env.vectorization == "subprocess":
             raise ValueError("env.vectorization: subprocess is for env.mode: coverage; "
                              "cooperative training steps its fields batched (default) or as "

@@ -104,6 +104,12 @@ def test_bad_expert_settings_are_named():
     data["pretrain"]["noise"] = -1
     with pytest.raises(ConfigError, match="pretrain.noise"):
         train_config_from_dict(data)
+    # the batched engine takes many fields; one process per env does not
+    assert train_config_from_dict({"n_envs": 1024}).n_envs == 1024
+    with pytest.raises(ConfigError, match="n_envs 100 with env.vectorization: subprocess"):
+        train_config_from_dict({"n_envs": 100, "env": {"vectorization": "subprocess"}})
+    with pytest.raises(ConfigError, match="n_envs"):
+        train_config_from_dict({"n_envs": 1025})
 
 
 def test_the_smoke_recipe_starts_from_the_clone(tmp_path):
