@@ -393,7 +393,9 @@ def test_evaluation_rover_plans_default_to_what_the_models_trained_with():
 
 
 # ------------------------------------------------------------------ the shipped models
-MODELS = sorted((ROOT / "models").glob("**/*.zip"))
+#: The closed-loop family (models/coverage_scale has its own card and test:
+#: tests/training/test_train_scale.py).
+MODELS = sorted((ROOT / "models").glob("closed_loop_seed*.zip"))
 #: The recipe (training config) of each family of shipped models, by file-name prefix.
 RECIPES = {"closed_loop_seed": TRAIN_CONFIG}
 

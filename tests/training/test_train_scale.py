@@ -230,3 +230,36 @@ def test_seed_margins_are_the_curve_over_the_teacher_on_its_fields(tmp_path):
         seed_margins(dirs[1])
     with pytest.raises(ConfigError, match="no such file"):
         seed_margins(tmp_path)
+
+
+# --------------------------------------------------------------------------- shipped models
+SHIPPED = sorted((ROOT / "models" / "coverage_scale").glob("*.zip"))
+
+
+def test_the_shipped_scale_scouts_are_the_recipes_and_act_in_their_env():
+    """models/coverage_scale: three seeds, each on the card, trained by the shipped recipe
+    (only seed and output folder differ), its environment still the one the recipe builds,
+    and a policy that loads and acts in the coverage env."""
+    from lsrc_env.training.policies import load_policy
+    from lsrc_env.views.gymnasium import ScoutCoverageEnv
+
+    assert [p.stem for p in SHIPPED] == ["scale_seed1", "scale_seed2", "scale_seed3"]
+    card = (ROOT / "models" / "coverage_scale" / "README.md").read_text(encoding="utf-8")
+    recipe = load_train_config(CONFIG)
+    for path in SHIPPED:
+        assert path.stem in card
+        trained = load_train_config(path.with_suffix(".train.yaml"))
+        mine = trained.model_dump(exclude={"out_dir"})
+        theirs = {**recipe.model_dump(exclude={"out_dir"}), "seed": mine["seed"]}
+        assert mine == theirs, path.name
+        assert mine["seed"] == int(path.stem.removeprefix("scale_seed"))
+        policy = load_policy(str(path))
+        assert policy.env_config == env_config(recipe), path.name
+        assert policy.rover_plans == "line"  # coverage training: no live plans
+        env = ScoutCoverageEnv(config=policy.env_config)
+        obs, _ = env.reset(seed=0)
+        core = env.unwrapped.core
+        scout = core.scout_names[0]
+        policy.reset(core.episode_context(scout, 0))
+        act = policy.act(obs, core.estimated_maps(scout))
+        assert act.shape == (2,) and np.all(np.abs(act) <= 1 + 1e-6)
