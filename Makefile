@@ -80,6 +80,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/team_batch.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/closed_loop_training.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/train_throughput.py $(QUICK_FLAG)
+	$(BIN)/python benchmarks/scale_throughput.py $(QUICK_FLAG)
 	$(BIN)/python benchmarks/field_scale.py
 	$(BIN)/python benchmarks/risk_map.py
 	$(BIN)/python benchmarks/sensing_calibration.py

@@ -31,7 +31,7 @@ from lsrc_env.training.evaluate import (
     summarise,
     summary_json,
 )
-from lsrc_env.training.policies import load_policy
+from lsrc_env.training.policies import is_model_path, load_policy
 from lsrc_env.training.seeds import Split, episode_seeds
 
 #: The longest rover run ``--rover-time-s`` may ask for [s]: a day of simulated driving (the
@@ -53,7 +53,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("evaluate", help="scout policies on held-out fields: map error, "
                                         "hazard recall/precision, rover success")
     p.add_argument("--policy", nargs="+", required=True,
-                   help="MODEL.zip (trained by train.py), boustrophedon (the config's lanes), "
+                   help="MODEL.zip (trained by train.py) or MODEL.pt (train.py --backend "
+                        "torchrl), boustrophedon (the config's lanes), "
                         "boustrophedon:SPACING_M, random, route_leader (to the rover, then "
                         "along its unmapped route) or greedy_ig (greedy information gain "
                         "along the rovers' routes); several are compared on the same fields. "
@@ -142,14 +143,14 @@ def parse_policies(specs: list[str]) -> tuple[list[str], dict[str, list[str]]]:
         if name in methods:
             raise ValueError(f"--policy: method {name!r} is given twice")
         runs = paths.split(",")
-        bad = [r for r in runs if not r.endswith(".zip") or r == ".zip"]
+        bad = [r for r in runs if not is_model_path(r)]
         if bad:
-            raise ValueError(f"{form}: every run must be a MODEL.zip path, got {bad[0]!r} in "
-                             f"{spec!r}")
+            raise ValueError(f"{form}: every run must be a MODEL.zip or MODEL.pt path, got "
+                             f"{bad[0]!r} in {spec!r}")
         methods[name] = runs
     runs = {Path(r).resolve(): name for name, paths in methods.items() for r in paths}
     for spec in singles:
-        if spec.endswith(".zip") and Path(spec).resolve() in runs:
+        if is_model_path(spec) and Path(spec).resolve() in runs:
             raise ValueError(f"--policy: {spec} is given alone and as a run of method "
                              f"{runs[Path(spec).resolve()]!r}")
     return singles, methods
@@ -194,7 +195,7 @@ def load_policies(specs: list[str]) -> tuple[list, list[str], dict[str, list[str
     loaded = [_load(s) for s in singles]
     for policy, label in zip(loaded, policy_labels(singles, [p.name for p in loaded])):
         policy.name = label  # a spec given twice is refused here
-    baselines = [p.name for p, s in zip(loaded, singles) if not s.endswith(".zip")]
+    baselines = [p.name for p, s in zip(loaded, singles) if not is_model_path(s)]
     runs: dict[str, list] = {}
     for name, paths in methods.items():
         runs[name] = [_load(path) for path in paths]

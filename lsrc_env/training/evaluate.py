@@ -525,7 +525,9 @@ def policy_labels(specs: list[str], names: list[str]) -> list[str]:
     """
     if len(specs) != len(names):
         raise ValueError(f"one name per spec: {len(specs)} specs, {len(names)} names")
-    paths = [Path(s).resolve() if s.endswith(".zip") else None for s in specs]
+    from lsrc_env.training.policies import is_model_path
+
+    paths = [Path(s).resolve() if is_model_path(s) else None for s in specs]
     labels = [p.stem if p is not None else n for p, n in zip(paths, names)]
     for label in set(labels):
         group = [i for i, lab in enumerate(labels) if lab == label]

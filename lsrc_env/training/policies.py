@@ -57,6 +57,15 @@ def load_model(path: str | Path):
     return cls.load(path, device="cpu")
 
 
+#: Trained-model files: ``train.py``'s SB3 models and the TorchRL backend's policies.
+MODEL_SUFFIXES = (".zip", ".pt")
+
+
+def is_model_path(spec: str) -> bool:
+    """Whether a policy spec names a model file (``MODEL.zip`` or ``MODEL.pt``)."""
+    return spec.endswith(MODEL_SUFFIXES) and spec not in MODEL_SUFFIXES
+
+
 #: The file beside ``MODEL.zip`` holding the environment it was trained in.
 ENV_SUFFIX = ".env.yaml"
 
@@ -143,7 +152,8 @@ def model_rover_plans(model_path: str | Path) -> str | None:
 
 def load_policy(spec: str) -> ScoutPolicy:
     """``"boustrophedon"`` (the config's lanes), ``"boustrophedon:SPACING_M"``,
-    ``"random"``, ``"greedy_ig"`` or the path of a trained ``MODEL.zip``.
+    ``"random"``, ``"greedy_ig"`` or the path of a trained ``MODEL.zip`` (SB3, ``train.py``) or
+    ``MODEL.pt`` (``train.py --backend torchrl``).
 
     Raises:
         ValueError: anything else (names what is allowed).
@@ -163,10 +173,17 @@ def load_policy(spec: str) -> ScoutPolicy:
         return GreedyIGPolicy()
     if spec == "route_leader":
         return RouteLeaderPolicy()
-    if spec.endswith(".zip"):
+    if is_model_path(spec):
         coop = _cooperative_training(spec)  # the training config, read once
-        return ModelPolicy(load_model(spec), name=Path(spec).stem,
+        if spec.endswith(".pt"):
+            from lsrc_env.training.torchrl_coverage import TorchRLModel
+
+            model = TorchRLModel.load(spec)
+        else:
+            model = load_model(spec)
+        return ModelPolicy(model, name=Path(spec).stem,
                            env_config=model_env_config(spec),
                            rover_planner=_planner_of(coop), rover_plans=_plans_of(coop))
     raise ValueError(f"policy must be 'boustrophedon', 'boustrophedon:SPACING_M', 'random', "
-                     f"'greedy_ig', 'route_leader' or a MODEL.zip path, got {spec!r}")
+                     f"'greedy_ig', 'route_leader' or a MODEL.zip / MODEL.pt path, got "
+                     f"{spec!r}")

@@ -17,9 +17,12 @@ advantages normalised per minibatch, gradients clipped to 0.5: SB3's PPO default
 to the expert's commands, its value to the returns, its log std then set), and the same
 validation evaluation (``eval.csv``, ``eval_baselines.json``: deterministic policy, fixed
 validation fields, on the single env). It writes ``progress.csv`` (per batch: frames,
-wall time, frames/s, the finished training episodes' mean return), ``final_policy.pt``
-(the actor's and critic's state dicts, the observation size and the net) and
-``learning_curve.png``. The same call runs on ``device="cuda"`` unchanged.
+wall time, frames/s, the finished training episodes' mean return), ``config.yaml`` (the
+training config), ``backend.json``, ``final_policy.pt`` (the actor's and critic's state
+dicts, the observation size and the net), ``final_policy.env.yaml`` (the env it learned in)
+and ``learning_curve.png``. The same call runs on ``device="cuda"`` unchanged.
+:class:`TorchRLModel` reads ``final_policy.pt`` back for ``lsrc evaluate --policy
+final_policy.pt`` (deterministic: the actor's mean).
 """
 
 from __future__ import annotations
@@ -42,7 +45,8 @@ from torchrl.envs import EnvBase
 from lsrc_env.batched import TorchScoutCoverage
 from lsrc_env.training.seeds import Split, _check_index, episode_seed
 
-__all__ = ["GaussianActor", "ScoutCoverageTorchRLEnv", "TorchRLPPO", "train_torchrl"]
+__all__ = ["GaussianActor", "ScoutCoverageTorchRLEnv", "TorchRLModel", "TorchRLPPO",
+           "train_torchrl"]
 
 PROGRESS_FIELDS = ("frames", "wall_s", "frames_per_s", "episodes", "mean_train_return")
 
@@ -160,6 +164,65 @@ def build_modules(n_obs: int, net_arch: list[int], activation: str, device: Any)
     critic = ValueOperator(_mlp(n_obs, 1, net_arch, activation).to(device),
                            in_keys=["observation"])
     return actor, critic, raw
+
+
+class TorchRLModel:
+    """A policy file of the TorchRL backend (``final_policy.pt``) with the SB3 ``predict``
+    interface, so :class:`~lsrc_env.agents.policies.ModelPolicy` and ``lsrc evaluate`` act
+    with it: the deterministic action is the actor's mean, clipped to [-1, 1]."""
+
+    KEYS = ("actor", "n_obs", "net_arch", "activation")
+
+    def __init__(self, actor: GaussianActor) -> None:
+        self.actor = actor.eval()
+
+    @classmethod
+    def load(cls, path: str | Path) -> TorchRLModel:
+        """Read ``path`` on the CPU.
+
+        Raises:
+            FileNotFoundError: no such file. ValueError: not a policy file of the TorchRL
+                backend (naming the file and what is missing).
+        """
+        import pickle
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(2, "no such model file", str(path))
+        try:
+            saved = torch.load(path, map_location="cpu", weights_only=True)
+        except (RuntimeError, pickle.UnpicklingError, EOFError, ValueError) as err:
+            raise ValueError(f"{path}: not a torch file ({type(err).__name__}: "
+                             f"{str(err)[:200]})") from None
+        missing = [k for k in cls.KEYS if not isinstance(saved, dict) or k not in saved]
+        if missing:
+            raise ValueError(f"{path}: not a policy file of train.py --backend torchrl "
+                             f"(missing {', '.join(missing)})")
+        actor = GaussianActor(int(saved["n_obs"]), list(saved["net_arch"]),
+                              str(saved["activation"]))
+        try:
+            actor.load_state_dict(saved["actor"])
+        except RuntimeError as err:
+            raise ValueError(f"{path}: the actor's weights do not fit its net "
+                             f"({str(err)[:200]})") from None
+        return cls(actor)
+
+    @property
+    def observation_space(self):
+        """The Box of observations the actor reads (SB3's attribute, which ``lsrc
+        evaluate`` checks against the env's)."""
+        from gymnasium import spaces
+
+        return spaces.Box(-np.inf, np.inf, (self.actor.mean[0].in_features,), np.float32)
+
+    def predict(self, obs, deterministic: bool = True):
+        """``(action, None)`` for one observation (n_obs,) or a batch (B, n_obs); the mean
+        (``deterministic``) or a sample of the Gaussian, clipped to [-1, 1]."""
+        o = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        with torch.no_grad():
+            loc, scale = self.actor(o)
+            a = loc if deterministic else torch.normal(loc, scale)
+        return np.clip(a.numpy(), -1.0, 1.0), None
 
 
 class _TorchPolicy:
@@ -348,11 +411,13 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
     out = Path(cfg.out_dir)
     final = out / "final_policy.pt"
     trainer = TorchRLPPO(cfg, device)  # a config it cannot run fails before any output
-    check_outputs([out / "progress.csv", out / "eval.csv", final, out / "learning_curve.png"],
-                  [])
+    check_outputs([out / "progress.csv", out / "eval.csv", final, out / "learning_curve.png",
+                   out / "final_policy.env.yaml", out / "backend.json"], [])
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "config.yaml", yaml.safe_dump(
-        {**cfg.model_dump(), "backend": "torchrl", "device": str(device)}, sort_keys=False))
+    # the training config as train.py writes it (lsrc evaluate reads it beside the model)
+    atomic_write_text(out / "config.yaml", yaml.safe_dump(cfg.model_dump(), sort_keys=False))
+    atomic_write_text(out / "backend.json", json.dumps(
+        {"backend": "torchrl", "device": str(trainer.device)}, indent=2) + "\n")
     dev = trainer.device
     if cfg.pretrain.expert != "none":
         report = _warm_start(cfg, trainer.raw, trainer.critic, dev, progress)
@@ -405,6 +470,11 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
         finally:
             bar.close()
             trainer.close()
+    # the environment the policy learned in, beside it (as train.py's NAME.env.yaml)
+    from lsrc_env.training.policies import model_env_path
+
+    atomic_write_text(model_env_path(final), yaml.safe_dump(
+        env_config(cfg).model_dump(mode="json"), sort_keys=False))
     trainer.save(final)
     plot_learning_curve(out, out / "learning_curve.png")
     print(f"torchrl ppo: {trainer.frames} steps ({cfg.n_envs} envs on {dev}, seed {cfg.seed}) "

@@ -193,6 +193,29 @@ def test_the_torchrl_backend_runs_the_recipe(tmp_path):
     actor.load_state_dict(saved["actor"])
     # the warm start set the log std; PPO moved it at most a little in the smoke steps
     assert abs(float(actor.log_std.detach().mean()) - smoke.pretrain.log_std) < 0.2
+    # lsrc evaluate takes the policy file like a MODEL.zip: its env beside it, its mean action
+    from lsrc_env.training.policies import load_policy
+
+    policy = load_policy(str(out / "final_policy.pt"))
+    assert policy.env_config == env_config(smoke) and policy.rover_plans == "line"
+    obs = np.random.default_rng(0).uniform(-1, 1, saved["n_obs"]).astype(np.float32)
+    with torch.no_grad():
+        want = np.clip(actor(torch.as_tensor(obs))[0].numpy(), -1, 1)
+    np.testing.assert_allclose(policy.act(obs, None), want, atol=1e-6)
+    ev = subprocess.run([sys.executable, "-m", "lsrc_env.cli", "evaluate", "--policy",
+                         str(out / "final_policy.pt"), "boustrophedon", "--episodes", "2",
+                         "--budgets", "10", "--out", str(tmp_path / "ev"), "--no-progress"],
+                        cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert ev.returncode == 0, ev.stderr[-2000:]
+    summary = json.loads((tmp_path / "ev" / "summary.json").read_text())
+    assert "final_policy" in json.dumps(summary)
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="junk.pt: not a torch file"):
+        load_policy(str(tmp_path / "junk.pt"))
+    torch.save({"actor": {}}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="other.pt: not a policy file of train.py --backend "
+                                         "torchrl .missing n_obs"):
+        load_policy(str(tmp_path / "other.pt"))
     bad = subprocess.run([sys.executable, str(ROOT / "train.py"), "--backend", "torchrl",
                           "--config", str(ROOT / "configs" / "train_outcome.yaml"), "--smoke",
                           "--no-progress", "--out", str(tmp_path / "bad")], cwd=ROOT,
