@@ -176,7 +176,7 @@ def load_policy(spec: str) -> ScoutPolicy:
     if is_model_path(spec):
         coop = _cooperative_training(spec)  # the training config, read once
         if spec.endswith(".pt"):
-            from lsrc_env.training.torchrl_coverage import TorchRLModel
+            from lsrc_env.training.torchrl_policy import TorchRLModel
 
             model = TorchRLModel.load(spec)
         else:

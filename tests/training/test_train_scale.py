@@ -173,7 +173,7 @@ def test_the_torchrl_backend_runs_the_recipe(tmp_path):
     files and a policy file that acts; a config it cannot run is named (exit 2)."""
     torch = pytest.importorskip("torch")
     pytest.importorskip("torchrl")
-    from lsrc_env.training.torchrl_coverage import GaussianActor
+    from lsrc_env.training.torchrl_policy import GaussianActor
 
     proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "--backend", "torchrl",
                            "--config", str(CONFIG), "--smoke", "--no-progress", "--out",
