@@ -19,7 +19,8 @@ validation evaluation (``eval.csv``, ``eval_baselines.json``: deterministic poli
 validation fields, on the single env). It writes ``progress.csv`` (per batch: frames,
 wall time, frames/s, the finished training episodes' mean return), ``config.yaml`` (the
 training config), ``backend.json``, ``final_policy.pt`` (the actor's and critic's state
-dicts, the observation size and the net), ``final_policy.env.yaml`` (the env it learned in)
+dicts, the observation size and the net), ``final_policy.env.yaml`` (the env it learned in),
+``checkpoints/policy_<N>_steps.pt`` (and its ``.env.yaml``) every ``checkpoint.every_steps``
 and ``learning_curve.png``. The same call runs on ``device="cuda"`` unchanged.
 :class:`TorchRLModel` reads ``final_policy.pt`` back for ``lsrc evaluate --policy
 final_policy.pt`` (deterministic: the actor's mean).
@@ -320,6 +321,7 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
     from lsrc_env.training.callbacks import EVAL_FIELDS, SeededEval
     from lsrc_env.training.config import env_config
     from lsrc_env.training.plots import plot_learning_curve
+    from lsrc_env.training.policies import model_env_path
     from lsrc_env.training.seeds import episode_seeds
     from lsrc_env.views.gymnasium import ScoutCoverageEnv
 
@@ -335,6 +337,7 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
     atomic_write_text(out / "backend.json", json.dumps(
         {"backend": "torchrl", "device": str(trainer.device)}, indent=2) + "\n")
     dev = trainer.device
+    env_yaml = yaml.safe_dump(env_config(cfg).model_dump(mode="json"), sort_keys=False)
     if cfg.pretrain.expert != "none":
         report = _warm_start(cfg, trainer.raw, trainer.critic, dev, progress)
         atomic_write_text(out / "pretrain.json", json.dumps(report, indent=2) + "\n")
@@ -366,6 +369,7 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
         w.writeheader()
         evaluate()
         next_eval = cfg.eval.every_steps
+        next_ckpt = cfg.checkpoint.every_steps
         bar = tqdm(total=batches * trainer.frames_per_batch, unit="step", desc="torchrl ppo",
                    disable=not progress)
         try:
@@ -383,14 +387,17 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
                 if trainer.frames >= next_eval or b + 1 == batches:
                     evaluate()
                     next_eval = trainer.frames + cfg.eval.every_steps
+                if trainer.frames >= next_ckpt:  # a long run keeps its policies on the way
+                    ckpt = out / "checkpoints" / f"policy_{trainer.frames}_steps.pt"
+                    ckpt.parent.mkdir(exist_ok=True)
+                    atomic_write_text(model_env_path(ckpt), env_yaml)
+                    trainer.save(ckpt)
+                    next_ckpt = trainer.frames + cfg.checkpoint.every_steps
         finally:
             bar.close()
             trainer.close()
     # the environment the policy learned in, beside it (as train.py's NAME.env.yaml)
-    from lsrc_env.training.policies import model_env_path
-
-    atomic_write_text(model_env_path(final), yaml.safe_dump(
-        env_config(cfg).model_dump(mode="json"), sort_keys=False))
+    atomic_write_text(model_env_path(final), env_yaml)
     trainer.save(final)
     plot_learning_curve(out, out / "learning_curve.png")
     print(f"torchrl ppo: {trainer.frames} steps ({cfg.n_envs} envs on {dev}, seed {cfg.seed}) "

@@ -186,6 +186,9 @@ def test_the_torchrl_backend_runs_the_recipe(tmp_path):
     rows = (out / "progress.csv").read_text().splitlines()
     assert rows[0] == "frames,wall_s,frames_per_s,episodes,mean_train_return"
     assert int(rows[-1].split(",")[0]) >= smoke.total_timesteps
+    ckpts = sorted((out / "checkpoints").glob("policy_*_steps.pt"))
+    assert ckpts and all(c.with_name(c.stem + ".env.yaml").is_file() for c in ckpts)
+    assert int(ckpts[0].stem.split("_")[1]) >= smoke.checkpoint.every_steps
     evals = (out / "eval.csv").read_text().splitlines()
     assert evals[1].startswith("0,") and len(evals) >= 3
     saved = torch.load(out / "final_policy.pt")
