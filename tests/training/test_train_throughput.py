@@ -40,3 +40,16 @@ def test_scale_throughput_runs_and_prints_its_result_line():
     rates = [float(values[k]) for k in ("sb3_8", "torchrl_8")]
     assert all(r > 0 for r in rates)
     assert float(values["ratio_8"]) == pytest.approx(rates[1] / rates[0], rel=1e-2)
+
+
+def test_scale_throughput_times_rllib_beside_them_when_asked():
+    """--rllib adds RLlib's PPO on env copies, its rate and its ratio to SB3's in the same run."""
+    pytest.importorskip("ray.rllib")
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "scale_throughput.py"),
+                          "--quick", "--rllib"],
+                         capture_output=True, text=True, env=env, timeout=600, check=True)
+    values = dict(item.split("=") for item in out.stdout.strip().splitlines()[-1].split()[1:])
+    assert {"rllib_8", "rllib_ratio_8"} <= set(values)
+    assert float(values["rllib_ratio_8"]) == pytest.approx(
+        float(values["rllib_8"]) / float(values["sb3_8"]), rel=1e-2)
