@@ -115,31 +115,14 @@ def warm_start(cfg: TrainConfig, model, out: Path, progress: bool = True) -> dic
     policy to it (:mod:`lsrc_env.training.imitation`); writes ``out/pretrain.json``."""
     import json
 
-    from lsrc_env.training.envs import make_coverage_env, make_train_vec_env
-    from lsrc_env.training.imitation import (
-        collect_coverage_expert,
-        collect_expert,
-        pretrain_policy,
-    )
+    from lsrc_env.training.envs import make_train_vec_env
+    from lsrc_env.training.imitation import collect_expert, coverage_expert_data, pretrain_policy
 
     t0 = time.perf_counter()
     pre = cfg.pretrain
     episodes: list[dict] = []
     if cfg.env.mode == "coverage":
-        # Whole expert episodes on single-env copies of the training split, the streams of
-        # the first (at most 8) slots (the engine's fields carry no per-field
-        # estimated-map objects for the expert to read).
-        ecfg = env_config(cfg)
-        copies = [make_coverage_env(ecfg, Split.TRAIN, cfg.seed, i)
-                  for i in range(min(cfg.n_envs, 8))]
-        try:
-            obs, act, ret = collect_coverage_expert(copies, pre.expert, pre.steps,
-                                                    cfg.ppo.gamma, progress=progress,
-                                                    episodes=episodes, noise=pre.noise,
-                                                    seed=cfg.seed)
-        finally:
-            for env in copies:
-                env.close()
+        obs, act, ret = coverage_expert_data(cfg, progress, episodes)
     else:
         data_env = make_train_vec_env(cfg).venv  # the ScoutRoleVecEnv under the monitor
         try:

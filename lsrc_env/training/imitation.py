@@ -17,7 +17,8 @@ import math
 import numpy as np
 from tqdm.auto import tqdm
 
-__all__ = ["collect_coverage_expert", "collect_expert", "make_expert", "pretrain_policy"]
+__all__ = ["collect_coverage_expert", "collect_expert", "coverage_expert_data", "fit_clone",
+           "make_expert", "pretrain_policy"]
 
 #: The experts of each training mode (``pretrain.expert``).
 COVERAGE_EXPERTS = ("boustrophedon",)
@@ -159,42 +160,94 @@ def collect_coverage_expert(envs: list, expert: str, n_steps: int, gamma: float,
             np.concatenate(G).astype(np.float32))
 
 
-def pretrain_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
-                    epochs: int, learning_rate: float, log_std: float, batch_size: int = 256,
-                    seed: int = 0, progress: bool = True) -> dict:
-    """Fit ``model.policy`` (an SB3 ActorCriticPolicy with a Gaussian action head): mean
-    action to ``actions`` and value to ``returns`` (mean squared errors, Adam), then set its
-    log std to ``log_std``. Returns the last epoch's losses ``{"action_mse", "value_mse"}``.
+def coverage_expert_data(cfg, progress: bool = True, episodes: list | None = None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``pretrain`` expert data of a coverage-mode training config ``cfg``: whole
+    episodes of :func:`collect_coverage_expert` on ScoutCoverage-v0 copies of the training
+    split, the streams of the first (at most 8) slots of the training venv (the engine's
+    fields carry no per-field estimated-map objects for the expert to read), with the
+    config's noise, the run seed seeding it. Both backends of ``train.py`` warm-start from it.
+    """
+    from lsrc_env.training.config import env_config
+    from lsrc_env.training.envs import make_coverage_env
+    from lsrc_env.training.seeds import Split
+
+    pre = cfg.pretrain
+    ecfg = env_config(cfg)
+    copies = [make_coverage_env(ecfg, Split.TRAIN, cfg.seed, i)
+              for i in range(min(cfg.n_envs, 8))]
+    try:
+        return collect_coverage_expert(copies, pre.expert, pre.steps, cfg.ppo.gamma,
+                                       progress=progress, episodes=episodes,
+                                       noise=pre.noise, seed=cfg.seed)
+    finally:
+        for env in copies:
+            env.close()
+
+
+def fit_clone(mean_fn, value_fn, params, obs, actions, returns, epochs: int,
+              learning_rate: float, batch_size: int = 256, seed: int = 0,
+              progress: bool = True) -> dict:
+    """Fit a policy's mean action to ``actions`` and its value to ``returns``: Adam on
+    ``params``, the loss MSE(mean) + 0.5 MSE(value), minibatches of ``batch_size`` in a
+    random order per epoch (numpy's generator seeded by ``seed``).
+
+    Args:
+        mean_fn, value_fn: observations (B, n_obs) tensor -> (B, 2) mean / (B,) value.
+        params: the parameters to fit (not the log std).
+        obs, actions, returns: tensors on the policy's device, (N, n_obs), (N, 2), (N,).
+
+    Returns:
+        The last epoch's ``{"action_mse", "value_mse"}``.
     """
     import torch
 
-    policy = model.policy
-    dev = policy.device
-    o = torch.as_tensor(obs, device=dev)
-    a = torch.as_tensor(actions, device=dev)
-    g = torch.as_tensor(returns, device=dev)
-    params = [p for name, p in policy.named_parameters() if name != "log_std"]
     opt = torch.optim.Adam(params, lr=learning_rate)
     rng = np.random.default_rng(seed)
-    losses = {}
-    policy.set_training_mode(True)
+    n = len(obs)
+    losses: dict = {}
     for _ in tqdm(range(epochs), desc="imitation", unit="epoch", disable=not progress):
-        order = rng.permutation(len(o))
+        order = rng.permutation(n)
         sa = sv = 0.0
-        for k in range(0, len(o), batch_size):
-            idx = torch.as_tensor(order[k:k + batch_size], device=dev)
-            features = policy.extract_features(o[idx])
-            latent_pi, latent_vf = policy.mlp_extractor(features)
-            mean = policy.action_net(latent_pi)
-            value = policy.value_net(latent_vf).squeeze(-1)
-            la = ((mean - a[idx]) ** 2).mean()
-            lv = ((value - g[idx]) ** 2).mean()
+        for k in range(0, n, batch_size):
+            idx = torch.as_tensor(order[k:k + batch_size], device=obs.device)
+            la = ((mean_fn(obs[idx]) - actions[idx]) ** 2).mean()
+            lv = ((value_fn(obs[idx]) - returns[idx]) ** 2).mean()
             opt.zero_grad()
             (la + 0.5 * lv).backward()
             opt.step()
             sa += la.item() * len(idx)
             sv += lv.item() * len(idx)
-        losses = {"action_mse": sa / len(o), "value_mse": sv / len(o)}
+        losses = {"action_mse": sa / n, "value_mse": sv / n}
+    return losses
+
+
+def pretrain_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
+                    epochs: int, learning_rate: float, log_std: float, batch_size: int = 256,
+                    seed: int = 0, progress: bool = True) -> dict:
+    """Fit ``model.policy`` (an SB3 ActorCriticPolicy with a Gaussian action head): mean
+    action to ``actions`` and value to ``returns`` (:func:`fit_clone`), then set its log std
+    to ``log_std``. Returns the last epoch's losses ``{"action_mse", "value_mse"}``.
+    """
+    import torch
+
+    policy = model.policy
+    dev = policy.device
+
+    def mean_fn(o):
+        latent_pi, _ = policy.mlp_extractor(policy.extract_features(o))
+        return policy.action_net(latent_pi)
+
+    def value_fn(o):
+        _, latent_vf = policy.mlp_extractor(policy.extract_features(o))
+        return policy.value_net(latent_vf).squeeze(-1)
+
+    params = [p for name, p in policy.named_parameters() if name != "log_std"]
+    policy.set_training_mode(True)
+    losses = fit_clone(mean_fn, value_fn, params, torch.as_tensor(obs, device=dev),
+                       torch.as_tensor(actions, device=dev),
+                       torch.as_tensor(returns, device=dev), epochs, learning_rate,
+                       batch_size, seed, progress)
     policy.set_training_mode(False)
     with torch.no_grad():
         policy.log_std.fill_(log_std)

@@ -162,47 +162,21 @@ class _TorchPolicy:
 
 def _warm_start(cfg, raw: GaussianActor, critic, device, progress: bool) -> dict:
     """The ``pretrain`` section on the TorchRL modules: the expert data of ``train.py``'s
-    warm start (:func:`~lsrc_env.training.imitation.collect_coverage_expert`), the mean
-    fitted to its commands and the value to its returns, then the log std set."""
-    from tqdm.auto import tqdm
-
-    from lsrc_env.training.config import env_config
-    from lsrc_env.training.envs import make_coverage_env
-    from lsrc_env.training.imitation import collect_coverage_expert
+    warm start (:func:`~lsrc_env.training.imitation.coverage_expert_data`), the mean fitted
+    to its commands and the value to its returns
+    (:func:`~lsrc_env.training.imitation.fit_clone`), then the log std set."""
+    from lsrc_env.training.imitation import coverage_expert_data, fit_clone
 
     pre = cfg.pretrain
     t0 = time.perf_counter()
-    copies = [make_coverage_env(env_config(cfg), Split.TRAIN, cfg.seed, i)
-              for i in range(min(cfg.n_envs, 8))]
     episodes: list[dict] = []
-    try:
-        obs, act, ret = collect_coverage_expert(copies, pre.expert, pre.steps, cfg.ppo.gamma,
-                                                progress=progress, episodes=episodes,
-                                                noise=pre.noise, seed=cfg.seed)
-    finally:
-        for env in copies:
-            env.close()
+    obs, act, ret = coverage_expert_data(cfg, progress, episodes)
     t1 = time.perf_counter()
-    o = torch.as_tensor(obs, device=device)
-    a = torch.as_tensor(act, device=device)
-    g = torch.as_tensor(ret, device=device)
-    params = list(raw.mean.parameters()) + list(critic.parameters())
-    opt = torch.optim.Adam(params, lr=pre.learning_rate)
-    gen = torch.Generator().manual_seed(cfg.seed)
-    losses = {}
-    for _ in tqdm(range(pre.epochs), desc="imitation", unit="epoch", disable=not progress):
-        order = torch.randperm(len(o), generator=gen).to(device)
-        sa = sv = 0.0
-        for k in range(0, len(o), 256):
-            idx = order[k:k + 256]
-            la = ((raw.mean(o[idx]) - a[idx]) ** 2).mean()
-            lv = ((critic.module(o[idx]).squeeze(-1) - g[idx]) ** 2).mean()
-            opt.zero_grad()
-            (la + 0.5 * lv).backward()
-            opt.step()
-            sa += la.item() * len(idx)
-            sv += lv.item() * len(idx)
-        losses = {"action_mse": sa / len(o), "value_mse": sv / len(o)}
+    losses = fit_clone(raw.mean, lambda o: critic.module(o).squeeze(-1),
+                       list(raw.mean.parameters()) + list(critic.parameters()),
+                       torch.as_tensor(obs, device=device), torch.as_tensor(act, device=device),
+                       torch.as_tensor(ret, device=device), pre.epochs, pre.learning_rate,
+                       seed=cfg.seed, progress=progress)
     with torch.no_grad():
         raw.log_std.fill_(pre.log_std)
     report = {"expert": pre.expert, "steps": int(len(obs)), "collect_s": t1 - t0,
