@@ -237,9 +237,9 @@ def main(argv: list[str] | None = None) -> int:
                         "recipe (PPO, pretrain, eval) with TorchRL on the torch engine "
                         "(--device); rllib: multi-agent PPO on RLlib, with the options of "
                         "'lsrc train-rllib' (train.py --backend rllib -h)")
-    p.add_argument("--device", default="cpu",
+    p.add_argument("--device", default=None,
                    help="torchrl backend: where the engine, the policy and the PPO updates "
-                        "run (cpu, cuda, cuda:1)")
+                        "run (cpu (default), cuda, cuda:1)")
     p.add_argument("--config", default="configs/train_scout.yaml", help="training YAML")
     p.add_argument("--smoke", action="store_true", help="apply the config's smoke overrides")
     p.add_argument("--resume", type=Path, default=None, help="checkpoint .zip to continue")
@@ -266,10 +266,18 @@ def main(argv: list[str] | None = None) -> int:
             if args.resume is not None:
                 raise ConfigError("--resume is for the sb3 backend (the torchrl backend "
                                   "writes final_policy.pt, not a checkpoint to resume)")
+            from lsrc_env.batched.torch_engine import check_device
             from lsrc_env.training.torchrl_coverage import train_torchrl
 
-            train_torchrl(cfg, device=args.device, progress=not args.no_progress)
+            try:  # a device this machine lacks fails here, not after the warm start
+                device = check_device(args.device or "cpu")
+            except ValueError as err:
+                raise ConfigError(f"--device: {err}") from None
+            train_torchrl(cfg, device=device, progress=not args.no_progress)
         else:
+            if args.device is not None:
+                raise ConfigError("--device is for --backend torchrl (the sb3 backend "
+                                  "trains on the CPU)")
             train(cfg, resume=args.resume, progress=not args.no_progress)
     except (ConfigError, FileNotFoundError) as err:
         print(f"train.py: error: {err}", file=sys.stderr)

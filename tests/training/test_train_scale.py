@@ -289,3 +289,21 @@ def test_the_shipped_scale_scouts_are_the_recipes_and_act_in_their_env():
         policy.reset(core.episode_context(scout, 0))
         act = policy.act(obs, core.estimated_maps(scout))
         assert act.shape == (2,) and np.all(np.abs(act) <= 1 + 1e-6)
+
+
+def test_device_errors_are_named_before_any_work(tmp_path, capsys):
+    """--device: an unusable device with the torchrl backend, and any device with the sb3
+    backend, exit 2 naming --device; nothing is written."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("train_script", ROOT / "train.py")
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    out = tmp_path / "run"
+    assert train.main(["--backend", "torchrl", "--config", str(CONFIG), "--smoke",
+                       "--device", "no_such_device", "--out", str(out)]) == 2
+    assert "--device: device must be a torch device" in capsys.readouterr().err
+    assert train.main(["--config", str(CONFIG), "--smoke", "--device", "cpu",
+                       "--out", str(out)]) == 2
+    assert "--device is for --backend torchrl" in capsys.readouterr().err
+    assert not out.exists()
