@@ -116,7 +116,12 @@ def warm_start(cfg: TrainConfig, model, out: Path, progress: bool = True) -> dic
     import json
 
     from lsrc_env.training.envs import make_train_vec_env
-    from lsrc_env.training.imitation import collect_expert, coverage_expert_data, pretrain_policy
+    from lsrc_env.training.imitation import (
+        collect_expert,
+        coverage_expert_data,
+        pretrain_policy,
+        pretrain_report,
+    )
 
     t0 = time.perf_counter()
     pre = cfg.pretrain
@@ -133,15 +138,8 @@ def warm_start(cfg: TrainConfig, model, out: Path, progress: bool = True) -> dic
     t1 = time.perf_counter()
     losses = pretrain_policy(model, obs, act, ret, pre.epochs, pre.learning_rate,
                              pre.log_std, seed=cfg.seed, progress=progress)
-    report = {"expert": pre.expert, "steps": int(len(obs)), "collect_s": t1 - t0,
-              "fit_s": time.perf_counter() - t1, **losses,
-              "mean_return_of_expert_steps": float(ret.mean()),
-              # the expert's own finished episodes (training fields): the curves' start line
-              "expert_episodes": len(episodes)}
-    for key in ("return", "rover_success", "rover_stuck"):
-        values = [e[key] for e in episodes if key in e]
-        if values:
-            report[f"expert_mean_{key}"] = sum(values) / len(values)
+    report = pretrain_report(pre.expert, obs, ret, episodes, t1 - t0, time.perf_counter() - t1,
+                             losses)
     atomic_write_text(out / "pretrain.json", json.dumps(report, indent=2) + "\n")
     return report
 

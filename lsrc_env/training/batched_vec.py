@@ -28,7 +28,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from lsrc_env.batched import BatchedScoutCoverage
 from lsrc_env.config import EnvConfig
-from lsrc_env.training.seeds import Split, _check_index, episode_seed
+from lsrc_env.training.seeds import SlotSeeds, Split
 
 __all__ = ["BatchedCoverageVecEnv"]
 
@@ -46,6 +46,7 @@ class BatchedCoverageVecEnv(VecEnv):
 
     Attributes:
         engine: the :class:`~lsrc_env.batched.BatchedScoutCoverage`.
+        slot_seeds: the slots' episode seeds (:class:`~lsrc_env.training.seeds.SlotSeeds`).
         last_seed: (``get_attr("last_seed")``) each slot's current episode seed.
 
     Raises:
@@ -56,23 +57,17 @@ class BatchedCoverageVecEnv(VecEnv):
                  run_seed: int = 0, maps: str = "batched") -> None:
         self.engine = BatchedScoutCoverage(n_envs, config=env_cfg, maps=maps)
         n = self.engine.num_fields
-        self.split = Split(split)
-        self.run_seeds = [_check_index("run_seed", run_seed)] * n
-        self.episodes = [0] * n
-        self.last_seed: list[int | None] = [None] * n
+        self.slot_seeds = SlotSeeds(split, run_seed, n)
+        self.split = self.slot_seeds.split
         self._actions: np.ndarray | None = None
         self.render_mode = None
         super().__init__(n, spaces.Box(-1.0, 1.0, (self.engine.obs_size,), dtype=np.float32),
                          spaces.Box(-1.0, 1.0, (2,), dtype=np.float32))
 
-    def _next_seeds(self, slots: list[int]) -> list[int | None]:
-        """The next episode seed of each slot in ``slots`` (per-field list for the engine)."""
-        seeds: list[int | None] = [None] * self.num_envs
-        for i in slots:
-            seeds[i] = self.last_seed[i] = episode_seed(self.split, self.run_seeds[i], i,
-                                                        self.episodes[i])
-            self.episodes[i] += 1
-        return seeds
+    @property
+    def last_seed(self) -> list[int | None]:
+        """Each slot's current episode seed."""
+        return self.slot_seeds.last
 
     def _info(self, infos: dict[str, np.ndarray], i: int) -> dict[str, Any]:
         return {k: v[i].item() for k, v in infos.items()}
@@ -80,9 +75,9 @@ class BatchedCoverageVecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         for i, s in enumerate(self._seeds):
             if s is not None:  # SplitSeeds.reset(seed=s): re-key the stream, restart it
-                self.run_seeds[i], self.episodes[i] = _check_index("seed", s), 0
+                self.slot_seeds.rekey(i, s)
         slots = list(range(self.num_envs))
-        self.engine.reset_fields(np.arange(self.num_envs), self._next_seeds(slots))
+        self.engine.reset_fields(np.arange(self.num_envs), self.slot_seeds.next(slots))
         infos = self.engine.infos()
         self.reset_infos = [self._info(infos, i) for i in slots]
         self._reset_seeds()
@@ -105,7 +100,7 @@ class BatchedCoverageVecEnv(VecEnv):
         if ended:
             for i in ended:
                 out[i]["terminal_observation"] = obs[i].copy()
-            self.engine.reset_fields(np.asarray(ended), self._next_seeds(ended))
+            self.engine.reset_fields(np.asarray(ended), self.slot_seeds.next(ended))
             infos = self.engine.infos()
             for i in ended:
                 self.reset_infos[i] = self._info(infos, i)

@@ -18,7 +18,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 __all__ = ["collect_coverage_expert", "collect_expert", "coverage_expert_data", "fit_clone",
-           "make_expert", "pretrain_policy"]
+           "make_expert", "pretrain_policy", "pretrain_report"]
 
 #: The experts of each training mode (``pretrain.expert``).
 COVERAGE_EXPERTS = ("boustrophedon",)
@@ -27,8 +27,8 @@ COOPERATIVE_EXPERTS = ("route_leader",)
 
 def make_expert(name: str, env):
     """The expert scout ``name`` for the learner of a reset ``env`` (a scout_rover_v0)."""
-    if name != "route_leader":
-        raise ValueError(f"unknown expert {name!r}; experts: route_leader")
+    if name not in COOPERATIVE_EXPERTS:
+        raise ValueError(f"unknown expert {name!r}; experts: {', '.join(COOPERATIVE_EXPERTS)}")
     from lsrc_env.agents.route_leader import RouteLeaderScout
 
     core = env.core
@@ -220,6 +220,23 @@ def fit_clone(mean_fn, value_fn, params, obs, actions, returns, epochs: int,
             sv += lv.item() * len(idx)
         losses = {"action_mse": sa / n, "value_mse": sv / n}
     return losses
+
+
+def pretrain_report(expert: str, obs: np.ndarray, returns: np.ndarray, episodes: list[dict],
+                    collect_s: float, fit_s: float, losses: dict) -> dict:
+    """What ``pretrain.json`` holds: the expert, its data (steps, the mean discounted return
+    of its steps), the times, the fit's last losses, and the expert's own finished episodes
+    (training fields: the learning curves' start line), their mean return and, where the
+    env reports them, rover success and immobilisation."""
+    report = {"expert": expert, "steps": int(len(obs)), "collect_s": collect_s,
+              "fit_s": fit_s, **losses,
+              "mean_return_of_expert_steps": float(returns.mean()),
+              "expert_episodes": len(episodes)}
+    for key in ("return", "rover_success", "rover_stuck"):
+        values = [e[key] for e in episodes if key in e]
+        if values:
+            report[f"expert_mean_{key}"] = sum(values) / len(values)
+    return report
 
 
 def pretrain_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,

@@ -19,7 +19,8 @@ from enum import IntEnum
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["Split", "SplitSeeds", "core_seed", "episode_seed", "episode_seeds", "split_of"]
+__all__ = ["SlotSeeds", "Split", "SplitSeeds", "core_seed", "episode_seed", "episode_seeds",
+           "split_of"]
 
 _ROOT_ENTROPY = 0x15C5C0_0715  # fixed: the splits are the same on every machine
 _LOW_BITS = 61
@@ -85,6 +86,37 @@ def core_seed(seed: int) -> int:
     """The core seed ``ScoutCoverageEnv.reset(seed=seed)`` draws (gymnasium seeds its
     ``np_random`` as ``default_rng(seed)``, then the view draws one integer below 2**63)."""
     return int(np.random.default_rng(_check_index("seed", seed)).integers(2**63))
+
+
+class SlotSeeds:
+    """The episode seeds of ``n`` slots of one batch of fields: slot ``i`` draws stream ``i``
+    of ``split``, the seeds :class:`SplitSeeds` gives env ``i`` of a vector env, until
+    :meth:`rekey` restarts it at another run seed.
+
+    Attributes:
+        split: the split drawn from.
+        last: (n,) each slot's current episode seed (None before its first episode).
+    """
+
+    def __init__(self, split: Split | int, run_seed: int, n: int) -> None:
+        self.split = Split(split)
+        self._run = [_check_index("run_seed", run_seed)] * n
+        self._episode = [0] * n
+        self.last: list[int | None] = [None] * n
+
+    def rekey(self, i: int, seed: int) -> None:
+        """Slot ``i``'s stream from run seed ``seed``, restarted (``SplitSeeds.reset(seed=)``)."""
+        self._run[i], self._episode[i] = _check_index("seed", seed), 0
+
+    def next(self, slots) -> list[int | None]:
+        """The next episode seed of each slot in ``slots``, as a per-slot list (None for the
+        others: what the engines' ``reset_fields`` take)."""
+        seeds: list[int | None] = [None] * len(self.last)
+        for i in slots:
+            seeds[i] = self.last[i] = episode_seed(self.split, self._run[i], i,
+                                                   self._episode[i])
+            self._episode[i] += 1
+        return seeds
 
 
 class SplitSeeds(gym.Wrapper):

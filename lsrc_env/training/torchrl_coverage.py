@@ -44,7 +44,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from lsrc_env.batched import TorchScoutCoverage
-from lsrc_env.training.seeds import Split, _check_index, episode_seed
+from lsrc_env.training.seeds import SlotSeeds, Split
 from lsrc_env.training.torchrl_policy import GaussianActor, TorchRLModel, _mlp
 
 __all__ = ["GaussianActor", "ScoutCoverageTorchRLEnv", "TorchRLModel", "TorchRLPPO",
@@ -73,10 +73,7 @@ class ScoutCoverageTorchRLEnv(EnvBase):
                                          press=press)
         n = self.engine.num_fields
         super().__init__(device=self.engine.device, batch_size=torch.Size([n]))
-        self.split = Split(split)
-        self.run_seeds = [_check_index("run_seed", run_seed)] * n
-        self.episodes = [0] * n
-        self.last_seed: list[int | None] = [None] * n
+        self.slot_seeds = SlotSeeds(split, run_seed, n)
         dev = self.device
         self.observation_spec = Composite(
             observation=Unbounded(shape=(n, self.engine.obs_size), dtype=torch.float32,
@@ -87,13 +84,10 @@ class ScoutCoverageTorchRLEnv(EnvBase):
         self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(),
                                    truncated=flag.clone(), shape=(n,), device=dev)
 
-    def _next_seeds(self, slots: list[int]) -> list[int | None]:
-        seeds: list[int | None] = [None] * self.engine.num_fields
-        for i in slots:
-            seeds[i] = self.last_seed[i] = episode_seed(self.split, self.run_seeds[i], i,
-                                                        self.episodes[i])
-            self.episodes[i] += 1
-        return seeds
+    @property
+    def last_seed(self) -> list[int | None]:
+        """Each slot's current episode seed."""
+        return self.slot_seeds.last
 
     def _flags(self, term: torch.Tensor, trunc: torch.Tensor) -> dict[str, torch.Tensor]:
         return {"done": (term | trunc)[:, None], "terminated": term[:, None],
@@ -107,7 +101,7 @@ class ScoutCoverageTorchRLEnv(EnvBase):
         if not self.engine._reset_done.all():
             mask[:] = True  # the first reset starts every field
         slots = np.flatnonzero(mask).tolist()
-        self.engine.reset_fields(np.asarray(slots), self._next_seeds(slots))
+        self.engine.reset_fields(np.asarray(slots), self.slot_seeds.next(slots))
         no = torch.zeros(n, dtype=torch.bool, device=self.device)
         return TensorDict({"observation": self.engine.observations.clone(),
                            **self._flags(no, no)}, batch_size=(n,), device=self.device)
@@ -123,8 +117,8 @@ class ScoutCoverageTorchRLEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         """Re-key every slot's stream at ``seed`` (as SB3's ``VecEnv.seed``)."""
         if seed is not None:
-            n = self.engine.num_fields
-            self.run_seeds, self.episodes = [_check_index("seed", seed)] * n, [0] * n
+            for i in range(self.engine.num_fields):
+                self.slot_seeds.rekey(i, seed)
 
 
 def build_modules(n_obs: int, net_arch: list[int], activation: str, device: Any):
@@ -142,30 +136,12 @@ def build_modules(n_obs: int, net_arch: list[int], activation: str, device: Any)
     return actor, critic, raw
 
 
-class _TorchPolicy:
-    """A deterministic (mean) policy for ``rollout_return`` on the single env."""
-
-    name = "torchrl"
-
-    def __init__(self, raw: GaussianActor, device: Any) -> None:
-        self.raw, self.device = raw, device
-
-    def reset(self, context=None) -> None:
-        pass
-
-    def act(self, obs: np.ndarray, maps) -> np.ndarray:
-        with torch.no_grad():
-            loc = self.raw.mean(torch.as_tensor(obs, dtype=torch.float32,
-                                                device=self.device)[None])[0]
-        return np.clip(loc.cpu().numpy(), -1.0, 1.0)
-
-
 def _warm_start(cfg, raw: GaussianActor, critic, device, progress: bool) -> dict:
     """The ``pretrain`` section on the TorchRL modules: the expert data of ``train.py``'s
     warm start (:func:`~lsrc_env.training.imitation.coverage_expert_data`), the mean fitted
     to its commands and the value to its returns
     (:func:`~lsrc_env.training.imitation.fit_clone`), then the log std set."""
-    from lsrc_env.training.imitation import coverage_expert_data, fit_clone
+    from lsrc_env.training.imitation import coverage_expert_data, fit_clone, pretrain_report
 
     pre = cfg.pretrain
     t0 = time.perf_counter()
@@ -179,11 +155,8 @@ def _warm_start(cfg, raw: GaussianActor, critic, device, progress: bool) -> dict
                        seed=cfg.seed, progress=progress)
     with torch.no_grad():
         raw.log_std.fill_(pre.log_std)
-    report = {"expert": pre.expert, "steps": int(len(obs)), "collect_s": t1 - t0,
-              "fit_s": time.perf_counter() - t1, **losses, "expert_episodes": len(episodes)}
-    if episodes:
-        report["expert_mean_return"] = sum(e["return"] for e in episodes) / len(episodes)
-    return report
+    return pretrain_report(pre.expert, obs, ret, episodes, t1 - t0, time.perf_counter() - t1,
+                           losses)
 
 
 class TorchRLPPO:
@@ -290,9 +263,9 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
     import yaml
     from tqdm.auto import tqdm
 
-    from lsrc_env.agents.policies import BoustrophedonPolicy, RandomPolicy
+    from lsrc_env.agents.policies import ModelPolicy
     from lsrc_env.fileio import atomic_write_text, check_outputs
-    from lsrc_env.training.callbacks import EVAL_FIELDS, SeededEval
+    from lsrc_env.training.callbacks import ValidationLog
     from lsrc_env.training.config import env_config
     from lsrc_env.training.plots import plot_learning_curve
     from lsrc_env.training.policies import model_env_path
@@ -315,33 +288,24 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
     if cfg.pretrain.expert != "none":
         report = _warm_start(cfg, trainer.raw, trainer.critic, dev, progress)
         atomic_write_text(out / "pretrain.json", json.dumps(report, indent=2) + "\n")
-    # the validation curve of train.py (SeededEval's files and fields), on the single env
-    evaluator = SeededEval(ScoutCoverageEnv(config=env_config(cfg)),
-                           episode_seeds(Split.VALIDATION, cfg.eval.episodes, cfg.seed),
-                           cfg.eval.every_steps, out / "eval.csv", out / "eval_baselines.json")
-    base = {}
-    for pol in (BoustrophedonPolicy(), RandomPolicy()):
-        ret, walked = evaluator._evaluate(pol)
-        base[pol.name] = {"mean_return": float(ret.mean()), "std_return": float(ret.std()),
-                          "mean_walked_m": float(walked.mean())}
-    atomic_write_text(out / "eval_baselines.json", json.dumps(base, indent=2) + "\n")
-    policy = _TorchPolicy(trainer.raw, dev)
+    # the validation files of train.py (its fields, its baselines), on the single env
+    log = ValidationLog(ScoutCoverageEnv(config=env_config(cfg)),
+                        episode_seeds(Split.VALIDATION, cfg.eval.episodes, cfg.seed),
+                        out / "eval.csv", out / "eval_baselines.json")
+    log.write_baselines()
+    log.csv_path.unlink(missing_ok=True)  # this run's rows only
+    policy = ModelPolicy(TorchRLModel(trainer.raw))
+
+    def save_policy(path: Path) -> None:
+        # the environment the policy learned in, beside it (as train.py's NAME.env.yaml)
+        atomic_write_text(model_env_path(path), env_yaml)
+        trainer.save(path)
+
     batches = math.ceil(cfg.total_timesteps / trainer.frames_per_batch)
-    with (out / "eval.csv").open("w", newline="") as ev, \
-            (out / "progress.csv").open("w", newline="") as fh:
-        ew = csv.DictWriter(ev, fieldnames=EVAL_FIELDS)
-        ew.writeheader()
-
-        def evaluate() -> None:
-            ret, walked = evaluator._evaluate(policy)
-            ew.writerow(dict(zip(EVAL_FIELDS, (trainer.frames, time.perf_counter() - t0,
-                                               float(ret.mean()), float(ret.std()),
-                                               float(walked.mean())))))
-            ev.flush()
-
+    with (out / "progress.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=PROGRESS_FIELDS)
         w.writeheader()
-        evaluate()
+        log.append(trainer.frames, time.perf_counter() - t0, policy)
         next_eval = cfg.eval.every_steps
         next_ckpt = cfg.checkpoint.every_steps
         bar = tqdm(total=batches * trainer.frames_per_batch, unit="step", desc="torchrl ppo",
@@ -359,20 +323,16 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
                 fh.flush()
                 bar.update(trainer.frames_per_batch)
                 if trainer.frames >= next_eval or b + 1 == batches:
-                    evaluate()
+                    log.append(trainer.frames, time.perf_counter() - t0, policy)
                     next_eval = trainer.frames + cfg.eval.every_steps
                 if trainer.frames >= next_ckpt:  # a long run keeps its policies on the way
-                    ckpt = out / "checkpoints" / f"policy_{trainer.frames}_steps.pt"
-                    ckpt.parent.mkdir(exist_ok=True)
-                    atomic_write_text(model_env_path(ckpt), env_yaml)
-                    trainer.save(ckpt)
+                    (out / "checkpoints").mkdir(exist_ok=True)
+                    save_policy(out / "checkpoints" / f"policy_{trainer.frames}_steps.pt")
                     next_ckpt = trainer.frames + cfg.checkpoint.every_steps
         finally:
             bar.close()
             trainer.close()
-    # the environment the policy learned in, beside it (as train.py's NAME.env.yaml)
-    atomic_write_text(model_env_path(final), env_yaml)
-    trainer.save(final)
+    save_policy(final)
     plot_learning_curve(out, out / "learning_curve.png")
     print(f"torchrl ppo: {trainer.frames} steps ({cfg.n_envs} envs on {dev}, seed {cfg.seed}) "
           f"in {time.perf_counter() - t0:.0f} s -> {final}")

@@ -41,14 +41,15 @@ def _mlp(n_in: int, n_out: int, net_arch: list[int], activation: str) -> nn.Sequ
 
 
 class TorchRLModel:
-    """A policy file of the TorchRL backend (``final_policy.pt``) with the SB3 ``predict``
-    interface, so :class:`~lsrc_env.agents.policies.ModelPolicy` and ``lsrc evaluate`` act
-    with it: the deterministic action is the actor's mean, clipped to [-1, 1]."""
+    """A :class:`GaussianActor` (a policy file of the TorchRL backend, ``final_policy.pt``,
+    or the actor being trained) with the SB3 ``predict`` interface, so
+    :class:`~lsrc_env.agents.policies.ModelPolicy` and ``lsrc evaluate`` act with it: the
+    deterministic action is the actor's mean, clipped to [-1, 1]."""
 
     KEYS = ("actor", "n_obs", "net_arch", "activation")
 
     def __init__(self, actor: GaussianActor) -> None:
-        self.actor = actor.eval()
+        self.actor = actor
 
     @classmethod
     def load(cls, path: str | Path) -> TorchRLModel:
@@ -79,7 +80,7 @@ class TorchRLModel:
         except RuntimeError as err:
             raise ValueError(f"{path}: the actor's weights do not fit its net "
                              f"({str(err)[:200]})") from None
-        return cls(actor)
+        return cls(actor.eval())
 
     @property
     def observation_space(self):
@@ -92,8 +93,9 @@ class TorchRLModel:
     def predict(self, obs, deterministic: bool = True):
         """``(action, None)`` for one observation (n_obs,) or a batch (B, n_obs); the mean
         (``deterministic``) or a sample of the Gaussian, clipped to [-1, 1]."""
-        o = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        device = self.actor.log_std.device  # a training actor may be on a GPU
+        o = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=device)
         with torch.no_grad():
             loc, scale = self.actor(o)
             a = loc if deterministic else torch.normal(loc, scale)
-        return np.clip(a.numpy(), -1.0, 1.0), None
+        return np.clip(a.cpu().numpy(), -1.0, 1.0), None
