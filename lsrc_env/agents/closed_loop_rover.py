@@ -7,6 +7,11 @@ holds (a zero command) while any ground within ``lookahead_m`` ahead on its rout
 step it would drive, is unknown (estimated strength std above the threshold); once no scout
 is left mapping it detours: a plan with the unknown cells as obstacles; if there is none, it
 drives the final map's plan as the scout-first rover would (those steps are logged ``blind``).
+
+With a time limit (``hold="deadline"``) it holds only while the rest of its plan still fits
+before the deadline with a margin, then drives on without holding; ``hold="never"`` drives
+from the first step (both still re-plan on the live maps; the unknown ground they cross is
+logged ``blind``).
 """
 
 from __future__ import annotations
@@ -20,6 +25,9 @@ from lsrc_env.agents.base import EpisodeContext, position_from_obs
 from lsrc_env.agents.planned_rover import PlannedRover, planning_maps
 from lsrc_env.geometry import UniformGrid
 from lsrc_env.planning.base import PlanningMaps
+
+#: When a :class:`ClosedLoopRover` holds before unknown ground (its ``hold`` argument).
+HOLDS = ("unknown", "deadline", "never")
 
 
 def route_risk_m(maps: PlanningMaps, xy: np.ndarray) -> np.ndarray:
@@ -48,7 +56,8 @@ class StepRecord:
         std_arrived_ncm3: the estimated std (same maps) where the step actually took it
             (filled in after the step).
         blind: it drove although the ground ahead was unknown (the scouts were done and no
-            detour on known ground existed).
+            detour on known ground existed, or it no longer holds: ``hold`` ``deadline``
+            once late, ``never``).
     """
 
     t_s: float
@@ -83,12 +92,21 @@ class ClosedLoopRover:
         clock: returns the env time [s] of the decision (the team's clock).
         mapping: returns whether a scout is still mapping this step (the rover then waits
             for ground ahead to be measured; else it detours or drives the final map).
+        hold: when it holds before unknown ground: ``"unknown"`` (whenever it is ahead),
+            ``"deadline"`` (only while ``clock() + deadline_margin`` × the plan's remaining
+            time stays before ``deadline_s``; from the first step it does not, it drives on
+            for good, still re-planning on the live maps) or ``"never"`` (it drives its
+            plans from the first step, no holds and no detours around unknown ground).
+        deadline_s: the end of the mission [s] (``hold="deadline"`` needs it).
+        deadline_margin: the factor on the plan's remaining time [-], >= 1.
     """
 
     def __init__(self, planner, goals_xy, nominal_speed_mps: float, max_step_m: float,
                  std_threshold_ncm3: float, lookahead_m: float = 1.0,
                  replan_risk_change_m: float = 0.25, replan_period_s: float = 30.0,
-                 publish=None, goal_tolerance_m: float = 0.0, *, clock, mapping) -> None:
+                 publish=None, goal_tolerance_m: float = 0.0, *, clock, mapping,
+                 hold: str = "unknown", deadline_s: float | None = None,
+                 deadline_margin: float = 2.0) -> None:
         for name, v in (("std_threshold_ncm3", std_threshold_ncm3), ("lookahead_m",
                         lookahead_m), ("replan_period_s", replan_period_s),
                         ("max_step_m", max_step_m)):
@@ -97,6 +115,17 @@ class ClosedLoopRover:
         if not (math.isfinite(replan_risk_change_m) and replan_risk_change_m >= 0):
             raise ValueError(f"replan_risk_change_m must be a finite number >= 0, got "
                              f"{replan_risk_change_m!r}")
+        if hold not in HOLDS:
+            raise ValueError(f"hold must be one of {list(HOLDS)}, got {hold!r}")
+        if hold == "deadline" and not (deadline_s is not None and math.isfinite(deadline_s)):
+            raise ValueError(f"hold='deadline' needs a finite deadline_s, got {deadline_s!r}")
+        if not (math.isfinite(deadline_margin) and deadline_margin >= 1.0):
+            raise ValueError(f"deadline_margin must be a finite number >= 1, got "
+                             f"{deadline_margin!r}")
+        self.hold = hold
+        self.deadline_s = None if deadline_s is None else float(deadline_s)
+        self.deadline_margin = float(deadline_margin)
+        self._late = hold == "never"  # drives on without holding (the deadline is near)
         self.follower = PlannedRover(planner, goals_xy, nominal_speed_mps,
                                      max_step_m=max_step_m, goal_tolerance_m=goal_tolerance_m)
         self.max_step_m = float(max_step_m)
@@ -185,6 +214,17 @@ class ClosedLoopRover:
                 replanned = True
         cmd = np.asarray(f.act(obs, maps), dtype=float)
         unknown, std = self._unknown(maps, pos, cmd)
+        if self.hold == "deadline" and not self._late:
+            t_path = f.path.t_s
+            rest_s = float(t_path[-1] - t_path[min(f._progress, len(t_path) - 1)])
+            self._late = t_s + self.deadline_margin * rest_s >= self.deadline_s
+        if self._late:
+            # No time to wait for the scouts: drive the plan on the live maps.
+            self.log.append(StepRecord(t_s, float(pos[0]), float(pos[1]),
+                                       float(np.hypot(*cmd)), False, replanned, std,
+                                       blind=unknown))
+            self._maps_of_step = (maps, pos)
+            return cmd
         if unknown and not mapping and not replanned and not self._final:
             # Nobody will map it: a detour on known ground (unknown cells as obstacles).
             blocked = replace(pm, obstacle=pm.obstacle | (maps.std_ncm3 > self.std_threshold_ncm3))

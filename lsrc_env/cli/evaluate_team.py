@@ -35,7 +35,11 @@ def add_parser(sub) -> None:
                    help="a trained team: RLlib checkpoint folders of lsrc train-rllib (its "
                         "final/ or checkpoints/step_N/), one per trained run")
     p.add_argument("--planners", nargs="*", default=["grid", "naive"],
-                   help="one heuristic team per planner (default grid naive)")
+                   help="one heuristic team per entry: a planner, optionally with the "
+                        "rovers' hold mode, PLANNER[:unknown|deadline|never] (deadline: hold "
+                        "before unknown ground only while the rest of the plan fits before "
+                        "the episode's end; never: drive from the first step) (default grid "
+                        "naive: the config's mission.closed_loop.hold)")
     p.add_argument("--goals", choices=list(GOAL_MODES), default="allocated",
                    help="every: each rover to every goal in the env's order; allocated: "
                         "the goals split among the rovers by risk-weighted path cost at the "
@@ -107,6 +111,7 @@ def cmd_evaluate_team(args: argparse.Namespace) -> int:
         evaluate_teams,
         format_team_tables,
         heuristic_label,
+        heuristic_spec,
         team_summary,
     )
 
@@ -122,10 +127,17 @@ def cmd_evaluate_team(args: argparse.Namespace) -> int:
         raise CLIError(f"config {args.config} has no rover")
     from lsrc_env.planning.base import available_planners
 
-    for planner in args.planners:
+    for spec in args.planners:
+        try:
+            planner, _ = heuristic_spec(spec)
+        except ValueError as e:
+            raise CLIError(f"--planners: {e}") from None
         if planner not in available_planners():
             raise CLIError(f"--planners: unknown planner {planner!r}; known: "
                            f"{', '.join(available_planners())}")
+    labels_h = [heuristic_label(p) for p in args.planners]
+    if len(set(labels_h)) != len(labels_h):
+        raise CLIError(f"--planners: a heuristic team is given twice ({' '.join(args.planners)})")
     check_outputs(outputs, [p for f in teams.values() for p in f])
     from lsrc_env.training.rllib import TeamPolicy
 

@@ -88,7 +88,9 @@ def closed_loop_rover(core, rover: str, planner: str, settings, mapping) -> Clos
         replan_period_s=settings.replan_period_s,
         publish=lambda xy: core.set_plan(rover, xy),
         goal_tolerance_m=cfg.science.goal_tolerance_m,
-        clock=lambda: core.episode.t_s, mapping=mapping)
+        clock=lambda: core.episode.t_s, mapping=mapping, hold=settings.hold,
+        deadline_s=cfg.limits.max_cycles * cfg.limits.dt_s,
+        deadline_margin=settings.deadline_margin)
 
 
 def closed_loop_run(env, rover: str, planner: str, goals_xy: np.ndarray, settings,

@@ -8,10 +8,11 @@ with its closed-loop (:class:`ClosedLoopConfig`) and team (:class:`TeamConfig`) 
 from __future__ import annotations
 
 import os
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator
 
+from lsrc_env.agents.closed_loop_rover import HOLDS
 from lsrc_env.config import (
     ConfigError,
     EnvConfig,
@@ -26,6 +27,9 @@ from lsrc_env.config import (
 from lsrc_env.errors import check_memory, format_extent
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 
+#: When a closed-loop rover holds before unknown ground (:attr:`ClosedLoopConfig.hold`).
+HOLD_MODES = HOLDS
+
 
 class ClosedLoopConfig(StrictModel):
     """How a rover drives while the scouts are still mapping (``--mode closed-loop``).
@@ -37,12 +41,22 @@ class ClosedLoopConfig(StrictModel):
         lookahead_m: the stretch of the route ahead that must be known ground [m].
         unknown_std_fraction: ground is unknown where the estimated strength std exceeds
             this fraction of √map.signal_var (the prior std); the rover holds before it.
+        hold: when the rover holds before unknown ground (:data:`HOLD_MODES`):
+            ``unknown``, whenever it is ahead; ``deadline``, only while the rest of its plan
+            still fits before the episode's end (``limits.max_cycles`` · ``dt_s``) with
+            ``deadline_margin`` to spare, after which it drives on without holding again
+            (re-planning on the live maps as before): the heuristic of a mission with a
+            time limit; ``never``, it drives its plans from the first step.
+        deadline_margin: with ``hold: deadline``, the rover stops holding once the time
+            left is less than this many times its plan's remaining time [-].
     """
 
     replan_risk_change_m: NonNeg = 0.25
     replan_period_s: Pos = 30.0
     lookahead_m: Pos = 1.0
     unknown_std_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    hold: Literal["unknown", "deadline", "never"] = "unknown"
+    deadline_margin: Annotated[float, Field(ge=1.0)] = 2.0
 
 
 class TeamConfig(StrictModel):

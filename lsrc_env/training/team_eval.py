@@ -39,7 +39,8 @@ from lsrc_env.missions.config import TeamConfig
 
 __all__ = ["FIELDS", "GOAL_MODES", "SCOUT_MODES", "SHARES", "TEAM_METRICS", "TeamEpisode",
            "allocated_goals", "csv_text", "episode_goals", "evaluate_teams",
-           "format_team_tables", "heuristic_episode", "heuristic_label", "learned_episode",
+           "format_team_tables", "heuristic_episode", "heuristic_label", "heuristic_spec",
+           "learned_episode",
            "targets_reached", "team_summary"]
 
 #: The risk weight of the allocation's path cost without a ``mission.team`` section.
@@ -88,9 +89,31 @@ class TeamEpisode:
     budget_m: float
 
 
+def heuristic_spec(spec: str) -> tuple[str, str]:
+    """A heuristic team's ``--planners`` entry as ``(planner, hold)``: ``"grid"`` is the
+    grid planner's rovers holding before unknown ground as the mission's ``closed_loop``
+    says; ``"grid:deadline"`` / ``"grid:never"`` override its ``hold``
+    (:attr:`~lsrc_env.missions.config.ClosedLoopConfig.hold`: hold only while the rest of
+    the plan fits before the episode's end; never hold). ``hold`` is ``""`` without a
+    suffix.
+
+    Raises:
+        ValueError: an unknown hold mode (naming the allowed ones).
+    """
+    from lsrc_env.missions.config import HOLD_MODES
+
+    planner, sep, hold = spec.partition(":")
+    if sep and hold not in HOLD_MODES:
+        raise ValueError(f"heuristic team {spec!r}: the hold after ':' must be one of "
+                         f"{list(HOLD_MODES)}, got {hold!r}")
+    return planner, hold
+
+
 def heuristic_label(planner: str) -> str:
-    """The label of the heuristic team with ``planner`` rovers."""
-    return f"heuristic_{planner}"
+    """The label of the heuristic team of ``planner`` (an entry of ``--planners``, e.g.
+    ``"grid"`` → ``heuristic_grid``, ``"grid:deadline"`` → ``heuristic_grid_deadline``)."""
+    name, hold = heuristic_spec(planner)
+    return f"heuristic_{name}" + (f"_{hold}" if hold else "")
 
 
 def _w_risk(mission) -> float:
@@ -166,15 +189,19 @@ def _env(env_cfg: EnvConfig, seed: int):
 def heuristic_episode(env_cfg: EnvConfig, mission, seed: int, planner: str = "grid",
                       goals: str = "allocated") -> TeamEpisode:
     """The heuristic team on field ``seed``: boustrophedon strips and closed-loop
-    ``planner`` rovers (module docstring). ``mission``: the config's MissionConfig (its
+    ``planner`` rovers (module docstring; ``planner`` may carry a hold mode,
+    :func:`heuristic_spec`). ``mission``: the config's MissionConfig (its
     ``lane_spacing_m``, ``closed_loop`` and ``team.w_risk``)."""
     from lsrc_env.missions.closed_loop import closed_loop_scouts, closed_loop_team_run
 
+    name, hold = heuristic_spec(planner)
+    settings = (mission.closed_loop.model_copy(update={"hold": hold}) if hold
+                else mission.closed_loop)
     env = _env(env_cfg, seed)
     core = env.core
     w_risk = _w_risk(mission)
     g = episode_goals(core, goals, w_risk)
-    closed_loop_team_run(env, planner, g, mission.closed_loop,
+    closed_loop_team_run(env, name, g, settings,
                          closed_loop_scouts(core, mission, "boustrophedon"))
     return _episode_row(heuristic_label(planner), seed, goals, core, g)
 
