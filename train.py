@@ -26,7 +26,9 @@ Outputs in ``out_dir``: ``config.yaml`` (resolved), ``tb/`` (TensorBoard),
 config it learned in, which ``lsrc evaluate`` reads) and ``learning_curve.png``.
 
 ``--resume PATH`` loads a checkpoint (and its replay buffer for SAC, if saved) and trains
-on to ``total_timesteps``, continuing the step count (``reset_num_timesteps=False``).
+on to ``total_timesteps``, continuing the step count (``reset_num_timesteps=False``); with
+``--backend torchrl`` PATH is one of its policy files (``checkpoints/policy_<N>_steps.pt``
+or ``final_policy.pt``: the actor, critic and optimizer states and the frame count).
 ``--smoke`` applies the config's ``smoke`` overrides (a few thousand steps, for tests).
 """
 
@@ -240,7 +242,9 @@ def main(argv: list[str] | None = None) -> int:
                         "run (cpu (default), cuda, cuda:1)")
     p.add_argument("--config", default="configs/train_scout.yaml", help="training YAML")
     p.add_argument("--smoke", action="store_true", help="apply the config's smoke overrides")
-    p.add_argument("--resume", type=Path, default=None, help="checkpoint .zip to continue")
+    p.add_argument("--resume", type=Path, default=None,
+                   help="checkpoint to continue: a .zip of the sb3 backend, a policy .pt of "
+                        "the torchrl backend")
     p.add_argument("--total-steps", type=int, default=None,
                    help="override total_timesteps (the target step count, resumed or not)")
     p.add_argument("--out", default=None, help="override out_dir")
@@ -261,9 +265,10 @@ def main(argv: list[str] | None = None) -> int:
         if upd:
             cfg = merge_train_overrides(cfg, upd, source="command line")
         if args.backend == "torchrl":
-            if args.resume is not None:
-                raise ConfigError("--resume is for the sb3 backend (the torchrl backend "
-                                  "writes final_policy.pt, not a checkpoint to resume)")
+            if args.resume is not None and args.resume.suffix != ".pt":
+                raise ConfigError(f"--resume {args.resume}: the torchrl backend continues "
+                                  f"from its own policy files (checkpoints/policy_N_steps.pt "
+                                  f"or final_policy.pt), not {args.resume.suffix or 'this'}")
             from lsrc_env.batched.torch_engine import check_device
             from lsrc_env.training.torchrl_coverage import train_torchrl
 
@@ -271,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
                 device = check_device(args.device or "cpu")
             except ValueError as err:
                 raise ConfigError(f"--device: {err}") from None
-            train_torchrl(cfg, device=device, progress=not args.no_progress)
+            train_torchrl(cfg, device=device, progress=not args.no_progress,
+                          resume=args.resume)
         else:
             if args.device is not None:
                 raise ConfigError("--device is for --backend torchrl (the sb3 backend "

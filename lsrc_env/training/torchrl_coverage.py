@@ -239,26 +239,76 @@ class TorchRLPPO:
         return finished
 
     def save(self, path: Path) -> None:
-        """The actor's and critic's state dicts, the observation size and the net, written
-        under a temporary name and renamed."""
+        """The actor's, critic's and optimizer's state dicts, the observation size, the net
+        and the frames so far (what :meth:`resume` reads), written under a temporary name
+        and renamed."""
         path = Path(path)
         tmp = path.with_name(f".{path.name}.tmp")
         torch.save({"actor": self.raw.state_dict(), "critic": self.critic.state_dict(),
+                    "optimizer": self._opt.state_dict(),
                     "n_obs": self.env.engine.obs_size,
                     "net_arch": list(self.cfg.policy.net_arch),
                     "activation": self.cfg.policy.activation, "frames": self.frames}, tmp)
         tmp.replace(path)
 
+    def resume(self, path: Path) -> None:
+        """Continue from a policy file of :meth:`save` (a checkpoint or ``final_policy.pt``):
+        its actor, critic and optimizer states and its frame count; the training fields
+        after it are new ones of the train split (every slot's stream re-keyed at run seed
+        ``seed + frames``, as ``train.py --resume`` re-seeds SB3's envs), and so is the
+        sampling noise (``torch.manual_seed(seed + frames)``).
+
+        Raises:
+            ConfigError: a file that is not such a policy file, or one of another net or
+                observation size than this config's (naming the key and both values).
+        """
+        from lsrc_env.config import ConfigError
+
+        try:
+            state = torch.load(path, map_location=self.device, weights_only=True)
+        except Exception as err:  # noqa: BLE001 - a broken file is named, whatever broke it
+            raise ConfigError(f"--resume {path}: not a policy file of train.py --backend "
+                              f"torchrl ({type(err).__name__})") from None
+        keys = ("actor", "critic", "optimizer", "n_obs", "net_arch", "activation", "frames")
+        missing = [k for k in keys if not isinstance(state, dict) or k not in state]
+        if missing:
+            raise ConfigError(f"--resume {path}: not a resumable policy file of train.py "
+                              f"--backend torchrl (missing {', '.join(missing)})")
+        mine = {"n_obs": self.env.engine.obs_size, "net_arch": list(self.cfg.policy.net_arch),
+                "activation": self.cfg.policy.activation}
+        for key, want in mine.items():
+            got = state[key] if key != "net_arch" else list(state[key])
+            if got != want:
+                raise ConfigError(f"--resume {path}: its {key} is {got!r}, the config's "
+                                  f"{want!r} ({'policy.' + key if key != 'n_obs' else 'the env'})")
+        self.raw.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self._opt.load_state_dict(state["optimizer"])
+        self.frames = int(state["frames"])
+        torch.manual_seed(self.cfg.seed + self.frames)
+        self.env.set_seed(self.cfg.seed + self.frames)
+        self._collector.update_policy_weights_()
+        self._collector.reset()  # the fields of the new streams, from their start
+        self._running.zero_()
+
     def close(self) -> None:
         self._collector.shutdown()
 
 
-def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
+def train_torchrl(cfg, device: Any = "cpu", progress: bool = True,
+                  resume: Path | None = None) -> Path:
     """Train ``cfg`` (coverage mode, PPO) with TorchRL on the torch engine (module docstring);
     returns the path of ``final_policy.pt``.
 
+    ``resume``: a policy file of an earlier run (``checkpoints/policy_<N>_steps.pt`` or
+    ``final_policy.pt``, :meth:`TorchRLPPO.resume`) to train on from, to
+    ``cfg.total_timesteps`` frames in all: no warm start; ``progress.csv`` and ``eval.csv``
+    in ``cfg.out_dir`` are continued (a validation row at the resume point first).
+
     Raises:
-        ConfigError: a config this path does not run (another mode or algorithm), naming it.
+        ConfigError: a config this path does not run (another mode or algorithm), or a
+            ``resume`` file it cannot continue, naming it.
+        FileNotFoundError: ``resume`` does not exist.
     """
     import yaml
     from tqdm.auto import tqdm
@@ -275,9 +325,14 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
     t0 = time.perf_counter()
     out = Path(cfg.out_dir)
     final = out / "final_policy.pt"
+    if resume is not None and not Path(resume).is_file():
+        raise FileNotFoundError(2, "no such checkpoint", str(resume))
     trainer = TorchRLPPO(cfg, device)  # a config it cannot run fails before any output
+    if resume is not None:
+        trainer.resume(Path(resume))
     check_outputs([out / "progress.csv", out / "eval.csv", final, out / "learning_curve.png",
-                   out / "final_policy.env.yaml", out / "backend.json"], [])
+                   out / "final_policy.env.yaml", out / "backend.json"],
+                  [p for p in (resume,) if p is not None])
     out.mkdir(parents=True, exist_ok=True)
     # the training config as train.py writes it (lsrc evaluate reads it beside the model)
     atomic_write_text(out / "config.yaml", yaml.safe_dump(cfg.model_dump(), sort_keys=False))
@@ -285,7 +340,7 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
         {"backend": "torchrl", "device": str(trainer.device)}, indent=2) + "\n")
     dev = trainer.device
     env_yaml = yaml.safe_dump(env_config(cfg).model_dump(mode="json"), sort_keys=False)
-    if cfg.pretrain.expert != "none":
+    if cfg.pretrain.expert != "none" and resume is None:
         report = _warm_start(cfg, trainer.raw, trainer.critic, dev, progress)
         atomic_write_text(out / "pretrain.json", json.dumps(report, indent=2) + "\n")
     # the validation files of train.py (its fields, its baselines), on the single env
@@ -293,7 +348,8 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
                         episode_seeds(Split.VALIDATION, cfg.eval.episodes, cfg.seed),
                         out / "eval.csv", out / "eval_baselines.json")
     log.write_baselines()
-    log.csv_path.unlink(missing_ok=True)  # this run's rows only
+    if resume is None:
+        log.csv_path.unlink(missing_ok=True)  # this run's rows only (a resumed run continues)
     policy = ModelPolicy(TorchRLModel(trainer.raw))
 
     def save_policy(path: Path) -> None:
@@ -301,13 +357,17 @@ def train_torchrl(cfg, device: Any = "cpu", progress: bool = True) -> Path:
         atomic_write_text(model_env_path(path), env_yaml)
         trainer.save(path)
 
-    batches = math.ceil(cfg.total_timesteps / trainer.frames_per_batch)
-    with (out / "progress.csv").open("w", newline="") as fh:
+    start = trainer.frames
+    batches = max(math.ceil((cfg.total_timesteps - start) / trainer.frames_per_batch), 0)
+    progress_csv = out / "progress.csv"
+    continued = resume is not None and progress_csv.is_file()
+    with progress_csv.open("a" if continued else "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=PROGRESS_FIELDS)
-        w.writeheader()
+        if not continued:
+            w.writeheader()
         log.append(trainer.frames, time.perf_counter() - t0, policy)
-        next_eval = cfg.eval.every_steps
-        next_ckpt = cfg.checkpoint.every_steps
+        next_eval = start + cfg.eval.every_steps
+        next_ckpt = start + cfg.checkpoint.every_steps
         bar = tqdm(total=batches * trainer.frames_per_batch, unit="step", desc="torchrl ppo",
                    disable=not progress)
         try:

@@ -307,3 +307,67 @@ def test_device_errors_are_named_before_any_work(tmp_path, capsys):
                        "--out", str(out)]) == 2
     assert "--device is for --backend torchrl" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_torchrl_backend_resumes_from_its_checkpoint(tmp_path, capsys):
+    """--resume with the torchrl backend: the checkpoint's weights, optimizer and frame
+    count, new training fields (streams re-keyed at seed + frames), the run's files
+    continued; a file it cannot continue is named (exit 2)."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("torchrl")
+    import importlib.util
+
+    from lsrc_env.training.config import merge_train_overrides
+    from lsrc_env.training.seeds import SlotSeeds
+    from lsrc_env.training.torchrl_coverage import TorchRLPPO, train_torchrl
+
+    out = tmp_path / "run"
+    cfg = merge_train_overrides(load_train_config(CONFIG).with_smoke(), {
+        "total_timesteps": 1024, "n_envs": 2, "out_dir": str(out),
+        "ppo": {"n_steps": 128, "batch_size": 128}, "pretrain": {"steps": 100, "epochs": 2},
+        "checkpoint": {"every_steps": 512}, "eval": {"every_steps": 512}})
+    train_torchrl(cfg, progress=False)
+    ckpt = out / "checkpoints" / "policy_512_steps.pt"
+    saved = torch.load(ckpt, weights_only=True)
+    assert saved["frames"] == 512 and saved["optimizer"]["state"]
+    trainer = TorchRLPPO(cfg)
+    trainer.resume(ckpt)
+    assert trainer.frames == 512
+    for name, value in trainer.raw.state_dict().items():
+        assert torch.equal(value, saved["actor"][name])
+    steps = [s["step"] for s in trainer._opt.state_dict()["state"].values()]
+    assert steps and all(float(s) == float(saved["optimizer"]["state"][0]["step"])
+                         for s in steps)
+    fresh = SlotSeeds(Split.TRAIN, cfg.seed + 512, 2).next([0, 1])
+    assert trainer.env.last_seed == fresh  # new fields of the train split
+    trainer.close()
+    # Resume into the same folder (as after a crash past 512 steps) to 1,280 frames.
+    before = (out / "eval.csv").read_text().splitlines()
+    train_torchrl(merge_train_overrides(cfg, {"total_timesteps": 1280}), progress=False,
+                  resume=ckpt)
+    evals = (out / "eval.csv").read_text().splitlines()
+    assert evals[:len(before)] == before
+    at_512 = [r for r in before if r.startswith("512,")][0].split(",")
+    again = evals[len(before)].split(",")
+    # the resumed run's first row is the checkpoint's own policy on the same fields
+    assert again[0] == "512" and again[2:] == at_512[2:]
+    frames = [int(r.split(",")[0]) for r in (out / "progress.csv").read_text().splitlines()[1:]]
+    assert frames[-3:] == [768, 1024, 1280]
+    assert torch.load(out / "final_policy.pt", weights_only=True)["frames"] == 1280
+
+    spec = importlib.util.spec_from_file_location("train_script", ROOT / "train.py")
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    base = ["--backend", "torchrl", "--config", str(CONFIG), "--smoke", "--no-progress",
+            "--out", str(tmp_path / "other")]
+    assert train.main([*base, "--resume", str(tmp_path / "model.zip")]) == 2
+    assert "the torchrl backend continues from its own policy files" in capsys.readouterr().err
+    assert train.main([*base, "--resume", str(tmp_path / "none.pt")]) == 2
+    assert "no such checkpoint" in capsys.readouterr().err
+    assert train.main([*base, "--set", "policy.net_arch=[32]", "--resume", str(ckpt)]) == 2
+    assert "its net_arch is [128, 128], the config's [32] (policy.net_arch)" in \
+        capsys.readouterr().err
+    torch.save({"actor": saved["actor"]}, tmp_path / "old.pt")
+    assert train.main([*base, "--resume", str(tmp_path / "old.pt")]) == 2
+    assert "not a resumable policy file" in capsys.readouterr().err
+    assert not (tmp_path / "other").exists()
