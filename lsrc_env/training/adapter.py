@@ -55,7 +55,7 @@ from lsrc_env.agents.planned_rover import PlannedRover, WaitingRover
 from lsrc_env.missions.closed_loop import closed_loop_rover
 from lsrc_env.missions.config import ClosedLoopConfig
 from lsrc_env.missions.scout_first import boustrophedon_scout, rover_run
-from lsrc_env.training.seeds import Split, episode_seed
+from lsrc_env.training.seeds import SlotSeeds, Split
 
 __all__ = ["ROVER_AGENTS", "ScoutRoleBatchVecEnv", "ScoutRoleVecEnv", "StandingRover",
            "TrueHazard", "default_scripted_agent", "plan_potential"]
@@ -149,6 +149,8 @@ class ScoutRoleVecEnv(VecEnv):
             agents (e.g. in tests).
 
     Attributes:
+        slot_seeds: the copies' episode-seed streams (copy ``i`` draws stream ``i``, as
+            env ``i`` of a vector env of :class:`~lsrc_env.training.seeds.SplitSeeds`).
         last_seeds: (n,) the episode seed of each copy's current episode.
     """
 
@@ -199,9 +201,7 @@ class ScoutRoleVecEnv(VecEnv):
                                                      rover_wait_steps, replan_every,
                                                      rover_agent, unknown_std_fraction))
         n = len(self.envs)
-        self._run_seeds = [int(run_seed)] * n
-        self._episodes = [0] * n
-        self.last_seeds: list[int | None] = [None] * n
+        self.slot_seeds = SlotSeeds(self.split, run_seed, n)  # copy i draws stream i
         self._agent_obs: list[dict] = [{} for _ in range(n)]
         self._scripted: list[dict] = [{} for _ in range(n)]
         self._steps = [0] * n
@@ -210,12 +210,15 @@ class ScoutRoleVecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         super().__init__(n, env0.observation_space(learner), env0.action_space(learner))
 
+    @property
+    def last_seeds(self) -> list[int | None]:
+        """Each copy's current episode seed (None before its first episode)."""
+        return self.slot_seeds.last
+
     # ------------------------------------------------------------------ episodes
     def _reset_copy(self, i: int) -> tuple[np.ndarray, dict]:
         env = self.envs[i]
-        seed = episode_seed(self.split, self._run_seeds[i], i, self._episodes[i])
-        self._episodes[i] += 1
-        self.last_seeds[i] = seed
+        seed = self.slot_seeds.next([i])[i]
         obs, info = self._reset_env(i, seed)
         self._agent_obs[i] = obs
         self._steps[i] = 0
@@ -329,7 +332,7 @@ class ScoutRoleVecEnv(VecEnv):
         out = np.empty((self.num_envs, *self.observation_space.shape), dtype=np.float32)
         for i in range(self.num_envs):
             if self._seeds[i] is not None:
-                self._run_seeds[i], self._episodes[i] = int(self._seeds[i]), 0
+                self.slot_seeds.rekey(i, int(self._seeds[i]))
             out[i], self.reset_infos[i] = self._reset_copy(i)
         self._reset_seeds()
         self._reset_options()

@@ -53,7 +53,7 @@ def test_the_training_episode_is_the_one_lsrc_evaluate_scores(monkeypatch):
     outcomes = []
     for episode in range(3):
         venv = make_train_vec_env(cfg).venv
-        venv._episodes[0] = episode
+        venv.slot_seeds._episode[0] = episode  # draw the stream's episode `episode`
         obs = venv.reset()
         seed = venv.last_seeds[0]
         env = venv.envs[0]

@@ -59,7 +59,7 @@ def test_the_batch_gives_the_copies_episodes_bit_for_bit(maps, rover_agent):
     assert ends >= 3 * 5 and goals > 0
     # Field i's current episode is episode k of train stream i of run seed 4.
     assert batch.last_seeds == [episode_seed(Split.TRAIN, 4, i, k - 1)
-                                for i, k in enumerate(batch._episodes)]
+                                for i, k in enumerate(batch.slot_seeds._episode)]
 
 
 def test_the_expert_data_of_the_batch_is_the_copies():
