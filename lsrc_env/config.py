@@ -49,6 +49,7 @@ from pydantic import (
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from lsrc_env.errors import MAX_PAYLOAD_KG, check_memory, format_bytes
+from lsrc_env.planning.base import W_RISK
 from lsrc_env.schema import (
     MAX_CONFIG_BYTES,
     MAX_CONFIG_DEPTH,
@@ -318,7 +319,7 @@ class ScienceConfig(StrictModel):
     # At least one: an empty list would give the rovers nothing to do (None: generated).
     targets_xy: Annotated[list[XY], Field(min_length=1)] | None = None
     goal_assignment: Literal["every", "allocated"] = "every"
-    allocation_w_risk: Weight = 10.0
+    allocation_w_risk: Weight = W_RISK
 
 
 class _TermScales(StrictModel):

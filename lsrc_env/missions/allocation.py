@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lsrc_env.planning.base import PlanningMaps
+from lsrc_env.planning.base import W_RISK, PlanningMaps
 from lsrc_env.planning.targets import (
     Assignment,
     _points,
@@ -97,7 +97,7 @@ class PayloadSplit:
 
 def allocate_payload(mean_ncm3, std_ncm3, x_m, y_m, rover_types: list[str], starts_xy,
                      targets_xy, total_kg: float, step_kg: float, bounds_kg,
-                     threshold: float = 0.5, w_risk: float = 10.0,
+                     threshold: float = 0.5, w_risk: float = W_RISK,
                      steep: np.ndarray | None = None) -> PayloadSplit:
     """Split ``total_kg`` among the rovers so that the team reaches the most targets.
 

@@ -25,6 +25,7 @@ from lsrc_env.config import (
     validate,
 )
 from lsrc_env.errors import check_memory, format_extent
+from lsrc_env.planning.base import W_RISK
 from lsrc_env.planning.coverage import DEFAULT_LANE_SPACING_M, inset_region
 
 #: When a closed-loop rover holds before unknown ground (:attr:`ClosedLoopConfig.hold`).
@@ -75,7 +76,7 @@ class TeamConfig(StrictModel):
     payload_step_kg: Pos = 5.0
     payload_bounds_kg: list[Annotated[list[NonNeg], Field(min_length=2, max_length=2)]] | None \
         = None
-    w_risk: NonNeg = 10.0
+    w_risk: NonNeg = W_RISK
 
     @field_validator("payload_bounds_kg")
     @classmethod

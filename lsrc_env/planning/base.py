@@ -47,7 +47,13 @@ __all__ = [
     "planning_maps",
     "register_planner",
     "time_parametrise",
+    "W_RISK",
 ]
+
+#: The default weight of P(stuck) in a risk-weighted path cost: metres of safe ground per
+#: metre at P(stuck) = 1 (the grid planner's ``w_risk``, the target allocation's and the
+#: team mission's, ``science.allocation_w_risk``).
+W_RISK = 10.0
 
 
 def _as_layer(values: Any, name: str, shape: tuple[int, int], lo: float,

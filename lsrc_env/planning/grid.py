@@ -27,6 +27,7 @@ from scipy.sparse import csr_array
 from scipy.sparse.csgraph import dijkstra
 
 from lsrc_env.planning.base import (
+    W_RISK,
     Path,
     Planner,
     PlanningMaps,
@@ -82,7 +83,7 @@ class GridPlanner(Planner):
     safe ground), ``n_vertices`` and ``fillet_radius_m`` of the smoothed polyline.
     """
 
-    w_risk: float = 10.0
+    w_risk: float = W_RISK
     w_slip: float = 0.0
     obstacle_cost_per_m: float | None = None
     max_fillet_radius_m: float = 1.0

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse.csgraph import dijkstra
 
-from lsrc_env.planning.base import PlanningMaps
+from lsrc_env.planning.base import W_RISK, PlanningMaps
 from lsrc_env.planning.grid import _grid_graph, cost_per_m
 
 __all__ = ["Assignment", "assign_targets", "path_costs", "split_goals"]
@@ -39,7 +39,7 @@ def _points(xy, name: str) -> np.ndarray:
     return a
 
 
-def path_costs(maps: PlanningMaps, starts_xy, targets_xy, w_risk: float = 10.0) -> np.ndarray:
+def path_costs(maps: PlanningMaps, starts_xy, targets_xy, w_risk: float = W_RISK) -> np.ndarray:
     """Risk-weighted path cost (S, T) from each start to each target on one rover's maps.
 
     The cost of a path is its length with each metre weighted ``1 + w_risk · P(stuck)``
@@ -145,7 +145,7 @@ def assign_targets(cost_fn, starts_xy, targets_xy) -> Assignment:
 
 
 def split_goals(maps: list[PlanningMaps], starts_xy, targets_xy,
-                w_risk: float = 10.0) -> list[np.ndarray]:
+                w_risk: float = W_RISK) -> list[np.ndarray]:
     """The targets split among rovers, every rover given at least one: each rover's goals
     (k >= 1, 2) [m] in visiting order.
 
