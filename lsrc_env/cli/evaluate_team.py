@@ -9,10 +9,14 @@ from pathlib import Path
 
 from lsrc_env.cli._args import CLIError, integer_at_least
 
-__all__ = ["TEAM_FILES", "add_parser", "cmd_evaluate_team", "parse_teams"]
+__all__ = ["DEADLINE_FILES", "TEAM_FILES", "add_parser", "cmd_evaluate_team", "parse_teams"]
 
 #: What ``lsrc evaluate-team`` writes into ``--out``, in this order.
 TEAM_FILES = ("team_evaluation.csv", "team_comparison.png", "team_summary.json")
+
+#: What it writes into ``--out`` beside one ``cycles_N/`` folder of :data:`TEAM_FILES` per
+#: value when ``--max-cycles`` is given several episode ends.
+DEADLINE_FILES = ("team_deadlines.json", "team_deadlines.png")
 
 
 def add_parser(sub) -> None:
@@ -55,8 +59,12 @@ def add_parser(sub) -> None:
                    help="seed split (default test: never seen in training)")
     p.add_argument("--eval-seed", type=integer_at_least("--eval-seed", 0, 2**31 - 1),
                    default=0, help="which stream of the split's fields (default 0)")
-    p.add_argument("--max-cycles", type=integer_at_least("--max-cycles", 1), default=None,
-                   help="episode length in env steps (default: the config's)")
+    p.add_argument("--max-cycles", type=integer_at_least("--max-cycles", 1), nargs="+",
+                   default=None, metavar="N",
+                   help="episode length in env steps, the mission's time limit (default: the "
+                        "config's); several values play every team once per value, each into "
+                        "OUT/cycles_N/, and write OUT/team_deadlines.json and .png: targets "
+                        "and immobilisations against the time limit")
     p.add_argument("--trained", nargs="*", default=[], metavar="NAME=K",
                    help="how many runs team NAME's recipe trained (the tables then say "
                         "'K trained, k shown')")
@@ -116,7 +124,14 @@ def cmd_evaluate_team(args: argparse.Namespace) -> int:
     )
 
     out = Path(args.out)
-    outputs = [out / name for name in TEAM_FILES]
+    cycles = [None] if args.max_cycles is None else list(args.max_cycles)
+    if len(set(cycles)) != len(cycles):
+        raise CLIError(f"--max-cycles: a value is given twice ({' '.join(map(str, cycles))})")
+    several = len(cycles) > 1
+    folders = {c: out / f"cycles_{c}" if several else out for c in cycles}
+    outputs = [f / name for f in folders.values() for name in TEAM_FILES]
+    if several:
+        outputs += [out / name for name in DEADLINE_FILES]
     teams = parse_teams(args.team)
     labels = _labels(teams)
     trained = parse_trained(args.trained, labels)
@@ -145,25 +160,46 @@ def cmd_evaluate_team(args: argparse.Namespace) -> int:
                for label, p in zip(labels[name], folders)}
     split = Split.TEST if args.split == "test" else Split.VALIDATION
     seeds = episode_seeds(split, args.episodes, run_seed=args.eval_seed)
-    rows = evaluate_teams(env_cfg, mission, seeds, list(args.planners), learned, args.goals,
-                          args.max_cycles, progress=None if args.no_progress else print,
-                          scouts=args.scouts)
     heuristics = [heuristic_label(p) for p in args.planners]
-    meta = {"config": args.config, "split": args.split, "eval_seed": args.eval_seed,
-            "episodes": args.episodes, "goals": args.goals, "max_cycles": args.max_cycles,
-            "scouts": args.scouts,
-            "teams_given": {n: [str(p) for p in f] for n, f in teams.items()},
-            "version": __version__}
-    summary = team_summary(rows, meta, heuristics, labels, trained)
     from lsrc_env.training.plots import plot_team_comparison
 
-    out.mkdir(parents=True, exist_ok=True)
-    with staged_outputs(*outputs) as (csv_tmp, png_tmp, json_tmp):
-        csv_tmp.write_text(csv_text(rows), encoding="utf-8")
-        plot_team_comparison(summary, png_tmp)
-        json_tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
-                            encoding="utf-8")
-    print(format_team_tables(summary))
+    summaries = {}
+    for c in cycles:
+        if several and not args.no_progress:
+            print(f"--max-cycles {c}:")
+        rows = evaluate_teams(env_cfg, mission, seeds, list(args.planners), learned,
+                              args.goals, c, progress=None if args.no_progress else print,
+                              scouts=args.scouts)
+        meta = {"config": args.config, "split": args.split, "eval_seed": args.eval_seed,
+                "episodes": args.episodes, "goals": args.goals, "max_cycles": c,
+                "scouts": args.scouts,
+                "teams_given": {n: [str(p) for p in f] for n, f in teams.items()},
+                "version": __version__}
+        summary = team_summary(rows, meta, heuristics, labels, trained)
+        folder = folders[c]
+        folder.mkdir(parents=True, exist_ok=True)
+        with staged_outputs(*[folder / n for n in TEAM_FILES]) as (csv_tmp, png_tmp, json_tmp):
+            csv_tmp.write_text(csv_text(rows), encoding="utf-8")
+            plot_team_comparison(summary, png_tmp)
+            json_tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
+                                encoding="utf-8")
+        if not several:
+            print(format_team_tables(summary))
+        summaries[c] = summary
+    done = ([f"{folders[c]}/{{{','.join(TEAM_FILES)}}}" for c in cycles] if several
+            else [f"{out}/{', '.join(TEAM_FILES)}"])
+    if several:
+        from lsrc_env.training.plots import plot_team_deadlines
+        from lsrc_env.training.team_eval import deadline_curve, format_deadline_table
+
+        dt = env_cfg.limits.dt_s
+        curve = deadline_curve({c * dt: summaries[c] for c in cycles})
+        with staged_outputs(*[out / n for n in DEADLINE_FILES]) as (json_tmp, png_tmp):
+            json_tmp.write_text(json.dumps(curve, indent=2, allow_nan=False) + "\n",
+                                encoding="utf-8")
+            plot_team_deadlines(curve, png_tmp)
+        print(format_deadline_table(curve))
+        done.append(f"{out}/{{{','.join(DEADLINE_FILES)}}}")
     print(f"{args.episodes} {args.split} fields of stream {args.eval_seed} from {args.config}, "
-          f"goals {args.goals}; wrote {out}/{', '.join(TEAM_FILES)}")
+          f"goals {args.goals}; wrote {', '.join(done)}")
     return 0

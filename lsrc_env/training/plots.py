@@ -14,7 +14,8 @@ from lsrc_env.config import read_json
 from lsrc_env.fileio import atomic_write
 
 __all__ = ["plot_comparison", "plot_learning_curve", "plot_outcome_curves", "plot_rllib_curves",
-           "plot_seed_margins", "plot_team_comparison", "read_monitor", "read_outcomes",
+           "plot_seed_margins", "plot_team_comparison", "plot_team_deadlines", "read_monitor",
+           "read_outcomes",
            "read_rllib_progress", "seed_margins"]
 
 #: Overlay colours of the true obstacles in ``comparison.png``: found by the scout's map, missed.
@@ -370,6 +371,51 @@ def plot_team_comparison(summary: dict, path: str | Path) -> Figure:
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3, axis="y")
     meta = summary.get("meta", {})
+    fig.suptitle(f"{meta.get('episodes', '?')} {meta.get('split', '')} fields of stream "
+                 f"{meta.get('eval_seed', '?')}, {meta.get('config', '')}, goals "
+                 f"{meta.get('goals', '')}", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+    return fig
+
+
+def plot_team_deadlines(curve: dict, path: str | Path) -> Figure:
+    """Targets-reached share and immobilised share against the episode's end, one line per
+    team with its 95 % interval as a band (heuristic teams grey, each with its own dashes;
+    trained teams coloured), from :func:`lsrc_env.training.team_eval.deadline_curve`."""
+    t = np.asarray(curve["deadlines_s"], dtype=float)
+    fig = Figure(figsize=(10.0, 3.8), dpi=120)
+    axes = fig.subplots(1, 2)
+    dashes = ["-", "--", ":", "-."]
+    k_h = k_t = 0
+    styles = {}
+    for label in curve["teams"]:
+        if label in curve["heuristics"]:
+            styles[label] = {"color": f"{0.25 + 0.15 * (k_h % 4):.2f}",
+                             "linestyle": dashes[k_h % 4], "marker": "s"}
+            k_h += 1
+        else:
+            styles[label] = {"color": f"C{k_t % 10}", "linestyle": "-", "marker": "o",
+                             "linewidth": 2.0}
+            k_t += 1
+    for ax, metric, title in zip(axes, ("targets_share", "immobilised_share"),
+                                 ("targets reached (share of the goals)",
+                                  "rovers immobilised (share)"), strict=True):
+        for label, c in curve["teams"].items():
+            pts = c[metric]
+            mean = np.array([np.nan if p["mean"] is None else p["mean"] for p in pts], float)
+            lo = np.array([m if p["ci_low"] is None else p["ci_low"]
+                           for p, m in zip(pts, mean)], float)
+            hi = np.array([m if p["ci_high"] is None else p["ci_high"]
+                           for p, m in zip(pts, mean)], float)
+            ax.plot(t, mean, label=label, markersize=4, **styles[label])
+            ax.fill_between(t, lo, hi, color=styles[label]["color"], alpha=0.15, linewidth=0)
+        ax.set_xlabel("episode end (time limit) [s]")
+        ax.set_ylim(-0.02, 1.05)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    meta = curve.get("meta", {})
     fig.suptitle(f"{meta.get('episodes', '?')} {meta.get('split', '')} fields of stream "
                  f"{meta.get('eval_seed', '?')}, {meta.get('config', '')}, goals "
                  f"{meta.get('goals', '')}", fontsize=9)

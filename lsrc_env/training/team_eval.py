@@ -38,7 +38,8 @@ from lsrc_env.config import EnvConfig, merge_overrides
 from lsrc_env.missions.config import TeamConfig
 
 __all__ = ["FIELDS", "GOAL_MODES", "SCOUT_MODES", "SHARES", "TEAM_METRICS", "TeamEpisode",
-           "allocated_goals", "csv_text", "episode_goals", "evaluate_teams",
+           "allocated_goals", "csv_text", "deadline_curve", "episode_goals", "evaluate_teams",
+           "format_deadline_table",
            "format_team_tables", "heuristic_episode", "heuristic_label", "heuristic_spec",
            "learned_episode",
            "targets_reached", "team_summary"]
@@ -371,4 +372,74 @@ def format_team_tables(summary: dict) -> str:
                                 rows))
     for name, agg in summary["methods"].items():
         parts.append(format_aggregates(name, agg))
+    return "\n\n".join(parts)
+
+
+def _point(d: dict, key: str = "mean") -> dict:
+    return {"mean": d.get(key), "ci_low": d.get("ci_low"), "ci_high": d.get("ci_high")}
+
+
+def deadline_curve(summaries: dict[float, dict]) -> dict:
+    """``team_deadlines.json``: the teams of several :func:`team_summary` runs that differ
+    only in the episode's end (``{deadline [s]: summary}``), as curves over the deadline.
+
+    Per team (each label of the summaries that is not one run of a trained team of several
+    runs, and each such trained team as its aggregate over runs) and metric
+    (``targets_share``, ``immobilised_share``): one ``{mean, ci_low, ci_high}`` per deadline
+    (t intervals over fields for one run, stratified-bootstrap intervals over runs × fields
+    for an aggregate). Per trained team of several runs and deadline, ``verdict``: its
+    paired differences in targets share against every heuristic team, and whether each
+    interval's lower end is above 0 (``beats_every_heuristic``: all of them are).
+    """
+    deadlines = sorted(summaries)
+    first = summaries[deadlines[0]]
+    heuristics = list(first["heuristics"])
+    runs = {r for m in first["methods"].values() for r in m["runs"]}
+    curves: dict = {}
+    for label in first["teams"]:
+        if label in runs:
+            continue
+        curves[label] = {m: [_point(summaries[t]["teams"][label][m]) for t in deadlines]
+                         for m in SHARES}
+    verdict: dict = {}
+    for name in first["methods"]:
+        aggs = [next(iter(summaries[t]["methods"][name]["by_budget"].values()))
+                for t in deadlines]
+        curves[name] = {m: [_point(a[m]["mean"], "estimate") for a in aggs] for m in SHARES}
+        verdict[name] = []
+        for t, a in zip(deadlines, aggs):
+            vs = {h: _point(a["targets_share"][f"paired_vs_{h}"], "diff") for h in heuristics}
+            verdict[name].append({
+                "deadline_s": t, "targets_share_vs": vs,
+                "beats_every_heuristic": bool(vs) and all(
+                    v["ci_low"] is not None and v["ci_low"] > 0 for v in vs.values())})
+    return {"deadlines_s": deadlines, "heuristics": heuristics, "teams": curves,
+            "verdict": verdict, "meta": {k: v for k, v in first["meta"].items()
+                                         if k != "max_cycles"}}
+
+
+def format_deadline_table(curve: dict) -> str:
+    """The text table of :func:`deadline_curve`: per team and deadline, the targets share and
+    the immobilised share (means [95 % intervals]), and each trained team's verdict."""
+    from lsrc_env.training.evaluate import _table
+
+    def ci(d: dict) -> str:
+        if d["mean"] is None:
+            return "n/a"
+        if d["ci_low"] is None:
+            return f"{d['mean']:.3f}"
+        return f"{d['mean']:.3f} [{d['ci_low']:.2f}, {d['ci_high']:.2f}]"
+
+    head = ["team", "metric", *[f"{t:g} s" for t in curve["deadlines_s"]]]
+    rows = [[label, m.replace("_share", ""), *map(ci, c[m])]
+            for label, c in curve["teams"].items() for m in SHARES]
+    parts = [_table("targets reached and rovers immobilised by the episode's end:", head, rows)]
+    for name, points in curve["verdict"].items():
+        vrows = [[f"{p['deadline_s']:g} s", *[
+            f"{v['mean']:+.3f} [{v['ci_low']:+.2f}, {v['ci_high']:+.2f}]"
+            if v["ci_low"] is not None else "n/a" for v in p["targets_share_vs"].values()],
+            "yes" if p["beats_every_heuristic"] else "no"] for p in points]
+        parts.append(_table(f"{name}: paired Δ targets share against each heuristic team "
+                            f"(stratified bootstrap over runs × fields):",
+                            ["deadline", *curve["heuristics"], "beats every heuristic"], vrows))
     return "\n\n".join(parts)

@@ -264,3 +264,52 @@ def test_the_shipped_team_acts_as_its_card_says(team):
     e = learned_episode(cfg, teams["seed1"], episode_seeds(Split.TEST, 1, run_seed=12)[0],
                         "seed1", "every")
     assert (e.targets_reached, e.immobilised) == (2, 0) and e.time_s < 100
+
+
+def test_deadline_curve_follows_the_summaries_and_its_verdict_needs_every_heuristic():
+    from lsrc_env.training.team_eval import deadline_curve, format_deadline_table
+
+    def summary(shift):
+        rows = [_row("heuristic_grid", s, 0.5, 0.0) for s in range(4)]
+        rows += [_row("heuristic_naive", s, 0.5 + shift, 0.5) for s in range(4)]
+        rows += [_row(f"t_{k}", s, 1.0, 0.0) for k in (1, 2) for s in range(4)]
+        return team_summary(rows, {"episodes": 4, "max_cycles": 1}, ["heuristic_grid",
+                            "heuristic_naive"], {"t": ["t_1", "t_2"]})
+
+    early, late = summary(0.0), summary(0.5)  # at 100 s naive catches up with the team
+    curve = deadline_curve({100.0: late, 50.0: early})
+    assert curve["deadlines_s"] == [50.0, 100.0]
+    assert set(curve["teams"]) == {"heuristic_grid", "heuristic_naive", "t"}  # runs pooled
+    assert [p["mean"] for p in curve["teams"]["heuristic_naive"]["targets_share"]] == \
+        [pytest.approx(0.5), pytest.approx(1.0)]
+    assert curve["teams"]["t"]["targets_share"][0]["mean"] == pytest.approx(1.0)
+    verdict = curve["verdict"]["t"]
+    assert [v["beats_every_heuristic"] for v in verdict] == [True, False]
+    assert verdict[1]["targets_share_vs"]["heuristic_grid"]["mean"] == pytest.approx(0.5)
+    assert verdict[1]["targets_share_vs"]["heuristic_naive"]["mean"] == pytest.approx(0.0)
+    assert "max_cycles" not in curve["meta"]
+    text = format_deadline_table(curve)
+    assert "50 s" in text and "beats every heuristic" in text
+
+
+def test_evaluate_team_over_several_time_limits(tmp_path, capsys):
+    """--max-cycles with several values: one folder per value, each the run of that value
+    alone, and the curve over them; a team whose rovers never wait can only gain targets as
+    the limit grows (the same episode, cut later)."""
+    out = tmp_path / "dl"
+    argv = ["evaluate-team", "--episodes", "2", "--planners", "grid:never", "grid",
+            "--eval-seed", "4", "--no-progress"]
+    assert main([*argv, "--max-cycles", "30", "60", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "targets reached and rovers immobilised by the episode's end" in printed
+    assert main([*argv, "--max-cycles", "60", "--out", str(tmp_path / "one")]) == 0
+    assert ((out / "cycles_60" / "team_evaluation.csv").read_text()
+            == (tmp_path / "one" / "team_evaluation.csv").read_text())
+    curve = json.loads((out / "team_deadlines.json").read_text())
+    assert curve["deadlines_s"] == [15.0, 30.0] and curve["verdict"] == {}
+    never = [p["mean"] for p in curve["teams"]["heuristic_grid_never"]["targets_share"]]
+    assert never[0] <= never[1]
+    assert (out / "team_deadlines.png").stat().st_size > 0
+    assert main([*argv, "--max-cycles", "30", "30", "--out", str(tmp_path / "twice")]) == 2
+    assert "a value is given twice" in capsys.readouterr().err
+    assert not (tmp_path / "twice").exists()
