@@ -370,7 +370,11 @@ def plot_team_comparison(summary: dict, path: str | Path) -> Figure:
         ax.set_ylim(0, 1.05)
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3, axis="y")
-    meta = summary.get("meta", {})
+    return _team_title_and_save(fig, summary.get("meta", {}), path)
+
+
+def _team_title_and_save(fig: Figure, meta: dict, path: str | Path) -> Figure:
+    """The team figures' title (fields, stream, config, goals), laid out and saved."""
     fig.suptitle(f"{meta.get('episodes', '?')} {meta.get('split', '')} fields of stream "
                  f"{meta.get('eval_seed', '?')}, {meta.get('config', '')}, goals "
                  f"{meta.get('goals', '')}", fontsize=9)
@@ -415,13 +419,7 @@ def plot_team_deadlines(curve: dict, path: str | Path) -> Figure:
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, loc="best")
-    meta = curve.get("meta", {})
-    fig.suptitle(f"{meta.get('episodes', '?')} {meta.get('split', '')} fields of stream "
-                 f"{meta.get('eval_seed', '?')}, {meta.get('config', '')}, goals "
-                 f"{meta.get('goals', '')}", fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
-    return fig
+    return _team_title_and_save(fig, curve.get("meta", {}), path)
 
 
 def read_rllib_progress(run_dir: str | Path) -> dict[str, np.ndarray]:
