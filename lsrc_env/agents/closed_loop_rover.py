@@ -94,8 +94,8 @@ class ClosedLoopRover:
             for ground ahead to be measured; else it detours or drives the final map).
         hold: when it holds before unknown ground: ``"unknown"`` (whenever it is ahead),
             ``"deadline"`` (only while ``clock() + deadline_margin`` × the plan's remaining
-            time stays before ``deadline_s``; from the first step it does not, it drives on
-            for good, still re-planning on the live maps) or ``"never"`` (it drives its
+            time stays before ``deadline_s``; from the first step at which it does not, it
+            drives on for good, still re-planning on the live maps) or ``"never"`` (it drives its
             plans from the first step, no holds and no detours around unknown ground).
         deadline_s: the end of the mission [s] (``hold="deadline"`` needs it).
         deadline_margin: the factor on the plan's remaining time [-], >= 1.
