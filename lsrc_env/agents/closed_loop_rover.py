@@ -125,7 +125,6 @@ class ClosedLoopRover:
         self.hold = hold
         self.deadline_s = None if deadline_s is None else float(deadline_s)
         self.deadline_margin = float(deadline_margin)
-        self._late = hold == "never"  # drives on without holding (the deadline is near)
         self.follower = PlannedRover(planner, goals_xy, nominal_speed_mps,
                                      max_step_m=max_step_m, goal_tolerance_m=goal_tolerance_m)
         self.max_step_m = float(max_step_m)
@@ -141,7 +140,9 @@ class ClosedLoopRover:
         self._risk_at_plan: np.ndarray | None = None
         self._t_plan = -math.inf
         self._detour = False
-        self._final = False  # driving the final map's plan over unknown ground
+        # It holds no more: driving the final map's plan over unknown ground (no detour on
+        # known ground), late for the deadline, or never holding.
+        self._drives_on = hold == "never"
         self._maps_of_step = None  # the maps of the last decision (record_arrival reads them)
 
     @property
@@ -214,18 +215,12 @@ class ClosedLoopRover:
                 replanned = True
         cmd = np.asarray(f.act(obs, maps), dtype=float)
         unknown, std = self._unknown(maps, pos, cmd)
-        if self.hold == "deadline" and not self._late:
+        if self.hold == "deadline" and not self._drives_on:
+            # No time left to wait for the scouts: drive the plan on the live maps from now.
             t_path = f.path.t_s
             rest_s = float(t_path[-1] - t_path[min(f._progress, len(t_path) - 1)])
-            self._late = t_s + self.deadline_margin * rest_s >= self.deadline_s
-        if self._late:
-            # No time to wait for the scouts: drive the plan on the live maps.
-            self.log.append(StepRecord(t_s, float(pos[0]), float(pos[1]),
-                                       float(np.hypot(*cmd)), False, replanned, std,
-                                       blind=unknown))
-            self._maps_of_step = (maps, pos)
-            return cmd
-        if unknown and not mapping and not replanned and not self._final:
+            self._drives_on = t_s + self.deadline_margin * rest_s >= self.deadline_s
+        if unknown and not mapping and not replanned and not self._drives_on:
             # Nobody will map it: a detour on known ground (unknown cells as obstacles).
             blocked = replace(pm, obstacle=pm.obstacle | (maps.std_ncm3 > self.std_threshold_ncm3))
             self._plan(pos, blocked, t_s)
@@ -236,15 +231,15 @@ class ClosedLoopRover:
             if unknown:
                 # No way on known ground: the final map's own plan, driven as scout-first
                 # drives it (holding longer would wait for a map that no longer changes).
-                self._final = True
+                self._drives_on = True
                 self._plan(pos, pm, t_s)
                 cmd = np.asarray(f.act(obs, maps), dtype=float)
                 unknown, std = self._unknown(maps, pos, cmd)
-        held = unknown and not self._final
+        held = unknown and not self._drives_on
         if held:
             cmd = np.zeros(2)
         self.log.append(StepRecord(t_s, float(pos[0]), float(pos[1]), float(np.hypot(*cmd)),
-                                   held, replanned, std, blind=unknown and self._final))
+                                   held, replanned, std, blind=unknown and self._drives_on))
         self._maps_of_step = (maps, pos)
         return cmd
 

@@ -150,8 +150,8 @@ def cmd_evaluate_team(args: argparse.Namespace) -> int:
         if planner not in available_planners():
             raise CLIError(f"--planners: unknown planner {planner!r}; known: "
                            f"{', '.join(available_planners())}")
-    labels_h = [heuristic_label(p) for p in args.planners]
-    if len(set(labels_h)) != len(labels_h):
+    heuristics = [heuristic_label(p) for p in args.planners]
+    if len(set(heuristics)) != len(heuristics):
         raise CLIError(f"--planners: a heuristic team is given twice ({' '.join(args.planners)})")
     check_outputs(outputs, [p for f in teams.values() for p in f])
     from lsrc_env.training.rllib import TeamPolicy
@@ -160,7 +160,6 @@ def cmd_evaluate_team(args: argparse.Namespace) -> int:
                for label, p in zip(labels[name], folders)}
     split = Split.TEST if args.split == "test" else Split.VALIDATION
     seeds = episode_seeds(split, args.episodes, run_seed=args.eval_seed)
-    heuristics = [heuristic_label(p) for p in args.planners]
     from lsrc_env.training.plots import plot_team_comparison
 
     summaries = {}

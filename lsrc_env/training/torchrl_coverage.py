@@ -45,12 +45,21 @@ from torchrl.envs import EnvBase
 
 from lsrc_env.batched import TorchScoutCoverage
 from lsrc_env.training.seeds import SlotSeeds, Split
-from lsrc_env.training.torchrl_policy import GaussianActor, TorchRLModel, _mlp
+from lsrc_env.training.torchrl_policy import (
+    POLICY_KEYS,
+    GaussianActor,
+    TorchRLModel,
+    _mlp,
+    read_policy_file,
+)
 
 __all__ = ["GaussianActor", "ScoutCoverageTorchRLEnv", "TorchRLModel", "TorchRLPPO",
            "train_torchrl"]
 
 PROGRESS_FIELDS = ("frames", "wall_s", "frames_per_s", "episodes", "mean_train_return")
+
+#: What a policy file must hold to be trained on (:meth:`TorchRLPPO.save` writes them).
+RESUME_KEYS = (*POLICY_KEYS, "critic", "optimizer", "frames")
 
 
 class ScoutCoverageTorchRLEnv(EnvBase):
@@ -259,21 +268,17 @@ class TorchRLPPO:
         sampling noise (``torch.manual_seed(seed + frames)``).
 
         Raises:
+            FileNotFoundError: no such file.
             ConfigError: a file that is not such a policy file, or one of another net or
                 observation size than this config's (naming the key and both values).
         """
         from lsrc_env.config import ConfigError
 
         try:
-            state = torch.load(path, map_location=self.device, weights_only=True)
-        except Exception as err:  # noqa: BLE001 - a broken file is named, whatever broke it
-            raise ConfigError(f"--resume {path}: not a policy file of train.py --backend "
-                              f"torchrl ({type(err).__name__})") from None
-        keys = ("actor", "critic", "optimizer", "n_obs", "net_arch", "activation", "frames")
-        missing = [k for k in keys if not isinstance(state, dict) or k not in state]
-        if missing:
-            raise ConfigError(f"--resume {path}: not a resumable policy file of train.py "
-                              f"--backend torchrl (missing {', '.join(missing)})")
+            state = read_policy_file(path, RESUME_KEYS, "a resumable policy file",
+                                     map_location=self.device)
+        except ValueError as err:
+            raise ConfigError(f"--resume {err}") from None
         mine = {"n_obs": self.env.engine.obs_size, "net_arch": list(self.cfg.policy.net_arch),
                 "activation": self.cfg.policy.activation}
         for key, want in mine.items():

@@ -11,7 +11,36 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["GaussianActor", "TorchRLModel"]
+__all__ = ["GaussianActor", "TorchRLModel", "read_policy_file"]
+
+#: What every policy file of the TorchRL backend holds (:func:`read_policy_file`).
+POLICY_KEYS = ("actor", "n_obs", "net_arch", "activation")
+
+
+def read_policy_file(path: str | Path, keys: tuple[str, ...] = POLICY_KEYS,
+                     what: str = "a policy file", map_location="cpu") -> dict:
+    """The dict of a policy file of ``train.py --backend torchrl``, loaded with
+    ``weights_only=True`` onto ``map_location``, checked to hold ``keys``.
+
+    Raises:
+        FileNotFoundError: no such file. ValueError: not a torch file, or one without
+            ``keys`` (``"{path}: not {what} of train.py --backend torchrl (missing ...)"``).
+    """
+    import pickle
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(2, "no such model file", str(path))
+    try:
+        saved = torch.load(path, map_location=map_location, weights_only=True)
+    except (RuntimeError, pickle.UnpicklingError, EOFError, ValueError) as err:
+        raise ValueError(f"{path}: not a torch file ({type(err).__name__}: "
+                         f"{str(err)[:200]})") from None
+    missing = [k for k in keys if not isinstance(saved, dict) or k not in saved]
+    if missing:
+        raise ValueError(f"{path}: not {what} of train.py --backend torchrl "
+                         f"(missing {', '.join(missing)})")
+    return saved
 
 
 class GaussianActor(nn.Module):
@@ -46,8 +75,6 @@ class TorchRLModel:
     :class:`~lsrc_env.agents.policies.ModelPolicy` and ``lsrc evaluate`` act with it: the
     deterministic action is the actor's mean, clipped to [-1, 1]."""
 
-    KEYS = ("actor", "n_obs", "net_arch", "activation")
-
     def __init__(self, actor: GaussianActor) -> None:
         self.actor = actor
 
@@ -59,20 +86,8 @@ class TorchRLModel:
             FileNotFoundError: no such file. ValueError: not a policy file of the TorchRL
                 backend (naming the file and what is missing).
         """
-        import pickle
-
         path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(2, "no such model file", str(path))
-        try:
-            saved = torch.load(path, map_location="cpu", weights_only=True)
-        except (RuntimeError, pickle.UnpicklingError, EOFError, ValueError) as err:
-            raise ValueError(f"{path}: not a torch file ({type(err).__name__}: "
-                             f"{str(err)[:200]})") from None
-        missing = [k for k in cls.KEYS if not isinstance(saved, dict) or k not in saved]
-        if missing:
-            raise ValueError(f"{path}: not a policy file of train.py --backend torchrl "
-                             f"(missing {', '.join(missing)})")
+        saved = read_policy_file(path)
         actor = GaussianActor(int(saved["n_obs"]), list(saved["net_arch"]),
                               str(saved["activation"]))
         try:
