@@ -422,6 +422,11 @@ class ObservationConfig(StrictModel):
     and a route window ``map/route`` (the estimated std in a corridor of half-width
     ``route_corridor_m`` around each rover's current route, 0 elsewhere). A route cell is
     unmapped while its std / √C exceeds ``route_unmapped_std``.
+
+    ``rover_guide`` (default off) adds to a rover's header ``guide_dx, guide_dy,
+    guide_clear``: the offset to the point ``guide_lookahead_m`` [m] ahead on a grid plan to
+    its current goal on its estimated maps, made again every ``guide_replan_s`` [s] and at
+    each new goal, and whether that plan avoids its obstacles (:mod:`lsrc_env.env.guides`).
     """
 
     window_cells: Annotated[int, Field(ge=3, le=63)] = 11
@@ -429,6 +434,9 @@ class ObservationConfig(StrictModel):
     route_aware: StrictBool = False  # "yes" or 1 is a mistake, not True
     route_corridor_m: Annotated[float, Field(gt=0.0, le=100.0)] = 1.0
     route_unmapped_std: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.5
+    rover_guide: StrictBool = False
+    guide_lookahead_m: Annotated[float, Field(gt=0.0, le=100.0)] = 1.0
+    guide_replan_s: Annotated[float, Field(gt=0.0, le=1e4)] = 5.0
 
     @field_validator("window_cells")
     @classmethod
@@ -768,7 +776,7 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
                       n_rovers: int | None = None, rover: str | None = None,
                       payload_kg: float | None = None, width_m: float | None = None,
                       height_m: float | None = None, max_cycles: int | None = None,
-                      route_aware: bool | None = None) -> dict:
+                      route_aware: bool | None = None, rover_guide: bool | None = None) -> dict:
     """Nested overrides of ``cfg`` from the environments' flat keyword arguments (MPE2 style).
 
     Args:
@@ -781,6 +789,7 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
             scenarios have their testbeds' size).
         max_cycles: the episode length in steps (``limits.max_cycles``).
         route_aware: route-aware scout observations (``observation.route_aware``).
+        rover_guide: planner guides in the rovers' observations (``observation.rover_guide``).
 
     Returns:
         The nested overrides (validated when merged into ``cfg``).
@@ -793,6 +802,8 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
     ov: dict = {}
     if route_aware is not None:  # validated by the config: a bool
         ov["observation"] = {"route_aware": route_aware}
+    if rover_guide is not None:  # validated by the config: a bool
+        ov.setdefault("observation", {})["rover_guide"] = rover_guide
     if max_cycles is not None:
         ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles, least=1)}
     if n_scouts is not None:

@@ -39,6 +39,7 @@ LAYOUTS = {
     "shared": {"obs_layout": "shared"},
     "route_aware": {"route_aware": True},
     "shared_route_aware": {"obs_layout": "shared", "route_aware": True},
+    "rover_guide": {"rover_guide": True},
 }
 
 
@@ -124,6 +125,7 @@ def table_spaces() -> str:
         ("every agent, `obs_layout=\"shared\"`", "shared", "scout"),
         ("scout, `route_aware=True`", "route_aware", "scout"),
         ("every agent, shared and route-aware", "shared_route_aware", "scout"),
+        ("rover, `rover_guide=True`", "rover_guide", "rover"),
     ]:
         e = make_env(layout=layout)
         agent = _agent(e, role)
@@ -145,7 +147,8 @@ def table_blocks() -> str:
     layouts = {name: make_env(layout=name) for name in LAYOUTS}
     cols = [("scout", "per_role", "scout"), ("rover", "per_role", "rover"),
             ("shared", "shared", "scout"), ("scout, route-aware", "route_aware", "scout"),
-            ("shared, route-aware", "shared_route_aware", "scout")]
+            ("shared, route-aware", "shared_route_aware", "scout"),
+            ("rover, guided", "rover_guide", "rover")]
     lays = [layouts[lay].observation_layout(_agent(layouts[lay], role))
             for _, lay, role in cols]
     order: list[str] = []

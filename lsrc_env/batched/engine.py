@@ -300,6 +300,10 @@ class BatchedScoutCoverage:
         if cfg.observation.route_aware:
             return ("observation.route_aware: the batched engine has no route observation "
                     "yet; use ScoutCoverageEnv (or the vector env's backend='loop')")
+        if cfg.observation.rover_guide and cfg.observation.layout == "shared":
+            return ("observation.rover_guide with layout: shared: the batched engine has no "
+                    "guide entries in its scouts' shared header; use ScoutCoverageEnv (or "
+                    "the vector env's backend='loop')")
         extra = [name for name in REWARD_TERMS["scout"] if name not in BUILT_IN_TERMS]
         if extra:
             return (f"the scout reward terms {extra} are registered, and the batched engine "

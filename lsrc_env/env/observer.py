@@ -22,6 +22,12 @@ windows a fifth, ``map/route`` (:mod:`lsrc_env.env.routes`: the std channel insi
 corridor of the rovers' current routes, 0 elsewhere and outside the field). In the shared
 layout every agent has these blocks, 0 for a rover. Rovers' per-role layout is unchanged.
 
+With ``observation.rover_guide`` a rover's header gains :data:`~lsrc_env.env.guides.GUIDE_HEAD`
+(``guide_dx, guide_dy``: the offset to a point ahead on a grid plan to its current goal on
+its estimated maps; ``guide_clear``: whether that plan avoids its obstacles;
+:mod:`lsrc_env.env.guides`) after its own header, before any route blocks; in the shared
+layout every agent has them, 0 for a scout.
+
 Positions are normalised by the field half-extent, velocities by the agent's top speed, goal
 vectors by the field diagonal. Windows are channel-major (``mean``: log10 α over [-2, 2]
 onto [-1, 1]; ``std``: latent std / √C; ``fitness``: R²; ``p_stuck``), centred on the
@@ -37,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lsrc_env.env.belief import MAP_CHANNELS, N_MAP_CHANNELS, TeamBelief
+from lsrc_env.env.guides import GUIDE_HEAD, RoverGuides
 from lsrc_env.env.routes import RouteLayer
 from lsrc_env.env.types import EpisodeState
 from lsrc_env.geometry import UniformGrid
@@ -68,6 +75,9 @@ _HEAD_DOC = {
     "scout_dy": "nearest other scout y offset / field diagonal (0: none)",
     "rover_dx": "nearest rover x offset / field diagonal (0: none)",
     "rover_dy": "nearest rover y offset / field diagonal (0: none)",
+    "guide_dx": "guide point (ahead on the rover's plan) x offset / field diagonal",
+    "guide_dy": "guide point (ahead on the rover's plan) y offset / field diagonal",
+    "guide_clear": "1: the rover's plan avoids its obstacles; 0: it crosses them, or done",
 }
 _ROUTE_DOC = "estimated std / sqrt(signal variance) in the rovers' route corridor, else 0"
 #: What the shared layout holds where an agent's role has no such value.
@@ -158,21 +168,29 @@ class Observer:
         route_aware: add the route blocks to the scouts' observations (module docstring).
         route_corridor_m, route_unmapped_std: the route layer's corridor half-width [m] and
             unmapped threshold (:class:`~lsrc_env.env.routes.RouteLayer`).
+        rover_guide: add the guide entries to the rovers' observations (module docstring);
+            guide_lookahead_m, guide_replan_s: their look-ahead along the plan [m] and the
+            time between plans [s] (:class:`~lsrc_env.env.guides.RoverGuides`).
 
     Raises:
-        ValueError: an unknown ``layout``, or a route corridor or threshold out of range.
+        ValueError: an unknown ``layout``, or a route corridor or threshold, or a guide
+            look-ahead or re-plan interval, out of range.
     """
 
     def __init__(self, window_cells: int, scout_speeds_mps: list[float],
                  rover_speeds_mps: list[float], rover_risk_index: list[int],
                  layout: str = "per_role", route_aware: bool = False,
-                 route_corridor_m: float = 1.0, route_unmapped_std: float = 0.5) -> None:
+                 route_corridor_m: float = 1.0, route_unmapped_std: float = 0.5,
+                 rover_guide: bool = False, guide_lookahead_m: float = 1.0,
+                 guide_replan_s: float = 5.0) -> None:
         if layout not in LAYOUTS:
             raise ValueError(f"observation layout must be one of {list(LAYOUTS)}, got "
                              f"{layout!r}")
         self.route_aware = bool(route_aware)
         self.routes = (RouteLayer(window_cells, route_corridor_m, route_unmapped_std)
                        if self.route_aware else None)
+        self.guides = (RoverGuides(len(rover_speeds_mps), guide_lookahead_m, guide_replan_s)
+                       if rover_guide else None)
         self.layout_mode = layout
         self.shared = layout == "shared"
         self.window = window_cells
@@ -191,6 +209,8 @@ class Observer:
                       0.5 * (ymax - ymin), math.hypot(xmax - xmin, ymax - ymin))
         if self.routes is not None:
             self.routes.reset(state)
+        if self.guides is not None:
+            self.guides.reset(state)
 
     # ------------------------------------------------------------------ layouts
     def layout(self, scout: bool) -> ObservationLayout:
@@ -202,6 +222,9 @@ class Observer:
                                             else "")) for h in SHARED_HEAD]
         else:
             head = [(h, (), _HEAD_DOC[h]) for h in (SCOUT_HEAD if scout else ROVER_HEAD)]
+        if self._guided(scout):
+            note = " (scout: 0)" if self.shared else ""
+            head += [(h, (), _HEAD_DOC[h] + note) for h in GUIDE_HEAD]
         routed = self._routed(scout)
         if routed:
             note = " (rover: 0)" if self.shared else ""
@@ -211,6 +234,10 @@ class Observer:
             windows.append(("map/route", (k, k), _ROUTE_DOC
                             + (" (rover: 0)" if self.shared else "")))
         return ObservationLayout.build(head + windows)
+
+    def _guided(self, scout: bool) -> bool:
+        """Whether a scout's (``scout``) or a rover's observation has the guide entries."""
+        return self.guides is not None and (not scout or self.shared)
 
     def _routed(self, scout: bool) -> bool:
         """Whether a scout's (``scout``) or a rover's observation has the route blocks."""
@@ -232,10 +259,11 @@ class Observer:
 
     def obs_size(self, scout: bool) -> int:
         """Length of a scout's (``scout``) or a rover's observation vector."""
-        head = SHARED_HEAD if self.shared else SCOUT_HEAD if scout else ROVER_HEAD
+        head = len(SHARED_HEAD if self.shared else SCOUT_HEAD if scout else ROVER_HEAD)
+        head += len(GUIDE_HEAD) * self._guided(scout)
         if self._routed(scout):
-            return len(head) + len(ROUTE_HEAD) + (N_MAP_CHANNELS + 1) * self.window**2
-        return len(head) + N_MAP_CHANNELS * self.window**2
+            return head + len(ROUTE_HEAD) + (N_MAP_CHANNELS + 1) * self.window**2
+        return head + N_MAP_CHANNELS * self.window**2
 
     # ------------------------------------------------------------------ vectors
     def observe(self, state: EpisodeState, belief: TeamBelief, scout: bool, i: int,
@@ -271,6 +299,9 @@ class Observer:
             if self.shared:
                 head = [0.0, 1.0, *head[:4], 0.0, *head[4:]]
             risks = (self.rover_risk_index[i],)
+        if self._guided(scout):
+            head += (self.guides.head(state, belief, i, diag) if not scout
+                     else [0.0] * len(GUIDE_HEAD))
         routed = self._routed(scout)
         if routed:
             head += (self._route_head(state, belief, i, px, py, diag) if scout

@@ -39,7 +39,7 @@ from lsrc_env.planning.base import (
 )
 from lsrc_env.planning.obstacles import ObstacleSet
 
-__all__ = ["GridPlanner", "cost_per_m"]
+__all__ = ["GridPlanner", "cell_route", "cost_per_m"]
 
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 # Cost per metre inside the obstacle region a rover starts in (see GridPlanner._plan).
@@ -152,6 +152,30 @@ class GridPlanner(Planner):
         path.info.update(reason=reason, leg_cost=leg_costs, n_vertices=len(vertices),
                          fillet_radius_m=radii)
         return path
+
+
+def cell_route(maps: PlanningMaps, start_xy: np.ndarray, goal_xy: np.ndarray,
+               w_risk: float = W_RISK, obstacle_cost_per_m: float = 200.0
+               ) -> tuple[np.ndarray, bool]:
+    """The risk-weighted shortest route from ``start_xy`` to ``goal_xy`` (each (2,) metres)
+    through the cells of ``maps``: the raw Dijkstra chain of :class:`GridPlanner` (8-connected,
+    cost per metre 1 + ``w_risk`` · P(stuck)), without its smoothing and timing, with
+    obstacle cells passable at ``obstacle_cost_per_m`` so that a route always exists.
+
+    Returns:
+        ``(xy, crosses)``: the route ((m, 2) metres: the start, the cell centres between,
+        the goal) and whether any of its cells is an obstacle.
+    """
+    cost = np.where(maps.obstacle, obstacle_cost_per_m, cost_per_m(maps, w_risk, 0.0))
+    graph = _grid_graph(cost, np.ones(maps.shape, dtype=bool), maps.resolution_m)
+    nx = maps.shape[1]
+    (iy0, iy1), (ix0, ix1) = maps.cell_index(np.array([start_xy, goal_xy], dtype=float))
+    source, target = int(iy0 * nx + ix0), int(iy1 * nx + ix1)
+    _, pred = dijkstra(graph, directed=True, indices=source, return_predecessors=True)
+    chain = _chain(pred, source, target)
+    iy, ix = chain // nx, chain % nx
+    xy = np.vstack([start_xy, np.column_stack([maps.x_m[ix], maps.y_m[iy]])[1:-1], goal_xy])
+    return xy, bool(maps.obstacle[iy, ix].any())
 
 
 def _grid_graph(cost: np.ndarray, passable: np.ndarray,
