@@ -50,7 +50,8 @@ class RoverGuides:
     Args:
         n_rovers: rovers of the episode.
         lookahead_m: how far along the plan the guide point lies [m] (> 0).
-        replan_s: simulated time between plans [s] (> 0); a new goal re-plans at once.
+        replan_s: simulated time between plans [s] (> 0); a new goal (the next, or goals
+            changed by :meth:`~lsrc_env.env.core.ScoutRoverCore.set_goals`) re-plans at once.
 
     Raises:
         ValueError: a look-ahead or re-plan interval that is not a finite number > 0.
@@ -71,7 +72,7 @@ class RoverGuides:
         self._xy: list[np.ndarray | None] = [None] * self.n   # (T, 2) plan points [m]
         self._arc: list[np.ndarray | None] = [None] * self.n  # (T,) arc length [m]
         self._clear = [False] * self.n
-        self._goal = [-1] * self.n
+        self._goal: list[np.ndarray | None] = [None] * self.n  # the goal planned to [m]
         self._t = [-math.inf] * self.n
         self._progress = [0] * self.n
 
@@ -91,7 +92,7 @@ class RoverGuides:
         self._xy[i] = xy
         self._arc[i] = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
         self._clear[i] = not crosses
-        self._goal[i] = r.goal_idx
+        self._goal[i] = r.goals_xy[r.goal_idx].copy()
         self._t[i] = state.t_s
         self._progress[i] = 0
 
@@ -101,7 +102,8 @@ class RoverGuides:
         r = state.rovers[i]
         if r.done:
             return [0.0, 0.0, 0.0]
-        if (self._xy[i] is None or self._goal[i] != r.goal_idx
+        # A new goal (the next one, or goals changed with set_goals) re-plans at once.
+        if (self._xy[i] is None or not np.array_equal(self._goal[i], r.goals_xy[r.goal_idx])
                 or state.t_s - self._t[i] >= self.replan_s - 1e-9):
             self._replan(state, belief, i)
         xy, arc = self._xy[i], self._arc[i]

@@ -87,9 +87,12 @@ def test_replans_on_time_and_on_a_new_goal_not_on_a_second_read():
     guides.head(state, belief, 0, 14.0)
     assert guides.plans_made == 3
     assert np.allclose(guides.plan_xy(0)[-1], [8.0, 8.0], atol=0.2)
+    state.rovers[0].goals_xy = np.array([[5.0, 4.0], [2.0, 8.0]])  # set_goals mid-episode
+    guides.head(state, belief, 0, 14.0)
+    assert guides.plans_made == 4 and np.allclose(guides.plan_xy(0)[-1], [2.0, 8.0])
     state.rovers[0].goal_idx = 2  # every goal reached: done, zeros, no plan
     assert guides.head(state, belief, 0, 14.0) == [0.0, 0.0, 0.0]
-    assert guides.plans_made == 3
+    assert guides.plans_made == 4
 
 
 def test_layout_and_observations_with_and_without_the_guide():
@@ -164,3 +167,14 @@ def test_batched_engine_names_the_shared_guide():
     assert "rover_guide" in BatchedScoutCoverage.unsupported(cfg)
     per_role = resolve_config("procedural", {"observation": {"rover_guide": True}})
     assert BatchedScoutCoverage.unsupported(per_role) is None  # scouts' observation as ever
+
+
+def test_flat_keyword_turns_the_guide_on_and_is_validated():
+    from lsrc_env import scout_rover_v0
+
+    env = scout_rover_v0.parallel_env("team_procedural", rover_guide=True)
+    obs, _ = env.reset(seed=3)
+    assert obs["rover_0"].shape == env.observation_space("rover_0").shape == (494,)
+    assert env.observation_layout("rover_0").names[7:10] == list(GUIDE_HEAD)
+    with pytest.raises(ConfigError, match="rover_guide"):
+        scout_rover_v0.parallel_env("team_procedural", rover_guide="yes")
