@@ -154,9 +154,8 @@ class GridPlanner(Planner):
         return path
 
 
-def cell_route(maps: PlanningMaps, start_xy: np.ndarray, goal_xy: np.ndarray,
-               w_risk: float = W_RISK, obstacle_cost_per_m: float = 200.0
-               ) -> tuple[np.ndarray, bool]:
+def cell_route(maps: PlanningMaps, start_xy: np.ndarray, goal_xy: np.ndarray, *,
+               obstacle_cost_per_m: float, w_risk: float = W_RISK) -> tuple[np.ndarray, bool]:
     """The risk-weighted shortest route from ``start_xy`` to ``goal_xy`` (each (2,) metres)
     through the cells of ``maps``: the raw Dijkstra chain of :class:`GridPlanner` (8-connected,
     cost per metre 1 + ``w_risk`` · P(stuck)), without its smoothing and timing, with

@@ -178,3 +178,11 @@ def test_flat_keyword_turns_the_guide_on_and_is_validated():
     assert env.observation_layout("rover_0").names[7:10] == list(GUIDE_HEAD)
     with pytest.raises(ConfigError, match="rover_guide"):
         scout_rover_v0.parallel_env("team_procedural", rover_guide="yes")
+
+
+def test_team_guided_is_team_procedural_with_the_guide_and_allocated_goals():
+    # The config is a copy (configs have no inheritance): it must not drift from its base.
+    guided = resolve_config("team_guided", None).model_dump()
+    base = resolve_config("team_procedural", {
+        "observation": {"rover_guide": True}, "science": {"goal_assignment": "allocated"}})
+    assert guided == base.model_dump()
