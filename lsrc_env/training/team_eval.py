@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +42,7 @@ __all__ = ["FIELDS", "GOAL_MODES", "SCOUT_MODES", "SHARES", "TEAM_METRICS", "Tea
            "allocated_goals", "csv_text", "deadline_curve", "episode_goals", "evaluate_teams",
            "format_deadline_table",
            "format_team_tables", "heuristic_episode", "heuristic_label", "heuristic_spec",
-           "learned_episode",
+           "learned_episode", "play_learned_episode",
            "targets_reached", "team_summary"]
 
 #: The risk weight of the allocation's path cost without a ``mission.team`` section.
@@ -218,6 +219,15 @@ def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
     scouts stand at their starts) or ``"boustrophedon"`` (the heuristic team's strips, which
     need ``mission``): what the trained rovers do behind other scouts.
     """
+    core, g = play_learned_episode(env_cfg, policy, seed, goals, w_risk, scouts, mission)
+    return _episode_row(label, seed, goals, core, g)
+
+
+def play_learned_episode(env_cfg: EnvConfig, policy, seed: int, goals: str = "allocated",
+                         w_risk: float = W_RISK, scouts: str = "own", mission=None
+                         ) -> tuple[Any, dict[str, np.ndarray]]:
+    """:func:`learned_episode`'s episode, returning the env's core at its end (the rovers'
+    logs, e.g. to trace a miss) and each rover's goals instead of the row."""
     from lsrc_env.missions.closed_loop import closed_loop_scouts
 
     if scouts not in SCOUT_MODES:
@@ -241,7 +251,7 @@ def learned_episode(env_cfg: EnvConfig, policy, seed: int, label: str,
                     acts[n] = (w.act(obs[n], core.estimated_maps(n))
                                if w is not None and not w.finished else still)
         obs, _, _, _, _ = env.step(acts)
-    return _episode_row(label, seed, goals, core, g)
+    return core, g
 
 
 def evaluate_teams(env_cfg: EnvConfig, mission, seeds: list[int], planners: list[str],
