@@ -427,6 +427,11 @@ class ObservationConfig(StrictModel):
     guide_clear``: the offset to the point ``guide_lookahead_m`` [m] ahead on a grid plan to
     its current goal on its estimated maps, made again every ``guide_replan_s`` [s] and at
     each new goal, and whether that plan avoids its obstacles (:mod:`lsrc_env.env.guides`).
+
+    ``rover_approach_m`` (default None: off) adds to a rover's header ``near_dx, near_dy``,
+    its goal offset by max(distance, rover_approach_m) [m], and with the guide ``guide_ux,
+    guide_uy``, the guide offset by max(its length, guide_lookahead_m): unit vectors far
+    off, in proportion near, so a policy can read its last metres (:mod:`lsrc_env.env.observer`).
     """
 
     window_cells: Annotated[int, Field(ge=3, le=63)] = 11
@@ -437,6 +442,7 @@ class ObservationConfig(StrictModel):
     rover_guide: StrictBool = False
     guide_lookahead_m: Annotated[float, Field(gt=0.0, le=100.0)] = 1.0
     guide_replan_s: Annotated[float, Field(gt=0.0, le=1e4)] = 5.0
+    rover_approach_m: Annotated[float, Field(gt=0.0, le=100.0)] | None = None
 
     @field_validator("window_cells")
     @classmethod
@@ -776,7 +782,8 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
                       n_rovers: int | None = None, rover: str | None = None,
                       payload_kg: float | None = None, width_m: float | None = None,
                       height_m: float | None = None, max_cycles: int | None = None,
-                      route_aware: bool | None = None, rover_guide: bool | None = None) -> dict:
+                      route_aware: bool | None = None, rover_guide: bool | None = None,
+                      rover_approach_m: float | None = None) -> dict:
     """Nested overrides of ``cfg`` from the environments' flat keyword arguments (MPE2 style).
 
     Args:
@@ -790,6 +797,8 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
         max_cycles: the episode length in steps (``limits.max_cycles``).
         route_aware: route-aware scout observations (``observation.route_aware``).
         rover_guide: planner guides in the rovers' observations (``observation.rover_guide``).
+        rover_approach_m: approach entries in the rovers' observations, with this approach
+            distance [m] (``observation.rover_approach_m``).
 
     Returns:
         The nested overrides (validated when merged into ``cfg``).
@@ -804,6 +813,8 @@ def keyword_overrides(cfg: EnvConfig, *, n_scouts: int | None = None,
         ov["observation"] = {"route_aware": route_aware}
     if rover_guide is not None:  # validated by the config: a bool
         ov.setdefault("observation", {})["rover_guide"] = rover_guide
+    if rover_approach_m is not None:  # validated by the config: a number > 0
+        ov.setdefault("observation", {})["rover_approach_m"] = rover_approach_m
     if max_cycles is not None:
         ov["limits"] = {"max_cycles": _count("max_cycles", max_cycles, least=1)}
     if n_scouts is not None:

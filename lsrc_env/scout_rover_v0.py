@@ -34,6 +34,7 @@ and `env.state_layout()` name every block and its slice):
 | scout, `route_aware=True` | `Box(-1, 1, (11 + 5·k²,), float32)`: 616 at k = 11 | `x, y, vx, vy, budget_left, route_dx, route_dy, scout_dx, scout_dy, rover_dx, rover_dy`; windows `map/mean, map/std, map/fitness, map/p_stuck, map/route` |
 | every agent, shared and route-aware | `Box(-1, 1, (16 + 5·k²,), float32)`: 621 at k = 11 | `is_scout, is_rover, x, y, vx, vy, budget_left, goal_dx, goal_dy, goals_left, route_dx, route_dy, scout_dx, scout_dy, rover_dx, rover_dy`; windows `map/mean, map/std, map/fitness, map/p_stuck, map/route` |
 | rover, `rover_guide=True` | `Box(-1, 1, (10 + 4·k²,), float32)`: 494 at k = 11 | `x, y, vx, vy, goal_dx, goal_dy, goals_left, guide_dx, guide_dy, guide_clear`; windows `map/mean, map/std, map/fitness, map/p_stuck` |
+| rover, guided, `rover_approach_m=2` | `Box(-1, 1, (14 + 4·k²,), float32)`: 498 at k = 11 | `x, y, vx, vy, goal_dx, goal_dy, goals_left, guide_dx, guide_dy, guide_clear, near_dx, near_dy, guide_ux, guide_uy`; windows `map/mean, map/std, map/fitness, map/p_stuck` |
 | state, `env.state()` | `Box(-1, 1, (5·(S+R) + 4·G,), float32)` | per agent `x, y, vx, vy, alive`; maps `map/mean, map/std, map/fitness, map/p_stuck` |
 | state, route-aware | `Box(-1, 1, (5·(S+R) + 5·G,), float32)` | per agent `x, y, vx, vy, alive`; maps `map/mean, map/std, map/fitness, map/p_stuck, map/route` |
 <!-- END generated: spaces -->
@@ -51,7 +52,9 @@ nearest other scout and the nearest rover, and a fifth window, the std inside th
 route corridor; a rover's route is the plan it follows (`env.core.set_plan`) or else the
 straight line through its remaining goals. The guide entries (`rover_guide=True`) are the
 offset to a point 1 m ahead on a grid route to the rover's current goal on its own estimated
-maps, and whether that route avoids its obstacles (`lsrc_env.env.guides`).
+maps, and whether that route avoids its obstacles (`lsrc_env.env.guides`). The approach
+entries (`rover_approach_m=A`) are the goal offset by max(distance, A m), and with the guide
+its offset by max(its length, the look-ahead): unit vectors far off, in proportion near.
 
 **Actions.** `(vx, vy)` in [-1, 1]², the norm clipped to 1, times the agent's top speed
 (scout: its gait's speed; rover: its model's zero-slip speed). A live agent without an
@@ -90,7 +93,8 @@ at `max_cycles`.
   `n_scouts`, `n_rovers` (new agents copy the first), `rover` (the type of every rover),
   `payload_kg` (of every rover), `width_m`, `height_m` (the procedural field), `obs_layout`
   (`"per_role"` or `"shared"`: `observation.layout`), `route_aware` (a bool:
-  `observation.route_aware`), `rover_guide` (a bool: `observation.rover_guide`).
+  `observation.route_aware`), `rover_guide` (a bool: `observation.rover_guide`),
+  `rover_approach_m` (metres: `observation.rover_approach_m`).
 - `render_mode`: None, `"rgb_array"` or `"human"`.
 - `overrides`: nested dict merged into the config, e.g.
   `{"scenario": {"name": "ames_lhs1"}, "rovers": [{"type": "rhex", "payload_kg": 40}]}`.

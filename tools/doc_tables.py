@@ -40,6 +40,7 @@ LAYOUTS = {
     "route_aware": {"route_aware": True},
     "shared_route_aware": {"obs_layout": "shared", "route_aware": True},
     "rover_guide": {"rover_guide": True},
+    "rover_approach": {"rover_guide": True, "rover_approach_m": 2.0},
 }
 
 
@@ -126,6 +127,7 @@ def table_spaces() -> str:
         ("scout, `route_aware=True`", "route_aware", "scout"),
         ("every agent, shared and route-aware", "shared_route_aware", "scout"),
         ("rover, `rover_guide=True`", "rover_guide", "rover"),
+        ("rover, guided, `rover_approach_m=2`", "rover_approach", "rover"),
     ]:
         e = make_env(layout=layout)
         agent = _agent(e, role)
@@ -148,7 +150,8 @@ def table_blocks() -> str:
     cols = [("scout", "per_role", "scout"), ("rover", "per_role", "rover"),
             ("shared", "shared", "scout"), ("scout, route-aware", "route_aware", "scout"),
             ("shared, route-aware", "shared_route_aware", "scout"),
-            ("rover, guided", "rover_guide", "rover")]
+            ("rover, guided", "rover_guide", "rover"),
+            ("rover, guided + approach", "rover_approach", "rover")]
     lays = [layouts[lay].observation_layout(_agent(layouts[lay], role))
             for _, lay, role in cols]
     order: list[str] = []

@@ -304,6 +304,10 @@ class BatchedScoutCoverage:
             return ("observation.rover_guide with layout: shared: the batched engine has no "
                     "guide entries in its scouts' shared header; use ScoutCoverageEnv (or "
                     "the vector env's backend='loop')")
+        if cfg.observation.rover_approach_m is not None and cfg.observation.layout == "shared":
+            return ("observation.rover_approach_m with layout: shared: the batched engine has "
+                    "no approach entries in its scouts' shared header; use ScoutCoverageEnv "
+                    "(or the vector env's backend='loop')")
         extra = [name for name in REWARD_TERMS["scout"] if name not in BUILT_IN_TERMS]
         if extra:
             return (f"the scout reward terms {extra} are registered, and the batched engine "

@@ -178,7 +178,8 @@ class ScoutRoverCore:
             self.window, [g.speed_mps for g in self.gaits], self._v_max, self._rover_alpha_index,
             obs.layout, route_aware=obs.route_aware, route_corridor_m=obs.route_corridor_m,
             route_unmapped_std=obs.route_unmapped_std, rover_guide=obs.rover_guide,
-            guide_lookahead_m=obs.guide_lookahead_m, guide_replan_s=obs.guide_replan_s)
+            guide_lookahead_m=obs.guide_lookahead_m, guide_replan_s=obs.guide_replan_s,
+            rover_approach_m=obs.rover_approach_m)
         self.reward = reward or Reward(cfg.rewards, cfg.map.signal_var)
         s = cfg.science
         self._science_weights = ScienceWeights(discrepancy=s.w_discrepancy,

@@ -99,9 +99,17 @@ class RoverGuides:
     def head(self, state: EpisodeState, belief: TeamBelief, i: int, diag: float
              ) -> list[float]:
         """Rover ``i``'s :data:`GUIDE_HEAD` entries (unclipped); zeros once it is done."""
+        dx, dy, clear = self.offset(state, belief, i)
+        return [dx / diag, dy / diag, clear]
+
+    def offset(self, state: EpisodeState, belief: TeamBelief, i: int
+               ) -> tuple[float, float, float]:
+        """Rover ``i``'s guide point offset from it [m] and ``guide_clear`` (re-planning as
+        due; one call a step, as it advances the rover's progress along the plan); zeros once
+        it is done."""
         r = state.rovers[i]
         if r.done:
-            return [0.0, 0.0, 0.0]
+            return 0.0, 0.0, 0.0
         # A new goal (the next one, or goals changed with set_goals) re-plans at once.
         if (self._xy[i] is None or not np.array_equal(self._goal[i], r.goals_xy[r.goal_idx])
                 or state.t_s - self._t[i] >= self.replan_s - 1e-9):
@@ -116,4 +124,4 @@ class RoverGuides:
         self._progress[i] = j
         k = min(int(np.searchsorted(arc, arc[j] + self.lookahead_m)), len(xy) - 1)
         dx, dy = (xy[k] - r.pos_m).tolist()
-        return [dx / diag, dy / diag, float(self._clear[i])]
+        return dx, dy, float(self._clear[i])

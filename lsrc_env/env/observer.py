@@ -28,11 +28,19 @@ its estimated maps; ``guide_clear``: whether that plan avoids its obstacles;
 :mod:`lsrc_env.env.guides`) after its own header, before any route blocks; in the shared
 layout every agent has them, 0 for a scout.
 
+With ``observation.rover_approach_m`` (a distance A [m]) a rover's header gains
+:data:`APPROACH_HEAD` after those: ``near_dx, near_dy``, the goal offset by max(distance, A)
+(a unit vector farther than A, in proportion inside it, so the last metres are as legible as
+the first; by the field diagonal they are a few hundredths), and with the guide also
+``guide_ux, guide_uy``, the guide offset by max(its length, the look-ahead). In the shared
+layout every agent has them, 0 for a scout.
+
 Positions are normalised by the field half-extent, velocities by the agent's top speed, goal
-vectors by the field diagonal. Windows are channel-major (``mean``: log10 α over [-2, 2]
-onto [-1, 1]; ``std``: latent std / √C; ``fitness``: R²; ``p_stuck``), centred on the
-agent's map cell; outside the field they read the prior strength, full uncertainty,
-fitness 1 and P(stuck) 1. :meth:`Observer.layout` names each block and its slice.
+vectors by the field diagonal (the approach entries as above). Windows are channel-major
+(``mean``: log10 α over [-2, 2] onto [-1, 1]; ``std``: latent std / √C; ``fitness``: R²;
+``p_stuck``), centred on the agent's map cell; outside the field they read the prior
+strength, full uncertainty, fitness 1 and P(stuck) 1. :meth:`Observer.layout` names each
+block and its slice.
 """
 
 from __future__ import annotations
@@ -48,7 +56,8 @@ from lsrc_env.env.routes import RouteLayer
 from lsrc_env.env.types import EpisodeState
 from lsrc_env.geometry import UniformGrid
 
-__all__ = ["LAYOUTS", "ROUTE_HEAD", "ObsBlock", "ObservationLayout", "Observer"]
+__all__ = ["APPROACH_HEAD", "GUIDE_UNIT_HEAD", "LAYOUTS", "ROUTE_HEAD", "ObsBlock",
+           "ObservationLayout", "Observer"]
 
 SCOUT_HEAD = ("x", "y", "vx", "vy", "budget_left")
 ROVER_HEAD = ("x", "y", "vx", "vy", "goal_dx", "goal_dy", "goals_left")
@@ -57,6 +66,10 @@ SHARED_HEAD = ("is_scout", "is_rover", "x", "y", "vx", "vy", "budget_left", "goa
                "goal_dy", "goals_left")
 #: What ``observation.route_aware`` adds to a scout's header.
 ROUTE_HEAD = ("route_dx", "route_dy", "scout_dx", "scout_dy", "rover_dx", "rover_dy")
+#: What ``observation.rover_approach_m`` adds to a rover's header (module docstring) ...
+APPROACH_HEAD = ("near_dx", "near_dy")
+#: ... and, with the guide, after those.
+GUIDE_UNIT_HEAD = ("guide_ux", "guide_uy")
 #: Observation layouts (``observation.layout`` of the config).
 LAYOUTS = ("per_role", "shared")
 _HEAD_DOC = {
@@ -78,6 +91,10 @@ _HEAD_DOC = {
     "guide_dx": "guide point (ahead on the rover's plan) x offset / field diagonal",
     "guide_dy": "guide point (ahead on the rover's plan) y offset / field diagonal",
     "guide_clear": "1: the rover's plan avoids its obstacles; 0: it crosses them, or done",
+    "near_dx": "current goal x offset / max(distance, rover_approach_m) (0: none)",
+    "near_dy": "current goal y offset / max(distance, rover_approach_m) (0: none)",
+    "guide_ux": "guide point x offset / max(its distance, guide_lookahead_m)",
+    "guide_uy": "guide point y offset / max(its distance, guide_lookahead_m)",
 }
 _ROUTE_DOC = "estimated std / sqrt(signal variance) in the rovers' route corridor, else 0"
 #: What the shared layout holds where an agent's role has no such value.
@@ -171,10 +188,12 @@ class Observer:
         rover_guide: add the guide entries to the rovers' observations (module docstring);
             guide_lookahead_m, guide_replan_s: their look-ahead along the plan [m] and the
             time between plans [s] (:class:`~lsrc_env.env.guides.RoverGuides`).
+        rover_approach_m: add the approach entries to the rovers' observations, with this
+            approach distance [m] (module docstring); None: none.
 
     Raises:
         ValueError: an unknown ``layout``, or a route corridor or threshold, or a guide
-            look-ahead or re-plan interval, out of range.
+            look-ahead or re-plan interval, or an approach distance, out of range.
     """
 
     def __init__(self, window_cells: int, scout_speeds_mps: list[float],
@@ -182,10 +201,15 @@ class Observer:
                  layout: str = "per_role", route_aware: bool = False,
                  route_corridor_m: float = 1.0, route_unmapped_std: float = 0.5,
                  rover_guide: bool = False, guide_lookahead_m: float = 1.0,
-                 guide_replan_s: float = 5.0) -> None:
+                 guide_replan_s: float = 5.0, rover_approach_m: float | None = None) -> None:
         if layout not in LAYOUTS:
             raise ValueError(f"observation layout must be one of {list(LAYOUTS)}, got "
                              f"{layout!r}")
+        if rover_approach_m is not None and not (math.isfinite(rover_approach_m)
+                                                 and rover_approach_m > 0):
+            raise ValueError(f"rover_approach_m must be a finite number > 0 or None, got "
+                             f"{rover_approach_m!r}")
+        self.approach_m = None if rover_approach_m is None else float(rover_approach_m)
         self.route_aware = bool(route_aware)
         self.routes = (RouteLayer(window_cells, route_corridor_m, route_unmapped_std)
                        if self.route_aware else None)
@@ -225,6 +249,9 @@ class Observer:
         if self._guided(scout):
             note = " (scout: 0)" if self.shared else ""
             head += [(h, (), _HEAD_DOC[h] + note) for h in GUIDE_HEAD]
+        if self._approached(scout):
+            note = " (scout: 0)" if self.shared else ""
+            head += [(h, (), _HEAD_DOC[h] + note) for h in self._approach_head()]
         routed = self._routed(scout)
         if routed:
             note = " (rover: 0)" if self.shared else ""
@@ -238,6 +265,14 @@ class Observer:
     def _guided(self, scout: bool) -> bool:
         """Whether a scout's (``scout``) or a rover's observation has the guide entries."""
         return self.guides is not None and (not scout or self.shared)
+
+    def _approached(self, scout: bool) -> bool:
+        """Whether a scout's (``scout``) or a rover's observation has the approach entries."""
+        return self.approach_m is not None and (not scout or self.shared)
+
+    def _approach_head(self) -> tuple[str, ...]:
+        """The approach entries' names (with the guide's unit vector when guided)."""
+        return APPROACH_HEAD + (GUIDE_UNIT_HEAD if self.guides is not None else ())
 
     def _routed(self, scout: bool) -> bool:
         """Whether a scout's (``scout``) or a rover's observation has the route blocks."""
@@ -261,6 +296,7 @@ class Observer:
         """Length of a scout's (``scout``) or a rover's observation vector."""
         head = len(SHARED_HEAD if self.shared else SCOUT_HEAD if scout else ROVER_HEAD)
         head += len(GUIDE_HEAD) * self._guided(scout)
+        head += len(self._approach_head()) * self._approached(scout)
         if self._routed(scout):
             return head + len(ROUTE_HEAD) + (N_MAP_CHANNELS + 1) * self.window**2
         return head + N_MAP_CHANNELS * self.window**2
@@ -290,18 +326,29 @@ class Observer:
             vmax = self.rover_speeds[i]
             px, py = r.pos_m.tolist()
             vx, vy = r.vel_mps.tolist()
-            gx = gy = 0.0
+            gx = gy = 0.0  # the goal offset [m]
             if r.goal_idx < len(r.goals_xy):
                 gx, gy = r.goals_xy[r.goal_idx].tolist()
-                gx, gy = (gx - px) / diag, (gy - py) / diag
-            head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax, gx, gy,
-                    1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
+                gx, gy = gx - px, gy - py
+            head = [(px - cx) / sx, (py - cy) / sy, vx / vmax, vy / vmax, gx / diag,
+                    gy / diag, 1.0 - r.goal_idx / max(len(r.goals_xy), 1)]
             if self.shared:
                 head = [0.0, 1.0, *head[:4], 0.0, *head[4:]]
             risks = (self.rover_risk_index[i],)
-        if self._guided(scout):
-            head += (self.guides.head(state, belief, i, diag) if not scout
-                     else [0.0] * len(GUIDE_HEAD))
+        guided = self._guided(scout)
+        if guided:
+            ux, uy, clear = (self.guides.offset(state, belief, i) if not scout
+                             else (0.0, 0.0, 0.0))
+            head += [ux / diag, uy / diag, clear]
+        if self._approached(scout):
+            if scout:
+                head += [0.0] * len(self._approach_head())
+            else:
+                near = max(math.hypot(gx, gy), self.approach_m)
+                head += [gx / near, gy / near]
+                if guided:
+                    ahead = max(math.hypot(ux, uy), self.guides.lookahead_m)
+                    head += [ux / ahead, uy / ahead]
         routed = self._routed(scout)
         if routed:
             head += (self._route_head(state, belief, i, px, py, diag) if scout

@@ -36,10 +36,12 @@ class ScoutRoverParallelEnv(ParallelEnv, EzPickle):
                  n_rovers: int | None = None, rover: str | None = None,
                  payload_kg: float | None = None, width_m: float | None = None,
                  height_m: float | None = None, obs_layout: str | None = None,
-                 route_aware: bool | None = None, rover_guide: bool | None = None) -> None:
+                 route_aware: bool | None = None, rover_guide: bool | None = None,
+                 rover_approach_m: float | None = None) -> None:
         keywords = dict(n_scouts=n_scouts, n_rovers=n_rovers, rover=rover,
                         payload_kg=payload_kg, width_m=width_m, height_m=height_m,
-                        route_aware=route_aware, rover_guide=rover_guide)
+                        route_aware=route_aware, rover_guide=rover_guide,
+                        rover_approach_m=rover_approach_m)
         EzPickle.__init__(self, config=config, max_cycles=max_cycles, render_mode=render_mode,
                           overrides=overrides, field_generator=field_generator,
                           obs_layout=obs_layout, **keywords)
