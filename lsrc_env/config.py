@@ -75,7 +75,8 @@ from lsrc_env.schema import (
 )
 
 __all__ = [
-    "APP_SECTIONS", "DEFAULT_CONFIG", "MAX_CONFIG_BYTES", "MAX_CONFIG_DEPTH", "MAX_CONFIG_NODES",
+    "APP_SECTIONS", "BASE_KEY", "DEFAULT_CONFIG", "MAX_CONFIG_BYTES", "MAX_CONFIG_DEPTH",
+    "MAX_CONFIG_NODES",
     "MAX_CYCLES", "MAX_PAYLOAD_KG", "MAX_TEAM", "ConfigError",
     "EnvConfig", "LimitsConfig", "MapConfig", "ObservationConfig", "RewardConfig",
     "RiskConfig", "RoverConfig", "ScenarioConfig", "ScienceConfig", "ScoutConfig",
@@ -687,19 +688,57 @@ def find_config(name_or_path: str | os.PathLike) -> Path:
                             f"shipped: {', '.join(available_configs()) or 'none'})")
 
 
-def load_sections(name_or_path: str | os.PathLike) -> tuple[dict, dict[str, Any], str]:
-    """A config file split into ``(environment sections, application sections, source)``.
+#: The top-level key naming the config a file extends (:func:`load_sections`).
+BASE_KEY = "base"
 
-    Application sections are the top-level keys in :data:`APP_SECTIONS`; their owners
-    validate them.
-    """
-    path = find_config(name_or_path)
+
+def _read_config_data(path: Path, chain: tuple[Path, ...] = ()) -> dict:
+    """A config file's top-level mapping with its ``base:`` chain resolved (module doc of
+    :func:`load_sections`)."""
     data = read_yaml(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"invalid configuration {path}: the top level must be a mapping of "
                           f"keys to values, got {type(data).__name__}")
+    if BASE_KEY not in data:
+        return data
+    base = data.pop(BASE_KEY)
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"invalid configuration {path}: {BASE_KEY}: must be the name of a "
+                          f"shipped config or a path to a YAML file, got {base!r}")
+    # A path is read relative to the file that names it; a bare name may be a shipped config.
+    near = path.parent / base
+    try:
+        base_path = (near if near.is_file() else find_config(base)).resolve()
+    except FileNotFoundError as e:
+        raise ConfigError(f"invalid configuration {path}: {BASE_KEY}: {e}") from None
+    seen = (*chain, path.resolve())
+    if base_path in seen:
+        loop = " -> ".join(p.name for p in (*seen, base_path))
+        raise ConfigError(f"invalid configuration {path}: {BASE_KEY}: configs extend each "
+                          f"other in a loop ({loop})")
+    return deep_merge(_read_config_data(base_path, seen), data)
+
+
+def load_sections(name_or_path: str | os.PathLike) -> tuple[dict, dict[str, Any], str]:
+    """A config file split into ``(environment sections, application sections, source)``.
+
+    Application sections are the top-level keys in :data:`APP_SECTIONS`; their owners
+    validate them.
+
+    A top-level ``base:`` (:data:`BASE_KEY`) names a config the file extends: a path
+    (relative to the file) or a shipped config's name. The base is read first (its own
+    ``base:`` too); then the file's sections are merged on top of it, mappings key by key and
+    lists (``scouts``, ``rovers``) or values replaced whole.
+
+    Raises:
+        FileNotFoundError: no such file or shipped config.
+        ConfigError: not a mapping, or a ``base:`` that is not found, not a string, or part of
+            a loop (each named).
+    """
+    path = find_config(name_or_path)
+    data = _read_config_data(path)
     if isinstance(data.get("env"), dict) and not set(data) & set(EnvConfig.model_fields):
         raise ConfigError(f"invalid configuration {path}: this is a training configuration "
                           f"(train.py --config {path.stem}); an environment config is needed "

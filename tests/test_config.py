@@ -277,3 +277,45 @@ def test_allowed_names_come_from_the_registries():
 
         base._REGISTRY.pop("straight_test_only", None)
     assert "straight_test_only" not in available_planners()
+
+
+# ------------------------------------------------------------------ base: (config inheritance)
+def test_base_merges_mappings_and_replaces_lists(tmp_path):
+    f = tmp_path / "mine.yaml"
+    f.write_text("base: team_procedural\nrisk:\n  threshold: 0.3\n"
+                 "scouts:\n  - gait: trot_walk\n    budget_m: 50.0\n")
+    cfg, base = load_config(f), load_config("team_procedural")
+    assert cfg.risk.threshold == 0.3 and base.risk.threshold == 0.5
+    assert cfg.risk.clearance_m == base.risk.clearance_m  # the rest of the mapping kept
+    assert len(cfg.scouts) == 1 and len(base.scouts) == 2  # a list replaced whole
+    assert cfg.rovers == base.rovers and cfg.map == base.map
+
+
+def test_base_by_relative_path_and_chained(tmp_path):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "a.yaml").write_text("base: procedural\nlimits:\n  max_cycles: 77\n")
+    (tmp_path / "b.yaml").write_text("base: sub/a.yaml\nlimits:\n  dt_s: 0.25\n")
+    cfg = load_config(tmp_path / "b.yaml")
+    assert (cfg.limits.max_cycles, cfg.limits.dt_s) == (77, 0.25)
+    assert cfg.scenario == load_config("procedural").scenario
+
+
+@pytest.mark.parametrize("text, words", [
+    ("base: no_such_config\n", ["base", "no_such_config"]),
+    ("base: 3\n", ["base", "3"]),
+    ("base: loop.yaml\n", ["loop", "loop.yaml -> loop.yaml"]),
+])
+def test_bad_base_is_named(tmp_path, text, words):
+    f = tmp_path / "loop.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_base_loop_through_two_files_is_named(tmp_path):
+    (tmp_path / "x.yaml").write_text("base: y.yaml\n")
+    (tmp_path / "y.yaml").write_text("base: x.yaml\n")
+    with pytest.raises(ConfigError, match="x.yaml -> y.yaml -> x.yaml"):
+        load_config(tmp_path / "x.yaml")
