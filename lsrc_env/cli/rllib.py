@@ -72,6 +72,10 @@ def add_parser(sub) -> None:
     p.add_argument("--entropy-coeff", type=number("--entropy-coeff", "a number in [0, 1]",
                                                   lambda v: 0 <= v <= 1),
                    default=0.0, help="PPO's entropy bonus (default 0)")
+    p.add_argument("--gamma", type=number("--gamma", "a number in (0, 1]",
+                                          lambda v: 0 < v <= 1),
+                   default=0.99, help="discount, of every policy (RLlib's GAE takes one) "
+                                      "(default 0.99)")
     p.add_argument("--hiddens", type=_layers, default=(128, 128),
                    help="hidden layer sizes, comma-separated (default 128,128)")
     p.add_argument("--seed", type=integer_at_least("--seed", 0), default=0,
@@ -108,7 +112,7 @@ def settings_from_args(args: argparse.Namespace):
         num_env_runners=args.env_runners, num_envs_per_env_runner=args.envs_per_runner,
         vectorization=args.vectorization,
         train_batch_size=args.batch_size, minibatch_size=args.minibatch_size,
-        num_epochs=args.epochs, lr=args.lr, entropy_coeff=args.entropy_coeff,
+        num_epochs=args.epochs, lr=args.lr, gamma=args.gamma, entropy_coeff=args.entropy_coeff,
         hiddens=args.hiddens, seed=args.seed,
         checkpoint_every_steps=args.checkpoint_every, time_limit_s=args.time_limit,
         out_dir=args.out,

@@ -116,3 +116,10 @@ def test_team_approach_is_team_guided_with_the_approach_entries():
     approach = resolve_config("team_approach", None).model_dump()
     base = resolve_config("team_guided", {"observation": {"rover_approach_m": 2.0}})
     assert approach == base.model_dump()
+
+
+def test_team_patient_is_team_approach_with_a_costlier_immobilisation():
+    patient = resolve_config("team_patient", None)
+    base = resolve_config("team_approach", {"rewards": {"rover": {"w_stuck": 30.0}}})
+    assert patient.model_dump() == base.model_dump()
+    assert resolve_config("team_approach", None).rewards.rover.w_stuck == 10.0

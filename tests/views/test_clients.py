@@ -431,6 +431,25 @@ def test_train_rllib_goals_and_entropy_reach_the_env_config_and_ppo():
         p.parse_args(base + ["--goals", "nearest"])
 
 
+@pytest.mark.ray
+def test_train_rllib_gamma_reaches_ppo_and_is_checked(capsys):
+    import argparse
+
+    from lsrc_env.cli.rllib import add_parser, settings_from_args
+    from lsrc_env.training.rllib import ppo_config
+
+    p = argparse.ArgumentParser()
+    add_parser(p.add_subparsers())
+    base = ["train-rllib", "--config", "team_patient", "--max-cycles", "30"]
+    settings = settings_from_args(p.parse_args(base + ["--gamma", "0.999"]))
+    assert settings.gamma == 0.999 and ppo_config(settings).gamma == 0.999
+    assert settings_from_args(p.parse_args(base)).gamma == 0.99
+    for bad in ("0", "1.5", "nan"):
+        with pytest.raises(SystemExit):
+            p.parse_args(base + ["--gamma", bad])
+        assert "--gamma must be" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 @pytest.mark.ray
 def test_rllib_ppo_learns_checkpoints_and_reloads(ray_local, tmp_path, monkeypatch):
