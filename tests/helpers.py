@@ -96,3 +96,28 @@ def small_procedural_config(tmp_path: Path, name: str = "small.yaml") -> Path:
     path = tmp_path / name
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
     return path
+
+
+def assert_rover_entries_only_added(plain, other, added: slice, steps: int, seed: int,
+                                    check_added=None) -> None:
+    """Step two cores of one config but for an observation option, reset on ``seed``, with
+    the same random actions for ``steps`` steps: every rover observation of ``other`` is
+    ``plain``'s with the entries ``added`` inserted (the rest equal to the bit), every scout
+    observation equal. ``check_added(entries)`` checks the added entries of each rover."""
+    rng = np.random.default_rng(seed)
+    for core in (plain, other):
+        core.reset(seed=seed + 7)
+    for _ in range(steps):
+        acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in plain.agent_names
+                if plain.alive(a)}
+        for a in acts:
+            p, q = plain.observe(a), other.observe(a)
+            assert q.shape == (other.obs_size(a),)
+            if a.startswith("rover"):
+                assert np.array_equal(np.delete(q, added), p)
+                if check_added is not None:
+                    check_added(q[added])
+            else:
+                assert np.array_equal(q, p)
+        plain.step(acts)
+        other.step(acts)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import assert_rover_entries_only_added
 
 from lsrc_env.config import ConfigError, resolve_config
 from lsrc_env.env.core import ScoutRoverCore
@@ -58,21 +59,9 @@ def test_the_option_only_adds_its_entries():
     plain, approach = _core(approach=None), _core()
     assert approach.obs_size("rover_0") == plain.obs_size("rover_0") + 2
     assert approach.obs_size("scout_0") == plain.obs_size("scout_0")
-    rng = np.random.default_rng(8)
-    for core in (plain, approach):
-        core.reset(seed=13)
-    for _ in range(30):
-        acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in plain.agent_names
-                if plain.alive(a)}
-        for a in acts:
-            p, q = plain.observe(a), approach.observe(a)
-            if a.startswith("rover"):
-                assert np.array_equal(np.delete(q, np.s_[7:9]), p)
-                assert np.linalg.norm(q[7:9]) <= 1 + 1e-6
-            else:
-                assert np.array_equal(q, p)
-        plain.step(acts)
-        approach.step(acts)
+    assert_rover_entries_only_added(
+        plain, approach, np.s_[7:9], steps=30, seed=8,
+        check_added=lambda near: np.linalg.norm(near) <= 1 + 1e-6)
 
 
 def test_a_done_rover_reads_zeros():

@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from helpers import assert_rover_entries_only_added
 
 from lsrc_env.config import ConfigError, resolve_config
 from lsrc_env.env.core import ScoutRoverCore
@@ -104,23 +105,12 @@ def test_layout_and_observations_with_and_without_the_guide():
         "rover_1").names[:7]
     assert guided.obs_size("rover_0") == plain.obs_size("rover_0") + 3
     assert guided.obs_size("scout_0") == plain.obs_size("scout_0")  # scouts unchanged
-    rng = np.random.default_rng(4)
-    for core in (plain, guided):
-        core.reset(seed=11)
-    for _ in range(40):
-        acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in plain.agent_names
-                if plain.alive(a)}
-        for a in acts:
-            p, g = plain.observe(a), guided.observe(a)
-            assert g.shape == (guided.obs_size(a),)
-            if a.startswith("rover"):
-                # The rest of the observation is the unguided one, bit for bit.
-                assert np.array_equal(np.delete(g, np.s_[7:10]), p)
-                assert np.all(np.abs(g[7:9]) <= 1) and g[9] in (0.0, 1.0)
-            else:
-                assert np.array_equal(g, p)
-        plain.step(acts)
-        guided.step(acts)
+
+    def entries(g):
+        assert np.all(np.abs(g[:2]) <= 1) and g[2] in (0.0, 1.0)
+
+    assert_rover_entries_only_added(plain, guided, np.s_[7:10], steps=40, seed=4,
+                                    check_added=entries)
 
 
 def test_guide_points_along_the_rovers_own_plan_in_the_env():
