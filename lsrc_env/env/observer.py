@@ -337,9 +337,9 @@ class Observer:
             risks = (self.rover_risk_index[i],)
         guided = self._guided(scout)
         if guided:
-            ux, uy, clear = (self.guides.offset(state, belief, i) if not scout
-                             else (0.0, 0.0, 0.0))
-            head += [ux / diag, uy / diag, clear]
+            ox, oy, clear = (self.guides.offset(state, belief, i) if not scout
+                             else (0.0, 0.0, 0.0))  # the guide point's offset [m]
+            head += [ox / diag, oy / diag, clear]
         if self._approached(scout):
             if scout:
                 head += [0.0] * len(self._approach_head())
@@ -347,8 +347,8 @@ class Observer:
                 near = max(math.hypot(gx, gy), self.approach_m)
                 head += [gx / near, gy / near]
                 if guided:
-                    ahead = max(math.hypot(ux, uy), self.guides.lookahead_m)
-                    head += [ux / ahead, uy / ahead]
+                    ahead = max(math.hypot(ox, oy), self.guides.lookahead_m)
+                    head += [ox / ahead, oy / ahead]
         routed = self._routed(scout)
         if routed:
             head += (self._route_head(state, belief, i, px, py, diag) if scout
