@@ -300,14 +300,15 @@ class BatchedScoutCoverage:
         if cfg.observation.route_aware:
             return ("observation.route_aware: the batched engine has no route observation "
                     "yet; use ScoutCoverageEnv (or the vector env's backend='loop')")
-        if cfg.observation.rover_guide and cfg.observation.layout == "shared":
-            return ("observation.rover_guide with layout: shared: the batched engine has no "
-                    "guide entries in its scouts' shared header; use ScoutCoverageEnv (or "
-                    "the vector env's backend='loop')")
-        if cfg.observation.rover_approach_m is not None and cfg.observation.layout == "shared":
-            return ("observation.rover_approach_m with layout: shared: the batched engine has "
-                    "no approach entries in its scouts' shared header; use ScoutCoverageEnv "
-                    "(or the vector env's backend='loop')")
+        obs = cfg.observation
+        rover_entries = [name for name, on in (
+            ("rover_guide", obs.rover_guide),
+            ("rover_approach_m", obs.rover_approach_m is not None)) if on]
+        if rover_entries and obs.layout == "shared":
+            keys = " and ".join(f"observation.{n}" for n in rover_entries)
+            return (f"{keys} with layout: shared: the batched engine has no rover entries "
+                    f"in its scouts' shared header; use ScoutCoverageEnv (or the vector "
+                    f"env's backend='loop')")
         extra = [name for name in REWARD_TERMS["scout"] if name not in BUILT_IN_TERMS]
         if extra:
             return (f"the scout reward terms {extra} are registered, and the batched engine "

@@ -101,7 +101,7 @@ def test_batched_engine_names_the_shared_approach():
 
 
 def test_team_approach_is_team_guided_with_the_approach_entries():
-    # The config is a copy (configs have no inheritance): it must not drift from its base.
+    # The config extends its base (base:) by a few keys: it is the base with those keys.
     approach = resolve_config("team_approach", None).model_dump()
     base = resolve_config("team_guided", {"observation": {"rover_approach_m": 2.0}})
     assert approach == base.model_dump()

@@ -171,7 +171,7 @@ def test_flat_keyword_turns_the_guide_on_and_is_validated():
 
 
 def test_team_guided_is_team_procedural_with_the_guide_and_allocated_goals():
-    # The config is a copy (configs have no inheritance): it must not drift from its base.
+    # The config extends its base (base:) by a few keys: it is the base with those keys.
     guided = resolve_config("team_guided", None).model_dump()
     base = resolve_config("team_procedural", {
         "observation": {"rover_guide": True}, "science": {"goal_assignment": "allocated"}})
